@@ -1,0 +1,86 @@
+# volstream: one configure for the library, the kernels, the tools, the tests and the benchmarks.
+cmake_minimum_required(VERSION 3.20)
+project(volstream VERSION 0.1.0 LANGUAGES C CXX)
+
+option(VOLSTREAM_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(VOLSTREAM_BUILD_BENCH "Build the benchmarks" ON)
+option(VOLSTREAM_BUILD_APPS "Build the volstream command-line tool" ON)
+set(VOLSTREAM_SANITIZE "" CACHE STRING "Sanitizers for every target: '', 'address,undefined' or 'thread'")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+# --- Dependencies: all Debian 12 packages (see README) ------------------------------------------
+find_package(Threads REQUIRED)
+find_package(OpenCL REQUIRED)
+find_package(glm REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 QUIET)
+find_package(PkgConfig REQUIRED)
+# Debian 12's OpenImageIOConfig.cmake points at opencv4 headers that are not installed: use pkg-config.
+pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
+pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
+
+# --- Build flags live on INTERFACE targets so consumers of the installed package never see them ---
+add_library(volstream_warnings INTERFACE)
+target_compile_options(volstream_warnings INTERFACE
+  $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra -Wpedantic -Wshadow=local -Wno-missing-field-initializers>)
+
+add_library(volstream_sanitize INTERFACE)
+if(VOLSTREAM_SANITIZE)
+  target_compile_options(volstream_sanitize INTERFACE -fsanitize=${VOLSTREAM_SANITIZE} -fno-omit-frame-pointer)
+  target_link_options(volstream_sanitize INTERFACE -fsanitize=${VOLSTREAM_SANITIZE})
+endif()
+
+# Private build-only settings every volstream target links (never exported).
+function(volstream_target_defaults target)
+  target_link_libraries(${target} PRIVATE $<BUILD_INTERFACE:volstream_warnings>
+                                          $<BUILD_INTERFACE:volstream_sanitize>)
+endfunction()
+
+# Dependencies run one way: kernels/shared -> engine core -> io -> engine -> apps.
+add_subdirectory(kernels)
+add_subdirectory(engine)
+add_subdirectory(io)
+add_subdirectory(engine/src)   # the engine proper, after io (it links io)
+if(VOLSTREAM_BUILD_APPS)
+  add_subdirectory(apps)
+endif()
+if(VOLSTREAM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(VOLSTREAM_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+
+# --- Install and the exported package (find_package(volstream)) ---------------------------------
+install(DIRECTORY engine/include/ io/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY kernels/shared/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/volstream/kernels/shared)
+install(TARGETS volstream_core volstream_kernels volstream_io volstream_engine
+        EXPORT volstreamTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT volstreamTargets NAMESPACE volstream::
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/volstream)
+configure_package_config_file(cmake/volstreamConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/volstreamConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/volstream)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/volstreamConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/volstreamConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/volstreamConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/volstream)

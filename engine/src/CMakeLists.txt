@@ -1,0 +1,17 @@
+# The engine proper (volstream::engine): OpenCL runtime, async loader and caches, and later the
+# DTHT, HYBON and renderer. Sources are globbed per area so that areas can land independently.
+file(GLOB VOLSTREAM_ENGINE_SOURCES CONFIGURE_DEPENDS
+  ${CMAKE_CURRENT_SOURCE_DIR}/cl/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/async/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/analysis/*.cpp)
+add_library(volstream_engine STATIC ${VOLSTREAM_ENGINE_SOURCES})
+add_library(volstream::engine ALIAS volstream_engine)
+set_target_properties(volstream_engine PROPERTIES EXPORT_NAME engine OUTPUT_NAME volstream_engine)
+target_include_directories(volstream_engine PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/engine/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(volstream_engine
+  PUBLIC volstream_core volstream_io volstream_kernels OpenCL::OpenCL glm::glm Threads::Threads)
+# The CL headers default to the newest API; we target OpenCL 1.2 devices (PoCL, any GPU).
+target_compile_definitions(volstream_engine PUBLIC CL_TARGET_OPENCL_VERSION=120)
+volstream_target_defaults(volstream_engine)

@@ -1,0 +1,181 @@
+// VolumeSource's shared parts: sample conversion, byte swapping, the slice-wise box fallback, and
+// the format dispatch of openVolume().
+#include "volstream/io/volume_source.h"
+
+#include <algorithm>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+#include "readers.h"
+
+namespace vs::io {
+
+namespace {
+
+template <typename In, typename Out>
+void convertTyped(const void* in, int64_t count, double scale, double offset, Out* out) {
+    const In* p = static_cast<const In*>(in);
+    if (scale == 1.0 && offset == 0.0) {
+        for (int64_t i = 0; i < count; ++i) out[i] = static_cast<Out>(p[i]);
+    } else {
+        for (int64_t i = 0; i < count; ++i)
+            out[i] = static_cast<Out>(static_cast<double>(p[i]) * scale + offset);
+    }
+}
+
+template <typename Out>
+void convertAny(ScalarType type, const void* in, int64_t count, double scale, double offset,
+                Out* out) {
+    switch (type) {
+        case ScalarType::kUInt8: return convertTyped<uint8_t>(in, count, scale, offset, out);
+        case ScalarType::kInt8: return convertTyped<int8_t>(in, count, scale, offset, out);
+        case ScalarType::kUInt16: return convertTyped<uint16_t>(in, count, scale, offset, out);
+        case ScalarType::kInt16: return convertTyped<int16_t>(in, count, scale, offset, out);
+        case ScalarType::kUInt32: return convertTyped<uint32_t>(in, count, scale, offset, out);
+        case ScalarType::kInt32: return convertTyped<int32_t>(in, count, scale, offset, out);
+        case ScalarType::kUInt64: return convertTyped<uint64_t>(in, count, scale, offset, out);
+        case ScalarType::kInt64: return convertTyped<int64_t>(in, count, scale, offset, out);
+        case ScalarType::kFloat32: return convertTyped<float>(in, count, scale, offset, out);
+        case ScalarType::kFloat64: return convertTyped<double>(in, count, scale, offset, out);
+    }
+}
+
+// Converts in chunks through a small native buffer so a slab never needs a second full copy.
+template <typename Out>
+Status readSlabAs(VolumeSource& src, int64_t z0, int64_t nz, Out* out) {
+    const VolumeInfo& info = src.info();
+    const size_t es = scalarSize(info.type);
+    const int64_t slice = info.dims.sliceCount();
+    if (info.type == ScalarType::kFloat32 && std::is_same_v<Out, float> && !info.hasScaling())
+        return src.readSlabNative(z0, nz, out);
+    if (info.type == ScalarType::kFloat64 && std::is_same_v<Out, double> && !info.hasScaling())
+        return src.readSlabNative(z0, nz, out);
+    // Read slices in groups of ~8 MiB of native data.
+    const int64_t group = std::max<int64_t>(1, (int64_t(8) << 20) / std::max<int64_t>(1, slice * es));
+    std::vector<unsigned char> native;
+    for (int64_t z = z0; z < z0 + nz; z += group) {
+        const int64_t n = std::min(group, z0 + nz - z);
+        native.resize(static_cast<size_t>(n * slice) * es);
+        VS_RETURN_IF_ERROR(src.readSlabNative(z, n, native.data()));
+        convertAny(info.type, native.data(), n * slice, info.scale, info.offset,
+                   out + (z - z0) * slice);
+    }
+    return Status::Ok();
+}
+
+template <typename Out>
+Status readBoxAs(VolumeSource& src, const Box3& box, Out* out) {
+    const VolumeInfo& info = src.info();
+    std::vector<unsigned char> native(static_cast<size_t>(box.count()) * scalarSize(info.type));
+    VS_RETURN_IF_ERROR(src.readBoxNative(box, native.data()));
+    convertAny(info.type, native.data(), box.count(), info.scale, info.offset, out);
+    return Status::Ok();
+}
+
+std::string lowerExtension(const std::string& path) {
+    std::string name = std::filesystem::path(path).filename().string();
+    for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return name;
+}
+
+bool endsWith(const std::string& s, const std::string& suffix) {
+    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+}  // namespace
+
+void convertSamples(ScalarType type, const void* in, int64_t count, double scale, double offset,
+                    float* out) {
+    convertAny(type, in, count, scale, offset, out);
+}
+void convertSamples(ScalarType type, const void* in, int64_t count, double scale, double offset,
+                    double* out) {
+    convertAny(type, in, count, scale, offset, out);
+}
+
+void byteSwap(void* data, size_t size, int64_t count) {
+    auto* p = static_cast<unsigned char*>(data);
+    if (size <= 1) return;
+    for (int64_t i = 0; i < count; ++i, p += size) std::reverse(p, p + size);
+}
+
+Status VolumeSource::checkSlab(int64_t z0, int64_t nz) const {
+    if (z0 < 0 || nz < 0 || z0 + nz > m_info.dims.z)
+        return fail(StatusCode::kOutOfRange, "slab z=[" + std::to_string(z0) + ", " +
+                                                 std::to_string(z0 + nz) + ") outside 0.." +
+                                                 std::to_string(m_info.dims.z));
+    return Status::Ok();
+}
+
+Status VolumeSource::readBoxNative(const Box3& box, void* out) {
+    if (!box.within(m_info.dims)) return fail(StatusCode::kOutOfRange, "box outside the volume");
+    const size_t es = scalarSize(m_info.type);
+    const Dims3 bs = box.size();
+    std::vector<unsigned char> slice(static_cast<size_t>(m_info.dims.sliceCount()) * es);
+    auto* dst = static_cast<unsigned char*>(out);
+    for (int64_t z = box.lo.z; z < box.hi.z; ++z) {
+        VS_RETURN_IF_ERROR(readSlabNative(z, 1, slice.data()));
+        for (int64_t y = box.lo.y; y < box.hi.y; ++y) {
+            const unsigned char* row =
+                slice.data() + static_cast<size_t>((y * m_info.dims.x + box.lo.x)) * es;
+            std::memcpy(dst, row, static_cast<size_t>(bs.x) * es);
+            dst += static_cast<size_t>(bs.x) * es;
+        }
+    }
+    return Status::Ok();
+}
+
+Status VolumeSource::readSlab(int64_t z0, int64_t nz, float* out) {
+    VS_RETURN_IF_ERROR(checkSlab(z0, nz));
+    return readSlabAs(*this, z0, nz, out);
+}
+Status VolumeSource::readSlab(int64_t z0, int64_t nz, double* out) {
+    VS_RETURN_IF_ERROR(checkSlab(z0, nz));
+    return readSlabAs(*this, z0, nz, out);
+}
+Status VolumeSource::readBox(const Box3& box, float* out) { return readBoxAs(*this, box, out); }
+Status VolumeSource::readBox(const Box3& box, double* out) { return readBoxAs(*this, box, out); }
+
+Status checkDims(const std::string& path, const Dims3& dims, const OpenOptions& options) {
+    if (dims.x <= 0 || dims.y <= 0 || dims.z <= 0)
+        return invalidArgument(path + ": dimensions " + toString(dims) + " are not positive");
+    const int64_t limit = options.maxVoxels;
+    // Multiply with an overflow check: a hostile header may claim 2^40 per axis.
+    if (dims.x > limit || dims.y > limit / dims.x || dims.z > limit / (dims.x * dims.y))
+        return resourceExhausted(path + ": dimensions " + toString(dims) +
+                                 " exceed the limit of " + std::to_string(limit) + " voxels");
+    return Status::Ok();
+}
+
+Result<std::unique_ptr<VolumeSource>> openVolume(const std::string& path,
+                                                 const OpenOptions& options) {
+    std::error_code ec;
+    if (!std::filesystem::exists(path, ec)) return notFound(path + ": no such file");
+    if (std::filesystem::is_directory(path, ec))
+        return invalidArgument(path + ": is a directory, not a volume (open it as a series)");
+    if (options.raw) return openRaw(path, options);
+    const std::string name = lowerExtension(path);
+    if (endsWith(name, ".nrrd") || endsWith(name, ".nhdr")) return openNrrd(path, options);
+    if (endsWith(name, ".nii") || endsWith(name, ".nii.gz")) return openNifti(path, options);
+    if (endsWith(name, ".vti")) return openVti(path, options);
+    // Unknown extension: sniff the magic bytes.
+    std::ifstream f(path, std::ios::binary);
+    char magic[352] = {};
+    f.read(magic, sizeof(magic));
+    const std::streamsize got = f.gcount();
+    if (got >= 4 && std::memcmp(magic, "NRRD", 4) == 0) return openNrrd(path, options);
+    if (got >= 348 && (std::memcmp(magic + 344, "n+1\0", 4) == 0 ||
+                       std::memcmp(magic + 344, "ni1\0", 4) == 0))
+        return openNifti(path, options);
+    if (got >= 2 && static_cast<unsigned char>(magic[0]) == 0x1f &&
+        static_cast<unsigned char>(magic[1]) == 0x8b)
+        return openNifti(path, options);  // gzip without .gz: NIfTI is the only gzip container here
+    if (std::string(magic, static_cast<size_t>(got)).find("<VTKFile") != std::string::npos)
+        return openVti(path, options);
+    return unsupported(path + ": unknown volume format (expected .nrrd, .nhdr, .nii, .nii.gz, "
+                              ".vti, or raw with --dims and --type)");
+}
+
+}  // namespace vs::io
