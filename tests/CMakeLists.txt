@@ -46,3 +46,9 @@ add_test(NAME install_consumer
           -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
           -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_install.cmake)
 set_tests_properties(install_consumer PROPERTIES TIMEOUT 600 LABELS install)
+if(TARGET analysis_tests)
+  target_link_libraries(analysis_tests PRIVATE nlohmann_json::nlohmann_json)
+endif()
+if(TARGET app_tests)
+  target_link_libraries(app_tests PRIVATE nlohmann_json::nlohmann_json)
+endif()

@@ -1,12 +1,25 @@
 // volstream command-line tool: dispatches subcommands; the one place a Status becomes an exit code.
 #include <cstdio>
-#include <string>
+
+#include "commands.h"
 
 int main(int argc, char** argv) {
-    if (argc < 2) {
-        std::fprintf(stderr, "usage: volstream <info|analyze> ...\n");
-        return 2;
+    CLI::App app{"volstream: out-of-core exploration of large and time-varying volumes"};
+    app.require_subcommand(1);
+    vs::cli::Action action;
+    vs::cli::addInfoCommand(app, action);
+    vs::cli::addAnalyzeCommand(app, action);
+    vs::cli::addGenerateCommand(app, action);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e);
     }
-    std::fprintf(stderr, "volstream: unknown command '%s'\n", argv[1]);
-    return 2;
+    if (!action) return 2;
+    const vs::Status status = action();
+    if (!status.ok()) {
+        std::fprintf(stderr, "volstream: error: %s\n", status.message().c_str());
+        return 1;
+    }
+    return 0;
 }

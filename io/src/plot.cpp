@@ -1,0 +1,260 @@
+// Figure rendering with OpenImageIO's ImageBufAlgo drawing primitives.
+#include "volstream/io/plot.h"
+
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+namespace vs::io {
+
+
+namespace {
+
+// The Debian font every machine with fontconfig has (fonts-dejavu-core); OIIO searches too.
+std::string fontPath() {
+    for (const char* p : {"/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+                          "/usr/share/fonts/dejavu/DejaVuSans.ttf"})
+        if (std::filesystem::exists(p)) return p;
+    return "";
+}
+
+struct Rect {
+    int x0, y0, x1, y1;  // pixels, y down
+    int w() const { return x1 - x0; }
+    int h() const { return y1 - y0; }
+};
+
+const float kBlack[3] = {0.f, 0.f, 0.f};
+const float kGrey[3] = {0.55f, 0.55f, 0.55f};
+const float kLight[3] = {0.9f, 0.9f, 0.9f};
+
+class Canvas {
+public:
+    Canvas(int w, int h) : m_buf(OIIO::ImageSpec(w, h, 3, OIIO::TypeDesc::FLOAT)), m_font(fontPath()) {
+        const float white[3] = {1.f, 1.f, 1.f};
+        OIIO::ImageBufAlgo::fill(m_buf, white);
+    }
+    OIIO::ImageBuf& buf() { return m_buf; }
+    void line(int x0, int y0, int x1, int y1, const float* c) {
+        OIIO::ImageBufAlgo::render_line(m_buf, x0, y0, x1, y1, OIIO::cspan<float>(c, 3));
+    }
+    void thickLine(int x0, int y0, int x1, int y1, const float* c) {
+        line(x0, y0, x1, y1, c);
+        line(x0, y0 + 1, x1, y1 + 1, c);
+        line(x0 + 1, y0, x1 + 1, y1, c);
+    }
+    void box(int x0, int y0, int x1, int y1, const float* c, bool fill) {
+        OIIO::ImageBufAlgo::render_box(m_buf, x0, y0, x1, y1, OIIO::cspan<float>(c, 3), fill);
+    }
+    void text(int x, int y, const std::string& s, int size, OIIO::ImageBufAlgo::TextAlignX ax,
+              OIIO::ImageBufAlgo::TextAlignY ay, const float* c = kBlack) {
+        if (s.empty()) return;
+        OIIO::ImageBufAlgo::render_text(m_buf, x, y, s, size, m_font, OIIO::cspan<float>(c, 3), ax, ay);
+    }
+    // Vertical text: render into a scratch buffer, rotate, paste.
+    void textVertical(int x, int y, const std::string& s, int size) {
+        if (s.empty()) return;
+        OIIO::ROI r = OIIO::ImageBufAlgo::text_size(s, size, m_font);
+        if (!r.defined()) return;
+        const int w = r.width() + 4, h = size + size / 2;
+        OIIO::ImageBuf tmp(OIIO::ImageSpec(w, h, 3, OIIO::TypeDesc::FLOAT));
+        const float white[3] = {1.f, 1.f, 1.f};
+        OIIO::ImageBufAlgo::fill(tmp, white);
+        OIIO::ImageBufAlgo::render_text(tmp, 2, size, s, size, m_font, OIIO::cspan<float>(kBlack, 3));
+        OIIO::ImageBuf rot = OIIO::ImageBufAlgo::rotate270(tmp);
+        OIIO::ImageBufAlgo::paste(m_buf, x - h / 2, y - w / 2, 0, 0, rot);
+    }
+
+private:
+    OIIO::ImageBuf m_buf;
+    std::string m_font;
+};
+
+using AX = OIIO::ImageBufAlgo::TextAlignX;
+using AY = OIIO::ImageBufAlgo::TextAlignY;
+
+std::string tickLabel(double v, double step) {
+    char b[64];
+    const double a = std::fabs(v);
+    if (v == 0) return "0";
+    if (a >= 1e5 || a < 1e-3) std::snprintf(b, sizeof b, "%.2g", v);
+    else {
+        const int decimals = std::max(0, static_cast<int>(-std::floor(std::log10(step) + 1e-9)));
+        std::snprintf(b, sizeof b, "%.*f", decimals, v);
+    }
+    return b;
+}
+
+// A perceptually ordered colour map (viridis, sampled at 9 points, linearly interpolated).
+Rgb viridis(double t) {
+    static const float k[9][3] = {{0.267f, 0.005f, 0.329f}, {0.283f, 0.141f, 0.458f},
+                                  {0.254f, 0.265f, 0.530f}, {0.207f, 0.372f, 0.553f},
+                                  {0.164f, 0.471f, 0.558f}, {0.128f, 0.567f, 0.551f},
+                                  {0.135f, 0.659f, 0.518f}, {0.267f, 0.749f, 0.441f},
+                                  {0.993f, 0.906f, 0.144f}};
+    t = std::clamp(t, 0.0, 1.0) * 8.0;
+    const int i = std::min(7, static_cast<int>(t));
+    const float f = static_cast<float>(t - i);
+    return {k[i][0] + f * (k[i + 1][0] - k[i][0]), k[i][1] + f * (k[i + 1][1] - k[i][1]),
+            k[i][2] + f * (k[i + 1][2] - k[i][2])};
+}
+
+void drawAxes(Canvas& c, const Rect& plot, const std::string& title, const std::string& xLabel,
+              const std::string& yLabel, double xlo, double xhi, double ylo, double yhi, bool logY) {
+    auto px = [&](double x) { return plot.x0 + static_cast<int>((x - xlo) / (xhi - xlo) * plot.w()); };
+    auto py = [&](double y) { return plot.y1 - static_cast<int>((y - ylo) / (yhi - ylo) * plot.h()); };
+    for (double t : niceTicks(xlo, xhi, 8)) {
+        const int x = px(t);
+        if (x < plot.x0 || x > plot.x1) continue;
+        c.line(x, plot.y1, x, plot.y1 + 6, kBlack);
+        c.text(x, plot.y1 + 10, tickLabel(t, (xhi - xlo) / 8), 15, AX::Center, AY::Top);
+    }
+    for (double t : niceTicks(ylo, yhi, 6)) {
+        const int y = py(t);
+        if (y < plot.y0 || y > plot.y1) continue;
+        c.line(plot.x0 - 6, y, plot.x0, y, kBlack);
+        std::string label = logY ? tickLabel(std::pow(10.0, t), std::pow(10.0, t) / 2)
+                                 : tickLabel(t, (yhi - ylo) / 6);
+        c.text(plot.x0 - 10, y, label, 15, AX::Right, AY::Center);
+    }
+    c.box(plot.x0, plot.y0, plot.x1, plot.y1, kBlack, false);
+    c.text((plot.x0 + plot.x1) / 2, plot.y0 - 10, title, 19, AX::Center, AY::Bottom);
+    c.text((plot.x0 + plot.x1) / 2, plot.y1 + 34, xLabel, 16, AX::Center, AY::Top);
+    c.textVertical(plot.x0 - 72, (plot.y0 + plot.y1) / 2, yLabel, 16);
+}
+
+void drawLines(Canvas& c, const Rect& plot, const LinePanel& p) {
+    double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
+    auto ty = [&](double y) { return p.logY ? std::log10(y) : y; };
+    for (const LineSeries& s : p.series)
+        for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
+            xlo = std::min(xlo, s.x[i]);
+            xhi = std::max(xhi, s.x[i]);
+            if (p.logY && !(s.y[i] > 0)) continue;
+            ylo = std::min(ylo, ty(s.y[i]));
+            yhi = std::max(yhi, ty(s.y[i]));
+        }
+    if (!std::isfinite(xlo)) xlo = 0, xhi = 1;
+    if (!std::isfinite(ylo)) ylo = 0, yhi = 1;
+    if (xhi == xlo) xhi = xlo + 1;
+    if (!p.logY) ylo = std::min(ylo, 0.0);
+    if (yhi == ylo) yhi = ylo + 1;
+    yhi += (yhi - ylo) * 0.05;
+    // Grid first, so data draws over it.
+    for (double t : niceTicks(ylo, yhi, 6)) {
+        const int y = plot.y1 - static_cast<int>((t - ylo) / (yhi - ylo) * plot.h());
+        if (y > plot.y0 && y < plot.y1) c.line(plot.x0 + 1, y, plot.x1 - 1, y, kLight);
+    }
+    for (const LineSeries& s : p.series) {
+        int lastX = 0, lastY = 0;
+        bool have = false;
+        for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
+            double yv = s.y[i];
+            if (p.logY) yv = yv > 0 ? std::log10(yv) : ylo;
+            const int x = plot.x0 + static_cast<int>((s.x[i] - xlo) / (xhi - xlo) * plot.w());
+            const int y = plot.y1 - static_cast<int>((yv - ylo) / (yhi - ylo) * plot.h());
+            if (have) c.thickLine(lastX, lastY, x, y, s.color.data());
+            if (s.x.size() <= 120) c.box(x - 2, y - 2, x + 2, y + 2, s.color.data(), true);
+            lastX = x, lastY = y, have = true;
+        }
+    }
+    drawAxes(c, plot, p.title, p.xLabel, p.yLabel, xlo, xhi, ylo, yhi, p.logY);
+    // Legend, top-left inside the plot.
+    int ly = plot.y0 + 14;
+    for (const LineSeries& s : p.series) {
+        if (s.label.empty()) continue;
+        c.box(plot.x0 + 12, ly - 3, plot.x0 + 36, ly + 1, s.color.data(), true);
+        c.text(plot.x0 + 44, ly, s.label, 15, AX::Left, AY::Center);
+        ly += 22;
+    }
+}
+
+void drawHeatmap(Canvas& c, const Rect& full, const HeatmapPanel& p) {
+    const Rect plot{full.x0, full.y0, full.x1 - 90, full.y1};
+    double vmax = 0;
+    auto tv = [&](double v) { return p.logScale ? std::log10(1.0 + std::max(0.0, v)) : v; };
+    for (double v : p.values) vmax = std::max(vmax, tv(v));
+    if (vmax <= 0) vmax = 1;
+    OIIO::ImageBuf& buf = c.buf();
+    if (p.cols > 0 && p.rows > 0) {
+        for (int y = plot.y0 + 1; y < plot.y1; ++y) {
+            const int row = std::clamp(static_cast<int>((plot.y1 - y) / double(plot.h()) * p.rows), 0, p.rows - 1);
+            for (int x = plot.x0 + 1; x < plot.x1; ++x) {
+                const int col = std::clamp(static_cast<int>((x - plot.x0) / double(plot.w()) * p.cols), 0, p.cols - 1);
+                const Rgb rgb = viridis(tv(p.values[static_cast<size_t>(row) * p.cols + col]) / vmax);
+                buf.setpixel(x, y, rgb.data(), 3);
+            }
+        }
+    }
+    drawAxes(c, plot, p.title, p.xLabel, p.yLabel, p.x0, p.x1, p.y0, p.y1, false);
+    // Colour bar.
+    const Rect bar{plot.x1 + 20, plot.y0, plot.x1 + 40, plot.y1};
+    for (int y = bar.y0; y <= bar.y1; ++y) {
+        const Rgb rgb = viridis(double(bar.y1 - y) / bar.h());
+        c.line(bar.x0, y, bar.x1, y, rgb.data());
+    }
+    c.box(bar.x0, bar.y0, bar.x1, bar.y1, kGrey, false);
+    const double top = p.logScale ? std::pow(10.0, vmax) - 1 : vmax;
+    char b[64];
+    std::snprintf(b, sizeof b, "%.3g", top);
+    c.text(bar.x1 + 4, bar.y0, b, 14, AX::Left, AY::Top);
+    c.text(bar.x1 + 4, bar.y1, "0", 14, AX::Left, AY::Bottom);
+    c.textVertical(bar.x1 + 30, (bar.y0 + bar.y1) / 2, p.valueLabel, 15);
+}
+
+}  // namespace
+
+std::vector<double> niceTicks(double lo, double hi, int target) {
+    std::vector<double> ticks;
+    if (!(hi > lo) || !std::isfinite(lo) || !std::isfinite(hi) || target < 1) return ticks;
+    const double raw = (hi - lo) / target;
+    const double mag = std::pow(10.0, std::floor(std::log10(raw)));
+    double step = mag;
+    for (double m : {1.0, 2.0, 5.0, 10.0})
+        if (raw <= m * mag) {
+            step = m * mag;
+            break;
+        }
+    for (double t = std::ceil(lo / step) * step; t <= hi + step * 1e-9; t += step)
+        ticks.push_back(std::fabs(t) < step * 1e-9 ? 0.0 : t);
+    return ticks;
+}
+
+Status writeFigure(const Figure& fig, const std::string& path) {
+    if (fig.width < 200 || fig.height < 150 || fig.width > 16384 || fig.height > 16384)
+        return invalidArgument(path + ": figure size out of range");
+    Canvas c(fig.width, fig.height);
+    const int top = fig.title.empty() ? 10 : 50;
+    c.text(fig.width / 2, 12, fig.title, 22, AX::Center, AY::Top);
+    const int n = std::max<int>(1, static_cast<int>(fig.panels.size()));
+    const int ph = (fig.height - top) / n;
+    for (int i = 0; i < static_cast<int>(fig.panels.size()); ++i) {
+        const Rect r{100, top + i * ph + 36, fig.width - 40, top + (i + 1) * ph - 70};
+        if (const auto* lp = std::get_if<LinePanel>(&fig.panels[static_cast<size_t>(i)]))
+            drawLines(c, r, *lp);
+        else
+            drawHeatmap(c, r, std::get<HeatmapPanel>(fig.panels[static_cast<size_t>(i)]));
+    }
+    // Temporary name keeps the extension so OIIO picks the same format.
+    const std::filesystem::path p(path);
+    const std::string tmp = (p.parent_path() / ("." + p.stem().string() + ".tmp" + p.extension().string())).string();
+    OIIO::ImageBuf out = c.buf().copy(OIIO::TypeDesc::UINT8);
+    if (!out.write(tmp)) {
+        std::error_code ec;
+        std::filesystem::remove(tmp, ec);
+        return ioError(path + ": cannot write image: " + out.geterror());
+    }
+    std::error_code ec;
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) {
+        std::filesystem::remove(tmp, ec);
+        return ioError(path + ": cannot move the written image into place");
+    }
+    return Status::Ok();
+}
+
+}  // namespace vs::io
