@@ -2,6 +2,7 @@
 // §3.2 case study — how many voxels change by more than λ per step, and the per-step histograms.
 #include <algorithm>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 
 #include "cli_common.h"
@@ -156,7 +157,8 @@ Status runAnalyze(const AnalyzeArgs& args) {
                 seconds > 0 ? report.bytesDecoded / seconds / 1e6 : 0.0);
     std::printf("wrote %s\nwrote %s\n", coherencePath.c_str(), histogramPath.c_str());
     if (!args.plot.empty()) {
-        VS_RETURN_IF_ERROR(io::writeFigure(makeFigure(report, args.series), args.plot));
+        const std::string name = std::filesystem::path(args.series).filename().string();
+        VS_RETURN_IF_ERROR(io::writeFigure(makeFigure(report, name.empty() ? args.series : name), args.plot));
         std::printf("wrote %s\n", args.plot.c_str());
     }
     return Status::Ok();

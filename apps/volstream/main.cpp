@@ -1,9 +1,12 @@
 // volstream command-line tool: dispatches subcommands; the one place a Status becomes an exit code.
+#include <csignal>
 #include <cstdio>
 
 #include "commands.h"
 
 int main(int argc, char** argv) {
+    // A file-size limit must surface as an EFBIG write error with a message, not a kill.
+    std::signal(SIGXFSZ, SIG_IGN);
     CLI::App app{"volstream: out-of-core exploration of large and time-varying volumes"};
     app.require_subcommand(1);
     vs::cli::Action action;

@@ -4,7 +4,9 @@ file(GLOB VOLSTREAM_ENGINE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/cl/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/async/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/analysis/*.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/synth/*.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/synth/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/hybon/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/dtht/*.cpp)
 add_library(volstream_engine STATIC ${VOLSTREAM_ENGINE_SOURCES})
 add_library(volstream::engine ALIAS volstream_engine)
 set_target_properties(volstream_engine PROPERTIES EXPORT_NAME engine OUTPUT_NAME volstream_engine)

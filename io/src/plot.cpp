@@ -163,8 +163,19 @@ void drawLines(Canvas& c, const Rect& plot, const LinePanel& p) {
         }
     }
     drawAxes(c, plot, p.title, p.xLabel, p.yLabel, xlo, xhi, ylo, yhi, p.logY);
-    // Legend, top-left inside the plot.
-    int ly = plot.y0 + 14;
+    // Legend, top-left inside the plot, on a white card so it stays readable over data.
+    int entries = 0, widest = 0;
+    for (const LineSeries& s : p.series)
+        if (!s.label.empty()) {
+            ++entries;
+            widest = std::max(widest, static_cast<int>(s.label.size()) * 9);
+        }
+    if (entries > 0) {
+        const float white[3] = {1.f, 1.f, 1.f};
+        c.box(plot.x0 + 6, plot.y0 + 4, plot.x0 + 56 + widest, plot.y0 + 10 + 22 * entries, white, true);
+        c.box(plot.x0 + 6, plot.y0 + 4, plot.x0 + 56 + widest, plot.y0 + 10 + 22 * entries, kGrey, false);
+    }
+    int ly = plot.y0 + 18;
     for (const LineSeries& s : p.series) {
         if (s.label.empty()) continue;
         c.box(plot.x0 + 12, ly - 3, plot.x0 + 36, ly + 1, s.color.data(), true);

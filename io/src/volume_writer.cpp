@@ -1,34 +1,11 @@
-// NRRD writer: header + raw little-endian samples, written to PATH.tmp-XXXX then renamed.
+// NRRD writer: header + raw little-endian samples, through AtomicFileWriter.
 #include "volstream/io/volume_writer.h"
 
-#include <unistd.h>
-#include <fcntl.h>
-
-#include <cerrno>
-#include <cstdio>
-#include <cstring>
-#include <filesystem>
 #include <sstream>
 
+#include "volstream/io/atomic_file.h"
+
 namespace vs::io {
-
-namespace {
-
-Status writeAll(int fd, const void* data, size_t n, const std::string& path) {
-    const char* p = static_cast<const char*>(data);
-    while (n > 0) {
-        const ssize_t w = ::write(fd, p, std::min<size_t>(n, size_t(1) << 30));
-        if (w < 0) {
-            if (errno == EINTR) continue;
-            return ioError(path + ": write failed: " + std::strerror(errno));
-        }
-        p += w;
-        n -= static_cast<size_t>(w);
-    }
-    return Status::Ok();
-}
-
-}  // namespace
 
 Status writeNrrd(const std::string& path, const Dims3& dims, const float* data,
                  const NrrdWriteOptions& options) {
@@ -44,17 +21,10 @@ Status writeNrrd(const std::string& path, const Dims3& dims, const float* data,
       << options.origin[2] << ")\n";
     h << "endian: little\nencoding: raw\n\n";
     const std::string header = h.str();
-
-    const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
-    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (fd < 0) return ioError(path + ": cannot create: " + std::strerror(errno));
-    Status s = writeAll(fd, header.data(), header.size(), path);
-    if (s.ok()) s = writeAll(fd, data, static_cast<size_t>(dims.count()) * sizeof(float), path);
-    if (::close(fd) != 0 && s.ok()) s = ioError(path + ": close failed: " + std::strerror(errno));
-    if (s.ok() && std::rename(tmp.c_str(), path.c_str()) != 0)
-        s = ioError(path + ": cannot rename into place: " + std::strerror(errno));
-    if (!s.ok()) std::remove(tmp.c_str());
-    return s;
+    VS_ASSIGN_OR_RETURN(std::unique_ptr<AtomicFileWriter> w, AtomicFileWriter::create(path));
+    VS_RETURN_IF_ERROR(w->append(header.data(), header.size()));
+    VS_RETURN_IF_ERROR(w->append(data, static_cast<size_t>(dims.count()) * sizeof(float)));
+    return w->commit();
 }
 
 }  // namespace vs::io

@@ -261,8 +261,9 @@ Status VtiSource::init(bool base64, bool zlib, int headerBytes, Endian endian, u
                             " claims " + std::to_string(size) + " compressed bytes for " +
                             std::to_string(blockBytes(b)) + " (impossible for zlib)");
         if (size > limit)  // also keeps the prefix sum from overflowing
-            return fail(StatusCode::kCorrupt,
-                        "zlib block " + std::to_string(b) + " is larger than the file");
+            return fail(StatusCode::kCorrupt, "zlib block " + std::to_string(b) + " claims " +
+                                                  std::to_string(size) +
+                                                  " compressed bytes, past the end of the file");
         m_blockStart[b + 1] = m_blockStart[b] + size;
     }
     // The blocks follow the header: directly in raw, as a fresh base64 chunk in base64.

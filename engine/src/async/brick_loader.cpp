@@ -134,11 +134,11 @@ struct BrickLoader::Core : std::enable_shared_from_this<BrickLoader::Core> {
             it = queue.erase(it);
             requests.erase(r->key);
             cancelledCount.fetch_add(1, std::memory_order_relaxed);
-            out.add(std::move(r->waiters), cancelled_("nobody needs it any more", r->key));
+            out.add(std::move(r->waiters), cancelledStatus("nobody needs it any more", r->key));
         }
     }
 
-    static Status cancelled_(const char* why, const BrickKey& key) {
+    static Status cancelledStatus(const char* why, const BrickKey& key) {
         return vs::cancelled(toString(key) + ": " + why);
     }
 
@@ -176,7 +176,7 @@ struct BrickLoader::Core : std::enable_shared_from_this<BrickLoader::Core> {
                 // Cancelled before its read started: the store never sees it.
                 removeQueuedLocked(r);
                 cancelledCount.fetch_add(1, std::memory_order_relaxed);
-                dropped.add(std::move(r->waiters), cancelled_("nobody needs it any more", r->key));
+                dropped.add(std::move(r->waiters), cancelledStatus("nobody needs it any more", r->key));
                 continue;
             }
             if (!mayStartLocked(r->hintBytes)) return batch;
@@ -317,7 +317,7 @@ struct BrickLoader::Core : std::enable_shared_from_this<BrickLoader::Core> {
             std::lock_guard<std::mutex> lock(mutex);
             if (shutdown.load(std::memory_order_relaxed)) {
                 losers.items.emplace_back(std::move(promise),
-                                          cancelled_("the loader is shutting down", key));
+                                          cancelledStatus("the loader is shutting down", key));
             } else if (auto it = requests.find(key); it != requests.end()) {
                 auto& r = it->second;
                 coalesced.fetch_add(1, std::memory_order_relaxed);
