@@ -7,3 +7,7 @@ foreach(src IN LISTS VOLSTREAM_BENCH_SOURCES)
   target_link_libraries(${name} PRIVATE volstream_engine volstream_io benchmark::benchmark)
   volstream_target_defaults(${name})
 endforeach()
+# reader_bench writes its gzip/zlib inputs and runs plain-zlib baselines itself.
+if(TARGET reader_bench)
+  target_link_libraries(reader_bench PRIVATE ZLIB::ZLIB)
+endif()

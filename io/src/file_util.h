@@ -1,4 +1,5 @@
-// Private: a pread-based random-access file (thread-safe reads, clear errors) and file-size helpers.
+// Private: a pread-based random-access file (thread-safe reads, clear errors) and file-size
+// helpers.
 #pragma once
 
 #include <cstddef>
@@ -13,7 +14,7 @@ namespace vs::io {
 /// A read-only file read with pread at explicit offsets. Reads never move a shared file position,
 /// so one instance may be read from several threads at once. Move-only; closes on destruction.
 class RandomAccessFile {
-public:
+  public:
     /// Opens PATH for reading; NotFound if it does not exist, IoError if the OS refuses.
     static Result<RandomAccessFile> open(const std::string& path);
 
@@ -35,7 +36,7 @@ public:
     /// Reads up to `n` bytes at `offset`; fewer only at the end of the file (0 at or past it).
     Result<size_t> readSomeAt(uint64_t offset, void* out, size_t n) const;
 
-private:
+  private:
     RandomAccessFile(int fd, std::string path, uint64_t size)
         : m_fd(fd), m_path(std::move(path)), m_size(size) {}
     void close();

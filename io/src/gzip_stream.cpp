@@ -10,10 +10,14 @@ namespace {
 
 int windowBits(DeflateFormat format) {
     switch (format) {
-        case DeflateFormat::kAuto: return 15 + 32;
-        case DeflateFormat::kGzip: return 15 + 16;
-        case DeflateFormat::kZlib: return 15;
-        case DeflateFormat::kRaw: return -15;
+        case DeflateFormat::kAuto:
+            return 15 + 32;
+        case DeflateFormat::kGzip:
+            return 15 + 16;
+        case DeflateFormat::kZlib:
+            return 15;
+        case DeflateFormat::kRaw:
+            return -15;
     }
     return 15 + 32;
 }
@@ -62,9 +66,11 @@ Status GzipStream::zlibError(int rc) const {
     const std::string where = " at decompressed byte " + std::to_string(m_position);
     const std::string detail = m_zs.msg ? std::string(": ") + m_zs.msg : std::string();
     switch (rc) {
-        case Z_MEM_ERROR: return resourceExhausted(path() + ": out of memory in zlib");
+        case Z_MEM_ERROR:
+            return resourceExhausted(path() + ": out of memory in zlib");
         case Z_DATA_ERROR:
-        case Z_NEED_DICT: return corrupt(path() + ": corrupt compressed data" + where + detail);
+        case Z_NEED_DICT:
+            return corrupt(path() + ": corrupt compressed data" + where + detail);
         default:
             return ioError(path() + ": zlib error " + std::to_string(rc) + where + detail);
     }
@@ -163,8 +169,8 @@ Status GzipStream::seek(uint64_t pos) {
     return skip(pos - m_position);
 }
 
-Status inflateBuffer(const void* in, size_t inSize, void* out, size_t outSize,
-                     DeflateFormat format, const std::string& what) {
+Status inflateBuffer(const void* in, size_t inSize, void* out, size_t outSize, DeflateFormat format,
+                     const std::string& what) {
     z_stream zs{};
     if (inflateInit2(&zs, windowBits(format)) != Z_OK)
         return resourceExhausted(what + ": cannot initialise zlib");

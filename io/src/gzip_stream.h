@@ -29,7 +29,7 @@ enum class DeflateFormat : uint8_t {
 /// bytes; seeking backwards restarts from the beginning of the range (deflate has no index).
 /// Not thread-safe (one stream per thread), but streams over one shared file are independent.
 class GzipStream {
-public:
+  public:
     struct Options {
         uint64_t start = 0;  ///< byte offset in the file where the compressed data begins
         /// Compressed bytes available from `start` (clipped to the file's end).
@@ -39,7 +39,8 @@ public:
     };
 
     /// Opens PATH and prepares to decode from options.start.
-    static Result<std::unique_ptr<GzipStream>> open(const std::string& path, const Options& options);
+    static Result<std::unique_ptr<GzipStream>> open(const std::string& path,
+                                                    const Options& options);
     static Result<std::unique_ptr<GzipStream>> open(const std::string& path) {
         return open(path, Options{});
     }
@@ -69,7 +70,7 @@ public:
     /// Goes back to decompressed offset 0.
     Status restart();
 
-private:
+  private:
     GzipStream(std::shared_ptr<const RandomAccessFile> file, const Options& options);
     Status init();
     Status fillInput();
@@ -79,9 +80,9 @@ private:
 
     std::shared_ptr<const RandomAccessFile> m_file;
     Options m_options;
-    uint64_t m_end = 0;      ///< one past the last compressed byte
-    uint64_t m_inPos = 0;    ///< file offset of the next compressed byte to read
-    uint64_t m_position = 0; ///< decompressed bytes delivered so far
+    uint64_t m_end = 0;       ///< one past the last compressed byte
+    uint64_t m_inPos = 0;     ///< file offset of the next compressed byte to read
+    uint64_t m_position = 0;  ///< decompressed bytes delivered so far
     bool m_initialised = false;
     bool m_finished = false;
     z_stream m_zs{};
@@ -90,8 +91,9 @@ private:
 };
 
 /// Inflates a whole in-memory buffer into exactly `outSize` bytes (one VTI block, one tile).
-/// `what` names the data in messages ("file.vti: block 3"). Too little or too much output is Corrupt.
-Status inflateBuffer(const void* in, size_t inSize, void* out, size_t outSize,
-                     DeflateFormat format, const std::string& what);
+/// `what` names the data in messages ("file.vti: block 3"). Too little or too much output is
+/// Corrupt.
+Status inflateBuffer(const void* in, size_t inSize, void* out, size_t outSize, DeflateFormat format,
+                     const std::string& what);
 
 }  // namespace vs::io

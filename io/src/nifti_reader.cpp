@@ -22,7 +22,7 @@ constexpr size_t kHeaderBytes = 348;
 
 // Field access into the 348 header bytes, swapping when the file's byte order is not ours.
 class HeaderBytes {
-public:
+  public:
     HeaderBytes(const unsigned char* bytes, bool swap) : m_bytes(bytes), m_swap(swap) {}
 
     template <typename T>
@@ -37,37 +37,56 @@ public:
     int16_t i16(size_t offset) const { return get<int16_t>(offset); }
     float f32(size_t offset) const { return get<float>(offset); }
 
-private:
+  private:
     const unsigned char* m_bytes;
     bool m_swap;
 };
 
 std::optional<ScalarType> niftiType(int16_t datatype) {
     switch (datatype) {
-        case 2: return ScalarType::kUInt8;
-        case 4: return ScalarType::kInt16;
-        case 8: return ScalarType::kInt32;
-        case 16: return ScalarType::kFloat32;
-        case 64: return ScalarType::kFloat64;
-        case 256: return ScalarType::kInt8;
-        case 512: return ScalarType::kUInt16;
-        case 768: return ScalarType::kUInt32;
-        case 1024: return ScalarType::kInt64;
-        case 1280: return ScalarType::kUInt64;
-        default: return std::nullopt;
+        case 2:
+            return ScalarType::kUInt8;
+        case 4:
+            return ScalarType::kInt16;
+        case 8:
+            return ScalarType::kInt32;
+        case 16:
+            return ScalarType::kFloat32;
+        case 64:
+            return ScalarType::kFloat64;
+        case 256:
+            return ScalarType::kInt8;
+        case 512:
+            return ScalarType::kUInt16;
+        case 768:
+            return ScalarType::kUInt32;
+        case 1024:
+            return ScalarType::kInt64;
+        case 1280:
+            return ScalarType::kUInt64;
+        default:
+            return std::nullopt;
     }
 }
 
 std::string niftiTypeName(int16_t datatype) {
     switch (datatype) {
-        case 1: return "binary (1)";
-        case 32: return "complex64 (32)";
-        case 128: return "rgb24 (128)";
-        case 1536: return "float128 (1536)";
-        case 1792: return "complex128 (1792)";
-        case 2048: return "complex256 (2048)";
-        case 2304: return "rgba32 (2304)";
-        default: return std::to_string(datatype);
+        case 1:
+            return "binary (1)";
+        case 32:
+            return "complex64 (32)";
+        case 128:
+            return "rgb24 (128)";
+        case 1536:
+            return "float128 (1536)";
+        case 1792:
+            return "complex128 (1792)";
+        case 2048:
+            return "complex256 (2048)";
+        case 2304:
+            return "rgba32 (2304)";
+        default:
+            return std::to_string(datatype);
     }
 }
 
@@ -160,7 +179,8 @@ void setGeometry(const HeaderBytes& h, VolumeInfo& info) {
 
 }  // namespace
 
-Result<std::unique_ptr<VolumeSource>> openNifti(const std::string& path, const OpenOptions& options) {
+Result<std::unique_ptr<VolumeSource>> openNifti(const std::string& path,
+                                                const OpenOptions& options) {
     // A path to the .img of a pair: read the header from the .hdr beside it.
     std::string headerPath = path;
     if (const std::string hdr = swapPairExtension(path, false); !hdr.empty()) headerPath = hdr;
@@ -190,7 +210,8 @@ Result<std::unique_ptr<VolumeSource>> openNifti(const std::string& path, const O
     std::memcpy(&sizeofHdr, bytes, 4);
     bool swap = false;
     if (sizeofHdr != 348) {
-        const int32_t swapped = static_cast<int32_t>(__builtin_bswap32(static_cast<uint32_t>(sizeofHdr)));
+        const int32_t swapped =
+            static_cast<int32_t>(__builtin_bswap32(static_cast<uint32_t>(sizeofHdr)));
         if (swapped == 348) {
             swap = true;
         } else if (sizeofHdr == 540 || swapped == 540) {
@@ -204,8 +225,9 @@ Result<std::unique_ptr<VolumeSource>> openNifti(const std::string& path, const O
     const bool single = std::memcmp(bytes + 344, "n+1\0", 4) == 0;
     const bool pair = std::memcmp(bytes + 344, "ni1\0", 4) == 0;
     if (!single && !pair)
-        return unsupported(headerPath + ": no NIfTI-1 magic 'n+1' or 'ni1' (ANALYZE 7.5 is not "
-                                        "supported)");
+        return unsupported(headerPath +
+                           ": no NIfTI-1 magic 'n+1' or 'ni1' (ANALYZE 7.5 is not "
+                           "supported)");
 
     int16_t dim[8];
     for (int i = 0; i < 8; ++i) dim[i] = h.i16(40 + 2 * i);
@@ -265,8 +287,8 @@ Result<std::unique_ptr<VolumeSource>> openNifti(const std::string& path, const O
             return invalidArgument(headerPath + ": a NIfTI pair header ('ni1') must be named .hdr");
     }
     PayloadLayout layout;
-    layout.endian = swap ? (kHostEndian == Endian::kLittle ? Endian::kBig : Endian::kLittle)
-                         : kHostEndian;
+    layout.endian =
+        swap ? (kHostEndian == Endian::kLittle ? Endian::kBig : Endian::kLittle) : kHostEndian;
     if (dataPath != headerPath) layout.headerPath = headerPath;
     const uint64_t offset = static_cast<uint64_t>(voxOffset);
     bool dataGzip = headerGzip;
@@ -275,8 +297,10 @@ Result<std::unique_ptr<VolumeSource>> openNifti(const std::string& path, const O
         dataGzip = isGzipFile(img);
     }
     layout.gzip = dataGzip;
-    if (dataGzip) layout.files.push_back(PayloadFile{dataPath, 0, static_cast<int64_t>(offset)});
-    else layout.files.push_back(PayloadFile{dataPath, offset, 0});
+    if (dataGzip)
+        layout.files.push_back(PayloadFile{dataPath, 0, static_cast<int64_t>(offset)});
+    else
+        layout.files.push_back(PayloadFile{dataPath, offset, 0});
     layout.rowsPerFile = dims.y * dims.z * steps;
     layout.firstRow = options.timeStep * dims.y * dims.z;
     return openPayload(headerPath, std::move(info), steps, std::move(layout));

@@ -1,5 +1,6 @@
 // NRRD reader: attached (.nrrd) and detached (.nhdr) headers, single / printf-style / LIST data
-// files, raw and gzip encodings, 2D-4D (the 4th axis is time). Samples stream through PayloadSource.
+// files, raw and gzip encodings, 2D-4D (the 4th axis is time). Samples stream through
+// PayloadSource.
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -23,10 +24,11 @@ namespace {
 
 constexpr size_t kMaxLine = size_t(1) << 20;
 constexpr int kMaxDimension = 4;
+constexpr int64_t kMaxDataFiles = int64_t(1) << 20;
 
 // Reads a file line by line from an offset, remembering where the next line starts.
 class LineReader {
-public:
+  public:
     LineReader(const RandomAccessFile& file, uint64_t offset) : m_file(file), m_bufStart(offset) {}
 
     /// Next line without its "\n" / "\r\n"; false at the end of the file.
@@ -35,8 +37,9 @@ public:
         while (true) {
             if (m_pos == m_buf.size()) {
                 m_buf.resize(64 << 10);
-                VS_ASSIGN_OR_RETURN(const size_t got,
-                                    m_file.readSomeAt(m_bufStart + m_pos, m_buf.data(), m_buf.size()));
+                VS_ASSIGN_OR_RETURN(
+                    const size_t got,
+                    m_file.readSomeAt(m_bufStart + m_pos, m_buf.data(), m_buf.size()));
                 m_bufStart += m_pos;
                 m_buf.resize(got);
                 m_pos = 0;
@@ -63,7 +66,7 @@ public:
     uint64_t offset() const { return m_bufStart + m_pos; }
     int lineNumber() const { return m_lineNumber; }
 
-private:
+  private:
     const RandomAccessFile& m_file;
     uint64_t m_bufStart;
     std::string m_buf;
@@ -196,8 +199,8 @@ struct Header {
     std::vector<std::string> dataFiles;  // kSingle, kList: names as written (resolved later)
     std::string pattern;                 // kPattern: printf-style name, MIN, STEP, file count
     int64_t patternMin = 0, patternStep = 1, patternCount = 0;
-    int subdim = -1;  // kPattern, kList: axes held per file; -1 = dimension - 1
-    uint64_t headerEnd = 0;              // attached: offset of the first data byte
+    int subdim = -1;         // kPattern, kList: axes held per file; -1 = dimension - 1
+    uint64_t headerEnd = 0;  // attached: offset of the first data byte
 };
 
 Status parseField(const std::string& path, int lineNo, const std::string& key,
@@ -229,9 +232,12 @@ Status parseField(const std::string& path, int lineNo, const std::string& key,
         h.encoding = lower(value);
     } else if (key == "endian") {
         const std::string v = lower(value);
-        if (v == "little") h.endian = Endian::kLittle;
-        else if (v == "big") h.endian = Endian::kBig;
-        else return bad("bad endian '" + value + "' (little or big)");
+        if (v == "little")
+            h.endian = Endian::kLittle;
+        else if (v == "big")
+            h.endian = Endian::kBig;
+        else
+            return bad("bad endian '" + value + "' (little or big)");
     } else if (key == "spacings") {
         h.spacings.clear();
         for (const std::string& w : splitWords(value)) {
@@ -262,7 +268,8 @@ Status parseField(const std::string& path, int lineNo, const std::string& key,
         if (words.empty()) return bad("empty data file");
         auto parseSubdim = [&](const std::string& w) -> Status {
             auto v = parseInt(w);
-            if (!v || *v < 1 || *v > kMaxDimension) return bad("bad data file subdimension '" + w + "'");
+            if (!v || *v < 1 || *v > kMaxDimension)
+                return bad("bad data file subdimension '" + w + "'");
             h.subdim = static_cast<int>(*v);
             return Status::Ok();
         };
@@ -331,7 +338,8 @@ Result<Header> readHeader(const std::string& path, const RandomAccessFile& file)
                            line.substr(0, 80) + "' (expected 'field: value')");
         std::string key = lower(line.substr(0, colon));
         key.erase(std::remove(key.begin(), key.end(), ' '), key.end());
-        VS_RETURN_IF_ERROR(parseField(path, lineNo, key, trim(line.substr(colon + 2)), h, listFollows));
+        VS_RETURN_IF_ERROR(
+            parseField(path, lineNo, key, trim(line.substr(colon + 2)), h, listFollows));
     }
     if (!ended && !h.detached())
         return corrupt(path + ": header has no blank line before the data and names no data file");
@@ -348,14 +356,16 @@ Result<uint64_t> skipLines(const std::string& path, uint64_t start, int64_t line
     for (int64_t i = 0; i < lines; ++i) {
         VS_ASSIGN_OR_RETURN(const bool got, reader.next(line));
         if (!got)
-            return corrupt(path + ": line skip " + std::to_string(lines) + " runs past the end of the file");
+            return corrupt(path + ": line skip " + std::to_string(lines) +
+                           " runs past the end of the file");
     }
     return reader.offset();
 }
 
 }  // namespace
 
-Result<std::unique_ptr<VolumeSource>> openNrrd(const std::string& path, const OpenOptions& options) {
+Result<std::unique_ptr<VolumeSource>> openNrrd(const std::string& path,
+                                               const OpenOptions& options) {
     VS_ASSIGN_OR_RETURN(RandomAccessFile file, RandomAccessFile::open(path));
     VS_ASSIGN_OR_RETURN(Header h, readHeader(path, file));
 
@@ -457,6 +467,11 @@ Result<std::unique_ptr<VolumeSource>> openNrrd(const std::string& path, const Op
         int64_t filesNeeded = 1, rowsPerFile = 1;
         for (int i = subdim; i < h.dimension; ++i) filesNeeded *= h.sizes[i];
         for (int i = 1; i < subdim; ++i) rowsPerFile *= h.sizes[i];
+        // Each data file is stat'ed at open: refuse a hostile count before making its names.
+        if (filesNeeded > kMaxDataFiles)
+            return resourceExhausted(path + ": the sizes need " + std::to_string(filesNeeded) +
+                                     " data files, more than the limit of " +
+                                     std::to_string(kMaxDataFiles));
         std::vector<std::string> names;
         if (h.data == Header::Data::kPattern) {
             if (h.patternCount != filesNeeded)
@@ -476,10 +491,11 @@ Result<std::unique_ptr<VolumeSource>> openNrrd(const std::string& path, const Op
         } else {
             names = h.dataFiles;
             if (static_cast<int64_t>(names.size()) != filesNeeded)
-                return corrupt(path + ": data file " +
-                               std::string(h.data == Header::Data::kList ? "LIST names " : "names ") +
-                               std::to_string(names.size()) + " files, but the sizes need " +
-                               std::to_string(filesNeeded));
+                return corrupt(
+                    path + ": data file " +
+                    std::string(h.data == Header::Data::kList ? "LIST names " : "names ") +
+                    std::to_string(names.size()) + " files, but the sizes need " +
+                    std::to_string(filesNeeded));
         }
         for (const std::string& name : names) {
             if (name.empty()) return corrupt(path + ": empty data file name");

@@ -17,7 +17,7 @@ namespace {
 constexpr size_t kMaxOpenFiles = 8;
 
 class PayloadSource final : public VolumeSource {
-public:
+  public:
     PayloadSource(std::string path, VolumeInfo info, int64_t fileTimeSteps, PayloadLayout layout,
                   std::vector<uint64_t> dataOffsets)
         : VolumeSource(std::move(path), std::move(info), fileTimeSteps),
@@ -27,23 +27,27 @@ public:
 
     Status readSlabNative(int64_t z0, int64_t nz, void* out) override {
         VS_RETURN_IF_ERROR(checkSlab(z0, nz));
-        const int64_t y = m_info.dims.y;
-        VS_RETURN_IF_ERROR(readRows(m_layout.firstRow + z0 * y, nz * y, out));
-        swapIfNeeded(out, nz * m_info.dims.sliceCount());
-        return Status::Ok();
+        if (!m_layout.gzip) return decodeSlices(z0, nz, static_cast<unsigned char*>(out));
+        return readGzipSlab(z0, nz, static_cast<unsigned char*>(out));
     }
 
     Status readBoxNative(const Box3& box, void* out) override {
-        if (m_layout.gzip) return VolumeSource::readBoxNative(box, out);  // decodes slice by slice
-        if (!box.within(m_info.dims)) return fail(StatusCode::kOutOfRange, "box outside the volume");
+        if (!box.within(m_info.dims))
+            return fail(StatusCode::kOutOfRange, "box outside the volume");
         if (box.empty()) return Status::Ok();
-        const size_t es = scalarSize(m_info.type);
+        if (m_layout.gzip) return readGzipBox(box, static_cast<unsigned char*>(out));
         const Dims3 bs = box.size();
+        const Dims3 d = m_info.dims;
+        auto* dst = static_cast<unsigned char*>(out);
+        if (bs.x == d.x && bs.y == d.y) return readSlabNative(box.lo.z, bs.z, out);
+        const size_t es = scalarSize(m_info.type);
         const uint64_t outRowBytes = static_cast<uint64_t>(bs.x) * es;
         const uint64_t xOffset = static_cast<uint64_t>(box.lo.x) * es;
-        auto* dst = static_cast<unsigned char*>(out);
+        // Reading the bytes between the box's rows is cheaper than a syscall per row while the gap
+        // is small (page-cache copies run at GB/s, a pread costs a few microseconds).
+        const bool span = m_rowBytes - outRowBytes <= kMaxGapBytes;
         for (int64_t z = box.lo.z; z < box.hi.z; ++z) {
-            int64_t row = m_layout.firstRow + z * m_info.dims.y + box.lo.y;
+            int64_t row = m_layout.firstRow + z * d.y + box.lo.y;
             int64_t left = bs.y;
             while (left > 0) {
                 // The run of box rows that lie in one file.
@@ -52,15 +56,15 @@ public:
                 const int64_t n = std::min(left, m_layout.rowsPerFile - local);
                 VS_ASSIGN_OR_RETURN(const RandomAccessFile* f, rawFile(fi));
                 const uint64_t at = m_dataOffsets[fi] + static_cast<uint64_t>(local) * m_rowBytes;
-                if (bs.x == m_info.dims.x) {
+                if (bs.x == d.x) {
                     VS_RETURN_IF_ERROR(f->readAt(at, dst, static_cast<size_t>(n * m_rowBytes)));
                     dst += n * m_rowBytes;
-                } else if (4 * bs.x >= m_info.dims.x) {
-                    // Wide boxes: one read of the whole rows beats one syscall per row.
-                    m_scratch.resize(static_cast<size_t>(n * m_rowBytes));
-                    VS_RETURN_IF_ERROR(f->readAt(at, m_scratch.data(), m_scratch.size()));
+                } else if (span) {
+                    const size_t bytes = static_cast<size_t>((n - 1) * m_rowBytes + outRowBytes);
+                    m_scratch.resize(bytes);
+                    VS_RETURN_IF_ERROR(f->readAt(at + xOffset, m_scratch.data(), bytes));
                     for (int64_t r = 0; r < n; ++r, dst += outRowBytes)
-                        std::memcpy(dst, m_scratch.data() + r * m_rowBytes + xOffset, outRowBytes);
+                        std::memcpy(dst, m_scratch.data() + r * m_rowBytes, outRowBytes);
                 } else {
                     for (int64_t r = 0; r < n; ++r, dst += outRowBytes)
                         VS_RETURN_IF_ERROR(
@@ -74,9 +78,79 @@ public:
         return Status::Ok();
     }
 
-private:
+  private:
+    static constexpr uint64_t kMaxGapBytes = 16 << 10;
+    /// Decoded slices a gzip source keeps, so that overlapping slabs (halos) and bricks that share
+    /// a z-range do not restart the stream.
+    static constexpr uint64_t kCacheBytes = uint64_t(64) << 20;
+    static constexpr int64_t kTailSlices = 8;
+
+    uint64_t sliceBytes() const { return m_rowBytes * static_cast<uint64_t>(m_info.dims.y); }
+    int64_t cacheCapacity() const {
+        return std::max<int64_t>(1, static_cast<int64_t>(kCacheBytes / sliceBytes()));
+    }
+
     void swapIfNeeded(void* data, int64_t count) const {
         if (m_layout.endian != kHostEndian) byteSwap(data, scalarSize(m_info.type), count);
+    }
+
+    // Slices [z0, z0 + nz) from the files, in host byte order.
+    Status decodeSlices(int64_t z0, int64_t nz, unsigned char* out) {
+        const int64_t y = m_info.dims.y;
+        VS_RETURN_IF_ERROR(readRows(m_layout.firstRow + z0 * y, nz * y, out));
+        swapIfNeeded(out, nz * m_info.dims.sliceCount());
+        return Status::Ok();
+    }
+
+    // Slices at the front of [z0, z0 + nz) come from the cache; the rest are decoded straight
+    // into `out`, and the last few are kept for the next, possibly overlapping, read.
+    Status readGzipSlab(int64_t z0, int64_t nz, unsigned char* out) {
+        const uint64_t sb = sliceBytes();
+        int64_t z = z0;
+        if (z >= m_cacheZ0 && z < m_cacheZ0 + m_cacheNz) {
+            const int64_t n = std::min(m_cacheZ0 + m_cacheNz, z0 + nz) - z;
+            std::memcpy(out, m_cache.data() + (z - m_cacheZ0) * sb, n * sb);
+            z += n;
+        }
+        if (z == z0 + nz) return Status::Ok();
+        VS_RETURN_IF_ERROR(decodeSlices(z, z0 + nz - z, out + (z - z0) * sb));
+        const int64_t keep = std::min({kTailSlices, cacheCapacity(), z0 + nz - z});
+        m_cache.resize(keep * sb);
+        std::memcpy(m_cache.data(), out + (z0 + nz - keep - z0) * sb, keep * sb);
+        m_cacheZ0 = z0 + nz - keep;
+        m_cacheNz = keep;
+        return Status::Ok();
+    }
+
+    // Bricks are read x and y first within one z-range: decode the range once into the cache
+    // (reusing the slices it already holds) and cut every box of that range from it.
+    Status readGzipBox(const Box3& box, unsigned char* out) {
+        const Dims3 bs = box.size();
+        if (bs.z > cacheCapacity()) return VolumeSource::readBoxNative(box, out);
+        const uint64_t sb = sliceBytes();
+        const int64_t cacheEnd = m_cacheZ0 + m_cacheNz;
+        if (box.lo.z < m_cacheZ0 || box.hi.z > cacheEnd) {
+            int64_t reuse = 0;
+            if (box.lo.z >= m_cacheZ0 && box.lo.z < cacheEnd) {
+                reuse = cacheEnd - box.lo.z;
+                std::memmove(m_cache.data(), m_cache.data() + (box.lo.z - m_cacheZ0) * sb,
+                             reuse * sb);
+            }
+            m_cache.resize(bs.z * sb);
+            m_cacheZ0 = box.lo.z;
+            m_cacheNz = 0;  // invalid until the decode succeeds
+            VS_RETURN_IF_ERROR(
+                decodeSlices(box.lo.z + reuse, bs.z - reuse, m_cache.data() + reuse * sb));
+            m_cacheNz = bs.z;
+        }
+        const size_t es = scalarSize(m_info.type);
+        const size_t rowOut = static_cast<size_t>(bs.x) * es;
+        for (int64_t z = box.lo.z; z < box.hi.z; ++z)
+            for (int64_t y = box.lo.y; y < box.hi.y; ++y, out += rowOut)
+                std::memcpy(out,
+                            m_cache.data() + (z - m_cacheZ0) * sb + y * m_rowBytes + box.lo.x * es,
+                            rowOut);
+        return Status::Ok();
     }
 
     // Reads global rows [row, row + count) into out, one read per file touched.
@@ -91,7 +165,8 @@ private:
             if (m_layout.gzip) {
                 VS_ASSIGN_OR_RETURN(GzipStream * gz, gzipFile(fi));
                 const uint64_t pos = static_cast<uint64_t>(m_layout.files[fi].byteSkip) + skip;
-                VS_RETURN_IF_ERROR(gz->seek(pos));
+                if (Status st = gz->seek(pos); !st.ok())
+                    return gz->atEnd() ? gzipShort(fi, gz->position()) : st;
                 VS_ASSIGN_OR_RETURN(const size_t got, gz->readSome(dst, bytes));
                 if (got != bytes) return gzipShort(fi, pos + got);
             } else {
@@ -107,8 +182,8 @@ private:
 
     Status gzipShort(size_t fi, uint64_t decoded) const {
         const PayloadFile& pf = m_layout.files[fi];
-        const uint64_t need =
-            static_cast<uint64_t>(pf.byteSkip) + static_cast<uint64_t>(m_layout.rowsPerFile) * m_rowBytes;
+        const uint64_t need = static_cast<uint64_t>(pf.byteSkip) +
+                              static_cast<uint64_t>(m_layout.rowsPerFile) * m_rowBytes;
         std::string msg = pf.path + ": compressed data decodes to only " + std::to_string(decoded) +
                           " bytes, but ";
         msg += m_layout.headerPath.empty() ? std::string("the header") : m_layout.headerPath;
@@ -148,6 +223,9 @@ private:
     std::unique_ptr<GzipStream> m_gzip;
     size_t m_gzipIndex = 0;
     std::vector<unsigned char> m_scratch;
+    std::vector<unsigned char> m_cache;  ///< gzip: decoded slices [m_cacheZ0, +m_cacheNz)
+    int64_t m_cacheZ0 = 0;
+    int64_t m_cacheNz = 0;
 };
 
 }  // namespace
@@ -169,8 +247,8 @@ Result<std::unique_ptr<VolumeSource>> openPayload(const std::string& path, Volum
         static_cast<uint64_t>(layout.firstRow) + static_cast<uint64_t>(rowsNeeded) > totalRows)
         return internalError(path + ": payload layout does not cover the volume");
 
-    const std::string what = layout.headerPath.empty() ? std::string("the header")
-                                                       : "header " + layout.headerPath;
+    const std::string what =
+        layout.headerPath.empty() ? std::string("the header") : "header " + layout.headerPath;
     std::vector<uint64_t> offsets(layout.files.size(), 0);
     std::vector<uint64_t> compressed(layout.files.size(), 0);
     for (size_t i = 0; i < layout.files.size(); ++i) {

@@ -28,8 +28,8 @@ bool endsWith(const std::string& s, const std::string& suffix) {
 // Volume files a directory or glob may hold; data files of detached headers (quarter.1) and
 // ANALYZE .img halves are left out, so they do not become steps of their own.
 bool isVolumeName(const std::string& lower) {
-    static const char* kExtensions[] = {".nrrd", ".nhdr", ".nii", ".nii.gz", ".vti", ".hdr",
-                                        ".hdr.gz"};
+    static const char* kExtensions[] = {".nrrd", ".nhdr", ".nii",   ".nii.gz",
+                                        ".vti",  ".hdr",  ".hdr.gz"};
     for (const char* e : kExtensions)
         if (endsWith(lower, e)) return true;
     return false;
@@ -72,8 +72,9 @@ Result<std::vector<std::string>> listDirectory(const std::string& dir) {
     }
     if (ec) return ioError(dir + ": cannot list directory: " + ec.message());
     if (out.empty())
-        return notFound(dir + ": directory holds no volume files (.nrrd, .nhdr, .nii, .nii.gz, "
-                              ".vti, .hdr)");
+        return notFound(dir +
+                        ": directory holds no volume files (.nrrd, .nhdr, .nii, .nii.gz, "
+                        ".vti, .hdr)");
     sortNatural(out);
     return out;
 }
@@ -200,8 +201,10 @@ Result<Series> Series::open(const std::string& spec, const OpenOptions& options)
         if (!options.raw) {
             VS_ASSIGN_OR_RETURN(list, tryListFile(spec));
         }
-        if (list) files = std::move(*list);
-        else files = {spec};
+        if (list)
+            files = std::move(*list);
+        else
+            files = {spec};
     } else if (hasWildcard(fs::path(spec).filename().string()) || hasWildcard(spec)) {
         VS_ASSIGN_OR_RETURN(files, expandGlob(spec));
     } else {
@@ -215,8 +218,7 @@ Result<Series> Series::open(const std::string& spec, const OpenOptions& options)
     for (const std::string& path : files) {
         const size_t t = series.m_steps.size();
         std::error_code existsEc;
-        if (!fs::exists(path, existsEc))
-            return notFound(stepName(t, path) + ": no such file");
+        if (!fs::exists(path, existsEc)) return notFound(stepName(t, path) + ": no such file");
         Result<std::unique_ptr<VolumeSource>> src = openVolume(path, series.m_options);
         if (!src.ok()) return src.status().withContext(stepName(t, path));
         const VolumeInfo& info = (*src)->info();

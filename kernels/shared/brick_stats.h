@@ -31,39 +31,39 @@ typedef struct VsBrickStatsParams {
     vs_u32 bricksY;   /* ceil(dimY / B) */
     vs_u32 bins;      /* histogram bins per brick */
     vs_u32 reserved0;
-    vs_f32 lo;        /* histogram range [lo, hi], both ends included */
+    vs_f32 lo; /* histogram range [lo, hi], both ends included */
     vs_f32 hi;
-    vs_f32 scale;     /* bins / (hi - lo): only a first guess of the bin, see the kernel */
+    vs_f32 scale; /* bins / (hi - lo): only a first guess of the bin, see the kernel */
     vs_u32 reserved1;
 } VsBrickStatsParams;
 
 /* What one brick yields besides its histogram (histograms live in a flat uint buffer at
  * brick * bins). With no finite sample, min = +INF and max = -INF. */
 typedef struct VsBrickStatsRecord {
-    vs_f32 min;         /* over finite samples */
+    vs_f32 min; /* over finite samples */
     vs_f32 max;
-    vs_u32 nonFinite;   /* NaN and +-Inf samples */
-    vs_u32 outside;     /* finite samples outside [lo, hi]: in no bin */
+    vs_u32 nonFinite; /* NaN and +-Inf samples */
+    vs_u32 outside;   /* finite samples outside [lo, hi]: in no bin */
 } VsBrickStatsRecord;
 
 /* Field lists for the layout checks on both sides: X(struct, field). */
-#define VS_BRICK_STATS_PARAMS_FIELDS(X)                                                          \
-    X(VsBrickStatsParams, dimX)                                                                  \
-    X(VsBrickStatsParams, dimY)                                                                  \
-    X(VsBrickStatsParams, slabZ)                                                                 \
-    X(VsBrickStatsParams, brickSize)                                                             \
-    X(VsBrickStatsParams, bricksX)                                                               \
-    X(VsBrickStatsParams, bricksY)                                                               \
-    X(VsBrickStatsParams, bins)                                                                  \
-    X(VsBrickStatsParams, reserved0)                                                             \
-    X(VsBrickStatsParams, lo)                                                                    \
-    X(VsBrickStatsParams, hi)                                                                    \
-    X(VsBrickStatsParams, scale)                                                                 \
+#define VS_BRICK_STATS_PARAMS_FIELDS(X) \
+    X(VsBrickStatsParams, dimX)         \
+    X(VsBrickStatsParams, dimY)         \
+    X(VsBrickStatsParams, slabZ)        \
+    X(VsBrickStatsParams, brickSize)    \
+    X(VsBrickStatsParams, bricksX)      \
+    X(VsBrickStatsParams, bricksY)      \
+    X(VsBrickStatsParams, bins)         \
+    X(VsBrickStatsParams, reserved0)    \
+    X(VsBrickStatsParams, lo)           \
+    X(VsBrickStatsParams, hi)           \
+    X(VsBrickStatsParams, scale)        \
     X(VsBrickStatsParams, reserved1)
-#define VS_BRICK_STATS_RECORD_FIELDS(X)                                                          \
-    X(VsBrickStatsRecord, min)                                                                   \
-    X(VsBrickStatsRecord, max)                                                                   \
-    X(VsBrickStatsRecord, nonFinite)                                                             \
+#define VS_BRICK_STATS_RECORD_FIELDS(X) \
+    X(VsBrickStatsRecord, min)          \
+    X(VsBrickStatsRecord, max)          \
+    X(VsBrickStatsRecord, nonFinite)    \
     X(VsBrickStatsRecord, outside)
 
 #define VS_BRICK_STATS_PARAMS_SIZE 48

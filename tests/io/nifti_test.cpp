@@ -131,7 +131,8 @@ TEST(NiftiReader, FourDimensionalNiiAndGz) {
             EXPECT_EQ((*src)->fileTimeSteps(), steps);
             RefVolume step{{9, 8, z}, all.type, {}};
             const size_t bytes = all.native.size() / steps;
-            step.native.assign(all.native.begin() + t * bytes, all.native.begin() + (t + 1) * bytes);
+            step.native.assign(all.native.begin() + t * bytes,
+                               all.native.begin() + (t + 1) * bytes);
             test::expectSourceMatches(**src, step, 212);
         }
         EXPECT_EQ(open(dir.file(name), steps).status().code(), StatusCode::kOutOfRange);
@@ -253,7 +254,8 @@ TEST(NiftiReader, TruncatedData) {
     auto src = open(dir.file("t.nii"));
     ASSERT_FALSE(src.ok());
     EXPECT_EQ(src.status().code(), StatusCode::kCorrupt);
-    EXPECT_TRUE(contains(src.status().message(), std::to_string(352 + 4000))) << src.status().message();
+    EXPECT_TRUE(contains(src.status().message(), std::to_string(352 + 4000)))
+        << src.status().message();
     EXPECT_TRUE(contains(src.status().message(), std::to_string(file.size())));
     // .nii.gz: found while decoding; the step that exists still reads.
     test::writeFile(dir.file("t.nii.gz"), test::gzipBytes(file));

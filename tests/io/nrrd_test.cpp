@@ -67,10 +67,11 @@ TEST(NrrdReader, AttachedEveryTypeBothEndiansRawAndGzip) {
                              (endian == Endian::kBig ? " big" : " little"));
                 const RefVolume ref = test::randomVolume({11, 6, 8}, type, seed++);
                 const bool gz = std::string(encoding) == "gzip";
-                const std::string payload = gz ? test::gzipBytes(ref.bytes(endian)) : ref.bytes(endian);
+                const std::string payload =
+                    gz ? test::gzipBytes(ref.bytes(endian)) : ref.bytes(endian);
                 const std::string path = dir.file("v" + std::to_string(seed) + ".nrrd");
-                test::writeFile(path, header(type, sizesOf(ref.dims), 3, endian, encoding) + "\n" +
-                                          payload);
+                test::writeFile(
+                    path, header(type, sizesOf(ref.dims), 3, endian, encoding) + "\n" + payload);
                 auto src = open(path);
                 ASSERT_TRUE(src.ok()) << src.status().toString();
                 EXPECT_EQ((*src)->info().format, "nrrd");
@@ -92,6 +93,40 @@ TEST(NrrdReader, GzipSlabsInAnyOrderOnALargerVolume) {
     auto src = open(path);
     ASSERT_TRUE(src.ok()) << src.status().toString();
     test::expectSourceMatches(**src, ref, 6);
+}
+
+TEST(NrrdReader, GzipBricksWithOverlapAndHaloSlabs) {
+    // The access patterns of the brick builders: bricks with one voxel of overlap in x, y, z
+    // order, and z-slabs that overlap by a halo. Both go through the decoded-slice cache.
+    test::TempDir dir;
+    const RefVolume ref = test::randomVolume({40, 36, 50}, ScalarType::kInt32, 7);
+    const std::string path = dir.file("bricks.nrrd");
+    test::writeFile(path, header(ref.type, sizesOf(ref.dims), 3, Endian::kBig, "gzip") + "\n" +
+                              test::gzipBytes(ref.bytes(Endian::kBig)));
+    auto src = open(path);
+    ASSERT_TRUE(src.ok()) << src.status().toString();
+    const int64_t b = 16;
+    for (int64_t z = 0; z < ref.dims.z; z += b)
+        for (int64_t y = 0; y < ref.dims.y; y += b)
+            for (int64_t x = 0; x < ref.dims.x; x += b) {
+                const Box3 box{{x, y, z},
+                               {std::min(x + b + 1, ref.dims.x), std::min(y + b + 1, ref.dims.y),
+                                std::min(z + b + 1, ref.dims.z)}};
+                std::vector<unsigned char> got(static_cast<size_t>(box.count()) * 4);
+                ASSERT_TRUE((*src)->readBoxNative(box, got.data()).ok());
+                ASSERT_TRUE(got == ref.box(box)) << toString(box.lo);
+            }
+    const size_t slice = static_cast<size_t>(ref.dims.sliceCount()) * 4;
+    for (int64_t halo : {1, 3, 12}) {
+        for (int64_t z = 0; z < ref.dims.z; z += 10) {
+            const int64_t z0 = std::max<int64_t>(0, z - halo);
+            const int64_t z1 = std::min(ref.dims.z, z + 10 + halo);
+            std::vector<unsigned char> got((z1 - z0) * slice);
+            ASSERT_TRUE((*src)->readSlabNative(z0, z1 - z0, got.data()).ok());
+            ASSERT_TRUE(std::equal(got.begin(), got.end(), ref.native.begin() + z0 * slice))
+                << "halo " << halo << " z " << z0;
+        }
+    }
 }
 
 TEST(NrrdReader, DetachedSingleFileRelativeAndAbsolute) {
@@ -197,9 +232,9 @@ TEST(NrrdReader, FourDimensionalTimeSteps) {
     const std::string kinds = "kinds: domain domain domain time\n";
     test::writeFile(dir.file("raw4.nrrd"), header(all.type, sizes, 4, Endian::kBig, "raw", kinds) +
                                                "\n" + all.bytes(Endian::kBig));
-    test::writeFile(dir.file("gz4.nrrd"), header(all.type, sizes, 4, Endian::kLittle, "gzip",
-                                                 kinds) +
-                                              "\n" + test::gzipBytes(all.bytes(Endian::kLittle)));
+    test::writeFile(dir.file("gz4.nrrd"),
+                    header(all.type, sizes, 4, Endian::kLittle, "gzip", kinds) + "\n" +
+                        test::gzipBytes(all.bytes(Endian::kLittle)));
     // Detached, one file per time step (LIST with subdim 3).
     const size_t stepBytes = all.native.size() / steps;
     std::string list;
@@ -225,9 +260,9 @@ TEST(NrrdReader, FourDimensionalTimeSteps) {
 TEST(NrrdReader, TwoDimensionalIsOneSlice) {
     test::TempDir dir;
     const RefVolume ref = test::randomVolume({17, 5, 1}, ScalarType::kInt8, 51);
-    test::writeFile(dir.file("img.nrrd"), header(ref.type, "17 5", 2, Endian::kLittle, "raw",
-                                                 "spacings: 0.5 2\n") +
-                                              "\n" + ref.bytes(Endian::kLittle));
+    test::writeFile(dir.file("img.nrrd"),
+                    header(ref.type, "17 5", 2, Endian::kLittle, "raw", "spacings: 0.5 2\n") +
+                        "\n" + ref.bytes(Endian::kLittle));
     auto src = open(dir.file("img.nrrd"));
     ASSERT_TRUE(src.ok()) << src.status().toString();
     EXPECT_EQ((*src)->info().dims, (Dims3{17, 5, 1}));
@@ -242,19 +277,18 @@ TEST(NrrdReader, ByteSkipAndLineSkip) {
     const std::string le = ref.bytes(Endian::kLittle);
     const std::string junk = "0123456789abcdefXYZ";
     // Attached raw: two lines of text, then 19 bytes, then samples.
-    test::writeFile(dir.file("a.nrrd"),
-                    header(ref.type, sizesOf(ref.dims), 3, Endian::kLittle, "raw",
-                           "line skip: 2\nbyte skip: 19\n") +
-                        "\nfirst line\nsecond line\n" + junk + le);
+    test::writeFile(dir.file("a.nrrd"), header(ref.type, sizesOf(ref.dims), 3, Endian::kLittle,
+                                               "raw", "line skip: 2\nbyte skip: 19\n") +
+                                            "\nfirst line\nsecond line\n" + junk + le);
     // Detached raw with byte skip -1: the samples are the end of the file.
     test::writeFile(dir.file("tail.raw"), std::string(123, '\x7f') + le);
     test::writeFile(dir.file("tail.nhdr"), header(ref.type, sizesOf(ref.dims), 3, Endian::kLittle,
                                                   "raw", "byte skip: -1\ndata file: tail.raw\n"));
     // Gzip: line skip counts lines of the file, byte skip counts decompressed bytes.
     test::writeFile(dir.file("g.raw.gz"), "skip me\n" + test::gzipBytes(junk + le));
-    test::writeFile(dir.file("g.nhdr"), header(ref.type, sizesOf(ref.dims), 3, Endian::kLittle,
-                                               "gzip",
-                                               "line skip: 1\nbyte skip: 19\ndata file: g.raw.gz\n"));
+    test::writeFile(dir.file("g.nhdr"),
+                    header(ref.type, sizesOf(ref.dims), 3, Endian::kLittle, "gzip",
+                           "line skip: 1\nbyte skip: 19\ndata file: g.raw.gz\n"));
     for (const char* name : {"a.nrrd", "tail.nhdr", "g.nhdr"}) {
         SCOPED_TRACE(name);
         auto src = open(dir.file(name));
@@ -323,7 +357,7 @@ TEST(NrrdReader, TruncatedRawDataNamesFileAndSizes) {
     auto src = open(path);
     ASSERT_FALSE(src.ok());
     EXPECT_EQ(src.status().code(), StatusCode::kCorrupt);
-    const std::string& m = src.status().message();
+    const std::string m = src.status().message();
     EXPECT_TRUE(contains(m, path)) << m;
     EXPECT_TRUE(contains(m, std::to_string(hdr.size() + 2000))) << m;  // bytes needed
     EXPECT_TRUE(contains(m, std::to_string(hdr.size() + 1500))) << m;  // bytes present
@@ -343,8 +377,8 @@ TEST(NrrdReader, HeaderLyingAboutSizeOfGzipData) {
     const Status s = (*src)->readSlabNative(15, 5, buf.data());
     ASSERT_FALSE(s.ok());
     EXPECT_EQ(s.code(), StatusCode::kCorrupt);
-    EXPECT_TRUE(contains(s.message(), "1000")) << s.message();   // what is there
-    EXPECT_TRUE(contains(s.message(), "2000")) << s.message();   // what the header needs
+    EXPECT_TRUE(contains(s.message(), "1000")) << s.message();  // what is there
+    EXPECT_TRUE(contains(s.message(), "2000")) << s.message();  // what the header needs
     // Truncated compressed bytes (cut mid-stream) fail the same way, never as garbage.
     const std::string gz = test::gzipBytes(ref.bytes(Endian::kLittle));
     test::writeFile(path, header(ref.type, "10 10 10", 3, Endian::kLittle, "gzip") + "\n" +
@@ -383,8 +417,10 @@ TEST(NrrdReader, GarbageHeaders) {
         {"noendian", "NRRD0004\ntype: short\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\nab"},
         {"noblank", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n"},
         {"bzip2", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: bzip2\n\nx"},
-        {"vector", "NRRD0004\ntype: uchar\ndimension: 4\nsizes: 3 2 2 2\nkinds: RGB-color "
-                   "domain domain domain\nencoding: raw\n\n" + std::string(24, 'x')},
+        {"vector",
+         "NRRD0004\ntype: uchar\ndimension: 4\nsizes: 3 2 2 2\nkinds: RGB-color "
+         "domain domain domain\nencoding: raw\n\n" +
+             std::string(24, 'x')},
         {"empty", ""},
     };
     for (const auto& [name, bytes] : cases) {
@@ -392,27 +428,38 @@ TEST(NrrdReader, GarbageHeaders) {
         test::writeFile(path, bytes);
         auto src = open(path);
         EXPECT_FALSE(src.ok()) << name;
-        if (!src.ok()) EXPECT_TRUE(contains(src.status().message(), path)) << src.status().message();
+        if (!src.ok()) {
+            EXPECT_TRUE(contains(src.status().message(), path)) << src.status().message();
+        }
     }
 }
 
 TEST(NrrdReader, HostileSizesRefusedBeforeAllocating) {
     test::TempDir dir;
     const std::string path = dir.file("huge.nrrd");
-    test::writeFile(path, "NRRD0004\ntype: float\ndimension: 3\nsizes: 1099511627776 "
-                          "1099511627776 1099511627776\nendian: little\nencoding: raw\n\nxxxx");
+    test::writeFile(path,
+                    "NRRD0004\ntype: float\ndimension: 3\nsizes: 1099511627776 "
+                    "1099511627776 1099511627776\nendian: little\nencoding: raw\n\nxxxx");
     auto src = open(path);
     ASSERT_FALSE(src.ok());
     EXPECT_EQ(src.status().code(), StatusCode::kResourceExhausted);
     // Steps that overflow 64-bit offsets with a modest volume.
-    test::writeFile(path, "NRRD0004\ntype: double\ndimension: 4\nsizes: 1024 1024 1024 "
-                          "1099511627776\nendian: little\nencoding: gzip\n\nxxxx");
+    test::writeFile(path,
+                    "NRRD0004\ntype: double\ndimension: 4\nsizes: 1024 1024 1024 "
+                    "1099511627776\nendian: little\nencoding: gzip\n\nxxxx");
+    src = open(path);
+    ASSERT_FALSE(src.ok());
+    EXPECT_EQ(src.status().code(), StatusCode::kResourceExhausted);
+    // A pattern asking for billions of data files is refused before their names are made.
+    test::writeFile(path, "NRRD0004\ntype: uchar\ndimension: 4\nsizes: 1 1 1 2000000000\n"
+                          "encoding: raw\ndata file: f%d 1 2000000000 1 3\n");
     src = open(path);
     ASSERT_FALSE(src.ok());
     EXPECT_EQ(src.status().code(), StatusCode::kResourceExhausted);
     // Sizes that fit the limit but not the file: the raw check catches them before reading.
-    test::writeFile(path, "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4096 4096 4096\n"
-                          "encoding: raw\n\nxxxx");
+    test::writeFile(path,
+                    "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4096 4096 4096\n"
+                    "encoding: raw\n\nxxxx");
     EXPECT_EQ(open(path).status().code(), StatusCode::kCorrupt);
 }
 

@@ -19,8 +19,8 @@ namespace vs::test {
 
 inline const std::vector<ScalarType>& allScalarTypes() {
     static const std::vector<ScalarType> kTypes = {
-        ScalarType::kUInt8,  ScalarType::kInt8,  ScalarType::kUInt16,  ScalarType::kInt16,
-        ScalarType::kUInt32, ScalarType::kInt32, ScalarType::kUInt64,  ScalarType::kInt64,
+        ScalarType::kUInt8,   ScalarType::kInt8,   ScalarType::kUInt16, ScalarType::kInt16,
+        ScalarType::kUInt32,  ScalarType::kInt32,  ScalarType::kUInt64, ScalarType::kInt64,
         ScalarType::kFloat32, ScalarType::kFloat64};
     return kTypes;
 }

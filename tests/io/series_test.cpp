@@ -1,10 +1,11 @@
 // Tests of Series: 4D files, directories, globs, list files, single files, natural order, and
 // steps that do not match.
+#include "volstream/io/series.h"
+
 #include <gtest/gtest.h>
 
 #include "io/reader_test_util.h"
 #include "support/test_support.h"
-#include "volstream/io/series.h"
 
 namespace vs::io {
 namespace {
@@ -50,7 +51,7 @@ TEST(NaturalLess, OrdersDigitRunsByValue) {
 }
 
 class SeriesTest : public ::testing::Test {
-protected:
+  protected:
     void SetUp() override {
         // Written out of order on purpose; natural order is 1, 2, 10, 11.
         for (int i : {10, 2, 11, 1}) {
@@ -116,8 +117,8 @@ TEST_F(SeriesTest, StepWithOtherDimsOrTypeNamesTheStep) {
     writeNrrd(dir.file("vol_20.nrrd"), odd);
     auto s = Series::open(dir.path().string());
     ASSERT_FALSE(s.ok());
-    const std::string expect = "step 4 (" + dir.file("vol_20.nrrd") +
-                               "): dims 5x4x2 differ from step 0 (5x4x3)";
+    const std::string expect =
+        "step 4 (" + dir.file("vol_20.nrrd") + "): dims 5x4x2 differ from step 0 (5x4x3)";
     EXPECT_EQ(s.status().message(), expect);
 
     const RefVolume other = test::randomVolume({5, 4, 3}, ScalarType::kFloat32, 351);
@@ -140,9 +141,10 @@ TEST_F(SeriesTest, SingleFileIsOneStep) {
 TEST(Series, FourDimensionalFileStepsAreItsTimeAxis) {
     test::TempDir dir;
     const RefVolume all = test::randomVolume({6, 5, 4 * 3}, ScalarType::kUInt16, 360);
-    test::writeFile(dir.file("t.nrrd"), "NRRD0005\ntype: uint16\ndimension: 4\nsizes: 6 5 4 3\n"
-                                        "endian: big\nencoding: gzip\n\n" +
-                                            test::gzipBytes(all.bytes(Endian::kBig)));
+    test::writeFile(dir.file("t.nrrd"),
+                    "NRRD0005\ntype: uint16\ndimension: 4\nsizes: 6 5 4 3\n"
+                    "endian: big\nencoding: gzip\n\n" +
+                        test::gzipBytes(all.bytes(Endian::kBig)));
     auto s = Series::open(dir.file("t.nrrd"));
     ASSERT_TRUE(s.ok()) << s.status().toString();
     std::vector<RefVolume> steps;

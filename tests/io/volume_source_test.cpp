@@ -1,5 +1,7 @@
 // Tests of VolumeSource's shared parts: sample conversion, byte swapping, checkDims, the
 // slice-wise box fallback and openVolume's dispatch.
+#include "volstream/io/volume_source.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,7 +9,6 @@
 
 #include "io/reader_test_util.h"
 #include "support/test_support.h"
-#include "volstream/io/volume_source.h"
 
 namespace vs::io {
 Status checkDims(const std::string& path, const Dims3& dims, const OpenOptions& options);
@@ -18,7 +19,7 @@ using test::RefVolume;
 
 // A source that only knows readSlabNative, so every box goes through the default fallback.
 class MemorySource : public VolumeSource {
-public:
+  public:
     MemorySource(RefVolume ref, double scale, double offset)
         : VolumeSource("memory", makeInfo(ref, scale, offset)), m_ref(std::move(ref)) {}
 
@@ -31,7 +32,7 @@ public:
     }
     int slabReads = 0;
 
-private:
+  private:
     static VolumeInfo makeInfo(const RefVolume& ref, double scale, double offset) {
         VolumeInfo info;
         info.dims = ref.dims;
@@ -57,8 +58,12 @@ TEST(ConvertSamples, EveryTypeWithAndWithoutScaling) {
                 double raw = 0;
                 const unsigned char* p = ref.native.data() + i * scalarSize(type);
                 switch (type) {
-                    case ScalarType::kUInt8: raw = *p; break;
-                    case ScalarType::kInt8: raw = static_cast<int8_t>(*p); break;
+                    case ScalarType::kUInt8:
+                        raw = *p;
+                        break;
+                    case ScalarType::kInt8:
+                        raw = static_cast<int8_t>(*p);
+                        break;
 #define VS_CASE(T, C)                 \
     case ScalarType::T: {             \
         C v;                          \

@@ -61,8 +61,8 @@ struct FinishOnExit {
 
 /// Hands the device pass slab `slab` = [z0, z0 + nz) as host floats. `parityUpload` is the
 /// upload event of the slab two before (the same host staging buffer), for streaming readers.
-using SlabProvider =
-    std::function<Result<const float*>(int64_t slab, int64_t z0, int64_t nz, ClEvent& parityUpload)>;
+using SlabProvider = std::function<Result<const float*>(int64_t slab, int64_t z0, int64_t nz,
+                                                        ClEvent& parityUpload)>;
 
 struct SlabPlan {
     int64_t layers = 1;      // brick layers per slab
@@ -123,7 +123,8 @@ Result<BrickStatsSet> runDevice(ClContext& ctx, const Dims3& dims, const BrickSt
     if (edges.size() * sizeof(float) > ctx.info().constantMemBytes)
         return resourceExhausted("brick stats: " + std::to_string(bins) +
                                  " bin edges exceed the device's constant memory");
-    VS_ASSIGN_OR_RETURN(ClBuffer edgeBuf, ClBuffer::fromVector(ctx, edges, BufferAccess::kReadOnly));
+    VS_ASSIGN_OR_RETURN(ClBuffer edgeBuf,
+                        ClBuffer::fromVector(ctx, edges, BufferAccess::kReadOnly));
     VS_ASSIGN_OR_RETURN(ClBuffer slabBuf,
                         ClBuffer::create(ctx, static_cast<size_t>(plan.slabVoxels) * sizeof(float),
                                          BufferAccess::kReadOnly));
@@ -131,11 +132,11 @@ Result<BrickStatsSet> runDevice(ClContext& ctx, const Dims3& dims, const BrickSt
         ClBuffer recBuf,
         ClBuffer::create(ctx, static_cast<size_t>(maxSlabBricks) * sizeof(VsBrickStatsRecord),
                          BufferAccess::kWriteOnly));
-    VS_ASSIGN_OR_RETURN(ClBuffer histBuf,
-                        ClBuffer::create(ctx,
-                                         static_cast<size_t>(maxSlabBricks) *
-                                             static_cast<size_t>(bins) * sizeof(uint32_t),
-                                         BufferAccess::kWriteOnly));
+    VS_ASSIGN_OR_RETURN(
+        ClBuffer histBuf,
+        ClBuffer::create(
+            ctx, static_cast<size_t>(maxSlabBricks) * static_cast<size_t>(bins) * sizeof(uint32_t),
+            BufferAccess::kWriteOnly));
     std::vector<VsBrickStatsRecord> records(set.bricks.size());
 
     VsBrickStatsParams kp{};
@@ -160,16 +161,17 @@ Result<BrickStatsSet> runDevice(ClContext& ctx, const Dims3& dims, const BrickSt
         const size_t firstBrick = static_cast<size_t>(layer * bricksPerLayer);
 
         VS_ASSIGN_OR_RETURN(const float* src, provide(slab, z0, nz, uploads[slab % 2]));
-        VS_RETURN_IF_ERROR(slabBuf.uploadAsync(
-            src, static_cast<size_t>(nz * dims.sliceCount()) * sizeof(float), 0,
-            &uploads[slab % 2]));
+        VS_RETURN_IF_ERROR(
+            slabBuf.uploadAsync(src, static_cast<size_t>(nz * dims.sliceCount()) * sizeof(float), 0,
+                                &uploads[slab % 2]));
         kp.slabZ = static_cast<vs_u32>(nz);
         VS_RETURN_IF_ERROR(launch(ctx, *kernel, NDRange(static_cast<size_t>(nBricks) * L),
                                   NDRange(L), slabBuf, kp, edgeBuf, recBuf, histBuf,
                                   LocalMemory{size_t(bins) * 4}, LocalMemory{L * 4},
                                   LocalMemory{L * 4}, LocalMemory{L * 8}));
-        VS_RETURN_IF_ERROR(recBuf.downloadAsync(records.data() + firstBrick,
-                                                static_cast<size_t>(nBricks) * sizeof(VsBrickStatsRecord)));
+        VS_RETURN_IF_ERROR(
+            recBuf.downloadAsync(records.data() + firstBrick,
+                                 static_cast<size_t>(nBricks) * sizeof(VsBrickStatsRecord)));
         VS_RETURN_IF_ERROR(histBuf.downloadAsync(
             set.histograms.data() + firstBrick * static_cast<size_t>(bins),
             static_cast<size_t>(nBricks) * static_cast<size_t>(bins) * sizeof(uint32_t)));
@@ -202,15 +204,15 @@ Status validateBrickStatsParams(const Dims3& dims, const BrickStatsParams& p) {
     if (!std::isfinite(p.lo) || !std::isfinite(p.hi) || !(p.lo < p.hi))
         return invalidArgument("brick stats: histogram range [" + std::to_string(p.lo) + ", " +
                                std::to_string(p.hi) + "] must be finite with lo < hi");
-    if (p.workGroupSize < 0)
-        return invalidArgument("brick stats: negative work-group size");
+    if (p.workGroupSize < 0) return invalidArgument("brick stats: negative work-group size");
     const int64_t B = p.brickSize;
     const uint64_t bricks = static_cast<uint64_t>(ceilDiv(dims.x, B)) *
                             static_cast<uint64_t>(ceilDiv(dims.y, B)) *
                             static_cast<uint64_t>(ceilDiv(dims.z, B));
     if (bricks * static_cast<uint64_t>(p.bins) > kMaxHistogramEntries)
         return resourceExhausted("brick stats: " + std::to_string(bricks) + " bricks x " +
-                                 std::to_string(p.bins) + " bins is too large a result; use "
+                                 std::to_string(p.bins) +
+                                 " bins is too large a result; use "
                                  "larger bricks or fewer bins");
     return Status();
 }

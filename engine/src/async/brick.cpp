@@ -1,18 +1,24 @@
 // BrickKey formatting and the BrickStore defaults.
+#include "volstream/async/brick.h"
+
 #include <string>
 
-#include "volstream/async/brick.h"
 #include "volstream/async/brick_store.h"
 
 namespace vs {
 
 const char* brickKindName(BrickKind kind) {
     switch (kind) {
-        case BrickKind::kBrick: return "brick";
-        case BrickKind::kDthtActiveSet: return "active-set";
-        case BrickKind::kDthtDifferential: return "differential";
-        case BrickKind::kImageTile: return "tile";
-        case BrickKind::kUser: return "user";
+        case BrickKind::kBrick:
+            return "brick";
+        case BrickKind::kDthtActiveSet:
+            return "active-set";
+        case BrickKind::kDthtDifferential:
+            return "differential";
+        case BrickKind::kImageTile:
+            return "tile";
+        case BrickKind::kUser:
+            return "user";
     }
     return "user";
 }

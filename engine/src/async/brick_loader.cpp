@@ -15,30 +15,32 @@ namespace vs {
 
 const char* residencyName(Residency r) {
     switch (r) {
-        case Residency::kOnDisk: return "OnDisk";
-        case Residency::kLoading: return "Loading";
-        case Residency::kHost: return "Host";
-        case Residency::kDevice: return "Device";
-        case Residency::kFailed: return "Failed";
+        case Residency::kOnDisk:
+            return "OnDisk";
+        case Residency::kLoading:
+            return "Loading";
+        case Residency::kHost:
+            return "Host";
+        case Residency::kDevice:
+            return "Device";
+        case Residency::kFailed:
+            return "Failed";
     }
     return "Unknown";
 }
 
 std::string BrickLoaderStats::toString() const {
     char line[400];
-    std::snprintf(line, sizeof line,
-                  "loader: requested=%llu hits=%llu coalesced=%llu rejected=%llu cancelled=%llu "
-                  "read=%llu calls=%llu failed=%llu bytes=%.2f MiB queued=%llu in-flight=%llu",
-                  static_cast<unsigned long long>(requested),
-                  static_cast<unsigned long long>(cacheHits),
-                  static_cast<unsigned long long>(coalesced),
-                  static_cast<unsigned long long>(rejected),
-                  static_cast<unsigned long long>(cancelled), static_cast<unsigned long long>(read),
-                  static_cast<unsigned long long>(readCalls),
-                  static_cast<unsigned long long>(failed),
-                  static_cast<double>(bytesRead) / (1024.0 * 1024.0),
-                  static_cast<unsigned long long>(queued),
-                  static_cast<unsigned long long>(inFlight));
+    std::snprintf(
+        line, sizeof line,
+        "loader: requested=%llu hits=%llu coalesced=%llu rejected=%llu cancelled=%llu "
+        "read=%llu calls=%llu failed=%llu bytes=%.2f MiB queued=%llu in-flight=%llu",
+        static_cast<unsigned long long>(requested), static_cast<unsigned long long>(cacheHits),
+        static_cast<unsigned long long>(coalesced), static_cast<unsigned long long>(rejected),
+        static_cast<unsigned long long>(cancelled), static_cast<unsigned long long>(read),
+        static_cast<unsigned long long>(readCalls), static_cast<unsigned long long>(failed),
+        static_cast<double>(bytesRead) / (1024.0 * 1024.0), static_cast<unsigned long long>(queued),
+        static_cast<unsigned long long>(inFlight));
     return line;
 }
 
@@ -176,7 +178,8 @@ struct BrickLoader::Core : std::enable_shared_from_this<BrickLoader::Core> {
                 // Cancelled before its read started: the store never sees it.
                 removeQueuedLocked(r);
                 cancelledCount.fetch_add(1, std::memory_order_relaxed);
-                dropped.add(std::move(r->waiters), cancelledStatus("nobody needs it any more", r->key));
+                dropped.add(std::move(r->waiters),
+                            cancelledStatus("nobody needs it any more", r->key));
                 continue;
             }
             if (!mayStartLocked(r->hintBytes)) return batch;
@@ -222,7 +225,8 @@ struct BrickLoader::Core : std::enable_shared_from_this<BrickLoader::Core> {
             }
         } catch (const std::exception& e) {
             results.clear();
-            results.resize(keys.size(), internalError(std::string("store read threw: ") + e.what()));
+            results.resize(keys.size(),
+                           internalError(std::string("store read threw: ") + e.what()));
         } catch (...) {
             results.clear();
             results.resize(keys.size(), internalError("store read threw a non-standard exception"));
@@ -290,7 +294,8 @@ struct BrickLoader::Core : std::enable_shared_from_this<BrickLoader::Core> {
                 } else {
                     failed.fetch_add(1, std::memory_order_relaxed);
                     auto [m, inserted] = marks.emplace(r->key, Residency::kFailed);
-                    if (!inserted && m->second != Residency::kDevice) m->second = Residency::kFailed;
+                    if (!inserted && m->second != Residency::kDevice)
+                        m->second = Residency::kFailed;
                 }
                 done.add(std::move(r->waiters), results[i]);
             }

@@ -39,7 +39,18 @@ struct LastHit {
 thread_local LastHit t_lastHit;
 
 void formatBytes(char* out, size_t size, uint64_t bytes) {
-    std::snprintf(out, size, "%.2f MiB", static_cast<double>(bytes) / (1024.0 * 1024.0));
+    if (bytes < 1024) {
+        std::snprintf(out, size, "%llu B", static_cast<unsigned long long>(bytes));
+        return;
+    }
+    const char* units[] = {"KiB", "MiB", "GiB", "TiB"};
+    double v = static_cast<double>(bytes) / 1024.0;
+    int u = 0;
+    while (v >= 1024.0 && u < 3) {
+        v /= 1024.0;
+        ++u;
+    }
+    std::snprintf(out, size, "%.2f %s", v, units[u]);
 }
 
 }  // namespace
@@ -194,7 +205,7 @@ void CachePool::sweepLocked(uint64_t target) {
             // Under the shard lock no lookup can be copying the value, so use_count() == 1 means
             // nobody outside the pool holds it.
             std::lock_guard<std::mutex> lock(shard.mutex);
-            if (e->value.use_count() > 1) continue;                                // pinned
+            if (e->value.use_count() > 1) continue;                                  // pinned
             if (e->referenced.exchange(false, std::memory_order_relaxed)) continue;  // 2nd chance
             shard.map.erase(e->key);
         }

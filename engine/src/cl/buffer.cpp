@@ -11,9 +11,12 @@ namespace {
 
 cl_mem_flags flagsOf(BufferAccess a) {
     switch (a) {
-        case BufferAccess::kReadOnly: return CL_MEM_READ_ONLY;
-        case BufferAccess::kWriteOnly: return CL_MEM_WRITE_ONLY;
-        case BufferAccess::kReadWrite: break;
+        case BufferAccess::kReadOnly:
+            return CL_MEM_READ_ONLY;
+        case BufferAccess::kWriteOnly:
+            return CL_MEM_WRITE_ONLY;
+        case BufferAccess::kReadWrite:
+            break;
     }
     return CL_MEM_READ_WRITE;
 }

@@ -32,9 +32,12 @@ bool parseIndex(std::string_view s, int* out) {
 
 int autoRank(DeviceKind k) {
     switch (k) {
-        case DeviceKind::kGpu: return 0;
-        case DeviceKind::kCpu: return 1;
-        default: return 2;
+        case DeviceKind::kGpu:
+            return 0;
+        case DeviceKind::kCpu:
+            return 1;
+        default:
+            return 2;
     }
 }
 
@@ -91,10 +94,14 @@ std::string gib(uint64_t bytes) {
 
 const char* deviceKindName(DeviceKind kind) {
     switch (kind) {
-        case DeviceKind::kGpu: return "gpu";
-        case DeviceKind::kCpu: return "cpu";
-        case DeviceKind::kAccelerator: return "accelerator";
-        case DeviceKind::kOther: return "other";
+        case DeviceKind::kGpu:
+            return "gpu";
+        case DeviceKind::kCpu:
+            return "cpu";
+        case DeviceKind::kAccelerator:
+            return "accelerator";
+        case DeviceKind::kOther:
+            return "other";
     }
     return "other";
 }
@@ -146,11 +153,15 @@ Result<size_t> chooseDevice(const std::vector<DeviceCandidate>& devices,
         const DeviceCandidate& d = devices[i];
         bool ok = false;
         switch (selector.mode) {
-            case DeviceSelector::Mode::kAuto: ok = true; break;
+            case DeviceSelector::Mode::kAuto:
+                ok = true;
+                break;
             case DeviceSelector::Mode::kIndex:
                 ok = d.platform == selector.platform && d.device == selector.device;
                 break;
-            case DeviceSelector::Mode::kKind: ok = d.kind == selector.kind; break;
+            case DeviceSelector::Mode::kKind:
+                ok = d.kind == selector.kind;
+                break;
             case DeviceSelector::Mode::kName:
                 ok = lower(d.deviceName).find(selector.name) != std::string::npos ||
                      lower(d.platformName).find(selector.name) != std::string::npos;
@@ -164,11 +175,15 @@ Result<size_t> chooseDevice(const std::vector<DeviceCandidate>& devices,
             case DeviceSelector::Mode::kIndex:
                 what = std::to_string(selector.platform) + ":" + std::to_string(selector.device);
                 break;
-            case DeviceSelector::Mode::kKind: what = deviceKindName(selector.kind); break;
-            default: what = selector.name; break;
+            case DeviceSelector::Mode::kKind:
+                what = deviceKindName(selector.kind);
+                break;
+            default:
+                what = selector.name;
+                break;
         }
-        return notFound("VOLSTREAM_CL_DEVICE '" + what + "' matches no OpenCL device; there are: " +
-                        listDevices(devices));
+        return notFound("VOLSTREAM_CL_DEVICE '" + what +
+                        "' matches no OpenCL device; there are: " + listDevices(devices));
     }
     return *std::min_element(matches.begin(), matches.end(), [&](size_t a, size_t b) {
         int ra = autoRank(devices[a].kind), rb = autoRank(devices[b].kind);
@@ -219,15 +234,16 @@ Result<std::unique_ptr<ClContext>> ClContext::create(const ClContextOptions& opt
         if (err == CL_DEVICE_NOT_FOUND || n == 0) continue;  // a platform without devices
         VS_CL_RETURN_IF_ERROR("clGetDeviceIDs", err, pname);
         std::vector<cl_device_id> devs(n);
-        VS_CL_RETURN_IF_ERROR("clGetDeviceIDs",
-                              clGetDeviceIDs(platforms[p], CL_DEVICE_TYPE_ALL, n, devs.data(), nullptr),
-                              pname);
+        VS_CL_RETURN_IF_ERROR(
+            "clGetDeviceIDs",
+            clGetDeviceIDs(platforms[p], CL_DEVICE_TYPE_ALL, n, devs.data(), nullptr), pname);
         for (cl_uint d = 0; d < n; ++d) {
             DeviceCandidate c;
             c.platform = static_cast<int>(p);
             c.device = static_cast<int>(d);
             c.platformName = pname;
-            VS_ASSIGN_OR_RETURN(c.deviceName, deviceString(devs[d], CL_DEVICE_NAME, "CL_DEVICE_NAME"));
+            VS_ASSIGN_OR_RETURN(c.deviceName,
+                                deviceString(devs[d], CL_DEVICE_NAME, "CL_DEVICE_NAME"));
             cl_device_type type = 0;
             VS_RETURN_IF_ERROR(deviceValue(devs[d], CL_DEVICE_TYPE, "CL_DEVICE_TYPE", &type));
             c.kind = kindOf(type);
@@ -236,9 +252,9 @@ Result<std::unique_ptr<ClContext>> ClContext::create(const ClContextOptions& opt
         }
     }
     if (candidates.empty())
-        return Status(StatusCode::kOpenCL,
-                      std::string("OpenCL platforms exist but have no devices; ") +
-                          kNoOpenClPlatformHint);
+        return Status(
+            StatusCode::kOpenCL,
+            std::string("OpenCL platforms exist but have no devices; ") + kNoOpenClPlatformHint);
     VS_ASSIGN_OR_RETURN(size_t chosen, chooseDevice(candidates, selector));
 
     std::unique_ptr<ClContext> ctx(new ClContext());
@@ -263,13 +279,16 @@ Result<std::unique_ptr<ClContext>> ClContext::create(const ClContextOptions& opt
     parseCVersion(info.openclCVersion, &info.openclCMajor, &info.openclCMinor);
     cl_uint cus = 0;
     cl_ulong global = 0, local = 0, maxAlloc = 0, constant = 0;
-    VS_RETURN_IF_ERROR(deviceValue(dev, CL_DEVICE_MAX_COMPUTE_UNITS, "CL_DEVICE_MAX_COMPUTE_UNITS", &cus));
+    VS_RETURN_IF_ERROR(
+        deviceValue(dev, CL_DEVICE_MAX_COMPUTE_UNITS, "CL_DEVICE_MAX_COMPUTE_UNITS", &cus));
     VS_RETURN_IF_ERROR(deviceValue(dev, CL_DEVICE_MAX_WORK_GROUP_SIZE,
                                    "CL_DEVICE_MAX_WORK_GROUP_SIZE", &info.maxWorkGroupSize));
-    VS_RETURN_IF_ERROR(deviceValue(dev, CL_DEVICE_GLOBAL_MEM_SIZE, "CL_DEVICE_GLOBAL_MEM_SIZE", &global));
-    VS_RETURN_IF_ERROR(deviceValue(dev, CL_DEVICE_LOCAL_MEM_SIZE, "CL_DEVICE_LOCAL_MEM_SIZE", &local));
-    VS_RETURN_IF_ERROR(deviceValue(dev, CL_DEVICE_MAX_MEM_ALLOC_SIZE, "CL_DEVICE_MAX_MEM_ALLOC_SIZE",
-                                   &maxAlloc));
+    VS_RETURN_IF_ERROR(
+        deviceValue(dev, CL_DEVICE_GLOBAL_MEM_SIZE, "CL_DEVICE_GLOBAL_MEM_SIZE", &global));
+    VS_RETURN_IF_ERROR(
+        deviceValue(dev, CL_DEVICE_LOCAL_MEM_SIZE, "CL_DEVICE_LOCAL_MEM_SIZE", &local));
+    VS_RETURN_IF_ERROR(
+        deviceValue(dev, CL_DEVICE_MAX_MEM_ALLOC_SIZE, "CL_DEVICE_MAX_MEM_ALLOC_SIZE", &maxAlloc));
     VS_RETURN_IF_ERROR(deviceValue(dev, CL_DEVICE_MAX_CONSTANT_BUFFER_SIZE,
                                    "CL_DEVICE_MAX_CONSTANT_BUFFER_SIZE", &constant));
     info.computeUnits = cus;
@@ -294,8 +313,8 @@ Result<std::unique_ptr<ClContext>> ClContext::create(const ClContextOptions& opt
     ctx->m_context = std::move(context);
     ctx->m_queue = std::move(queue);
 
-    KernelSources sources = options.kernelDir ? KernelSources(*options.kernelDir)
-                                              : KernelSources::fromEnvironment();
+    KernelSources sources =
+        options.kernelDir ? KernelSources(*options.kernelDir) : KernelSources::fromEnvironment();
     // -cl-std pins the language to 1.2 even on 2.0+ drivers, so a kernel that builds here
     // builds on any 1.2 device (and work-groups must be uniform, as 1.2 requires).
     ctx->m_programs = std::make_unique<ProgramCache>(ctx->m_context.get(), dev, info.driverVersion,

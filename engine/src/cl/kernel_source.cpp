@@ -57,8 +57,8 @@ struct Resolver {
         size_t pos = 0;
         while (pos < text.size()) {
             size_t eol = text.find('\n', pos);
-            std::string_view line =
-                text.substr(pos, eol == std::string_view::npos ? std::string_view::npos : eol - pos);
+            std::string_view line = text.substr(
+                pos, eol == std::string_view::npos ? std::string_view::npos : eol - pos);
             pos = eol == std::string_view::npos ? text.size() : eol + 1;
             ++lineNo;
             std::string target;
@@ -68,7 +68,8 @@ struct Resolver {
                 continue;
             }
             // Relative to the including file first (C's rule), then to kernels/.
-            std::string local = normalizeName(parentOf(name) + "/" + target);
+            const std::string parent = parentOf(name);
+            std::string local = normalizeName(parent.empty() ? target : parent + "/" + target);
             std::string root = normalizeName(target);
             std::string chosen;
             Result<std::string> body = notFound("");

@@ -40,8 +40,8 @@ Status enqueueKernel(ClContext& ctx, ClKernel& kernel, const NDRange& global,
     if (local.dims != 0) {
         for (cl_uint i = 0; i < global.dims; ++i) {
             if (local.size[i] == 0 || global.size[i] % local.size[i] != 0) {
-                Status s = clError("clEnqueueNDRangeKernel", CL_INVALID_WORK_GROUP_SIZE,
-                                   kernel.name());
+                Status s =
+                    clError("clEnqueueNDRangeKernel", CL_INVALID_WORK_GROUP_SIZE, kernel.name());
                 return Status(s.code(), s.message() + " (global " + rangeText(global) +
                                             " is not a multiple of local " + rangeText(local) +
                                             ")");
@@ -49,9 +49,9 @@ Status enqueueKernel(ClContext& ctx, ClKernel& kernel, const NDRange& global,
         }
     }
     ClEvent ev;
-    cl_int err = clEnqueueNDRangeKernel(ctx.queue(), kernel.get(), global.dims, nullptr,
-                                        global.size, local.dims ? local.size : nullptr, 0, nullptr,
-                                        ev.out());
+    cl_int err =
+        clEnqueueNDRangeKernel(ctx.queue(), kernel.get(), global.dims, nullptr, global.size,
+                               local.dims ? local.size : nullptr, 0, nullptr, ev.out());
     if (err != CL_SUCCESS) {
         Status s = clError("clEnqueueNDRangeKernel", err, kernel.name());
         return Status(s.code(), s.message() + " (global " + rangeText(global) + ", local " +

@@ -20,7 +20,8 @@ void KernelProfiler::record(std::string_view name, ClEvent event) {
     auto it = std::remove_if(m_pending.begin(), m_pending.end(), [&](Pending& p) {
         cl_int st = CL_QUEUED;
         if (clGetEventInfo(p.event.get(), CL_EVENT_COMMAND_EXECUTION_STATUS, sizeof(st), &st,
-                           nullptr) != CL_SUCCESS || st != CL_COMPLETE)
+                           nullptr) != CL_SUCCESS ||
+            st != CL_COMPLETE)
             return false;
         return foldLocked(p).ok();
     });
@@ -29,10 +30,10 @@ void KernelProfiler::record(std::string_view name, ClEvent event) {
 
 Status KernelProfiler::foldLocked(Pending& p) {
     cl_int st = CL_QUEUED;
-    VS_CL_RETURN_IF_ERROR("clGetEventInfo",
-                          clGetEventInfo(p.event.get(), CL_EVENT_COMMAND_EXECUTION_STATUS,
-                                         sizeof(st), &st, nullptr),
-                          p.name);
+    VS_CL_RETURN_IF_ERROR(
+        "clGetEventInfo",
+        clGetEventInfo(p.event.get(), CL_EVENT_COMMAND_EXECUTION_STATUS, sizeof(st), &st, nullptr),
+        p.name);
     if (st < 0) return clError("command execution", st, p.name);
     cl_ulong start = 0, end = 0;
     VS_CL_RETURN_IF_ERROR("clGetEventProfilingInfo",

@@ -64,8 +64,10 @@ Status ProgramCache::build(Entry& e, const ProgramKey& key, const std::string* s
     std::string loaded;
     if (!source) {
         VS_ASSIGN_OR_RETURN(loaded, m_sources.load(key.name + ".cl"));
-        source = &loaded;
+    } else {
+        VS_ASSIGN_OR_RETURN(loaded, m_sources.resolveIncludes(key.name + ".cl", *source));
     }
+    source = &loaded;
     const char* text = source->c_str();
     size_t length = source->size();
     cl_int err = CL_SUCCESS;

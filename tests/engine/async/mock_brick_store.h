@@ -31,16 +31,14 @@ inline BrickBytes contentFor(const BrickKey& key) {
 }
 
 /// True when `b` is exactly what its key implies.
-inline bool hasContentFor(const Brick& b) {
-    return b.payload && *b.payload == contentFor(b.key);
-}
+inline bool hasContentFor(const Brick& b) { return b.payload && *b.payload == contentFor(b.key); }
 
 inline BrickKey brickKey(uint64_t index, uint16_t level = 0, uint32_t store = 1) {
     return BrickKey{store, level, BrickKind::kBrick, index};
 }
 
 class MockBrickStore final : public BrickStore {
-public:
+  public:
     enum class Mode {
         kBlocking,   ///< every read() waits until the test answers it
         kImmediate,  ///< reads answer at once with contentFor(key) or the error set by failKey()
@@ -48,7 +46,7 @@ public:
 
     /// One call into the store (read() or readMany()) waiting for its answer.
     class PendingRead {
-    public:
+      public:
         explicit PendingRead(std::vector<BrickKey> k) : keys(std::move(k)) {}
         const std::vector<BrickKey> keys;
 
@@ -64,7 +62,7 @@ public:
         }
         void respond(std::vector<Result<Brick>> results) { m_promise.set(std::move(results)); }
 
-    private:
+      private:
         friend class MockBrickStore;
         Promise<Result<std::vector<Result<Brick>>>> m_promise;
     };
@@ -90,8 +88,8 @@ public:
     // --- test side ---
 
     /// The oldest unanswered read, waiting up to `timeout` for one; null on timeout.
-    std::shared_ptr<PendingRead> nextRead(std::chrono::milliseconds timeout =
-                                              std::chrono::seconds(20)) {
+    std::shared_ptr<PendingRead> nextRead(
+        std::chrono::milliseconds timeout = std::chrono::seconds(20)) {
         std::unique_lock<std::mutex> lock(m_mutex);
         if (!m_cv.wait_for(lock, timeout, [this] { return !m_pending.empty(); })) return nullptr;
         auto r = m_pending.front();
@@ -129,7 +127,7 @@ public:
     }
     void setAdjacency(bool on) { m_adjacency = on; }
 
-private:
+  private:
     std::vector<Result<Brick>> call(std::vector<BrickKey> keys) {
         std::shared_ptr<PendingRead> pending;
         {
@@ -159,7 +157,8 @@ private:
                                               Result<Brick>(internalError("mock: never answered")));
         }
         const auto& r = answer.get();
-        if (!r.ok()) return std::vector<Result<Brick>>(pending->keys.size(), Result<Brick>(r.status()));
+        if (!r.ok())
+            return std::vector<Result<Brick>>(pending->keys.size(), Result<Brick>(r.status()));
         return *r;
     }
 

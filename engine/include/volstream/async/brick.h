@@ -1,4 +1,5 @@
-// BrickKey (the POD key of everything the loader and the cache pool hold) and Brick (key + payload).
+// BrickKey (the POD key of everything the loader and the cache pool hold) and Brick (key +
+// payload).
 #pragma once
 
 #include <cstddef>
@@ -48,9 +49,9 @@ inline uint64_t mixBits64(uint64_t x) {
 inline uint64_t hashBrickKey(const BrickKey& k) {
     // Adding a member to BrickKey changes its size and stops the build here until it is hashed
     // below and added to this sum (OpenImageIO's TileID check).
-    static_assert(sizeof(BrickKey) ==
-                      sizeof(k.storeId) + sizeof(k.level) + sizeof(k.kind) + sizeof(k.index),
-                  "BrickKey gained a member (or padding): hash it in hashBrickKey");
+    static_assert(
+        sizeof(BrickKey) == sizeof(k.storeId) + sizeof(k.level) + sizeof(k.kind) + sizeof(k.index),
+        "BrickKey gained a member (or padding): hash it in hashBrickKey");
     const uint64_t head = (uint64_t(k.storeId) << 32) | (uint64_t(k.level) << 16) |
                           uint64_t(static_cast<uint16_t>(k.kind));
     return mixBits64(mixBits64(head) ^ (k.index + 0x9e3779b97f4a7c15ull));

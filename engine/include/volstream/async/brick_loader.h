@@ -46,8 +46,9 @@ struct BrickLoaderStats {
     uint64_t cacheHits = 0;  ///< answered from the cache pool, no read
     uint64_t coalesced = 0;  ///< joined a request already queued or being read
     uint64_t rejected = 0;   ///< refused or evicted by the full queue (ResourceExhausted)
-    uint64_t cancelled = 0;  ///< queued bricks dropped before their read (unneeded, cancelAll, shutdown)
-    uint64_t read = 0;       ///< bricks read successfully
+    uint64_t cancelled =
+        0;              ///< queued bricks dropped before their read (unneeded, cancelAll, shutdown)
+    uint64_t read = 0;  ///< bricks read successfully
     uint64_t readCalls = 0;  ///< store read()/readMany() calls
     uint64_t failed = 0;     ///< bricks whose read failed
     uint64_t bytesRead = 0;
@@ -71,7 +72,7 @@ struct BrickLoaderStats {
 /// It does not wait for reads already inside the store; their tasks keep the internals (and the
 /// store and pool) alive until they return, and their results are dropped.
 class BrickLoader {
-public:
+  public:
     /// `executor` must outlive every task this loader posts (a ThreadPoolExecutor destroyed after
     /// the loader, or a ManualExecutor, qualifies).
     BrickLoader(std::shared_ptr<BrickStore> store, std::shared_ptr<CachePool> cache,
@@ -100,7 +101,7 @@ public:
 
     BrickLoaderStats stats() const;
 
-private:
+  private:
     struct Core;
     std::shared_ptr<Core> m_core;
 };

@@ -12,7 +12,7 @@ namespace vs {
 
 /// A source of bricks. Every method may be called from several worker threads at once.
 class BrickStore {
-public:
+  public:
     virtual ~BrickStore() = default;
 
     /// Reads one brick; may block on I/O. The returned Brick's key must equal `key`. Errors name

@@ -26,7 +26,7 @@ struct CacheStats {
     uint64_t peakBytes = 0;  ///< highest residentBytes ever
     uint64_t budgetBytes = 0;
 
-    /// "cache: entries=12 resident=1.50 MiB/4.00 MiB peak=3.90 MiB hits=10 misses=3 (76.9%) ..."
+    /// "cache: entries=12 resident=1.50 MiB/4.00 MiB peak=3.90 MiB hits=10 misses=3 (76.9% hit) ..."
     std::string toString() const;
 };
 
@@ -47,7 +47,7 @@ struct CacheStats {
 /// most that entry, and then sweeps again; an insert that finds the pool still over budget (all of
 /// it pinned) is refused (returns false, counted as rejected) instead of going further over.
 class CachePool {
-public:
+  public:
     /// `shards` lookup shards (at least 1).
     explicit CachePool(uint64_t budgetBytes, uint32_t shards = 16);
     ~CachePool();
@@ -81,7 +81,7 @@ public:
     uint64_t residentBytes() const { return m_bytes.load(std::memory_order_relaxed); }
     CacheStats stats() const;
 
-private:
+  private:
     struct Entry;
     struct Shard;
 

@@ -16,7 +16,7 @@ using Task = std::function<void()>;
 
 /// Runs posted tasks at some later point, on some thread. Implementations are thread-safe.
 class Executor {
-public:
+  public:
     virtual ~Executor() = default;
     /// Schedules `task`; it runs exactly once unless the executor is destroyed first (see each
     /// implementation for what destruction does with pending tasks).
@@ -25,13 +25,13 @@ public:
 
 /// Runs each task immediately on the posting thread (tests, single-threaded tools).
 class InlineExecutor final : public Executor {
-public:
+  public:
     void post(Task task) override { task(); }
 };
 
 /// A fixed pool of N worker threads sharing one FIFO queue.
 class ThreadPoolExecutor final : public Executor {
-public:
+  public:
     /// Starts `threads` workers (at least 1).
     explicit ThreadPoolExecutor(size_t threads);
     /// Runs every task already posted (and any they post while draining), then joins the workers.
@@ -42,7 +42,7 @@ public:
     void post(Task task) override;
     size_t threadCount() const { return m_threads.size(); }
 
-private:
+  private:
     void workerLoop();
 
     std::mutex m_mutex;
@@ -55,7 +55,7 @@ private:
 /// Queues tasks until the test runs them, one at a time, on the test's thread: fully
 /// deterministic ordering. post() may be called from any thread.
 class ManualExecutor final : public Executor {
-public:
+  public:
     /// Pending tasks are destroyed without running.
     ~ManualExecutor() override = default;
 
@@ -67,7 +67,7 @@ public:
     /// Number of tasks posted and not yet run.
     size_t pending() const;
 
-private:
+  private:
     mutable std::mutex m_mutex;
     std::deque<Task> m_queue;
 };

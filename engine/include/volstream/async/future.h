@@ -28,7 +28,7 @@ namespace detail {
 /// The state one Promise and any number of Future copies share.
 template <typename T>
 class FutureState {
-public:
+  public:
     /// Stores the value and runs the callbacks unless already completed; false if it was.
     bool complete(T value) {
         std::vector<Callback> callbacks;
@@ -56,7 +56,8 @@ public:
     bool waitFor(std::chrono::nanoseconds timeout) {
         if (ready()) return true;
         std::unique_lock<std::mutex> lock(m_mutex);
-        return m_cv.wait_for(lock, timeout, [this] { return m_ready.load(std::memory_order_relaxed); });
+        return m_cv.wait_for(lock, timeout,
+                             [this] { return m_ready.load(std::memory_order_relaxed); });
     }
 
     const T& value() {
@@ -91,7 +92,7 @@ public:
     void addFuture() { m_futures.fetch_add(1, std::memory_order_relaxed); }
     void releaseFuture() { m_futures.fetch_sub(1, std::memory_order_acq_rel); }
 
-private:
+  private:
     struct Callback {
         std::function<void(const T&)> run;
         std::function<bool()> needed;
@@ -115,7 +116,7 @@ class Future {
     static_assert(std::is_constructible_v<T, Status>,
                   "Future<T> needs a T that can hold an error: use Result<X> or Status");
 
-public:
+  public:
     Future() = default;
     Future(const Future& o) : m_state(o.m_state) {
         if (m_state) m_state->addFuture();
@@ -162,7 +163,7 @@ public:
         m_state.reset();
     }
 
-private:
+  private:
     friend class Promise<T>;
     template <typename U>
     friend class Future;
@@ -182,7 +183,7 @@ private:
 /// ("abandoned"), so no waiter hangs on a producer that went away.
 template <typename T>
 class Promise {
-public:
+  public:
     Promise() : m_state(std::make_shared<detail::FutureState<T>>()) {}
     Promise(Promise&&) noexcept = default;
     Promise& operator=(Promise&& o) noexcept {
@@ -203,7 +204,7 @@ public:
     /// or completed: the producer may then skip the work.
     bool resultNeeded() const { return m_state->resultNeeded(); }
 
-private:
+  private:
     template <typename U>
     friend class Future;
 
@@ -241,14 +242,12 @@ auto Future<T>::then(F&& f) const -> Future<std::invoke_result_t<F&, const T&>> 
     Future<U> out = chained.future();
     std::weak_ptr<detail::FutureState<U>> weak = chained.m_state;
     auto sharedPromise = std::make_shared<Promise<U>>(std::move(chained));
-    state().addCallback(
-        [p = std::move(sharedPromise), fn = std::forward<F>(f)](const T& v) mutable {
-            p->set(fn(v));
-        },
-        [weak] {
-            auto s = weak.lock();
-            return s && s->resultNeeded();
-        });
+    state().addCallback([p = std::move(sharedPromise),
+                         fn = std::forward<F>(f)](const T& v) mutable { p->set(fn(v)); },
+                        [weak] {
+                            auto s = weak.lock();
+                            return s && s->resultNeeded();
+                        });
     return out;
 }
 

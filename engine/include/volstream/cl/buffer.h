@@ -22,7 +22,7 @@ enum class BufferAccess : uint8_t { kReadWrite, kReadOnly, kWriteOnly };
 /// Move-only. Transfers go through the context's queue and are timed as "[upload]" and
 /// "[download]" in its profiler.
 class ClBuffer {
-public:
+  public:
     ClBuffer() = default;
     ClBuffer(ClBuffer&&) noexcept = default;
     ClBuffer& operator=(ClBuffer&&) noexcept = default;
@@ -52,8 +52,7 @@ public:
     /// Copies `bytes` at device offset `offset` into `dst`; waits until done.
     Status download(void* dst, size_t bytes, size_t offset = 0) const;
     /// Enqueues the read without waiting: `dst` is valid once `done` (or the queue) completes.
-    Status downloadAsync(void* dst, size_t bytes, size_t offset = 0,
-                         ClEvent* done = nullptr) const;
+    Status downloadAsync(void* dst, size_t bytes, size_t offset = 0, ClEvent* done = nullptr) const;
     /// Sets every byte of the buffer to `value` (clEnqueueFillBuffer; blocking).
     Status fill(uint8_t value);
 
@@ -72,8 +71,9 @@ public:
     /// Device -> host copy (blocking), allocating it if needed.
     Status toHost();
 
-private:
-    ClBuffer(ClContext* ctx, ClMem mem, size_t size) : m_ctx(ctx), m_mem(std::move(mem)), m_size(size) {}
+  private:
+    ClBuffer(ClContext* ctx, ClMem mem, size_t size)
+        : m_ctx(ctx), m_mem(std::move(mem)), m_size(size) {}
     Status checkRange(const char* call, size_t bytes, size_t offset) const;
 
     ClContext* m_ctx = nullptr;

@@ -98,7 +98,7 @@ struct ClContextOptions {
 /// movable (the cache and buffers refer to it). OpenCL calls are thread-safe, and so are the
 /// cache and profiler; commands from several threads interleave on the one queue.
 class ClContext {
-public:
+  public:
     /// Enumerates platforms and devices, picks one, creates the context and queue. Fails with
     /// a message naming the ICD packages to install when there is no OpenCL platform.
     static Result<std::unique_ptr<ClContext>> create(const ClContextOptions& options = {});
@@ -118,7 +118,7 @@ public:
     /// clFinish, then folds all profiling events into the totals.
     Status finish();
 
-private:
+  private:
     ClContext() = default;
 
     ClDeviceInfo m_info;

@@ -25,4 +25,5 @@ inline Status clCheck(cl_int err, std::string_view call, std::string_view what =
 
 /// Returns from the enclosing function when the cl* call `expr` (a cl_int) fails, naming the call
 /// by its function name and `what` (the kernel, program or buffer).
-#define VS_CL_RETURN_IF_ERROR(call, expr, what) VS_RETURN_IF_ERROR(::vs::clCheck((expr), call, what))
+#define VS_CL_RETURN_IF_ERROR(call, expr, what) \
+    VS_RETURN_IF_ERROR(::vs::clCheck((expr), call, what))

@@ -10,11 +10,11 @@ namespace vs {
 namespace detail {
 template <typename T>
 struct ClRelease;
-#define VS_CL_RELEASE(T, retainFn, releaseFn)             \
-    template <>                                            \
-    struct ClRelease<T> {                                  \
-        static void retain(T h) { retainFn(h); }           \
-        static void release(T h) { releaseFn(h); }         \
+#define VS_CL_RELEASE(T, retainFn, releaseFn)      \
+    template <>                                    \
+    struct ClRelease<T> {                          \
+        static void retain(T h) { retainFn(h); }   \
+        static void release(T h) { releaseFn(h); } \
     }
 VS_CL_RELEASE(cl_context, clRetainContext, clReleaseContext);
 VS_CL_RELEASE(cl_command_queue, clRetainCommandQueue, clReleaseCommandQueue);
@@ -29,7 +29,7 @@ VS_CL_RELEASE(cl_event, clRetainEvent, clReleaseEvent);
 /// nothing to undo at destruction time.
 template <typename T>
 class ClHandle {
-public:
+  public:
     ClHandle() = default;
     /// Takes ownership of a reference the caller already holds (what clCreate* returns).
     explicit ClHandle(T h) : m_h(h) {}
@@ -66,7 +66,7 @@ public:
         m_h = nullptr;
     }
 
-private:
+  private:
     T m_h = nullptr;
 };
 

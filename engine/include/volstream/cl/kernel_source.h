@@ -12,7 +12,7 @@ namespace vs {
 /// Reads kernel files by their name relative to kernels/ ("brick_stats.cl", "shared/x.h").
 /// Copyable and immutable; safe to share between threads.
 class KernelSources {
-public:
+  public:
     /// Embedded sources (the build-time table of kernels/*.cl and kernels/shared/*.h).
     KernelSources() = default;
     /// Sources read from `dir` (a kernels/ directory) at each load; empty `dir` means embedded.
@@ -39,7 +39,7 @@ public:
     /// Resolves the includes of `source` (named `name` in #line directives and messages).
     Result<std::string> resolveIncludes(std::string_view name, std::string_view source) const;
 
-private:
+  private:
     std::string m_dir;
 };
 

@@ -47,8 +47,7 @@ Status setKernelArg(ClKernel& kernel, cl_uint index, size_t size, const void* va
 /// Enqueues `kernel` over `global` with `local` (or the driver's choice) and records its
 /// profiling event. Checks that dims agree and that global is a multiple of local (OpenCL 1.2
 /// needs uniform work-groups) before the driver does, naming the kernel.
-Status enqueueKernel(ClContext& ctx, ClKernel& kernel, const NDRange& global,
-                     const NDRange& local);
+Status enqueueKernel(ClContext& ctx, ClKernel& kernel, const NDRange& global, const NDRange& local);
 
 namespace detail {
 inline Status setArg(ClKernel& k, cl_uint i, const ClBuffer& b) {
@@ -75,11 +74,13 @@ template <typename... Args>
 Status launch(ClContext& ctx, ClKernel& kernel, const NDRange& global, const NDRange& local,
               const Args&... args) {
     std::lock_guard<std::mutex> lock(kernel.argMutex());
-    cl_uint index = 0;
-    Status status;
-    // Stops at the first failing argument; the fold's && short-circuits.
-    ((status = detail::setArg(kernel, index++, args), status.ok()) && ...);
-    VS_RETURN_IF_ERROR(status);
+    if constexpr (sizeof...(Args) > 0) {
+        cl_uint index = 0;
+        Status status;
+        // Stops at the first failing argument: the fold's && short-circuits.
+        (void)((status = detail::setArg(kernel, index++, args), status.ok()) && ...);
+        VS_RETURN_IF_ERROR(status);
+    }
     return enqueueKernel(ctx, kernel, global, local);
 }
 

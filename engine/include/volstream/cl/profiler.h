@@ -24,7 +24,7 @@ struct KernelTiming {
 /// Collects profiling events of a queue created with CL_QUEUE_PROFILING_ENABLE. Events are kept
 /// until they complete; collect() folds finished ones into the totals. Thread-safe.
 class KernelProfiler {
-public:
+  public:
     /// Takes an event of an enqueued command to be timed under `name`.
     void record(std::string_view name, ClEvent event);
 
@@ -43,7 +43,7 @@ public:
     /// Number of events not yet folded in (for tests).
     size_t pendingCount() const;
 
-private:
+  private:
     struct Pending {
         std::string name;
         ClEvent event;

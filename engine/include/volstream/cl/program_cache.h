@@ -37,7 +37,7 @@ struct ProgramKey {
 /// A kernel object owned by the cache. OpenCL kernels keep their arguments as state, so whoever
 /// sets arguments and enqueues holds argMutex() meanwhile (launch() does).
 class ClKernel {
-public:
+  public:
     ClKernel(std::string name, ClHandle<cl_kernel> kernel, size_t workGroupSize,
              size_t preferredMultiple)
         : m_name(std::move(name)),
@@ -53,7 +53,7 @@ public:
     size_t preferredMultiple() const { return m_preferredMultiple; }
     std::mutex& argMutex() { return m_argMutex; }
 
-private:
+  private:
     std::string m_name;
     ClHandle<cl_kernel> m_kernel;
     size_t m_workGroupSize;
@@ -72,7 +72,7 @@ struct ProgramCacheStats {
 /// Thread-safe. Different programs build concurrently; concurrent requests for one program wait
 /// for a single build. Returned cl_program / ClKernel* stay valid while the cache lives.
 class ProgramCache {
-public:
+  public:
     /// `baseOptions` go before every caller's options (e.g. "-cl-std=CL1.2").
     ProgramCache(cl_context context, cl_device_id device, std::string driverVersion,
                  KernelSources sources, std::string baseOptions);
@@ -82,6 +82,7 @@ public:
     /// The program built from file `name` ("brick_stats" or "brick_stats.cl") of the sources.
     Result<cl_program> program(std::string_view name, std::string_view options = {});
     /// A program from source text (tests, generated code); `name` labels messages and the key.
+    /// Its `#include "shared/x.h"` lines are resolved from the sources like a file's.
     Result<cl_program> programFromSource(std::string_view name, std::string_view source,
                                          std::string_view options = {});
 
@@ -96,7 +97,7 @@ public:
     const KernelSources& sources() const { return m_sources; }
     const std::string& baseOptions() const { return m_baseOptions; }
 
-private:
+  private:
     struct Entry {
         std::mutex mutex;  // held while building
         ClHandle<cl_program> program;

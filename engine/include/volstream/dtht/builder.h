@@ -1,0 +1,99 @@
+// Building a DTHT store (thesis §3.3.1): a range scan, then one pass over the series holding two
+// steps that writes active sets at keyframes and both arrows of every step pair.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "volstream/core/status.h"
+#include "volstream/core/types.h"
+#include "volstream/io/codec.h"
+#include "volstream/io/series.h"
+
+namespace vs::dtht {
+
+/// Where the builder gets its steps: a Series on disk, or anything that can produce a step.
+class StepSource {
+public:
+    virtual ~StepSource() = default;
+    virtual Dims3 dims() const = 0;
+    virtual int64_t steps() const = 0;
+    /// Writes step t (x fastest) as float32 into out[dims().count()].
+    virtual Status read(int64_t t, float* out) = 0;
+    /// How messages name step t (its file, or "step t").
+    virtual std::string stepName(int64_t t) const { return "step " + std::to_string(t); }
+    virtual std::array<double, 3> spacing() const { return {1, 1, 1}; }
+    virtual std::array<double, 3> origin() const { return {0, 0, 0}; }
+};
+
+/// The steps of an io::Series (each step opened when read; a changed shape is an error naming it).
+std::unique_ptr<StepSource> seriesSource(io::Series series);
+
+/// A source whose steps a function writes (synthetic series, tests).
+std::unique_ptr<StepSource> functionSource(Dims3 dims, int64_t steps,
+                                           std::function<Status(int64_t t, float* out)> fn);
+
+/// Default list/array switch: a leaf with more than 1/16 of its voxels active is a bitmask array.
+/// Measured (bench/dtht_bench.cpp, "crossover"): with 16-bit local indices a list costs 6 bytes a
+/// voxel and a bitmask array B³/8 + 4 per voxel, so raw sizes cross at 6.25% fill; zstd and lz4
+/// move the measured crossover only a little (see docs/FORMATS.md).
+inline constexpr double kDefaultListThreshold = 1.0 / 16.0;
+
+struct BuildOptions {
+    double lambda = 0.01;  ///< error bound, fraction of the global range
+    int bins = 100;
+    int brick = 32;
+    int64_t keyframeInterval = 0;  ///< 0 = first step only, 1 = all steps, K = every K steps
+    io::Codec codec = io::Codec::kNone;
+    double listThreshold = kDefaultListThreshold;
+    /// Non-finite samples are background (never active) unless strict, where they are an error.
+    bool strict = false;
+    /// phase is "range" or "build"; step counts 0..steps.
+    std::function<void(const char* phase, int64_t step, int64_t steps)> progress;
+};
+
+struct BuildSummary {
+    int64_t steps = 0;
+    int64_t voxelsPerStep = 0;
+    double rangeMin = 0, rangeMax = 0;
+    int64_t nonFinite = 0;
+    uint64_t activeBytes = 0, forwardBytes = 0, reverseBytes = 0;  ///< stored, incl. directories
+    uint64_t activeVoxels = 0, arrowVoxels = 0;  ///< arrowVoxels counts both directions
+    uint64_t leavesList = 0, leavesBitmask = 0, leavesDense = 0;
+    uint64_t fileBytes = 0;
+    uint64_t rawBytes = 0;  ///< the series as float32: steps × voxels × 4
+    uint64_t peakBufferBytes = 0;  ///< largest writer buffer (one step's sets)
+    double scanSeconds = 0, buildSeconds = 0;
+
+    uint64_t differentialBytes() const { return forwardBytes + reverseBytes; }
+};
+
+/// Builds `path` from `source`. Nothing appears under `path` unless the build completes.
+Result<BuildSummary> buildDtht(StepSource& source, const std::string& path,
+                               const BuildOptions& options);
+
+/// The represented-field update of one step (DESIGN §4): c = f where |f − c| > threshold, the
+/// previous c elsewhere; non-finite f is background (NaN); a background c takes any finite f.
+/// Returns whether the voxel changed.
+inline bool updateRepresented(float& c, float f, double threshold) {
+    const bool fFinite = std::isfinite(f);
+    const bool cBg = std::isnan(c);
+    float next;
+    if (!fFinite) {
+        next = std::numeric_limits<float>::quiet_NaN();
+    } else if (cBg || std::abs(static_cast<double>(f) - static_cast<double>(c)) > threshold) {
+        next = f;
+    } else {
+        next = c;
+    }
+    const bool changed = std::isnan(next) ? !cBg : (cBg || next != c);
+    c = next;
+    return changed;
+}
+
+}  // namespace vs::dtht

@@ -1,0 +1,73 @@
+// The HYBON builder: streams a volume in z-slabs through the OpenCL downsampling kernel, cuts
+// every level into bricks with one voxel of overlap as they complete, and writes the .hybon store
+// (docs/FORMATS.md) under a temporary name, renamed when complete.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "volstream/analysis/brick_stats.h"
+#include "volstream/core/status.h"
+#include "volstream/core/types.h"
+#include "volstream/io/codec.h"
+#include "volstream/io/hybon_format.h"
+#include "volstream/io/volume_source.h"
+
+namespace vs {
+class ClContext;
+}
+
+namespace vs::hybon {
+
+struct BuildOptions {
+    io::HybonFilter filter = io::HybonFilter::kBox;
+    uint32_t brickSize = 32;  ///< B: a power of two, 8 to 128
+    /// Uniform compression: a subtree whose σ over all its level-0 samples is below ε (and which
+    /// holds no background) becomes one leaf. 0 disables it.
+    double epsilon = 0.0;
+    std::optional<double> background;  ///< samples equal to this are background
+    uint64_t memoryBudget = uint64_t(1) << 30;
+    int threads = 0;  ///< compression workers; 0 = hardware threads
+    io::Codec codec = io::Codec::kNone;
+    std::array<double, 3> spacing{1.0, 1.0, 1.0};
+    std::array<double, 3> origin{0.0, 0.0, 0.0};
+    /// Called after each level-0 slab: (slices done, total slices).
+    std::function<void(int64_t, int64_t)> progress;
+};
+
+struct BuildSummary {
+    uint32_t levels = 0;
+    uint64_t bricks = 0;            ///< records in the index
+    uint64_t payloadBricks = 0;     ///< bricks with a payload
+    uint64_t uniformLeaves = 0;
+    uint64_t backgroundLeaves = 0;
+    uint64_t storeBytes = 0;
+    uint64_t inputVoxels = 0;
+    uint64_t nonFiniteSamples = 0;
+    uint64_t backgroundSamples = 0;
+    uint64_t plannedMemory = 0;     ///< the builder's own estimate of its peak working memory
+    bool compacted = false;         ///< dead payloads were squeezed out at the end
+    double valueMin = 0.0, valueMax = 0.0;
+    double seconds = 0.0;
+    double voxelsPerSecond() const { return seconds > 0 ? double(inputVoxels) / seconds : 0.0; }
+};
+
+/// Validates options against dims (brick size, ε, budget) before any work.
+Status validateBuildOptions(const Dims3& dims, const BuildOptions& options);
+
+/// The bytes the builder will hold at once for `dims` (input slab, device rings, brick staging).
+uint64_t plannedBuildMemory(const Dims3& dims, const BuildOptions& options);
+
+/// Builds `outPath` from the z-slabs `read` delivers (in order, each once). Nothing appears under
+/// `outPath` unless the build completes.
+Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const SlabReader& read,
+                                const std::string& outPath, const BuildOptions& options);
+
+/// The same from an opened volume (its spacing and origin go into the header).
+Result<BuildSummary> buildHybon(ClContext& ctx, io::VolumeSource& source,
+                                const std::string& outPath, BuildOptions options);
+
+}  // namespace vs::hybon

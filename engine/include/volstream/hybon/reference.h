@@ -1,0 +1,52 @@
+// The float64 reference of DESIGN §3 (the numbers the HYBON builder and kernels are held to):
+// filter taps, one downsampling step, the whole pyramid, and the full-histogram mode.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "volstream/core/status.h"
+#include "volstream/core/types.h"
+#include "volstream/io/hybon_format.h"
+
+namespace vs::hybon {
+
+using io::HybonFilter;
+
+/// Integer taps of a filter (their sum normalises them). Coarse voxel i reads fine sample
+/// 2i + first + j for tap j: box [1,1] from 2i, tent [1,3,3,1] from 2i-1, cubic
+/// [1,27,121,235,235,121,27,1] from 2i-3.
+struct FilterTaps {
+    int count = 2;
+    int first = 0;
+    std::array<int, 8> weight{};
+};
+FilterTaps filterTaps(HybonFilter f);
+
+/// One level in double: μ and σ per voxel (x fastest), NaN μ (and σ) = background.
+struct RefLevel {
+    Dims3 dims;
+    std::vector<double> mu, sigma;
+};
+
+/// Level 0: μ = f, σ = 0; non-finite samples and samples equal to `background` are background.
+RefLevel referenceLevel0(const float* data, const Dims3& dims,
+                         std::optional<double> background = std::nullopt);
+/// Level n+1 from level n, in double, exactly as DESIGN §3 (two passes: μ' then
+/// Σw(σ² + (μ − μ')²)), with μ' clamped to the tap range so constants stay exact.
+RefLevel referenceDownsample(const RefLevel& fine, HybonFilter filter);
+/// Levels 0 .. levels-1 (down to 1x1x1).
+std::vector<RefLevel> referencePyramid(const float* data, const Dims3& dims, HybonFilter filter,
+                                       std::optional<double> background = std::nullopt);
+
+/// Full-histogram mode (ground truth): per voxel of `level`, the filter-weighted histogram of the
+/// level-0 samples over `bins` equal bins of [lo, hi] (weights composed through the levels
+/// exactly like μ; background voxels have all-zero histograms). Refuses inputs over 128³.
+/// Output: bins values per voxel, voxel-major (x fastest), float.
+Result<std::vector<float>> fullHistograms(const std::vector<float>& level0Mu, const Dims3& dims,
+                                          HybonFilter filter, uint32_t level, int bins, double lo,
+                                          double hi);
+
+}  // namespace vs::hybon

@@ -1,0 +1,229 @@
+// DTHT builder: min/max scan, then one pass keeping the represented field and writing sets.
+#include "volstream/dtht/builder.h"
+
+#include <algorithm>
+#include <chrono>
+#include <vector>
+
+#include "volstream/analysis/coherence.h"
+#include "volstream/io/dtht_format.h"
+
+namespace vs::dtht {
+
+namespace {
+
+class SeriesSource final : public StepSource {
+public:
+    explicit SeriesSource(io::Series s) : m_series(std::move(s)) {}
+    Dims3 dims() const override { return m_series.info().dims; }
+    int64_t steps() const override { return m_series.steps(); }
+    std::string stepName(int64_t t) const override {
+        return m_series.stepPath(t) + " (step " + std::to_string(t) + ")";
+    }
+    std::array<double, 3> spacing() const override { return m_series.info().spacing; }
+    std::array<double, 3> origin() const override { return m_series.info().origin; }
+    Status read(int64_t t, float* out) override {
+        VS_ASSIGN_OR_RETURN(std::unique_ptr<io::VolumeSource> src, m_series.openStep(t));
+        const VolumeInfo& info = src->info();
+        if (info.dims != dims())
+            return invalidArgument(stepName(t) + ": shape " + toString(info.dims) +
+                                   " differs from step 0's " + toString(dims()));
+        if (info.type != m_series.info().type)
+            return invalidArgument(stepName(t) + ": sample type " + scalarTypeName(info.type) +
+                                   " differs from step 0's " +
+                                   scalarTypeName(m_series.info().type));
+        // Big slabs: few calls, each a long sequential read.
+        const int64_t slice = dims().sliceCount();
+        const int64_t per = std::max<int64_t>(1, (int64_t(32) << 20) / std::max<int64_t>(1, slice * 4));
+        for (int64_t z = 0; z < dims().z; z += per) {
+            const int64_t nz = std::min(per, dims().z - z);
+            VS_RETURN_IF_ERROR(src->readSlab(z, nz, out + z * slice));
+        }
+        return Status::Ok();
+    }
+
+private:
+    io::Series m_series;
+};
+
+class FunctionSource final : public StepSource {
+public:
+    FunctionSource(Dims3 d, int64_t n, std::function<Status(int64_t, float*)> fn)
+        : m_dims(d), m_steps(n), m_fn(std::move(fn)) {}
+    Dims3 dims() const override { return m_dims; }
+    int64_t steps() const override { return m_steps; }
+    Status read(int64_t t, float* out) override { return m_fn(t, out); }
+
+private:
+    Dims3 m_dims;
+    int64_t m_steps;
+    std::function<Status(int64_t, float*)> m_fn;
+};
+
+double secondsSince(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// Per-bin (local index, value) lists of one brick for one set kind, reused across bricks.
+struct BinLists {
+    std::vector<std::vector<uint32_t>> index;
+    std::vector<std::vector<float>> value;
+    std::vector<int> touched;
+
+    explicit BinLists(int bins) : index(static_cast<size_t>(bins)), value(static_cast<size_t>(bins)) {}
+    void push(int bin, uint32_t i, float v) {
+        auto& idx = index[static_cast<size_t>(bin)];
+        if (idx.empty()) touched.push_back(bin);
+        idx.push_back(i);
+        value[static_cast<size_t>(bin)].push_back(v);
+    }
+    Status flush(io::DthtWriter& w, io::DthtSetKind kind, int64_t t, int64_t brick) {
+        std::sort(touched.begin(), touched.end());
+        for (int k : touched) {
+            auto& idx = index[static_cast<size_t>(k)];
+            auto& val = value[static_cast<size_t>(k)];
+            VS_RETURN_IF_ERROR(w.addLeaf(kind, t, k, brick, idx, val));
+            idx.clear();
+            val.clear();
+        }
+        touched.clear();
+        return Status::Ok();
+    }
+};
+
+}  // namespace
+
+std::unique_ptr<StepSource> seriesSource(io::Series series) {
+    return std::make_unique<SeriesSource>(std::move(series));
+}
+
+std::unique_ptr<StepSource> functionSource(Dims3 dims, int64_t steps,
+                                           std::function<Status(int64_t, float*)> fn) {
+    return std::make_unique<FunctionSource>(dims, steps, std::move(fn));
+}
+
+Result<BuildSummary> buildDtht(StepSource& source, const std::string& path,
+                               const BuildOptions& options) {
+    const Dims3 dims = source.dims();
+    const int64_t steps = source.steps();
+    if (dims.empty()) return invalidArgument(path + ": the series has empty dimensions");
+    if (steps < 1) return invalidArgument(path + ": the series has no steps");
+    if (!(options.lambda >= 0.0 && options.lambda <= 1.0))
+        return invalidArgument("--lambda must lie in [0, 1] (a fraction of the range)");
+    if (options.bins < 1 || options.bins > 65535) return invalidArgument("--bins must lie in [1, 65535]");
+    if (options.brick < 8 || options.brick > 128 || (options.brick & (options.brick - 1)) != 0)
+        return invalidArgument("--brick must be a power of two from 8 to 128");
+    if (options.keyframeInterval < 0) return invalidArgument("keyframe interval must be >= 0");
+    if (!(options.listThreshold >= 0.0 && options.listThreshold <= 1.0))
+        return invalidArgument("list threshold must lie in [0, 1]");
+    // Two steps of float32 are the working set; refuse what cannot be afforded before allocating.
+    const int64_t voxels = dims.count();
+    if (voxels > (int64_t(1) << 36))
+        return resourceExhausted(path + ": " + toString(dims) + " needs two steps of " +
+                                 std::to_string(voxels * 4) + " bytes in memory");
+
+    BuildSummary sum;
+    sum.steps = steps;
+    sum.voxelsPerStep = voxels;
+    sum.rawBytes = static_cast<uint64_t>(voxels) * 4 * static_cast<uint64_t>(steps);
+    std::vector<float> f(static_cast<size_t>(voxels)), c(static_cast<size_t>(voxels));
+
+    // Pass 1: the global range of the finite samples (the bound needs it first).
+    auto t0 = std::chrono::steady_clock::now();
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (int64_t t = 0; t < steps; ++t) {
+        if (options.progress) options.progress("range", t, steps);
+        VS_RETURN_IF_ERROR(source.read(t, f.data()));
+        int64_t bad = 0;
+        float mn = std::numeric_limits<float>::infinity(), mx = -mn;
+        for (float v : f) {
+            if (!std::isfinite(v)) {
+                ++bad;
+                continue;
+            }
+            mn = std::min(mn, v);
+            mx = std::max(mx, v);
+        }
+        if (bad > 0 && options.strict)
+            return invalidArgument(source.stepName(t) + ": " + std::to_string(bad) +
+                                   " non-finite samples (NaN/Inf); without --strict they are background");
+        sum.nonFinite += bad;
+        lo = std::min(lo, static_cast<double>(mn));
+        hi = std::max(hi, static_cast<double>(mx));
+    }
+    if (options.progress) options.progress("range", steps, steps);
+    if (!(lo <= hi)) return invalidArgument(path + ": the series has no finite sample");
+    sum.rangeMin = lo;
+    sum.rangeMax = hi;
+    sum.scanSeconds = secondsSince(t0);
+
+    io::DthtHeader h;
+    h.dims = dims;
+    h.brick = options.brick;
+    h.bins = options.bins;
+    h.steps = steps;
+    h.lambda = options.lambda;
+    h.rangeMin = lo;
+    h.rangeMax = hi;
+    h.codec = options.codec;
+    h.keyframeInterval = options.keyframeInterval;
+    h.listThreshold = options.listThreshold;
+    h.spacing = source.spacing();
+    h.origin = source.origin();
+    h.nonFinite = sum.nonFinite;
+    VS_ASSIGN_OR_RETURN(std::unique_ptr<io::DthtWriter> writer, io::DthtWriter::create(path, h));
+
+    // Pass 2: one step at a time; c holds c_{t−1} and becomes c_t in place, voxel by voxel.
+    t0 = std::chrono::steady_clock::now();
+    const double threshold = options.lambda * (hi - lo);
+    const analysis::EqualBins bins(lo, hi, options.bins);
+    const std::vector<int64_t> order = io::bonBrickOrder(h.brickGrid());
+    BinLists active(options.bins), forward(options.bins), reverse(options.bins);
+    std::fill(c.begin(), c.end(), std::numeric_limits<float>::quiet_NaN());
+    for (int64_t t = 0; t < steps; ++t) {
+        if (options.progress) options.progress("build", t, steps);
+        VS_RETURN_IF_ERROR(source.read(t, f.data()));
+        const bool key = h.isKeyframe(t);
+        for (int64_t brick : order) {
+            const Box3 box = h.brickBox(brick);
+            uint32_t local = 0;
+            for (int64_t z = box.lo.z; z < box.hi.z; ++z)
+                for (int64_t y = box.lo.y; y < box.hi.y; ++y) {
+                    const int64_t row = (z * dims.y + y) * dims.x;
+                    for (int64_t x = box.lo.x; x < box.hi.x; ++x, ++local) {
+                        float& cv = c[static_cast<size_t>(row + x)];
+                        const float old = cv;
+                        const bool changed =
+                            updateRepresented(cv, f[static_cast<size_t>(row + x)], threshold);
+                        if (t > 0 && changed) {
+                            if (!std::isnan(cv)) forward.push(bins.binOf(cv), local, cv);
+                            if (!std::isnan(old)) reverse.push(bins.binOf(old), local, old);
+                        }
+                        if (key && !std::isnan(cv)) active.push(bins.binOf(cv), local, cv);
+                    }
+                }
+            VS_RETURN_IF_ERROR(active.flush(*writer, io::DthtSetKind::kActive, t, brick));
+            if (t > 0) {
+                VS_RETURN_IF_ERROR(forward.flush(*writer, io::DthtSetKind::kForward, t - 1, brick));
+                VS_RETURN_IF_ERROR(reverse.flush(*writer, io::DthtSetKind::kReverse, t - 1, brick));
+            }
+        }
+        sum.peakBufferBytes = std::max(sum.peakBufferBytes, writer->bufferedBytes());
+        VS_RETURN_IF_ERROR(writer->flush());
+    }
+    if (options.progress) options.progress("build", steps, steps);
+    VS_RETURN_IF_ERROR(writer->commit());
+    sum.buildSeconds = secondsSince(t0);
+    sum.activeBytes = writer->bytesByKind[0];
+    sum.forwardBytes = writer->bytesByKind[1];
+    sum.reverseBytes = writer->bytesByKind[2];
+    sum.activeVoxels = writer->voxelsByKind[0];
+    sum.arrowVoxels = writer->voxelsByKind[1] + writer->voxelsByKind[2];
+    sum.leavesList = writer->leavesByEncoding[0];
+    sum.leavesBitmask = writer->leavesByEncoding[1];
+    sum.leavesDense = writer->leavesByEncoding[2];
+    sum.fileBytes = writer->fileBytes();
+    return sum;
+}
+
+}  // namespace vs::dtht

@@ -1,0 +1,589 @@
+// The streaming HYBON builder: level-0 slabs in, every level's z-slices produced by
+// vs_hybon_downsample from a small ring of fine slices on the device, bricks cut as slices pass.
+#include "volstream/hybon/builder.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <memory>
+#include <thread>
+#include <vector>
+
+#include "kernels/shared/hybon.h"
+#include "volstream/cl/buffer.h"
+#include "volstream/cl/context.h"
+#include "volstream/cl/launch.h"
+#include "volstream/hybon/reference.h"
+
+namespace vs::hybon {
+namespace {
+
+using io::HybonRecord;
+
+constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
+
+bool isPow2(uint32_t v) { return v && (v & (v - 1)) == 0; }
+
+/// Count, mean and M2 of a set of samples; merged with Chan et al.'s pairwise formula, which has
+/// no catastrophic cancellation (no Σx² anywhere).
+struct Moments {
+    double count = 0, mean = 0, m2 = 0;
+    void merge(const Moments& o) {
+        if (o.count == 0) return;
+        if (count == 0) {
+            *this = o;
+            return;
+        }
+        const double n = count + o.count, d = o.mean - mean;
+        mean += d * (o.count / n);
+        m2 += o.m2 + d * d * (count * o.count / n);
+        count = n;
+    }
+    double sigma() const { return count > 0 ? std::sqrt(std::max(0.0, m2 / count)) : 0.0; }
+};
+
+/// What the builder remembers of every brick until the index is written.
+struct BrickInfo {
+    uint64_t offset = 0, stored = 0, checksum = 0;
+    bool written = false, raw = false;
+    float mn = INFINITY, mx = -INFINITY;     // μ over stored voxels
+    double spanLo = INFINITY, spanHi = -INFINITY;
+    int64_t ownedValid = 0, ownedTotal = 0;  // owned = not overlap
+    Moments agg;                             // of the level-0 samples in the extent
+    double aggMin = INFINITY, aggMax = -INFINITY;
+};
+
+/// One brick of the layer being cut.
+struct BrickAcc {
+    uint64_t slot = 0;
+    std::vector<float> staging;  // compressed codecs: the payload so far
+    Moments planeMoments;        // level 0 only
+};
+
+struct Level {
+    uint32_t index = 0;
+    Dims3 dims, grid;
+    Dims3 childDims;  // dims of the level below, unused at 0
+    std::vector<BrickInfo> bricks;
+    int64_t layer = -1;
+    std::vector<BrickAcc> acc;  // grid.x * grid.y while a layer is open
+    // Downsampling towards index + 1:
+    ClBuffer ringMu, ringSigma, outMu, outSigma;
+    uint32_t ringSlots = 0;
+    int64_t nextCoarse = 0;
+    std::vector<float> hostMu, hostSigma;  // the coarse slice just downloaded (level index + 1)
+    std::vector<float> plane;              // one brick's plane being gathered
+};
+
+class Builder {
+public:
+    Builder(ClContext& ctx, const Dims3& dims, const BuildOptions& o, io::HybonWriter& writer)
+        : m_ctx(ctx), m_dims(dims), m_opt(o), m_writer(writer), m_taps(filterTaps(o.filter)) {}
+
+    Status init();
+    /// Level-0 slice z (values converted in place to μ with NaN for background).
+    Status pushLevel0(int64_t z, float* slice);
+    Result<BuildSummary> finish(const std::string& outPath);
+
+private:
+    Status pushSlice(uint32_t n, int64_t z, const float* mu, const float* sigma);
+    Status addToLayer(Level& L, int64_t layer, int64_t z, const float* mu, const float* sigma);
+    Status openLayer(Level& L, int64_t layer);
+    Status closeLayer(Level& L);
+    Status downsample(Level& fine, int64_t coarseZ);
+    void aggregateAndCollapse(std::vector<HybonRecord>& records, BuildSummary& s);
+
+    ClContext& m_ctx;
+    Dims3 m_dims;
+    BuildOptions m_opt;
+    io::HybonWriter& m_writer;
+    FilterTaps m_taps;
+    uint32_t m_levels = 1, m_root = 0;
+    std::vector<Level> m_L;
+    uint64_t m_nonFinite = 0, m_background = 0;
+    double m_min = INFINITY, m_max = -INFINITY;
+    unsigned m_threads = 1;
+};
+
+Status Builder::init() {
+    m_levels = io::hybonLevelCount(m_dims);
+    m_root = io::hybonRootLevel(m_dims, m_opt.brickSize);
+    m_threads = m_opt.threads > 0 ? unsigned(m_opt.threads)
+                                  : std::max(1u, std::thread::hardware_concurrency());
+    m_L.resize(m_levels);
+    for (uint32_t n = 0; n < m_levels; ++n) {
+        Level& L = m_L[n];
+        L.index = n;
+        L.dims = io::hybonLevelDims(m_dims, n);
+        L.grid = io::hybonBrickGrid(m_dims, n, m_opt.brickSize);
+        L.bricks.resize(static_cast<size_t>(L.grid.count()));
+        const size_t B1 = m_opt.brickSize + 1;
+        L.plane.resize(B1 * B1 * 2);
+        if (n + 1 < m_levels) {
+            const Dims3 c = io::hybonHalf(L.dims);
+            L.ringSlots = static_cast<uint32_t>(m_taps.count + 1);
+            const size_t sliceBytes = static_cast<size_t>(L.dims.sliceCount()) * sizeof(float);
+            VS_ASSIGN_OR_RETURN(L.ringMu, ClBuffer::create(m_ctx, sliceBytes * L.ringSlots,
+                                                           BufferAccess::kReadOnly));
+            if (n > 0) {
+                VS_ASSIGN_OR_RETURN(L.ringSigma, ClBuffer::create(m_ctx, sliceBytes * L.ringSlots,
+                                                                  BufferAccess::kReadOnly));
+            }
+            const size_t cBytes = static_cast<size_t>(c.sliceCount()) * sizeof(float);
+            VS_ASSIGN_OR_RETURN(L.outMu, ClBuffer::create(m_ctx, cBytes, BufferAccess::kWriteOnly));
+            VS_ASSIGN_OR_RETURN(L.outSigma,
+                                ClBuffer::create(m_ctx, cBytes, BufferAccess::kWriteOnly));
+            L.hostMu.resize(static_cast<size_t>(c.sliceCount()));
+            L.hostSigma.resize(static_cast<size_t>(c.sliceCount()));
+        }
+    }
+    return Status::Ok();
+}
+
+Status Builder::pushLevel0(int64_t z, float* s) {
+    const int64_t n = m_dims.sliceCount();
+    for (int64_t i = 0; i < n; ++i) {
+        const float v = s[i];
+        if (!std::isfinite(v)) {
+            ++m_nonFinite;
+            s[i] = kNaNf;
+        } else if (m_opt.background && double(v) == *m_opt.background) {
+            ++m_background;
+            s[i] = kNaNf;
+        } else {
+            m_min = std::min(m_min, double(v));
+            m_max = std::max(m_max, double(v));
+        }
+    }
+    return pushSlice(0, z, s, nullptr);
+}
+
+Status Builder::pushSlice(uint32_t n, int64_t z, const float* mu, const float* sigma) {
+    Level& L = m_L[n];
+    const int64_t B = m_opt.brickSize;
+    // Slice z belongs to layer z / B; when it starts a layer it is also the overlap slice of the
+    // layer before, which it completes.
+    const int64_t layer = z / B;
+    if (z % B == 0 && z > 0) {
+        VS_RETURN_IF_ERROR(addToLayer(L, layer - 1, z, mu, sigma));
+        VS_RETURN_IF_ERROR(closeLayer(L));
+    }
+    if (L.layer != layer) VS_RETURN_IF_ERROR(openLayer(L, layer));
+    VS_RETURN_IF_ERROR(addToLayer(L, layer, z, mu, sigma));
+    if (z == L.dims.z - 1) VS_RETURN_IF_ERROR(closeLayer(L));
+
+    if (n + 1 >= m_levels) return Status::Ok();
+    // Into the device ring, then every coarse slice whose taps are all present.
+    const size_t sliceBytes = static_cast<size_t>(L.dims.sliceCount()) * sizeof(float);
+    const size_t at = static_cast<size_t>(z % L.ringSlots) * sliceBytes;
+    VS_RETURN_IF_ERROR(L.ringMu.upload(mu, sliceBytes, at));
+    if (n > 0) VS_RETURN_IF_ERROR(L.ringSigma.upload(sigma, sliceBytes, at));
+    const int64_t coarseZ = io::hybonHalf(L.dims).z;
+    while (L.nextCoarse < coarseZ) {
+        const int64_t last =
+            std::min<int64_t>(2 * L.nextCoarse + m_taps.first + m_taps.count - 1, L.dims.z - 1);
+        if (last > z) break;
+        VS_RETURN_IF_ERROR(downsample(L, L.nextCoarse));
+        ++L.nextCoarse;
+    }
+    return Status::Ok();
+}
+
+Status Builder::downsample(Level& F, int64_t cz) {
+    const Dims3 c = io::hybonHalf(F.dims);
+    VsHybonDownParams p{};
+    p.fineX = static_cast<vs_u32>(F.dims.x);
+    p.fineY = static_cast<vs_u32>(F.dims.y);
+    p.fineZ = static_cast<vs_u32>(F.dims.z);
+    p.coarseX = static_cast<vs_u32>(c.x);
+    p.coarseY = static_cast<vs_u32>(c.y);
+    p.ringSlots = F.ringSlots;
+    p.coarseZ0 = static_cast<vs_u32>(cz);
+    p.hasSigma = F.index > 0 ? 1u : 0u;
+    p.filter = static_cast<vs_u32>(m_opt.filter);
+    const ClBuffer& sig = F.index > 0 ? F.ringSigma : F.ringMu;
+    VS_RETURN_IF_ERROR(launch(m_ctx, KernelName{"hybon_downsample", "vs_hybon_downsample"},
+                              NDRange(size_t(c.x), size_t(c.y), 1), NDRange(), F.ringMu, sig, p,
+                              F.outMu, F.outSigma));
+    const size_t bytes = F.hostMu.size() * sizeof(float);
+    VS_RETURN_IF_ERROR(F.outMu.download(F.hostMu.data(), bytes));
+    VS_RETURN_IF_ERROR(F.outSigma.download(F.hostSigma.data(), bytes));
+    return pushSlice(F.index + 1, cz, F.hostMu.data(), F.hostSigma.data());
+}
+
+Status Builder::openLayer(Level& L, int64_t layer) {
+    L.layer = layer;
+    L.acc.assign(static_cast<size_t>(L.grid.x * L.grid.y), BrickAcc{});
+    const int64_t B = m_opt.brickSize;
+    for (int64_t by = 0; by < L.grid.y; ++by)
+        for (int64_t bx = 0; bx < L.grid.x; ++bx) {
+            const Box3 box = io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize);
+            BrickAcc& a = L.acc[static_cast<size_t>(by * L.grid.x + bx)];
+            const uint64_t bytes = io::hybonPayloadBytes(box, L.index, false);
+            if (m_opt.codec == io::Codec::kNone)
+                a.slot = m_writer.reserve(bytes);
+            else
+                a.staging.reserve(bytes / sizeof(float));
+            BrickInfo& info = L.bricks[static_cast<size_t>((layer * L.grid.y + by) * L.grid.x + bx)];
+            const Dims3 own{std::min(L.dims.x, (bx + 1) * B) - bx * B,
+                            std::min(L.dims.y, (by + 1) * B) - by * B,
+                            std::min(L.dims.z, (layer + 1) * B) - layer * B};
+            info.ownedTotal = own.count();
+        }
+    return Status::Ok();
+}
+
+Status Builder::addToLayer(Level& L, int64_t layer, int64_t z, const float* mu,
+                           const float* sigma) {
+    const int64_t B = m_opt.brickSize;
+    const bool owned_z = z < (layer + 1) * B;
+    const double k = io::kHybonCodeSigmas;
+    for (int64_t by = 0; by < L.grid.y; ++by)
+        for (int64_t bx = 0; bx < L.grid.x; ++bx) {
+            const Box3 box = io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize);
+            const int64_t w = box.hi.x - box.lo.x, h = box.hi.y - box.lo.y;
+            const int64_t ownW = std::min(w, B), ownH = std::min(h, B);
+            BrickAcc& a = L.acc[static_cast<size_t>(by * L.grid.x + bx)];
+            BrickInfo& info = L.bricks[static_cast<size_t>((layer * L.grid.y + by) * L.grid.x + bx)];
+            float* pm = L.plane.data();
+            float* ps = pm + w * h;
+            Moments pl;
+            double lo = info.spanLo, hi = info.spanHi;
+            float mn = info.mn, mx = info.mx;
+            int64_t valid = 0;
+            for (int64_t y = 0; y < h; ++y) {
+                const size_t src = static_cast<size_t>((box.lo.y + y) * L.dims.x + box.lo.x);
+                std::memcpy(pm + y * w, mu + src, static_cast<size_t>(w) * sizeof(float));
+                if (sigma) std::memcpy(ps + y * w, sigma + src, static_cast<size_t>(w) * sizeof(float));
+                for (int64_t x = 0; x < w; ++x) {
+                    const float m = pm[y * w + x];
+                    if (std::isnan(m)) continue;
+                    mn = std::min(mn, m);
+                    mx = std::max(mx, m);
+                    if (sigma) {
+                        const double s = ps[y * w + x];
+                        lo = std::min(lo, double(m) - k * s);
+                        hi = std::max(hi, double(m) + k * s);
+                    }
+                    if (owned_z && x < ownW && y < ownH) ++valid;
+                }
+            }
+            if (!sigma) {
+                lo = mn;
+                hi = mx;
+                if (owned_z) {
+                    // Two passes over the owned part of the plane: mean, then Σ(v - mean)².
+                    double sum = 0;
+                    int64_t cnt = 0;
+                    for (int64_t y = 0; y < ownH; ++y)
+                        for (int64_t x = 0; x < ownW; ++x) {
+                            const float m = pm[y * w + x];
+                            if (!std::isnan(m)) sum += m, ++cnt;
+                        }
+                    if (cnt > 0) {
+                        pl.count = double(cnt);
+                        pl.mean = sum / double(cnt);
+                        for (int64_t y = 0; y < ownH; ++y)
+                            for (int64_t x = 0; x < ownW; ++x) {
+                                const float m = pm[y * w + x];
+                                if (!std::isnan(m)) pl.m2 += (m - pl.mean) * (m - pl.mean);
+                            }
+                        info.aggMin = std::min(info.aggMin, double(mn));
+                        info.aggMax = std::max(info.aggMax, double(mx));
+                    }
+                    info.agg.merge(pl);
+                }
+            }
+            info.mn = mn;
+            info.mx = mx;
+            info.spanLo = lo;
+            info.spanHi = hi;
+            info.ownedValid += valid;
+            const size_t count = static_cast<size_t>(w * h) * (sigma ? 2 : 1);
+            if (m_opt.codec == io::Codec::kNone)
+                VS_RETURN_IF_ERROR(m_writer.writeNext(a.slot, pm, count * sizeof(float)));
+            else
+                a.staging.insert(a.staging.end(), pm, pm + count);
+        }
+    return Status::Ok();
+}
+
+Status Builder::closeLayer(Level& L) {
+    if (L.layer < 0) return Status::Ok();
+    const int64_t layer = L.layer;
+    const size_t n = L.acc.size();
+    auto infoOf = [&](size_t i) -> BrickInfo& {
+        return L.bricks[static_cast<size_t>(layer * L.grid.y * L.grid.x) + i];
+    };
+    if (m_opt.codec == io::Codec::kNone) {
+        for (size_t i = 0; i < n; ++i) {
+            VS_ASSIGN_OR_RETURN(auto oc, m_writer.finishSlot(L.acc[i].slot));
+            BrickInfo& info = infoOf(i);
+            info.offset = oc.first;
+            info.checksum = oc.second;
+            const int64_t bx = int64_t(i) % L.grid.x, by = int64_t(i) / L.grid.x;
+            info.stored = io::hybonPayloadBytes(
+                io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize), L.index, false);
+            info.written = true;
+        }
+    } else {
+        // Compress in parallel; write in brick order.
+        std::vector<std::vector<uint8_t>> enc(n);
+        std::vector<Status> st(n);
+        auto work = [&](size_t t) {
+            for (size_t i = t; i < n; i += m_threads) {
+                if (infoOf(i).ownedValid == 0) continue;  // a background leaf: nothing to store
+                const auto& s = L.acc[i].staging;
+                st[i] = io::encodePayload(m_opt.codec, s.data(), s.size() * sizeof(float), enc[i]);
+            }
+        };
+        std::vector<std::thread> pool;
+        for (size_t t = 1; t < std::min<size_t>(m_threads, n); ++t) pool.emplace_back(work, t);
+        work(0);
+        for (auto& th : pool) th.join();
+        for (size_t i = 0; i < n; ++i) {
+            VS_RETURN_IF_ERROR(st[i]);
+            BrickInfo& info = infoOf(i);
+            if (info.ownedValid == 0) continue;
+            const auto& s = L.acc[i].staging;
+            const size_t rawBytes = s.size() * sizeof(float);
+            const void* data = enc[i].data();
+            size_t bytes = enc[i].size();
+            if (bytes >= rawBytes) {
+                data = s.data();
+                bytes = rawBytes;
+                info.raw = true;
+            }
+            VS_ASSIGN_OR_RETURN(info.offset, m_writer.append(data, bytes));
+            info.stored = bytes;
+            info.checksum = io::checksum64(data, bytes);
+            info.written = true;
+        }
+    }
+    L.acc.clear();
+    L.layer = -1;
+    return Status::Ok();
+}
+
+void Builder::aggregateAndCollapse(std::vector<HybonRecord>& records, BuildSummary& s) {
+    const int64_t B = m_opt.brickSize;
+    auto brickAt = [&](uint32_t n, int64_t bx, int64_t by, int64_t bz) -> BrickInfo& {
+        const Level& L = m_L[n];
+        return m_L[n].bricks[static_cast<size_t>((bz * L.grid.y + by) * L.grid.x + bx)];
+    };
+    auto forChildren = [&](uint32_t n, int64_t bx, int64_t by, int64_t bz, auto&& f) {
+        if (n == 0) return;
+        if (n > m_root) {
+            f(n - 1, 0, 0, 0);
+            return;
+        }
+        const Dims3 g = m_L[n - 1].grid;
+        for (int c = 0; c < 8; ++c) {
+            const int64_t x = 2 * bx + (c & 1), y = 2 * by + ((c >> 1) & 1),
+                          z = 2 * bz + ((c >> 2) & 1);
+            if (x < g.x && y < g.y && z < g.z) f(n - 1, x, y, z);
+        }
+    };
+    // Bottom-up: moments and level-0 span of every subtree.
+    for (uint32_t n = 1; n < m_levels; ++n) {
+        const Dims3 g = m_L[n].grid;
+        for (int64_t bz = 0; bz < g.z; ++bz)
+            for (int64_t by = 0; by < g.y; ++by)
+                for (int64_t bx = 0; bx < g.x; ++bx) {
+                    BrickInfo& info = brickAt(n, bx, by, bz);
+                    forChildren(n, bx, by, bz, [&](uint32_t cn, int64_t x, int64_t y, int64_t z) {
+                        const BrickInfo& ch = brickAt(cn, x, y, z);
+                        info.agg.merge(ch.agg);
+                        info.aggMin = std::min(info.aggMin, ch.aggMin);
+                        info.aggMax = std::max(info.aggMax, ch.aggMax);
+                    });
+                }
+    }
+    // Top-down: the largest subtrees that are all background or uniform become leaves.
+    auto extentVoxels = [&](uint32_t n, int64_t bx, int64_t by, int64_t bz) {
+        const int64_t e = B << n;
+        auto axis = [&](int64_t b, int64_t d) { return std::min(d, (b + 1) * e) - b * e; };
+        return double(axis(bx, m_dims.x)) * double(axis(by, m_dims.y)) * double(axis(bz, m_dims.z));
+    };
+    auto visit = [&](auto&& self, uint32_t n, int64_t bx, int64_t by, int64_t bz) -> void {
+        BrickInfo& info = brickAt(n, bx, by, bz);
+        HybonRecord r;
+        r.nodeIndex = io::hybonNodeIndex(n, m_root, bx, by, bz);
+        r.level = static_cast<uint16_t>(n);
+        r.mu = static_cast<float>(info.agg.mean);
+        r.sigma = static_cast<float>(info.agg.sigma());
+        bool leaf = false;
+        if (info.ownedValid == 0) {
+            r.flags = io::kHybonBackground;
+            r.min = r.max = kNaNf;
+            r.code = 0;
+            ++s.backgroundLeaves;
+            leaf = true;
+        } else if (m_opt.epsilon > 0 && info.ownedValid == info.ownedTotal &&
+                   info.agg.count == extentVoxels(n, bx, by, bz) &&
+                   info.agg.sigma() < m_opt.epsilon) {
+            r.flags = io::kHybonUniform;
+            r.min = static_cast<float>(info.aggMin);
+            r.max = static_cast<float>(info.aggMax);
+            r.code = io::hybonHistogramCode(info.aggMin, info.aggMax, m_min, m_max);
+            ++s.uniformLeaves;
+            leaf = true;
+        } else {
+            r.offset = info.offset;
+            r.storedBytes = info.stored;
+            r.checksum = info.checksum;
+            r.flags = info.raw ? io::kHybonRawPayload : 0;
+            r.min = info.mn;
+            r.max = info.mx;
+            r.code = io::hybonHistogramCode(std::max(info.spanLo, m_min),
+                                            std::min(info.spanHi, m_max), m_min, m_max);
+            if (info.spanLo > m_max) r.code = 1u << 31;
+            if (info.spanHi < m_min) r.code = 1u;
+            ++s.payloadBricks;
+        }
+        records.push_back(r);
+        if (!leaf)
+            forChildren(n, bx, by, bz, [&](uint32_t cn, int64_t x, int64_t y, int64_t z) {
+                self(self, cn, x, y, z);
+            });
+    };
+    visit(visit, m_levels - 1, 0, 0, 0);
+}
+
+Result<BuildSummary> Builder::finish(const std::string& outPath) {
+    (void)outPath;
+    for (Level& L : m_L) VS_CHECK_LT(L.layer, 0);
+    BuildSummary s;
+    s.levels = m_levels;
+    if (!(m_min <= m_max)) m_min = m_max = 0.0;  // no valid sample at all
+    std::vector<HybonRecord> records;
+    aggregateAndCollapse(records, s);
+    io::HybonHeader h;
+    h.dims = m_dims;
+    h.levels = m_levels;
+    h.brickSize = m_opt.brickSize;
+    h.filter = m_opt.filter;
+    h.codec = m_opt.codec;
+    h.flags = m_opt.background ? uint32_t(io::kHybonHasBackground) : 0u;
+    h.valueMin = m_min;
+    h.valueMax = m_max;
+    h.background = m_opt.background.value_or(0.0);
+    h.epsilon = m_opt.epsilon;
+    h.nonFiniteSamples = m_nonFinite;
+    h.backgroundSamples = m_background;
+    h.spacing = m_opt.spacing;
+    h.origin = m_opt.origin;
+    uint64_t live = 0;
+    for (const auto& r : records) live += r.hasPayload() ? r.storedBytes : 0;
+    s.compacted = live != m_writer.payloadBytes();
+    s.bricks = records.size();
+    s.storeBytes = io::kHybonHeaderBytes + live + records.size() * io::kHybonRecordBytes;
+    s.nonFiniteSamples = m_nonFinite;
+    s.backgroundSamples = m_background;
+    s.valueMin = m_min;
+    s.valueMax = m_max;
+    s.inputVoxels = static_cast<uint64_t>(m_dims.count());
+    VS_RETURN_IF_ERROR(m_writer.finish(h, std::move(records)));
+    return s;
+}
+
+int64_t slabSlices(const Dims3& dims, const BuildOptions& o) {
+    const uint64_t slice = static_cast<uint64_t>(dims.sliceCount()) * sizeof(float);
+    const uint64_t target = std::max<uint64_t>(o.memoryBudget / 16, uint64_t(4) << 20);
+    return std::clamp<int64_t>(static_cast<int64_t>(target / std::max<uint64_t>(slice, 1)), 1,
+                               std::min<int64_t>(dims.z, 64));
+}
+
+}  // namespace
+
+uint64_t plannedBuildMemory(const Dims3& dims, const BuildOptions& o) {
+    const FilterTaps t = filterTaps(o.filter);
+    const uint32_t levels = io::hybonLevelCount(dims);
+    const uint64_t B = o.brickSize;
+    double total = double(slabSlices(dims, o)) * double(dims.sliceCount()) * 4.0;
+    double bricks = 0;
+    for (uint32_t n = 0; n < levels; ++n) {
+        const Dims3 d = io::hybonLevelDims(dims, n);
+        const Dims3 g = io::hybonBrickGrid(dims, n, o.brickSize);
+        const double per = n == 0 ? 4.0 : 8.0;
+        bricks += double(g.count());
+        if (n + 1 < levels) {
+            const Dims3 c = io::hybonHalf(d);
+            total += double(t.count + 1) * double(d.sliceCount()) * per;  // device ring
+            total += 4.0 * double(c.sliceCount()) * 4.0;                  // out + host slice
+        }
+        if (o.codec != io::Codec::kNone) {
+            // One layer of staging plus its compressed copy.
+            const double layer = double(g.x) * double(g.y) * double(B + 1) * double(B + 1) *
+                                 double(std::min<uint64_t>(B + 1, uint64_t(d.z)));
+            total += 2.0 * layer * per;
+        }
+    }
+    total += bricks * (sizeof(BrickInfo) + 2.0 * sizeof(HybonRecord));
+    return static_cast<uint64_t>(total);
+}
+
+Status validateBuildOptions(const Dims3& dims, const BuildOptions& o) {
+    if (dims.empty()) return invalidArgument("hybon build: empty volume " + toString(dims));
+    if (o.brickSize < 8 || o.brickSize > 128 || !isPow2(o.brickSize))
+        return invalidArgument("hybon build: --brick must be a power of two from 8 to 128, not " +
+                               std::to_string(o.brickSize));
+    if (!(o.epsilon >= 0) || !std::isfinite(o.epsilon))
+        return invalidArgument("hybon build: --epsilon must be a finite number >= 0");
+    if (o.background && !std::isfinite(*o.background))
+        return invalidArgument("hybon build: --background must be finite (NaN/Inf are always "
+                               "background)");
+    if (dims.x > (int64_t(1) << 31) || dims.y > (int64_t(1) << 31) || dims.z > (int64_t(1) << 31))
+        return unsupported("hybon build: axes past 2^31 voxels are not supported: " +
+                           toString(dims));
+    if (io::hybonRootLevel(dims, o.brickSize) > 20)
+        return unsupported("hybon build: the octree of " + toString(dims) +
+                           " is deeper than 64-bit node indices allow");
+    const uint64_t need = plannedBuildMemory(dims, o);
+    if (need > o.memoryBudget)
+        return resourceExhausted(
+            "hybon build: a " + toString(dims) + " volume with " + std::to_string(o.brickSize) +
+            "-voxel bricks and codec " + io::codecName(o.codec) + " needs about " +
+            std::to_string(need >> 20) + " MiB of working memory, over the --memory-budget of " +
+            std::to_string(o.memoryBudget >> 20) +
+            " MiB (raise it, use a smaller --brick, or --codec none, which writes bricks "
+            "plane by plane without staging)");
+    return Status::Ok();
+}
+
+Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const SlabReader& read,
+                                const std::string& outPath, const BuildOptions& options) {
+    const auto t0 = std::chrono::steady_clock::now();
+    VS_RETURN_IF_ERROR(validateBuildOptions(dims, options));
+    VS_ASSIGN_OR_RETURN(auto writer, io::HybonWriter::create(outPath));
+    Builder b(ctx, dims, options, *writer);
+    VS_RETURN_IF_ERROR(b.init());
+    const int64_t S = slabSlices(dims, options);
+    const size_t slice = static_cast<size_t>(dims.sliceCount());
+    std::vector<float> slab(slice * static_cast<size_t>(S));
+    for (int64_t z0 = 0; z0 < dims.z; z0 += S) {
+        const int64_t nz = std::min(S, dims.z - z0);
+        VS_RETURN_IF_ERROR(read(z0, nz, slab.data()));
+        for (int64_t z = 0; z < nz; ++z)
+            VS_RETURN_IF_ERROR(b.pushLevel0(z0 + z, slab.data() + slice * static_cast<size_t>(z)));
+        if (options.progress) options.progress(z0 + nz, dims.z);
+    }
+    VS_ASSIGN_OR_RETURN(BuildSummary s, b.finish(outPath));
+    s.plannedMemory = plannedBuildMemory(dims, options);
+    s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return s;
+}
+
+Result<BuildSummary> buildHybon(ClContext& ctx, io::VolumeSource& source,
+                                const std::string& outPath, BuildOptions options) {
+    options.spacing = source.info().spacing;
+    options.origin = source.info().origin;
+    return buildHybon(
+        ctx, source.info().dims,
+        [&](int64_t z0, int64_t nz, float* out) { return source.readSlab(z0, nz, out); }, outPath,
+        options);
+}
+
+}  // namespace vs::hybon

@@ -1,0 +1,188 @@
+// The .dtht store's byte layout: header, set table, per-set branch-on-need octree directories and
+// leaf payloads (list or array), with a streaming writer and a pread-based reader.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <span>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "volstream/core/status.h"
+#include "volstream/core/types.h"
+#include "volstream/io/atomic_file.h"
+#include "volstream/io/codec.h"
+
+namespace vs::io {
+
+class RandomAccessFile;
+
+inline constexpr uint64_t kDthtMagic = 0x3130544854445356ull;  ///< "VSDTHT01" little endian
+inline constexpr uint32_t kDthtVersion = 1;
+inline constexpr size_t kDthtHeaderBytes = 256;
+inline constexpr size_t kDthtSetEntryBytes = 40;
+inline constexpr size_t kDthtLeafRecordBytes = 32;
+
+/// What a stored set holds. Values are part of the file format.
+enum class DthtSetKind : uint8_t {
+    kActive = 0,   ///< A(t, k): voxels whose represented value c_t is in bin k (keyframes only)
+    kForward = 1,  ///< arrow t -> t+1: voxels of A(t+1, k) not in A(t, k) with the same value
+    kReverse = 2,  ///< arrow t+1 -> t: voxels of A(t, k) not in A(t+1, k) with the same value
+};
+inline constexpr int kDthtSetKinds = 3;
+const char* dthtSetKindName(DthtSetKind kind);
+
+/// How one leaf brick's voxels are laid out. Values are part of the file format.
+enum class DthtLeafEncoding : uint8_t {
+    kList = 0,     ///< count local indices (u16 if the brick has <= 65536 voxels, else u32), then values
+    kBitmask = 1,  ///< ceil(n/8) bytes of presence bits (bit i of byte i/8), then values in index order
+    kDense = 2,    ///< every voxel of the brick present: n values
+};
+/// Set in the encoding byte when the payload is stored without the store's codec (it did not help).
+inline constexpr uint8_t kDthtLeafUncompressed = 0x80;
+
+/// Store-wide parameters (the header).
+struct DthtHeader {
+    Dims3 dims;
+    int32_t brick = 32;          ///< B, leaf bricks are B^3 (edge bricks smaller)
+    int32_t bins = 100;          ///< b equal-width bins over [rangeMin, rangeMax]
+    int64_t steps = 0;           ///< τ
+    double lambda = 0.0;         ///< error bound as a fraction of the range
+    double rangeMin = 0.0, rangeMax = 0.0;
+    Codec codec = Codec::kNone;
+    int64_t keyframeInterval = 0;  ///< 0 = first step only, 1 = every step, K = every K steps
+    double listThreshold = 0.0;    ///< leaves with more than this fraction active were arrays
+    std::array<double, 3> spacing{1, 1, 1};
+    std::array<double, 3> origin{0, 0, 0};
+    int64_t nonFinite = 0;  ///< non-finite input samples, stored as background (never active)
+
+    Dims3 brickGrid() const;
+    int64_t brickCount() const { return brickGrid().count(); }
+    bool isKeyframe(int64_t t) const;
+    /// The nearest keyframe at or before t.
+    int64_t keyframeAtOrBefore(int64_t t) const;
+    /// The voxel box of brick `index` (linear in the brick grid, x fastest).
+    Box3 brickBox(int64_t index) const;
+};
+
+/// One entry of the set table: where set (kind, t, bin) lies. Empty sets have bytes == 0.
+struct DthtSetEntry {
+    uint64_t offset = 0;  ///< file offset of the set's first leaf payload
+    uint64_t bytes = 0;   ///< leaf payloads plus directory, contiguous
+    uint64_t voxels = 0;
+    uint32_t leaves = 0;
+    uint32_t dirBytes = 0;  ///< the directory is the last dirBytes of the region
+    uint64_t dirChecksum = 0;
+};
+
+/// One decoded leaf: the brick and its (local index, value) pairs in increasing index order.
+struct DthtLeaf {
+    int64_t brick = 0;
+    std::vector<uint32_t> index;  ///< local, x fastest within the brick's own extent
+    std::vector<float> value;
+};
+
+/// Leaf payload bytes (before the codec) for `count` of `brickVoxels` active, per encoding.
+uint64_t dthtLeafRawBytes(DthtLeafEncoding enc, uint64_t count, uint64_t brickVoxels);
+
+/// The branch-on-need octree over the brick grid: each axis of a node splits at the largest power
+/// of two below its size. Returns the linear brick indices in depth-first (file) order.
+std::vector<int64_t> bonBrickOrder(const Dims3& brickGrid);
+/// The depth-first child-mask bytes of the octree holding exactly the bricks `present` (indexed
+/// by linear brick index); empty subtrees have no node. Empty when nothing is present.
+std::vector<uint8_t> bonEncodeMasks(const Dims3& brickGrid, const std::vector<bool>& present);
+/// Inverse of bonEncodeMasks: the present bricks in depth-first order; kCorrupt on bad masks.
+Result<std::vector<int64_t>> bonDecodeMasks(const Dims3& brickGrid, std::span<const uint8_t> masks);
+
+/// Writes a .dtht. Leaves are added in any interleaving of sets (a builder walks bricks, not
+/// sets); each set's leaves stay in memory until flush(), which writes every open set contiguously
+/// (one pread reads a set back). The set table and header are written at commit().
+class DthtWriter {
+public:
+    /// header.listThreshold: a leaf with more than this fraction of its voxels active is an array.
+    static Result<std::unique_ptr<DthtWriter>> create(const std::string& path,
+                                                      const DthtHeader& header);
+    /// Adds one leaf of set (kind, t, bin). Within a set, bricks come in bonBrickOrder order and
+    /// `index` is strictly increasing. A set must be complete at the flush() after its first leaf.
+    Status addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
+                   std::span<const uint32_t> index, std::span<const float> value);
+    /// Writes every open set (leaves then directory) and forgets them.
+    Status flush();
+    /// Flushes, writes the set table, patches the header and renames onto the final path.
+    Status commit();
+
+    const DthtHeader& header() const { return m_header; }
+    /// Stored bytes (leaves + directories, after the codec) and voxels per set kind so far.
+    std::array<uint64_t, kDthtSetKinds> bytesByKind{};
+    std::array<uint64_t, kDthtSetKinds> voxelsByKind{};
+    /// Leaves written per DthtLeafEncoding.
+    std::array<uint64_t, 3> leavesByEncoding{};
+    uint64_t fileBytes() const { return m_file->size(); }
+    /// Bytes held by open sets (the writer's buffer).
+    uint64_t bufferedBytes() const { return m_buffered; }
+
+private:
+    struct OpenSet {
+        DthtSetKind kind;
+        int64_t t;
+        int bin;
+        int64_t lastPos = -1;
+        uint64_t voxels = 0;
+        std::vector<uint8_t> payload, records;
+        std::vector<int64_t> bricks;
+    };
+    DthtWriter(std::unique_ptr<AtomicFileWriter> file, const DthtHeader& header);
+    size_t entryIndex(DthtSetKind kind, int64_t t, int bin) const;
+
+    std::unique_ptr<AtomicFileWriter> m_file;
+    DthtHeader m_header;
+    Dims3 m_grid;
+    std::vector<DthtSetEntry> m_table;
+    std::vector<int64_t> m_order;  // brick -> position in depth-first order
+    std::unordered_map<size_t, OpenSet> m_open;
+    uint64_t m_buffered = 0;
+    std::vector<uint8_t> m_scratch, m_raw;
+};
+
+/// Reads a .dtht with pread; thread-safe (readSet/decodeSet may run on several threads at once).
+class DthtReader {
+public:
+    /// Validates the header and loads the set table; every inconsistency is a kCorrupt naming it.
+    static Result<std::shared_ptr<DthtReader>> open(const std::string& path);
+    ~DthtReader();
+
+    const DthtHeader& header() const { return m_header; }
+    const std::string& path() const { return m_path; }
+    uint64_t fileBytes() const { return m_fileBytes; }
+    /// Set table entry; (kind, t, bin) must be valid (kForward/kReverse: t < steps − 1).
+    const DthtSetEntry& entry(DthtSetKind kind, int64_t t, int bin) const;
+    bool validSet(DthtSetKind kind, int64_t t, int bin) const;
+
+    /// The raw bytes of one set (one pread); empty for an empty set.
+    Result<std::vector<uint8_t>> readSet(DthtSetKind kind, int64_t t, int bin) const;
+    /// Reads one set into `out` (entry().bytes bytes), for callers that own the buffer type.
+    Status readSetTo(DthtSetKind kind, int64_t t, int bin, void* out) const;
+    /// Decodes a set read by readSet: checks the directory and every leaf's checksum, calls
+    /// `leaf` once per leaf in depth-first order. Errors name the set and the brick.
+    Status decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<const uint8_t> bytes,
+                     const std::function<void(const DthtLeaf&)>& leaf) const;
+    /// "forward arrow 3->4 bin 17" — how messages name a set.
+    std::string setName(DthtSetKind kind, int64_t t, int bin) const;
+
+private:
+    DthtReader() = default;
+    std::string m_path;
+    std::unique_ptr<RandomAccessFile> m_file;
+    uint64_t m_fileBytes = 0;
+    DthtHeader m_header;
+    std::vector<DthtSetEntry> m_table;
+};
+
+/// Writes a header struct into its 256 fixed bytes (exposed for the format tests).
+void dthtEncodeHeader(const DthtHeader& h, uint64_t tableOffset, uint8_t* out);
+
+}  // namespace vs::io

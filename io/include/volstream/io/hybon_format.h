@@ -1,0 +1,201 @@
+// The .hybon store's byte layout and geometry (docs/FORMATS.md "HYBON store"): header, brick
+// records, branch-on-need node indices, level and brick extents, and the file reader.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include "volstream/core/status.h"
+#include "volstream/core/types.h"
+#include "volstream/io/codec.h"
+
+namespace vs::io {
+
+/// "VSHYBON1" read as a little-endian u64.
+inline constexpr uint64_t kHybonMagic = 0x314e4f4259485356ull;
+inline constexpr uint32_t kHybonVersion = 1;
+inline constexpr uint32_t kHybonHeaderBytes = 256;
+inline constexpr uint32_t kHybonRecordBytes = 64;
+/// The coarse-level histogram code covers [μ − kσ, μ + kσ] with this k.
+inline constexpr float kHybonCodeSigmas = 3.0f;
+
+/// Values are part of the file format.
+enum class HybonFilter : uint8_t { kBox = 0, kTent = 1, kCubic = 2 };
+const char* hybonFilterName(HybonFilter f);
+Result<HybonFilter> parseHybonFilter(const std::string& name);
+
+/// Header flags.
+enum : uint32_t {
+    kHybonHasBackground = 1u << 0,  ///< samples equal to `background` are background
+    kHybonHasNormals = 1u << 1,     ///< payloads carry quantized normals after σ
+};
+
+/// Brick record flags.
+enum : uint16_t {
+    kHybonUniform = 1u << 0,     ///< a uniform leaf: no payload, (mu, sigma) cover its subtree
+    kHybonBackground = 1u << 1,  ///< every voxel of its subtree is background: no payload
+    kHybonRawPayload = 1u << 2,  ///< stored uncompressed (compression did not pay)
+};
+
+/// The fixed-size header at offset 0 (kHybonHeaderBytes on disk, little endian).
+struct HybonHeader {
+    uint32_t version = kHybonVersion;
+    Dims3 dims;                  ///< level-0 extent
+    uint32_t levels = 1;         ///< levels 0 .. levels-1; the last is 1x1x1
+    uint32_t brickSize = 32;     ///< B
+    HybonFilter filter = HybonFilter::kBox;
+    Codec codec = Codec::kNone;
+    uint32_t flags = 0;
+    double valueMin = 0.0;       ///< global range of the finite, non-background samples
+    double valueMax = 0.0;
+    double background = 0.0;     ///< meaningful with kHybonHasBackground
+    double epsilon = 0.0;        ///< uniform-compression threshold on σ
+    float codeSigmas = kHybonCodeSigmas;
+    uint64_t recordCount = 0;
+    uint64_t indexOffset = 0;    ///< where the record array starts
+    uint64_t indexChecksum = 0;  ///< XXH3 of the record array bytes
+    uint64_t nonFiniteSamples = 0;
+    uint64_t backgroundSamples = 0;
+    std::array<double, 3> spacing{1.0, 1.0, 1.0};
+    std::array<double, 3> origin{0.0, 0.0, 0.0};
+
+    bool hasNormals() const { return (flags & kHybonHasNormals) != 0; }
+};
+
+/// One brick (or collapsed subtree) of the index: fixed 64 bytes, sorted by (level, nodeIndex).
+struct HybonRecord {
+    uint64_t nodeIndex = 0;   ///< branch-on-need index within its tree (see hybonNodeIndex)
+    uint64_t offset = 0;      ///< payload offset in the file (0 when there is none)
+    uint64_t storedBytes = 0; ///< payload bytes on disk
+    uint64_t checksum = 0;    ///< XXH3 of the stored payload bytes
+    uint32_t code = 0;        ///< 32-bit histogram code
+    uint16_t level = 0;
+    uint16_t flags = 0;
+    float min = 0.0f;         ///< min / max of μ over the stored voxels (incl. overlap)
+    float max = 0.0f;
+    float mu = 0.0f;          ///< mean and σ of every level-0 sample of the subtree's extent
+    float sigma = 0.0f;
+    uint32_t reserved[2] = {0, 0};
+
+    bool hasPayload() const { return (flags & (kHybonUniform | kHybonBackground)) == 0; }
+};
+static_assert(sizeof(HybonRecord) == kHybonRecordBytes, "HybonRecord is the on-disk record");
+
+// --- Geometry ------------------------------------------------------------------------------------
+
+/// ceil(d / 2) per axis.
+Dims3 hybonHalf(const Dims3& d);
+/// The number of levels: until every axis is 1.
+uint32_t hybonLevelCount(const Dims3& dims);
+/// Level `level`'s extent.
+Dims3 hybonLevelDims(const Dims3& dims, uint32_t level);
+/// Bricks per axis at a level: ceil(levelDims / B).
+Dims3 hybonBrickGrid(const Dims3& dims, uint32_t level, uint32_t brickSize);
+/// The finest level whose brick grid is 1x1x1: the root of the branch-on-need tree. Levels above
+/// it are a chain of single bricks (node index 1 each).
+uint32_t hybonRootLevel(const Dims3& dims, uint32_t brickSize);
+/// The voxels a brick stores: [b*B, min(dims, (b+1)*B + 1)) per axis (one voxel of overlap).
+Box3 hybonBrickBox(const Dims3& levelDims, int64_t bx, int64_t by, int64_t bz, uint32_t brickSize);
+
+/// Thesis Fig. 4.5 in 3D: the root is 1; a child's index is parent * 8 + c with
+/// c = cx + 2 cy + 4 cz, so parent = index / 8 and child = index % 8. At levels above the root
+/// level every brick is index 1.
+uint64_t hybonNodeIndex(uint32_t level, uint32_t rootLevel, int64_t bx, int64_t by, int64_t bz);
+/// The inverse: brick coordinates of `index` at `level`. False when it is malformed.
+bool hybonNodeCoords(uint64_t index, uint32_t level, uint32_t rootLevel, int64_t* bx, int64_t* by,
+                     int64_t* bz);
+
+/// The code of span [lo, hi] over the range: bit k set where the span meets bin k of 32 equal
+/// bins. A span outside the range sets the nearest end bin; an empty span (lo > hi) gives 0.
+uint32_t hybonHistogramCode(double lo, double hi, double rangeMin, double rangeMax);
+
+// --- Bytes ---------------------------------------------------------------------------------------
+
+/// The header's 256 bytes (including its own XXH3 in the last 8).
+std::vector<uint8_t> encodeHybonHeader(const HybonHeader& h);
+/// Parses and validates (magic, version, checksum, sizes); `what` names the file in errors.
+Result<HybonHeader> decodeHybonHeader(const uint8_t* bytes, size_t n, const std::string& what);
+
+/// Payload layout of one brick: μ (float32, x fastest) for every stored voxel, then σ (not at
+/// level 0), then normals (uint16 per voxel) when the store has them.
+uint64_t hybonPayloadBytes(const Box3& box, uint32_t level, bool normals);
+
+/// "level 2 brick (3,0,1) #node 77" for messages.
+std::string hybonBrickName(const HybonRecord& r, uint32_t rootLevel);
+
+/// An open store file: header and index in memory, payloads read with pread. Thread-safe.
+class HybonFile {
+public:
+    static Result<std::unique_ptr<HybonFile>> open(const std::string& path);
+    ~HybonFile();
+    HybonFile(const HybonFile&) = delete;
+    HybonFile& operator=(const HybonFile&) = delete;
+
+    const std::string& path() const { return m_path; }
+    const HybonHeader& header() const { return m_header; }
+    uint32_t rootLevel() const { return m_rootLevel; }
+    uint64_t fileBytes() const { return m_fileBytes; }
+    const std::vector<HybonRecord>& records() const { return m_records; }
+
+    /// The record of (level, nodeIndex), or -1 (binary search: the lookup table).
+    int64_t find(uint32_t level, uint64_t nodeIndex) const;
+    /// The decoded payload of record `i` (hybonPayloadBytes of its box). Corrupt names the brick.
+    Status readPayload(size_t i, void* out, uint64_t outBytes) const;
+
+private:
+    HybonFile() = default;
+    std::string m_path;
+    int m_fd = -1;
+    HybonHeader m_header;
+    uint32_t m_rootLevel = 0;
+    uint64_t m_fileBytes = 0;
+    std::vector<HybonRecord> m_records;
+};
+
+class AtomicFileWriter;
+
+/// Writes a store: payloads first (as bricks complete, in any order), then the sorted index and
+/// the header, all under a temporary name renamed on finish(). Not thread-safe.
+class HybonWriter {
+public:
+    static Result<std::unique_ptr<HybonWriter>> create(const std::string& path);
+    ~HybonWriter();
+    HybonWriter(const HybonWriter&) = delete;
+    HybonWriter& operator=(const HybonWriter&) = delete;
+
+    /// Reserves `bytes` for a payload that arrives piece by piece in file order (z-planes of an
+    /// uncompressed brick); returns the slot. The checksum is computed as the pieces arrive.
+    uint64_t reserve(uint64_t bytes);
+    /// Writes the next `n` bytes of slot `slot`.
+    Status writeNext(uint64_t slot, const void* data, size_t n);
+    /// Closes a slot whose bytes are all written: its offset and checksum.
+    Result<std::pair<uint64_t, uint64_t>> finishSlot(uint64_t slot);
+    /// Appends a whole payload; returns its offset.
+    Result<uint64_t> append(const void* data, size_t n);
+    /// Payload bytes written so far (including any no record refers to).
+    uint64_t payloadBytes() const { return m_end - kHybonHeaderBytes; }
+
+    /// Writes the index (records sorted by level, node index; offsets as returned above) and the
+    /// header, and renames onto the final path. Payloads no record refers to (subtrees collapsed
+    /// after they were written) are squeezed out by copying the live ones to a second temporary
+    /// file first, so the store never carries dead bytes.
+    Status finish(HybonHeader header, std::vector<HybonRecord> records);
+
+private:
+    HybonWriter() = default;
+    struct Slot;
+    std::unique_ptr<AtomicFileWriter> m_file;
+    uint64_t m_end = kHybonHeaderBytes;
+    uint64_t m_nextSlot = 0;
+    std::unordered_map<uint64_t, std::unique_ptr<Slot>> m_slots;
+};
+
+/// Writes a 4D float32 NRRD (raw, attached header) of `bins` x dims: the full-histogram export.
+Status writeHistogramNrrd(const std::string& path, int bins, const Dims3& dims, const float* data);
+
+}  // namespace vs::io

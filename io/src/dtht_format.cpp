@@ -1,0 +1,660 @@
+// .dtht byte layout: header, set table, branch-on-need directories, list/bitmask/dense leaves.
+#include "volstream/io/dtht_format.h"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <optional>
+
+#include "file_util.h"
+
+namespace vs::io {
+
+namespace {
+
+template <typename T>
+void put(uint8_t* p, T v) {
+    std::memcpy(p, &v, sizeof v);
+}
+template <typename T>
+T get(const uint8_t* p) {
+    T v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+}
+template <typename T>
+void append(std::vector<uint8_t>& out, T v) {
+    const size_t n = out.size();
+    out.resize(n + sizeof v);
+    std::memcpy(out.data() + n, &v, sizeof v);
+}
+
+int64_t largestPow2Below(int64_t n) {
+    int64_t p = 1;
+    while (p * 2 < n) p *= 2;
+    return p;
+}
+
+struct Node {
+    std::array<int64_t, 3> lo, hi;
+    bool leaf() const { return hi[0] - lo[0] == 1 && hi[1] - lo[1] == 1 && hi[2] - lo[2] == 1; }
+};
+
+/// The up-to-8 children of a branch-on-need node, by child bit (x + 2y + 4z); absent ones empty.
+std::array<std::optional<Node>, 8> children(const Node& n) {
+    std::array<int64_t, 3> mid;
+    std::array<bool, 3> split;
+    for (int a = 0; a < 3; ++a) {
+        const int64_t size = n.hi[a] - n.lo[a];
+        split[a] = size > 1;
+        mid[a] = split[a] ? n.lo[a] + largestPow2Below(size) : n.hi[a];
+    }
+    std::array<std::optional<Node>, 8> out;
+    for (int c = 0; c < 8; ++c) {
+        Node ch = n;
+        bool ok = true;
+        for (int a = 0; a < 3; ++a) {
+            const bool upper = (c >> a) & 1;
+            if (upper && !split[a]) ok = false;
+            if (upper) {
+                ch.lo[a] = mid[a];
+            } else {
+                ch.hi[a] = mid[a];
+            }
+        }
+        if (ok) out[static_cast<size_t>(c)] = ch;
+    }
+    return out;
+}
+
+int64_t linearBrick(const Dims3& g, const Node& n) { return n.lo[0] + g.x * (n.lo[1] + g.y * n.lo[2]); }
+
+void orderRec(const Dims3& g, const Node& n, std::vector<int64_t>& out) {
+    if (n.leaf()) {
+        out.push_back(linearBrick(g, n));
+        return;
+    }
+    for (const auto& c : children(n))
+        if (c) orderRec(g, *c, out);
+}
+
+Node rootOf(const Dims3& g) { return Node{{0, 0, 0}, {g.x, g.y, g.z}}; }
+
+/// Summed-area table of presence so "is this subtree empty" is O(1).
+class PresenceSums {
+public:
+    PresenceSums(const Dims3& g, const std::vector<bool>& present) : m_g(g) {
+        m_s.assign(static_cast<size_t>((g.x + 1) * (g.y + 1) * (g.z + 1)), 0);
+        for (int64_t z = 1; z <= g.z; ++z)
+            for (int64_t y = 1; y <= g.y; ++y)
+                for (int64_t x = 1; x <= g.x; ++x) {
+                    const int64_t v = present[static_cast<size_t>((x - 1) + g.x * ((y - 1) + g.y * (z - 1)))];
+                    at(x, y, z) = v + at(x - 1, y, z) + at(x, y - 1, z) + at(x, y, z - 1) -
+                                  at(x - 1, y - 1, z) - at(x - 1, y, z - 1) - at(x, y - 1, z - 1) +
+                                  at(x - 1, y - 1, z - 1);
+                }
+    }
+    int64_t count(const Node& n) const {
+        const auto& l = n.lo;
+        const auto& h = n.hi;
+        return at(h[0], h[1], h[2]) - at(l[0], h[1], h[2]) - at(h[0], l[1], h[2]) -
+               at(h[0], h[1], l[2]) + at(l[0], l[1], h[2]) + at(l[0], h[1], l[2]) +
+               at(h[0], l[1], l[2]) - at(l[0], l[1], l[2]);
+    }
+
+private:
+    int64_t& at(int64_t x, int64_t y, int64_t z) {
+        return m_s[static_cast<size_t>(x + (m_g.x + 1) * (y + (m_g.y + 1) * z))];
+    }
+    int64_t at(int64_t x, int64_t y, int64_t z) const {
+        return m_s[static_cast<size_t>(x + (m_g.x + 1) * (y + (m_g.y + 1) * z))];
+    }
+    Dims3 m_g;
+    std::vector<int64_t> m_s;
+};
+
+void encodeRec(const Dims3& g, const Node& n, const PresenceSums& sums, std::vector<uint8_t>& out) {
+    const auto ch = children(n);
+    uint8_t mask = 0;
+    for (int c = 0; c < 8; ++c)
+        if (ch[static_cast<size_t>(c)] && sums.count(*ch[static_cast<size_t>(c)]) > 0)
+            mask = static_cast<uint8_t>(mask | (1u << c));
+    out.push_back(mask);
+    for (int c = 0; c < 8; ++c)
+        if ((mask >> c) & 1) {
+            const Node& child = *ch[static_cast<size_t>(c)];
+            if (!child.leaf()) encodeRec(g, child, sums, out);
+        }
+}
+
+Status decodeRec(const Dims3& g, const Node& n, std::span<const uint8_t> masks, size_t& pos,
+                 std::vector<int64_t>& out, int depth) {
+    if (depth > 64) return corrupt("octree deeper than any grid allows");
+    if (pos >= masks.size()) return corrupt("octree masks end early");
+    const uint8_t mask = masks[pos++];
+    if (mask == 0) return corrupt("octree node without children");
+    const auto ch = children(n);
+    for (int c = 0; c < 8; ++c) {
+        if (!((mask >> c) & 1)) continue;
+        if (!ch[static_cast<size_t>(c)]) return corrupt("octree mask names a child the grid lacks");
+        const Node& child = *ch[static_cast<size_t>(c)];
+        if (child.leaf()) {
+            out.push_back(linearBrick(g, child));
+        } else {
+            VS_RETURN_IF_ERROR(decodeRec(g, child, masks, pos, out, depth + 1));
+        }
+    }
+    return Status::Ok();
+}
+
+uint32_t indexBytes(uint64_t brickVoxels) { return brickVoxels <= 65536 ? 2 : 4; }
+
+}  // namespace
+
+const char* dthtSetKindName(DthtSetKind kind) {
+    switch (kind) {
+        case DthtSetKind::kActive: return "active set";
+        case DthtSetKind::kForward: return "forward arrow";
+        case DthtSetKind::kReverse: return "reverse arrow";
+    }
+    return "?";
+}
+
+Dims3 DthtHeader::brickGrid() const {
+    const int64_t b = brick;
+    return {(dims.x + b - 1) / b, (dims.y + b - 1) / b, (dims.z + b - 1) / b};
+}
+
+bool DthtHeader::isKeyframe(int64_t t) const {
+    if (t == 0) return true;
+    return keyframeInterval > 0 && t % keyframeInterval == 0;
+}
+
+int64_t DthtHeader::keyframeAtOrBefore(int64_t t) const {
+    if (keyframeInterval <= 0) return 0;
+    return (t / keyframeInterval) * keyframeInterval;
+}
+
+Box3 DthtHeader::brickBox(int64_t index) const {
+    const Dims3 g = brickGrid();
+    const int64_t bx = index % g.x, by = (index / g.x) % g.y, bz = index / (g.x * g.y);
+    const int64_t b = brick;
+    Box3 box;
+    box.lo = {bx * b, by * b, bz * b};
+    box.hi = {std::min(dims.x, (bx + 1) * b), std::min(dims.y, (by + 1) * b),
+              std::min(dims.z, (bz + 1) * b)};
+    return box;
+}
+
+uint64_t dthtLeafRawBytes(DthtLeafEncoding enc, uint64_t count, uint64_t brickVoxels) {
+    switch (enc) {
+        case DthtLeafEncoding::kList: return count * (indexBytes(brickVoxels) + 4);
+        case DthtLeafEncoding::kBitmask: return (brickVoxels + 7) / 8 + count * 4;
+        case DthtLeafEncoding::kDense: return brickVoxels * 4;
+    }
+    return 0;
+}
+
+std::vector<int64_t> bonBrickOrder(const Dims3& g) {
+    std::vector<int64_t> out;
+    if (g.empty()) return out;
+    out.reserve(static_cast<size_t>(g.count()));
+    orderRec(g, rootOf(g), out);
+    return out;
+}
+
+std::vector<uint8_t> bonEncodeMasks(const Dims3& g, const std::vector<bool>& present) {
+    std::vector<uint8_t> out;
+    const Node root = rootOf(g);
+    if (root.leaf()) return out;
+    PresenceSums sums(g, present);
+    if (sums.count(root) == 0) return out;
+    encodeRec(g, root, sums, out);
+    return out;
+}
+
+Result<std::vector<int64_t>> bonDecodeMasks(const Dims3& g, std::span<const uint8_t> masks) {
+    std::vector<int64_t> out;
+    const Node root = rootOf(g);
+    if (root.leaf()) {
+        if (!masks.empty()) return corrupt("octree masks for a one-brick grid");
+        out.push_back(0);
+        return out;
+    }
+    size_t pos = 0;
+    VS_RETURN_IF_ERROR(decodeRec(g, root, masks, pos, out, 0));
+    if (pos != masks.size()) return corrupt("octree masks have trailing bytes");
+    return out;
+}
+
+// ---------------------------------------------------------------------------------- header
+
+void dthtEncodeHeader(const DthtHeader& h, uint64_t tableOffset, uint8_t* p) {
+    std::memset(p, 0, kDthtHeaderBytes);
+    put<uint64_t>(p + 0, kDthtMagic);
+    put<uint32_t>(p + 8, kDthtVersion);
+    put<uint32_t>(p + 12, static_cast<uint32_t>(kDthtHeaderBytes));
+    put<int64_t>(p + 16, h.dims.x);
+    put<int64_t>(p + 24, h.dims.y);
+    put<int64_t>(p + 32, h.dims.z);
+    put<int32_t>(p + 40, h.brick);
+    put<int32_t>(p + 44, h.bins);
+    put<int64_t>(p + 48, h.steps);
+    put<double>(p + 56, h.lambda);
+    put<double>(p + 64, h.rangeMin);
+    put<double>(p + 72, h.rangeMax);
+    p[80] = static_cast<uint8_t>(h.codec);
+    put<int64_t>(p + 88, h.keyframeInterval);
+    put<double>(p + 96, h.listThreshold);
+    for (int i = 0; i < 3; ++i) put<double>(p + 104 + 8 * i, h.spacing[static_cast<size_t>(i)]);
+    for (int i = 0; i < 3; ++i) put<double>(p + 128 + 8 * i, h.origin[static_cast<size_t>(i)]);
+    put<int64_t>(p + 152, h.nonFinite);
+    put<uint64_t>(p + 160, tableOffset);
+    const uint64_t entries = static_cast<uint64_t>(kDthtSetKinds) * static_cast<uint64_t>(h.steps) *
+                             static_cast<uint64_t>(h.bins);
+    put<uint64_t>(p + 168, entries);
+    put<uint64_t>(p + 248, checksum64(p, 248));
+}
+
+namespace {
+
+Status validateHeader(const DthtHeader& h) {
+    if (h.dims.empty() || h.dims.x > (int64_t(1) << 40) || h.dims.y > (int64_t(1) << 40) ||
+        h.dims.z > (int64_t(1) << 40))
+        return corrupt("header: bad dimensions " + toString(h.dims));
+    if (h.brick < 8 || h.brick > 128 || (h.brick & (h.brick - 1)) != 0)
+        return corrupt("header: brick size " + std::to_string(h.brick) + " is not a power of two in [8, 128]");
+    if (h.bins < 1 || h.bins > 65535) return corrupt("header: bad bin count " + std::to_string(h.bins));
+    if (h.steps < 1 || h.steps > (int64_t(1) << 24)) return corrupt("header: bad step count");
+    if (!(h.lambda >= 0.0 && h.lambda <= 1.0)) return corrupt("header: bad lambda");
+    if (!std::isfinite(h.rangeMin) || !std::isfinite(h.rangeMax) || h.rangeMax < h.rangeMin)
+        return corrupt("header: bad value range");
+    if (static_cast<uint8_t>(h.codec) > 2) return corrupt("header: unknown codec");
+    if (h.keyframeInterval < 0) return corrupt("header: bad keyframe interval");
+    return Status::Ok();
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------- writer
+
+Result<std::unique_ptr<DthtWriter>> DthtWriter::create(const std::string& path,
+                                                       const DthtHeader& header) {
+    Status v = validateHeader(header);
+    if (!v.ok()) return invalidArgument(path + ": " + v.message());
+    VS_ASSIGN_OR_RETURN(std::unique_ptr<AtomicFileWriter> file, AtomicFileWriter::create(path));
+    std::unique_ptr<DthtWriter> w(new DthtWriter(std::move(file), header));
+    // The header is rewritten at commit; reserve its bytes now.
+    std::vector<uint8_t> zeros(kDthtHeaderBytes, 0);
+    VS_RETURN_IF_ERROR(w->m_file->append(zeros.data(), zeros.size()));
+    return w;
+}
+
+DthtWriter::DthtWriter(std::unique_ptr<AtomicFileWriter> file, const DthtHeader& header)
+    : m_file(std::move(file)), m_header(header), m_grid(header.brickGrid()) {
+    m_table.resize(static_cast<size_t>(kDthtSetKinds) * static_cast<size_t>(header.steps) *
+                   static_cast<size_t>(header.bins));
+    const std::vector<int64_t> order = bonBrickOrder(m_grid);
+    m_order.assign(order.size(), 0);
+    for (size_t i = 0; i < order.size(); ++i) m_order[static_cast<size_t>(order[i])] = static_cast<int64_t>(i);
+}
+
+size_t DthtWriter::entryIndex(DthtSetKind kind, int64_t t, int bin) const {
+    return (static_cast<size_t>(kind) * static_cast<size_t>(m_header.steps) + static_cast<size_t>(t)) *
+               static_cast<size_t>(m_header.bins) +
+           static_cast<size_t>(bin);
+}
+
+Status DthtWriter::addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
+                           std::span<const uint32_t> index, std::span<const float> value) {
+    VS_CHECK(t >= 0 && t < m_header.steps && bin >= 0 && bin < m_header.bins);
+    VS_CHECK(kind == DthtSetKind::kActive || t + 1 < m_header.steps);
+    VS_CHECK(brick >= 0 && brick < m_grid.count());
+    VS_CHECK_EQ(index.size(), value.size());
+    if (index.empty()) return Status::Ok();
+    const size_t key = entryIndex(kind, t, bin);
+    VS_CHECK(m_table[key].bytes == 0);  // a set is written once
+    auto [it, fresh] = m_open.try_emplace(key);
+    OpenSet& set = it->second;
+    if (fresh) {
+        set.kind = kind;
+        set.t = t;
+        set.bin = bin;
+    }
+    const int64_t pos = m_order[static_cast<size_t>(brick)];
+    VS_CHECK_GT(pos, set.lastPos);
+    set.lastPos = pos;
+    const Box3 box = m_header.brickBox(brick);
+    const uint64_t n = static_cast<uint64_t>(box.count());
+    const uint64_t count = index.size();
+    VS_CHECK_LE(count, n);
+
+    DthtLeafEncoding enc;
+    if (count == n) {
+        enc = DthtLeafEncoding::kDense;
+    } else if (static_cast<double>(count) > m_header.listThreshold * static_cast<double>(n)) {
+        enc = DthtLeafEncoding::kBitmask;
+    } else {
+        enc = DthtLeafEncoding::kList;
+    }
+    const uint64_t rawBytes = dthtLeafRawBytes(enc, count, n);
+    m_raw.resize(static_cast<size_t>(rawBytes));
+    uint8_t* r = m_raw.data();
+    switch (enc) {
+        case DthtLeafEncoding::kList:
+            if (indexBytes(n) == 2) {
+                for (size_t i = 0; i < count; ++i) put<uint16_t>(r + 2 * i, static_cast<uint16_t>(index[i]));
+                r += 2 * count;
+            } else {
+                std::memcpy(r, index.data(), 4 * count);
+                r += 4 * count;
+            }
+            break;
+        case DthtLeafEncoding::kBitmask: {
+            const size_t maskBytes = static_cast<size_t>((n + 7) / 8);
+            std::memset(r, 0, maskBytes);
+            for (uint32_t i : index) r[i >> 3] = static_cast<uint8_t>(r[i >> 3] | (1u << (i & 7)));
+            r += maskBytes;
+            break;
+        }
+        case DthtLeafEncoding::kDense: break;
+    }
+    std::memcpy(r, value.data(), 4 * count);
+
+    uint8_t encByte = static_cast<uint8_t>(enc);
+    const uint8_t* stored = m_raw.data();
+    size_t storedBytes = m_raw.size();
+    if (m_header.codec != Codec::kNone) {
+        m_scratch.clear();
+        VS_RETURN_IF_ERROR(encodePayload(m_header.codec, m_raw.data(), m_raw.size(), m_scratch));
+        if (m_scratch.size() < m_raw.size()) {
+            stored = m_scratch.data();
+            storedBytes = m_scratch.size();
+        } else {
+            encByte |= kDthtLeafUncompressed;
+        }
+    }
+    const uint64_t rel = set.payload.size();
+    set.payload.insert(set.payload.end(), stored, stored + storedBytes);
+    // Leaf record (32 bytes): rel offset, stored bytes, raw bytes, count, encoding, pad, checksum.
+    append<uint64_t>(set.records, rel);
+    append<uint32_t>(set.records, static_cast<uint32_t>(storedBytes));
+    append<uint32_t>(set.records, static_cast<uint32_t>(rawBytes));
+    append<uint32_t>(set.records, static_cast<uint32_t>(count));
+    append<uint8_t>(set.records, encByte);
+    append<uint8_t>(set.records, 0);
+    append<uint16_t>(set.records, 0);
+    append<uint64_t>(set.records, checksum64(stored, storedBytes));
+    set.bricks.push_back(brick);
+    set.voxels += count;
+    m_buffered += storedBytes + kDthtLeafRecordBytes;
+    leavesByEncoding[static_cast<size_t>(enc)]++;
+    return Status::Ok();
+}
+
+Status DthtWriter::flush() {
+    // Sets in table order, so a step's sets lie in the file as they lie in the table.
+    std::vector<size_t> keys;
+    keys.reserve(m_open.size());
+    for (const auto& kv : m_open) keys.push_back(kv.first);
+    std::sort(keys.begin(), keys.end());
+    std::vector<bool> present(static_cast<size_t>(m_grid.count()), false);
+    std::vector<uint8_t> dir;
+    for (size_t key : keys) {
+        OpenSet& set = m_open[key];
+        for (int64_t b : set.bricks) present[static_cast<size_t>(b)] = true;
+        const std::vector<uint8_t> masks = bonEncodeMasks(m_grid, present);
+        for (int64_t b : set.bricks) present[static_cast<size_t>(b)] = false;
+        dir.clear();
+        append<uint32_t>(dir, static_cast<uint32_t>(masks.size()));
+        append<uint32_t>(dir, static_cast<uint32_t>(set.bricks.size()));
+        dir.insert(dir.end(), masks.begin(), masks.end());
+        dir.insert(dir.end(), set.records.begin(), set.records.end());
+
+        DthtSetEntry& e = m_table[key];
+        e.offset = m_file->size();
+        e.bytes = set.payload.size() + dir.size();
+        e.voxels = set.voxels;
+        e.leaves = static_cast<uint32_t>(set.bricks.size());
+        e.dirBytes = static_cast<uint32_t>(dir.size());
+        e.dirChecksum = checksum64(dir.data(), dir.size());
+        VS_RETURN_IF_ERROR(m_file->append(set.payload.data(), set.payload.size()));
+        VS_RETURN_IF_ERROR(m_file->append(dir.data(), dir.size()));
+        bytesByKind[static_cast<size_t>(set.kind)] += e.bytes;
+        voxelsByKind[static_cast<size_t>(set.kind)] += e.voxels;
+    }
+    m_open.clear();
+    m_buffered = 0;
+    return Status::Ok();
+}
+
+Status DthtWriter::commit() {
+    VS_RETURN_IF_ERROR(flush());
+    const uint64_t tableOffset = m_file->size();
+    std::vector<uint8_t> table(m_table.size() * kDthtSetEntryBytes);
+    for (size_t i = 0; i < m_table.size(); ++i) {
+        uint8_t* p = table.data() + i * kDthtSetEntryBytes;
+        const DthtSetEntry& e = m_table[i];
+        put<uint64_t>(p, e.offset);
+        put<uint64_t>(p + 8, e.bytes);
+        put<uint64_t>(p + 16, e.voxels);
+        put<uint32_t>(p + 24, e.leaves);
+        put<uint32_t>(p + 28, e.dirBytes);
+        put<uint64_t>(p + 32, e.dirChecksum);
+    }
+    VS_RETURN_IF_ERROR(m_file->append(table.data(), table.size()));
+    uint8_t header[kDthtHeaderBytes];
+    dthtEncodeHeader(m_header, tableOffset, header);
+    put<uint64_t>(header + 176, checksum64(table.data(), table.size()));
+    put<uint64_t>(header + 248, checksum64(header, 248));
+    VS_RETURN_IF_ERROR(m_file->writeAt(0, header, sizeof header));
+    return m_file->commit();
+}
+
+// ---------------------------------------------------------------------------------- reader
+
+DthtReader::~DthtReader() = default;
+
+Result<std::shared_ptr<DthtReader>> DthtReader::open(const std::string& path) {
+    VS_ASSIGN_OR_RETURN(RandomAccessFile file, RandomAccessFile::open(path));
+    std::shared_ptr<DthtReader> r(new DthtReader());
+    r->m_path = path;
+    r->m_fileBytes = file.size();
+    auto bad = [&](const std::string& what) { return corrupt(path + ": " + what); };
+    if (file.size() < kDthtHeaderBytes) return bad("truncated: shorter than the 256-byte header");
+    uint8_t p[kDthtHeaderBytes];
+    VS_RETURN_IF_ERROR(file.readAt(0, p, sizeof p));
+    if (get<uint64_t>(p) != kDthtMagic) return bad("not a .dtht store (bad magic)");
+    if (get<uint32_t>(p + 8) != kDthtVersion)
+        return unsupported(path + ": .dtht version " + std::to_string(get<uint32_t>(p + 8)) +
+                           " (this build reads version 1)");
+    if (get<uint64_t>(p + 248) != checksum64(p, 248)) return bad("header checksum mismatch");
+    DthtHeader& h = r->m_header;
+    h.dims = {get<int64_t>(p + 16), get<int64_t>(p + 24), get<int64_t>(p + 32)};
+    h.brick = get<int32_t>(p + 40);
+    h.bins = get<int32_t>(p + 44);
+    h.steps = get<int64_t>(p + 48);
+    h.lambda = get<double>(p + 56);
+    h.rangeMin = get<double>(p + 64);
+    h.rangeMax = get<double>(p + 72);
+    h.codec = static_cast<Codec>(p[80]);
+    h.keyframeInterval = get<int64_t>(p + 88);
+    h.listThreshold = get<double>(p + 96);
+    for (int i = 0; i < 3; ++i) h.spacing[static_cast<size_t>(i)] = get<double>(p + 104 + 8 * i);
+    for (int i = 0; i < 3; ++i) h.origin[static_cast<size_t>(i)] = get<double>(p + 128 + 8 * i);
+    h.nonFinite = get<int64_t>(p + 152);
+    Status v = validateHeader(h);
+    if (!v.ok()) return bad(v.message());
+    const uint64_t tableOffset = get<uint64_t>(p + 160);
+    const uint64_t entries = get<uint64_t>(p + 168);
+    const uint64_t expect = static_cast<uint64_t>(kDthtSetKinds) * static_cast<uint64_t>(h.steps) *
+                            static_cast<uint64_t>(h.bins);
+    if (entries != expect) return bad("header: set table size disagrees with steps x bins");
+    if (tableOffset < kDthtHeaderBytes || tableOffset > file.size() ||
+        entries * kDthtSetEntryBytes != file.size() - tableOffset)
+        return bad("truncated or damaged: the set table does not end the file (" +
+                   std::to_string(file.size()) + " bytes)");
+    std::vector<uint8_t> table(static_cast<size_t>(entries * kDthtSetEntryBytes));
+    VS_RETURN_IF_ERROR(file.readAt(tableOffset, table.data(), table.size()));
+    if (checksum64(table.data(), table.size()) != get<uint64_t>(p + 176))
+        return bad("set table checksum mismatch");
+    r->m_table.resize(static_cast<size_t>(entries));
+    for (size_t i = 0; i < r->m_table.size(); ++i) {
+        const uint8_t* q = table.data() + i * kDthtSetEntryBytes;
+        DthtSetEntry& e = r->m_table[i];
+        e.offset = get<uint64_t>(q);
+        e.bytes = get<uint64_t>(q + 8);
+        e.voxels = get<uint64_t>(q + 16);
+        e.leaves = get<uint32_t>(q + 24);
+        e.dirBytes = get<uint32_t>(q + 28);
+        e.dirChecksum = get<uint64_t>(q + 32);
+        if (e.bytes == 0) continue;
+        if (e.offset < kDthtHeaderBytes || e.offset + e.bytes > tableOffset || e.dirBytes > e.bytes ||
+            e.dirBytes < 8)
+            return bad("set table entry " + std::to_string(i) + " points outside the payload region");
+    }
+    r->m_file = std::make_unique<RandomAccessFile>(std::move(file));
+    return r;
+}
+
+bool DthtReader::validSet(DthtSetKind kind, int64_t t, int bin) const {
+    if (bin < 0 || bin >= m_header.bins || t < 0) return false;
+    if (kind == DthtSetKind::kActive) return t < m_header.steps;
+    return t + 1 < m_header.steps;
+}
+
+const DthtSetEntry& DthtReader::entry(DthtSetKind kind, int64_t t, int bin) const {
+    VS_CHECK(validSet(kind, t, bin));
+    return m_table[(static_cast<size_t>(kind) * static_cast<size_t>(m_header.steps) +
+                    static_cast<size_t>(t)) *
+                       static_cast<size_t>(m_header.bins) +
+                   static_cast<size_t>(bin)];
+}
+
+std::string DthtReader::setName(DthtSetKind kind, int64_t t, int bin) const {
+    std::string s = dthtSetKindName(kind);
+    switch (kind) {
+        case DthtSetKind::kActive: s += " step " + std::to_string(t); break;
+        case DthtSetKind::kForward: s += " " + std::to_string(t) + "->" + std::to_string(t + 1); break;
+        case DthtSetKind::kReverse: s += " " + std::to_string(t + 1) + "->" + std::to_string(t); break;
+    }
+    return s + " bin " + std::to_string(bin);
+}
+
+Result<std::vector<uint8_t>> DthtReader::readSet(DthtSetKind kind, int64_t t, int bin) const {
+    const DthtSetEntry& e = entry(kind, t, bin);
+    std::vector<uint8_t> bytes(static_cast<size_t>(e.bytes));
+    if (e.bytes == 0) return bytes;
+    Status s = m_file->readAt(e.offset, bytes.data(), bytes.size());
+    if (!s.ok()) return Status(s.code(), s.message() + " (" + setName(kind, t, bin) + ")");
+    return bytes;
+}
+
+Status DthtReader::readSetTo(DthtSetKind kind, int64_t t, int bin, void* out) const {
+    const DthtSetEntry& e = entry(kind, t, bin);
+    if (e.bytes == 0) return Status::Ok();
+    Status s = m_file->readAt(e.offset, out, static_cast<size_t>(e.bytes));
+    if (!s.ok()) return Status(s.code(), s.message() + " (" + setName(kind, t, bin) + ")");
+    return Status::Ok();
+}
+
+Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<const uint8_t> bytes,
+                             const std::function<void(const DthtLeaf&)>& leafFn) const {
+    const DthtSetEntry& e = entry(kind, t, bin);
+    auto bad = [&](const std::string& what) {
+        return corrupt(m_path + ": " + setName(kind, t, bin) + ": " + what);
+    };
+    if (e.bytes == 0) return Status::Ok();
+    if (bytes.size() != e.bytes) return bad("read " + std::to_string(bytes.size()) + " bytes, expected " + std::to_string(e.bytes));
+    const uint8_t* dir = bytes.data() + (e.bytes - e.dirBytes);
+    if (checksum64(dir, e.dirBytes) != e.dirChecksum) return bad("directory checksum mismatch");
+    const uint32_t maskBytes = get<uint32_t>(dir);
+    const uint32_t leaves = get<uint32_t>(dir + 4);
+    if (leaves != e.leaves || 8ull + maskBytes + uint64_t(leaves) * kDthtLeafRecordBytes != e.dirBytes)
+        return bad("directory size disagrees with its leaf count");
+    const Dims3 grid = m_header.brickGrid();
+    auto bricks = bonDecodeMasks(grid, std::span<const uint8_t>(dir + 8, maskBytes));
+    if (!bricks.ok()) return bad(bricks.status().message());
+    if (bricks->size() != leaves) return bad("octree has " + std::to_string(bricks->size()) + " leaves, directory " + std::to_string(leaves));
+    const uint64_t payloadEnd = e.bytes - e.dirBytes;
+    const uint8_t* rec = dir + 8 + maskBytes;
+    DthtLeaf leaf;
+    std::vector<uint8_t> raw;
+    uint64_t total = 0;
+    for (uint32_t i = 0; i < leaves; ++i, rec += kDthtLeafRecordBytes) {
+        const int64_t brick = (*bricks)[i];
+        const Box3 box = m_header.brickBox(brick);
+        auto badLeaf = [&](const std::string& what) {
+            return bad("brick " + std::to_string(brick) + " (at voxel " + std::to_string(box.lo.x) +
+                       "," + std::to_string(box.lo.y) + "," + std::to_string(box.lo.z) + "): " + what);
+        };
+        const uint64_t rel = get<uint64_t>(rec);
+        const uint32_t stored = get<uint32_t>(rec + 8);
+        const uint32_t rawBytes = get<uint32_t>(rec + 12);
+        const uint32_t count = get<uint32_t>(rec + 16);
+        const uint8_t encByte = rec[20];
+        const uint64_t sum = get<uint64_t>(rec + 24);
+        const uint64_t n = static_cast<uint64_t>(box.count());
+        const uint8_t encValue = encByte & 0x7f;
+        if (encValue > 2) return badLeaf("unknown leaf encoding");
+        const auto enc = static_cast<DthtLeafEncoding>(encValue);
+        if (count == 0 || count > n) return badLeaf("bad voxel count");
+        if (rel > payloadEnd || stored > payloadEnd - rel) return badLeaf("payload outside its set");
+        if (rawBytes != dthtLeafRawBytes(enc, count, n)) return badLeaf("payload size disagrees with its count");
+        const uint8_t* src = bytes.data() + rel;
+        if (checksum64(src, stored) != sum) return badLeaf("checksum mismatch");
+        const uint8_t* r = src;
+        if (m_header.codec != Codec::kNone && !(encByte & kDthtLeafUncompressed)) {
+            raw.resize(rawBytes);
+            Status d = decodePayload(m_header.codec, src, stored, raw.data(), raw.size());
+            if (!d.ok()) return badLeaf(d.message());
+            r = raw.data();
+        } else if (stored != rawBytes) {
+            return badLeaf("stored size disagrees with its raw size");
+        }
+        leaf.brick = brick;
+        leaf.index.resize(count);
+        leaf.value.resize(count);
+        switch (enc) {
+            case DthtLeafEncoding::kList: {
+                const uint32_t ib = indexBytes(n);
+                for (uint32_t j = 0; j < count; ++j) {
+                    leaf.index[j] = ib == 2 ? get<uint16_t>(r + 2 * j) : get<uint32_t>(r + 4 * j);
+                    if (leaf.index[j] >= n || (j > 0 && leaf.index[j] <= leaf.index[j - 1]))
+                        return badLeaf("list indices out of order or out of the brick");
+                }
+                r += static_cast<size_t>(ib) * count;
+                break;
+            }
+            case DthtLeafEncoding::kBitmask: {
+                uint32_t j = 0;
+                const uint64_t maskBytesLeaf = (n + 7) / 8;
+                for (uint64_t byte = 0; byte < maskBytesLeaf; ++byte) {
+                    uint8_t m = r[byte];
+                    while (m) {
+                        const int bit = std::countr_zero(m);
+                        m = static_cast<uint8_t>(m & (m - 1));
+                        const uint64_t idx = byte * 8 + static_cast<uint64_t>(bit);
+                        if (idx >= n || j >= count) return badLeaf("bitmask disagrees with its count");
+                        leaf.index[j++] = static_cast<uint32_t>(idx);
+                    }
+                }
+                if (j != count) return badLeaf("bitmask disagrees with its count");
+                r += maskBytesLeaf;
+                break;
+            }
+            case DthtLeafEncoding::kDense:
+                if (count != n) return badLeaf("dense leaf not full");
+                for (uint32_t j = 0; j < count; ++j) leaf.index[j] = j;
+                break;
+        }
+        std::memcpy(leaf.value.data(), r, 4ull * count);
+        total += count;
+        leafFn(leaf);
+    }
+    if (total != e.voxels) return bad("leaves hold " + std::to_string(total) + " voxels, table says " + std::to_string(e.voxels));
+    return Status::Ok();
+}
+
+}  // namespace vs::io

@@ -1,0 +1,356 @@
+// The .hybon byte layout: header encoding, geometry, histogram codes and the pread-based reader.
+#include "volstream/io/hybon_format.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+
+#include "volstream/io/atomic_file.h"
+
+namespace vs::io {
+namespace {
+
+template <typename T>
+void put(std::vector<uint8_t>& b, size_t at, T v) {
+    std::memcpy(b.data() + at, &v, sizeof(T));
+}
+template <typename T>
+T get(const uint8_t* b, size_t at) {
+    T v;
+    std::memcpy(&v, b + at, sizeof(T));
+    return v;
+}
+
+// Header field offsets (docs/FORMATS.md).
+enum : size_t {
+    kOffMagic = 0,
+    kOffVersion = 8,
+    kOffHeaderBytes = 12,
+    kOffDims = 16,  // 3 x u64
+    kOffLevels = 40,
+    kOffBrick = 44,
+    kOffFilter = 48,
+    kOffCodec = 49,
+    kOffFlags = 52,
+    kOffMin = 56,
+    kOffMax = 64,
+    kOffBackground = 72,
+    kOffEpsilon = 80,
+    kOffCodeSigmas = 88,
+    kOffRecordBytes = 92,
+    kOffRecordCount = 96,
+    kOffIndexOffset = 104,
+    kOffIndexChecksum = 112,
+    kOffNonFinite = 120,
+    kOffBackgroundCount = 128,
+    kOffSpacing = 136,  // 3 x f64
+    kOffOrigin = 160,   // 3 x f64
+    kOffChecksum = kHybonHeaderBytes - 8,
+};
+
+int64_t ceilDiv(int64_t a, int64_t b) { return (a + b - 1) / b; }
+
+}  // namespace
+
+const char* hybonFilterName(HybonFilter f) {
+    switch (f) {
+        case HybonFilter::kBox: return "box";
+        case HybonFilter::kTent: return "tent";
+        case HybonFilter::kCubic: return "cubic";
+    }
+    return "unknown";
+}
+
+Result<HybonFilter> parseHybonFilter(const std::string& name) {
+    if (name == "box") return HybonFilter::kBox;
+    if (name == "tent") return HybonFilter::kTent;
+    if (name == "cubic") return HybonFilter::kCubic;
+    return invalidArgument("unknown filter '" + name + "' (expected box, tent or cubic)");
+}
+
+Dims3 hybonHalf(const Dims3& d) { return {(d.x + 1) / 2, (d.y + 1) / 2, (d.z + 1) / 2}; }
+
+uint32_t hybonLevelCount(const Dims3& dims) {
+    uint32_t levels = 1;
+    for (Dims3 d = dims; d.x > 1 || d.y > 1 || d.z > 1; d = hybonHalf(d)) ++levels;
+    return levels;
+}
+
+Dims3 hybonLevelDims(const Dims3& dims, uint32_t level) {
+    Dims3 d = dims;
+    for (uint32_t i = 0; i < level; ++i) d = hybonHalf(d);
+    return d;
+}
+
+Dims3 hybonBrickGrid(const Dims3& dims, uint32_t level, uint32_t brickSize) {
+    const Dims3 d = hybonLevelDims(dims, level);
+    const int64_t B = brickSize;
+    return {ceilDiv(d.x, B), ceilDiv(d.y, B), ceilDiv(d.z, B)};
+}
+
+uint32_t hybonRootLevel(const Dims3& dims, uint32_t brickSize) {
+    uint32_t level = 0;
+    while (hybonBrickGrid(dims, level, brickSize).count() > 1) ++level;
+    return level;
+}
+
+Box3 hybonBrickBox(const Dims3& d, int64_t bx, int64_t by, int64_t bz, uint32_t brickSize) {
+    const int64_t B = brickSize;
+    Box3 b;
+    b.lo = {bx * B, by * B, bz * B};
+    b.hi = {std::min(d.x, (bx + 1) * B + 1), std::min(d.y, (by + 1) * B + 1),
+            std::min(d.z, (bz + 1) * B + 1)};
+    return b;
+}
+
+uint64_t hybonNodeIndex(uint32_t level, uint32_t rootLevel, int64_t bx, int64_t by, int64_t bz) {
+    if (level >= rootLevel) return 1;
+    const uint32_t depth = rootLevel - level;
+    uint64_t index = 1;
+    for (int bit = static_cast<int>(depth) - 1; bit >= 0; --bit) {
+        const uint64_t c = ((static_cast<uint64_t>(bx) >> bit) & 1) |
+                           (((static_cast<uint64_t>(by) >> bit) & 1) << 1) |
+                           (((static_cast<uint64_t>(bz) >> bit) & 1) << 2);
+        index = index * 8 + c;
+    }
+    return index;
+}
+
+bool hybonNodeCoords(uint64_t index, uint32_t level, uint32_t rootLevel, int64_t* bx, int64_t* by,
+                     int64_t* bz) {
+    *bx = *by = *bz = 0;
+    const uint32_t depth = level >= rootLevel ? 0 : rootLevel - level;
+    if (depth > 20) return false;  // 1 + 3 * depth bits must fit 64
+    if ((index >> (3 * depth)) != 1) return false;
+    for (uint32_t bit = 0; bit < depth; ++bit) {
+        const uint64_t c = (index >> (3 * bit)) & 7;
+        *bx |= static_cast<int64_t>(c & 1) << bit;
+        *by |= static_cast<int64_t>((c >> 1) & 1) << bit;
+        *bz |= static_cast<int64_t>((c >> 2) & 1) << bit;
+    }
+    return true;
+}
+
+uint32_t hybonHistogramCode(double lo, double hi, double rangeMin, double rangeMax) {
+    if (!(lo <= hi)) return 0;
+    const double width = rangeMax - rangeMin;
+    auto bin = [&](double v) {
+        if (!(width > 0)) return 0;
+        const double t = std::floor((v - rangeMin) / width * 32.0);
+        return static_cast<int>(std::clamp(t, 0.0, 31.0));
+    };
+    const int a = bin(lo), b = bin(hi);
+    uint32_t code = 0;
+    for (int k = a; k <= b; ++k) code |= 1u << k;
+    return code;
+}
+
+std::vector<uint8_t> encodeHybonHeader(const HybonHeader& h) {
+    std::vector<uint8_t> b(kHybonHeaderBytes, 0);
+    put<uint64_t>(b, kOffMagic, kHybonMagic);
+    put<uint32_t>(b, kOffVersion, h.version);
+    put<uint32_t>(b, kOffHeaderBytes, kHybonHeaderBytes);
+    put<int64_t>(b, kOffDims, h.dims.x);
+    put<int64_t>(b, kOffDims + 8, h.dims.y);
+    put<int64_t>(b, kOffDims + 16, h.dims.z);
+    put<uint32_t>(b, kOffLevels, h.levels);
+    put<uint32_t>(b, kOffBrick, h.brickSize);
+    put<uint8_t>(b, kOffFilter, static_cast<uint8_t>(h.filter));
+    put<uint8_t>(b, kOffCodec, static_cast<uint8_t>(h.codec));
+    put<uint32_t>(b, kOffFlags, h.flags);
+    put<double>(b, kOffMin, h.valueMin);
+    put<double>(b, kOffMax, h.valueMax);
+    put<double>(b, kOffBackground, h.background);
+    put<double>(b, kOffEpsilon, h.epsilon);
+    put<float>(b, kOffCodeSigmas, h.codeSigmas);
+    put<uint32_t>(b, kOffRecordBytes, kHybonRecordBytes);
+    put<uint64_t>(b, kOffRecordCount, h.recordCount);
+    put<uint64_t>(b, kOffIndexOffset, h.indexOffset);
+    put<uint64_t>(b, kOffIndexChecksum, h.indexChecksum);
+    put<uint64_t>(b, kOffNonFinite, h.nonFiniteSamples);
+    put<uint64_t>(b, kOffBackgroundCount, h.backgroundSamples);
+    for (int i = 0; i < 3; ++i) {
+        put<double>(b, kOffSpacing + 8 * i, h.spacing[i]);
+        put<double>(b, kOffOrigin + 8 * i, h.origin[i]);
+    }
+    put<uint64_t>(b, kOffChecksum, checksum64(b.data(), kOffChecksum));
+    return b;
+}
+
+Result<HybonHeader> decodeHybonHeader(const uint8_t* b, size_t n, const std::string& what) {
+    if (n < kHybonHeaderBytes)
+        return corrupt(what + ": truncated HYBON header (" + std::to_string(n) + " bytes)");
+    if (get<uint64_t>(b, kOffMagic) != kHybonMagic)
+        return corrupt(what + ": not a HYBON store (bad magic)");
+    HybonHeader h;
+    h.version = get<uint32_t>(b, kOffVersion);
+    if (h.version != kHybonVersion)
+        return unsupported(what + ": HYBON version " + std::to_string(h.version) +
+                           " (this build reads version " + std::to_string(kHybonVersion) + ")");
+    if (get<uint64_t>(b, kOffChecksum) != checksum64(b, kOffChecksum))
+        return corrupt(what + ": HYBON header checksum mismatch");
+    if (get<uint32_t>(b, kOffHeaderBytes) != kHybonHeaderBytes ||
+        get<uint32_t>(b, kOffRecordBytes) != kHybonRecordBytes)
+        return corrupt(what + ": unexpected HYBON header or record size");
+    h.dims = {get<int64_t>(b, kOffDims), get<int64_t>(b, kOffDims + 8),
+              get<int64_t>(b, kOffDims + 16)};
+    h.levels = get<uint32_t>(b, kOffLevels);
+    h.brickSize = get<uint32_t>(b, kOffBrick);
+    const uint8_t filter = get<uint8_t>(b, kOffFilter), codec = get<uint8_t>(b, kOffCodec);
+    h.flags = get<uint32_t>(b, kOffFlags);
+    h.valueMin = get<double>(b, kOffMin);
+    h.valueMax = get<double>(b, kOffMax);
+    h.background = get<double>(b, kOffBackground);
+    h.epsilon = get<double>(b, kOffEpsilon);
+    h.codeSigmas = get<float>(b, kOffCodeSigmas);
+    h.recordCount = get<uint64_t>(b, kOffRecordCount);
+    h.indexOffset = get<uint64_t>(b, kOffIndexOffset);
+    h.indexChecksum = get<uint64_t>(b, kOffIndexChecksum);
+    h.nonFiniteSamples = get<uint64_t>(b, kOffNonFinite);
+    h.backgroundSamples = get<uint64_t>(b, kOffBackgroundCount);
+    for (int i = 0; i < 3; ++i) {
+        h.spacing[i] = get<double>(b, kOffSpacing + 8 * i);
+        h.origin[i] = get<double>(b, kOffOrigin + 8 * i);
+    }
+    const int64_t kMaxAxis = int64_t(1) << 40;
+    if (h.dims.x < 1 || h.dims.y < 1 || h.dims.z < 1 || h.dims.x > kMaxAxis ||
+        h.dims.y > kMaxAxis || h.dims.z > kMaxAxis)
+        return corrupt(what + ": bad dims " + toString(h.dims));
+    if (h.brickSize < 8 || h.brickSize > 128 || (h.brickSize & (h.brickSize - 1)) != 0)
+        return corrupt(what + ": bad brick size " + std::to_string(h.brickSize));
+    if (h.levels != hybonLevelCount(h.dims))
+        return corrupt(what + ": level count " + std::to_string(h.levels) + " does not match dims " +
+                       toString(h.dims));
+    if (filter > 2) return corrupt(what + ": unknown filter " + std::to_string(filter));
+    if (codec > 2) return corrupt(what + ": unknown codec " + std::to_string(codec));
+    h.filter = static_cast<HybonFilter>(filter);
+    h.codec = static_cast<Codec>(codec);
+    return h;
+}
+
+uint64_t hybonPayloadBytes(const Box3& box, uint32_t level, bool normals) {
+    const uint64_t n = static_cast<uint64_t>(box.count());
+    return n * (level == 0 ? 4u : 8u) + (normals ? n * 2u : 0u);
+}
+
+std::string hybonBrickName(const HybonRecord& r, uint32_t rootLevel) {
+    int64_t bx = 0, by = 0, bz = 0;
+    hybonNodeCoords(r.nodeIndex, r.level, rootLevel, &bx, &by, &bz);
+    return "level " + std::to_string(r.level) + " brick (" + std::to_string(bx) + "," +
+           std::to_string(by) + "," + std::to_string(bz) + ") node " +
+           std::to_string(r.nodeIndex);
+}
+
+Result<std::unique_ptr<HybonFile>> HybonFile::open(const std::string& path) {
+    std::unique_ptr<HybonFile> f(new HybonFile());
+    f->m_path = path;
+    f->m_fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (f->m_fd < 0) {
+        const int err = errno;
+        const std::string why = std::strerror(err);
+        return err == ENOENT ? notFound(path + ": " + why) : ioError(path + ": " + why);
+    }
+    struct stat st{};
+    if (::fstat(f->m_fd, &st) != 0) return ioError(path + ": fstat failed");
+    f->m_fileBytes = static_cast<uint64_t>(st.st_size);
+    uint8_t hb[kHybonHeaderBytes];
+    const ssize_t got = ::pread(f->m_fd, hb, sizeof hb, 0);
+    if (got < 0) return ioError(path + ": cannot read header: " + std::strerror(errno));
+    VS_ASSIGN_OR_RETURN(f->m_header, decodeHybonHeader(hb, static_cast<size_t>(got), path));
+    const HybonHeader& h = f->m_header;
+    f->m_rootLevel = hybonRootLevel(h.dims, h.brickSize);
+    if (h.recordCount > (f->m_fileBytes / kHybonRecordBytes) || h.indexOffset > f->m_fileBytes ||
+        h.recordCount * kHybonRecordBytes > f->m_fileBytes - h.indexOffset)
+        return corrupt(path + ": truncated store: the brick index (" +
+                       std::to_string(h.recordCount) + " records at offset " +
+                       std::to_string(h.indexOffset) + ") lies past the end of the " +
+                       std::to_string(f->m_fileBytes) + "-byte file");
+    f->m_records.resize(h.recordCount);
+    const size_t bytes = h.recordCount * kHybonRecordBytes;
+    size_t done = 0;
+    auto* dst = reinterpret_cast<uint8_t*>(f->m_records.data());
+    while (done < bytes) {
+        const ssize_t r = ::pread(f->m_fd, dst + done, bytes - done,
+                                  static_cast<off_t>(h.indexOffset + done));
+        if (r <= 0) return ioError(path + ": cannot read the brick index");
+        done += static_cast<size_t>(r);
+    }
+    if (checksum64(dst, bytes) != h.indexChecksum)
+        return corrupt(path + ": brick index checksum mismatch");
+    for (size_t i = 0; i < f->m_records.size(); ++i) {
+        const HybonRecord& r = f->m_records[i];
+        int64_t bx, by, bz;
+        if (r.level >= h.levels || !hybonNodeCoords(r.nodeIndex, r.level, f->m_rootLevel, &bx, &by, &bz))
+            return corrupt(path + ": record " + std::to_string(i) + " has a bad level or node index");
+        const Dims3 g = hybonBrickGrid(h.dims, r.level, h.brickSize);
+        if (bx >= g.x || by >= g.y || bz >= g.z)
+            return corrupt(path + ": " + hybonBrickName(r, f->m_rootLevel) + " lies outside the grid");
+        if (i > 0) {
+            const HybonRecord& p = f->m_records[i - 1];
+            if (std::make_pair(p.level, p.nodeIndex) >= std::make_pair(r.level, r.nodeIndex))
+                return corrupt(path + ": brick index is not sorted at record " + std::to_string(i));
+        }
+        if (r.hasPayload() && (r.offset > f->m_fileBytes || r.storedBytes > f->m_fileBytes - r.offset))
+            return corrupt(path + ": truncated store: " + hybonBrickName(r, f->m_rootLevel) +
+                           " payload lies past the end of the file");
+    }
+    return f;
+}
+
+HybonFile::~HybonFile() {
+    if (m_fd >= 0) ::close(m_fd);
+}
+
+int64_t HybonFile::find(uint32_t level, uint64_t nodeIndex) const {
+    auto it = std::lower_bound(m_records.begin(), m_records.end(), std::make_pair(level, nodeIndex),
+                               [](const HybonRecord& r, const std::pair<uint32_t, uint64_t>& k) {
+                                   return std::make_pair(uint32_t(r.level), r.nodeIndex) < k;
+                               });
+    if (it == m_records.end() || it->level != level || it->nodeIndex != nodeIndex) return -1;
+    return it - m_records.begin();
+}
+
+Status HybonFile::readPayload(size_t i, void* out, uint64_t outBytes) const {
+    VS_CHECK_LT(i, m_records.size());
+    const HybonRecord& r = m_records[i];
+    const std::string name = m_path + ": " + hybonBrickName(r, m_rootLevel);
+    if (!r.hasPayload()) return invalidArgument(name + " has no payload");
+    if (r.storedBytes > (uint64_t(1) << 34)) return corrupt(name + ": absurd payload size");
+    std::vector<uint8_t> stored(r.storedBytes);
+    size_t done = 0;
+    while (done < stored.size()) {
+        const ssize_t got = ::pread(m_fd, stored.data() + done, stored.size() - done,
+                                    static_cast<off_t>(r.offset + done));
+        if (got < 0) return ioError(name + ": read failed: " + std::strerror(errno));
+        if (got == 0) return corrupt(name + ": truncated payload");
+        done += static_cast<size_t>(got);
+    }
+    if (checksum64(stored.data(), stored.size()) != r.checksum)
+        return corrupt(name + ": checksum mismatch (the payload is damaged)");
+    const Codec codec = (r.flags & kHybonRawPayload) ? Codec::kNone : m_header.codec;
+    Status s = decodePayload(codec, stored.data(), stored.size(), out, outBytes);
+    if (!s.ok()) return corrupt(name + ": " + s.message());
+    return Status::Ok();
+}
+
+Status writeHistogramNrrd(const std::string& path, int bins, const Dims3& dims, const float* data) {
+    VS_ASSIGN_OR_RETURN(auto w, AtomicFileWriter::create(path));
+    std::string header = "NRRD0004\n# volstream HYBON full histograms (filter-weighted, 256 bins)\n"
+                         "type: float\ndimension: 4\nsizes: " +
+                         std::to_string(bins) + " " + std::to_string(dims.x) + " " +
+                         std::to_string(dims.y) + " " + std::to_string(dims.z) +
+                         "\nkinds: list domain domain domain\nendian: little\nencoding: raw\n\n";
+    VS_RETURN_IF_ERROR(w->append(header.data(), header.size()));
+    const uint64_t n = static_cast<uint64_t>(bins) * static_cast<uint64_t>(dims.count());
+    const uint64_t chunk = uint64_t(1) << 22;
+    for (uint64_t i = 0; i < n; i += chunk)
+        VS_RETURN_IF_ERROR(w->append(data + i, std::min(chunk, n - i) * sizeof(float)));
+    return w->commit();
+}
+
+}  // namespace vs::io

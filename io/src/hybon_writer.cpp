@@ -1,0 +1,133 @@
+// HybonWriter: payloads streamed into a temporary file, then index + header, then the rename.
+#include <fcntl.h>
+#include <unistd.h>
+#include <xxhash.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+
+#include "volstream/io/atomic_file.h"
+#include "volstream/io/hybon_format.h"
+
+namespace vs::io {
+
+struct HybonWriter::Slot {
+    uint64_t offset = 0;
+    uint64_t size = 0;
+    uint64_t written = 0;
+    XXH3_state_t* hash = nullptr;
+    ~Slot() {
+        if (hash) XXH3_freeState(hash);
+    }
+};
+
+Result<std::unique_ptr<HybonWriter>> HybonWriter::create(const std::string& path) {
+    std::unique_ptr<HybonWriter> w(new HybonWriter());
+    VS_ASSIGN_OR_RETURN(w->m_file, AtomicFileWriter::create(path));
+    return w;
+}
+
+HybonWriter::~HybonWriter() = default;
+
+uint64_t HybonWriter::reserve(uint64_t bytes) {
+    auto slot = std::make_unique<Slot>();
+    slot->offset = m_end;
+    slot->size = bytes;
+    slot->hash = XXH3_createState();
+    VS_CHECK(slot->hash != nullptr);
+    XXH3_64bits_reset(slot->hash);
+    m_end += bytes;
+    const uint64_t id = m_nextSlot++;
+    m_slots.emplace(id, std::move(slot));
+    return id;
+}
+
+Status HybonWriter::writeNext(uint64_t id, const void* data, size_t n) {
+    auto it = m_slots.find(id);
+    VS_CHECK(it != m_slots.end());
+    Slot& s = *it->second;
+    VS_CHECK_LE(s.written + n, s.size);
+    VS_RETURN_IF_ERROR(m_file->writeAt(s.offset + s.written, data, n));
+    XXH3_64bits_update(s.hash, data, n);
+    s.written += n;
+    return Status::Ok();
+}
+
+Result<std::pair<uint64_t, uint64_t>> HybonWriter::finishSlot(uint64_t id) {
+    auto it = m_slots.find(id);
+    VS_CHECK(it != m_slots.end());
+    Slot& s = *it->second;
+    VS_CHECK_EQ(s.written, s.size);
+    std::pair<uint64_t, uint64_t> r{s.offset, XXH3_64bits_digest(s.hash)};
+    m_slots.erase(it);
+    return r;
+}
+
+Result<uint64_t> HybonWriter::append(const void* data, size_t n) {
+    const uint64_t at = m_end;
+    VS_RETURN_IF_ERROR(m_file->writeAt(at, data, n));
+    m_end += n;
+    return at;
+}
+
+Status HybonWriter::finish(HybonHeader header, std::vector<HybonRecord> records) {
+    VS_CHECK(m_slots.empty());
+    std::sort(records.begin(), records.end(), [](const HybonRecord& a, const HybonRecord& b) {
+        return std::make_pair(a.level, a.nodeIndex) < std::make_pair(b.level, b.nodeIndex);
+    });
+    uint64_t live = 0;
+    for (const HybonRecord& r : records)
+        if (r.hasPayload()) live += r.storedBytes;
+
+    AtomicFileWriter* out = m_file.get();
+    std::unique_ptr<AtomicFileWriter> compacted;
+    uint64_t end = m_end;
+    if (live != payloadBytes()) {
+        // Copy live payloads in file order into a fresh temporary file, through a bounded buffer.
+        VS_ASSIGN_OR_RETURN(compacted, AtomicFileWriter::create(m_file->path()));
+        const int fd = ::open(m_file->tempPath().c_str(), O_RDONLY | O_CLOEXEC);
+        if (fd < 0)
+            return ioError(m_file->tempPath() + ": cannot reopen for compaction: " +
+                           std::strerror(errno));
+        std::vector<size_t> order;
+        for (size_t i = 0; i < records.size(); ++i)
+            if (records[i].hasPayload()) order.push_back(i);
+        std::sort(order.begin(), order.end(),
+                  [&](size_t a, size_t b) { return records[a].offset < records[b].offset; });
+        std::vector<uint8_t> buf;
+        uint64_t at = kHybonHeaderBytes;
+        Status status;
+        for (size_t i : order) {
+            HybonRecord& r = records[i];
+            buf.resize(r.storedBytes);
+            size_t done = 0;
+            while (done < buf.size() && status.ok()) {
+                const ssize_t got = ::pread(fd, buf.data() + done, buf.size() - done,
+                                            static_cast<off_t>(r.offset + done));
+                if (got <= 0) status = ioError(m_file->tempPath() + ": compaction read failed");
+                done += got > 0 ? static_cast<size_t>(got) : 0;
+            }
+            if (status.ok()) status = compacted->writeAt(at, buf.data(), buf.size());
+            if (!status.ok()) break;
+            r.offset = at;
+            at += r.storedBytes;
+        }
+        ::close(fd);
+        VS_RETURN_IF_ERROR(status);
+        out = compacted.get();
+        end = at;
+    }
+    header.recordCount = records.size();
+    header.indexOffset = end;
+    const size_t indexBytes = records.size() * sizeof(HybonRecord);
+    header.indexChecksum = checksum64(records.data(), indexBytes);
+    VS_RETURN_IF_ERROR(out->writeAt(end, records.data(), indexBytes));
+    const std::vector<uint8_t> hb = encodeHybonHeader(header);
+    VS_RETURN_IF_ERROR(out->writeAt(0, hb.data(), hb.size()));
+    VS_RETURN_IF_ERROR(out->commit());
+    m_file.reset();  // removes the uncompacted temporary, if any
+    return Status::Ok();
+}
+
+}  // namespace vs::io
