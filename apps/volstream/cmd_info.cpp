@@ -25,6 +25,8 @@ nlohmann::json numberOrNull(double v) {
 }
 
 Status runInfo(const InfoArgs& args) {
+    if (args.path.size() > 6 && args.path.ends_with(".hybon")) return printHybonInfo(args.path);
+    if (args.path.ends_with(".dtht")) return printDthtInfo(args.path, args.json);
     VS_ASSIGN_OR_RETURN(io::OpenOptions options, args.input.toOptions());
     VS_ASSIGN_OR_RETURN(io::Series series, io::Series::open(args.path, options));
     const VolumeInfo& info = series.info();

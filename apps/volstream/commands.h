@@ -14,5 +14,11 @@ using Action = std::function<Status()>;
 void addInfoCommand(CLI::App& app, Action& action);
 void addAnalyzeCommand(CLI::App& app, Action& action);
 void addGenerateCommand(CLI::App& app, Action& action);
+void addHybonCommand(CLI::App& app, Action& action);
+/// `volstream info STORE.hybon`: the store's structure and sizes (cmd_hybon.cpp).
+Status printHybonInfo(const std::string& path);
+void addDthtCommand(CLI::App& app, Action& action);
+/// `volstream info STORE.dtht [--json]`: the store's parameters and sizes (cmd_dtht.cpp).
+Status printDthtInfo(const std::string& path, bool json);
 
 }  // namespace vs::cli

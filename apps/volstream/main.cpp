@@ -13,6 +13,8 @@ int main(int argc, char** argv) {
     vs::cli::addInfoCommand(app, action);
     vs::cli::addAnalyzeCommand(app, action);
     vs::cli::addGenerateCommand(app, action);
+    vs::cli::addHybonCommand(app, action);
+    vs::cli::addDthtCommand(app, action);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

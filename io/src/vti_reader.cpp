@@ -529,8 +529,12 @@ Status parseDataArrayTag(const std::string& path, const XmlTag& tag, ArrayDesc& 
     auto parseInt = [&](const char* key, int64_t& out) -> Status {
         const std::string* v = tag.attribute(key);
         if (!v) return Status::Ok();
-        auto [p, ec] = std::from_chars(v->data(), v->data() + v->size(), out);
-        if (ec != std::errc() || p != v->data() + v->size() || out < 0)
+        const char* first = v->data();
+        const char* last = v->data() + v->size();
+        while (first < last && isSpace(*first)) ++first;
+        while (last > first && isSpace(last[-1])) --last;
+        auto [p, ec] = std::from_chars(first, last, out);
+        if (ec != std::errc() || p != last || out < 0)
             return corrupt(path + ": DataArray " + a.name + " has " + key + "=\"" + *v +
                            "\", not a non-negative integer");
         return Status::Ok();
@@ -607,8 +611,14 @@ Result<VtiHeader> parseHeader(const RandomAccessFile& file) {
             VS_RETURN_IF_ERROR(parseDataArrayTag(path, tag, a));
             a.contentBegin = tag.end;
             h.arrays.push_back(std::move(a));
-            if (!tag.selfClosing && h.arrays.back().format != "appended")
-                openArray = h.arrays.size() - 1;
+            if (h.arrays.back().format != "appended") {
+                if (tag.selfClosing) {
+                    h.arrays.back().contentEnd = tag.end;  // <DataArray .../>: no content
+                    h.arrays.back().contentComplete = true;
+                } else {
+                    openArray = h.arrays.size() - 1;
+                }
+            }
         } else if (tag.name == "AppendedData") {
             const std::string* enc = tag.attribute("encoding");
             if (!enc || (*enc != "raw" && *enc != "base64"))

@@ -139,6 +139,19 @@ TEST(NiftiReader, FourDimensionalNiiAndGz) {
     }
 }
 
+TEST(NiftiReader, MultiMemberGzipIsOneStream) {
+    // pigz and bgzip write several gzip members; the boundary falls inside the samples here.
+    test::TempDir dir;
+    const RefVolume ref = test::randomVolume({20, 10, 6}, ScalarType::kFloat32, 215);
+    const std::string file = headerFor(ref, Endian::kLittle).bytes() + ref.bytes(Endian::kLittle);
+    const size_t cut = 352 + 1234;
+    test::writeFile(dir.file("m.nii.gz"),
+                    test::gzipBytes(file.substr(0, cut)) + test::gzipBytes(file.substr(cut)));
+    auto src = open(dir.file("m.nii.gz"));
+    ASSERT_TRUE(src.ok()) << src.status().toString();
+    test::expectSourceMatches(**src, ref, 216);
+}
+
 TEST(NiftiReader, HdrImgPair) {
     test::TempDir dir;
     const RefVolume ref = test::randomVolume({6, 6, 3}, ScalarType::kFloat32, 221);

@@ -794,6 +794,13 @@ TEST(VtiReaderErrors, GarbageAndMalformedXml) {
                     "</ImageData></VTKFile>");
     expectFailure(noPiece, StatusCode::kCorrupt, "Piece");
 
+    const std::string selfClosing = dir.file("selfclosing.vti");
+    test::writeFile(selfClosing,
+                    "<VTKFile type=\"ImageData\"><ImageData WholeExtent=\"0 1 0 1 0 1\">"
+                    "<Piece><PointData><DataArray type=\"UInt8\" Name=\"a\" format=\"binary\"/>"
+                    "</PointData></Piece></ImageData></VTKFile>");
+    expectFailure(selfClosing, StatusCode::kCorrupt, "empty");
+
     // An appended array in a file that stops before <AppendedData>.
     VtiSpec s;
     s.dims = {4, 4, 4};
@@ -811,6 +818,66 @@ TEST(VtiReaderErrors, GarbageAndMalformedXml) {
                     "format=\"appended\" offset=\"0\"/></PointData></Piece></ImageData>"
                     "<AppendedData encoding=\"raw\">_\x08\x00\x00\x00</AppendedData></VTKFile>");
     expectFailure(huge, StatusCode::kResourceExhausted);
+}
+
+}  // namespace
+}  // namespace vs::io
+
+namespace vs::io {
+namespace {
+
+// Random byte flips in the XML and the binary headers: every outcome is a Status, never a crash
+// or a runaway allocation (run under AddressSanitizer in the sanitizer build).
+TEST(VtiReaderErrors, MutatedFilesFailCleanly) {
+    TempDir dir;
+    std::mt19937 rng(2024);
+    TestArray a{"v", ScalarType::kInt16, randomSamples(ScalarType::kInt16, 9 * 7 * 5, 12)};
+    int opened = 0, failed = 0;
+    for (Mode mode : {Mode::kAppendedRaw, Mode::kAppendedBase64, Mode::kInlineBinary}) {
+        for (bool zlib : {false, true}) {
+            VtiSpec s;
+            s.mode = mode;
+            s.zlib = zlib;
+            s.blockSize = 96;
+            s.dims = {9, 7, 5};
+            const std::string good = buildVti(s, {a});
+            for (int iter = 0; iter < 60; ++iter) {
+                std::string f = good;
+                const int flips = 1 + static_cast<int>(rng() % 4);
+                for (int k = 0; k < flips; ++k) {
+                    // Mostly the XML and the binary header, sometimes anywhere.
+                    const size_t span =
+                        (rng() % 4 == 0) ? f.size() : std::min<size_t>(f.size(), 1200);
+                    f[rng() % span] = static_cast<char>(rng());
+                }
+                if (rng() % 5 == 0) f.resize(rng() % f.size());
+                const std::string path = dir.file("mut.vti");
+                test::writeFile(path, f);
+                OpenOptions o;
+                o.maxVoxels = 1 << 16;  // a mutated extent must not make the test allocate much
+                auto r = openVolume(path, o);
+                if (!r.ok()) {
+                    ++failed;
+                    EXPECT_NE(r.status().message().find(path), std::string::npos)
+                        << r.status().toString();
+                    continue;
+                }
+                ++opened;
+                VolumeSource& src = **r;
+                std::vector<unsigned char> buf(src.info().rawBytes());
+                const Status st = src.readSlabNative(0, src.info().dims.z, buf.data());
+                if (!st.ok()) {
+                    EXPECT_NE(st.message().find(path), std::string::npos) << st.toString();
+                }
+                const Dims3 d = src.info().dims;
+                std::vector<double> box(static_cast<size_t>(d.count()));
+                (void)src.readBox(Box3{{0, 0, 0}, d}, box.data());
+            }
+        }
+    }
+    // Both outcomes must occur, or the mutations are not exercising anything.
+    EXPECT_GT(opened, 0);
+    EXPECT_GT(failed, 0);
 }
 
 }  // namespace

@@ -217,10 +217,44 @@ Status validateBrickStatsParams(const Dims3& dims, const BrickStatsParams& p) {
     return Status();
 }
 
+namespace {
+
+/// s + err == a + b exactly (Knuth's TwoSum; round-to-nearest doubles, no overflow).
+inline double twoSum(double a, double b, double* err) {
+    const double s = a + b;
+    const double bb = s - a;
+    *err = (a - (s - bb)) + (b - bb);
+    return s;
+}
+
+/// Exactly whether v is in bin k or above: (v - lo) * bins >= k * (hi - lo), rewritten as
+/// bins*v + (k - bins)*lo - k*hi >= 0. Each term is a float times an integer below 2^13, so it is
+/// an exact double; the sum's sign comes from a nonoverlapping expansion (Shewchuk's
+/// Grow-Expansion), whose most significant nonzero component carries the sign of the total.
+bool atLeastBin(float v, float lo, float hi, int bins, int k) {
+    const double t1 = static_cast<double>(bins) * v;
+    const double t2 = static_cast<double>(k - bins) * lo;
+    const double t3 = -static_cast<double>(k) * hi;
+    double h1 = 0.0;
+    const double q = twoSum(t2, t1, &h1);  // expansion [h1, q]
+    double k1 = 0.0, k2 = 0.0;
+    double r = twoSum(t3, h1, &k1);
+    r = twoSum(r, q, &k2);  // expansion [k1, k2, r], increasing magnitude
+    if (r != 0.0) return r > 0.0;
+    if (k2 != 0.0) return k2 > 0.0;
+    return k1 >= 0.0;
+}
+
+}  // namespace
+
 int brickStatsBin(float v, float lo, float hi, int bins) {
     if (!std::isfinite(v) || !(v >= lo && v <= hi)) return -1;
+    // A double estimate, then exact corrections (one step at most but in contrived cases).
     const double t = (static_cast<double>(v) - lo) * bins / (static_cast<double>(hi) - lo);
-    return std::clamp(static_cast<int>(std::floor(t)), 0, bins - 1);
+    int b = std::clamp(static_cast<int>(std::floor(t)), 0, bins - 1);
+    while (b > 0 && !atLeastBin(v, lo, hi, bins, b)) --b;
+    while (b + 1 < bins && atLeastBin(v, lo, hi, bins, b + 1)) ++b;
+    return b;
 }
 
 std::vector<float> brickStatsEdges(float lo, float hi, int bins) {

@@ -284,6 +284,13 @@ Result<QueryStats> ActiveSet::reload(int64_t t) {
     return q;
 }
 
+Result<QueryStats> ActiveSet::reset(int64_t t, double lo, double hi) {
+    const auto [a, b] = binsFor(lo, hi);
+    m_k0 = a < b ? a : 0;
+    m_k1 = a < b ? b : 0;
+    return reload(t);
+}
+
 Result<QueryStats> ActiveSet::setRange(double lo, double hi) {
     const auto t0 = std::chrono::steady_clock::now();
     beginCall();

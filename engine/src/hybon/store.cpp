@@ -91,6 +91,9 @@ Status HybonStore::unpack(const Brick& brick, const io::HybonHeader& h, HybonBri
             src += plane;
         }
     }
+    if (level == 0)  // σ = 0, except that background is NaN in both
+        for (size_t i = 0; i < n; ++i)
+            if (std::isnan(out.mu[i])) out.sigma[i] = kNaNf;
     return Status::Ok();
 }
 

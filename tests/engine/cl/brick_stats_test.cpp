@@ -206,6 +206,24 @@ TEST(BrickStatsTest, BinRuleAndEdges) {
     EXPECT_EQ(brickStatsBin(-1e-9f, 0.0f, 1.0f, 4), -1);
     EXPECT_EQ(brickStatsBin(kNaN, 0.0f, 1.0f, 4), -1);
     EXPECT_EQ(brickStatsBin(kInf, -kInf, kInf, 4), -1);
+    // Tiny magnitudes next to a large lo: v - lo rounds to 1.0 in double, the exact rule
+    // still sees v < 0 (bin 4) or v > 0 (bin 5).
+    EXPECT_EQ(brickStatsBin(-1e-30f, -1.0f, 1.0f, 10), 4);
+    EXPECT_EQ(brickStatsBin(-0.0f, -1.0f, 1.0f, 10), 5);
+    EXPECT_EQ(brickStatsBin(1e-30f, -1.0f, 1.0f, 10), 5);
+    EXPECT_EQ(brickStatsBin(-std::numeric_limits<float>::denorm_min(), -1.0f, 1.0f, 10), 4);
+    EXPECT_EQ(brickStatsBin(3.0e38f, -3.0e38f, 3.2e38f, 256), 247);  // 6e38 * 256 / 6.2e38; no overflow
+    // Where double arithmetic is exact anyway (similar magnitudes), the two agree.
+    {
+        std::mt19937 rng(5);
+        std::uniform_real_distribution<float> dist(-2.0f, 3.0f);
+        for (int i = 0; i < 200000; ++i) {
+            const float v = dist(rng);
+            const double t = (double(v) + 2.0) * 37 / 5.0;
+            const int want = std::min(36, static_cast<int>(std::floor(t)));
+            ASSERT_EQ(brickStatsBin(v, -2.0f, 3.0f, 37), want) << v;
+        }
+    }
     for (int bins : {1, 3, 32, 100, 256}) {
         const float lo = -7.3f, hi = 1234.5f;
         std::vector<float> e = brickStatsEdges(lo, hi, bins);

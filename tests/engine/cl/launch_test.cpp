@@ -128,7 +128,7 @@ TEST(LaunchTest, LaunchByNameAndProfilerRecordsEveryLaunch) {
         EXPECT_GE((*all)[i - 1].deviceMs, (*all)[i].deviceMs);  // sorted, largest first
 }
 
-TEST(LaunchTest, ProfilerFoldsManyEventsWithoutGrowing) {
+TEST(LaunchTest, ProfilerCountsManyLaunches) {
     VS_REQUIRE_CL(ctx);
     ClKernel* k = testKernel(ctx, "vs_test_ids");
     ASSERT_NE(k, nullptr);

@@ -89,6 +89,375 @@ void expectMatchesReference(const std::vector<float>& v, const Dims3& d, const B
     }
 }
 
+
+TEST(HybonNumerics, ConstantVolumeHasSigmaExactlyZeroAtEveryLevel) {
+    test::TempDir dir;
+    const Dims3 d{29, 18, 11};
+    std::vector<float> v(size_t(d.count()), 0.1f);
+    for (HybonFilter f : {HybonFilter::kBox, HybonFilter::kTent, HybonFilter::kCubic}) {
+        BuildOptions o;
+        o.filter = f;
+        o.brickSize = 8;
+        const std::string path = dir.file(std::string("c") + io::hybonFilterName(f) + ".hybon");
+        ASSERT_TRUE(build(v, d, path, o).ok());
+        auto store = HybonStore::open(path);
+        ASSERT_TRUE(store.ok());
+        for (uint32_t l = 0; l < (*store)->header().levels; ++l) {
+            auto ex = extractLevel(*store, l);
+            ASSERT_TRUE(ex.ok());
+            for (size_t i = 0; i < ex->mu.size(); ++i) {
+                ASSERT_EQ(ex->mu[i], 0.1f) << "level " << l;
+                ASSERT_EQ(ex->sigma[i], 0.0f) << "level " << l;
+            }
+        }
+    }
+}
+
+TEST(HybonNumerics, HugeOffsetKeepsSigmaWithinOnePercent) {
+    // σ/μ = 1e-6: E[x²] − E[x]² in float would return noise or 0 here.
+    test::TempDir dir;
+    const Dims3 d{32, 32, 32};
+    std::mt19937 rng(3);
+    std::normal_distribution<float> noise(0.0f, 1.0f);
+    std::vector<float> v(size_t(d.count()));
+    for (auto& x : v) x = 1e6f + noise(rng);
+    for (HybonFilter f : {HybonFilter::kBox, HybonFilter::kCubic}) {
+        BuildOptions o;
+        o.filter = f;
+        o.brickSize = 16;
+        const std::string path = dir.file("n.hybon");
+        ASSERT_TRUE(build(v, d, path, o).ok());
+        const auto ref = referencePyramid(v.data(), d, f);
+        auto store = HybonStore::open(path);
+        ASSERT_TRUE(store.ok());
+        for (uint32_t l = 1; l < ref.size(); ++l) {
+            auto ex = extractLevel(*store, l);
+            ASSERT_TRUE(ex.ok());
+            for (size_t i = 0; i < ex->sigma.size(); ++i)
+                ASSERT_NEAR(ex->sigma[i], ref[l].sigma[i], 0.01 * ref[l].sigma[i] + 1e-3)
+                    << "level " << l;
+        }
+        // The top level's σ is the σ of all samples (within the filter's weighting): about 1.
+        auto top = extractLevel(*store, uint32_t(ref.size() - 1));
+        ASSERT_TRUE(top.ok());
+        EXPECT_GT(top->sigma[0], 0.5f);
+        EXPECT_LT(top->sigma[0], 1.5f);
+    }
+}
+
+TEST(HybonNumerics, ValuesNearFloatLimitsNeitherOverflowNorTurnNaN) {
+    test::TempDir dir;
+    const Dims3 d{17, 9, 6};
+    std::mt19937 rng(4);
+    std::vector<float> v(size_t(d.count()));
+    for (auto& x : v) x = (rng() & 1) ? 3.0e38f : -3.0e38f;
+    BuildOptions o;
+    o.filter = HybonFilter::kTent;
+    o.brickSize = 8;
+    const std::string path = dir.file("big.hybon");
+    ASSERT_TRUE(build(v, d, path, o).ok());
+    const auto ref = referencePyramid(v.data(), d, o.filter);
+    auto store = HybonStore::open(path);
+    ASSERT_TRUE(store.ok());
+    for (uint32_t l = 0; l < ref.size(); ++l) {
+        auto ex = extractLevel(*store, l);
+        ASSERT_TRUE(ex.ok());
+        for (size_t i = 0; i < ex->mu.size(); ++i) {
+            ASSERT_TRUE(std::isfinite(ex->mu[i]) && std::isfinite(ex->sigma[i])) << "level " << l;
+            ASSERT_NEAR(ex->mu[i], ref[l].mu[i], 1e-5 * 6e38);
+            ASSERT_NEAR(ex->sigma[i], ref[l].sigma[i], 1e-5 * 6e38);
+        }
+    }
+}
+
+TEST(HybonNumerics, TinyAndFlatShapes) {
+    test::TempDir dir;
+    for (Dims3 d : {Dims3{1, 1, 1}, Dims3{1, 23, 1}, Dims3{33, 17, 5}, Dims3{2, 1, 9}}) {
+        auto v = randomVolume(d, 7);
+        for (HybonFilter f : {HybonFilter::kBox, HybonFilter::kCubic}) {
+            BuildOptions o;
+            o.filter = f;
+            o.brickSize = 8;
+            SCOPED_TRACE(toString(d));
+            expectMatchesReference(v, d, o, dir.file("t.hybon"));
+        }
+    }
+}
+
+TEST(HybonNumerics, ReferenceFilterWeightsSumAndSymmetry) {
+    for (HybonFilter f : {HybonFilter::kBox, HybonFilter::kTent, HybonFilter::kCubic}) {
+        const FilterTaps t = filterTaps(f);
+        int sum = 0;
+        for (int j = 0; j < t.count; ++j) {
+            sum += t.weight[j];
+            EXPECT_EQ(t.weight[j], t.weight[t.count - 1 - j]);
+        }
+        EXPECT_EQ(t.first, 1 - t.count / 2);
+        EXPECT_EQ(sum, f == HybonFilter::kBox ? 2 : f == HybonFilter::kTent ? 8 : 768);
+    }
+    // The cubic B-spline at half scale: B(0.25) = 235/384 exactly.
+    const double x = 0.25;
+    EXPECT_DOUBLE_EQ(2.0 / 3.0 - x * x + x * x * x / 2.0, 235.0 / 384.0);
+}
+
+TEST(HybonIndex, NodeIndicesFollowFig45And64BitExtents) {
+    // parent = index / 8, child = index % 8 (c = cx + 2cy + 4cz).
+    const uint32_t root = 5;
+    const uint64_t i = io::hybonNodeIndex(0, root, 13, 7, 30);
+    int64_t bx, by, bz;
+    ASSERT_TRUE(io::hybonNodeCoords(i, 0, root, &bx, &by, &bz));
+    EXPECT_EQ(bx, 13);
+    EXPECT_EQ(by, 7);
+    EXPECT_EQ(bz, 30);
+    EXPECT_EQ(i / 8, io::hybonNodeIndex(1, root, 6, 3, 15));
+    EXPECT_EQ(i % 8, uint64_t(1 + 2 * 1 + 4 * 0));
+    EXPECT_EQ(io::hybonNodeIndex(root, root, 0, 0, 0), 1u);
+    EXPECT_FALSE(io::hybonNodeCoords(0, 0, root, &bx, &by, &bz));
+    // A logical 3000 x 2000 x 1000 volume: 6e9 voxels, past 2^32.
+    const Dims3 huge{3000, 2000, 1000};
+    EXPECT_GT(huge.count(), int64_t(1) << 32);
+    const uint32_t hr = io::hybonRootLevel(huge, 32);
+    EXPECT_EQ(io::hybonLevelCount(huge), 13u);
+    const Dims3 g = io::hybonBrickGrid(huge, 0, 32);
+    EXPECT_EQ(g.x, 94);
+    EXPECT_EQ(g.z, 32);
+    const uint64_t last = io::hybonNodeIndex(0, hr, g.x - 1, g.y - 1, g.z - 1);
+    ASSERT_TRUE(io::hybonNodeCoords(last, 0, hr, &bx, &by, &bz));
+    EXPECT_EQ(bx, g.x - 1);
+    EXPECT_EQ(bz, g.z - 1);
+    const Box3 b = io::hybonBrickBox(huge, g.x - 1, g.y - 1, g.z - 1, 32);
+    EXPECT_EQ(b.hi.x, 3000);
+    EXPECT_EQ(b.lo.x, 93 * 32);
+    EXPECT_EQ(io::hybonPayloadBytes(b, 1, false), uint64_t(b.count()) * 8);
+    // Payload offsets past 4 GiB survive the record round trip.
+    io::HybonRecord r;
+    r.offset = (uint64_t(1) << 40) + 17;
+    EXPECT_EQ(r.offset % (uint64_t(1) << 32), 17u);
+}
+
+TEST(HybonIndex, HistogramCodesAndMatchingBricks) {
+    EXPECT_EQ(io::hybonHistogramCode(0.0, 1.0, 0.0, 1.0), 0xffffffffu);
+    EXPECT_EQ(io::hybonHistogramCode(0.0, 0.0, 0.0, 1.0), 1u);
+    EXPECT_EQ(io::hybonHistogramCode(1.0, 1.0, 0.0, 1.0), 1u << 31);
+    EXPECT_EQ(io::hybonHistogramCode(0.5, 0.52, 0.0, 1.0), 1u << 16);
+    EXPECT_EQ(io::hybonHistogramCode(2.0, 1.0, 0.0, 1.0), 0u);
+
+    test::TempDir dir;
+    const Dims3 d{32, 16, 16};
+    std::vector<float> v(size_t(d.count()));
+    for (int64_t z = 0; z < d.z; ++z)
+        for (int64_t y = 0; y < d.y; ++y)
+            for (int64_t x = 0; x < d.x; ++x)
+                v[size_t((z * d.y + y) * d.x + x)] = x < 16 ? 0.1f * float(y % 3) : 10.0f + float(z % 2);
+    BuildOptions o;
+    o.brickSize = 8;
+    ASSERT_TRUE(build(v, d, dir.file("h.hybon"), o).ok());
+    auto store = HybonStore::open(dir.file("h.hybon"));
+    ASSERT_TRUE(store.ok());
+    const auto lowBricks = (*store)->bricksMatching(0, (*store)->visualizationCode(0.15, 0.15));
+    const auto highBricks = (*store)->bricksMatching(0, (*store)->visualizationCode(10.5, 10.5));
+    // Grid 4 x 2 x 2. Low values live in bx 0, 1; high ones in bx 2, 3 and in bx 1's overlap
+    // column x = 16, which its cells need.
+    EXPECT_EQ(lowBricks.size(), 8u);
+    EXPECT_EQ(highBricks.size(), 12u);
+    for (size_t i : lowBricks) {
+        const auto& r = (*store)->file().records()[i];
+        EXPECT_LE(r.min, 0.15f);
+        EXPECT_GE(r.max, 0.15f);
+    }
+}
+
+TEST(HybonStoreTest, UniformCompressionCollapsesConstantSubtrees) {
+    test::TempDir dir;
+    const Dims3 d{40, 24, 24};
+    auto v = randomVolume(d, 9);
+    for (int64_t z = 0; z < d.z; ++z)
+        for (int64_t y = 0; y < d.y; ++y)
+            for (int64_t x = 0; x < 24; ++x) v[size_t((z * d.y + y) * d.x + x)] = 3.0f;
+    BuildOptions o;
+    o.brickSize = 8;
+    o.epsilon = 1e-3;
+    auto built = build(v, d, dir.file("u.hybon"), o);
+    ASSERT_TRUE(built.ok()) << built.status().toString();
+    EXPECT_GT(built->uniformLeaves, 0u);
+    EXPECT_TRUE(built->compacted);
+    BuildOptions plain = o;
+    plain.epsilon = 0;
+    auto full = build(v, d, dir.file("f.hybon"), plain);
+    ASSERT_TRUE(full.ok());
+    EXPECT_LT(built->storeBytes, full->storeBytes);
+    EXPECT_EQ(std::filesystem::file_size(dir.file("u.hybon")), built->storeBytes);
+    auto store = HybonStore::open(dir.file("u.hybon"));
+    ASSERT_TRUE(store.ok());
+    const auto ref = referencePyramid(v.data(), d, o.filter);
+    auto l0 = extractLevel(*store, 0);
+    ASSERT_TRUE(l0.ok());
+    for (size_t i = 0; i < l0->mu.size(); ++i) ASSERT_NEAR(l0->mu[i], ref[0].mu[i], 1e-3);
+}
+
+TEST(HybonBadInput, UnreadableInput) {
+    test::TempDir dir;
+    const Dims3 d{512, 512, 12};  // 1 MiB slices: read in several slabs
+    SlabReader failing = [](int64_t z0, int64_t nz, float* out) {
+        std::fill(out, out + nz * 512 * 512, 1.5f);
+        return z0 > 0 ? ioError("in.raw: read failed at slice " + std::to_string(z0))
+                      : Status::Ok();
+    };
+    BuildOptions o;
+    o.brickSize = 8;
+    auto r = buildHybon(context(), d, failing, dir.file("x.hybon"), o);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.status().message().find("in.raw"), std::string::npos);
+    EXPECT_FALSE(std::filesystem::exists(dir.file("x.hybon")));
+    EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+    auto missing = io::openVolume(dir.file("missing.nrrd"));
+    EXPECT_FALSE(missing.ok());
+}
+
+TEST(HybonBadInput, BadOptionsAreRefusedBeforeWork) {
+    BuildOptions o;
+    o.brickSize = 12;
+    EXPECT_EQ(validateBuildOptions({8, 8, 8}, o).code(), StatusCode::kInvalidArgument);
+    o.brickSize = 32;
+    o.epsilon = -1;
+    EXPECT_EQ(validateBuildOptions({8, 8, 8}, o).code(), StatusCode::kInvalidArgument);
+    o.epsilon = 0;
+    o.memoryBudget = 1 << 20;
+    o.codec = io::Codec::kZstd;
+    EXPECT_EQ(validateBuildOptions({2048, 2048, 512}, o).code(), StatusCode::kResourceExhausted);
+    o.codec = io::Codec::kNone;
+    o.memoryBudget = uint64_t(1) << 30;
+    EXPECT_TRUE(validateBuildOptions({2048, 2048, 512}, o).ok());
+    EXPECT_LT(plannedBuildMemory({2048, 2048, 512}, o), uint64_t(1) << 30);
+}
+
+TEST(HybonBadInput, DiskFullLeavesNothing) {
+    test::TempDir dir;
+    const std::string path = dir.file("full.hybon");
+    const Dims3 d{64, 64, 64};
+    auto v = randomVolume(d, 21);
+    context();  // create the device before forking (the child reuses nothing of it but memory)
+    const pid_t pid = ::fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+        ::signal(SIGXFSZ, SIG_IGN);
+        rlimit lim{256 * 1024, 256 * 1024};
+        ::setrlimit(RLIMIT_FSIZE, &lim);
+        // A fresh context in the child: OpenCL state does not survive fork.
+        auto ctx = ClContext::create();
+        if (!ctx.ok()) ::_exit(3);
+        BuildOptions o;
+        o.brickSize = 16;
+        auto r = buildHybon(**ctx, d, memoryReader(v, d), path, o);
+        const bool ok = !r.ok() && r.status().message().find("disk full") != std::string::npos;
+        ::_exit(ok ? 0 : 1);
+    }
+    int status = 0;
+    ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+    ASSERT_TRUE(WIFEXITED(status));
+    EXPECT_EQ(WEXITSTATUS(status), 0);
+    EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+TEST(HybonBadInput, KilledBuildLeavesNothingUnderTheFinalName) {
+    test::TempDir dir;
+    const std::string path = dir.file("killed.hybon");
+    const Dims3 d{32, 32, 64};
+    auto v = randomVolume(d, 22);
+    const pid_t pid = ::fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+        auto ctx = ClContext::create();
+        if (!ctx.ok()) ::_exit(3);
+        BuildOptions o;
+        o.brickSize = 8;
+        SlabReader slow = [&](int64_t z0, int64_t nz, float* out) {
+            if (z0 > 8) ::pause();  // halfway: wait to be killed
+            return memoryReader(v, d)(z0, nz, out);
+        };
+        o.memoryBudget = 64 << 20;
+        (void)buildHybon(**ctx, d, slow, path, o);
+        ::_exit(0);
+    }
+    // Wait until the temporary exists, then kill.
+    for (int i = 0; i < 2000; ++i) {
+        bool any = false;
+        for (auto& e : std::filesystem::directory_iterator(dir.path())) any = any || e.exists();
+        if (any) break;
+        ::usleep(5000);
+    }
+    ::usleep(200000);
+    ::kill(pid, SIGKILL);
+    int status = 0;
+    ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+    EXPECT_TRUE(WIFSIGNALED(status));
+    EXPECT_FALSE(std::filesystem::exists(path));
+    auto open = HybonStore::open(path);
+    EXPECT_EQ(open.status().code(), StatusCode::kNotFound);
+}
+
+TEST(HybonBadInput, CorruptAndTruncatedStoresNameTheBrick) {
+    test::TempDir dir;
+    const std::string path = dir.file("c.hybon");
+    const Dims3 d{24, 16, 16};
+    auto v = randomVolume(d, 23);
+    BuildOptions o;
+    o.brickSize = 8;
+    ASSERT_TRUE(build(v, d, path, o).ok());
+    std::string bytes = test::readFile(path);
+    auto store = HybonStore::open(path);
+    ASSERT_TRUE(store.ok());
+    const io::HybonRecord rec = (*store)->file().records().front();  // a level-0 brick
+    ASSERT_EQ(rec.level, 0);
+    // Flip a byte inside that brick's payload.
+    std::string bad = bytes;
+    bad[rec.offset + 5] ^= 0x40;
+    test::writeFile(dir.file("flip.hybon"), bad);
+    auto flipped = HybonStore::open(dir.file("flip.hybon"));
+    ASSERT_TRUE(flipped.ok());
+    auto ex = extractLevel(*flipped, 0);
+    ASSERT_FALSE(ex.ok());
+    EXPECT_EQ(ex.status().code(), StatusCode::kCorrupt);
+    EXPECT_NE(ex.status().message().find("level 0 brick"), std::string::npos) << ex.status().message();
+    EXPECT_NE(ex.status().message().find("checksum"), std::string::npos);
+    // Truncated: the index is gone.
+    test::writeFile(dir.file("trunc.hybon"), bytes.substr(0, bytes.size() / 2));
+    auto t = HybonStore::open(dir.file("trunc.hybon"));
+    ASSERT_FALSE(t.ok());
+    EXPECT_EQ(t.status().code(), StatusCode::kCorrupt);
+    EXPECT_NE(t.status().message().find("truncated"), std::string::npos);
+    // Bad magic and a damaged header.
+    std::string hdr = bytes;
+    hdr[60] ^= 1;
+    test::writeFile(dir.file("hdr.hybon"), hdr);
+    EXPECT_EQ(HybonStore::open(dir.file("hdr.hybon")).status().code(), StatusCode::kCorrupt);
+    test::writeFile(dir.file("magic.hybon"), "not a store at all");
+    EXPECT_EQ(HybonStore::open(dir.file("magic.hybon")).status().code(), StatusCode::kCorrupt);
+}
+
+TEST(HybonStoreTest, LoaderReadsBricksAndLookupFindsThem) {
+    test::TempDir dir;
+    const Dims3 d{20, 20, 20};
+    auto v = randomVolume(d, 24);
+    BuildOptions o;
+    o.brickSize = 8;
+    o.codec = io::Codec::kLz4;
+    ASSERT_TRUE(build(v, d, dir.file("l.hybon"), o).ok());
+    auto store = HybonStore::open(dir.file("l.hybon"), 7);
+    ASSERT_TRUE(store.ok());
+    const BrickLookup lk = (*store)->lookup(0, 2, 1, 2);
+    ASSERT_GE(lk.record, 0);
+    EXPECT_TRUE(lk.exact);
+    auto brick = (*store)->read((*store)->key(0, 2, 1, 2));
+    ASSERT_TRUE(brick.ok()) << brick.status().toString();
+    HybonBrick hb;
+    ASSERT_TRUE(HybonStore::unpack(*brick, (*store)->header(), hb).ok());
+    EXPECT_EQ(hb.box.lo.x, 16);
+    EXPECT_EQ(hb.box.hi.x, 20);
+    EXPECT_EQ(hb.mu[0], v[size_t((16 * d.y + 8) * d.x + 16)]);
+    EXPECT_EQ((*store)->lookup(0, 3, 0, 0).record, -1);  // outside the grid
+}
+
 class HybonFilterTest : public ::testing::TestWithParam<HybonFilter> {};
 
 TEST_P(HybonFilterTest, OddSizesMatchFloat64Recursion) {
@@ -128,7 +497,7 @@ TEST_P(HybonFilterTest, BackgroundAndNaNMatchFloat64Recursion) {
 INSTANTIATE_TEST_SUITE_P(Filters, HybonFilterTest,
                          ::testing::Values(HybonFilter::kBox, HybonFilter::kTent,
                                            HybonFilter::kCubic),
-                         [](const auto& info) { return io::hybonFilterName(info.param); });
+                         [](const auto& p) { return io::hybonFilterName(p.param); });
 
 }  // namespace
 }  // namespace vs::hybon

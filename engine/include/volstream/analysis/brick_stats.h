@@ -82,12 +82,12 @@ Result<BrickStatsSet> computeBrickStatsStreaming(ClContext& ctx, const Dims3& di
                                                  const SlabReader& read,
                                                  const BrickStatsParams& params);
 
-/// The plain C++ reference (binning in double arithmetic), single-threaded.
+/// The plain C++ reference (brickStatsBin per sample, in double arithmetic), single-threaded.
 Result<BrickStatsSet> computeBrickStatsReference(const float* data, const Dims3& dims,
                                                  const BrickStatsParams& params);
 
 /// The bin of finite `v` under the rule above, or -1 when v is outside [lo, hi] or not finite.
-/// Exact for every v whose exponent lies within 2^29 of lo's and hi's (double arithmetic).
+/// Exact for all floats: a double estimate checked with error-free (TwoSum) arithmetic.
 int brickStatsBin(float v, float lo, float hi, int bins);
 
 /// edges[k] (0 < k < bins) = the smallest float v with brickStatsBin(v) >= k; edges[0] = lo,

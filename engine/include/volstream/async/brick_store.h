@@ -24,10 +24,12 @@ class BrickStore {
     virtual std::vector<Result<Brick>> readMany(std::span<const BrickKey> keys);
 
     /// True when `next` directly follows `prev` on disk so that readMany({prev, next}) is cheaper
-    /// than two reads. The default says never.
+    /// than two reads. The default says never. Called with the loader's lock held: it must be
+    /// cheap and do no I/O.
     virtual bool adjacent(const BrickKey& prev, const BrickKey& next) const;
 
     /// Expected payload bytes of `key` (0 = unknown), used to bound the bytes of reads in flight.
+    /// Called on the requesting thread for every new request: cheap, no I/O.
     virtual uint64_t byteSizeHint(const BrickKey& key) const;
 };
 

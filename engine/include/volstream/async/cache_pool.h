@@ -26,7 +26,8 @@ struct CacheStats {
     uint64_t peakBytes = 0;  ///< highest residentBytes ever
     uint64_t budgetBytes = 0;
 
-    /// "cache: entries=12 resident=1.50 MiB/4.00 MiB peak=3.90 MiB hits=10 misses=3 (76.9% hit) ..."
+    /// "cache: entries=12 resident=1.50 MiB/4.00 MiB peak=3.90 MiB hits=10 misses=3 (76.9% hit)
+    /// ..."
     std::string toString() const;
 };
 

@@ -103,6 +103,8 @@ public:
     /// Discards everything and reloads step t from the store as the thesis' direct loading does
     /// (stored active sets, rolled from the keyframe where t has none).
     Result<QueryStats> reload(int64_t t);
+    /// Discards everything and loads step t for [lo, hi] in one go (a first, abrupt query).
+    Result<QueryStats> reset(int64_t t, double lo, double hi);
 
     /// Requests, on the loader's workers, the arrows that the step t + direction (±1) will need
     /// for the active bins, nearest bins first, until `byteBudget`; cancels earlier prefetches

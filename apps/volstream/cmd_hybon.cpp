@@ -1,0 +1,189 @@
+// `volstream hybon build | extract`: the HYBON store (DESIGN §3) — build from a volume, export a
+// level as μ/σ NRRDs or its full histograms; plus printHybonInfo for `volstream info X.hybon`.
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <optional>
+
+#include "cli_common.h"
+#include "commands.h"
+#include "volstream/cl/context.h"
+#include "volstream/hybon/builder.h"
+#include "volstream/hybon/reference.h"
+#include "volstream/hybon/store.h"
+#include "volstream/io/hybon_format.h"
+#include "volstream/io/volume_writer.h"
+
+namespace vs::cli {
+namespace {
+
+struct BuildArgs {
+    std::string input, out, filter = "box", codec = "none", budget = "1GiB";
+    uint32_t brick = 32;
+    double epsilon = 0.0;
+    std::optional<double> background;
+    int threads = 0;
+    InputFlags flags;
+};
+
+struct ExtractArgs {
+    std::string store, prefix;
+    uint32_t level = 0;
+    bool histogram = false;
+    int threads = 2;
+};
+
+Result<uint64_t> parseSize(const std::string& text) {
+    size_t used = 0;
+    double v = 0;
+    try {
+        v = std::stod(text, &used);
+    } catch (...) {
+        return invalidArgument("--memory-budget: not a size: '" + text + "'");
+    }
+    std::string unit = text.substr(used);
+    double mul = 1;
+    if (unit == "" || unit == "B") mul = 1;
+    else if (unit == "K" || unit == "KiB" || unit == "k") mul = 1024.0;
+    else if (unit == "M" || unit == "MiB") mul = 1024.0 * 1024;
+    else if (unit == "G" || unit == "GiB") mul = 1024.0 * 1024 * 1024;
+    else return invalidArgument("--memory-budget: unknown unit in '" + text + "' (use K, M, G)");
+    if (!(v > 0)) return invalidArgument("--memory-budget must be positive");
+    return static_cast<uint64_t>(v * mul);
+}
+
+Status runBuild(const BuildArgs& a) {
+    hybon::BuildOptions o;
+    VS_ASSIGN_OR_RETURN(o.filter, io::parseHybonFilter(a.filter));
+    VS_ASSIGN_OR_RETURN(o.codec, io::parseCodec(a.codec));
+    VS_ASSIGN_OR_RETURN(o.memoryBudget, parseSize(a.budget));
+    o.brickSize = a.brick;
+    o.epsilon = a.epsilon;
+    o.background = a.background;
+    o.threads = a.threads;
+    VS_ASSIGN_OR_RETURN(io::OpenOptions options, a.flags.toOptions());
+    VS_ASSIGN_OR_RETURN(auto source, io::openVolume(a.input, options));
+    VS_RETURN_IF_ERROR(hybon::validateBuildOptions(source->info().dims, o));
+    VS_ASSIGN_OR_RETURN(auto ctx, ClContext::create());
+    Progress progress("hybon build");
+    o.progress = [&](int64_t done, int64_t total) { progress.update(done, total, "slices"); };
+    VS_ASSIGN_OR_RETURN(hybon::BuildSummary s, hybon::buildHybon(*ctx, *source, a.out, o));
+    progress.finish();
+    std::printf("wrote %s\n", a.out.c_str());
+    std::printf("input       %s, %s, %llu voxels\n", toString(source->info().dims).c_str(),
+                scalarTypeName(source->info().type), static_cast<unsigned long long>(s.inputVoxels));
+    std::printf("levels      %u (filter %s, brick %u, codec %s, epsilon %g)\n", s.levels,
+                a.filter.c_str(), a.brick, a.codec.c_str(), a.epsilon);
+    std::printf("bricks      %llu in the index: %llu with payload, %llu uniform leaves, %llu "
+                "background leaves\n",
+                static_cast<unsigned long long>(s.bricks),
+                static_cast<unsigned long long>(s.payloadBricks),
+                static_cast<unsigned long long>(s.uniformLeaves),
+                static_cast<unsigned long long>(s.backgroundLeaves));
+    std::printf("range       [%.9g, %.9g], %llu non-finite and %llu background samples\n",
+                s.valueMin, s.valueMax, static_cast<unsigned long long>(s.nonFiniteSamples),
+                static_cast<unsigned long long>(s.backgroundSamples));
+    std::printf("bytes       %s store (%.1f%% of the float32 input)%s; working memory ~%s\n",
+                humanBytes(double(s.storeBytes)).c_str(),
+                100.0 * double(s.storeBytes) / (4.0 * double(s.inputVoxels)),
+                s.compacted ? ", compacted" : "", humanBytes(double(s.plannedMemory)).c_str());
+    std::printf("time        %.3f s, %.3g input voxels/s\n", s.seconds, s.voxelsPerSecond());
+    return Status::Ok();
+}
+
+Status runExtract(const ExtractArgs& a) {
+    VS_ASSIGN_OR_RETURN(auto store, hybon::HybonStore::open(a.store));
+    const io::HybonHeader& h = store->header();
+    if (a.histogram) {
+        VS_ASSIGN_OR_RETURN(hybon::ExtractedLevel l0, hybon::extractLevel(store, 0, a.threads));
+        VS_ASSIGN_OR_RETURN(auto hist, hybon::fullHistograms(l0.mu, l0.dims, h.filter, a.level, 256,
+                                                             h.valueMin, h.valueMax));
+        const std::string path = a.prefix + "_hist.nrrd";
+        VS_RETURN_IF_ERROR(io::writeHistogramNrrd(path, 256, store->levelDims(a.level), hist.data()));
+        std::printf("wrote %s (256 bins over [%.9g, %.9g] per voxel of level %u, %s)\n",
+                    path.c_str(), h.valueMin, h.valueMax, a.level,
+                    toString(store->levelDims(a.level)).c_str());
+        return Status::Ok();
+    }
+    VS_ASSIGN_OR_RETURN(hybon::ExtractedLevel l, hybon::extractLevel(store, a.level, a.threads));
+    io::NrrdWriteOptions w;
+    const double scale = std::ldexp(1.0, static_cast<int>(a.level));
+    for (int i = 0; i < 3; ++i) {
+        w.spacing[i] = h.spacing[i] * scale;
+        w.origin[i] = h.origin[i] + 0.5 * (scale - 1.0) * h.spacing[i];
+    }
+    w.comment = "volstream hybon level " + std::to_string(a.level) + " of " + a.store;
+    VS_RETURN_IF_ERROR(io::writeNrrd(a.prefix + "_mu.nrrd", l.dims, l.mu.data(), w));
+    VS_RETURN_IF_ERROR(io::writeNrrd(a.prefix + "_sigma.nrrd", l.dims, l.sigma.data(), w));
+    std::printf("wrote %s_mu.nrrd and %s_sigma.nrrd (level %u, %s; %llu bricks, %s read)\n",
+                a.prefix.c_str(), a.prefix.c_str(), a.level, toString(l.dims).c_str(),
+                static_cast<unsigned long long>(l.bricksRead), humanBytes(double(l.bytesRead)).c_str());
+    return Status::Ok();
+}
+
+}  // namespace
+
+Status printHybonInfo(const std::string& path) {
+    VS_ASSIGN_OR_RETURN(auto file, io::HybonFile::open(path));
+    const io::HybonHeader& h = file->header();
+    std::printf("path        %s\n", path.c_str());
+    std::printf("format      hybon v%u, %s\n", h.version, humanBytes(double(file->fileBytes())).c_str());
+    std::printf("dims        %s, %u levels, brick %u, root level %u\n", toString(h.dims).c_str(),
+                h.levels, h.brickSize, file->rootLevel());
+    std::printf("filter      %s, codec %s, epsilon %g%s\n", io::hybonFilterName(h.filter),
+                io::codecName(h.codec), h.epsilon, h.hasNormals() ? ", normals" : "");
+    std::printf("range       [%.9g, %.9g]; %llu non-finite, %llu background samples\n", h.valueMin,
+                h.valueMax, static_cast<unsigned long long>(h.nonFiniteSamples),
+                static_cast<unsigned long long>(h.backgroundSamples));
+    std::printf("\n%5s %-16s %9s %9s %8s %8s %12s\n", "level", "dims", "grid", "records", "uniform",
+                "backgr.", "payload");
+    for (uint32_t l = 0; l < h.levels; ++l) {
+        uint64_t recs = 0, uni = 0, bg = 0, bytes = 0;
+        for (const io::HybonRecord& r : file->records()) {
+            if (r.level != l) continue;
+            ++recs;
+            uni += (r.flags & io::kHybonUniform) ? 1 : 0;
+            bg += (r.flags & io::kHybonBackground) ? 1 : 0;
+            bytes += r.hasPayload() ? r.storedBytes : 0;
+        }
+        std::printf("%5u %-16s %9lld %9llu %8llu %8llu %12s\n", l,
+                    toString(io::hybonLevelDims(h.dims, l)).c_str(),
+                    static_cast<long long>(io::hybonBrickGrid(h.dims, l, h.brickSize).count()),
+                    static_cast<unsigned long long>(recs), static_cast<unsigned long long>(uni),
+                    static_cast<unsigned long long>(bg), humanBytes(double(bytes)).c_str());
+    }
+    return Status::Ok();
+}
+
+void addHybonCommand(CLI::App& app, Action& action) {
+    CLI::App* hy = app.add_subcommand("hybon", "HYBON multi-resolution store (Gaussian summaries)");
+    hy->require_subcommand(1);
+
+    auto b = std::make_shared<BuildArgs>();
+    CLI::App* build = hy->add_subcommand("build", "Build a .hybon store from a volume, streaming");
+    build->add_option("input", b->input, "input volume")->required();
+    build->add_option("-o,--out", b->out, "output .hybon")->required();
+    build->add_option("--filter", b->filter, "box, tent or cubic")->capture_default_str();
+    build->add_option("--brick", b->brick, "brick size (power of two, 8..128)")->capture_default_str();
+    build->add_option("--epsilon", b->epsilon, "uniform compression threshold on sigma")
+        ->capture_default_str();
+    build->add_option("--background", b->background, "samples equal to this are background");
+    build->add_option("--memory-budget", b->budget, "working memory limit (e.g. 512M, 1G)")
+        ->capture_default_str();
+    build->add_option("--threads", b->threads, "compression threads (0 = all cores)");
+    build->add_option("--codec", b->codec, "none, zstd or lz4")->capture_default_str();
+    b->flags.addTo(*build);
+    build->callback([b, &action] { action = [b] { return runBuild(*b); }; });
+
+    auto e = std::make_shared<ExtractArgs>();
+    CLI::App* ex = hy->add_subcommand("extract", "Write one level as PREFIX_mu.nrrd / PREFIX_sigma.nrrd");
+    ex->add_option("store", e->store, "a .hybon store")->required();
+    ex->add_option("--level", e->level, "level (0 = full resolution)")->capture_default_str();
+    ex->add_option("-o,--out", e->prefix, "output prefix")->required();
+    ex->add_flag("--histogram", e->histogram,
+                 "write PREFIX_hist.nrrd: 256-bin filter-weighted histograms (inputs up to 128^3)");
+    ex->add_option("--threads", e->threads, "reader threads")->capture_default_str();
+    ex->callback([e, &action] { action = [e] { return runExtract(*e); }; });
+}
+
+}  // namespace vs::cli
