@@ -3,9 +3,9 @@
 // Usage: dtht_bench [DATA_DIR] [OUT_DIR]   (DATA_DIR defaults to ../shared/data)
 #include <algorithm>
 #include <chrono>
-#include <cstring>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <random>
 #include <string>
@@ -41,12 +41,15 @@ size_t leafBytes(io::DthtLeafEncoding enc, io::Codec codec, const std::vector<ui
 }
 
 void crossover(const std::vector<float>& values) {
-    std::printf("\n== Leaf encoding crossover (32^3 brick, values from the data, clustered active voxels)\n");
+    std::printf(
+        "\n== Leaf encoding crossover (32^3 brick, values from the data, clustered active "
+        "voxels)\n");
     std::printf("%-6s %-6s %10s %10s\n", "codec", "fill%", "list B", "bitmask B");
     const uint32_t n = 32 * 32 * 32;
     for (io::Codec codec : {io::Codec::kNone, io::Codec::kZstd, io::Codec::kLz4}) {
         double cross = -1;
-        for (double fill : {0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.10, 0.12, 0.15, 0.2, 0.3, 0.45, 0.6}) {
+        for (double fill : {0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.10, 0.12, 0.15, 0.2,
+                            0.3, 0.45, 0.6}) {
             std::mt19937 rng(7);
             std::vector<uint32_t> idx;
             std::vector<float> val;
@@ -61,9 +64,11 @@ void crossover(const std::vector<float>& values) {
             const size_t l = leafBytes(io::DthtLeafEncoding::kList, codec, idx, val, n);
             const size_t m = leafBytes(io::DthtLeafEncoding::kBitmask, codec, idx, val, n);
             if (cross < 0 && m < l) cross = 100.0 * double(idx.size()) / n;
-            std::printf("%-6s %6.2f %10zu %10zu\n", io::codecName(codec), 100.0 * idx.size() / n, l, m);
+            std::printf("%-6s %6.2f %10zu %10zu\n", io::codecName(codec), 100.0 * idx.size() / n, l,
+                        m);
         }
-        std::printf("-> %s: bitmask array smaller from about %.1f%% fill\n", io::codecName(codec), cross);
+        std::printf("-> %s: bitmask array smaller from about %.1f%% fill\n", io::codecName(codec),
+                    cross);
     }
 }
 
@@ -92,7 +97,8 @@ double playMs(const std::shared_ptr<io::DthtReader>& r, double lo, double hi, bo
     return ms;
 }
 
-void runDataset(const std::string& name, const std::vector<std::string>& specs, const std::string& outDir) {
+void runDataset(const std::string& name, const std::vector<std::string>& specs,
+                const std::string& outDir) {
     const double widths[4] = {0.1, 0.25, 0.5, 1.0};
     std::printf("\n== %s (%zu series)\n", name.c_str(), specs.size());
     std::vector<Row> rows;
@@ -119,7 +125,8 @@ void runDataset(const std::string& name, const std::vector<std::string>& specs, 
             row.raw += sum->rawBytes;
             row.active += sum->activeBytes;
             row.diff += sum->differentialBytes();
-            for (int k = 0; k < r->header().bins; ++k) row.first += r->entry(io::DthtSetKind::kActive, 0, k).bytes;
+            for (int k = 0; k < r->header().bins; ++k)
+                row.first += r->entry(io::DthtSetKind::kActive, 0, k).bytes;
             // Thesis "List": every active voxel with a 32-bit position and a float value.
             row.flatList += 8 * (sum->activeVoxels + sum->arrowVoxels);
             const double lo = r->header().rangeMin, span = r->header().rangeMax - lo;
@@ -135,20 +142,22 @@ void runDataset(const std::string& name, const std::vector<std::string>& specs, 
         }
         rows.push_back(row);
     }
-    std::printf("%-7s %12s %12s %12s %12s   (share of the raw float32 series)\n", "lambda", "flat list",
-                "all active", "1st active", "diff only");
+    std::printf("%-7s %12s %12s %12s %12s   (share of the raw float32 series)\n", "lambda",
+                "flat list", "all active", "1st active", "diff only");
     for (const Row& r : rows) {
         const double raw = double(r.raw);
-        std::printf("%-6.1f%% %11.1f%% %11.1f%% %11.1f%% %11.1f%%\n", 100 * r.lambda, 100 * r.flatList / raw,
-                    100 * (r.active + r.diff) / raw, 100 * (r.first + r.diff) / raw, 100 * r.diff / raw);
+        std::printf("%-6.1f%% %11.1f%% %11.1f%% %11.1f%% %11.1f%%\n", 100 * r.lambda,
+                    100 * r.flatList / raw, 100 * (r.active + r.diff) / raw,
+                    100 * (r.first + r.diff) / raw, 100 * r.diff / raw);
     }
-    std::printf("%-7s %-6s %12s %12s %8s %14s %14s %8s\n", "lambda", "width", "direct ms", "diff ms", "ratio",
-                "direct bytes", "diff bytes", "ratio");
+    std::printf("%-7s %-6s %12s %12s %8s %14s %14s %8s\n", "lambda", "width", "direct ms",
+                "diff ms", "ratio", "direct bytes", "diff bytes", "ratio");
     for (const Row& r : rows)
         for (int w = 0; w < 4; ++w)
-            std::printf("%-6.1f%% %5.0f%% %12.2f %12.2f %8.2f %14llu %14llu %8.2f\n", 100 * r.lambda,
-                        100 * widths[w], r.directMs[w], r.diffMs[w], r.directMs[w] / r.diffMs[w],
-                        (unsigned long long)r.directBytes[w], (unsigned long long)r.diffBytes[w],
+            std::printf("%-6.1f%% %5.0f%% %12.2f %12.2f %8.2f %14llu %14llu %8.2f\n",
+                        100 * r.lambda, 100 * widths[w], r.directMs[w], r.diffMs[w],
+                        r.directMs[w] / r.diffMs[w], (unsigned long long)r.directBytes[w],
+                        (unsigned long long)r.diffBytes[w],
                         double(r.directBytes[w]) / double(std::max<uint64_t>(1, r.diffBytes[w])));
 }
 
@@ -172,9 +181,18 @@ int main(int argc, char** argv) {
         crossover(v);
     }
     runDataset("ttk_viscous_fingers_run01", {vf}, out);
-    if (std::filesystem::exists(isabel))
-        runDataset("ttk_isabel_velmag", {isabel + "/isabel_0[2-5].vti", isabel + "/isabel_3[0-3].vti",
-                                         isabel + "/isabel_4[5-8].vti"},
-                   out);
+    if (std::filesystem::exists(isabel)) {
+        // The three bursts of consecutive hours, each its own series (list files).
+        std::vector<std::string> lists;
+        for (auto burst : {std::vector<int>{2, 3, 4, 5}, {30, 31, 32, 33}, {45, 46, 47, 48}}) {
+            const std::string list = out + "/isabel_burst_" + std::to_string(burst[0]) + ".txt";
+            FILE* f = std::fopen(list.c_str(), "w");
+            if (!f) return 1;
+            for (int h : burst) std::fprintf(f, "%s/isabel_%02d.vti\n", isabel.c_str(), h);
+            std::fclose(f);
+            lists.push_back(list);
+        }
+        runDataset("ttk_isabel_velmag", lists, out);
+    }
     return 0;
 }

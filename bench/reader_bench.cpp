@@ -207,8 +207,19 @@ std::vector<BenchFile> prepareFiles(int64_t nz) {
     return files;
 }
 
+/// Reads the file once so every benchmark measures page-cached reads, not the disk.
+void warmCache(const fs::path& path) {
+    const int fd = ::open(path.c_str(), O_RDONLY);
+    if (fd < 0) return;
+    std::vector<char> buf(size_t(1) << 20);
+    off_t at = 0;
+    for (ssize_t got; (got = ::pread(fd, buf.data(), buf.size(), at)) > 0;) at += got;
+    ::close(fd);
+}
+
 /// The whole volume in kSlab-slice slabs through openVolume.
 void BM_Read(benchmark::State& state, BenchFile file, int64_t nz) {
+    warmCache(file.path);
     vs::io::OpenOptions o;
     if (file.name == "raw") {
         o.raw = true;
@@ -240,6 +251,7 @@ void BM_Read(benchmark::State& state, BenchFile file, int64_t nz) {
 
 /// What `cat FILE > /dev/null` does: 1 MiB preads front to back.
 void BM_Pread(benchmark::State& state, BenchFile file) {
+    warmCache(file.path);
     const int fd = ::open(file.path.c_str(), O_RDONLY);
     if (fd < 0) {
         state.SkipWithError("cannot open");

@@ -45,9 +45,9 @@ __kernel void vs_brick_stats(__global const float* restrict slab, const VsBrickS
     for (uint i = lid; i < (uint)bins; i += L) lhist[i] = 0;
     barrier(CLK_LOCAL_MEM_FENCE);
 
-    // Work-items cover rows of the brick: tpr of them along x (adjacent items read adjacent
-    // floats), the rest stepping over rows. L and B are powers of two, so tpr divides L.
-    const uint tpr = min(L, B);
+    // Work-items cover rows of the brick: tpr of them side by side along x (adjacent items read
+    // adjacent floats), stepping over rows together. Powers of two, so tpr divides L.
+    const uint tpr = min(p.rowThreads, min(L, B));
     const uint xoff = lid & (tpr - 1);
     const uint rowStep = L / tpr;
     const uint rows = bh * bd;

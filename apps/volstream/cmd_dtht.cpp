@@ -1,11 +1,10 @@
-// `volstream dtht build | extract | play`: build a DTHT store from a series, extract the represented
-// field of one step, and replay a navigation reporting what each step read and changed.
-#include <nlohmann/json.hpp>
-
+// `volstream dtht build | extract | play`: build a DTHT store from a series, extract the
+// represented field of one step, and replay a navigation reporting what each step read and changed.
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "cli_common.h"
@@ -24,7 +23,7 @@ namespace {
 
 struct BuildArgs {
     std::string series, out, keyframes = "first", codec = "none";
-    double lambda = 0.01, listThreshold = dtht::kDefaultListThreshold;
+    double lambda = 0.01, listThreshold = -1;
     int bins = 100, brick = 32;
     bool strict = false;
     InputFlags input;
@@ -65,7 +64,8 @@ Result<int64_t> parseKeyframes(const std::string& s) {
         if (n == s.size() && k >= 1) return static_cast<int64_t>(k);
     } catch (const std::exception&) {
     }
-    return invalidArgument("--keyframes '" + s + "': expected first, all or a step interval K >= 1");
+    return invalidArgument("--keyframes '" + s +
+                           "': expected first, all or a step interval K >= 1");
 }
 
 std::string percent(double part, double whole) {
@@ -93,24 +93,31 @@ Status runBuild(const BuildArgs& args) {
     VS_ASSIGN_OR_RETURN(dtht::BuildSummary s, dtht::buildDtht(*source, args.out, opt));
     progress.finish();
     const double raw = static_cast<double>(s.rawBytes);
-    std::printf("wrote %s: %lld steps of %lld voxels, range [%.9g, %.9g], lambda %g (%.6g), %d bins, "
-                "brick %d, keyframes %s, codec %s\n",
-                args.out.c_str(), static_cast<long long>(s.steps), static_cast<long long>(s.voxelsPerStep),
-                s.rangeMin, s.rangeMax, args.lambda, args.lambda * (s.rangeMax - s.rangeMin), args.bins,
-                args.brick, args.keyframes.c_str(), args.codec.c_str());
-    std::printf("  active sets    %12s  %7s of raw  (%llu voxels)\n", humanBytes(double(s.activeBytes)).c_str(),
-                percent(double(s.activeBytes), raw).c_str(), static_cast<unsigned long long>(s.activeVoxels));
+    std::printf(
+        "wrote %s: %lld steps of %lld voxels, range [%.9g, %.9g], lambda %g (%.6g), %d bins, "
+        "brick %d, keyframes %s, codec %s\n",
+        args.out.c_str(), static_cast<long long>(s.steps), static_cast<long long>(s.voxelsPerStep),
+        s.rangeMin, s.rangeMax, args.lambda, args.lambda * (s.rangeMax - s.rangeMin), args.bins,
+        args.brick, args.keyframes.c_str(), args.codec.c_str());
+    std::printf("  active sets    %12s  %7s of raw  (%llu voxels)\n",
+                humanBytes(double(s.activeBytes)).c_str(),
+                percent(double(s.activeBytes), raw).c_str(),
+                static_cast<unsigned long long>(s.activeVoxels));
     std::printf("  differentials  %12s  %7s of raw  (%llu voxels, both directions)\n",
                 humanBytes(double(s.differentialBytes())).c_str(),
                 percent(double(s.differentialBytes()), raw).c_str(),
                 static_cast<unsigned long long>(s.arrowVoxels));
-    std::printf("  file           %12s  %7s of raw float32 (%s)\n", humanBytes(double(s.fileBytes)).c_str(),
-                percent(double(s.fileBytes), raw).c_str(), humanBytes(raw).c_str());
+    std::printf("  file           %12s  %7s of raw float32 (%s)\n",
+                humanBytes(double(s.fileBytes)).c_str(), percent(double(s.fileBytes), raw).c_str(),
+                humanBytes(raw).c_str());
     std::printf("  leaves: %llu list, %llu bitmask array, %llu dense; peak set buffer %s\n",
-                static_cast<unsigned long long>(s.leavesList), static_cast<unsigned long long>(s.leavesBitmask),
-                static_cast<unsigned long long>(s.leavesDense), humanBytes(double(s.peakBufferBytes)).c_str());
+                static_cast<unsigned long long>(s.leavesList),
+                static_cast<unsigned long long>(s.leavesBitmask),
+                static_cast<unsigned long long>(s.leavesDense),
+                humanBytes(double(s.peakBufferBytes)).c_str());
     if (s.nonFinite > 0)
-        std::printf("  %lld non-finite samples stored as background\n", static_cast<long long>(s.nonFinite));
+        std::printf("  %lld non-finite samples stored as background\n",
+                    static_cast<long long>(s.nonFinite));
     std::printf("  %.2f s range scan, %.2f s build\n", s.scanSeconds, s.buildSeconds);
     return Status::Ok();
 }
@@ -138,8 +145,9 @@ Status runExtract(const ExtractArgs& args) {
                  ", NaN outside the active bins";
     VS_RETURN_IF_ERROR(io::writeNrrd(args.out, h.dims, out.data(), no));
     std::printf("wrote %s: step %lld, %lld active voxels (bins %d..%d), %s read in %.1f ms\n",
-                args.out.c_str(), static_cast<long long>(args.time), static_cast<long long>(set.voxelCount()),
-                set.binFirst(), set.binLast() - 1, humanBytes(double(q.bytesRead)).c_str(), q.ms);
+                args.out.c_str(), static_cast<long long>(args.time),
+                static_cast<long long>(set.voxelCount()), set.binFirst(), set.binLast() - 1,
+                humanBytes(double(q.bytesRead)).c_str(), q.ms);
     return Status::Ok();
 }
 
@@ -151,10 +159,12 @@ Status runPlay(const PlayArgs& args) {
         return invalidArgument("--mode '" + args.mode + "': expected differential or direct");
     std::vector<int64_t> steps;
     if (!args.steps.empty()) {
-        if (args.from >= 0 || args.to >= 0) return invalidArgument("give either --steps or --from/--to");
+        if (args.from >= 0 || args.to >= 0)
+            return invalidArgument("give either --steps or --from/--to");
         VS_ASSIGN_OR_RETURN(std::vector<double> list, parseNumberList(args.steps, "--steps"));
         for (double v : list) {
-            if (v != std::floor(v)) return invalidArgument("--steps: " + std::to_string(v) + " is not a step number");
+            if (v != std::floor(v))
+                return invalidArgument("--steps: " + std::to_string(v) + " is not a step number");
             steps.push_back(static_cast<int64_t>(v));
         }
     } else {
@@ -164,15 +174,17 @@ Status runPlay(const PlayArgs& args) {
     }
     for (int64_t t : steps)
         if (t < 0 || t >= h.steps)
-            return outOfRange(args.store + ": step " + std::to_string(t) + " outside 0.." + std::to_string(h.steps - 1));
+            return outOfRange(args.store + ": step " + std::to_string(t) + " outside 0.." +
+                              std::to_string(h.steps - 1));
     if (steps.empty()) return invalidArgument("no steps to play");
 
     std::unique_ptr<ThreadPoolExecutor> pool;
     dtht::ActiveSetOptions ao;
     if (args.prefetch > 0) {
         pool = std::make_unique<ThreadPoolExecutor>(2);
-        ao.loader = std::make_shared<BrickLoader>(std::make_shared<dtht::DthtSetStore>(reader, 1),
-                                                  std::make_shared<CachePool>(args.prefetch * 2), *pool);
+        ao.loader =
+            std::make_shared<BrickLoader>(std::make_shared<dtht::DthtSetStore>(reader, 1),
+                                          std::make_shared<CachePool>(args.prefetch * 2), *pool);
     }
     dtht::ActiveSet set(reader, ao);
     std::ofstream csv;
@@ -181,13 +193,14 @@ Status runPlay(const PlayArgs& args) {
         if (!csv) return ioError(args.csv + ": cannot create");
         csv << "step,bytes_read,voxels_added,voxels_removed,ms\n";
     }
-    std::printf("%-8s %-10s %12s %12s %12s %10s %9s\n", "step", "kind", "bytes_read", "added", "removed",
-                "bricks", "ms");
+    std::printf("%-8s %-10s %12s %12s %12s %10s %9s\n", "step", "kind", "bytes_read", "added",
+                "removed", "bricks", "ms");
     dtht::QueryStats total, rest;
     for (size_t i = 0; i < steps.size(); ++i) {
         const int64_t t = steps[i];
         Result<dtht::QueryStats> q = i == 0 ? set.reset(t, range.first, range.second)
-                                     : args.mode == "direct" ? set.reload(t) : set.setTime(t);
+                                     : args.mode == "direct" ? set.reload(t)
+                                                             : set.setTime(t);
         if (!q.ok()) return q.status();
         total += *q;
         if (i > 0) rest += *q;
@@ -197,9 +210,10 @@ Status runPlay(const PlayArgs& args) {
                     static_cast<long long>(q->bricksTouched), q->ms);
         if (csv) {
             char line[160];
-            std::snprintf(line, sizeof line, "%lld,%llu,%lld,%lld,%.4f\n", static_cast<long long>(t),
-                          static_cast<unsigned long long>(q->bytesRead + q->bytesCached),
-                          static_cast<long long>(q->added), static_cast<long long>(q->removed), q->ms);
+            std::snprintf(
+                line, sizeof line, "%lld,%llu,%lld,%lld,%.4f\n", static_cast<long long>(t),
+                static_cast<unsigned long long>(q->bytesRead + q->bytesCached),
+                static_cast<long long>(q->added), static_cast<long long>(q->removed), q->ms);
             csv << line;
         }
         if (args.prefetch > 0 && i + 1 < steps.size()) {
@@ -211,10 +225,13 @@ Status runPlay(const PlayArgs& args) {
         csv.close();
         if (!csv) return ioError(args.csv + ": write failed");
     }
-    std::printf("total (%zu steps, mode %s): %s read (%s from prefetch), %lld added, %lld removed, %.3f ms\n",
-                steps.size(), args.mode.c_str(), humanBytes(double(total.bytesRead + total.bytesCached)).c_str(),
-                humanBytes(double(total.bytesCached)).c_str(), static_cast<long long>(total.added),
-                static_cast<long long>(total.removed), total.ms);
+    std::printf(
+        "total (%zu steps, mode %s): %s read (%s from prefetch), %lld added, %lld removed, %.3f "
+        "ms\n",
+        steps.size(), args.mode.c_str(),
+        humanBytes(double(total.bytesRead + total.bytesCached)).c_str(),
+        humanBytes(double(total.bytesCached)).c_str(), static_cast<long long>(total.added),
+        static_cast<long long>(total.removed), total.ms);
     if (steps.size() > 1)
         std::printf("after the first step: %s read, %.3f ms (%.3f ms per step)\n",
                     humanBytes(double(rest.bytesRead + rest.bytesCached)).c_str(), rest.ms,
@@ -239,8 +256,9 @@ Status printDthtInfo(const std::string& path, bool json) {
                 sets[static_cast<size_t>(kind)] += e.bytes > 0;
             }
     const double raw = static_cast<double>(h.dims.count()) * 4.0 * static_cast<double>(h.steps);
-    const std::string kf = h.keyframeInterval == 0 ? "first" : h.keyframeInterval == 1 ? "all"
-                                                             : std::to_string(h.keyframeInterval);
+    const std::string kf = h.keyframeInterval == 0   ? "first"
+                           : h.keyframeInterval == 1 ? "all"
+                                                     : std::to_string(h.keyframeInterval);
     if (json) {
         nlohmann::json j;
         j["path"] = path;
@@ -256,16 +274,22 @@ Status printDthtInfo(const std::string& path, bool json) {
         j["spacing"] = h.spacing;
         j["origin"] = h.origin;
         j["non_finite"] = h.nonFinite;
-        j["bytes"] = {{"file", r->fileBytes()}, {"raw_float32", raw}, {"active_sets", bytes[0]},
-                      {"forward_arrows", bytes[1]}, {"reverse_arrows", bytes[2]}};
-        j["voxels"] = {{"active_sets", voxels[0]}, {"forward_arrows", voxels[1]}, {"reverse_arrows", voxels[2]}};
+        j["bytes"] = {{"file", r->fileBytes()},
+                      {"raw_float32", raw},
+                      {"active_sets", bytes[0]},
+                      {"forward_arrows", bytes[1]},
+                      {"reverse_arrows", bytes[2]}};
+        j["voxels"] = {{"active_sets", voxels[0]},
+                       {"forward_arrows", voxels[1]},
+                       {"reverse_arrows", voxels[2]}};
         std::printf("%s\n", j.dump(2).c_str());
         return Status::Ok();
     }
-    std::printf("%s: DTHT store, %s x %lld steps, %d bins over [%.9g, %.9g], lambda %g, brick %d, "
-                "keyframes %s, codec %s\n",
-                path.c_str(), toString(h.dims).c_str(), static_cast<long long>(h.steps), h.bins, h.rangeMin,
-                h.rangeMax, h.lambda, h.brick, kf.c_str(), io::codecName(h.codec));
+    std::printf(
+        "%s: DTHT store, %s x %lld steps, %d bins over [%.9g, %.9g], lambda %g, brick %d, "
+        "keyframes %s, codec %s\n",
+        path.c_str(), toString(h.dims).c_str(), static_cast<long long>(h.steps), h.bins, h.rangeMin,
+        h.rangeMax, h.lambda, h.brick, kf.c_str(), io::codecName(h.codec));
     const char* names[] = {"active sets", "forward arrows", "reverse arrows"};
     for (int k = 0; k < io::kDthtSetKinds; ++k)
         std::printf("  %-15s %8llu sets %14llu voxels %12s (%s of raw)\n", names[k],
@@ -273,7 +297,8 @@ Status printDthtInfo(const std::string& path, bool json) {
                     static_cast<unsigned long long>(voxels[static_cast<size_t>(k)]),
                     humanBytes(double(bytes[static_cast<size_t>(k)])).c_str(),
                     percent(double(bytes[static_cast<size_t>(k)]), raw).c_str());
-    std::printf("  file %s (%s of the float32 series)\n", humanBytes(double(r->fileBytes())).c_str(),
+    std::printf("  file %s (%s of the float32 series)\n",
+                humanBytes(double(r->fileBytes())).c_str(),
                 percent(double(r->fileBytes()), raw).c_str());
     return Status::Ok();
 }
@@ -286,35 +311,45 @@ void addDthtCommand(CLI::App& app, Action& action) {
     CLI::App* build = dtht->add_subcommand("build", "Build a .dtht store from a time series");
     build->add_option("series", b->series, "4D file, directory, glob or list file")->required();
     build->add_option("-o,--out", b->out, "output .dtht")->required();
-    build->add_option("--lambda", b->lambda, "error bound as a fraction of the value range")->capture_default_str();
+    build->add_option("--lambda", b->lambda, "error bound as a fraction of the value range")
+        ->capture_default_str();
     build->add_option("--bins", b->bins, "equal-width value bins")->capture_default_str();
-    build->add_option("--brick", b->brick, "leaf brick edge (power of two, 8..128)")->capture_default_str();
-    build->add_option("--keyframes", b->keyframes, "active sets stored at: first | all | every K steps")
+    build->add_option("--brick", b->brick, "leaf brick edge (power of two, 8..128)")
+        ->capture_default_str();
+    build
+        ->add_option("--keyframes", b->keyframes,
+                     "active sets stored at: first | all | every K steps")
         ->capture_default_str();
     build->add_option("--codec", b->codec, "leaf codec: none | zstd | lz4")->capture_default_str();
-    build->add_option("--list-threshold", b->listThreshold,
-                      "leaves with more than this fraction active are arrays")->capture_default_str();
+    build
+        ->add_option("--list-threshold", b->listThreshold,
+                     "leaves with more than this fraction active are arrays")
+        ->capture_default_str();
     build->add_flag("--strict", b->strict, "non-finite samples are an error instead of background");
     b->input.addTo(*build);
     build->callback([b, &action] { action = [b] { return runBuild(*b); }; });
 
     auto e = std::make_shared<ExtractArgs>();
-    CLI::App* extract = dtht->add_subcommand("extract", "Write the represented field of one step as NRRD");
+    CLI::App* extract =
+        dtht->add_subcommand("extract", "Write the represented field of one step as NRRD");
     extract->add_option("store", e->store, ".dtht store")->required();
     extract->add_option("--time", e->time, "step (from 0)")->required();
     extract->add_option("--range", e->range, "LO:HI value range (default: everything)");
-    extract->add_option("-o,--out", e->out, "output .nrrd (float32, NaN outside the active bins)")->required();
+    extract->add_option("-o,--out", e->out, "output .nrrd (float32, NaN outside the active bins)")
+        ->required();
     extract->callback([e, &action] { action = [e] { return runExtract(*e); }; });
 
     auto p = std::make_shared<PlayArgs>();
-    CLI::App* play = dtht->add_subcommand("play", "Replay a navigation through time and report the cost");
+    CLI::App* play =
+        dtht->add_subcommand("play", "Replay a navigation through time and report the cost");
     play->add_option("store", p->store, ".dtht store")->required();
     play->add_option("--range", p->range, "LO:HI value range")->required();
     play->add_option("--from", p->from, "first step (default 0)");
     play->add_option("--to", p->to, "last step (default the last)");
     play->add_option("--steps", p->steps, "explicit list of steps, e.g. 0,1,2,10,9");
     play->add_option("--mode", p->mode, "differential | direct")->capture_default_str();
-    play->add_option("--csv", p->csv, "per-step CSV: step,bytes_read,voxels_added,voxels_removed,ms");
+    play->add_option("--csv", p->csv,
+                     "per-step CSV: step,bytes_read,voxels_added,voxels_removed,ms");
     play->add_option("--prefetch", p->prefetch, "prefetch byte budget for the next step (0 = off)");
     play->callback([p, &action] { action = [p] { return runPlay(*p); }; });
 }

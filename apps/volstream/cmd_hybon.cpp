@@ -43,11 +43,16 @@ Result<uint64_t> parseSize(const std::string& text) {
     }
     std::string unit = text.substr(used);
     double mul = 1;
-    if (unit == "" || unit == "B") mul = 1;
-    else if (unit == "K" || unit == "KiB" || unit == "k") mul = 1024.0;
-    else if (unit == "M" || unit == "MiB") mul = 1024.0 * 1024;
-    else if (unit == "G" || unit == "GiB") mul = 1024.0 * 1024 * 1024;
-    else return invalidArgument("--memory-budget: unknown unit in '" + text + "' (use K, M, G)");
+    if (unit == "" || unit == "B")
+        mul = 1;
+    else if (unit == "K" || unit == "KiB" || unit == "k")
+        mul = 1024.0;
+    else if (unit == "M" || unit == "MiB")
+        mul = 1024.0 * 1024;
+    else if (unit == "G" || unit == "GiB")
+        mul = 1024.0 * 1024 * 1024;
+    else
+        return invalidArgument("--memory-budget: unknown unit in '" + text + "' (use K, M, G)");
     if (!(v > 0)) return invalidArgument("--memory-budget must be positive");
     return static_cast<uint64_t>(v * mul);
 }
@@ -71,15 +76,16 @@ Status runBuild(const BuildArgs& a) {
     progress.finish();
     std::printf("wrote %s\n", a.out.c_str());
     std::printf("input       %s, %s, %llu voxels\n", toString(source->info().dims).c_str(),
-                scalarTypeName(source->info().type), static_cast<unsigned long long>(s.inputVoxels));
+                scalarTypeName(source->info().type),
+                static_cast<unsigned long long>(s.inputVoxels));
     std::printf("levels      %u (filter %s, brick %u, codec %s, epsilon %g)\n", s.levels,
                 a.filter.c_str(), a.brick, a.codec.c_str(), a.epsilon);
-    std::printf("bricks      %llu in the index: %llu with payload, %llu uniform leaves, %llu "
-                "background leaves\n",
-                static_cast<unsigned long long>(s.bricks),
-                static_cast<unsigned long long>(s.payloadBricks),
-                static_cast<unsigned long long>(s.uniformLeaves),
-                static_cast<unsigned long long>(s.backgroundLeaves));
+    std::printf(
+        "bricks      %llu in the index: %llu with payload, %llu uniform leaves, %llu "
+        "background leaves\n",
+        static_cast<unsigned long long>(s.bricks), static_cast<unsigned long long>(s.payloadBricks),
+        static_cast<unsigned long long>(s.uniformLeaves),
+        static_cast<unsigned long long>(s.backgroundLeaves));
     std::printf("range       [%.9g, %.9g], %llu non-finite and %llu background samples\n",
                 s.valueMin, s.valueMax, static_cast<unsigned long long>(s.nonFiniteSamples),
                 static_cast<unsigned long long>(s.backgroundSamples));
@@ -99,7 +105,8 @@ Status runExtract(const ExtractArgs& a) {
         VS_ASSIGN_OR_RETURN(auto hist, hybon::fullHistograms(l0.mu, l0.dims, h.filter, a.level, 256,
                                                              h.valueMin, h.valueMax));
         const std::string path = a.prefix + "_hist.nrrd";
-        VS_RETURN_IF_ERROR(io::writeHistogramNrrd(path, 256, store->levelDims(a.level), hist.data()));
+        VS_RETURN_IF_ERROR(
+            io::writeHistogramNrrd(path, 256, store->levelDims(a.level), hist.data()));
         std::printf("wrote %s (256 bins over [%.9g, %.9g] per voxel of level %u, %s)\n",
                     path.c_str(), h.valueMin, h.valueMax, a.level,
                     toString(store->levelDims(a.level)).c_str());
@@ -117,7 +124,8 @@ Status runExtract(const ExtractArgs& a) {
     VS_RETURN_IF_ERROR(io::writeNrrd(a.prefix + "_sigma.nrrd", l.dims, l.sigma.data(), w));
     std::printf("wrote %s_mu.nrrd and %s_sigma.nrrd (level %u, %s; %llu bricks, %s read)\n",
                 a.prefix.c_str(), a.prefix.c_str(), a.level, toString(l.dims).c_str(),
-                static_cast<unsigned long long>(l.bricksRead), humanBytes(double(l.bytesRead)).c_str());
+                static_cast<unsigned long long>(l.bricksRead),
+                humanBytes(double(l.bytesRead)).c_str());
     return Status::Ok();
 }
 
@@ -127,7 +135,8 @@ Status printHybonInfo(const std::string& path) {
     VS_ASSIGN_OR_RETURN(auto file, io::HybonFile::open(path));
     const io::HybonHeader& h = file->header();
     std::printf("path        %s\n", path.c_str());
-    std::printf("format      hybon v%u, %s\n", h.version, humanBytes(double(file->fileBytes())).c_str());
+    std::printf("format      hybon v%u, %s\n", h.version,
+                humanBytes(double(file->fileBytes())).c_str());
     std::printf("dims        %s, %u levels, brick %u, root level %u\n", toString(h.dims).c_str(),
                 h.levels, h.brickSize, file->rootLevel());
     std::printf("filter      %s, codec %s, epsilon %g%s\n", io::hybonFilterName(h.filter),
@@ -164,7 +173,8 @@ void addHybonCommand(CLI::App& app, Action& action) {
     build->add_option("input", b->input, "input volume")->required();
     build->add_option("-o,--out", b->out, "output .hybon")->required();
     build->add_option("--filter", b->filter, "box, tent or cubic")->capture_default_str();
-    build->add_option("--brick", b->brick, "brick size (power of two, 8..128)")->capture_default_str();
+    build->add_option("--brick", b->brick, "brick size (power of two, 8..128)")
+        ->capture_default_str();
     build->add_option("--epsilon", b->epsilon, "uniform compression threshold on sigma")
         ->capture_default_str();
     build->add_option("--background", b->background, "samples equal to this are background");
@@ -176,7 +186,8 @@ void addHybonCommand(CLI::App& app, Action& action) {
     build->callback([b, &action] { action = [b] { return runBuild(*b); }; });
 
     auto e = std::make_shared<ExtractArgs>();
-    CLI::App* ex = hy->add_subcommand("extract", "Write one level as PREFIX_mu.nrrd / PREFIX_sigma.nrrd");
+    CLI::App* ex =
+        hy->add_subcommand("extract", "Write one level as PREFIX_mu.nrrd / PREFIX_sigma.nrrd");
     ex->add_option("store", e->store, "a .hybon store")->required();
     ex->add_option("--level", e->level, "level (0 = full resolution)")->capture_default_str();
     ex->add_option("-o,--out", e->prefix, "output prefix")->required();

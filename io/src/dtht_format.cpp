@@ -68,7 +68,9 @@ std::array<std::optional<Node>, 8> children(const Node& n) {
     return out;
 }
 
-int64_t linearBrick(const Dims3& g, const Node& n) { return n.lo[0] + g.x * (n.lo[1] + g.y * n.lo[2]); }
+int64_t linearBrick(const Dims3& g, const Node& n) {
+    return n.lo[0] + g.x * (n.lo[1] + g.y * n.lo[2]);
+}
 
 void orderRec(const Dims3& g, const Node& n, std::vector<int64_t>& out) {
     if (n.leaf()) {
@@ -83,13 +85,14 @@ Node rootOf(const Dims3& g) { return Node{{0, 0, 0}, {g.x, g.y, g.z}}; }
 
 /// Summed-area table of presence so "is this subtree empty" is O(1).
 class PresenceSums {
-public:
+  public:
     PresenceSums(const Dims3& g, const std::vector<bool>& present) : m_g(g) {
         m_s.assign(static_cast<size_t>((g.x + 1) * (g.y + 1) * (g.z + 1)), 0);
         for (int64_t z = 1; z <= g.z; ++z)
             for (int64_t y = 1; y <= g.y; ++y)
                 for (int64_t x = 1; x <= g.x; ++x) {
-                    const int64_t v = present[static_cast<size_t>((x - 1) + g.x * ((y - 1) + g.y * (z - 1)))];
+                    const int64_t v =
+                        present[static_cast<size_t>((x - 1) + g.x * ((y - 1) + g.y * (z - 1)))];
                     at(x, y, z) = v + at(x - 1, y, z) + at(x, y - 1, z) + at(x, y, z - 1) -
                                   at(x - 1, y - 1, z) - at(x - 1, y, z - 1) - at(x, y - 1, z - 1) +
                                   at(x - 1, y - 1, z - 1);
@@ -103,7 +106,7 @@ public:
                at(h[0], l[1], l[2]) - at(l[0], l[1], l[2]);
     }
 
-private:
+  private:
     int64_t& at(int64_t x, int64_t y, int64_t z) {
         return m_s[static_cast<size_t>(x + (m_g.x + 1) * (y + (m_g.y + 1) * z))];
     }
@@ -154,9 +157,12 @@ uint32_t indexBytes(uint64_t brickVoxels) { return brickVoxels <= 65536 ? 2 : 4;
 
 const char* dthtSetKindName(DthtSetKind kind) {
     switch (kind) {
-        case DthtSetKind::kActive: return "active set";
-        case DthtSetKind::kForward: return "forward arrow";
-        case DthtSetKind::kReverse: return "reverse arrow";
+        case DthtSetKind::kActive:
+            return "active set";
+        case DthtSetKind::kForward:
+            return "forward arrow";
+        case DthtSetKind::kReverse:
+            return "reverse arrow";
     }
     return "?";
 }
@@ -189,9 +195,12 @@ Box3 DthtHeader::brickBox(int64_t index) const {
 
 uint64_t dthtLeafRawBytes(DthtLeafEncoding enc, uint64_t count, uint64_t brickVoxels) {
     switch (enc) {
-        case DthtLeafEncoding::kList: return count * (indexBytes(brickVoxels) + 4);
-        case DthtLeafEncoding::kBitmask: return (brickVoxels + 7) / 8 + count * 4;
-        case DthtLeafEncoding::kDense: return brickVoxels * 4;
+        case DthtLeafEncoding::kList:
+            return count * (indexBytes(brickVoxels) + 4);
+        case DthtLeafEncoding::kBitmask:
+            return (brickVoxels + 7) / 8 + count * 4;
+        case DthtLeafEncoding::kDense:
+            return brickVoxels * 4;
     }
     return 0;
 }
@@ -264,8 +273,10 @@ Status validateHeader(const DthtHeader& h) {
         h.dims.z > (int64_t(1) << 40))
         return corrupt("header: bad dimensions " + toString(h.dims));
     if (h.brick < 8 || h.brick > 128 || (h.brick & (h.brick - 1)) != 0)
-        return corrupt("header: brick size " + std::to_string(h.brick) + " is not a power of two in [8, 128]");
-    if (h.bins < 1 || h.bins > 65535) return corrupt("header: bad bin count " + std::to_string(h.bins));
+        return corrupt("header: brick size " + std::to_string(h.brick) +
+                       " is not a power of two in [8, 128]");
+    if (h.bins < 1 || h.bins > 65535)
+        return corrupt("header: bad bin count " + std::to_string(h.bins));
     if (h.steps < 1 || h.steps > (int64_t(1) << 24)) return corrupt("header: bad step count");
     if (!(h.lambda >= 0.0 && h.lambda <= 1.0)) return corrupt("header: bad lambda");
     if (!std::isfinite(h.rangeMin) || !std::isfinite(h.rangeMax) || h.rangeMax < h.rangeMin)
@@ -297,11 +308,13 @@ DthtWriter::DthtWriter(std::unique_ptr<AtomicFileWriter> file, const DthtHeader&
                    static_cast<size_t>(header.bins));
     const std::vector<int64_t> order = bonBrickOrder(m_grid);
     m_order.assign(order.size(), 0);
-    for (size_t i = 0; i < order.size(); ++i) m_order[static_cast<size_t>(order[i])] = static_cast<int64_t>(i);
+    for (size_t i = 0; i < order.size(); ++i)
+        m_order[static_cast<size_t>(order[i])] = static_cast<int64_t>(i);
 }
 
 size_t DthtWriter::entryIndex(DthtSetKind kind, int64_t t, int bin) const {
-    return (static_cast<size_t>(kind) * static_cast<size_t>(m_header.steps) + static_cast<size_t>(t)) *
+    return (static_cast<size_t>(kind) * static_cast<size_t>(m_header.steps) +
+            static_cast<size_t>(t)) *
                static_cast<size_t>(m_header.bins) +
            static_cast<size_t>(bin);
 }
@@ -344,7 +357,8 @@ Status DthtWriter::addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
     switch (enc) {
         case DthtLeafEncoding::kList:
             if (indexBytes(n) == 2) {
-                for (size_t i = 0; i < count; ++i) put<uint16_t>(r + 2 * i, static_cast<uint16_t>(index[i]));
+                for (size_t i = 0; i < count; ++i)
+                    put<uint16_t>(r + 2 * i, static_cast<uint16_t>(index[i]));
                 r += 2 * count;
             } else {
                 std::memcpy(r, index.data(), 4 * count);
@@ -358,7 +372,8 @@ Status DthtWriter::addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
             r += maskBytes;
             break;
         }
-        case DthtLeafEncoding::kDense: break;
+        case DthtLeafEncoding::kDense:
+            break;
     }
     std::memcpy(r, value.data(), 4 * count);
 
@@ -510,9 +525,10 @@ Result<std::shared_ptr<DthtReader>> DthtReader::open(const std::string& path) {
         e.dirBytes = get<uint32_t>(q + 28);
         e.dirChecksum = get<uint64_t>(q + 32);
         if (e.bytes == 0) continue;
-        if (e.offset < kDthtHeaderBytes || e.offset + e.bytes > tableOffset || e.dirBytes > e.bytes ||
-            e.dirBytes < 8)
-            return bad("set table entry " + std::to_string(i) + " points outside the payload region");
+        if (e.offset < kDthtHeaderBytes || e.offset + e.bytes > tableOffset ||
+            e.dirBytes > e.bytes || e.dirBytes < 8)
+            return bad("set table entry " + std::to_string(i) +
+                       " points outside the payload region");
     }
     r->m_file = std::make_unique<RandomAccessFile>(std::move(file));
     return r;
@@ -535,9 +551,15 @@ const DthtSetEntry& DthtReader::entry(DthtSetKind kind, int64_t t, int bin) cons
 std::string DthtReader::setName(DthtSetKind kind, int64_t t, int bin) const {
     std::string s = dthtSetKindName(kind);
     switch (kind) {
-        case DthtSetKind::kActive: s += " step " + std::to_string(t); break;
-        case DthtSetKind::kForward: s += " " + std::to_string(t) + "->" + std::to_string(t + 1); break;
-        case DthtSetKind::kReverse: s += " " + std::to_string(t + 1) + "->" + std::to_string(t); break;
+        case DthtSetKind::kActive:
+            s += " step " + std::to_string(t);
+            break;
+        case DthtSetKind::kForward:
+            s += " " + std::to_string(t) + "->" + std::to_string(t + 1);
+            break;
+        case DthtSetKind::kReverse:
+            s += " " + std::to_string(t + 1) + "->" + std::to_string(t);
+            break;
     }
     return s + " bin " + std::to_string(bin);
 }
@@ -566,17 +588,22 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
         return corrupt(m_path + ": " + setName(kind, t, bin) + ": " + what);
     };
     if (e.bytes == 0) return Status::Ok();
-    if (bytes.size() != e.bytes) return bad("read " + std::to_string(bytes.size()) + " bytes, expected " + std::to_string(e.bytes));
+    if (bytes.size() != e.bytes)
+        return bad("read " + std::to_string(bytes.size()) + " bytes, expected " +
+                   std::to_string(e.bytes));
     const uint8_t* dir = bytes.data() + (e.bytes - e.dirBytes);
     if (checksum64(dir, e.dirBytes) != e.dirChecksum) return bad("directory checksum mismatch");
     const uint32_t maskBytes = get<uint32_t>(dir);
     const uint32_t leaves = get<uint32_t>(dir + 4);
-    if (leaves != e.leaves || 8ull + maskBytes + uint64_t(leaves) * kDthtLeafRecordBytes != e.dirBytes)
+    if (leaves != e.leaves ||
+        8ull + maskBytes + uint64_t(leaves) * kDthtLeafRecordBytes != e.dirBytes)
         return bad("directory size disagrees with its leaf count");
     const Dims3 grid = m_header.brickGrid();
     auto bricks = bonDecodeMasks(grid, std::span<const uint8_t>(dir + 8, maskBytes));
     if (!bricks.ok()) return bad(bricks.status().message());
-    if (bricks->size() != leaves) return bad("octree has " + std::to_string(bricks->size()) + " leaves, directory " + std::to_string(leaves));
+    if (bricks->size() != leaves)
+        return bad("octree has " + std::to_string(bricks->size()) + " leaves, directory " +
+                   std::to_string(leaves));
     const uint64_t payloadEnd = e.bytes - e.dirBytes;
     const uint8_t* rec = dir + 8 + maskBytes;
     DthtLeaf leaf;
@@ -587,7 +614,8 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
         const Box3 box = m_header.brickBox(brick);
         auto badLeaf = [&](const std::string& what) {
             return bad("brick " + std::to_string(brick) + " (at voxel " + std::to_string(box.lo.x) +
-                       "," + std::to_string(box.lo.y) + "," + std::to_string(box.lo.z) + "): " + what);
+                       "," + std::to_string(box.lo.y) + "," + std::to_string(box.lo.z) +
+                       "): " + what);
         };
         const uint64_t rel = get<uint64_t>(rec);
         const uint32_t stored = get<uint32_t>(rec + 8);
@@ -600,8 +628,10 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
         if (encValue > 2) return badLeaf("unknown leaf encoding");
         const auto enc = static_cast<DthtLeafEncoding>(encValue);
         if (count == 0 || count > n) return badLeaf("bad voxel count");
-        if (rel > payloadEnd || stored > payloadEnd - rel) return badLeaf("payload outside its set");
-        if (rawBytes != dthtLeafRawBytes(enc, count, n)) return badLeaf("payload size disagrees with its count");
+        if (rel > payloadEnd || stored > payloadEnd - rel)
+            return badLeaf("payload outside its set");
+        if (rawBytes != dthtLeafRawBytes(enc, count, n))
+            return badLeaf("payload size disagrees with its count");
         const uint8_t* src = bytes.data() + rel;
         if (checksum64(src, stored) != sum) return badLeaf("checksum mismatch");
         const uint8_t* r = src;
@@ -636,7 +666,8 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
                         const int bit = std::countr_zero(m);
                         m = static_cast<uint8_t>(m & (m - 1));
                         const uint64_t idx = byte * 8 + static_cast<uint64_t>(bit);
-                        if (idx >= n || j >= count) return badLeaf("bitmask disagrees with its count");
+                        if (idx >= n || j >= count)
+                            return badLeaf("bitmask disagrees with its count");
                         leaf.index[j++] = static_cast<uint32_t>(idx);
                     }
                 }
@@ -653,7 +684,9 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
         total += count;
         leafFn(leaf);
     }
-    if (total != e.voxels) return bad("leaves hold " + std::to_string(total) + " voxels, table says " + std::to_string(e.voxels));
+    if (total != e.voxels)
+        return bad("leaves hold " + std::to_string(total) + " voxels, table says " +
+                   std::to_string(e.voxels));
     return Status::Ok();
 }
 

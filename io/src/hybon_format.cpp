@@ -59,9 +59,12 @@ int64_t ceilDiv(int64_t a, int64_t b) { return (a + b - 1) / b; }
 
 const char* hybonFilterName(HybonFilter f) {
     switch (f) {
-        case HybonFilter::kBox: return "box";
-        case HybonFilter::kTent: return "tent";
-        case HybonFilter::kCubic: return "cubic";
+        case HybonFilter::kBox:
+            return "box";
+        case HybonFilter::kTent:
+            return "tent";
+        case HybonFilter::kCubic:
+            return "cubic";
     }
     return "unknown";
 }
@@ -224,8 +227,8 @@ Result<HybonHeader> decodeHybonHeader(const uint8_t* b, size_t n, const std::str
     if (h.brickSize < 8 || h.brickSize > 128 || (h.brickSize & (h.brickSize - 1)) != 0)
         return corrupt(what + ": bad brick size " + std::to_string(h.brickSize));
     if (h.levels != hybonLevelCount(h.dims))
-        return corrupt(what + ": level count " + std::to_string(h.levels) + " does not match dims " +
-                       toString(h.dims));
+        return corrupt(what + ": level count " + std::to_string(h.levels) +
+                       " does not match dims " + toString(h.dims));
     if (filter > 2) return corrupt(what + ": unknown filter " + std::to_string(filter));
     if (codec > 2) return corrupt(what + ": unknown codec " + std::to_string(codec));
     h.filter = static_cast<HybonFilter>(filter);
@@ -242,8 +245,7 @@ std::string hybonBrickName(const HybonRecord& r, uint32_t rootLevel) {
     int64_t bx = 0, by = 0, bz = 0;
     hybonNodeCoords(r.nodeIndex, r.level, rootLevel, &bx, &by, &bz);
     return "level " + std::to_string(r.level) + " brick (" + std::to_string(bx) + "," +
-           std::to_string(by) + "," + std::to_string(bz) + ") node " +
-           std::to_string(r.nodeIndex);
+           std::to_string(by) + "," + std::to_string(bz) + ") node " + std::to_string(r.nodeIndex);
 }
 
 Result<std::unique_ptr<HybonFile>> HybonFile::open(const std::string& path) {
@@ -255,7 +257,7 @@ Result<std::unique_ptr<HybonFile>> HybonFile::open(const std::string& path) {
         const std::string why = std::strerror(err);
         return err == ENOENT ? notFound(path + ": " + why) : ioError(path + ": " + why);
     }
-    struct stat st{};
+    struct stat st {};
     if (::fstat(f->m_fd, &st) != 0) return ioError(path + ": fstat failed");
     f->m_fileBytes = static_cast<uint64_t>(st.st_size);
     uint8_t hb[kHybonHeaderBytes];
@@ -275,8 +277,8 @@ Result<std::unique_ptr<HybonFile>> HybonFile::open(const std::string& path) {
     size_t done = 0;
     auto* dst = reinterpret_cast<uint8_t*>(f->m_records.data());
     while (done < bytes) {
-        const ssize_t r = ::pread(f->m_fd, dst + done, bytes - done,
-                                  static_cast<off_t>(h.indexOffset + done));
+        const ssize_t r =
+            ::pread(f->m_fd, dst + done, bytes - done, static_cast<off_t>(h.indexOffset + done));
         if (r <= 0) return ioError(path + ": cannot read the brick index");
         done += static_cast<size_t>(r);
     }
@@ -285,17 +287,21 @@ Result<std::unique_ptr<HybonFile>> HybonFile::open(const std::string& path) {
     for (size_t i = 0; i < f->m_records.size(); ++i) {
         const HybonRecord& r = f->m_records[i];
         int64_t bx, by, bz;
-        if (r.level >= h.levels || !hybonNodeCoords(r.nodeIndex, r.level, f->m_rootLevel, &bx, &by, &bz))
-            return corrupt(path + ": record " + std::to_string(i) + " has a bad level or node index");
+        if (r.level >= h.levels ||
+            !hybonNodeCoords(r.nodeIndex, r.level, f->m_rootLevel, &bx, &by, &bz))
+            return corrupt(path + ": record " + std::to_string(i) +
+                           " has a bad level or node index");
         const Dims3 g = hybonBrickGrid(h.dims, r.level, h.brickSize);
         if (bx >= g.x || by >= g.y || bz >= g.z)
-            return corrupt(path + ": " + hybonBrickName(r, f->m_rootLevel) + " lies outside the grid");
+            return corrupt(path + ": " + hybonBrickName(r, f->m_rootLevel) +
+                           " lies outside the grid");
         if (i > 0) {
             const HybonRecord& p = f->m_records[i - 1];
             if (std::make_pair(p.level, p.nodeIndex) >= std::make_pair(r.level, r.nodeIndex))
                 return corrupt(path + ": brick index is not sorted at record " + std::to_string(i));
         }
-        if (r.hasPayload() && (r.offset > f->m_fileBytes || r.storedBytes > f->m_fileBytes - r.offset))
+        if (r.hasPayload() &&
+            (r.offset > f->m_fileBytes || r.storedBytes > f->m_fileBytes - r.offset))
             return corrupt(path + ": truncated store: " + hybonBrickName(r, f->m_rootLevel) +
                            " payload lies past the end of the file");
     }
@@ -340,11 +346,12 @@ Status HybonFile::readPayload(size_t i, void* out, uint64_t outBytes) const {
 
 Status writeHistogramNrrd(const std::string& path, int bins, const Dims3& dims, const float* data) {
     VS_ASSIGN_OR_RETURN(auto w, AtomicFileWriter::create(path));
-    std::string header = "NRRD0004\n# volstream HYBON full histograms (filter-weighted, 256 bins)\n"
-                         "type: float\ndimension: 4\nsizes: " +
-                         std::to_string(bins) + " " + std::to_string(dims.x) + " " +
-                         std::to_string(dims.y) + " " + std::to_string(dims.z) +
-                         "\nkinds: list domain domain domain\nendian: little\nencoding: raw\n\n";
+    std::string header =
+        "NRRD0004\n# volstream HYBON full histograms (filter-weighted, 256 bins)\n"
+        "type: float\ndimension: 4\nsizes: " +
+        std::to_string(bins) + " " + std::to_string(dims.x) + " " + std::to_string(dims.y) + " " +
+        std::to_string(dims.z) +
+        "\nkinds: list domain domain domain\nendian: little\nencoding: raw\n\n";
     VS_RETURN_IF_ERROR(w->append(header.data(), header.size()));
     const uint64_t n = static_cast<uint64_t>(bins) * static_cast<uint64_t>(dims.count());
     const uint64_t chunk = uint64_t(1) << 22;

@@ -23,15 +23,16 @@ typedef float vs_f32;
 /* Parameters of one vs_brick_stats launch, which covers one z-slab of whole brick layers. The
  * slab buffer holds dimX * dimY * slabZ floats, x fastest. */
 typedef struct VsBrickStatsParams {
-    vs_u32 dimX;      /* volume extent in x */
-    vs_u32 dimY;      /* volume extent in y */
-    vs_u32 slabZ;     /* voxel layers in this slab (the last slab may end inside a brick) */
-    vs_u32 brickSize; /* B: a power of two, 8..128 */
-    vs_u32 bricksX;   /* ceil(dimX / B) */
-    vs_u32 bricksY;   /* ceil(dimY / B) */
-    vs_u32 bins;      /* histogram bins per brick */
-    vs_u32 reserved0;
-    vs_f32 lo; /* histogram range [lo, hi], both ends included */
+    vs_u32 dimX;       /* volume extent in x */
+    vs_u32 dimY;       /* volume extent in y */
+    vs_u32 slabZ;      /* voxel layers in this slab (the last slab may end inside a brick) */
+    vs_u32 brickSize;  /* B: a power of two, 8..128 */
+    vs_u32 bricksX;    /* ceil(dimX / B) */
+    vs_u32 bricksY;    /* ceil(dimY / B) */
+    vs_u32 bins;       /* histogram bins per brick */
+    vs_u32 rowThreads; /* work-items side by side along x: a power of two <= min(B, local size);
+                          GPUs want min(B, L) (coalesced loads), CPUs 1 (each item walks rows) */
+    vs_f32 lo;         /* histogram range [lo, hi], both ends included */
     vs_f32 hi;
     vs_f32 scale; /* bins / (hi - lo): only a first guess of the bin, see the kernel */
     vs_u32 reserved1;
@@ -55,7 +56,7 @@ typedef struct VsBrickStatsRecord {
     X(VsBrickStatsParams, bricksX)      \
     X(VsBrickStatsParams, bricksY)      \
     X(VsBrickStatsParams, bins)         \
-    X(VsBrickStatsParams, reserved0)    \
+    X(VsBrickStatsParams, rowThreads)   \
     X(VsBrickStatsParams, lo)           \
     X(VsBrickStatsParams, hi)           \
     X(VsBrickStatsParams, scale)        \

@@ -26,16 +26,19 @@ typedef float vs_f32;
 #define VS_HYBON_FILTER_CUBIC 2
 #define VS_HYBON_MAX_TAPS 8
 
-/* Parameters of one vs_hybon_downsample launch: `slices` coarse z-slices from coarseZ0 on. The
- * fine level's z-slices live in ring buffers of ringSlots slices: fine slice z at slot z % ringSlots. */
+/* Parameters of one vs_hybon_downsample launch: `slices` coarse z-slices from coarseZ0 on, over
+ * a global range of (coarseX, coarseY) work-items (rounded up to the work-group size). The fine
+ * buffers hold consecutive fine z-slices from fineZ0 on (every slice the coarse slices' taps reach
+ * inside the grid); coarse slice coarseZ0 + s is written at slice s of the outputs. */
 typedef struct VsHybonDownParams {
     vs_u32 fineX, fineY, fineZ;
     vs_u32 coarseX, coarseY;
-    vs_u32 ringSlots;
+    vs_u32 fineZ0;
     vs_u32 coarseZ0;
-    vs_u32 hasSigma; /* 0 at level 0: sigma is 0 and the sigma ring is not read */
+    vs_u32 hasSigma; /* 0 at level 0: sigma is 0 and the sigma buffer is not read */
     vs_u32 filter;
-    vs_u32 reserved0, reserved1, reserved2;
+    vs_u32 slices;
+    vs_u32 reserved1, reserved2;
 } VsHybonDownParams;
 
 #define VS_HYBON_DOWN_PARAMS_SIZE 48
@@ -45,16 +48,18 @@ typedef struct VsHybonDownParams {
     X(VsHybonDownParams, fineZ)                                                                  \
     X(VsHybonDownParams, coarseX)                                                                \
     X(VsHybonDownParams, coarseY)                                                                \
-    X(VsHybonDownParams, ringSlots)                                                              \
+    X(VsHybonDownParams, fineZ0)                                                                 \
     X(VsHybonDownParams, coarseZ0)                                                               \
     X(VsHybonDownParams, hasSigma)                                                               \
-    X(VsHybonDownParams, filter)
+    X(VsHybonDownParams, filter)                                                                 \
+    X(VsHybonDownParams, slices)
 
 #ifdef __cplusplus
 #include <cstddef>
 static_assert(sizeof(VsHybonDownParams) == VS_HYBON_DOWN_PARAMS_SIZE, "VsHybonDownParams size");
-static_assert(offsetof(VsHybonDownParams, ringSlots) == 20, "VsHybonDownParams::ringSlots");
+static_assert(offsetof(VsHybonDownParams, fineZ0) == 20, "VsHybonDownParams::fineZ0");
 static_assert(offsetof(VsHybonDownParams, filter) == 32, "VsHybonDownParams::filter");
+static_assert(offsetof(VsHybonDownParams, slices) == 36, "VsHybonDownParams::slices");
 #endif
 
 #endif /* VS_SHARED_HYBON_H */

@@ -451,8 +451,9 @@ TEST(NrrdReader, HostileSizesRefusedBeforeAllocating) {
     ASSERT_FALSE(src.ok());
     EXPECT_EQ(src.status().code(), StatusCode::kResourceExhausted);
     // A pattern asking for billions of data files is refused before their names are made.
-    test::writeFile(path, "NRRD0004\ntype: uchar\ndimension: 4\nsizes: 1 1 1 1000000000\n"
-                          "encoding: raw\ndata file: f%d 1 1000000000 1 3\n");
+    test::writeFile(path,
+                    "NRRD0004\ntype: uchar\ndimension: 4\nsizes: 1 1 1 1000000000\n"
+                    "encoding: raw\ndata file: f%d 1 1000000000 1 3\n");
     src = open(path);
     ASSERT_FALSE(src.ok());
     EXPECT_EQ(src.status().code(), StatusCode::kResourceExhausted);

@@ -20,7 +20,9 @@ namespace {
 std::vector<uint8_t> compressibleBytes(size_t n, uint32_t seed) {
     std::mt19937 rng(seed);
     std::vector<uint8_t> v(n);
-    for (size_t i = 0; i < n; ++i) v[i] = static_cast<uint8_t>((i / 7) % 13 + (rng() % 3));
+    // Runs of 64 equal bytes with a random byte every 61: compressible by any codec, never trivial.
+    for (size_t i = 0; i < n; ++i)
+        v[i] = static_cast<uint8_t>(i % 61 == 0 ? rng() % 256 : (i / 64) % 13);
     return v;
 }
 

@@ -59,10 +59,10 @@ struct FinishOnExit {
     ~FinishOnExit() { clFinish(ctx.queue()); }
 };
 
-/// Hands the device pass slab `slab` = [z0, z0 + nz) as host floats. `parityUpload` is the
-/// upload event of the slab two before (the same host staging buffer), for streaming readers.
-using SlabProvider = std::function<Result<const float*>(int64_t slab, int64_t z0, int64_t nz,
-                                                        ClEvent& parityUpload)>;
+/// Hands the device pass slab `slab` = [z0, z0 + nz) as host floats. `parityDone` completes
+/// once the device no longer reads the slab two before (the same host staging buffer).
+using SlabProvider =
+    std::function<Result<const float*>(int64_t slab, int64_t z0, int64_t nz, ClEvent& parityDone)>;
 
 struct SlabPlan {
     int64_t layers = 1;      // brick layers per slab
@@ -125,9 +125,15 @@ Result<BrickStatsSet> runDevice(ClContext& ctx, const Dims3& dims, const BrickSt
                                  " bin edges exceed the device's constant memory");
     VS_ASSIGN_OR_RETURN(ClBuffer edgeBuf,
                         ClBuffer::fromVector(ctx, edges, BufferAccess::kReadOnly));
-    VS_ASSIGN_OR_RETURN(ClBuffer slabBuf,
-                        ClBuffer::create(ctx, static_cast<size_t>(plan.slabVoxels) * sizeof(float),
-                                         BufferAccess::kReadOnly));
+    // CPU devices read the host slabs in place (no upload copy, which took half of a pass);
+    // other devices get one device slab, refilled per slab.
+    const bool inPlace = params.allowInPlace && ctx.info().kind == DeviceKind::kCpu;
+    ClBuffer slabBuf;
+    if (!inPlace) {
+        VS_ASSIGN_OR_RETURN(
+            slabBuf, ClBuffer::create(ctx, static_cast<size_t>(plan.slabVoxels) * sizeof(float),
+                                      BufferAccess::kReadOnly));
+    }
     VS_ASSIGN_OR_RETURN(
         ClBuffer recBuf,
         ClBuffer::create(ctx, static_cast<size_t>(maxSlabBricks) * sizeof(VsBrickStatsRecord),
@@ -146,12 +152,15 @@ Result<BrickStatsSet> runDevice(ClContext& ctx, const Dims3& dims, const BrickSt
     kp.bricksX = static_cast<vs_u32>(gx);
     kp.bricksY = static_cast<vs_u32>(gy);
     kp.bins = static_cast<vs_u32>(bins);
+    kp.rowThreads = static_cast<vs_u32>(
+        params.rowThreads > 0 ? params.rowThreads
+                              : (inPlace ? 1 : std::min<size_t>(L, static_cast<size_t>(B))));
     kp.lo = params.lo;
     kp.hi = params.hi;
     kp.scale = static_cast<float>(bins / (static_cast<double>(params.hi) - params.lo));
 
     FinishOnExit drain{ctx};
-    ClEvent uploads[2];
+    ClEvent slabDone[2];
     int64_t slab = 0;
     for (int64_t layer = 0; layer < gz; layer += plan.layers, ++slab) {
         const int64_t layers = std::min(plan.layers, gz - layer);
@@ -160,15 +169,24 @@ Result<BrickStatsSet> runDevice(ClContext& ctx, const Dims3& dims, const BrickSt
         const int64_t nBricks = layers * bricksPerLayer;
         const size_t firstBrick = static_cast<size_t>(layer * bricksPerLayer);
 
-        VS_ASSIGN_OR_RETURN(const float* src, provide(slab, z0, nz, uploads[slab % 2]));
-        VS_RETURN_IF_ERROR(
-            slabBuf.uploadAsync(src, static_cast<size_t>(nz * dims.sliceCount()) * sizeof(float), 0,
-                                &uploads[slab % 2]));
+        VS_ASSIGN_OR_RETURN(const float* src, provide(slab, z0, nz, slabDone[slab % 2]));
+        const size_t slabBytes = static_cast<size_t>(nz * dims.sliceCount()) * sizeof(float);
+        ClBuffer wrapped;
+        if (inPlace) {
+            VS_ASSIGN_OR_RETURN(wrapped, ClBuffer::wrapHost(ctx, src, slabBytes));
+        } else {
+            VS_RETURN_IF_ERROR(slabBuf.uploadAsync(src, slabBytes));
+        }
         kp.slabZ = static_cast<vs_u32>(nz);
         VS_RETURN_IF_ERROR(launch(ctx, *kernel, NDRange(static_cast<size_t>(nBricks) * L),
-                                  NDRange(L), slabBuf, kp, edgeBuf, recBuf, histBuf,
-                                  LocalMemory{size_t(bins) * 4}, LocalMemory{L * 4},
+                                  NDRange(L), inPlace ? wrapped : slabBuf, kp, edgeBuf, recBuf,
+                                  histBuf, LocalMemory{size_t(bins) * 4}, LocalMemory{L * 4},
                                   LocalMemory{L * 4}, LocalMemory{L * 8}));
+        // In order: the marker completes once the kernel has read the slab.
+        VS_CL_RETURN_IF_ERROR(
+            "clEnqueueMarkerWithWaitList",
+            clEnqueueMarkerWithWaitList(ctx.queue(), 0, nullptr, slabDone[slab % 2].out()),
+            "brick stats slab");
         VS_RETURN_IF_ERROR(
             recBuf.downloadAsync(records.data() + firstBrick,
                                  static_cast<size_t>(nBricks) * sizeof(VsBrickStatsRecord)));
@@ -204,7 +222,12 @@ Status validateBrickStatsParams(const Dims3& dims, const BrickStatsParams& p) {
     if (!std::isfinite(p.lo) || !std::isfinite(p.hi) || !(p.lo < p.hi))
         return invalidArgument("brick stats: histogram range [" + std::to_string(p.lo) + ", " +
                                std::to_string(p.hi) + "] must be finite with lo < hi");
-    if (p.workGroupSize < 0) return invalidArgument("brick stats: negative work-group size");
+    if (p.workGroupSize < 0 || (p.workGroupSize > 0 && !isPow2(p.workGroupSize)))
+        return invalidArgument("brick stats: work-group size " + std::to_string(p.workGroupSize) +
+                               " is not a power of two");
+    if (p.rowThreads < 0 || (p.rowThreads > 0 && !isPow2(p.rowThreads)))
+        return invalidArgument("brick stats: row threads " + std::to_string(p.rowThreads) +
+                               " is not a power of two");
     const int64_t B = p.brickSize;
     const uint64_t bricks = static_cast<uint64_t>(ceilDiv(dims.x, B)) *
                             static_cast<uint64_t>(ceilDiv(dims.y, B)) *
@@ -294,11 +317,11 @@ Result<BrickStatsSet> computeBrickStatsStreaming(ClContext& ctx, const Dims3& di
     std::vector<float> staging[2];
     return runDevice(
         ctx, dims, params,
-        [&](int64_t slab, int64_t z0, int64_t nz, ClEvent& parityUpload) -> Result<const float*> {
-            // The staging buffer is still the source of the upload two slabs back.
-            if (parityUpload) {
-                cl_event e = parityUpload.get();
-                VS_CL_RETURN_IF_ERROR("clWaitForEvents", clWaitForEvents(1, &e), "slab upload");
+        [&](int64_t slab, int64_t z0, int64_t nz, ClEvent& parityDone) -> Result<const float*> {
+            // The device may still read this staging buffer for the slab two back.
+            if (parityDone) {
+                cl_event e = parityDone.get();
+                VS_CL_RETURN_IF_ERROR("clWaitForEvents", clWaitForEvents(1, &e), "slab two back");
             }
             std::vector<float>& buf = staging[slab % 2];
             buf.resize(static_cast<size_t>(plan.slabVoxels));

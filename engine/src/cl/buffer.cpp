@@ -38,6 +38,23 @@ Result<ClBuffer> ClBuffer::create(ClContext& ctx, size_t bytes, BufferAccess acc
     return ClBuffer(&ctx, std::move(mem), bytes);
 }
 
+Result<ClBuffer> ClBuffer::wrapHost(ClContext& ctx, const void* data, size_t bytes,
+                                    BufferAccess access) {
+    if (bytes == 0 || data == nullptr)
+        return invalidArgument("host-memory buffer of 0 bytes or at null requested");
+    if (bytes > ctx.info().maxAllocBytes)
+        return resourceExhausted("host-memory buffer of " + bytesText(bytes) +
+                                 " exceeds the largest allocation of " + ctx.info().deviceName +
+                                 " (" + bytesText(ctx.info().maxAllocBytes) +
+                                 ", CL_DEVICE_MAX_MEM_ALLOC_SIZE)");
+    cl_int err = CL_SUCCESS;
+    // OpenCL takes a void*; a read-only buffer is never written through it.
+    ClMem mem(clCreateBuffer(ctx.context(), flagsOf(access) | CL_MEM_USE_HOST_PTR, bytes,
+                             const_cast<void*>(data), &err));
+    VS_CL_RETURN_IF_ERROR("clCreateBuffer", err, "host memory, " + bytesText(bytes));
+    return ClBuffer(&ctx, std::move(mem), bytes);
+}
+
 Result<ClBuffer> ClBuffer::fromHost(ClContext& ctx, const void* data, size_t bytes,
                                     BufferAccess access) {
     VS_ASSIGN_OR_RETURN(ClBuffer b, create(ctx, bytes, access));

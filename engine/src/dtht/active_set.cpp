@@ -23,10 +23,10 @@ QueryStats& QueryStats::operator+=(const QueryStats& o) {
 }
 
 BrickKey dthtSetKey(uint32_t storeId, DthtSetKind kind, int64_t t, int bin, int bins) {
-    return BrickKey{storeId, static_cast<uint16_t>(kind),
-                    kind == DthtSetKind::kActive ? BrickKind::kDthtActiveSet
-                                                 : BrickKind::kDthtDifferential,
-                    static_cast<uint64_t>(t) * static_cast<uint64_t>(bins) + static_cast<uint64_t>(bin)};
+    return BrickKey{
+        storeId, static_cast<uint16_t>(kind),
+        kind == DthtSetKind::kActive ? BrickKind::kDthtActiveSet : BrickKind::kDthtDifferential,
+        static_cast<uint64_t>(t) * static_cast<uint64_t>(bins) + static_cast<uint64_t>(bin)};
 }
 
 // ------------------------------------------------------------------------- DthtSetStore
@@ -34,7 +34,8 @@ BrickKey dthtSetKey(uint32_t storeId, DthtSetKind kind, int64_t t, int bin, int 
 Result<const io::DthtSetEntry*> DthtSetStore::entryOf(const BrickKey& key) const {
     const int bins = m_reader->header().bins;
     if (key.storeId != m_storeId || key.level > 2)
-        return invalidArgument(m_reader->path() + ": " + toString(key) + " is not a set of this store");
+        return invalidArgument(m_reader->path() + ": " + toString(key) +
+                               " is not a set of this store");
     const auto kind = static_cast<DthtSetKind>(key.level);
     const int64_t t = static_cast<int64_t>(key.index / static_cast<uint64_t>(bins));
     const int bin = static_cast<int>(key.index % static_cast<uint64_t>(bins));
@@ -47,10 +48,10 @@ Result<Brick> DthtSetStore::read(const BrickKey& key) {
     VS_ASSIGN_OR_RETURN(const io::DthtSetEntry* e, entryOf(key));
     const int bins = m_reader->header().bins;
     BrickBytes bytes(static_cast<size_t>(e->bytes));
-    VS_RETURN_IF_ERROR(m_reader->readSetTo(static_cast<DthtSetKind>(key.level),
-                                           static_cast<int64_t>(key.index / static_cast<uint64_t>(bins)),
-                                           static_cast<int>(key.index % static_cast<uint64_t>(bins)),
-                                           bytes.data()));
+    VS_RETURN_IF_ERROR(m_reader->readSetTo(
+        static_cast<DthtSetKind>(key.level),
+        static_cast<int64_t>(key.index / static_cast<uint64_t>(bins)),
+        static_cast<int>(key.index % static_cast<uint64_t>(bins)), bytes.data()));
     return Brick::make(key, std::move(bytes));
 }
 
@@ -132,7 +133,7 @@ void ActiveSet::endCall(QueryStats& q, std::chrono::steady_clock::time_point t0)
 }
 
 Result<std::shared_ptr<const BrickBytes>> ActiveSet::fetch(DthtSetKind kind, int64_t t, int bin,
-                                                          QueryStats& q) {
+                                                           QueryStats& q) {
     const io::DthtSetEntry& e = m_reader->entry(kind, t, bin);
     if (m_options.loader) {
         const BrickKey key = dthtSetKey(m_options.storeId, kind, t, bin, header().bins);
@@ -203,19 +204,24 @@ Status ActiveSet::stepOnce(Map& map, int64_t from, int64_t to, int k0, int k1, Q
                            bool track) {
     // Every removal before any addition: a voxel may leave one active bin and enter another.
     if (to == from + 1) {
-        for (int k = k0; k < k1; ++k) VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kReverse, from, k, false, q, track));
-        for (int k = k0; k < k1; ++k) VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kForward, from, k, true, q, track));
+        for (int k = k0; k < k1; ++k)
+            VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kReverse, from, k, false, q, track));
+        for (int k = k0; k < k1; ++k)
+            VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kForward, from, k, true, q, track));
     } else {
         VS_CHECK_EQ(to, from - 1);
-        for (int k = k0; k < k1; ++k) VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kForward, to, k, false, q, track));
-        for (int k = k0; k < k1; ++k) VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kReverse, to, k, true, q, track));
+        for (int k = k0; k < k1; ++k)
+            VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kForward, to, k, false, q, track));
+        for (int k = k0; k < k1; ++k)
+            VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kReverse, to, k, true, q, track));
     }
     return Status::Ok();
 }
 
 Status ActiveSet::rollFromKeyframe(Map& map, int64_t t, int k0, int k1, QueryStats& q, bool track) {
     const int64_t kf = header().keyframeAtOrBefore(t);
-    for (int k = k0; k < k1; ++k) VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kActive, kf, k, true, q, track));
+    for (int k = k0; k < k1; ++k)
+        VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kActive, kf, k, true, q, track));
     for (int64_t s = kf; s < t; ++s) VS_RETURN_IF_ERROR(stepOnce(map, s, s + 1, k0, k1, q, track));
     return Status::Ok();
 }
@@ -337,7 +343,8 @@ Result<QueryStats> ActiveSet::setRange(double lo, double hi) {
     m_k1 = a < b ? b : 0;
     for (const auto& [e0, e1] : entering) {
         if (h.isKeyframe(m_t)) {
-            for (int k = e0; k < e1; ++k) VS_RETURN_IF_ERROR(apply(m_map, DthtSetKind::kActive, m_t, k, true, q, true));
+            for (int k = e0; k < e1; ++k)
+                VS_RETURN_IF_ERROR(apply(m_map, DthtSetKind::kActive, m_t, k, true, q, true));
             continue;
         }
         // Roll the entering bins alone, then merge: their voxels are disjoint from the resident
@@ -422,9 +429,11 @@ PrefetchStats ActiveSet::prefetch(int direction, uint64_t byteBudget) {
     uint64_t bytes = 0;
     for (const BrickKey& key : wanted) {
         const auto kind = static_cast<DthtSetKind>(key.level);
-        const uint64_t b = m_reader->entry(kind, static_cast<int64_t>(key.index / static_cast<uint64_t>(h.bins)),
-                                           static_cast<int>(key.index % static_cast<uint64_t>(h.bins)))
-                               .bytes;
+        const uint64_t b =
+            m_reader
+                ->entry(kind, static_cast<int64_t>(key.index / static_cast<uint64_t>(h.bins)),
+                        static_cast<int>(key.index % static_cast<uint64_t>(h.bins)))
+                .bytes;
         if (bytes + b > byteBudget) {
             ++ps.skippedForBudget;
             continue;

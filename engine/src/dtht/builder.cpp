@@ -13,7 +13,7 @@ namespace vs::dtht {
 namespace {
 
 class SeriesSource final : public StepSource {
-public:
+  public:
     explicit SeriesSource(io::Series s) : m_series(std::move(s)) {}
     Dims3 dims() const override { return m_series.info().dims; }
     int64_t steps() const override { return m_series.steps(); }
@@ -34,7 +34,8 @@ public:
                                    scalarTypeName(m_series.info().type));
         // Big slabs: few calls, each a long sequential read.
         const int64_t slice = dims().sliceCount();
-        const int64_t per = std::max<int64_t>(1, (int64_t(32) << 20) / std::max<int64_t>(1, slice * 4));
+        const int64_t per =
+            std::max<int64_t>(1, (int64_t(32) << 20) / std::max<int64_t>(1, slice * 4));
         for (int64_t z = 0; z < dims().z; z += per) {
             const int64_t nz = std::min(per, dims().z - z);
             VS_RETURN_IF_ERROR(src->readSlab(z, nz, out + z * slice));
@@ -42,19 +43,19 @@ public:
         return Status::Ok();
     }
 
-private:
+  private:
     io::Series m_series;
 };
 
 class FunctionSource final : public StepSource {
-public:
+  public:
     FunctionSource(Dims3 d, int64_t n, std::function<Status(int64_t, float*)> fn)
         : m_dims(d), m_steps(n), m_fn(std::move(fn)) {}
     Dims3 dims() const override { return m_dims; }
     int64_t steps() const override { return m_steps; }
     Status read(int64_t t, float* out) override { return m_fn(t, out); }
 
-private:
+  private:
     Dims3 m_dims;
     int64_t m_steps;
     std::function<Status(int64_t, float*)> m_fn;
@@ -70,7 +71,8 @@ struct BinLists {
     std::vector<std::vector<float>> value;
     std::vector<int> touched;
 
-    explicit BinLists(int bins) : index(static_cast<size_t>(bins)), value(static_cast<size_t>(bins)) {}
+    explicit BinLists(int bins)
+        : index(static_cast<size_t>(bins)), value(static_cast<size_t>(bins)) {}
     void push(int bin, uint32_t i, float v) {
         auto& idx = index[static_cast<size_t>(bin)];
         if (idx.empty()) touched.push_back(bin);
@@ -110,12 +112,14 @@ Result<BuildSummary> buildDtht(StepSource& source, const std::string& path,
     if (steps < 1) return invalidArgument(path + ": the series has no steps");
     if (!(options.lambda >= 0.0 && options.lambda <= 1.0))
         return invalidArgument("--lambda must lie in [0, 1] (a fraction of the range)");
-    if (options.bins < 1 || options.bins > 65535) return invalidArgument("--bins must lie in [1, 65535]");
+    if (options.bins < 1 || options.bins > 65535)
+        return invalidArgument("--bins must lie in [1, 65535]");
     if (options.brick < 8 || options.brick > 128 || (options.brick & (options.brick - 1)) != 0)
         return invalidArgument("--brick must be a power of two from 8 to 128");
     if (options.keyframeInterval < 0) return invalidArgument("keyframe interval must be >= 0");
-    if (!(options.listThreshold >= 0.0 && options.listThreshold <= 1.0))
-        return invalidArgument("list threshold must lie in [0, 1]");
+    const double listThreshold =
+        options.listThreshold < 0 ? defaultListThreshold(options.codec) : options.listThreshold;
+    if (!(listThreshold <= 1.0)) return invalidArgument("list threshold must lie in [0, 1]");
     // Two steps of float32 are the working set; refuse what cannot be afforded before allocating.
     const int64_t voxels = dims.count();
     if (voxels > (int64_t(1) << 36))
@@ -145,8 +149,9 @@ Result<BuildSummary> buildDtht(StepSource& source, const std::string& path,
             mx = std::max(mx, v);
         }
         if (bad > 0 && options.strict)
-            return invalidArgument(source.stepName(t) + ": " + std::to_string(bad) +
-                                   " non-finite samples (NaN/Inf); without --strict they are background");
+            return invalidArgument(
+                source.stepName(t) + ": " + std::to_string(bad) +
+                " non-finite samples (NaN/Inf); without --strict they are background");
         sum.nonFinite += bad;
         lo = std::min(lo, static_cast<double>(mn));
         hi = std::max(hi, static_cast<double>(mx));
@@ -167,7 +172,7 @@ Result<BuildSummary> buildDtht(StepSource& source, const std::string& path,
     h.rangeMax = hi;
     h.codec = options.codec;
     h.keyframeInterval = options.keyframeInterval;
-    h.listThreshold = options.listThreshold;
+    h.listThreshold = listThreshold;
     h.spacing = source.spacing();
     h.origin = source.origin();
     h.nonFinite = sum.nonFinite;

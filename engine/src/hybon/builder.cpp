@@ -1,5 +1,6 @@
-// The streaming HYBON builder: level-0 slabs in, every level's z-slices produced by
-// vs_hybon_downsample from a small ring of fine slices on the device, bricks cut as slices pass.
+// The streaming HYBON builder: level-0 slabs in; each level keeps a host window of consecutive
+// z-slices that the device reads in place, one vs_hybon_downsample launch per slab produces every
+// coarse slice the window allows, and the host cuts bricks while the device computes.
 #include "volstream/hybon/builder.h"
 
 #include <algorithm>
@@ -48,7 +49,7 @@ struct Moments {
 struct BrickInfo {
     uint64_t offset = 0, stored = 0, checksum = 0;
     bool written = false, raw = false;
-    float mn = INFINITY, mx = -INFINITY;     // μ over stored voxels
+    float mn = INFINITY, mx = -INFINITY;  // μ over stored voxels
     double spanLo = INFINITY, spanHi = -INFINITY;
     int64_t ownedValid = 0, ownedTotal = 0;  // owned = not overlap
     Moments agg;                             // of the level-0 samples in the extent
@@ -69,30 +70,36 @@ struct Level {
     std::vector<BrickInfo> bricks;
     int64_t layer = -1;
     std::vector<BrickAcc> acc;  // grid.x * grid.y while a layer is open
+    // Window: this level's slices [winZ0, winZ0 + winCount), x fastest; σ only above level 0.
+    std::vector<float> winMu, winSigma;
+    int64_t winZ0 = 0, winCount = 0;
     // Downsampling towards index + 1:
-    ClBuffer ringMu, ringSigma, outMu, outSigma;
-    uint32_t ringSlots = 0;
+    ClBuffer outMu, outSigma;  // device outputs, outSlices coarse slices each
+    int64_t outSlices = 0;
     int64_t nextCoarse = 0;
-    std::vector<float> hostMu, hostSigma;  // the coarse slice just downloaded (level index + 1)
-    std::vector<float> plane;              // one brick's plane being gathered
+    std::vector<float> plane;  // one brick's plane being gathered
 };
 
 class Builder {
-public:
+  public:
     Builder(ClContext& ctx, const Dims3& dims, const BuildOptions& o, io::HybonWriter& writer)
         : m_ctx(ctx), m_dims(dims), m_opt(o), m_writer(writer), m_taps(filterTaps(o.filter)) {}
 
     Status init();
-    /// Level-0 slice z (values converted in place to μ with NaN for background).
-    Status pushLevel0(int64_t z, float* slice);
+    /// Room for `slices` more level-0 slices at the end of level 0's window.
+    float* level0Room(int64_t slices) { return room(m_L[0], slices).first; }
+    /// The `nz` level-0 slices from z0 just written at level0Room(): background and non-finite
+    /// samples become NaN, then they go through every level.
+    Status pushLevel0(int64_t z0, int64_t nz);
     Result<BuildSummary> finish(const std::string& outPath);
 
-private:
-    Status pushSlice(uint32_t n, int64_t z, const float* mu, const float* sigma);
+  private:
+    std::pair<float*, float*> room(Level& L, int64_t slices);
+    Status pushSlab(uint32_t n, int64_t z0, int64_t nz);
+    Status cutSlice(Level& L, int64_t z, const float* mu, const float* sigma);
     Status addToLayer(Level& L, int64_t layer, int64_t z, const float* mu, const float* sigma);
     Status openLayer(Level& L, int64_t layer);
     Status closeLayer(Level& L);
-    Status downsample(Level& fine, int64_t coarseZ);
     void aggregateAndCollapse(std::vector<HybonRecord>& records, BuildSummary& s);
 
     ClContext& m_ctx;
@@ -121,47 +128,145 @@ Status Builder::init() {
         L.bricks.resize(static_cast<size_t>(L.grid.count()));
         const size_t B1 = m_opt.brickSize + 1;
         L.plane.resize(B1 * B1 * 2);
-        if (n + 1 < m_levels) {
-            const Dims3 c = io::hybonHalf(L.dims);
-            L.ringSlots = static_cast<uint32_t>(m_taps.count + 1);
-            const size_t sliceBytes = static_cast<size_t>(L.dims.sliceCount()) * sizeof(float);
-            VS_ASSIGN_OR_RETURN(L.ringMu, ClBuffer::create(m_ctx, sliceBytes * L.ringSlots,
-                                                           BufferAccess::kReadOnly));
-            if (n > 0) {
-                VS_ASSIGN_OR_RETURN(L.ringSigma, ClBuffer::create(m_ctx, sliceBytes * L.ringSlots,
-                                                                  BufferAccess::kReadOnly));
-            }
-            const size_t cBytes = static_cast<size_t>(c.sliceCount()) * sizeof(float);
-            VS_ASSIGN_OR_RETURN(L.outMu, ClBuffer::create(m_ctx, cBytes, BufferAccess::kWriteOnly));
-            VS_ASSIGN_OR_RETURN(L.outSigma,
-                                ClBuffer::create(m_ctx, cBytes, BufferAccess::kWriteOnly));
-            L.hostMu.resize(static_cast<size_t>(c.sliceCount()));
-            L.hostSigma.resize(static_cast<size_t>(c.sliceCount()));
-        }
     }
     return Status::Ok();
 }
 
-Status Builder::pushLevel0(int64_t z, float* s) {
-    const int64_t n = m_dims.sliceCount();
-    for (int64_t i = 0; i < n; ++i) {
-        const float v = s[i];
-        if (!std::isfinite(v)) {
-            ++m_nonFinite;
-            s[i] = kNaNf;
-        } else if (m_opt.background && double(v) == *m_opt.background) {
-            ++m_background;
-            s[i] = kNaNf;
-        } else {
-            m_min = std::min(m_min, double(v));
-            m_max = std::max(m_max, double(v));
-        }
+std::pair<float*, float*> Builder::room(Level& L, int64_t slices) {
+    // Keep only the slices the next coarse slice's taps still reach.
+    const int64_t keepFrom =
+        L.index + 1 < m_levels ? std::max<int64_t>(0, 2 * L.nextCoarse + m_taps.first)
+                               : L.winZ0 + L.winCount;
+    const int64_t drop = std::clamp<int64_t>(keepFrom - L.winZ0, 0, L.winCount);
+    const size_t slice = static_cast<size_t>(L.dims.sliceCount());
+    const bool sigma = L.index > 0;
+    if (drop > 0) {
+        const size_t from = static_cast<size_t>(drop) * slice;
+        const size_t keep = static_cast<size_t>(L.winCount - drop) * slice;
+        std::memmove(L.winMu.data(), L.winMu.data() + from, keep * sizeof(float));
+        if (sigma)
+            std::memmove(L.winSigma.data(), L.winSigma.data() + from, keep * sizeof(float));
+        L.winZ0 += drop;
+        L.winCount -= drop;
     }
-    return pushSlice(0, z, s, nullptr);
+    if (L.winCount == 0) L.winZ0 = keepFrom;
+    const size_t need = static_cast<size_t>(L.winCount + slices) * slice;
+    if (L.winMu.size() < need) L.winMu.resize(need);
+    if (sigma && L.winSigma.size() < need) L.winSigma.resize(need);
+    const size_t at = static_cast<size_t>(L.winCount) * slice;
+    return {L.winMu.data() + at, sigma ? L.winSigma.data() + at : nullptr};
 }
 
-Status Builder::pushSlice(uint32_t n, int64_t z, const float* mu, const float* sigma) {
+Status Builder::pushLevel0(int64_t z0, int64_t nz) {
+    Level& L = m_L[0];
+    VS_CHECK_EQ(z0, L.winZ0 + L.winCount);
+    const size_t count = static_cast<size_t>(nz * m_dims.sliceCount());
+    float* s = L.winMu.data() + static_cast<size_t>(L.winCount * m_dims.sliceCount());
+    // Branch-free: the common case (all finite, no background) costs one compare per sample.
+    uint64_t nonFinite = 0, background = 0;
+    const bool hasBg = m_opt.background && double(float(*m_opt.background)) == *m_opt.background;
+    const float bg = hasBg ? float(*m_opt.background) : 0.0f;
+    for (size_t i = 0; i < count; ++i) {
+        uint32_t u;
+        std::memcpy(&u, s + i, sizeof(u));
+        const bool bad = (u & 0x7f800000u) == 0x7f800000u;
+        const bool isBg = hasBg && !bad && s[i] == bg;
+        nonFinite += bad;
+        background += isBg;
+        if (bad | isBg) s[i] = kNaNf;
+    }
+    m_nonFinite += nonFinite;
+    m_background += background;
+    L.winCount += nz;
+    return pushSlab(0, z0, nz);
+}
+
+Status Builder::pushSlab(uint32_t n, int64_t z0, int64_t nz) {
     Level& L = m_L[n];
+    const size_t slice = static_cast<size_t>(L.dims.sliceCount());
+    const float* winMu = L.winMu.data();
+    const float* winSigma = n > 0 ? L.winSigma.data() : nullptr;
+    // The coarse slices whose taps are all present once this slab is in: one launch for all.
+    int64_t first = L.nextCoarse, count = 0;
+    ClBuffer inMu, inSigma;
+    if (n + 1 < m_levels) {
+        const Dims3 c = io::hybonHalf(L.dims);
+        const int64_t have = z0 + nz - 1;
+        while (first + count < c.z &&
+               std::min<int64_t>(2 * (first + count) + m_taps.first + m_taps.count - 1,
+                                 L.dims.z - 1) <= have)
+            ++count;
+    }
+    if (count > 0) {
+        Level& C = m_L[n + 1];
+        const Dims3 c = io::hybonHalf(L.dims);
+        const size_t cSlice = static_cast<size_t>(c.sliceCount());
+        VS_CHECK_EQ(first, C.winZ0 + C.winCount);
+        auto [dstMu, dstSigma] = room(C, count);
+        VS_CHECK_EQ(C.winZ0 + C.winCount, first);
+        if (L.outSlices < count) {
+            const size_t bytes = cSlice * static_cast<size_t>(count) * sizeof(float);
+            VS_ASSIGN_OR_RETURN(L.outMu, ClBuffer::create(m_ctx, bytes, BufferAccess::kWriteOnly));
+            VS_ASSIGN_OR_RETURN(L.outSigma,
+                                ClBuffer::create(m_ctx, bytes, BufferAccess::kWriteOnly));
+            L.outSlices = count;
+        }
+        // The device reads the window in place (CL_MEM_USE_HOST_PTR: no copy on CPU devices);
+        // the buffers are made for this launch, after the host wrote the window, and dropped
+        // before the host changes it again.
+        const size_t inBytes = static_cast<size_t>(L.winCount) * slice * sizeof(float);
+        VS_ASSIGN_OR_RETURN(inMu, ClBuffer::wrapHost(m_ctx, winMu, inBytes));
+        if (winSigma) {
+            VS_ASSIGN_OR_RETURN(inSigma, ClBuffer::wrapHost(m_ctx, winSigma, inBytes));
+        }
+        VsHybonDownParams p{};
+        p.fineX = static_cast<vs_u32>(L.dims.x);
+        p.fineY = static_cast<vs_u32>(L.dims.y);
+        p.fineZ = static_cast<vs_u32>(L.dims.z);
+        p.coarseX = static_cast<vs_u32>(c.x);
+        p.coarseY = static_cast<vs_u32>(c.y);
+        p.fineZ0 = static_cast<vs_u32>(L.winZ0);
+        p.coarseZ0 = static_cast<vs_u32>(first);
+        p.hasSigma = n > 0 ? 1u : 0u;
+        p.filter = static_cast<vs_u32>(m_opt.filter);
+        p.slices = static_cast<vs_u32>(count);
+        VS_CHECK_LE(L.winZ0, std::max<int64_t>(0, 2 * first + m_taps.first));
+        // Work-groups of up to 16 x 4: PoCL vectorises along x.
+        auto pow2 = [](int64_t v, int64_t cap) {
+            int64_t p2 = 1;
+            while (p2 < v && p2 < cap) p2 *= 2;
+            return p2;
+        };
+        const size_t lx = static_cast<size_t>(pow2(c.x, 16));
+        const size_t ly = static_cast<size_t>(pow2(c.y, 64 / int64_t(lx)));
+        const size_t gx = (static_cast<size_t>(c.x) + lx - 1) / lx * lx;
+        const size_t gy = (static_cast<size_t>(c.y) + ly - 1) / ly * ly;
+        const ClBuffer& sig = winSigma ? inSigma : inMu;
+        VS_RETURN_IF_ERROR(launch(m_ctx, KernelName{"hybon_downsample", "vs_hybon_downsample"},
+                                  NDRange(gx, gy), NDRange(lx, ly), inMu, sig, p, L.outMu,
+                                  L.outSigma));
+        const size_t outBytes = cSlice * static_cast<size_t>(count) * sizeof(float);
+        VS_RETURN_IF_ERROR(L.outMu.downloadAsync(dstMu, outBytes));
+        VS_RETURN_IF_ERROR(L.outSigma.downloadAsync(dstSigma, outBytes));
+    }
+    // Cut this level's bricks while the device works.
+    Status cut;
+    for (int64_t z = z0; z < z0 + nz && cut.ok(); ++z) {
+        const size_t at = static_cast<size_t>(z - L.winZ0) * slice;
+        cut = cutSlice(L, z, winMu + at, winSigma ? winSigma + at : nullptr);
+    }
+    if (count == 0) return cut;
+    const Status done = m_ctx.finish();
+    VS_RETURN_IF_ERROR(cut);
+    VS_RETURN_IF_ERROR(done);
+    inMu = ClBuffer();
+    inSigma = ClBuffer();
+    m_L[n + 1].winCount += count;
+    L.nextCoarse += count;
+    return pushSlab(n + 1, first, count);
+}
+
+Status Builder::cutSlice(Level& L, int64_t z, const float* mu, const float* sigma) {
     const int64_t B = m_opt.brickSize;
     // Slice z belongs to layer z / B; when it starts a layer it is also the overlap slice of the
     // layer before, which it completes.
@@ -173,44 +278,7 @@ Status Builder::pushSlice(uint32_t n, int64_t z, const float* mu, const float* s
     if (L.layer != layer) VS_RETURN_IF_ERROR(openLayer(L, layer));
     VS_RETURN_IF_ERROR(addToLayer(L, layer, z, mu, sigma));
     if (z == L.dims.z - 1) VS_RETURN_IF_ERROR(closeLayer(L));
-
-    if (n + 1 >= m_levels) return Status::Ok();
-    // Into the device ring, then every coarse slice whose taps are all present.
-    const size_t sliceBytes = static_cast<size_t>(L.dims.sliceCount()) * sizeof(float);
-    const size_t at = static_cast<size_t>(z % L.ringSlots) * sliceBytes;
-    VS_RETURN_IF_ERROR(L.ringMu.upload(mu, sliceBytes, at));
-    if (n > 0) VS_RETURN_IF_ERROR(L.ringSigma.upload(sigma, sliceBytes, at));
-    const int64_t coarseZ = io::hybonHalf(L.dims).z;
-    while (L.nextCoarse < coarseZ) {
-        const int64_t last =
-            std::min<int64_t>(2 * L.nextCoarse + m_taps.first + m_taps.count - 1, L.dims.z - 1);
-        if (last > z) break;
-        VS_RETURN_IF_ERROR(downsample(L, L.nextCoarse));
-        ++L.nextCoarse;
-    }
     return Status::Ok();
-}
-
-Status Builder::downsample(Level& F, int64_t cz) {
-    const Dims3 c = io::hybonHalf(F.dims);
-    VsHybonDownParams p{};
-    p.fineX = static_cast<vs_u32>(F.dims.x);
-    p.fineY = static_cast<vs_u32>(F.dims.y);
-    p.fineZ = static_cast<vs_u32>(F.dims.z);
-    p.coarseX = static_cast<vs_u32>(c.x);
-    p.coarseY = static_cast<vs_u32>(c.y);
-    p.ringSlots = F.ringSlots;
-    p.coarseZ0 = static_cast<vs_u32>(cz);
-    p.hasSigma = F.index > 0 ? 1u : 0u;
-    p.filter = static_cast<vs_u32>(m_opt.filter);
-    const ClBuffer& sig = F.index > 0 ? F.ringSigma : F.ringMu;
-    VS_RETURN_IF_ERROR(launch(m_ctx, KernelName{"hybon_downsample", "vs_hybon_downsample"},
-                              NDRange(size_t(c.x), size_t(c.y), 1), NDRange(), F.ringMu, sig, p,
-                              F.outMu, F.outSigma));
-    const size_t bytes = F.hostMu.size() * sizeof(float);
-    VS_RETURN_IF_ERROR(F.outMu.download(F.hostMu.data(), bytes));
-    VS_RETURN_IF_ERROR(F.outSigma.download(F.hostSigma.data(), bytes));
-    return pushSlice(F.index + 1, cz, F.hostMu.data(), F.hostSigma.data());
 }
 
 Status Builder::openLayer(Level& L, int64_t layer) {
@@ -226,7 +294,8 @@ Status Builder::openLayer(Level& L, int64_t layer) {
                 a.slot = m_writer.reserve(bytes);
             else
                 a.staging.reserve(bytes / sizeof(float));
-            BrickInfo& info = L.bricks[static_cast<size_t>((layer * L.grid.y + by) * L.grid.x + bx)];
+            BrickInfo& info =
+                L.bricks[static_cast<size_t>((layer * L.grid.y + by) * L.grid.x + bx)];
             const Dims3 own{std::min(L.dims.x, (bx + 1) * B) - bx * B,
                             std::min(L.dims.y, (by + 1) * B) - by * B,
                             std::min(L.dims.z, (layer + 1) * B) - layer * B};
@@ -246,7 +315,8 @@ Status Builder::addToLayer(Level& L, int64_t layer, int64_t z, const float* mu,
             const int64_t w = box.hi.x - box.lo.x, h = box.hi.y - box.lo.y;
             const int64_t ownW = std::min(w, B), ownH = std::min(h, B);
             BrickAcc& a = L.acc[static_cast<size_t>(by * L.grid.x + bx)];
-            BrickInfo& info = L.bricks[static_cast<size_t>((layer * L.grid.y + by) * L.grid.x + bx)];
+            BrickInfo& info =
+                L.bricks[static_cast<size_t>((layer * L.grid.y + by) * L.grid.x + bx)];
             float* pm = L.plane.data();
             float* ps = pm + w * h;
             Moments pl;
@@ -256,7 +326,8 @@ Status Builder::addToLayer(Level& L, int64_t layer, int64_t z, const float* mu,
             for (int64_t y = 0; y < h; ++y) {
                 const size_t src = static_cast<size_t>((box.lo.y + y) * L.dims.x + box.lo.x);
                 std::memcpy(pm + y * w, mu + src, static_cast<size_t>(w) * sizeof(float));
-                if (sigma) std::memcpy(ps + y * w, sigma + src, static_cast<size_t>(w) * sizeof(float));
+                if (sigma)
+                    std::memcpy(ps + y * w, sigma + src, static_cast<size_t>(w) * sizeof(float));
                 for (int64_t x = 0; x < w; ++x) {
                     const float m = pm[y * w + x];
                     if (std::isnan(m)) continue;
@@ -457,6 +528,10 @@ Result<BuildSummary> Builder::finish(const std::string& outPath) {
     for (Level& L : m_L) VS_CHECK_LT(L.layer, 0);
     BuildSummary s;
     s.levels = m_levels;
+    for (const BrickInfo& b : m_L[0].bricks) {
+        m_min = std::min(m_min, double(b.mn));
+        m_max = std::max(m_max, double(b.mx));
+    }
     if (!(m_min <= m_max)) m_min = m_max = 0.0;  // no valid sample at all
     std::vector<HybonRecord> records;
     aggregateAndCollapse(records, s);
@@ -533,8 +608,9 @@ Status validateBuildOptions(const Dims3& dims, const BuildOptions& o) {
     if (!(o.epsilon >= 0) || !std::isfinite(o.epsilon))
         return invalidArgument("hybon build: --epsilon must be a finite number >= 0");
     if (o.background && !std::isfinite(*o.background))
-        return invalidArgument("hybon build: --background must be finite (NaN/Inf are always "
-                               "background)");
+        return invalidArgument(
+            "hybon build: --background must be finite (NaN/Inf are always "
+            "background)");
     if (dims.x > (int64_t(1) << 31) || dims.y > (int64_t(1) << 31) || dims.z > (int64_t(1) << 31))
         return unsupported("hybon build: axes past 2^31 voxels are not supported: " +
                            toString(dims));
@@ -561,13 +637,10 @@ Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const SlabRea
     Builder b(ctx, dims, options, *writer);
     VS_RETURN_IF_ERROR(b.init());
     const int64_t S = slabSlices(dims, options);
-    const size_t slice = static_cast<size_t>(dims.sliceCount());
-    std::vector<float> slab(slice * static_cast<size_t>(S));
     for (int64_t z0 = 0; z0 < dims.z; z0 += S) {
         const int64_t nz = std::min(S, dims.z - z0);
-        VS_RETURN_IF_ERROR(read(z0, nz, slab.data()));
-        for (int64_t z = 0; z < nz; ++z)
-            VS_RETURN_IF_ERROR(b.pushLevel0(z0 + z, slab.data() + slice * static_cast<size_t>(z)));
+        VS_RETURN_IF_ERROR(read(z0, nz, b.level0Room(nz)));
+        VS_RETURN_IF_ERROR(b.pushLevel0(z0, nz));
         if (options.progress) options.progress(z0 + nz, dims.z);
     }
     VS_ASSIGN_OR_RETURN(BuildSummary s, b.finish(outPath));

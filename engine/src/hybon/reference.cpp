@@ -22,8 +22,12 @@ void tapRange(const FilterTaps& t, int64_t c, int64_t n, int64_t* x0, int* a, in
 FilterTaps filterTaps(HybonFilter f) {
     FilterTaps t;
     switch (f) {
-        case HybonFilter::kBox: t.count = 2, t.first = 0, t.weight = {1, 1}; break;
-        case HybonFilter::kTent: t.count = 4, t.first = -1, t.weight = {1, 3, 3, 1}; break;
+        case HybonFilter::kBox:
+            t.count = 2, t.first = 0, t.weight = {1, 1};
+            break;
+        case HybonFilter::kTent:
+            t.count = 4, t.first = -1, t.weight = {1, 3, 3, 1};
+            break;
         case HybonFilter::kCubic:
             t.count = 8, t.first = -3, t.weight = {1, 27, 121, 235, 235, 121, 27, 1};
             break;
@@ -105,7 +109,8 @@ std::vector<RefLevel> referencePyramid(const float* data, const Dims3& dims, Hyb
     std::vector<RefLevel> levels;
     levels.push_back(referenceLevel0(data, dims, background));
     const uint32_t count = io::hybonLevelCount(dims);
-    for (uint32_t l = 1; l < count; ++l) levels.push_back(referenceDownsample(levels.back(), filter));
+    for (uint32_t l = 1; l < count; ++l)
+        levels.push_back(referenceDownsample(levels.back(), filter));
     return levels;
 }
 
@@ -146,8 +151,8 @@ Result<std::vector<float>> fullHistograms(const std::vector<float>& mu0, const D
                     for (int l = la; l < lb; ++l)
                         for (int k = ka; k < kb; ++k)
                             for (int j = ja; j < jb; ++j) {
-                                const size_t i = static_cast<size_t>(
-                                    ((z0 + l) * d.y + (y0 + k)) * d.x + x0 + j);
+                                const size_t i =
+                                    static_cast<size_t>(((z0 + l) * d.y + (y0 + k)) * d.x + x0 + j);
                                 const float* src = h.data() + i * B;
                                 double total = 0;
                                 for (size_t b = 0; b < B; ++b) total += src[b];

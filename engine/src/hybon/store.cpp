@@ -135,8 +135,8 @@ Result<HybonBrick> HybonStore::readBrick(size_t i) const {
     return out;
 }
 
-Result<ExtractedLevel> extractLevel(std::shared_ptr<HybonStore> store, uint32_t level,
-                                    int threads, int64_t maxVoxels) {
+Result<ExtractedLevel> extractLevel(std::shared_ptr<HybonStore> store, uint32_t level, int threads,
+                                    int64_t maxVoxels) {
     const io::HybonHeader& h = store->header();
     if (level >= h.levels)
         return outOfRange(store->file().path() + ": level " + std::to_string(level) +
@@ -145,8 +145,8 @@ Result<ExtractedLevel> extractLevel(std::shared_ptr<HybonStore> store, uint32_t 
     ExtractedLevel out;
     out.dims = store->levelDims(level);
     if (out.dims.count() > maxVoxels)
-        return resourceExhausted("level " + std::to_string(level) + " has " +
-                                 toString(out.dims) + " voxels, more than the extraction limit");
+        return resourceExhausted("level " + std::to_string(level) + " has " + toString(out.dims) +
+                                 " voxels, more than the extraction limit");
     const size_t n = static_cast<size_t>(out.dims.count());
     out.mu.assign(n, kNaNf);
     out.sigma.assign(n, kNaNf);
@@ -203,10 +203,10 @@ Result<ExtractedLevel> extractLevel(std::shared_ptr<HybonStore> store, uint32_t 
                 for (int64_t bx = 0; bx < g.x; ++bx) {
                     const BrickLookup lk = store->lookup(level, bx, by, bz);
                     if (lk.record < 0) {
-                        failure = corrupt(store->file().path() + ": no record covers level " +
-                                          std::to_string(level) + " brick (" + std::to_string(bx) +
-                                          "," + std::to_string(by) + "," + std::to_string(bz) +
-                                          ")");
+                        failure =
+                            corrupt(store->file().path() + ": no record covers level " +
+                                    std::to_string(level) + " brick (" + std::to_string(bx) + "," +
+                                    std::to_string(by) + "," + std::to_string(bz) + ")");
                         break;
                     }
                     const io::HybonRecord& rec = store->file().records()[size_t(lk.record)];

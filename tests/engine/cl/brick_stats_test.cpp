@@ -109,13 +109,25 @@ TEST(BrickStatsTest, SlabsAndWorkGroupSizesDoNotChangeTheResult) {
     // One brick layer per slab: 5 slabs, the last one partial (77 = 4 * 16 + 13).
     p.slabBytes = 1;
     for (int wg : {0, 1, 16, 64, 256}) {
-        p.workGroupSize = wg;
-        auto dev = computeBrickStats(ctx, data.data(), dims, p);
-        ASSERT_TRUE(dev.ok()) << dev.status().toString();
-        EXPECT_EQ(dev->slabs, 5);
-        expectSame(*dev, *ref, "wg " + std::to_string(wg));
+        for (int rows : {0, 1, 4, 16}) {
+            p.workGroupSize = wg;
+            p.rowThreads = rows;
+            auto dev = computeBrickStats(ctx, data.data(), dims, p);
+            ASSERT_TRUE(dev.ok()) << dev.status().toString();
+            EXPECT_EQ(dev->slabs, 5);
+            expectSame(*dev, *ref, "wg " + std::to_string(wg) + " rows " + std::to_string(rows));
+        }
     }
     p.workGroupSize = 0;
+    p.rowThreads = 0;
+    p.allowInPlace = false;  // the upload path GPUs take
+    for (int rows : {0, 1, 16}) {
+        p.rowThreads = rows;
+        auto dev = computeBrickStats(ctx, data.data(), dims, p);
+        ASSERT_TRUE(dev.ok()) << dev.status().toString();
+        expectSame(*dev, *ref, "uploaded slabs, rows " + std::to_string(rows));
+    }
+    p.rowThreads = 0;
     p.slabBytes = uint64_t(45) * 38 * 16 * 4 * 2;  // two layers per slab
     auto two = computeBrickStats(ctx, data.data(), dims, p);
     ASSERT_TRUE(two.ok());
@@ -146,6 +158,11 @@ TEST(BrickStatsTest, StreamingVariantMatchesAndPropagatesReaderErrors) {
     ASSERT_TRUE(dev.ok()) << dev.status().toString();
     expectSame(*dev, *ref, "streaming");
     EXPECT_EQ(asked, (std::vector<int64_t>{0, 16, 32, 48}));
+    p.allowInPlace = false;
+    auto uploaded = computeBrickStatsStreaming(ctx, dims, reader, p);
+    ASSERT_TRUE(uploaded.ok()) << uploaded.status().toString();
+    expectSame(*uploaded, *ref, "streaming, uploaded");
+    p.allowInPlace = true;
 
     SlabReader failing = [&](int64_t z0, int64_t, float*) {
         return z0 >= 32 ? ioError("vol.raw: short read") : Status();
@@ -212,7 +229,8 @@ TEST(BrickStatsTest, BinRuleAndEdges) {
     EXPECT_EQ(brickStatsBin(-0.0f, -1.0f, 1.0f, 10), 5);
     EXPECT_EQ(brickStatsBin(1e-30f, -1.0f, 1.0f, 10), 5);
     EXPECT_EQ(brickStatsBin(-std::numeric_limits<float>::denorm_min(), -1.0f, 1.0f, 10), 4);
-    EXPECT_EQ(brickStatsBin(3.0e38f, -3.0e38f, 3.2e38f, 256), 247);  // 6e38 * 256 / 6.2e38; no overflow
+    EXPECT_EQ(brickStatsBin(3.0e38f, -3.0e38f, 3.2e38f, 256),
+              247);  // 6e38 * 256 / 6.2e38; no overflow
     // Where double arithmetic is exact anyway (similar magnitudes), the two agree.
     {
         std::mt19937 rng(5);
@@ -288,6 +306,9 @@ TEST(BrickStatsTest, RejectsBadParameters) {
     p = {};
     p.workGroupSize = 48;
     expectInvalid(p, "not a power of two");
+    p = {};
+    p.rowThreads = 3;
+    expectInvalid(p, "row threads 3");
     auto empty = computeBrickStats(ctx, data.data(), Dims3{0, 4, 4}, BrickStatsParams{});
     ASSERT_FALSE(empty.ok());
     EXPECT_NE(empty.status().message().find("0x4x4"), std::string::npos);
@@ -306,42 +327,49 @@ TEST(BrickStatsTest, DISABLED_Timing256) {
     VS_REQUIRE_CL(ctx);
     const Dims3 dims{256, 256, 256};
     std::vector<float> data = makeVolume(dims, 0.0f, 1.0f, 256);
-    for (int brick : {16, 32, 64}) {
-        BrickStatsParams p;
-        p.brickSize = brick;
-        p.bins = 256;
-        // Warm-up: builds the program and touches the buffers once.
-        ASSERT_TRUE(computeBrickStats(ctx, data.data(), dims, p).ok());
-        ctx.profiler().reset();
-        constexpr int kRuns = 3;
-        auto t0 = std::chrono::steady_clock::now();
-        Result<BrickStatsSet> dev = Status(StatusCode::kInternal, "not run");
-        for (int r = 0; r < kRuns; ++r) dev = computeBrickStats(ctx, data.data(), dims, p);
-        double hostMs =
-            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                .count() /
-            kRuns;
-        ASSERT_TRUE(dev.ok());
-        auto kernel = ctx.profiler().timing("vs_brick_stats");
-        auto upload = ctx.profiler().timing("[upload]");
-        ASSERT_TRUE(kernel.ok() && upload.ok());
-        auto t1 = std::chrono::steady_clock::now();
-        auto ref = computeBrickStatsReference(data.data(), dims, p);
-        double refMs =
-            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1)
-                .count();
-        expectSame(*dev, *ref, "256^3");
-        const double bytes = double(dims.count()) * 4;
-        const double kernelMs = kernel->deviceMs / kRuns;
-        std::printf(
-            "B=%d bins=256: host %.1f ms/run, kernel %.1f ms (%.2f GB/s read), upload %.1f ms, "
-            "reference %.1f ms, slabs %lld\n",
-            brick, hostMs, kernelMs, bytes / (kernelMs * 1e6), upload->deviceMs / kRuns, refMs,
-            static_cast<long long>(dev->slabs));
-        auto all = ctx.profiler().timings();
-        ASSERT_TRUE(all.ok());
-        std::printf("%s", formatTimingReport(*all).c_str());
-    }
+    const char* sweep = std::getenv("VS_TIMING_SWEEP");
+    for (int brick : {16, 32, 64})
+        for (int wg : sweep ? std::vector<int>{16, 64, 256} : std::vector<int>{0})
+            for (int rows : sweep ? std::vector<int>{1, 32} : std::vector<int>{0}) {
+                BrickStatsParams p;
+                p.brickSize = brick;
+                p.bins = 256;
+                p.workGroupSize = wg;
+                p.rowThreads = rows;
+                std::printf("wg %d rows %d: ", wg, rows);
+                // Warm-up: builds the program and touches the buffers once.
+                ASSERT_TRUE(computeBrickStats(ctx, data.data(), dims, p).ok());
+                ctx.profiler().reset();
+                constexpr int kRuns = 3;
+                auto t0 = std::chrono::steady_clock::now();
+                Result<BrickStatsSet> dev = Status(StatusCode::kInternal, "not run");
+                for (int r = 0; r < kRuns; ++r) dev = computeBrickStats(ctx, data.data(), dims, p);
+                double hostMs =
+                    std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                        .count() /
+                    kRuns;
+                ASSERT_TRUE(dev.ok());
+                auto kernel = ctx.profiler().timing("vs_brick_stats");
+                auto upload = ctx.profiler().timing("[upload]");
+                ASSERT_TRUE(kernel.ok() && upload.ok());
+                auto t1 = std::chrono::steady_clock::now();
+                auto ref = computeBrickStatsReference(data.data(), dims, p);
+                double refMs =
+                    std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1)
+                        .count();
+                expectSame(*dev, *ref, "256^3");
+                const double bytes = double(dims.count()) * 4;
+                const double kernelMs = kernel->deviceMs / kRuns;
+                std::printf(
+                    "B=%d bins=256: host %.1f ms/run, kernel %.1f ms (%.2f GB/s read), upload %.1f "
+                    "ms, "
+                    "reference %.1f ms, slabs %lld\n",
+                    brick, hostMs, kernelMs, bytes / (kernelMs * 1e6), upload->deviceMs / kRuns,
+                    refMs, static_cast<long long>(dev->slabs));
+                auto all = ctx.profiler().timings();
+                ASSERT_TRUE(all.ok());
+                std::printf("%s", formatTimingReport(*all).c_str());
+            }
 }
 
 }  // namespace

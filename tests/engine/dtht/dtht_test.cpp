@@ -1,7 +1,6 @@
 // DTHT: store format, builder bound (no drift over hundreds of steps), queries against a
 // from-scratch computation, edge cases, bad input, and prefetch through the BrickLoader.
 #include <gtest/gtest.h>
-
 #include <signal.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -59,7 +58,8 @@ struct DriftField {
 };
 
 /// Represented fields of every step computed directly from the definition (the reference).
-std::vector<std::vector<float>> referenceFields(StepSource& src, double lambda, double* lo, double* hi) {
+std::vector<std::vector<float>> referenceFields(StepSource& src, double lambda, double* lo,
+                                                double* hi) {
     const size_t n = static_cast<size_t>(src.dims().count());
     std::vector<std::vector<float>> f(static_cast<size_t>(src.steps()), std::vector<float>(n));
     double mn = INFINITY, mx = -INFINITY;
@@ -76,8 +76,10 @@ std::vector<std::vector<float>> referenceFields(StepSource& src, double lambda, 
         float cv = NAN;
         for (size_t t = 0; t < f.size(); ++t) {
             const float fv = f[t][v];
-            if (!std::isfinite(fv)) cv = NAN;
-            else if (std::isnan(cv) || std::abs(double(fv) - double(cv)) > thr) cv = fv;
+            if (!std::isfinite(fv))
+                cv = NAN;
+            else if (std::isnan(cv) || std::abs(double(fv) - double(cv)) > thr)
+                cv = fv;
             c[t][v] = cv;
         }
     }
@@ -85,7 +87,8 @@ std::vector<std::vector<float>> referenceFields(StepSource& src, double lambda, 
 }
 
 /// The expected active set: c_t where bin(c_t) is in [k0, k1), NaN elsewhere.
-std::vector<float> expectedSet(const std::vector<float>& c, const io::DthtHeader& h, int k0, int k1) {
+std::vector<float> expectedSet(const std::vector<float>& c, const io::DthtHeader& h, int k0,
+                               int k1) {
     const analysis::EqualBins eb(h.rangeMin, h.rangeMax, h.bins);
     std::vector<float> out(c.size(), NAN);
     for (size_t i = 0; i < c.size(); ++i) {
@@ -155,7 +158,8 @@ TEST(DthtFormat, LeafEncodingsRoundTripWithEveryCodec) {
         ASSERT_TRUE(w.ok());
         std::mt19937 rng(5);
         // bin 0: sparse (list), bin 1: half full (bitmask), bin 2: full (dense), per brick.
-        std::map<std::pair<int, int64_t>, std::pair<std::vector<uint32_t>, std::vector<float>>> want;
+        std::map<std::pair<int, int64_t>, std::pair<std::vector<uint32_t>, std::vector<float>>>
+            want;
         for (int64_t b : io::bonBrickOrder(h.brickGrid())) {
             const uint32_t n = static_cast<uint32_t>(h.brickBox(b).count());
             for (int k = 0; k < 3; ++k) {
@@ -181,13 +185,14 @@ TEST(DthtFormat, LeafEncodingsRoundTripWithEveryCodec) {
         for (int k = 0; k < 3; ++k) {
             auto bytes = r->readSet(DthtSetKind::kActive, 0, k);
             ASSERT_TRUE(bytes.ok());
-            ASSERT_TRUE(r->decodeSet(DthtSetKind::kActive, 0, k, *bytes, [&](const io::DthtLeaf& l) {
-                             auto it = want.find({k, l.brick});
-                             ASSERT_NE(it, want.end());
-                             EXPECT_EQ(l.index, it->second.first);
-                             EXPECT_EQ(l.value, it->second.second);
-                             ++seen;
-                         }).ok());
+            ASSERT_TRUE(
+                r->decodeSet(DthtSetKind::kActive, 0, k, *bytes, [&](const io::DthtLeaf& l) {
+                     auto it = want.find({k, l.brick});
+                     ASSERT_NE(it, want.end());
+                     EXPECT_EQ(l.index, it->second.first);
+                     EXPECT_EQ(l.value, it->second.second);
+                     ++seen;
+                 }).ok());
         }
         EXPECT_EQ(seen, want.size());
     }
@@ -301,7 +306,8 @@ TEST(DthtBuild, EveryVoxelChangingEveryStepAndASingleStep) {
     test::TempDir dir;
     const Dims3 d{10, 9, 17};
     auto src = functionSource(d, 6, [d](int64_t t, float* out) {
-        for (int64_t i = 0; i < d.count(); ++i) out[i] = static_cast<float>((i * 7 + t * 13) % 50) + (t % 2) * 0.5f;
+        for (int64_t i = 0; i < d.count(); ++i)
+            out[i] = static_cast<float>((i * 7 + t * 13) % 50) + (t % 2) * 0.5f;
         return Status::Ok();
     });
     BuildOptions opt;
@@ -365,7 +371,8 @@ TEST(DthtQuery, RandomSequencesMatchFromScratch) {
             const int kind = static_cast<int>(rng() % 10);
             Result<QueryStats> q = QueryStats{};
             if (kind < 5) {
-                const int64_t t = std::clamp<int64_t>(set.time() + (rng() % 2 ? 1 : -1), 0, field.steps - 1);
+                const int64_t t =
+                    std::clamp<int64_t>(set.time() + (rng() % 2 ? 1 : -1), 0, field.steps - 1);
                 q = set.setTime(t);
             } else if (kind < 7) {
                 q = set.setTime(static_cast<int64_t>(rng() % static_cast<uint32_t>(field.steps)));
@@ -382,7 +389,8 @@ TEST(DthtQuery, RandomSequencesMatchFromScratch) {
             set.materialize(got.data());
             const auto [k0, k1] = set.binsFor(qlo, qhi);
             const auto want = expectedSet(c[static_cast<size_t>(set.time())], r->header(), k0, k1);
-            ASSERT_EQ(mismatches(got, want), 0) << "op " << op << " kind " << q->kind << " t " << set.time();
+            ASSERT_EQ(mismatches(got, want), 0)
+                << "op " << op << " kind " << q->kind << " t " << set.time();
             int64_t count = 0;
             for (float v : want) count += !std::isnan(v);
             ASSERT_EQ(set.voxelCount(), count);
@@ -394,14 +402,17 @@ TEST(DthtQuery, RandomSequencesMatchFromScratch) {
                 for (int64_t z = box.lo.z; z < box.hi.z && !differs; ++z)
                     for (int64_t y = box.lo.y; y < box.hi.y && !differs; ++y)
                         for (int64_t x = box.lo.x; x < box.hi.x; ++x) {
-                            const size_t i = static_cast<size_t>((z * field.dims.y + y) * field.dims.x + x);
-                            if (!(std::isnan(got[i]) && std::isnan(before[i])) && got[i] != before[i]) {
+                            const size_t i =
+                                static_cast<size_t>((z * field.dims.y + y) * field.dims.x + x);
+                            if (!(std::isnan(got[i]) && std::isnan(before[i])) &&
+                                got[i] != before[i]) {
                                 differs = true;
                                 break;
                             }
                         }
                 if (differs)
-                    ASSERT_TRUE(std::binary_search(changed.begin(), changed.end(), b)) << "brick " << b;
+                    ASSERT_TRUE(std::binary_search(changed.begin(), changed.end(), b))
+                        << "brick " << b;
             }
         }
     }
@@ -425,12 +436,14 @@ TEST(DthtQuery, GradualStepReadsOnlyTheArrowsOfActiveBins) {
     EXPECT_EQ(q->kind, "gradual");
     uint64_t expect = 0;
     for (int k = set.binFirst(); k < set.binLast(); ++k)
-        expect += r->entry(DthtSetKind::kForward, 3, k).bytes + r->entry(DthtSetKind::kReverse, 3, k).bytes;
+        expect += r->entry(DthtSetKind::kForward, 3, k).bytes +
+                  r->entry(DthtSetKind::kReverse, 3, k).bytes;
     EXPECT_EQ(q->bytesRead, expect);
     auto d = set.reload(4);
     ASSERT_TRUE(d.ok());
     uint64_t active = 0;
-    for (int k = set.binFirst(); k < set.binLast(); ++k) active += r->entry(DthtSetKind::kActive, 4, k).bytes;
+    for (int k = set.binFirst(); k < set.binLast(); ++k)
+        active += r->entry(DthtSetKind::kActive, 4, k).bytes;
     EXPECT_EQ(d->bytesRead, active);
     EXPECT_FALSE(set.setTime(10).ok());
     EXPECT_FALSE(set.setTime(-1).ok());
@@ -532,7 +545,8 @@ TEST(DthtBadInput, CorruptOrTruncatedStoreNamesTheBrick) {
     ASSERT_FALSE(q.ok());
     EXPECT_EQ(q.status().code(), StatusCode::kCorrupt);
     EXPECT_NE(q.status().message().find("brick"), std::string::npos) << q.status().message();
-    EXPECT_NE(q.status().message().find("active set step 0 bin 1"), std::string::npos) << q.status().message();
+    EXPECT_NE(q.status().message().find("active set step 0 bin 1"), std::string::npos)
+        << q.status().message();
     EXPECT_NE(q.status().message().find("bad.dtht"), std::string::npos);
 
     test::writeFile(dir.file("short.dtht"), bytes.substr(0, bytes.size() - 100));
@@ -544,7 +558,8 @@ TEST(DthtBadInput, CorruptOrTruncatedStoreNamesTheBrick) {
     std::string hdr = bytes;
     hdr[20] ^= 1;
     test::writeFile(dir.file("hdr.dtht"), hdr);
-    EXPECT_NE(io::DthtReader::open(dir.file("hdr.dtht")).status().message().find("header checksum"), std::string::npos);
+    EXPECT_NE(io::DthtReader::open(dir.file("hdr.dtht")).status().message().find("header checksum"),
+              std::string::npos);
 }
 
 TEST(DthtBadInput, DiskFullAndKilledBuildLeaveNothingUnderTheFinalName) {
@@ -575,7 +590,8 @@ TEST(DthtBadInput, DiskFullAndKilledBuildLeaveNothingUnderTheFinalName) {
             opt.keyframeInterval = 1;
             opt.lambda = 0;
             auto s = buildDtht(*src, path, opt);
-            const bool ok = !s.ok() && s.status().message().find("disk full") != std::string::npos &&
+            const bool ok = !s.ok() &&
+                            s.status().message().find("disk full") != std::string::npos &&
                             s.status().message().find("full.dtht") != std::string::npos;
             ::_exit(ok ? 0 : 1);
         }
@@ -595,7 +611,7 @@ TEST(DthtBadInput, DiskFullAndKilledBuildLeaveNothingUnderTheFinalName) {
 
 /// Forwards to a DthtSetStore and logs every key read, in order.
 class RecordingStore final : public BrickStore {
-public:
+  public:
     explicit RecordingStore(std::shared_ptr<DthtSetStore> inner) : m_inner(std::move(inner)) {}
     Result<Brick> read(const BrickKey& key) override {
         {
@@ -610,7 +626,7 @@ public:
         return m_log;
     }
 
-private:
+  private:
     std::shared_ptr<DthtSetStore> m_inner;
     mutable std::mutex m_mutex;
     std::vector<BrickKey> m_log;
@@ -638,7 +654,9 @@ TEST(DthtPrefetch, NextArrowsComeFromTheCacheAndStaleRequestsAreCancelled) {
     ASSERT_TRUE(set.setRange(8, 12).ok());
     ASSERT_TRUE(set.setTime(5).ok());
     const int k0 = set.binFirst(), k1 = set.binLast();
-    auto keyOf = [&](DthtSetKind kind, int64_t t, int k) { return dthtSetKey(1, kind, t, k, opt.bins); };
+    auto keyOf = [&](DthtSetKind kind, int64_t t, int k) {
+        return dthtSetKey(1, kind, t, k, opt.bins);
+    };
 
     // Forward: arrows 5->6 of the active bins, removals (reverse) first.
     std::vector<BrickKey> forwardKeys;
@@ -651,8 +669,14 @@ TEST(DthtPrefetch, NextArrowsComeFromTheCacheAndStaleRequestsAreCancelled) {
             }
     ASSERT_GE(forwardKeys.size(), 3u);
     // A budget that admits only part of them.
-    const uint64_t firstTwo = reader->entry(static_cast<DthtSetKind>(forwardKeys[0].level), 5, static_cast<int>(forwardKeys[0].index % opt.bins)).bytes +
-                              reader->entry(static_cast<DthtSetKind>(forwardKeys[1].level), 5, static_cast<int>(forwardKeys[1].index % opt.bins)).bytes;
+    const uint64_t firstTwo = reader
+                                  ->entry(static_cast<DthtSetKind>(forwardKeys[0].level), 5,
+                                          static_cast<int>(forwardKeys[0].index % opt.bins))
+                                  .bytes +
+                              reader
+                                  ->entry(static_cast<DthtSetKind>(forwardKeys[1].level), 5,
+                                          static_cast<int>(forwardKeys[1].index % opt.bins))
+                                  .bytes;
     PrefetchStats ps = set.prefetch(+1, firstTwo);
     EXPECT_EQ(ps.requested, 2);
     EXPECT_LE(ps.bytes, firstTwo);
@@ -686,7 +710,7 @@ TEST(DthtPrefetch, NextArrowsComeFromTheCacheAndStaleRequestsAreCancelled) {
     EXPECT_EQ(set.prefetchesOutstanding(), 0);
     const size_t before = store->log().size();
     exec.runAll();
-    EXPECT_EQ(store->log().size(), before);  // cancelled before they ran
+    EXPECT_EQ(store->log().size(), before);             // cancelled before they ran
     EXPECT_EQ(set.prefetch(+1, 1 << 30).requested, 0);  // nothing active, nothing to fetch
 }
 

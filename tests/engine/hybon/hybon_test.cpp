@@ -82,13 +82,13 @@ void expectMatchesReference(const std::vector<float>& v, const Dims3& d, const B
                 ASSERT_TRUE(std::isnan(ex->sigma[i]));
                 continue;
             }
-            ASSERT_NEAR(ex->mu[i], ref[l].mu[i], tolFraction * range) << "level " << l << " voxel " << i;
+            ASSERT_NEAR(ex->mu[i], ref[l].mu[i], tolFraction * range)
+                << "level " << l << " voxel " << i;
             ASSERT_NEAR(ex->sigma[i], ref[l].sigma[i], tolFraction * range)
                 << "level " << l << " voxel " << i;
         }
     }
 }
-
 
 TEST(HybonNumerics, ConstantVolumeHasSigmaExactlyZeroAtEveryLevel) {
     test::TempDir dir;
@@ -248,7 +248,8 @@ TEST(HybonIndex, HistogramCodesAndMatchingBricks) {
     for (int64_t z = 0; z < d.z; ++z)
         for (int64_t y = 0; y < d.y; ++y)
             for (int64_t x = 0; x < d.x; ++x)
-                v[size_t((z * d.y + y) * d.x + x)] = x < 16 ? 0.1f * float(y % 3) : 10.0f + float(z % 2);
+                v[size_t((z * d.y + y) * d.x + x)] =
+                    x < 16 ? 0.1f * float(y % 3) : 10.0f + float(z % 2);
     BuildOptions o;
     o.brickSize = 8;
     ASSERT_TRUE(build(v, d, dir.file("h.hybon"), o).ok());
@@ -297,14 +298,15 @@ TEST(HybonStoreTest, UniformCompressionCollapsesConstantSubtrees) {
 
 TEST(HybonBadInput, UnreadableInput) {
     test::TempDir dir;
-    const Dims3 d{512, 512, 12};  // 1 MiB slices: read in several slabs
+    const Dims3 d{256, 256, 40};  // 256 KiB slices: read in 16-slice slabs under 32 MiB
     SlabReader failing = [](int64_t z0, int64_t nz, float* out) {
-        std::fill(out, out + nz * 512 * 512, 1.5f);
+        std::fill(out, out + nz * 256 * 256, 1.5f);
         return z0 > 0 ? ioError("in.raw: read failed at slice " + std::to_string(z0))
                       : Status::Ok();
     };
     BuildOptions o;
     o.brickSize = 8;
+    o.memoryBudget = 32 << 20;
     auto r = buildHybon(context(), d, failing, dir.file("x.hybon"), o);
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.status().message().find("in.raw"), std::string::npos);
@@ -418,7 +420,8 @@ TEST(HybonBadInput, CorruptAndTruncatedStoresNameTheBrick) {
     auto ex = extractLevel(*flipped, 0);
     ASSERT_FALSE(ex.ok());
     EXPECT_EQ(ex.status().code(), StatusCode::kCorrupt);
-    EXPECT_NE(ex.status().message().find("level 0 brick"), std::string::npos) << ex.status().message();
+    EXPECT_NE(ex.status().message().find("level 0 brick"), std::string::npos)
+        << ex.status().message();
     EXPECT_NE(ex.status().message().find("checksum"), std::string::npos);
     // Truncated: the index is gone.
     test::writeFile(dir.file("trunc.hybon"), bytes.substr(0, bytes.size() / 2));

@@ -29,6 +29,12 @@ struct BrickStatsParams {
     uint64_t slabBytes = uint64_t(256) << 20;
     /// Work-items per brick (a power of two); 0 picks min(256, B², the kernel's limit).
     int workGroupSize = 0;
+    /// Work-items side by side along x (a power of two); 0 picks 1 on CPUs (each work-item
+    /// walks whole rows) and min(B, work-group size) elsewhere (coalesced loads).
+    int rowThreads = 0;
+    /// CPU devices read host slabs in place (CL_MEM_USE_HOST_PTR, no upload copy); false forces
+    /// the upload path every other device takes.
+    bool allowInPlace = true;
 };
 
 /// One brick's result. With no finite sample, min = +INF and max = -INF.

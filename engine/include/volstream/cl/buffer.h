@@ -34,6 +34,11 @@ class ClBuffer {
     /// A device buffer holding a copy of `bytes` at `data` (blocking upload).
     static Result<ClBuffer> fromHost(ClContext& ctx, const void* data, size_t bytes,
                                      BufferAccess access = BufferAccess::kReadWrite);
+    /// A buffer over host memory the caller keeps alive and unchanged while commands use it
+    /// (CL_MEM_USE_HOST_PTR): CPU devices read it in place, without a copy; other drivers
+    /// copy it on use. Not for memory the host writes while the device may read it.
+    static Result<ClBuffer> wrapHost(ClContext& ctx, const void* data, size_t bytes,
+                                     BufferAccess access = BufferAccess::kReadOnly);
     template <typename T>
     static Result<ClBuffer> fromVector(ClContext& ctx, const std::vector<T>& v,
                                        BufferAccess access = BufferAccess::kReadWrite) {

@@ -5,10 +5,10 @@
 
 #include <chrono>
 #include <cstdint>
-#include <unordered_map>
 #include <memory>
 #include <span>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "volstream/async/brick_loader.h"
@@ -20,8 +20,8 @@ namespace vs::dtht {
 
 /// What one query did. Bytes count whole stored sets (leaves and directories).
 struct QueryStats {
-    std::string kind;           ///< "gradual", "abrupt", "keyframe", "range", "direct", "none"
-    int64_t added = 0;          ///< voxels inserted (a voxel that changes value counts in both)
+    std::string kind;   ///< "gradual", "abrupt", "keyframe", "range", "direct", "none"
+    int64_t added = 0;  ///< voxels inserted (a voxel that changes value counts in both)
     int64_t removed = 0;
     uint64_t bytesRead = 0;     ///< read from the store during this call
     uint64_t bytesCached = 0;   ///< served from the prefetch cache instead
@@ -43,7 +43,7 @@ BrickKey dthtSetKey(uint32_t storeId, io::DthtSetKind kind, int64_t t, int bin, 
 
 /// The store's sets as a BrickStore, so a BrickLoader can fetch them on worker threads.
 class DthtSetStore final : public BrickStore {
-public:
+  public:
     DthtSetStore(std::shared_ptr<const io::DthtReader> reader, uint32_t storeId)
         : m_reader(std::move(reader)), m_storeId(storeId) {}
     Result<Brick> read(const BrickKey& key) override;
@@ -51,7 +51,7 @@ public:
     uint64_t byteSizeHint(const BrickKey& key) const override;
     uint32_t storeId() const { return m_storeId; }
 
-private:
+  private:
     Result<const io::DthtSetEntry*> entryOf(const BrickKey& key) const;
     std::shared_ptr<const io::DthtReader> m_reader;
     uint32_t m_storeId;
@@ -85,7 +85,7 @@ struct PrefetchStats {
 ///   as active sets when t is a keyframe, otherwise rolled from the keyframe at or before t
 ///   (one active set plus 2·(t − keyframe) arrows per entering bin).
 class ActiveSet {
-public:
+  public:
     explicit ActiveSet(std::shared_ptr<const io::DthtReader> store, ActiveSetOptions options = {});
 
     const io::DthtHeader& header() const { return m_reader->header(); }
@@ -124,14 +124,14 @@ public:
     /// The represented field c_t on the active voxels, NaN elsewhere (dims().count() values).
     void materialize(float* out) const;
 
-private:
+  private:
     using Map = std::vector<std::unique_ptr<ActiveBrick>>;
     Status apply(Map& map, io::DthtSetKind kind, int64_t t, int bin, bool add, QueryStats& q,
                  bool trackChanges);
     Status stepOnce(Map& map, int64_t from, int64_t to, int k0, int k1, QueryStats& q, bool track);
     Status rollFromKeyframe(Map& map, int64_t t, int k0, int k1, QueryStats& q, bool track);
     Result<std::shared_ptr<const BrickBytes>> fetch(io::DthtSetKind kind, int64_t t, int bin,
-                                                   QueryStats& q);
+                                                    QueryStats& q);
     void clear(QueryStats& q);
     void beginCall();
     void endCall(QueryStats& q, std::chrono::steady_clock::time_point t0);

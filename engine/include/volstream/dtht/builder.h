@@ -5,8 +5,8 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
-#include <limits>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 
@@ -19,7 +19,7 @@ namespace vs::dtht {
 
 /// Where the builder gets its steps: a Series on disk, or anything that can produce a step.
 class StepSource {
-public:
+  public:
     virtual ~StepSource() = default;
     virtual Dims3 dims() const = 0;
     virtual int64_t steps() const = 0;
@@ -38,11 +38,21 @@ std::unique_ptr<StepSource> seriesSource(io::Series series);
 std::unique_ptr<StepSource> functionSource(Dims3 dims, int64_t steps,
                                            std::function<Status(int64_t t, float* out)> fn);
 
-/// Default list/array switch: a leaf with more than 1/16 of its voxels active is a bitmask array.
-/// Measured (bench/dtht_bench.cpp, "crossover"): with 16-bit local indices a list costs 6 bytes a
-/// voxel and a bitmask array B³/8 + 4 per voxel, so raw sizes cross at 6.25% fill; zstd and lz4
-/// move the measured crossover only a little (see docs/FORMATS.md).
-inline constexpr double kDefaultListThreshold = 1.0 / 16.0;
+/// Default list/array switch per codec: a leaf with more than this fraction of its voxels active
+/// is a bitmask array. Measured (bench/dtht_bench.cpp, "crossover", 32³ leaves of real values):
+/// uncompressed, a list costs 6 bytes a voxel and a bitmask array B³/8 + 4, so sizes cross at
+/// 1/16 (measured 6–7%); lz4 crosses at about 4%, zstd at about 1% (it squeezes the sparse mask
+/// better than the indices).
+inline double defaultListThreshold(io::Codec codec) {
+    switch (codec) {
+        case io::Codec::kZstd:
+            return 0.01;
+        case io::Codec::kLz4:
+            return 0.04;
+        default:
+            return 1.0 / 16.0;
+    }
+}
 
 struct BuildOptions {
     double lambda = 0.01;  ///< error bound, fraction of the global range
@@ -50,7 +60,7 @@ struct BuildOptions {
     int brick = 32;
     int64_t keyframeInterval = 0;  ///< 0 = first step only, 1 = all steps, K = every K steps
     io::Codec codec = io::Codec::kNone;
-    double listThreshold = kDefaultListThreshold;
+    double listThreshold = -1;  ///< < 0: defaultListThreshold(codec)
     /// Non-finite samples are background (never active) unless strict, where they are an error.
     bool strict = false;
     /// phase is "range" or "build"; step counts 0..steps.
@@ -66,7 +76,7 @@ struct BuildSummary {
     uint64_t activeVoxels = 0, arrowVoxels = 0;  ///< arrowVoxels counts both directions
     uint64_t leavesList = 0, leavesBitmask = 0, leavesDense = 0;
     uint64_t fileBytes = 0;
-    uint64_t rawBytes = 0;  ///< the series as float32: steps × voxels × 4
+    uint64_t rawBytes = 0;         ///< the series as float32: steps × voxels × 4
     uint64_t peakBufferBytes = 0;  ///< largest writer buffer (one step's sets)
     double scanSeconds = 0, buildSeconds = 0;
 

@@ -40,16 +40,16 @@ struct BuildOptions {
 
 struct BuildSummary {
     uint32_t levels = 0;
-    uint64_t bricks = 0;            ///< records in the index
-    uint64_t payloadBricks = 0;     ///< bricks with a payload
+    uint64_t bricks = 0;         ///< records in the index
+    uint64_t payloadBricks = 0;  ///< bricks with a payload
     uint64_t uniformLeaves = 0;
     uint64_t backgroundLeaves = 0;
     uint64_t storeBytes = 0;
     uint64_t inputVoxels = 0;
     uint64_t nonFiniteSamples = 0;
     uint64_t backgroundSamples = 0;
-    uint64_t plannedMemory = 0;     ///< the builder's own estimate of its peak working memory
-    bool compacted = false;         ///< dead payloads were squeezed out at the end
+    uint64_t plannedMemory = 0;  ///< the builder's own estimate of its peak working memory
+    bool compacted = false;      ///< dead payloads were squeezed out at the end
     double valueMin = 0.0, valueMax = 0.0;
     double seconds = 0.0;
     double voxelsPerSecond() const { return seconds > 0 ? double(inputVoxels) / seconds : 0.0; }

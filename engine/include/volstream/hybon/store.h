@@ -29,7 +29,7 @@ struct BrickLookup {
 };
 
 class HybonStore : public BrickStore {
-public:
+  public:
     static Result<std::shared_ptr<HybonStore>> open(const std::string& path, uint32_t storeId = 0);
 
     const io::HybonFile& file() const { return *m_file; }
@@ -58,7 +58,7 @@ public:
     Result<Brick> read(const BrickKey& key) override;
     uint64_t byteSizeHint(const BrickKey& key) const override;
 
-private:
+  private:
     HybonStore() = default;
     std::unique_ptr<io::HybonFile> m_file;
     uint32_t m_storeId = 0;

@@ -38,9 +38,11 @@ const char* dthtSetKindName(DthtSetKind kind);
 
 /// How one leaf brick's voxels are laid out. Values are part of the file format.
 enum class DthtLeafEncoding : uint8_t {
-    kList = 0,     ///< count local indices (u16 if the brick has <= 65536 voxels, else u32), then values
-    kBitmask = 1,  ///< ceil(n/8) bytes of presence bits (bit i of byte i/8), then values in index order
-    kDense = 2,    ///< every voxel of the brick present: n values
+    kList =
+        0,  ///< count local indices (u16 if the brick has <= 65536 voxels, else u32), then values
+    kBitmask =
+        1,  ///< ceil(n/8) bytes of presence bits (bit i of byte i/8), then values in index order
+    kDense = 2,  ///< every voxel of the brick present: n values
 };
 /// Set in the encoding byte when the payload is stored without the store's codec (it did not help).
 inline constexpr uint8_t kDthtLeafUncompressed = 0x80;
@@ -48,10 +50,10 @@ inline constexpr uint8_t kDthtLeafUncompressed = 0x80;
 /// Store-wide parameters (the header).
 struct DthtHeader {
     Dims3 dims;
-    int32_t brick = 32;          ///< B, leaf bricks are B^3 (edge bricks smaller)
-    int32_t bins = 100;          ///< b equal-width bins over [rangeMin, rangeMax]
-    int64_t steps = 0;           ///< τ
-    double lambda = 0.0;         ///< error bound as a fraction of the range
+    int32_t brick = 32;   ///< B, leaf bricks are B^3 (edge bricks smaller)
+    int32_t bins = 100;   ///< b equal-width bins over [rangeMin, rangeMax]
+    int64_t steps = 0;    ///< τ
+    double lambda = 0.0;  ///< error bound as a fraction of the range
     double rangeMin = 0.0, rangeMax = 0.0;
     Codec codec = Codec::kNone;
     int64_t keyframeInterval = 0;  ///< 0 = first step only, 1 = every step, K = every K steps
@@ -102,7 +104,7 @@ Result<std::vector<int64_t>> bonDecodeMasks(const Dims3& brickGrid, std::span<co
 /// sets); each set's leaves stay in memory until flush(), which writes every open set contiguously
 /// (one pread reads a set back). The set table and header are written at commit().
 class DthtWriter {
-public:
+  public:
     /// header.listThreshold: a leaf with more than this fraction of its voxels active is an array.
     static Result<std::unique_ptr<DthtWriter>> create(const std::string& path,
                                                       const DthtHeader& header);
@@ -125,7 +127,7 @@ public:
     /// Bytes held by open sets (the writer's buffer).
     uint64_t bufferedBytes() const { return m_buffered; }
 
-private:
+  private:
     struct OpenSet {
         DthtSetKind kind;
         int64_t t;
@@ -150,7 +152,7 @@ private:
 
 /// Reads a .dtht with pread; thread-safe (readSet/decodeSet may run on several threads at once).
 class DthtReader {
-public:
+  public:
     /// Validates the header and loads the set table; every inconsistency is a kCorrupt naming it.
     static Result<std::shared_ptr<DthtReader>> open(const std::string& path);
     ~DthtReader();
@@ -173,7 +175,7 @@ public:
     /// "forward arrow 3->4 bin 17" — how messages name a set.
     std::string setName(DthtSetKind kind, int64_t t, int bin) const;
 
-private:
+  private:
     DthtReader() = default;
     std::string m_path;
     std::unique_ptr<RandomAccessFile> m_file;

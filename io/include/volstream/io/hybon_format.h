@@ -45,16 +45,16 @@ enum : uint16_t {
 /// The fixed-size header at offset 0 (kHybonHeaderBytes on disk, little endian).
 struct HybonHeader {
     uint32_t version = kHybonVersion;
-    Dims3 dims;                  ///< level-0 extent
-    uint32_t levels = 1;         ///< levels 0 .. levels-1; the last is 1x1x1
-    uint32_t brickSize = 32;     ///< B
+    Dims3 dims;               ///< level-0 extent
+    uint32_t levels = 1;      ///< levels 0 .. levels-1; the last is 1x1x1
+    uint32_t brickSize = 32;  ///< B
     HybonFilter filter = HybonFilter::kBox;
     Codec codec = Codec::kNone;
     uint32_t flags = 0;
-    double valueMin = 0.0;       ///< global range of the finite, non-background samples
+    double valueMin = 0.0;  ///< global range of the finite, non-background samples
     double valueMax = 0.0;
-    double background = 0.0;     ///< meaningful with kHybonHasBackground
-    double epsilon = 0.0;        ///< uniform-compression threshold on σ
+    double background = 0.0;  ///< meaningful with kHybonHasBackground
+    double epsilon = 0.0;     ///< uniform-compression threshold on σ
     float codeSigmas = kHybonCodeSigmas;
     uint64_t recordCount = 0;
     uint64_t indexOffset = 0;    ///< where the record array starts
@@ -69,16 +69,16 @@ struct HybonHeader {
 
 /// One brick (or collapsed subtree) of the index: fixed 64 bytes, sorted by (level, nodeIndex).
 struct HybonRecord {
-    uint64_t nodeIndex = 0;   ///< branch-on-need index within its tree (see hybonNodeIndex)
-    uint64_t offset = 0;      ///< payload offset in the file (0 when there is none)
-    uint64_t storedBytes = 0; ///< payload bytes on disk
-    uint64_t checksum = 0;    ///< XXH3 of the stored payload bytes
-    uint32_t code = 0;        ///< 32-bit histogram code
+    uint64_t nodeIndex = 0;    ///< branch-on-need index within its tree (see hybonNodeIndex)
+    uint64_t offset = 0;       ///< payload offset in the file (0 when there is none)
+    uint64_t storedBytes = 0;  ///< payload bytes on disk
+    uint64_t checksum = 0;     ///< XXH3 of the stored payload bytes
+    uint32_t code = 0;         ///< 32-bit histogram code
     uint16_t level = 0;
     uint16_t flags = 0;
-    float min = 0.0f;         ///< min / max of μ over the stored voxels (incl. overlap)
+    float min = 0.0f;  ///< min / max of μ over the stored voxels (incl. overlap)
     float max = 0.0f;
-    float mu = 0.0f;          ///< mean and σ of every level-0 sample of the subtree's extent
+    float mu = 0.0f;  ///< mean and σ of every level-0 sample of the subtree's extent
     float sigma = 0.0f;
     uint32_t reserved[2] = {0, 0};
 
@@ -130,7 +130,7 @@ std::string hybonBrickName(const HybonRecord& r, uint32_t rootLevel);
 
 /// An open store file: header and index in memory, payloads read with pread. Thread-safe.
 class HybonFile {
-public:
+  public:
     static Result<std::unique_ptr<HybonFile>> open(const std::string& path);
     ~HybonFile();
     HybonFile(const HybonFile&) = delete;
@@ -147,7 +147,7 @@ public:
     /// The decoded payload of record `i` (hybonPayloadBytes of its box). Corrupt names the brick.
     Status readPayload(size_t i, void* out, uint64_t outBytes) const;
 
-private:
+  private:
     HybonFile() = default;
     std::string m_path;
     int m_fd = -1;
@@ -162,7 +162,7 @@ class AtomicFileWriter;
 /// Writes a store: payloads first (as bricks complete, in any order), then the sorted index and
 /// the header, all under a temporary name renamed on finish(). Not thread-safe.
 class HybonWriter {
-public:
+  public:
     static Result<std::unique_ptr<HybonWriter>> create(const std::string& path);
     ~HybonWriter();
     HybonWriter(const HybonWriter&) = delete;
@@ -186,7 +186,7 @@ public:
     /// file first, so the store never carries dead bytes.
     Status finish(HybonHeader header, std::vector<HybonRecord> records);
 
-private:
+  private:
     HybonWriter() = default;
     struct Slot;
     std::unique_ptr<AtomicFileWriter> m_file;
