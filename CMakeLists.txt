@@ -5,6 +5,7 @@ project(volstream VERSION 0.1.0 LANGUAGES C CXX)
 option(VOLSTREAM_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(VOLSTREAM_BUILD_BENCH "Build the benchmarks" ON)
 option(VOLSTREAM_BUILD_APPS "Build the volstream command-line tool" ON)
+option(VOLSTREAM_BUILD_FUZZ "Build the libFuzzer targets in tests/fuzz (clang only)" OFF)
 set(VOLSTREAM_SANITIZE "" CACHE STRING "Sanitizers for every target: '', 'address,undefined' or 'thread'")
 
 set(CMAKE_CXX_STANDARD 20)
@@ -41,6 +42,10 @@ add_library(volstream_sanitize INTERFACE)
 if(VOLSTREAM_SANITIZE)
   target_compile_options(volstream_sanitize INTERFACE -fsanitize=${VOLSTREAM_SANITIZE} -fno-omit-frame-pointer)
   target_link_options(volstream_sanitize INTERFACE -fsanitize=${VOLSTREAM_SANITIZE})
+endif()
+# Fuzzing: every library gets libFuzzer's coverage instrumentation; only tests/fuzz links its main.
+if(VOLSTREAM_BUILD_FUZZ AND CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  target_compile_options(volstream_sanitize INTERFACE -fsanitize=fuzzer-no-link)
 endif()
 
 # Private build-only settings every volstream target links (never exported).

@@ -1,14 +1,16 @@
 // vs_hybon_downsample: level n+1 (μ', σ') from level n (μ, σ) per DESIGN §3, for a batch of
-// coarse z-slices per launch. One work-item per coarse (x, y) column walks its coarse slices in z,
-// so that each fine slice's xy-partial is computed once and shared by the coarse slices whose z
-// taps include it (a sliding window of `taps` partials). Background / non-finite fine samples are
-// NaN and dropped, like taps outside the grid; the used weights are renormalised.
-// Numerics: an xy-partial is (W, m, M2, Q, min, max) of its n×n taps — W = Σw, m = Σwμ / W
-// clamped to [min, max] (so a constant region keeps m exactly), M2 = Σw(μ − m)², Q = Σwσ², the
-// exact two-pass form. The z taps combine partials by the parallel-axis rule
-// M2 = Σ wₗ (M2ₗ + Wₗ (mₗ − μ')²) about μ' = Σ wₗ Wₗ mₗ / Σ wₗ Wₗ, which equals
-// Σw(σ² + (μ − μ')²) exactly in exact arithmetic and never forms E[x²] − E[x]². With cl_khr_fp64
-// the sums are double (values near ±3e38 square to ~1e77, far inside double). Without it (or with
+// coarse z-slices per launch. One work-item per 8 coarse (x, y) columns walks its slices in z:
+// each fine slice's xy-partial is computed once and shared by the coarse slices whose z taps
+// include it (a window of VS_HYBON_TAPS partials, shifted by two per coarse slice). The filter is
+// a build option (-DVS_HYBON_FILTER=0|1|2), so every tap loop has a constant trip count, unrolls,
+// and has no branches: taps outside the grid or on background (NaN) samples get weight 0 by
+// select, which lets PoCL vectorise across work-items.
+// Numerics: an xy-partial is (W, m, M2, Q, min, max) of its taps — W = Σw, m = Σwμ / W clamped
+// to [min, max] (so a constant region keeps m exactly), M2 = Σw(μ − m)², Q = Σwσ², the exact
+// two-pass form. The z taps combine partials by the parallel-axis rule
+// M2 = Σ wₗ (M2ₗ + Qₗ + Wₗ (mₗ − μ')²) about μ' = Σ wₗ Wₗ mₗ / Σ wₗ Wₗ, equal to
+// Σw(σ² + (μ − μ')²) in exact arithmetic; E[x²] − E[x]² is never formed. With cl_khr_fp64 the
+// sums are double (values near ±3e38 square to ~1e77, far inside double). Without it (or with
 // -DVS_HYBON_NO_FP64) they are float on values divided by 2^80 first: nothing squared overflows,
 // relative precision is that of float, and magnitudes below ~1e-14 lose precision.
 #include "shared/hybon.h"
@@ -22,117 +24,323 @@ typedef float vs_acc;
 #define VS_HYBON_SCALE 8.271806125530277e-25f /* 2^-80 */
 #endif
 
-__constant int vs_hybon_taps[3][VS_HYBON_MAX_TAPS] = {
-    {1, 1, 0, 0, 0, 0, 0, 0}, {1, 3, 3, 1, 0, 0, 0, 0}, {1, 27, 121, 235, 235, 121, 27, 1}};
-__constant int vs_hybon_tap_count[3] = {2, 4, 8};
+#ifndef VS_HYBON_FILTER
+#define VS_HYBON_FILTER VS_HYBON_FILTER_BOX
+#endif
+#if VS_HYBON_FILTER == VS_HYBON_FILTER_BOX
+#define VS_HYBON_TAPS 2
+__constant float vs_hybon_w[2] = {1, 1};
+#elif VS_HYBON_FILTER == VS_HYBON_FILTER_TENT
+#define VS_HYBON_TAPS 4
+__constant float vs_hybon_w[4] = {1, 3, 3, 1};
+#else
+#define VS_HYBON_TAPS 8
+__constant float vs_hybon_w[8] = {1, 27, 121, 235, 235, 121, 27, 1};
+#endif
+#define VS_HYBON_FIRST (1 - VS_HYBON_TAPS / 2)
 
-// NaN or +-Inf by the exponent bits (safe under fast-math options).
-inline int vs_hybon_invalid(float v) { return (as_uint(v) & 0x7f800000u) == 0x7f800000u; }
+// Background (NaN) or +-Inf, by the exponent bits (safe under fast-math options).
+inline int vs_hybon_valid(float v) { return (as_uint(v) & 0x7f800000u) != 0x7f800000u; }
 
-__kernel void vs_hybon_downsample(__global const float* restrict mu,
-                                  __global const float* restrict sigma, const VsHybonDownParams p,
-                                  __global float* restrict outMu,
-                                  __global float* restrict outSigma) {
-    const int cx = (int)get_global_id(0), cy = (int)get_global_id(1);
-    if (cx >= (int)p.coarseX || cy >= (int)p.coarseY) return;
-    const int filter = (int)p.filter;
-    const int n = vs_hybon_tap_count[filter];
-    const int first = 1 - n / 2;
-    const int x0 = 2 * cx + first, y0 = 2 * cy + first;
-    const int ja = max(0, -x0), jb = min(n, (int)p.fineX - x0);
-    const int ka = max(0, -y0), kb = min(n, (int)p.fineY - y0);
+typedef struct {
+    vs_acc w, m, m2, q;
+    float mn, mx;
+} VsHybonPartial;
+
+// The xy-partial of fine slice z (inside the grid) for the column's taps.
+inline VsHybonPartial vs_hybon_partial(__global const float* restrict mu,
+                                       __global const float* restrict sigma, ulong base,
+                                       const int* xi, const float* xw, const int* yi,
+                                       const float* yw, uint fineX, int hasSigma) {
+    const vs_acc scale = (vs_acc)VS_HYBON_SCALE;
+    VsHybonPartial p;
+    vs_acc w = 0, sm = 0;
+    float mn = INFINITY, mx = -INFINITY;
+#pragma unroll
+    for (int k = 0; k < VS_HYBON_TAPS; ++k) {
+        const ulong row = base + (ulong)yi[k] * fineX;
+#pragma unroll
+        for (int j = 0; j < VS_HYBON_TAPS; ++j) {
+            const float m = mu[row + xi[j]];
+            const int ok = vs_hybon_valid(m) && yw[k] * xw[j] > 0.0f;
+            const vs_acc wt = ok ? (vs_acc)(yw[k] * xw[j]) : (vs_acc)0;
+            w += wt;
+            sm += wt * (ok ? (vs_acc)m * scale : (vs_acc)0);
+            mn = ok ? fmin(mn, m) : mn;
+            mx = ok ? fmax(mx, m) : mx;
+        }
+    }
+    const vs_acc lo = (vs_acc)mn * scale, hi = (vs_acc)mx * scale;
+    const vs_acc mean = w > 0 ? (mn == mx ? lo : clamp(sm / w, lo, hi)) : (vs_acc)0;
+    vs_acc m2 = 0, q = 0;
+#pragma unroll
+    for (int k = 0; k < VS_HYBON_TAPS; ++k) {
+        const ulong row = base + (ulong)yi[k] * fineX;
+#pragma unroll
+        for (int j = 0; j < VS_HYBON_TAPS; ++j) {
+            const float m = mu[row + xi[j]];
+            const int ok = vs_hybon_valid(m) && yw[k] * xw[j] > 0.0f;
+            const vs_acc wt = ok ? (vs_acc)(yw[k] * xw[j]) : (vs_acc)0;
+            const vs_acc d = ok ? (vs_acc)m * scale - mean : (vs_acc)0;
+            m2 += wt * d * d;
+            if (hasSigma) {
+                const float sg = sigma[row + xi[j]];
+                const vs_acc s = ok ? (vs_acc)sg * scale : (vs_acc)0;
+                q += wt * s * s;
+            }
+        }
+    }
+    p.w = w;
+    p.m = mean;
+    p.m2 = m2;
+    p.q = q;
+    p.mn = mn;
+    p.mx = mx;
+    return p;
+}
+
+// One coarse column (cx, cy), any position (taps clamped with weight 0 outside the grid).
+inline void vs_hybon_column(__global const float* restrict mu, __global const float* restrict sigma,
+                            const VsHybonDownParams p, __global float* restrict outMu,
+                            __global float* restrict outSigma, int cx, int cy) {
+    const vs_acc scale = (vs_acc)VS_HYBON_SCALE;
+    const int hasSigma = (int)p.hasSigma;
+    // Tap positions clamped into the grid, with weight 0 where they were outside.
+    int xi[VS_HYBON_TAPS], yi[VS_HYBON_TAPS];
+    float xw[VS_HYBON_TAPS], yw[VS_HYBON_TAPS];
+#pragma unroll
+    for (int j = 0; j < VS_HYBON_TAPS; ++j) {
+        const int x = 2 * cx + VS_HYBON_FIRST + j, y = 2 * cy + VS_HYBON_FIRST + j;
+        xi[j] = clamp(x, 0, (int)p.fineX - 1);
+        yi[j] = clamp(y, 0, (int)p.fineY - 1);
+        xw[j] = (x >= 0 && x < (int)p.fineX) ? vs_hybon_w[j] : 0.0f;
+        yw[j] = (y >= 0 && y < (int)p.fineY) ? vs_hybon_w[j] : 0.0f;
+    }
     const ulong plane = (ulong)p.fineX * p.fineY;
     const ulong coarsePlane = (ulong)p.coarseX * p.coarseY;
-    const vs_acc scale = (vs_acc)VS_HYBON_SCALE;
-
-    // Ring of the xy-partials of the last n fine slices (slot z & (n - 1)); n is a power of two.
-    vs_acc rw[VS_HYBON_MAX_TAPS], rm[VS_HYBON_MAX_TAPS], rm2[VS_HYBON_MAX_TAPS];
-    vs_acc rq[VS_HYBON_MAX_TAPS];
-    float rmn[VS_HYBON_MAX_TAPS], rmx[VS_HYBON_MAX_TAPS];
-    int done = 2 * (int)p.coarseZ0 + first - 1;  // the last fine slice whose partial is in the ring
-
+    // win[i] is the partial of fine slice 2 cz + FIRST + i for the current coarse slice cz.
+    VsHybonPartial win[VS_HYBON_TAPS];
+    const int zFirst = 2 * (int)p.coarseZ0 + VS_HYBON_FIRST;
+#pragma unroll
+    for (int i = 0; i < VS_HYBON_TAPS - 2; ++i) {
+        const int z = zFirst + i;
+        if (z >= 0 && z < (int)p.fineZ) {
+            win[i] = vs_hybon_partial(mu, sigma, (ulong)(z - (int)p.fineZ0) * plane, xi, xw, yi,
+                                      yw, p.fineX, hasSigma);
+        } else {
+            win[i].w = 0;
+        }
+    }
     for (uint s = 0; s < p.slices; ++s) {
-        const int cz = (int)(p.coarseZ0 + s);
-        const int z0 = 2 * cz + first;
-        const int la = max(0, -z0), lb = min(n, (int)p.fineZ - z0);
-        // Partials of the fine slices this coarse slice needs that the ring lacks.
-        for (int z = max(done + 1, z0 + la); z < z0 + lb; ++z) {
-            const ulong base = (ulong)(z - (int)p.fineZ0) * plane;
-            vs_acc w = 0, sm = 0;
-            float mn = INFINITY, mx = -INFINITY;
-            for (int k = ka; k < kb; ++k) {
-                const ulong row = base + (ulong)(y0 + k) * p.fineX + x0;
-                const int wk = vs_hybon_taps[filter][k];
-                for (int j = ja; j < jb; ++j) {
-                    const float m = mu[row + j];
-                    if (vs_hybon_invalid(m)) continue;
-                    const vs_acc wt = (vs_acc)(wk * vs_hybon_taps[filter][j]);
-                    w += wt;
-                    sm += wt * ((vs_acc)m * scale);
-                    mn = fmin(mn, m);
-                    mx = fmax(mx, m);
-                }
+        const int z0 = zFirst + 2 * (int)s;
+#pragma unroll
+        for (int i = VS_HYBON_TAPS - 2; i < VS_HYBON_TAPS; ++i) {
+            const int z = z0 + i;
+            if (z >= 0 && z < (int)p.fineZ) {
+                win[i] = vs_hybon_partial(mu, sigma, (ulong)(z - (int)p.fineZ0) * plane, xi, xw,
+                                          yi, yw, p.fineX, hasSigma);
+            } else {
+                win[i].w = 0;
             }
-            vs_acc mean = 0, m2 = 0, q = 0;
-            if (w > 0) {
-                mean = mn == mx ? (vs_acc)mn * scale
-                                : clamp(sm / w, (vs_acc)mn * scale, (vs_acc)mx * scale);
-                if (mn != mx || p.hasSigma) {
-                    for (int k = ka; k < kb; ++k) {
-                        const ulong row = base + (ulong)(y0 + k) * p.fineX + x0;
-                        const int wk = vs_hybon_taps[filter][k];
-                        for (int j = ja; j < jb; ++j) {
-                            const float m = mu[row + j];
-                            if (vs_hybon_invalid(m)) continue;
-                            const vs_acc wt = (vs_acc)(wk * vs_hybon_taps[filter][j]);
-                            const vs_acc d = (vs_acc)m * scale - mean;
-                            m2 += wt * d * d;
-                            if (p.hasSigma) {
-                                const vs_acc sg = (vs_acc)sigma[row + j] * scale;
-                                q += wt * sg * sg;
-                            }
-                        }
-                    }
-                }
-            }
-            const int slot = z & (n - 1);
-            rw[slot] = w;
-            rm[slot] = mean;
-            rm2[slot] = m2;
-            rq[slot] = q;
-            rmn[slot] = mn;
-            rmx[slot] = mx;
-            done = z;
         }
         // Combine the z taps: mean first, then the parallel-axis sum about it.
         vs_acc w = 0, sm = 0;
         float mn = INFINITY, mx = -INFINITY;
-        for (int l = la; l < lb; ++l) {
-            const int slot = (z0 + l) & (n - 1);
-            const vs_acc wl = (vs_acc)vs_hybon_taps[filter][l] * rw[slot];
+#pragma unroll
+        for (int i = 0; i < VS_HYBON_TAPS; ++i) {
+            const int ok = win[i].w > 0;
+            const vs_acc wl = ok ? (vs_acc)vs_hybon_w[i] * win[i].w : (vs_acc)0;
             w += wl;
-            sm += wl * rm[slot];
-            mn = fmin(mn, rmn[slot]);
-            mx = fmax(mx, rmx[slot]);
-        }
-        const ulong out = (ulong)s * coarsePlane + (ulong)cy * p.coarseX + cx;
-        if (w == 0) {
-            outMu[out] = NAN;
-            outSigma[out] = NAN;
-            continue;
+            sm += ok ? wl * win[i].m : (vs_acc)0;
+            mn = ok ? fmin(mn, win[i].mn) : mn;
+            mx = ok ? fmax(mx, win[i].mx) : mx;
         }
         const vs_acc lo = (vs_acc)mn * scale, hi = (vs_acc)mx * scale;
-        const vs_acc mean = mn == mx ? lo : clamp(sm / w, lo, hi);
+        const vs_acc mean = w > 0 ? (mn == mx ? lo : clamp(sm / w, lo, hi)) : (vs_acc)0;
         vs_acc s2 = 0;
-        for (int l = la; l < lb; ++l) {
-            const int slot = (z0 + l) & (n - 1);
-            if (rw[slot] == 0) continue;
-            const vs_acc wl = (vs_acc)vs_hybon_taps[filter][l];
-            const vs_acc d = rm[slot] - mean;
-            s2 += wl * (rm2[slot] + rq[slot] + rw[slot] * d * d);
+#pragma unroll
+        for (int i = 0; i < VS_HYBON_TAPS; ++i) {
+            const int ok = win[i].w > 0;
+            const vs_acc d = ok ? win[i].m - mean : (vs_acc)0;
+            s2 += ok ? (vs_acc)vs_hybon_w[i] * (win[i].m2 + win[i].q + win[i].w * d * d)
+                     : (vs_acc)0;
         }
-        const vs_acc sg = sqrt(s2 / w) / scale;
-        outMu[out] = mn == mx ? mn : clamp((float)(mean / scale), mn, mx);
-        outSigma[out] = fmin((float)sg, FLT_MAX);
+        const ulong out = (ulong)s * coarsePlane + (ulong)cy * p.coarseX + cx;
+        const float sg = fmin((float)(sqrt(s2 / w) / scale), FLT_MAX);
+        outMu[out] = w > 0 ? (mn == mx ? mn : clamp((float)(mean / scale), mn, mx)) : NAN;
+        outSigma[out] = w > 0 ? sg : NAN;
+        // Slide the window by two fine slices.
+#pragma unroll
+        for (int i = 0; i < VS_HYBON_TAPS - 2; ++i) win[i] = win[i + 2];
+    }
+}
+
+#if defined(cl_khr_fp64) && !defined(VS_HYBON_NO_FP64)
+#define VS_HYBON_VECTOR 1
+#else
+#define VS_HYBON_VECTOR 0
+#endif
+#if VS_HYBON_VECTOR
+// Eight coarse columns cx0 .. cx0 + 7 whose x taps all lie inside the grid: the same algorithm
+// on float8 / double8 lanes, rows read with vload16 (even lanes = the tap of each column).
+typedef struct {
+    double8 w, m, m2, q;
+    float8 mn, mx;
+} VsHybonPartial8;
+
+#define VS_L8(c) convert_long8(c)
+
+inline VsHybonPartial8 vs_hybon_partial8(__global const float* restrict mu,
+                                         __global const float* restrict sigma, ulong base,
+                                         int xs, const int* yi, const float* yw, uint fineX,
+                                         int hasSigma) {
+    VsHybonPartial8 p;
+    double8 w = 0, sm = 0;
+    float8 mn = INFINITY, mx = -INFINITY;
+#pragma unroll
+    for (int k = 0; k < VS_HYBON_TAPS; ++k) {
+        if (yw[k] == 0.0f) continue;
+        const ulong row = base + (ulong)yi[k] * fineX + (ulong)xs;
+#pragma unroll
+        for (int j = 0; j < VS_HYBON_TAPS; ++j) {
+            const float8 m = vload16(0, mu + row + j).even;
+            const int8 ok = (as_uint8(m) & (uint8)0x7f800000u) != (uint8)0x7f800000u;
+            const double8 wt = convert_double8(select((float8)0.0f, (float8)(yw[k] * vs_hybon_w[j]), ok));
+            w += wt;
+            sm += wt * convert_double8(select((float8)0.0f, m, ok));
+            mn = select(mn, fmin(mn, m), ok);
+            mx = select(mx, fmax(mx, m), ok);
+        }
+    }
+    const double8 lo = convert_double8(mn), hi = convert_double8(mx);
+    const long8 has = w > 0;
+    const double8 mean =
+        select((double8)0, select(clamp(sm / select((double8)1, w, has), lo, hi), lo, VS_L8(mn == mx)), has);
+    double8 m2 = 0, q = 0;
+#pragma unroll
+    for (int k = 0; k < VS_HYBON_TAPS; ++k) {
+        if (yw[k] == 0.0f) continue;
+        const ulong row = base + (ulong)yi[k] * fineX + (ulong)xs;
+#pragma unroll
+        for (int j = 0; j < VS_HYBON_TAPS; ++j) {
+            const float8 m = vload16(0, mu + row + j).even;
+            const int8 ok = (as_uint8(m) & (uint8)0x7f800000u) != (uint8)0x7f800000u;
+            const long8 okl = VS_L8(ok);
+            const double8 wt = convert_double8(select((float8)0.0f, (float8)(yw[k] * vs_hybon_w[j]), ok));
+            const double8 d = select((double8)0, convert_double8(m) - mean, okl);
+            m2 += wt * d * d;
+            if (hasSigma) {
+                const float8 sg = vload16(0, sigma + row + j).even;
+                const double8 s = convert_double8(select((float8)0.0f, sg, ok));
+                q += wt * s * s;
+            }
+        }
+    }
+    p.w = w;
+    p.m = mean;
+    p.m2 = m2;
+    p.q = q;
+    p.mn = mn;
+    p.mx = mx;
+    return p;
+}
+
+inline void vs_hybon_columns8(__global const float* restrict mu,
+                              __global const float* restrict sigma, const VsHybonDownParams p,
+                              __global float* restrict outMu, __global float* restrict outSigma,
+                              int cx0, int cy) {
+    const int hasSigma = (int)p.hasSigma;
+    const int xs = 2 * cx0 + VS_HYBON_FIRST;
+    int yi[VS_HYBON_TAPS];
+    float yw[VS_HYBON_TAPS];
+#pragma unroll
+    for (int j = 0; j < VS_HYBON_TAPS; ++j) {
+        const int y = 2 * cy + VS_HYBON_FIRST + j;
+        yi[j] = clamp(y, 0, (int)p.fineY - 1);
+        yw[j] = (y >= 0 && y < (int)p.fineY) ? vs_hybon_w[j] : 0.0f;
+    }
+    const ulong plane = (ulong)p.fineX * p.fineY;
+    const ulong coarsePlane = (ulong)p.coarseX * p.coarseY;
+    VsHybonPartial8 win[VS_HYBON_TAPS];
+    const int zFirst = 2 * (int)p.coarseZ0 + VS_HYBON_FIRST;
+#pragma unroll
+    for (int i = 0; i < VS_HYBON_TAPS - 2; ++i) {
+        const int z = zFirst + i;
+        if (z >= 0 && z < (int)p.fineZ) {
+            win[i] = vs_hybon_partial8(mu, sigma, (ulong)(z - (int)p.fineZ0) * plane, xs, yi, yw,
+                                       p.fineX, hasSigma);
+        } else {
+            win[i].w = 0;
+        }
+    }
+    for (uint s = 0; s < p.slices; ++s) {
+        const int z0 = zFirst + 2 * (int)s;
+#pragma unroll
+        for (int i = VS_HYBON_TAPS - 2; i < VS_HYBON_TAPS; ++i) {
+            const int z = z0 + i;
+            if (z >= 0 && z < (int)p.fineZ) {
+                win[i] = vs_hybon_partial8(mu, sigma, (ulong)(z - (int)p.fineZ0) * plane, xs, yi,
+                                           yw, p.fineX, hasSigma);
+            } else {
+                win[i].w = 0;
+            }
+        }
+        double8 w = 0, sm = 0;
+        float8 mn = INFINITY, mx = -INFINITY;
+#pragma unroll
+        for (int i = 0; i < VS_HYBON_TAPS; ++i) {
+            const long8 ok = win[i].w > 0;
+            const double8 wl = select((double8)0, (double)vs_hybon_w[i] * win[i].w, ok);
+            w += wl;
+            sm += select((double8)0, wl * win[i].m, ok);
+            const int8 oki = convert_int8(ok);
+            mn = select(mn, fmin(mn, win[i].mn), oki);
+            mx = select(mx, fmax(mx, win[i].mx), oki);
+        }
+        const long8 has = w > 0;
+        const double8 lo = convert_double8(mn), hi = convert_double8(mx);
+        const long8 flat = VS_L8(mn == mx);
+        const double8 mean =
+            select((double8)0, select(clamp(sm / select((double8)1, w, has), lo, hi), lo, flat), has);
+        double8 s2 = 0;
+#pragma unroll
+        for (int i = 0; i < VS_HYBON_TAPS; ++i) {
+            const long8 ok = win[i].w > 0;
+            const double8 d = select((double8)0, win[i].m - mean, ok);
+            s2 += select((double8)0,
+                         (double)vs_hybon_w[i] * (win[i].m2 + win[i].q + win[i].w * d * d), ok);
+        }
+        const int8 hasi = convert_int8(has);
+        const float8 sg = fmin(convert_float8(sqrt(s2 / select((double8)1, w, has))), (float8)FLT_MAX);
+        const float8 outm = select(clamp(convert_float8(mean), mn, mx), mn, mn == mx);
+        const ulong out = (ulong)s * coarsePlane + (ulong)cy * p.coarseX + (ulong)cx0;
+        vstore8(select((float8)NAN, outm, hasi), 0, outMu + out);
+        vstore8(select((float8)NAN, sg, hasi), 0, outSigma + out);
+#pragma unroll
+        for (int i = 0; i < VS_HYBON_TAPS - 2; ++i) win[i] = win[i + 2];
+    }
+}
+
+#endif  // VS_HYBON_VECTOR
+
+// Work-item (g, cy) covers coarse columns 8 g .. 8 g + 7 of row cy: the vector path inside the
+// grid (double only), the per-column path at the x edges.
+__kernel void vs_hybon_downsample(__global const float* restrict mu,
+                                  __global const float* restrict sigma, const VsHybonDownParams p,
+                                  __global float* restrict outMu,
+                                  __global float* restrict outSigma) {
+    const int cx0 = 8 * (int)get_global_id(0), cy = (int)get_global_id(1);
+    if (cx0 >= (int)p.coarseX || cy >= (int)p.coarseY) return;
+    // The vector path reads fine x from 2 cx0 + FIRST to 2 cx0 + FIRST + 15 + TAPS - 1.
+    const int lo = 2 * cx0 + VS_HYBON_FIRST, hi = lo + 15 + VS_HYBON_TAPS - 1;
+#if VS_HYBON_VECTOR
+    if (cx0 + 8 <= (int)p.coarseX && lo >= 0 && hi < (int)p.fineX) {
+        vs_hybon_columns8(mu, sigma, p, outMu, outSigma, cx0, cy);
+        return;
+    }
+#endif
+    {
+        for (int cx = cx0; cx < min(cx0 + 8, (int)p.coarseX); ++cx)
+            vs_hybon_column(mu, sigma, p, outMu, outSigma, cx, cy);
     }
 }

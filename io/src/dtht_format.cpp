@@ -275,6 +275,13 @@ Status validateHeader(const DthtHeader& h) {
     if (h.brick < 8 || h.brick > 128 || (h.brick & (h.brick - 1)) != 0)
         return corrupt("header: brick size " + std::to_string(h.brick) +
                        " is not a power of two in [8, 128]");
+    // Readers keep per-brick state (ActiveSet), so a header is refused by its brick count before
+    // anything is sized by it: 2^22 bricks is 2^37 voxels at B = 32.
+    const Dims3 g = h.brickGrid();
+    if (g.x > (int64_t(1) << 22) || g.y > (int64_t(1) << 22) / g.x ||
+        g.z > (int64_t(1) << 22) / (g.x * g.y))
+        return corrupt("header: " + toString(h.dims) + " voxels in bricks of " +
+                       std::to_string(h.brick) + " exceed the 2^22-brick limit");
     if (h.bins < 1 || h.bins > 65535)
         return corrupt("header: bad bin count " + std::to_string(h.bins));
     if (h.steps < 1 || h.steps > (int64_t(1) << 24)) return corrupt("header: bad step count");
@@ -525,8 +532,9 @@ Result<std::shared_ptr<DthtReader>> DthtReader::open(const std::string& path) {
         e.dirBytes = get<uint32_t>(q + 28);
         e.dirChecksum = get<uint64_t>(q + 32);
         if (e.bytes == 0) continue;
-        if (e.offset < kDthtHeaderBytes || e.offset + e.bytes > tableOffset ||
-            e.dirBytes > e.bytes || e.dirBytes < 8)
+        // offset + bytes may wrap: compare against what is left before the table instead.
+        if (e.offset < kDthtHeaderBytes || e.offset > tableOffset ||
+            e.bytes > tableOffset - e.offset || e.dirBytes > e.bytes || e.dirBytes < 8)
             return bad("set table entry " + std::to_string(i) +
                        " points outside the payload region");
     }

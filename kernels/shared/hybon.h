@@ -42,16 +42,16 @@ typedef struct VsHybonDownParams {
 } VsHybonDownParams;
 
 #define VS_HYBON_DOWN_PARAMS_SIZE 48
-#define VS_HYBON_DOWN_PARAMS_FIELDS(X)                                                           \
-    X(VsHybonDownParams, fineX)                                                                  \
-    X(VsHybonDownParams, fineY)                                                                  \
-    X(VsHybonDownParams, fineZ)                                                                  \
-    X(VsHybonDownParams, coarseX)                                                                \
-    X(VsHybonDownParams, coarseY)                                                                \
-    X(VsHybonDownParams, fineZ0)                                                                 \
-    X(VsHybonDownParams, coarseZ0)                                                               \
-    X(VsHybonDownParams, hasSigma)                                                               \
-    X(VsHybonDownParams, filter)                                                                 \
+#define VS_HYBON_DOWN_PARAMS_FIELDS(X) \
+    X(VsHybonDownParams, fineX)        \
+    X(VsHybonDownParams, fineY)        \
+    X(VsHybonDownParams, fineZ)        \
+    X(VsHybonDownParams, coarseX)      \
+    X(VsHybonDownParams, coarseY)      \
+    X(VsHybonDownParams, fineZ0)       \
+    X(VsHybonDownParams, coarseZ0)     \
+    X(VsHybonDownParams, hasSigma)     \
+    X(VsHybonDownParams, filter)       \
     X(VsHybonDownParams, slices)
 
 #ifdef __cplusplus

@@ -24,6 +24,10 @@ namespace {
 using io::HybonRecord;
 
 constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
+constexpr size_t kGroupX = 8, kGroupY = 4;
+/// The kernel is specialised per filter (constant tap counts unroll and vectorise).
+constexpr const char* kFilterOptions[3] = {"-DVS_HYBON_FILTER=0", "-DVS_HYBON_FILTER=1",
+                                           "-DVS_HYBON_FILTER=2"};
 
 bool isPow2(uint32_t v) { return v && (v & (v - 1)) == 0; }
 
@@ -134,9 +138,9 @@ Status Builder::init() {
 
 std::pair<float*, float*> Builder::room(Level& L, int64_t slices) {
     // Keep only the slices the next coarse slice's taps still reach.
-    const int64_t keepFrom =
-        L.index + 1 < m_levels ? std::max<int64_t>(0, 2 * L.nextCoarse + m_taps.first)
-                               : L.winZ0 + L.winCount;
+    const int64_t keepFrom = L.index + 1 < m_levels
+                                 ? std::max<int64_t>(0, 2 * L.nextCoarse + m_taps.first)
+                                 : L.winZ0 + L.winCount;
     const int64_t drop = std::clamp<int64_t>(keepFrom - L.winZ0, 0, L.winCount);
     const size_t slice = static_cast<size_t>(L.dims.sliceCount());
     const bool sigma = L.index > 0;
@@ -144,8 +148,7 @@ std::pair<float*, float*> Builder::room(Level& L, int64_t slices) {
         const size_t from = static_cast<size_t>(drop) * slice;
         const size_t keep = static_cast<size_t>(L.winCount - drop) * slice;
         std::memmove(L.winMu.data(), L.winMu.data() + from, keep * sizeof(float));
-        if (sigma)
-            std::memmove(L.winSigma.data(), L.winSigma.data() + from, keep * sizeof(float));
+        if (sigma) std::memmove(L.winSigma.data(), L.winSigma.data() + from, keep * sizeof(float));
         L.winZ0 += drop;
         L.winCount -= drop;
     }
@@ -189,6 +192,7 @@ Status Builder::pushSlab(uint32_t n, int64_t z0, int64_t nz) {
     // The coarse slices whose taps are all present once this slab is in: one launch for all.
     int64_t first = L.nextCoarse, count = 0;
     ClBuffer inMu, inSigma;
+    ClEvent ready;
     if (n + 1 < m_levels) {
         const Dims3 c = io::hybonHalf(L.dims);
         const int64_t have = z0 + nz - 1;
@@ -230,24 +234,23 @@ Status Builder::pushSlab(uint32_t n, int64_t z0, int64_t nz) {
         p.hasSigma = n > 0 ? 1u : 0u;
         p.filter = static_cast<vs_u32>(m_opt.filter);
         p.slices = static_cast<vs_u32>(count);
-        VS_CHECK_LE(L.winZ0, std::max<int64_t>(0, 2 * first + m_taps.first));
-        // Work-groups of up to 16 x 4: PoCL vectorises along x.
-        auto pow2 = [](int64_t v, int64_t cap) {
-            int64_t p2 = 1;
-            while (p2 < v && p2 < cap) p2 *= 2;
-            return p2;
-        };
-        const size_t lx = static_cast<size_t>(pow2(c.x, 16));
-        const size_t ly = static_cast<size_t>(pow2(c.y, 64 / int64_t(lx)));
-        const size_t gx = (static_cast<size_t>(c.x) + lx - 1) / lx * lx;
+        const int64_t needFrom = std::max<int64_t>(0, 2 * first + m_taps.first);
+        VS_CHECK_LE(L.winZ0, needFrom);
+        // One fixed work-group shape for every level: PoCL vectorises along x and compiles one
+        // work-group function per local size, so small levels reuse it (extra items exit).
+        const size_t lx = kGroupX, ly = kGroupY;
+        const size_t items = (static_cast<size_t>(c.x) + 7) / 8;  // 8 columns per work-item
+        const size_t gx = (items + lx - 1) / lx * lx;
         const size_t gy = (static_cast<size_t>(c.y) + ly - 1) / ly * ly;
         const ClBuffer& sig = winSigma ? inSigma : inMu;
-        VS_RETURN_IF_ERROR(launch(m_ctx, KernelName{"hybon_downsample", "vs_hybon_downsample"},
+        VS_RETURN_IF_ERROR(launch(m_ctx,
+                                  KernelName{"hybon_downsample", "vs_hybon_downsample",
+                                             kFilterOptions[static_cast<int>(m_opt.filter)]},
                                   NDRange(gx, gy), NDRange(lx, ly), inMu, sig, p, L.outMu,
                                   L.outSigma));
         const size_t outBytes = cSlice * static_cast<size_t>(count) * sizeof(float);
         VS_RETURN_IF_ERROR(L.outMu.downloadAsync(dstMu, outBytes));
-        VS_RETURN_IF_ERROR(L.outSigma.downloadAsync(dstSigma, outBytes));
+        VS_RETURN_IF_ERROR(L.outSigma.downloadAsync(dstSigma, outBytes, 0, &ready));
     }
     // Cut this level's bricks while the device works.
     Status cut;
@@ -256,7 +259,12 @@ Status Builder::pushSlab(uint32_t n, int64_t z0, int64_t nz) {
         cut = cutSlice(L, z, winMu + at, winSigma ? winSigma + at : nullptr);
     }
     if (count == 0) return cut;
-    const Status done = m_ctx.finish();
+    // The in-order queue: the last download done means the launch and the first download are.
+    cl_event ev = ready.get();
+    Status done = clWaitForEvents(1, &ev) == CL_SUCCESS
+                      ? m_ctx.profiler().collect(false)
+                      : internalError("hybon build: downsampling level " + std::to_string(n + 1) +
+                                      " failed on the device");
     VS_RETURN_IF_ERROR(cut);
     VS_RETURN_IF_ERROR(done);
     inMu = ClBuffer();
@@ -323,47 +331,53 @@ Status Builder::addToLayer(Level& L, int64_t layer, int64_t z, const float* mu,
             double lo = info.spanLo, hi = info.spanHi;
             float mn = info.mn, mx = info.mx;
             int64_t valid = 0;
+            // Branch-free row loops: comparisons with NaN are false, so `m < mn ? m : mn` skips
+            // background without a test, and (m == m) counts the valid samples.
             for (int64_t y = 0; y < h; ++y) {
                 const size_t src = static_cast<size_t>((box.lo.y + y) * L.dims.x + box.lo.x);
-                std::memcpy(pm + y * w, mu + src, static_cast<size_t>(w) * sizeof(float));
-                if (sigma)
-                    std::memcpy(ps + y * w, sigma + src, static_cast<size_t>(w) * sizeof(float));
+                const float* rm = mu + src;
+                std::memcpy(pm + y * w, rm, static_cast<size_t>(w) * sizeof(float));
                 for (int64_t x = 0; x < w; ++x) {
-                    const float m = pm[y * w + x];
-                    if (std::isnan(m)) continue;
-                    mn = std::min(mn, m);
-                    mx = std::max(mx, m);
-                    if (sigma) {
-                        const double s = ps[y * w + x];
-                        lo = std::min(lo, double(m) - k * s);
-                        hi = std::max(hi, double(m) + k * s);
+                    const float m = rm[x];
+                    mn = m < mn ? m : mn;
+                    mx = m > mx ? m : mx;
+                }
+                if (sigma) {
+                    const float* rs = sigma + src;
+                    std::memcpy(ps + y * w, rs, static_cast<size_t>(w) * sizeof(float));
+                    for (int64_t x = 0; x < w; ++x) {
+                        const double m = rm[x], sd = k * double(rs[x]);
+                        lo = m - sd < lo ? m - sd : lo;
+                        hi = m + sd > hi ? m + sd : hi;
                     }
-                    if (owned_z && x < ownW && y < ownH) ++valid;
+                }
+                if (owned_z && y < ownH) {
+                    int64_t v = 0;
+                    for (int64_t x = 0; x < ownW; ++x) v += rm[x] == rm[x];
+                    valid += v;
                 }
             }
             if (!sigma) {
                 lo = mn;
                 hi = mx;
-                if (owned_z) {
+                if (owned_z && valid > 0) {
                     // Two passes over the owned part of the plane: mean, then Σ(v - mean)².
                     double sum = 0;
-                    int64_t cnt = 0;
                     for (int64_t y = 0; y < ownH; ++y)
                         for (int64_t x = 0; x < ownW; ++x) {
                             const float m = pm[y * w + x];
-                            if (!std::isnan(m)) sum += m, ++cnt;
+                            sum += m == m ? double(m) : 0.0;
                         }
-                    if (cnt > 0) {
-                        pl.count = double(cnt);
-                        pl.mean = sum / double(cnt);
-                        for (int64_t y = 0; y < ownH; ++y)
-                            for (int64_t x = 0; x < ownW; ++x) {
-                                const float m = pm[y * w + x];
-                                if (!std::isnan(m)) pl.m2 += (m - pl.mean) * (m - pl.mean);
-                            }
-                        info.aggMin = std::min(info.aggMin, double(mn));
-                        info.aggMax = std::max(info.aggMax, double(mx));
-                    }
+                    pl.count = double(valid);
+                    pl.mean = sum / double(valid);
+                    for (int64_t y = 0; y < ownH; ++y)
+                        for (int64_t x = 0; x < ownW; ++x) {
+                            const float m = pm[y * w + x];
+                            const double d = m == m ? double(m) - pl.mean : 0.0;
+                            pl.m2 += d * d;
+                        }
+                    info.aggMin = std::min(info.aggMin, double(mn));
+                    info.aggMax = std::max(info.aggMax, double(mx));
                     info.agg.merge(pl);
                 }
             }
@@ -577,17 +591,20 @@ uint64_t plannedBuildMemory(const Dims3& dims, const BuildOptions& o) {
     const FilterTaps t = filterTaps(o.filter);
     const uint32_t levels = io::hybonLevelCount(dims);
     const uint64_t B = o.brickSize;
-    double total = double(slabSlices(dims, o)) * double(dims.sliceCount()) * 4.0;
+    const double S = double(slabSlices(dims, o));
+    double total = 0;
     double bricks = 0;
     for (uint32_t n = 0; n < levels; ++n) {
         const Dims3 d = io::hybonLevelDims(dims, n);
         const Dims3 g = io::hybonBrickGrid(dims, n, o.brickSize);
         const double per = n == 0 ? 4.0 : 8.0;
         bricks += double(g.count());
+        // The host window: the slices a push brings plus the taps kept from the last one.
+        const double incoming = std::ceil(S / double(uint64_t(1) << std::min(n, 62u))) + 2.0;
+        total += (incoming + double(t.count)) * double(d.sliceCount()) * per;
         if (n + 1 < levels) {
             const Dims3 c = io::hybonHalf(d);
-            total += double(t.count + 1) * double(d.sliceCount()) * per;  // device ring
-            total += 4.0 * double(c.sliceCount()) * 4.0;                  // out + host slice
+            total += (incoming / 2.0 + 1.0) * double(c.sliceCount()) * 8.0;  // device outputs
         }
         if (o.codec != io::Codec::kNone) {
             // One layer of staging plus its compressed copy.

@@ -333,38 +333,40 @@ TEST(HybonBadInput, BadOptionsAreRefusedBeforeWork) {
     EXPECT_LT(plannedBuildMemory({2048, 2048, 512}, o), uint64_t(1) << 30);
 }
 
+// A file-size limit stands in for a full disk. It is set in this process, not in a forked child:
+// a child forked after OpenCL is up has none of PoCL's worker threads and would hang in clFinish.
+// The kernels are built first (PoCL writes its binary cache to disk and LLVM would abort on EFBIG),
+// then the limit is set around the one build that must fail, and restored.
 TEST(HybonBadInput, DiskFullLeavesNothing) {
     test::TempDir dir;
     const std::string path = dir.file("full.hybon");
     const Dims3 d{64, 64, 64};
     auto v = randomVolume(d, 21);
-    context();  // create the device before forking (the child reuses nothing of it but memory)
-    const pid_t pid = ::fork();
-    ASSERT_GE(pid, 0);
-    if (pid == 0) {
-        ::signal(SIGXFSZ, SIG_IGN);
-        rlimit lim{256 * 1024, 256 * 1024};
-        ::setrlimit(RLIMIT_FSIZE, &lim);
-        // A fresh context in the child: OpenCL state does not survive fork.
-        auto ctx = ClContext::create();
-        if (!ctx.ok()) ::_exit(3);
-        BuildOptions o;
-        o.brickSize = 16;
-        auto r = buildHybon(**ctx, d, memoryReader(v, d), path, o);
-        const bool ok = !r.ok() && r.status().message().find("disk full") != std::string::npos;
-        ::_exit(ok ? 0 : 1);
+    BuildOptions o;
+    o.brickSize = 16;
+    {
+        test::TempDir warm;
+        const Dims3 wd{8, 8, 8};
+        auto wv = randomVolume(wd, 5);
+        ASSERT_TRUE(buildHybon(context(), wd, memoryReader(wv, wd), warm.file("w.hybon"), o).ok());
     }
-    int status = 0;
-    ASSERT_EQ(::waitpid(pid, &status, 0), pid);
-    ASSERT_TRUE(WIFEXITED(status));
-    EXPECT_EQ(WEXITSTATUS(status), 0);
+    rlimit old{};
+    ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old), 0);
+    auto oldHandler = ::signal(SIGXFSZ, SIG_IGN);
+    rlimit lim{256 * 1024, old.rlim_max};
+    ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &lim), 0);
+    auto r = buildHybon(context(), d, memoryReader(v, d), path, o);
+    ::setrlimit(RLIMIT_FSIZE, &old);
+    ::signal(SIGXFSZ, oldHandler);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.status().message().find("disk full"), std::string::npos) << r.status().message();
     EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
 }
 
 TEST(HybonBadInput, KilledBuildLeavesNothingUnderTheFinalName) {
     test::TempDir dir;
     const std::string path = dir.file("killed.hybon");
-    const Dims3 d{32, 32, 64};
+    const Dims3 d{32, 32, 512};
     auto v = randomVolume(d, 22);
     const pid_t pid = ::fork();
     ASSERT_GE(pid, 0);
@@ -374,20 +376,20 @@ TEST(HybonBadInput, KilledBuildLeavesNothingUnderTheFinalName) {
         BuildOptions o;
         o.brickSize = 8;
         SlabReader slow = [&](int64_t z0, int64_t nz, float* out) {
-            if (z0 > 8) ::pause();  // halfway: wait to be killed
+            if (z0 + nz > d.z / 2) ::pause();  // past halfway: wait to be killed
             return memoryReader(v, d)(z0, nz, out);
         };
         o.memoryBudget = 64 << 20;
         (void)buildHybon(**ctx, d, slow, path, o);
         ::_exit(0);
     }
-    // Wait until the temporary exists, then kill.
-    for (int i = 0; i < 2000; ++i) {
-        bool any = false;
+    // Wait until the temporary exists (the build is under way), then kill.
+    bool any = false;
+    for (int i = 0; i < 2000 && !any; ++i) {
         for (auto& e : std::filesystem::directory_iterator(dir.path())) any = any || e.exists();
-        if (any) break;
-        ::usleep(5000);
+        if (!any) ::usleep(5000);
     }
+    EXPECT_TRUE(any) << "the build never started writing";
     ::usleep(200000);
     ::kill(pid, SIGKILL);
     int status = 0;

@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Builds and runs the test suite under sanitizers:
+#   asan: every suite under AddressSanitizer + UndefinedBehaviorSanitizer (build-asan)
+#   tsan: the async loader / cache / stress tests and the DTHT (prefetch) tests under
+#         ThreadSanitizer (build-tsan)
+# Usage: scripts/sanitize.sh asan|tsan [extra ctest args...]
+# Env: VOLSTREAM_SANITIZE_BUILD_DIR overrides the build dir; SANITIZE_FRESH=1 starts from scratch;
+#      CC/CXX pick the compiler (default: the system one, as in CI).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+mode="${1:-}"
+shift || true
+supp="$root/tests/sanitizers"
+
+case "$mode" in
+  asan)
+    build="${VOLSTREAM_SANITIZE_BUILD_DIR:-$root/build-asan}"
+    sanitize="address,undefined"
+    targets=()  # everything
+    ;;
+  tsan)
+    build="${VOLSTREAM_SANITIZE_BUILD_DIR:-$root/build-tsan}"
+    sanitize="thread"
+    targets=(async_tests dtht_tests)
+    ;;
+  *)
+    echo "usage: $0 asan|tsan [ctest args...]" >&2
+    exit 2
+    ;;
+esac
+
+[[ "${SANITIZE_FRESH:-0}" == 1 ]] && rm -rf "$build"
+command -v ninja > /dev/null && gen=(-G Ninja) || gen=()
+if [[ ! -f "$build/CMakeCache.txt" ]]; then
+  cmake -S "$root" -B "$build" "${gen[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DVOLSTREAM_SANITIZE="$sanitize" -DVOLSTREAM_BUILD_TESTS=ON -DVOLSTREAM_BUILD_BENCH=OFF \
+    -DVOLSTREAM_BUILD_APPS=ON
+fi
+cmake --build "$build" ${targets:+--target "${targets[@]}"}
+
+# Reports fail the test (halt_on_error) with stacks; suppressions cover only PoCL/LLVM (see files).
+export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1:detect_stack_use_after_return=0:strict_string_checks=1:check_initialization_order=1"
+export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
+export UBSAN_OPTIONS="suppressions=$supp/ubsan.supp:halt_on_error=1:print_stacktrace=1:print_summary=1"
+export TSAN_OPTIONS="suppressions=$supp/tsan.supp:halt_on_error=1:second_deadlock_stack=1:history_size=4"
+
+cd "$build"
+# install_consumer links the installed (sanitized) static libraries into an unsanitized
+# consumer, which cannot work: it is covered by the normal build. Under tsan only the named
+# binaries are built, so the placeholders ctest adds for the others are excluded.
+ctest --output-on-failure -j2 --timeout 1800 -LE install -E '_NOT_BUILT$' "$@"

@@ -1,0 +1,107 @@
+#!/usr/bin/env bash
+# Builds the fuzz seed corpora from real files: small pieces of ../shared/data (headers with some
+# data, small real files) and stores built by the volstream tool on a small generated series.
+# Usage: tests/fuzz/make_corpus.sh [CORPUS_DIR] — default $VOLSTREAM_FUZZ_CORPUS or
+# /tmp/volstream-fuzz-corpus; one subdirectory per target. The corpus lives outside the repo
+# (never commit data copies). Env: VOLSTREAM_CLI (the volstream binary), VOLSTREAM_DATA_DIR.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+out="${1:-${VOLSTREAM_FUZZ_CORPUS:-/tmp/volstream-fuzz-corpus}}"
+data="${VOLSTREAM_DATA_DIR:-$root/../shared/data}"
+cli="${VOLSTREAM_CLI:-}"
+if [[ -z "$cli" ]]; then
+  for c in "$root"/build*/apps/volstream; do [[ -x "$c" ]] && cli="$c" && break; done
+fi
+[[ -d "$data" ]] || { echo "make_corpus: no data dir $data (set VOLSTREAM_DATA_DIR)" >&2; exit 1; }
+mkdir -p "$out"/{fuzz_nrrd,fuzz_nifti,fuzz_vti,fuzz_raw,fuzz_hybon,fuzz_dtht}
+scratch="$(mktemp -d)"
+trap 'rm -rf "$scratch"' EXIT
+
+# Volume readers: real headers with a little data, re-sized copies, other encodings.
+python3 - "$data" "$out" <<'PY'
+import base64, gzip, re, struct, sys, zlib, os
+data, out = sys.argv[1], sys.argv[2]
+def put(target, name, b):
+    with open(os.path.join(out, target, name), "wb") as f: f.write(b)
+
+# NRRD: tooth.nrrd's real header with its first 4 KiB (truncated: the reader must say so), and
+# the same header re-sized to a 16x12x5 box of its real samples in raw, gzip and ascii encodings.
+tooth = open(os.path.join(data, "tooth_ct/tooth.nrrd"), "rb").read()
+hdr_end = tooth.index(b"\n\n") + 2
+hdr, body = tooth[:hdr_end], tooth[hdr_end:]
+put("fuzz_nrrd", "tooth_head_4k.nrrd", tooth[:hdr_end + 4096])
+small = re.sub(rb"sizes: [^\n]*", b"sizes: 16 12 5", hdr)
+vox = body[:16 * 12 * 5]
+put("fuzz_nrrd", "tooth_16x12x5_raw.nrrd", small + vox)
+put("fuzz_nrrd", "tooth_16x12x5_gzip.nrrd",
+    small.replace(b"encoding: raw", b"encoding: gzip") + gzip.compress(vox))
+put("fuzz_nrrd", "tooth_16x12x5_ascii.nrrd",
+    small.replace(b"encoding: raw", b"encoding: ascii") + " ".join(str(v) for v in vox).encode())
+s16 = small.replace(b"type: uint8_t", b"type: short").replace(b"endian: little", b"endian: big")
+put("fuzz_nrrd", "tooth_16x12x5_short_big.nrrd",
+    s16 + b"".join(struct.pack(">h", v * 7 - 300) for v in vox))
+put("fuzz_nrrd", "tooth_4d.nrrd",
+    re.sub(rb"dimension: 3", b"dimension: 4", small).replace(b"sizes: 16 12 5", b"sizes: 8 6 5 2")
+      .replace(b"kinds: domain domain domain", b"kinds: domain domain domain time")
+      .replace(b"(0,0,1)\n", b"(0,0,1) none\n") + vox[:480])
+
+# NIfTI: the real fuel.nii.gz (4 KiB) and the real 4D functional.nii (42 KiB), also gzipped.
+put("fuzz_nifti", "fuel.nii.gz", open(os.path.join(data, "fuel_injection_cropped/fuel.nii.gz"), "rb").read())
+fn = open(os.path.join(data, "nibabel_fmri_small/functional.nii"), "rb").read()
+put("fuzz_nifti", "functional.nii", fn)
+put("fuzz_nifti", "functional.nii.gz", gzip.compress(fn))
+
+# VTI: hydrogen.vti's real XML (first 8 KiB: header and part of its zlib blocks), and the same
+# document shape around a 6x5x4 box in every data encoding the reader knows.
+hy = open(os.path.join(data, "hydrogen_atom/hydrogen.vti"), "rb").read()
+put("fuzz_vti", "hydrogen_head_8k.vti", hy[:8192])
+vals = [((i * 37) % 101) / 7.0 for i in range(6 * 5 * 4)]
+raw = struct.pack("<%df" % len(vals), *vals)
+def doc(attrs, fmt, payload, appended=b"", compressor=""):
+    comp = (' compressor="%s"' % compressor) if compressor else ""
+    return (b'<?xml version="1.0"?>\n<VTKFile type="ImageData" version="0.1" byte_order="LittleEndian"'
+            b' header_type="UInt32"' + comp.encode() + b'>\n'
+            b'  <ImageData WholeExtent="0 5 0 4 0 3" Origin="0 0 0" Spacing="1 1 1">\n'
+            b'  <Piece Extent="0 5 0 4 0 3">\n    <PointData Scalars="probability_density">\n'
+            b'      <DataArray type="Float32" Name="probability_density" format="' + fmt + b'"' + attrs + b'>\n'
+            + payload + b'\n      </DataArray>\n    </PointData>\n  </Piece>\n  </ImageData>\n'
+            + appended + b'</VTKFile>\n')
+put("fuzz_vti", "ascii.vti", doc(b"", b"ascii", " ".join("%g" % v for v in vals).encode()))
+put("fuzz_vti", "binary.vti", doc(b"", b"binary", base64.b64encode(struct.pack("<I", len(raw)) + raw)))
+z = zlib.compress(raw)
+put("fuzz_vti", "binary_zlib.vti", doc(b"", b"binary",
+    base64.b64encode(struct.pack("<4I", 1, len(raw), len(raw), len(z))) + base64.b64encode(z),
+    compressor="vtkZLibDataCompressor"))
+put("fuzz_vti", "appended_raw.vti", doc(b' offset="0"', b"appended", b"",
+    b'  <AppendedData encoding="raw">\n   _' + struct.pack("<I", len(raw)) + raw + b'\n  </AppendedData>\n'))
+
+# Raw: the real HeadMRVolume.raw (48x62x42 uint8, per its .mhd) cut to whole slices, behind the
+# 34 option bytes fuzz_raw decodes (dims x,y,z as int64, type, endian, offset as uint64).
+head = open(os.path.join(data, "vtk_head_mr/HeadMRVolume.raw"), "rb").read()
+def raw_seed(name, dims, typ, endian, offset, body):
+    put("fuzz_raw", name, struct.pack("<3qBBQ", *dims, typ, endian, offset) + body)
+raw_seed("head_48x62x2_u8", (48, 62, 2), 0, 0, 0, head[:48 * 62 * 2])
+raw_seed("head_24x31x2_u16_big_off16", (24, 31, 2), 2, 1, 16, head[:16 + 24 * 31 * 2 * 2])
+raw_seed("head_12x31x2_f32", (12, 31, 2), 8, 0, 0, head[:12 * 31 * 2 * 4])
+raw_seed("head_huge_dims", (1 << 40, 1 << 40, 1), 9, 0, 0, head[:64])
+PY
+
+# Stores: built by the tool itself from a small generated series (two sizes, every codec).
+if [[ -n "$cli" && -x "$cli" ]]; then
+  "$cli" generate plumes -o "$scratch/plumes" --dims 20,17,11 --steps 4 --seed 7 > /dev/null
+  first="$(ls "$scratch"/plumes/*.nrrd | head -1)"
+  for codec in none zstd lz4; do
+    "$cli" hybon build "$first" -o "$out/fuzz_hybon/plume_b8_$codec.hybon" --brick 8 \
+      --codec "$codec" > /dev/null
+    "$cli" dtht build "$scratch/plumes" -o "$out/fuzz_dtht/plume_b8_$codec.dtht" --brick 8 \
+      --bins 6 --codec "$codec" > /dev/null
+  done
+  "$cli" hybon build "$first" -o "$out/fuzz_hybon/plume_tent_eps.hybon" --brick 8 --filter tent \
+    --epsilon 0.05 > /dev/null
+  "$cli" dtht build "$scratch/plumes" -o "$out/fuzz_dtht/plume_keyall.dtht" --brick 8 --bins 4 \
+    --keyframes all --list-threshold 0.3 > /dev/null
+  cp "$first" "$out/fuzz_nrrd/plume_step0.nrrd"
+else
+  echo "make_corpus: no volstream binary (set VOLSTREAM_CLI): store corpora left empty" >&2
+fi
+for d in "$out"/*/; do echo "$(basename "$d"): $(ls "$d" | wc -l) seeds, $(du -sk "$d" | cut -f1) KiB"; done

@@ -1,0 +1,145 @@
+// Regression tests for inputs the fuzz targets (tests/fuzz) found, rebuilt from their essential
+// bytes, plus the hostile headers the targets check for: each must be refused with an error,
+// before any allocation it would size.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <limits>
+
+#include "support/test_support.h"
+#include "volstream/io/codec.h"
+#include "volstream/io/dtht_format.h"
+#include "volstream/io/volume_source.h"
+
+namespace vs::io {
+namespace {
+
+template <typename T>
+void putAt(std::string& b, size_t at, T v) {
+    ASSERT_LE(at + sizeof v, b.size());
+    std::memcpy(&b[at], &v, sizeof v);
+}
+template <typename T>
+T getAt(const std::string& b, size_t at) {
+    T v;
+    std::memcpy(&v, &b[at], sizeof v);
+    return v;
+}
+
+// A valid two-step store with a few active voxels in one set.
+std::string smallDthtStore(const std::string& path) {
+    DthtHeader h;
+    h.dims = {16, 16, 8};
+    h.brick = 8;
+    h.bins = 2;
+    h.steps = 2;
+    h.lambda = 0.01;
+    h.rangeMin = 0.0;
+    h.rangeMax = 1.0;
+    h.listThreshold = 0.6;
+    auto w = DthtWriter::create(path, h);
+    EXPECT_TRUE(w.ok()) << w.status().message();
+    const std::vector<uint32_t> index = {3, 17, 200};
+    const std::vector<float> value = {0.1f, 0.25f, 0.4f};
+    EXPECT_TRUE((*w)->addLeaf(DthtSetKind::kActive, 0, 0, 0, index, value).ok());
+    EXPECT_TRUE((*w)->commit().ok());
+    return test::readFile(path);
+}
+
+// fuzz_dtht crash-8b353843: a set table entry whose offset + bytes wraps past 2^64 passed the
+// "inside the payload region" check, and readSet then sized a vector by the huge byte count
+// (std::length_error: abort). Fixed in DthtReader::open (io/src/dtht_format.cpp).
+TEST(FuzzRegressionTest, DthtSetEntryWhoseEndWrapsIsRefusedAtOpen) {
+    test::TempDir dir;
+    const std::string path = dir.file("wrap.dtht");
+    std::string b = smallDthtStore(path);
+    ASSERT_TRUE(DthtReader::open(path).ok());
+    const uint64_t tableAt = getAt<uint64_t>(b, 160);
+    const uint64_t entries = getAt<uint64_t>(b, 168);
+    ASSERT_EQ(getAt<uint64_t>(b, tableAt + 8) > 0, true);  // entry 0 is the non-empty set
+    // bytes = 2^64 - 64: offset (256) + bytes wraps to 192, below the table offset.
+    putAt<uint64_t>(b, tableAt + 8, std::numeric_limits<uint64_t>::max() - 63);
+    putAt<uint64_t>(b, 176, checksum64(&b[tableAt], entries * kDthtSetEntryBytes));
+    putAt<uint64_t>(b, 248, checksum64(b.data(), 248));
+    test::writeFile(path, b);
+
+    auto r = DthtReader::open(path);
+    ASSERT_FALSE(r.ok()) << "a set running past the end of the file was accepted";
+    EXPECT_EQ(r.status().code(), StatusCode::kCorrupt);
+    EXPECT_NE(r.status().message().find("set table entry 0"), std::string::npos)
+        << r.status().message();
+}
+
+TEST(FuzzRegressionTest, DthtSetOffsetPastTheTableIsRefused) {
+    test::TempDir dir;
+    const std::string path = dir.file("offset.dtht");
+    std::string b = smallDthtStore(path);
+    const uint64_t tableAt = getAt<uint64_t>(b, 160);
+    const uint64_t entries = getAt<uint64_t>(b, 168);
+    putAt<uint64_t>(b, tableAt, std::numeric_limits<uint64_t>::max() - 7);  // offset
+    putAt<uint64_t>(b, 176, checksum64(&b[tableAt], entries * kDthtSetEntryBytes));
+    putAt<uint64_t>(b, 248, checksum64(b.data(), 248));
+    test::writeFile(path, b);
+    auto r = DthtReader::open(path);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), StatusCode::kCorrupt);
+}
+
+// fuzz_dtht oom-e273e5b4: a header claiming a huge grid (each axis within the 2^40 limit) on a
+// tiny file passed open, and ActiveSet then sized its per-brick state by it (a 1.3 GB malloc).
+// Fixed in validateHeader (io/src/dtht_format.cpp): the brick count is bounded at open.
+TEST(FuzzRegressionTest, DthtHeaderWithHugeGridIsRefusedAtOpen) {
+    test::TempDir dir;
+    const std::string path = dir.file("grid.dtht");
+    for (const Dims3 d : {Dims3{int64_t(1) << 40, int64_t(1) << 40, int64_t(1) << 40},
+                          Dims3{int64_t(1) << 20, int64_t(1) << 20, 8}}) {
+        std::string b = smallDthtStore(path);
+        putAt<int64_t>(b, 16, d.x);
+        putAt<int64_t>(b, 24, d.y);
+        putAt<int64_t>(b, 32, d.z);
+        putAt<uint64_t>(b, 248, checksum64(b.data(), 248));
+        test::writeFile(path, b);
+        auto r = DthtReader::open(path);
+        ASSERT_FALSE(r.ok()) << toString(d);
+        EXPECT_EQ(r.status().code(), StatusCode::kCorrupt);
+    }
+}
+
+// The hostile headers fuzz_nrrd / fuzz_raw start from: 2^40 voxels per axis, products that
+// overflow 64 bits, offsets past the end. A few bytes of file, so anything that allocated by the
+// header would fail with bad_alloc instead of a Status.
+TEST(FuzzRegressionTest, NrrdWithHugeSizesIsRefused) {
+    test::TempDir dir;
+    for (const char* sizes : {"1099511627776 1099511627776 1", "4294967296 4294967296 4294967296",
+                              "-5 3 3", "9223372036854775807 2 1"}) {
+        const std::string path = dir.file("huge.nrrd");
+        test::writeFile(path, std::string("NRRD0004\ntype: float\ndimension: 3\nsizes: ") + sizes +
+                                  "\nendian: little\nencoding: raw\n\n0123456789abcdef");
+        auto src = openVolume(path);
+        EXPECT_FALSE(src.ok()) << sizes;
+    }
+}
+
+TEST(FuzzRegressionTest, RawWithOverflowingOptionsIsRefused) {
+    test::TempDir dir;
+    const std::string path = dir.file("small.raw");
+    test::writeFile(path, std::string(64, '\x5a'));
+    struct Case {
+        Dims3 dims;
+        uint64_t offset;
+    };
+    for (const Case& c : {Case{{int64_t(1) << 40, int64_t(1) << 40, 1}, 0},
+                          Case{{int64_t(1) << 21, int64_t(1) << 21, int64_t(1) << 21}, 0},
+                          Case{{4, 4, 1}, std::numeric_limits<uint64_t>::max() - 8},
+                          Case{{4, 4, 1}, 1000}, Case{{0, 4, 4}, 0}}) {
+        OpenOptions o;
+        o.raw = true;
+        o.rawDims = c.dims;
+        o.rawType = ScalarType::kFloat64;
+        o.rawOffset = c.offset;
+        EXPECT_FALSE(openVolume(path, o).ok()) << toString(c.dims) << " offset " << c.offset;
+    }
+}
+
+}  // namespace
+}  // namespace vs::io
