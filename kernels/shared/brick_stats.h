@@ -4,21 +4,7 @@
 #ifndef VS_SHARED_BRICK_STATS_H
 #define VS_SHARED_BRICK_STATS_H
 
-/* The typedef shim: OpenCL C has uint/int/float built in, the host takes stdint. Guarded so that
- * several shared headers can carry the same shim. */
-#ifndef VS_SHARED_TYPES_DEFINED
-#define VS_SHARED_TYPES_DEFINED
-#ifdef __OPENCL_VERSION__
-typedef uint vs_u32;
-typedef int vs_i32;
-typedef float vs_f32;
-#else
-#include <stdint.h>
-typedef uint32_t vs_u32;
-typedef int32_t vs_i32;
-typedef float vs_f32;
-#endif
-#endif
+#include "types.h"
 
 /* Parameters of one vs_brick_stats launch, which covers one z-slab of whole brick layers. The
  * slab buffer holds dimX * dimY * slabZ floats, x fastest. */

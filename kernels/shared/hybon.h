@@ -3,19 +3,7 @@
 #ifndef VS_SHARED_HYBON_H
 #define VS_SHARED_HYBON_H
 
-#ifndef VS_SHARED_TYPES_DEFINED
-#define VS_SHARED_TYPES_DEFINED
-#ifdef __OPENCL_VERSION__
-typedef uint vs_u32;
-typedef int vs_i32;
-typedef float vs_f32;
-#else
-#include <stdint.h>
-typedef uint32_t vs_u32;
-typedef int32_t vs_i32;
-typedef float vs_f32;
-#endif
-#endif
+#include "types.h"
 
 /* Filters (the store header's byte). Coarse voxel i sits between fine samples 2i and 2i+1; tap j
  * (0 <= j < count) reads fine sample 2i - count/2 + 1 + j. Box [1,1]/2 at -0.5, +0.5; tent

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/cli_runner.h"
 #include "support/test_support.h"
 #include "volstream/io/volume_source.h"
 #include "volstream/io/volume_writer.h"
@@ -26,35 +27,9 @@ namespace {
 namespace fs = std::filesystem;
 using test::TempDir;
 
-struct RunResult {
-    int exitCode = -1;
-    std::string out, err;
-};
-
-RunResult run(const std::string& args, const TempDir& dir) {
-    const std::string errFile = dir.file("stderr.txt");
-    const std::string cmd = std::string(VOLSTREAM_CLI) + " " + args + " 2>" + errFile;
-    RunResult r;
-    FILE* p = ::popen(cmd.c_str(), "r");
-    if (!p) return r;
-    std::array<char, 4096> buf{};
-    size_t n;
-    while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-    const int status = ::pclose(p);
-    r.exitCode = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    r.err = test::readFile(errFile);
-    fs::remove(errFile);
-    return r;
-}
-
-// One line on stderr, starting with "volstream: error:", naming `what`.
-void expectOneLineError(const RunResult& r, const std::string& what) {
-    EXPECT_NE(r.exitCode, 0);
-    EXPECT_LT(r.exitCode, 128) << "crashed: " << r.err;
-    EXPECT_EQ(r.err.rfind("volstream: error:", 0), 0u) << r.err;
-    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
-    EXPECT_NE(r.err.find(what), std::string::npos) << r.err;
-}
+using test::expectOneLineError;
+using test::RunResult;
+RunResult run(const std::string& args, const TempDir& dir) { return test::runCli(args, dir); }
 
 std::vector<std::string> entries(const fs::path& dir) {
     std::vector<std::string> out;
