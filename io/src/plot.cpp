@@ -163,23 +163,37 @@ void drawLines(Canvas& c, const Rect& plot, const LinePanel& p) {
         }
     }
     drawAxes(c, plot, p.title, p.xLabel, p.yLabel, xlo, xhi, ylo, yhi, p.logY);
-    // Legend, top-left inside the plot, on a white card so it stays readable over data.
+    // Legend on a white card, in the top corner (left or right) that covers fewer data points.
     int entries = 0, widest = 0;
     for (const LineSeries& s : p.series)
         if (!s.label.empty()) {
             ++entries;
             widest = std::max(widest, static_cast<int>(s.label.size()) * 9);
         }
-    if (entries > 0) {
-        const float white[3] = {1.f, 1.f, 1.f};
-        c.box(plot.x0 + 6, plot.y0 + 4, plot.x0 + 56 + widest, plot.y0 + 10 + 22 * entries, white, true);
-        c.box(plot.x0 + 6, plot.y0 + 4, plot.x0 + 56 + widest, plot.y0 + 10 + 22 * entries, kGrey, false);
-    }
+    if (entries == 0) return;
+    const int cardW = 50 + widest, cardH = 6 + 22 * entries;
+    auto covered = [&](int x0) {
+        int n = 0;
+        for (const LineSeries& s : p.series)
+            for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
+                double yv = s.y[i];
+                if (p.logY) yv = yv > 0 ? std::log10(yv) : ylo;
+                const int x = plot.x0 + static_cast<int>((s.x[i] - xlo) / (xhi - xlo) * plot.w());
+                const int y = plot.y1 - static_cast<int>((yv - ylo) / (yhi - ylo) * plot.h());
+                n += x >= x0 && x <= x0 + cardW && y >= plot.y0 && y <= plot.y0 + 4 + cardH;
+            }
+        return n;
+    };
+    const int leftX = plot.x0 + 6, rightX = plot.x1 - 6 - cardW;
+    const int cx = covered(rightX) < covered(leftX) ? rightX : leftX;
+    const float white[3] = {1.f, 1.f, 1.f};
+    c.box(cx, plot.y0 + 4, cx + cardW, plot.y0 + 4 + cardH, white, true);
+    c.box(cx, plot.y0 + 4, cx + cardW, plot.y0 + 4 + cardH, kGrey, false);
     int ly = plot.y0 + 18;
     for (const LineSeries& s : p.series) {
         if (s.label.empty()) continue;
-        c.box(plot.x0 + 12, ly - 3, plot.x0 + 36, ly + 1, s.color.data(), true);
-        c.text(plot.x0 + 44, ly, s.label, 15, AX::Left, AY::Center);
+        c.box(cx + 6, ly - 3, cx + 30, ly + 1, s.color.data(), true);
+        c.text(cx + 38, ly, s.label, 15, AX::Left, AY::Center);
         ly += 22;
     }
 }
