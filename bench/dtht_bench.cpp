@@ -618,13 +618,13 @@ int main(int argc, char** argv) {
             scale = true;
         } else if (a == "--cold") {
             cold = true;
-        } else if (const char* v = value("--scale-first=")) {
-            scaleFirst = std::atoll(v);
-        } else if (const char* v = value("--scale-steps=")) {
-            scaleSteps = std::atoll(v);
-        } else if (const char* v = value("--scale-lambdas=")) {
+        } else if (const char* v1 = value("--scale-first=")) {
+            scaleFirst = std::atoll(v1);
+        } else if (const char* v2 = value("--scale-steps=")) {
+            scaleSteps = std::atoll(v2);
+        } else if (const char* v3 = value("--scale-lambdas=")) {
             scaleLambdas.clear();
-            std::stringstream ss(v);
+            std::stringstream ss(v3);
             for (std::string item; std::getline(ss, item, ',');)
                 scaleLambdas.push_back(std::stod(item));
         } else if (a.rfind("--", 0) == 0) {

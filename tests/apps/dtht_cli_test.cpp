@@ -269,7 +269,9 @@ TEST_F(DthtCli, PlayWritesOneCsvRowPerStepInBothModesAndTheyAgree) {
         count += rows[0][t].added - rows[0][t].removed;
         countDirect += rows[1][t].added - rows[1][t].removed;
         EXPECT_EQ(count, countDirect) << "step " << t;
-        if (t % 3 == 0) EXPECT_EQ(rows[1][t].added, count) << "keyframe " << t;
+        if (t % 3 == 0) {
+            EXPECT_EQ(rows[1][t].added, count) << "keyframe " << t;
+        }
         if (t > 0) {
             // A reload drops the whole previous set.
             EXPECT_GE(rows[1][t].removed, count - rows[0][t].added + rows[0][t].removed);

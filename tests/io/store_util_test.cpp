@@ -32,7 +32,9 @@ TEST(Codec, EveryCodecRoundTrips) {
         std::vector<uint8_t> enc{0xAA};  // encode appends: keep a prefix to prove it
         ASSERT_TRUE(encodePayload(c, data.data(), data.size(), enc).ok()) << codecName(c);
         EXPECT_EQ(enc[0], 0xAA);
-        if (c != Codec::kNone) EXPECT_LT(enc.size(), data.size() / 2) << codecName(c);
+        if (c != Codec::kNone) {
+            EXPECT_LT(enc.size(), data.size() / 2) << codecName(c);
+        }
         std::vector<uint8_t> dec(data.size());
         ASSERT_TRUE(decodePayload(c, enc.data() + 1, enc.size() - 1, dec.data(), dec.size()).ok());
         EXPECT_EQ(dec, data) << codecName(c);

@@ -51,7 +51,9 @@ TEST(EqualBins, EveryValueLandsBetweenItsEdges) {
         ASSERT_GE(k, 0);
         ASSERT_LT(k, 100);
         ASSERT_GE(v, b.edge(k));
-        if (k < 99) ASSERT_LT(v, b.edge(k + 1));
+        if (k < 99) {
+            ASSERT_LT(v, b.edge(k + 1));
+        }
     }
 }
 

@@ -237,7 +237,9 @@ TEST(DthtBuild, BoundHoldsForEveryVoxelOverThreeHundredStepsFromNrrdFiles) {
     std::vector<float> c(step.size());
     double worst = 0;
     for (int t = 0; t < p.steps; ++t) {
-        if (t > 0) ASSERT_TRUE(set.setTime(t).ok());
+        if (t > 0) {
+            ASSERT_TRUE(set.setTime(t).ok());
+        }
         ASSERT_EQ(set.voxelCount(), p.dims.count()) << "step " << t;
         set.materialize(c.data());
         synth::plumeStep(p, t, step.data());
@@ -410,9 +412,10 @@ TEST(DthtQuery, RandomSequencesMatchFromScratch) {
                                 break;
                             }
                         }
-                if (differs)
+                if (differs) {
                     ASSERT_TRUE(std::binary_search(changed.begin(), changed.end(), b))
                         << "brick " << b;
+                }
             }
         }
     }
