@@ -236,11 +236,17 @@ void ActiveSet::clear(QueryStats& q) {
     m_count = 0;
 }
 
+Status ActiveSet::checkStep(int64_t t) const {
+    const int64_t steps = header().steps;
+    if (t < 0 || t >= steps)
+        return outOfRange(m_reader->path() + ": step " + std::to_string(t) + " outside 0.." +
+                          std::to_string(steps - 1));
+    return Status::Ok();
+}
+
 Result<QueryStats> ActiveSet::setTime(int64_t t) {
     const io::DthtHeader& h = header();
-    if (t < 0 || t >= h.steps)
-        return outOfRange(m_reader->path() + ": step " + std::to_string(t) + " outside 0.." +
-                          std::to_string(h.steps - 1));
+    VS_RETURN_IF_ERROR(checkStep(t));
     const auto t0 = std::chrono::steady_clock::now();
     beginCall();
     QueryStats q;
@@ -274,10 +280,7 @@ Result<QueryStats> ActiveSet::setTime(int64_t t) {
 }
 
 Result<QueryStats> ActiveSet::reload(int64_t t) {
-    const io::DthtHeader& h = header();
-    if (t < 0 || t >= h.steps)
-        return outOfRange(m_reader->path() + ": step " + std::to_string(t) + " outside 0.." +
-                          std::to_string(h.steps - 1));
+    VS_RETURN_IF_ERROR(checkStep(t));
     const auto t0 = std::chrono::steady_clock::now();
     beginCall();
     QueryStats q;

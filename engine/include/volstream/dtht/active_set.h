@@ -133,6 +133,8 @@ class ActiveSet {
     Result<std::shared_ptr<const BrickBytes>> fetch(io::DthtSetKind kind, int64_t t, int bin,
                                                     QueryStats& q);
     void clear(QueryStats& q);
+    /// outOfRange naming the store unless 0 <= t < steps.
+    Status checkStep(int64_t t) const;
     void beginCall();
     void endCall(QueryStats& q, std::chrono::steady_clock::time_point t0);
     void markChanged(int64_t brick);
