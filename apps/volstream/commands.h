@@ -18,6 +18,7 @@ void addHybonCommand(CLI::App& app, Action& action);
 /// `volstream info STORE.hybon`: the store's structure and sizes (cmd_hybon.cpp).
 Status printHybonInfo(const std::string& path);
 void addDthtCommand(CLI::App& app, Action& action);
+void addRenderCommand(CLI::App& app, Action& action);
 /// `volstream info STORE.dtht [--json]`: the store's parameters and sizes (cmd_dtht.cpp).
 Status printDthtInfo(const std::string& path, bool json);
 

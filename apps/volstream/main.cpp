@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
     vs::cli::addGenerateCommand(app, action);
     vs::cli::addHybonCommand(app, action);
     vs::cli::addDthtCommand(app, action);
+    vs::cli::addRenderCommand(app, action);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -6,7 +6,8 @@ file(GLOB VOLSTREAM_ENGINE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/analysis/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/synth/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/hybon/*.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/dtht/*.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/dtht/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/render/*.cpp)
 add_library(volstream_engine STATIC ${VOLSTREAM_ENGINE_SOURCES})
 add_library(volstream::engine ALIAS volstream_engine)
 set_target_properties(volstream_engine PROPERTIES EXPORT_NAME engine OUTPUT_NAME volstream_engine)
@@ -18,3 +19,6 @@ target_link_libraries(volstream_engine
 # The CL headers default to the newest API; we target OpenCL 1.2 devices (PoCL, any GPU).
 target_compile_definitions(volstream_engine PUBLIC CL_TARGET_OPENCL_VERSION=120)
 volstream_target_defaults(volstream_engine)
+# Scene files and ParaView presets are JSON; nlohmann_json is header-only, so PRIVATE suffices
+# (the exported config still finds it: static libraries carry their link dependencies).
+target_link_libraries(volstream_engine PRIVATE nlohmann_json::nlohmann_json)

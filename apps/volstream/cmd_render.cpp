@@ -1,0 +1,116 @@
+// `volstream render SCENE.json -o OUT.png`: one frame of a scene (DESIGN §5) through OpenImageIO,
+// with --stats (what ran, what it cost), --repeat (median frame time) and --progressive (coarse
+// to fine levels, one image each).
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <vector>
+
+#include "cli_common.h"
+#include "commands.h"
+#include "volstream/io/image_io.h"
+#include "volstream/render/renderer.h"
+#include "volstream/render/scene.h"
+
+namespace vs::cli {
+namespace {
+
+struct RenderArgs {
+    std::string scene, out, exr, stats;
+    int repeat = 1;
+    bool progressive = false;
+    bool cold = false;
+};
+
+/// "out.png" + level 2 -> "out_level2.png".
+std::string levelPath(const std::string& out, uint32_t level) {
+    const std::filesystem::path p(out);
+    return (p.parent_path() / (p.stem().string() + "_level" + std::to_string(level) +
+                               p.extension().string()))
+        .string();
+}
+
+Status writeText(const std::string& path, const std::string& text) {
+    const std::string tmp = path + ".tmp";
+    {
+        std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+        f << text;
+        f.flush();
+        if (!f) {
+            std::filesystem::remove(tmp);
+            return ioError(path + ": cannot write");
+        }
+    }
+    std::error_code ec;
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) return ioError(path + ": cannot rename into place: " + ec.message());
+    return Status::Ok();
+}
+
+Status runRender(const RenderArgs& a) {
+    if (a.repeat < 1) return invalidArgument("--repeat must be at least 1");
+    VS_ASSIGN_OR_RETURN(render::Scene scene, render::loadScene(a.scene));
+    VS_ASSIGN_OR_RETURN(std::unique_ptr<render::Renderer> r, render::Renderer::create());
+    VS_RETURN_IF_ERROR(r->setScene(scene));
+    const int w = scene.image.width, h = scene.image.height;
+    std::vector<float> img(size_t(w) * h * 4);
+
+    if (a.progressive) {
+        // Coarse to fine: each level's image, tiles of the coarser ones kept in the cache.
+        const uint32_t finest = scene.level.automatic ? 0u : uint32_t(scene.level.level);
+        const uint32_t coarsest = std::min(r->levels() - 1, finest + 3);
+        for (uint32_t l = coarsest + 1; l-- > finest;) {
+            render::LevelChoice lc;
+            lc.level = int(l);
+            VS_RETURN_IF_ERROR(r->setLevel(lc));
+            VS_ASSIGN_OR_RETURN(render::FrameStats st, r->render(img.data()));
+            const std::string path = levelPath(a.out, l);
+            VS_RETURN_IF_ERROR(io::writeRgbaImage(path, w, h, img.data()));
+            std::printf("level %u: %.1f ms, %lld bricks, %lld splats -> %s\n", l, st.frameMs,
+                        (long long)st.bricksVisited, (long long)st.splats, path.c_str());
+        }
+        VS_RETURN_IF_ERROR(r->setLevel(scene.level));
+    }
+
+    std::vector<double> times;
+    render::FrameStats st;
+    for (int i = 0; i < a.repeat; ++i) {
+        if (a.cold && i > 0) r->dropTiles();
+        VS_ASSIGN_OR_RETURN(st, r->render(img.data()));
+        times.push_back(st.frameMs);
+    }
+    std::sort(times.begin(), times.end());
+    st.frameMs = times[times.size() / 2];
+    VS_RETURN_IF_ERROR(io::writeRgbaImage(a.out, w, h, img.data()));
+    if (!a.exr.empty()) VS_RETURN_IF_ERROR(io::writeRgbaImage(a.exr, w, h, img.data()));
+    if (!a.stats.empty()) VS_RETURN_IF_ERROR(writeText(a.stats, st.toJson()));
+    std::printf("%s: %dx%d, level %u (%s), %.1f ms%s, %lld of %lld bricks drawn (%lld skipped by "
+                "histogram code), %lld splats, %lld tiles reused\n",
+                a.out.c_str(), w, h, st.level, st.distribution.c_str(), st.frameMs,
+                a.repeat > 1 ? " median" : "", (long long)st.bricksVisited,
+                (long long)st.bricksTotal, (long long)st.bricksSkipped, (long long)st.splats,
+                (long long)st.tilesReused);
+    return Status::Ok();
+}
+
+}  // namespace
+
+void addRenderCommand(CLI::App& app, Action& action) {
+    auto a = std::make_shared<RenderArgs>();
+    CLI::App* c = app.add_subcommand("render", "Render a scene (docs/SCENE.md) to an image");
+    c->add_option("scene", a->scene, "Scene JSON file")->required();
+    c->add_option("-o,--output", a->out, "Output image (.png, or any format OIIO writes)")
+        ->required();
+    c->add_option("--exr", a->exr, "Also write the premultiplied float image as OpenEXR");
+    c->add_option("--stats", a->stats, "Write the frame's statistics as JSON");
+    c->add_option("--repeat", a->repeat, "Render N times; frame_ms is the median");
+    c->add_flag("--cold", a->cold,
+                "With --repeat: drop the image tiles before each frame, so every frame splats "
+                "all bricks again (bricks stay cached)");
+    c->add_flag("--progressive", a->progressive,
+                "First write coarser levels (OUT_levelN.png), coarse to fine");
+    c->callback([a, &action] { action = [a] { return runRender(*a); }; });
+}
+
+}  // namespace vs::cli

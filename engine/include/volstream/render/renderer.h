@@ -1,0 +1,130 @@
+// The renderer (DESIGN §5) and its embedding API: open a scene's store, render frames into the
+// caller's RGBA buffer, change camera / transfer function / time / level between frames, and read
+// what each frame ran and cost. Bricks and image tiles share one byte budget (one CachePool).
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "volstream/async/cache_pool.h"
+#include "volstream/cl/context.h"
+#include "volstream/core/status.h"
+#include "volstream/core/types.h"
+#include "volstream/render/scene.h"
+
+namespace vs::render {
+
+struct RendererOptions {
+    /// Bricks and image tiles together (DESIGN §5: one budget).
+    uint64_t cacheBytes = uint64_t(1) << 30;
+    /// Worker threads reading bricks.
+    int ioThreads = 2;
+    /// Used when no context is passed to create().
+    ClContextOptions cl;
+    /// Samples of the 1D table and of the (mu, sigma) table's two axes.
+    uint32_t tfSize = 1024, muSize = 256, sigmaSize = 64;
+};
+
+/// What one frame did. Times in milliseconds.
+struct FrameStats {
+    double frameMs = 0;                       ///< render() call, store already open
+    uint32_t level = 0;
+    std::string distribution;                 ///< "mean" or "gaussian" (as drawn: level 0 = V(mu))
+    std::vector<std::string> passes;          ///< in the order they ran
+    std::map<std::string, double> passMs;     ///< wall time per pass
+    std::vector<std::string> kernelsBuilt;    ///< kernel variants this renderer built so far
+    int64_t bricksTotal = 0;                  ///< bricks of the level
+    int64_t bricksVisited = 0;                ///< drawn (their tile rendered or reused)
+    int64_t bricksSkipped = 0;                ///< histogram code missed the visualization code
+    int64_t bricksEmpty = 0;                  ///< background / no active voxel
+    int64_t bricksCulled = 0;                 ///< outside the image
+    int64_t tilesRendered = 0;
+    int64_t tilesReused = 0;
+    int64_t splats = 0;                       ///< sheet samples composited with opacity > 0
+    uint64_t bytesRead = 0;                   ///< brick payload bytes read from the store
+    uint64_t tileBytes = 0;                   ///< pixels of the frame's tiles, bytes
+    CacheStats cache;
+
+    /// The --stats JSON object.
+    std::string toJson() const;
+};
+
+class Renderer {
+  public:
+    /// A renderer on its own OpenCL context.
+    static Result<std::unique_ptr<Renderer>> create(const RendererOptions& options = {});
+    /// A renderer on the caller's context (which must outlive it).
+    static Result<std::unique_ptr<Renderer>> create(ClContext& context,
+                                                    const RendererOptions& options = {});
+    ~Renderer();
+    Renderer(const Renderer&) = delete;
+    Renderer& operator=(const Renderer&) = delete;
+
+    /// Takes a whole scene; opens its data when the path (or kind) changed. Cheap otherwise.
+    Status setScene(const Scene& scene);
+    Status setCamera(const Camera& camera);
+    Status setTransferFunction(const TransferFunction& tf);
+    Status setDistribution(Distribution d);
+    Status setLevel(const LevelChoice& level);
+    Status setIsosurfaces(const std::vector<Isosurface>& isos);
+    /// DTHT scenes: moves to step t (differential update of the active set); bricks it leaves
+    /// untouched keep their tiles.
+    Status setTime(int64_t t);
+    /// DTHT scenes: the value range of the active set.
+    Status setRange(double lo, double hi);
+
+    const Scene& scene() const;
+    /// The open data's level-0 extent, levels, and value range.
+    Dims3 dims() const;
+    uint32_t levels() const;
+    std::pair<double, double> valueRange() const;
+
+    /// Renders the scene into `rgba` (width * height * 4 floats, premultiplied alpha, rows top
+    /// to bottom).
+    Result<FrameStats> render(float* rgba);
+    /// The same, converted to 8-bit straight-alpha RGBA.
+    Result<FrameStats> renderRgba8(uint8_t* rgba);
+
+    /// Forgets every cached tile (bricks stay): the next frame renders all of its tiles again.
+    void dropTiles();
+
+    ClContext& context();
+    CachePool& cache();
+
+  private:
+    Renderer();
+    struct Impl;
+    std::unique_ptr<Impl> m_impl;
+};
+
+/// The camera an autoFit scene gets: looking at the centre of `dims` (level-0 voxels, times
+/// `spacing`, plus `origin`) from a fixed oblique direction, the whole volume in view.
+Camera fitCamera(const Dims3& dims, const std::array<double, 3>& spacing,
+                 const std::array<double, 3>& origin, double aspect);
+
+// --- References for tests ----------------------------------------------------------------------
+
+/// T(mu, sigma) in double by dense numerical integration (premultiplied RGBA), renormalised over
+/// [lo, hi]; sigma = 0 gives V(mu) premultiplied.
+std::array<double, 4> gaussianTableReference(const TransferFunction& tf, double lo, double hi,
+                                             double mu, double sigma);
+
+/// A tile for the compositor reference: a pixel rectangle of premultiplied RGBA.
+struct TileImage {
+    int x = 0, y = 0, w = 0, h = 0;
+    std::vector<float> rgba;  ///< w * h * 4
+};
+/// Lays `tiles` (back to front) over `background` (straight RGBA) as the compositor kernel does,
+/// in double. Returns width * height * 4 premultiplied floats.
+std::vector<float> compositeReference(const std::vector<TileImage>& tiles, int width, int height,
+                                      const std::array<float, 4>& background);
+/// The OpenCL compositor on the same input (tests compare the two).
+Result<std::vector<float>> compositeOnDevice(ClContext& ctx, const std::vector<TileImage>& tiles,
+                                             int width, int height,
+                                             const std::array<float, 4>& background);
+
+}  // namespace vs::render

@@ -1,0 +1,1007 @@
+// The renderer: bricks of one level in visibility order, each splatted into its own image tile
+// (cached in the shared pool while brick, transfer function and view stay the same), then the
+// tiles composited; only the kernels and passes a scene needs are built and run.
+#include "volstream/render/renderer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <numeric>
+#include <set>
+#include <sstream>
+
+#include <glm/glm.hpp>
+
+#include "kernels/shared/render.h"
+#include "volstream/async/brick_loader.h"
+#include "volstream/async/executor.h"
+#include "volstream/cl/buffer.h"
+#include "volstream/cl/launch.h"
+#include "volstream/core/check.h"
+#include "volstream/dtht/active_set.h"
+#include "volstream/hybon/store.h"
+#include "volstream/io/dtht_format.h"
+
+namespace vs::render {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using Vec3 = glm::dvec3;
+
+constexpr uint32_t kBrickStoreId = 1;
+constexpr uint32_t kTileStoreId = 0x54494c45;  // "TILE": image tiles in the shared pool
+constexpr int kBlock = 16;                     // compositor screen blocks (kernel constant)
+
+double msSince(Clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+uint64_t hashMix(uint64_t h, uint64_t v) { return mixBits64(h ^ (v + 0x9e3779b97f4a7c15ull)); }
+uint64_t hashDouble(uint64_t h, double v) {
+    uint64_t bits;
+    std::memcpy(&bits, &v, sizeof bits);
+    return hashMix(h, bits);
+}
+
+Vec3 vec(const std::array<double, 3>& a) { return {a[0], a[1], a[2]}; }
+
+/// The camera as an orthonormal frame plus its projection.
+struct View {
+    Vec3 eye, fwd, right, up;
+    bool ortho = false;
+    double tanX = 0, tanY = 0;    // perspective half-extent per unit depth
+    double halfW = 0, halfH = 0;  // orthographic half-extent
+    int width = 0, height = 0;
+
+    /// Pixel coordinates (continuous; pixel centres at integers) and depth of a world point.
+    glm::dvec3 project(const Vec3& w) const {
+        const Vec3 r = w - eye;
+        const double depth = glm::dot(r, fwd);
+        double a, b;
+        if (ortho) {
+            a = glm::dot(r, right) / halfW;
+            b = glm::dot(r, up) / halfH;
+        } else {
+            a = glm::dot(r, right) / (depth * tanX);
+            b = glm::dot(r, up) / (depth * tanY);
+        }
+        return {(a + 1.0) * width / 2.0 - 0.5, (1.0 - b) * height / 2.0 - 0.5, depth};
+    }
+};
+
+View makeView(const Camera& c, int width, int height) {
+    View v;
+    v.eye = vec(c.eye);
+    v.fwd = glm::normalize(vec(c.center) - v.eye);
+    v.right = glm::normalize(glm::cross(v.fwd, vec(c.up)));
+    v.up = glm::cross(v.right, v.fwd);
+    v.ortho = c.orthographic;
+    v.width = width;
+    v.height = height;
+    const double aspect = double(width) / double(height);
+    v.tanY = std::tan(c.fovDegrees * M_PI / 360.0);
+    v.tanX = v.tanY * aspect;
+    v.halfH = c.orthoHeight / 2.0;
+    v.halfW = v.halfH * aspect;
+    return v;
+}
+
+/// Level voxel space <-> world: voxel i of level l sits at level-0 index (i + 0.5) 2^l - 0.5.
+struct LevelSpace {
+    Vec3 spacing, origin;
+    double scale = 1;  // 2^l
+    Vec3 toWorld(const Vec3& v) const {
+        return origin + spacing * ((v + 0.5) * scale - 0.5);
+    }
+    Vec3 toVoxel(const Vec3& w) const { return ((w - origin) / spacing + 0.5) / scale - 0.5; }
+    Vec3 dirToVoxel(const Vec3& d) const { return d / (spacing * scale); }
+};
+
+/// One brick of the level that may be drawn.
+struct BrickRef {
+    int64_t b[3] = {0, 0, 0};
+    int64_t linear = 0;
+    Box3 box, own;
+    bool uniform = false;
+    float mu = 0, sigma = 0;  // uniform
+    BrickKey key{};           // payload key (HYBON) or DTHT brick
+    uint64_t version = 0;
+    int rect[4] = {0, 0, 0, 0};
+    uint64_t identity = 0;  // the tile's full cache identity
+    std::shared_ptr<const TileImage> tile;
+};
+
+/// A cached tile: the image plus the identity it was made for (the key holds a hash of it).
+struct CachedTile {
+    uint64_t identity = 0;
+    std::shared_ptr<const TileImage> image;
+};
+
+}  // namespace
+
+struct Renderer::Impl {
+    RendererOptions opt;
+    std::unique_ptr<ClContext> ownContext;
+    ClContext* ctx = nullptr;
+    std::shared_ptr<CachePool> pool;
+    std::unique_ptr<ThreadPoolExecutor> executor;
+
+    Scene scene;
+    bool haveScene = false;
+
+    // The open data.
+    std::string openPath;
+    SceneData::Kind openKind = SceneData::Kind::kHybon;
+    std::shared_ptr<hybon::HybonStore> hybon;
+    std::shared_ptr<BrickLoader> loader;
+    std::shared_ptr<io::DthtReader> dthtReader;
+    std::unique_ptr<dtht::ActiveSet> active;
+    std::vector<uint64_t> brickVersion;  // DTHT: bumped when a step changes the brick
+    uint64_t versionCounter = 1;
+    std::vector<float> dthtField;        // the active set, materialised (NaN = not active)
+
+    // Device tables.
+    uint64_t tfUploaded = 0;
+    bool tfValid = false;
+    ClBuffer tf1d;
+    uint64_t tableBuilt = 0;
+    bool tableValid = false;
+    ClBuffer table2d;
+    ClBuffer frameBuf;
+    ClBuffer dummy;
+
+    std::set<std::string> kernelsBuilt;
+    std::vector<BrickKey> tileKeys;  // every tile inserted (for dropTiles)
+    // Host staging kept across frames: fresh allocations cost a page fault per 4 KiB, which on
+    // this kind of machine costs more than the copy itself.
+    std::vector<float> stageData, stageOut, stagePix;
+    double nsPerSample = 20.0;  // automatic level's cost model, refined by each frame
+
+    Dims3 dims() const {
+        if (hybon) return hybon->header().dims;
+        if (dthtReader) return dthtReader->header().dims;
+        return {};
+    }
+    uint32_t levels() const {
+        if (hybon) return hybon->header().levels;
+        return dthtReader ? 1u : 0u;
+    }
+    std::pair<double, double> range() const {
+        if (hybon) return {hybon->header().valueMin, hybon->header().valueMax};
+        if (dthtReader) return {dthtReader->header().rangeMin, dthtReader->header().rangeMax};
+        return {0, 1};
+    }
+    std::array<double, 3> spacing() const {
+        if (hybon) return hybon->header().spacing;
+        if (dthtReader) return dthtReader->header().spacing;
+        return {1, 1, 1};
+    }
+    std::array<double, 3> origin() const {
+        if (hybon) return hybon->header().origin;
+        if (dthtReader) return dthtReader->header().origin;
+        return {0, 0, 0};
+    }
+    uint32_t brickSize() const {
+        if (hybon) return hybon->header().brickSize;
+        return dthtReader ? uint32_t(dthtReader->header().brick) : 32u;
+    }
+
+    Status openData(const SceneData& d);
+    /// DTHT: after a query, bump the versions of the bricks it changed and copy them into the
+    /// materialised field.
+    void updateActive();
+    Result<ClKernel*> kernel(std::string_view program, std::string_view name,
+                             std::string_view options);
+    Status ensureTables(uint32_t level, bool gaussian, FrameStats& st);
+    uint32_t chooseLevel(const View& view) const;
+    Result<FrameStats> render(float* rgba);
+};
+
+// ----------------------------------------------------------------------------------------------
+
+Status Renderer::Impl::openData(const SceneData& d) {
+    if (d.path == openPath && d.kind == openKind && (hybon || dthtReader)) {
+        if (d.kind == SceneData::Kind::kDtht && active) {
+            const auto r = d.range ? *d.range : std::array<double, 2>{range().first, range().second};
+            if (active->time() != d.time) {
+                auto q = active->setTime(d.time);
+                if (!q.ok()) return q.status();
+                updateActive();
+            }
+            if (active->binsFor(r[0], r[1]) != std::make_pair(active->binFirst(), active->binLast())) {
+                auto q = active->setRange(r[0], r[1]);
+                if (!q.ok()) return q.status();
+                updateActive();
+            }
+            return Status::Ok();
+        }
+        return Status::Ok();
+    }
+    // Drop everything of the previous data, tiles included (their keys would not say so).
+    loader.reset();
+    hybon.reset();
+    active.reset();
+    dthtReader.reset();
+    pool->clear();
+    openPath.clear();
+    if (d.kind == SceneData::Kind::kHybon) {
+        VS_ASSIGN_OR_RETURN(hybon, hybon::HybonStore::open(d.path, kBrickStoreId));
+        BrickLoaderOptions lo;
+        lo.queueCapacity = 1 << 16;
+        lo.maxConcurrentReads = size_t(std::max(1, opt.ioThreads)) * 2;
+        loader = std::make_shared<BrickLoader>(hybon, pool, *executor, lo);
+    } else {
+        VS_ASSIGN_OR_RETURN(dthtReader, io::DthtReader::open(d.path));
+        active = std::make_unique<dtht::ActiveSet>(dthtReader);
+        const auto& h = dthtReader->header();
+        const auto r = d.range ? *d.range : std::array<double, 2>{h.rangeMin, h.rangeMax};
+        auto q = active->reset(d.time, r[0], r[1]);
+        if (!q.ok()) return q.status();
+        brickVersion.assign(size_t(h.brickCount()), 0);
+        dthtField.assign(size_t(h.dims.count()), std::numeric_limits<float>::quiet_NaN());
+        for (auto& v : brickVersion) v = versionCounter++;
+        active->materialize(dthtField.data());
+    }
+    openPath = d.path;
+    openKind = d.kind;
+    return Status::Ok();
+}
+
+void Renderer::Impl::updateActive() {
+    const auto& h = dthtReader->header();
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    for (int64_t index : active->changedBricks()) {
+        brickVersion[size_t(index)] = versionCounter++;
+        const Box3 box = h.brickBox(index);
+        const Dims3 s = box.size();
+        const dtht::ActiveBrick* b = active->brick(index);
+        for (int64_t z = 0; z < s.z; ++z)
+            for (int64_t y = 0; y < s.y; ++y) {
+                float* row = dthtField.data() +
+                             size_t(((box.lo.z + z) * h.dims.y + box.lo.y + y) * h.dims.x + box.lo.x);
+                if (b)
+                    std::memcpy(row, b->value.data() + size_t((z * s.y + y) * s.x),
+                                size_t(s.x) * sizeof(float));
+                else
+                    std::fill(row, row + s.x, nan);
+            }
+    }
+}
+
+Result<ClKernel*> Renderer::Impl::kernel(std::string_view program, std::string_view name,
+                                         std::string_view options) {
+    VS_ASSIGN_OR_RETURN(ClKernel * k, ctx->programs().kernel(program, name, options));
+    kernelsBuilt.insert(std::string(name));
+    return k;
+}
+
+// The 1D table whenever the transfer function (or range) changed; the (mu, sigma) table only for
+// Gaussian mode above level 0, built on the device from the function's control points.
+Status Renderer::Impl::ensureTables(uint32_t level, bool gaussian, FrameStats& st) {
+    const auto [lo, hi] = range();
+    uint64_t h = scene.transferFunction.hash();
+    h = hashDouble(hashDouble(h, lo), hi);
+    if (!tfValid || tfUploaded != h) {
+        const auto t0 = Clock::now();
+        const std::vector<Rgba> samples = scene.transferFunction.sample(int(opt.tfSize), lo, hi);
+        std::vector<float> premul(samples.size() * 4);
+        for (size_t i = 0; i < samples.size(); ++i) {
+            const Rgba& c = samples[i];
+            premul[4 * i + 0] = c[0] * c[3];
+            premul[4 * i + 1] = c[1] * c[3];
+            premul[4 * i + 2] = c[2] * c[3];
+            premul[4 * i + 3] = c[3];
+        }
+        VS_ASSIGN_OR_RETURN(tf1d, ClBuffer::fromVector(*ctx, premul, BufferAccess::kReadOnly));
+        tfUploaded = h;
+        tfValid = true;
+        tableValid = false;
+        st.passes.push_back("transfer_function");
+        st.passMs["transfer_function"] = msSince(t0);
+    }
+    if (!gaussian || level == 0 || (tableValid && tableBuilt == h)) return Status::Ok();
+    const auto t0 = Clock::now();
+    // The function on [lo, hi] exactly: the end points evaluated there, the inner points as they
+    // are (outside the control points V is constant, so the clamped ends are exact too).
+    std::vector<float> pts;
+    auto push = [&](double v, const Rgba& c) {
+        pts.insert(pts.end(), {float(v), c[0], c[1], c[2], c[3]});
+    };
+    push(lo, scene.transferFunction.evaluate(lo));
+    for (const TfPoint& p : scene.transferFunction.points())
+        if (p.value > lo && p.value < hi) push(p.value, p.rgba);
+    push(hi, scene.transferFunction.evaluate(hi));
+    VS_ASSIGN_OR_RETURN(ClBuffer points, ClBuffer::fromVector(*ctx, pts, BufferAccess::kReadOnly));
+    if (!table2d.valid()) {
+        VS_ASSIGN_OR_RETURN(table2d,
+                            ClBuffer::create(*ctx, size_t(opt.muSize) * opt.sigmaSize * 16));
+    }
+    VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", "vs_render_gaussian_table", ""));
+    const cl_uint n = cl_uint(pts.size() / 5);
+    const float sigmaMax = float(hi - lo) / 2.0f;
+    VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(opt.muSize, opt.sigmaSize), NDRange(), points, n,
+                              float(lo), float(hi), sigmaMax, cl_uint(opt.muSize),
+                              cl_uint(opt.sigmaSize), table2d));
+    VS_RETURN_IF_ERROR(ctx->finish());
+    tableBuilt = h;
+    tableValid = true;
+    st.passes.push_back("gaussian_table");
+    st.passMs["gaussian_table"] = msSince(t0);
+    return Status::Ok();
+}
+
+// The finest level whose sample count, at the cost per sample the last frames measured, fits
+// the budget: samples ~ pixels the volume covers x sheets along a ray.
+uint32_t Renderer::Impl::chooseLevel(const View& view) const {
+    const uint32_t n = levels();
+    if (!scene.level.automatic) return std::min<uint32_t>(uint32_t(scene.level.level), n - 1);
+    const Dims3 d = dims();
+    for (uint32_t l = 0; l + 1 < n; ++l) {
+        const double s = std::ldexp(1.0, -int(l));
+        const double depth = std::max({d.x, d.y, d.z}) * s;
+        const double samples = double(view.width) * view.height * depth;
+        if (samples * nsPerSample * 1e-6 <= scene.level.budgetMs) return l;
+    }
+    return n - 1;
+}
+
+Result<FrameStats> Renderer::Impl::render(float* rgba) {
+    if (!haveScene) return invalidArgument("render: no scene set");
+    const auto frameStart = Clock::now();
+    FrameStats st;
+    const int W = scene.image.width, H = scene.image.height;
+    const Camera cam = scene.camera.autoFit
+                           ? fitCamera(dims(), spacing(), origin(), double(W) / double(H))
+                           : scene.camera;
+    const View view = makeView(cam, W, H);
+    const uint32_t level = chooseLevel(view);
+    const bool gaussian = scene.distribution == Distribution::kGaussian && level > 0;
+    const bool iso = !scene.isosurfaces.empty();
+    const bool shade = scene.shading.enabled;
+    st.level = level;
+    st.distribution = gaussian ? "gaussian" : "mean";
+    VS_RETURN_IF_ERROR(ensureTables(level, gaussian, st));
+
+    // --- Frame parameters in the level's voxel space -------------------------------------------
+    auto t0 = Clock::now();
+    const auto [vmin, vmax] = range();
+    LevelSpace space{vec(spacing()), vec(origin()), std::ldexp(1.0, int(level))};
+    const Dims3 ld = hybon ? hybon->levelDims(level) : dims();
+    const double l0 = std::min({space.spacing.x, space.spacing.y, space.spacing.z});
+    VsRenderFrame f{};
+    auto put = [](float* dst, const Vec3& v) {
+        dst[0] = float(v.x), dst[1] = float(v.y), dst[2] = float(v.z), dst[3] = 0.0f;
+    };
+    if (view.ortho) {
+        put(f.origin, space.toVoxel(view.eye));
+        put(f.forward, space.dirToVoxel(view.fwd));
+        put(f.right, space.dirToVoxel(view.right * view.halfW));
+        put(f.up, space.dirToVoxel(view.up * view.halfH));
+        f.worldPerT[0] = float(1.0 / (l0 * l0));
+        f.flags |= VS_RENDER_ORTHO;
+    } else {
+        put(f.origin, space.toVoxel(view.eye));
+        put(f.forward, space.dirToVoxel(view.fwd));
+        put(f.right, space.dirToVoxel(view.right * view.tanX));
+        put(f.up, space.dirToVoxel(view.up * view.tanY));
+        f.worldPerT[0] = float(1.0 / (l0 * l0));
+        f.worldPerT[1] = float(view.tanX * view.tanX / (l0 * l0));
+        f.worldPerT[2] = float(view.tanY * view.tanY / (l0 * l0));
+    }
+    const Vec3 light = glm::normalize(space.dirToVoxel(-vec(scene.shading.lightDirection)));
+    put(f.lightDir, light);
+    f.dims[0] = int32_t(ld.x), f.dims[1] = int32_t(ld.y), f.dims[2] = int32_t(ld.z);
+    f.width = uint32_t(W), f.height = uint32_t(H);
+    if (gaussian) f.flags |= VS_RENDER_GAUSSIAN;
+    f.valueMin = float(vmin);
+    f.valueMax = float(vmax > vmin ? vmax : vmin + 1.0);
+    f.tfSize = opt.tfSize;
+    f.muSize = opt.muSize;
+    f.sigmaSize = opt.sigmaSize;
+    f.sigmaMax = float(vmax - vmin) / 2.0f;
+    if (!(f.sigmaMax > 0.0f)) f.sigmaMax = 1.0f;
+    f.ambient = scene.shading.ambient, f.diffuse = scene.shading.diffuse;
+    f.specular = scene.shading.specular, f.shininess = scene.shading.shininess;
+    if (scene.isosurfaces.size() > VS_RENDER_MAX_ISO)
+        return invalidArgument("render: at most " + std::to_string(VS_RENDER_MAX_ISO) +
+                               " isosurfaces");
+    f.isoCount = uint32_t(scene.isosurfaces.size());
+    for (size_t i = 0; i < scene.isosurfaces.size(); ++i) {
+        const Isosurface& s = scene.isosurfaces[i];
+        f.isoValue[i] = float(s.value);
+        for (int c = 0; c < 3; ++c) f.isoColor[4 * i + c] = s.color[c] * s.color[3];
+        f.isoColor[4 * i + 3] = s.color[3];
+    }
+
+    // Everything a tile depends on besides its own brick.
+    uint64_t viewHash = hashMix(0x5eed, level);
+    for (const float* a : {f.origin, f.forward, f.right, f.up, f.worldPerT, f.lightDir})
+        for (int i = 0; i < 3; ++i) viewHash = hashDouble(viewHash, a[i]);
+    viewHash = hashMix(hashMix(hashMix(viewHash, uint64_t(W) << 32 | uint64_t(H)), f.flags),
+                       uint64_t(shade));
+    viewHash = hashMix(viewHash, tfUploaded);
+    for (const Isosurface& s : scene.isosurfaces) {
+        viewHash = hashDouble(viewHash, s.value);
+        for (float c : s.color) viewHash = hashDouble(viewHash, c);
+    }
+    if (shade) {
+        for (double c : scene.shading.lightDirection) viewHash = hashDouble(viewHash, c);
+        for (float c : {f.ambient, f.diffuse, f.specular, f.shininess})
+            viewHash = hashDouble(viewHash, c);
+    }
+
+    // The visualization code: what the transfer function shows plus the isovalues.
+    const auto [vis0, vis1] = scene.transferFunction.visibleRange();
+    uint32_t vis = 0;
+    if (vis0 <= vis1)
+        vis |= io::hybonHistogramCode(std::max(vis0, vmin), std::min(vis1, vmax), vmin, vmax);
+    for (const Isosurface& s : scene.isosurfaces)
+        vis |= io::hybonHistogramCode(s.value, s.value, vmin, vmax);
+
+    // --- The level's bricks: skip by code, cull by screen rectangle, look up tiles -------------
+    const uint32_t B = brickSize();
+    const Dims3 grid{(ld.x + B - 1) / B, (ld.y + B - 1) / B, (ld.z + B - 1) / B};
+    std::vector<BrickRef> refs;
+    st.bricksTotal = grid.count();
+    for (int64_t bz = 0; bz < grid.z; ++bz)
+        for (int64_t by = 0; by < grid.y; ++by)
+            for (int64_t bx = 0; bx < grid.x; ++bx) {
+                BrickRef r;
+                r.b[0] = bx, r.b[1] = by, r.b[2] = bz;
+                r.linear = (bz * grid.y + by) * grid.x + bx;
+                r.own.lo = {bx * B, by * B, bz * B};
+                r.own.hi = {std::min<int64_t>(ld.x, (bx + 1) * B), std::min<int64_t>(ld.y, (by + 1) * B),
+                            std::min<int64_t>(ld.z, (bz + 1) * B)};
+                r.box.lo = r.own.lo;
+                r.box.hi = {std::min(ld.x, r.own.hi.x + 1), std::min(ld.y, r.own.hi.y + 1),
+                            std::min(ld.z, r.own.hi.z + 1)};
+                if (hybon) {
+                    const hybon::BrickLookup lk = hybon->lookup(level, bx, by, bz);
+                    if (lk.record < 0) {
+                        ++st.bricksEmpty;
+                        continue;
+                    }
+                    const io::HybonRecord& rec = hybon->file().records()[size_t(lk.record)];
+                    if (rec.flags & io::kHybonBackground) {
+                        ++st.bricksEmpty;
+                        continue;
+                    }
+                    if ((rec.code & vis) == 0) {
+                        ++st.bricksSkipped;
+                        continue;
+                    }
+                    if (!rec.hasPayload()) {
+                        r.uniform = true;
+                        r.mu = rec.mu;
+                        r.sigma = rec.sigma;
+                        r.version = uint64_t(lk.record) + 1;
+                    } else {
+                        r.key = hybon->key(level, bx, by, bz);
+                    }
+                } else {
+                    if (!active->brick(r.linear)) {
+                        ++st.bricksEmpty;
+                        continue;
+                    }
+                    // The tile shows the brick and the overlap layer of its + neighbours.
+                    uint64_t v = 0;
+                    for (int c = 0; c < 8; ++c) {
+                        const int64_t nx = bx + (c & 1), ny = by + ((c >> 1) & 1),
+                                      nz = bz + (c >> 2);
+                        if (nx < grid.x && ny < grid.y && nz < grid.z)
+                            v = hashMix(v, brickVersion[size_t((nz * grid.y + ny) * grid.x + nx)]);
+                    }
+                    r.version = v;
+                    r.key = BrickKey{kBrickStoreId, 0, BrickKind::kBrick, uint64_t(r.linear)};
+                }
+                // The screen rectangle of the owned box (plus the half voxel footprints reach).
+                double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+                bool behind = false;
+                for (int c = 0; c < 8; ++c) {
+                    const Vec3 p{(c & 1) ? r.own.hi.x - 0.5 : r.own.lo.x - 0.5,
+                                 (c & 2) ? r.own.hi.y - 0.5 : r.own.lo.y - 0.5,
+                                 (c & 4) ? r.own.hi.z - 0.5 : r.own.lo.z - 0.5};
+                    const glm::dvec3 s = view.project(space.toWorld(p));
+                    if (!view.ortho && s.z <= 1e-9) behind = true;
+                    x0 = std::min(x0, s.x), x1 = std::max(x1, s.x);
+                    y0 = std::min(y0, s.y), y1 = std::max(y1, s.y);
+                }
+                int rx0 = 0, ry0 = 0, rx1 = W, ry1 = H;
+                if (!behind) {
+                    rx0 = std::max(0, int(std::floor(x0)) - 1);
+                    ry0 = std::max(0, int(std::floor(y0)) - 1);
+                    rx1 = std::min(W, int(std::ceil(x1)) + 2);
+                    ry1 = std::min(H, int(std::ceil(y1)) + 2);
+                }
+                if (rx1 <= rx0 || ry1 <= ry0) {
+                    ++st.bricksCulled;
+                    continue;
+                }
+                r.rect[0] = rx0, r.rect[1] = ry0, r.rect[2] = rx1 - rx0, r.rect[3] = ry1 - ry0;
+                uint64_t id = hashMix(viewHash, uint64_t(r.linear));
+                id = hashMix(id, r.uniform ? r.version : (r.key.index ^ (r.version << 1)));
+                r.identity = id;
+                refs.push_back(std::move(r));
+            }
+    st.bricksVisited = int64_t(refs.size());
+
+    std::vector<size_t> missing;
+    for (size_t i = 0; i < refs.size(); ++i) {
+        BrickRef& r = refs[i];
+        const BrickKey tk{kTileStoreId, uint16_t(level), BrickKind::kImageTile, r.identity};
+        if (auto hit = pool->find<CachedTile>(tk); hit && hit->identity == r.identity) {
+            r.tile = hit->image;
+            ++st.tilesReused;
+        } else {
+            missing.push_back(i);
+        }
+    }
+    st.passes.push_back("setup");
+    st.passMs["setup"] = msSince(t0);
+
+    // --- Bricks for the tiles to render: requested together, read on the workers -----------
+    if (!missing.empty()) {
+        t0 = Clock::now();
+        std::vector<Future<Result<Brick>>> futures(missing.size());
+        if (hybon) {
+            for (size_t m = 0; m < missing.size(); ++m)
+                if (!refs[missing[m]].uniform) futures[m] = loader->request(refs[missing[m]].key);
+        }
+        std::vector<float>& data = stageData;
+        data.clear();
+        std::vector<VsRenderTile> tiles(missing.size());
+        std::vector<uint32_t> pixelStart(missing.size() + 1, 0);
+        uint64_t pixels = 0;
+        const Vec3 eyeVoxel = space.toVoxel(view.eye);
+        for (size_t m = 0; m < missing.size(); ++m) {
+            BrickRef& r = refs[missing[m]];
+            VsRenderTile& t = tiles[m];
+            for (int c = 0; c < 4; ++c) t.rect[c] = r.rect[c];
+            for (int a = 0; a < 3; ++a) {
+                t.boxLo[a] = int32_t(r.box.lo[a]), t.boxHi[a] = int32_t(r.box.hi[a]);
+                t.ownLo[a] = int32_t(r.own.lo[a]), t.ownHi[a] = int32_t(r.own.hi[a]);
+            }
+            // Sheets across the axis the view looks along most at this brick.
+            Vec3 dir = view.ortho ? space.dirToVoxel(view.fwd)
+                                  : Vec3(r.own.lo.x + r.own.hi.x, r.own.lo.y + r.own.hi.y,
+                                         r.own.lo.z + r.own.hi.z) * 0.5 - eyeVoxel;
+            dir = glm::abs(dir);
+            t.major = dir.x >= dir.y && dir.x >= dir.z ? 0 : (dir.y >= dir.z ? 1 : 2);
+            t.pixelOffset = uint32_t(pixels);
+            pixelStart[m] = uint32_t(pixels);
+            pixels += uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
+            if (r.uniform) {
+                t.flags = VS_TILE_UNIFORM;
+                t.uniformMu = r.mu;
+                t.uniformSigma = r.sigma;
+                continue;
+            }
+            const size_t at = data.size();
+            if (at > std::numeric_limits<uint32_t>::max())
+                return resourceExhausted("render: more than 2^32 floats of bricks in one frame");
+            t.dataOffset = uint32_t(at);
+            if (hybon) {
+                const Result<Brick>& b = futures[m].get();
+                if (!b.ok()) return b.status();
+                st.bytesRead += b.value().size();
+                const size_t floats = size_t(r.box.count()) * (level > 0 ? 2 : 1);
+                if (b.value().size() < floats * sizeof(float))
+                    return corrupt(hybon->file().path() + ": brick " + toString(r.key) +
+                                   " is shorter than its box");
+                data.resize(at + floats);
+                std::memcpy(data.data() + at, b.value().bytes().data(), floats * sizeof(float));
+                if (level > 0) t.flags |= VS_TILE_SIGMA;
+            } else {
+                const Dims3 s = r.box.size();
+                const Dims3& d = dthtReader->header().dims;
+                data.resize(at + size_t(s.count()));
+                float* dst = data.data() + at;
+                for (int64_t z = 0; z < s.z; ++z)
+                    for (int64_t y = 0; y < s.y; ++y, dst += s.x)
+                        std::memcpy(dst,
+                                    dthtField.data() + size_t(((r.box.lo.z + z) * d.y + r.box.lo.y + y) * d.x +
+                                                              r.box.lo.x),
+                                    size_t(s.x) * sizeof(float));
+            }
+        }
+        pixelStart[missing.size()] = uint32_t(pixels);
+        if (pixels > std::numeric_limits<uint32_t>::max())
+            return resourceExhausted("render: more than 2^32 tile pixels in one frame");
+        if (data.empty()) data.push_back(0.0f);
+        st.passes.push_back("load");
+        st.passMs["load"] = msSince(t0);
+
+        t0 = Clock::now();
+        std::string options;
+        std::string name = "vs_render_splat";
+        if (iso) options += " -DVS_RENDER_ISO", name += "_iso";
+        if (shade) options += " -DVS_RENDER_SHADE", name += "_shade";
+        VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", name, options));
+        VS_ASSIGN_OR_RETURN(ClBuffer dataBuf,
+                            ClBuffer::wrapHost(*ctx, data.data(), data.size() * sizeof(float)));
+        VS_ASSIGN_OR_RETURN(ClBuffer tileBuf, ClBuffer::fromVector(*ctx, tiles, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer startBuf,
+                            ClBuffer::fromVector(*ctx, pixelStart, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer frame, ClBuffer::fromHost(*ctx, &f, sizeof f, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer outBuf, ClBuffer::create(*ctx, std::max<uint64_t>(pixels, 1) * 16));
+        uint32_t zero = 0;
+        VS_ASSIGN_OR_RETURN(ClBuffer countBuf, ClBuffer::fromHost(*ctx, &zero, sizeof zero));
+        if (!dummy.valid()) {  // mean mode reads no table, but the argument must be a buffer
+            VS_ASSIGN_OR_RETURN(dummy, ClBuffer::create(*ctx, 16));
+        }
+        const ClBuffer& tableArg = gaussian ? table2d : dummy;
+        const size_t group = 64;
+        const size_t global = std::max<size_t>((pixels + group - 1) / group * group, group);
+        VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(global), NDRange(group), tileBuf, startBuf,
+                                  cl_uint(missing.size()), dataBuf, tf1d, tableArg, frame, outBuf,
+                                  countBuf));
+        std::vector<float>& out = stageOut;
+        out.resize(pixels * 4);
+        if (pixels) VS_RETURN_IF_ERROR(outBuf.download(out.data(), pixels * 16));
+        VS_RETURN_IF_ERROR(countBuf.download(&zero, sizeof zero));
+        st.splats = zero;
+        st.tilesRendered = int64_t(missing.size());
+        const std::string pass = std::string("splat") + (iso ? "+isosurface" : "") +
+                                 (shade ? "+shading" : "");
+        st.passes.push_back(pass);
+        st.passMs[pass] = msSince(t0);
+        if (st.splats > 0 && pixels > 0) {
+            // Refine the automatic level's cost model: ms per composited sample.
+            nsPerSample = 0.5 * nsPerSample + 0.5 * (st.passMs[pass] * 1e6 / double(st.splats));
+        }
+        for (size_t m = 0; m < missing.size(); ++m) {
+            BrickRef& r = refs[missing[m]];
+            auto img = std::make_shared<TileImage>();
+            img->x = r.rect[0], img->y = r.rect[1], img->w = r.rect[2], img->h = r.rect[3];
+            const size_t n = size_t(img->w) * size_t(img->h) * 4;
+            img->rgba.assign(out.begin() + ptrdiff_t(tiles[m].pixelOffset) * 4,
+                             out.begin() + ptrdiff_t(tiles[m].pixelOffset) * 4 + ptrdiff_t(n));
+            r.tile = img;
+            auto cached = std::make_shared<CachedTile>();
+            cached->identity = r.identity;
+            cached->image = img;
+            const BrickKey tk{kTileStoreId, uint16_t(level), BrickKind::kImageTile, r.identity};
+            if (pool->insert<CachedTile>(tk, cached, n * sizeof(float) + sizeof(TileImage)))
+                tileKeys.push_back(tk);
+        }
+    }
+
+    // --- Visibility order and compositing -------------------------------------------------------
+    t0 = Clock::now();
+    // Bricks of a regular grid in back-to-front order for rays from the eye: per axis, the slabs
+    // on the far side of the eye's slab first (lower ones ascending, upper ones descending), the
+    // eye's own slab last; nested z, y, x (a kd-tree over the grid planes, each split valid).
+    const Vec3 eyeVoxel = space.toVoxel(view.eye);
+    const Vec3 fwdVoxel = space.dirToVoxel(view.fwd);
+    auto axisKey = [&](int a, int64_t idx) -> int64_t {
+        int64_t e;
+        if (view.ortho)
+            e = fwdVoxel[a] > 0 ? std::numeric_limits<int32_t>::min() : std::numeric_limits<int32_t>::max();
+        else
+            e = int64_t(std::floor(eyeVoxel[a] / double(B)));
+        if (idx < e) return idx;                       // ascending, first
+        if (idx > e) return (int64_t(1) << 40) - idx;  // descending, after
+        return int64_t(1) << 41;                       // the eye's slab last
+    };
+    std::vector<size_t> order(refs.size());
+    std::iota(order.begin(), order.end(), size_t(0));
+    std::vector<std::array<int64_t, 3>> keys(refs.size());
+    for (size_t i = 0; i < refs.size(); ++i)
+        keys[i] = {axisKey(2, refs[i].b[2]), axisKey(1, refs[i].b[1]), axisKey(0, refs[i].b[0])};
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return keys[a] < keys[b]; });
+    std::vector<TileImage> dummyTiles;  // not used: compositing reads the shared images
+    std::vector<std::shared_ptr<const TileImage>> sorted;
+    sorted.reserve(order.size());
+    for (size_t i : order) sorted.push_back(refs[i].tile);
+    st.passes.push_back("sort");
+    st.passMs["sort"] = msSince(t0);
+
+    t0 = Clock::now();
+    {
+        // Pack the tiles (back to front) and the per-block lists (front to back).
+        std::vector<VsRenderTile> desc(sorted.size());
+        uint64_t total = 0;
+        for (size_t i = 0; i < sorted.size(); ++i) {
+            const TileImage& t = *sorted[i];
+            desc[i].rect[0] = t.x, desc[i].rect[1] = t.y, desc[i].rect[2] = t.w,
+            desc[i].rect[3] = t.h;
+            desc[i].pixelOffset = uint32_t(total);
+            total += uint64_t(t.w) * uint64_t(t.h);
+        }
+        if (total > std::numeric_limits<uint32_t>::max())
+            return resourceExhausted("render: more than 2^32 tile pixels in one frame");
+        std::vector<float>& pix = stagePix;
+        pix.resize(std::max<uint64_t>(total, 1) * 4);
+        for (size_t i = 0; i < sorted.size(); ++i)
+            std::memcpy(pix.data() + size_t(desc[i].pixelOffset) * 4, sorted[i]->rgba.data(),
+                        sorted[i]->rgba.size() * sizeof(float));
+        st.tileBytes = total * 16;
+        const int bx = (W + kBlock - 1) / kBlock, by = (H + kBlock - 1) / kBlock;
+        std::vector<uint32_t> count(size_t(bx) * by + 1, 0);
+        for (const VsRenderTile& t : desc)
+            for (int y = t.rect[1] / kBlock; y <= (t.rect[1] + t.rect[3] - 1) / kBlock; ++y)
+                for (int x = t.rect[0] / kBlock; x <= (t.rect[0] + t.rect[2] - 1) / kBlock; ++x)
+                    ++count[size_t(y) * bx + x + 1];
+        std::partial_sum(count.begin(), count.end(), count.begin());
+        std::vector<uint32_t> list(std::max<uint32_t>(count.back(), 1));
+        std::vector<uint32_t> fill(count.begin(), count.end() - 1);
+        for (size_t ii = sorted.size(); ii-- > 0;) {  // front to back
+            const VsRenderTile& t = desc[ii];
+            for (int y = t.rect[1] / kBlock; y <= (t.rect[1] + t.rect[3] - 1) / kBlock; ++y)
+                for (int x = t.rect[0] / kBlock; x <= (t.rect[0] + t.rect[2] - 1) / kBlock; ++x)
+                    list[fill[size_t(y) * bx + x]++] = uint32_t(ii);
+        }
+        if (desc.empty()) desc.resize(1);
+        VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", "vs_render_composite", ""));
+        VS_ASSIGN_OR_RETURN(ClBuffer pixBuf,
+                            ClBuffer::wrapHost(*ctx, pix.data(), pix.size() * sizeof(float)));
+        VS_ASSIGN_OR_RETURN(ClBuffer descBuf, ClBuffer::fromVector(*ctx, desc, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer startBuf, ClBuffer::fromVector(*ctx, count, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer listBuf, ClBuffer::fromVector(*ctx, list, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer outBuf, ClBuffer::create(*ctx, size_t(W) * H * 16));
+        const auto& bg = scene.image.background;
+        const cl_float4 bgp = {{bg[0] * bg[3], bg[1] * bg[3], bg[2] * bg[3], bg[3]}};
+        VS_RETURN_IF_ERROR(launch(*ctx, *k,
+                                  NDRange(size_t(bx) * kBlock, size_t(by) * kBlock),
+                                  NDRange(kBlock, kBlock), pixBuf, descBuf, startBuf, listBuf,
+                                  cl_uint(bx), cl_uint(W), cl_uint(H), bgp, outBuf));
+        VS_RETURN_IF_ERROR(outBuf.download(rgba, size_t(W) * H * 16));
+    }
+    st.passes.push_back("composite");
+    st.passMs["composite"] = msSince(t0);
+    st.kernelsBuilt.assign(kernelsBuilt.begin(), kernelsBuilt.end());
+    st.cache = pool->stats();
+    st.frameMs = msSince(frameStart);
+    return st;
+}
+
+// --- Public -------------------------------------------------------------------------------------
+
+Renderer::Renderer() : m_impl(std::make_unique<Impl>()) {}
+Renderer::~Renderer() {
+    if (m_impl) {
+        m_impl->loader.reset();  // cancels reads before the executor goes
+        m_impl->executor.reset();
+    }
+}
+
+Result<std::unique_ptr<Renderer>> Renderer::create(const RendererOptions& options) {
+    VS_ASSIGN_OR_RETURN(std::unique_ptr<ClContext> ctx, ClContext::create(options.cl));
+    ClContext& ref = *ctx;
+    VS_ASSIGN_OR_RETURN(std::unique_ptr<Renderer> r, create(ref, options));
+    r->m_impl->ownContext = std::move(ctx);
+    return r;
+}
+
+Result<std::unique_ptr<Renderer>> Renderer::create(ClContext& context,
+                                                   const RendererOptions& options) {
+    if (options.tfSize < 2 || options.muSize < 2 || options.sigmaSize < 2)
+        return invalidArgument("renderer: table sizes must be at least 2");
+    std::unique_ptr<Renderer> r(new Renderer());
+    Impl& m = *r->m_impl;
+    m.opt = options;
+    m.ctx = &context;
+    m.pool = std::make_shared<CachePool>(options.cacheBytes);
+    m.executor = std::make_unique<ThreadPoolExecutor>(size_t(std::max(1, options.ioThreads)));
+    return r;
+}
+
+Status Renderer::setScene(const Scene& scene) {
+    VS_RETURN_IF_ERROR(m_impl->openData(scene.data));
+    m_impl->scene = scene;
+    m_impl->haveScene = true;
+    return Status::Ok();
+}
+Status Renderer::setCamera(const Camera& camera) {
+    m_impl->scene.camera = camera;
+    return Status::Ok();
+}
+Status Renderer::setTransferFunction(const TransferFunction& tf) {
+    if (tf.points().empty()) return invalidArgument("renderer: empty transfer function");
+    m_impl->scene.transferFunction = tf;
+    return Status::Ok();
+}
+Status Renderer::setDistribution(Distribution d) {
+    m_impl->scene.distribution = d;
+    return Status::Ok();
+}
+Status Renderer::setLevel(const LevelChoice& level) {
+    if (!level.automatic && level.level < 0) return invalidArgument("renderer: negative level");
+    m_impl->scene.level = level;
+    return Status::Ok();
+}
+Status Renderer::setIsosurfaces(const std::vector<Isosurface>& isos) {
+    if (isos.size() > VS_RENDER_MAX_ISO)
+        return invalidArgument("renderer: at most " + std::to_string(VS_RENDER_MAX_ISO) +
+                               " isosurfaces");
+    m_impl->scene.isosurfaces = isos;
+    return Status::Ok();
+}
+Status Renderer::setTime(int64_t t) {
+    if (!m_impl->active) return invalidArgument("renderer: setTime needs a DTHT scene");
+    SceneData d = m_impl->scene.data;
+    d.time = t;
+    VS_RETURN_IF_ERROR(m_impl->openData(d));
+    m_impl->scene.data.time = t;
+    return Status::Ok();
+}
+Status Renderer::setRange(double lo, double hi) {
+    if (!m_impl->active) return invalidArgument("renderer: setRange needs a DTHT scene");
+    SceneData d = m_impl->scene.data;
+    d.range = std::array<double, 2>{lo, hi};
+    VS_RETURN_IF_ERROR(m_impl->openData(d));
+    m_impl->scene.data.range = d.range;
+    return Status::Ok();
+}
+
+const Scene& Renderer::scene() const { return m_impl->scene; }
+Dims3 Renderer::dims() const { return m_impl->dims(); }
+uint32_t Renderer::levels() const { return m_impl->levels(); }
+std::pair<double, double> Renderer::valueRange() const { return m_impl->range(); }
+void Renderer::dropTiles() {
+    for (const BrickKey& k : m_impl->tileKeys) m_impl->pool->erase(k);
+    m_impl->tileKeys.clear();
+}
+ClContext& Renderer::context() { return *m_impl->ctx; }
+CachePool& Renderer::cache() { return *m_impl->pool; }
+
+Result<FrameStats> Renderer::render(float* rgba) { return m_impl->render(rgba); }
+
+Result<FrameStats> Renderer::renderRgba8(uint8_t* rgba) {
+    const size_t n = size_t(m_impl->scene.image.width) * size_t(m_impl->scene.image.height);
+    std::vector<float> f(n * 4);
+    VS_ASSIGN_OR_RETURN(FrameStats st, render(f.data()));
+    for (size_t i = 0; i < n; ++i) {
+        const float a = f[4 * i + 3];
+        for (int c = 0; c < 3; ++c) {
+            const float v = a > 0.0f ? f[4 * i + c] / a : 0.0f;
+            rgba[4 * i + c] = uint8_t(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f));
+        }
+        rgba[4 * i + 3] = uint8_t(std::lround(std::clamp(a, 0.0f, 1.0f) * 255.0f));
+    }
+    return st;
+}
+
+Camera fitCamera(const Dims3& dims, const std::array<double, 3>& spacing,
+                 const std::array<double, 3>& origin, double aspect) {
+    const Vec3 ext = Vec3(double(dims.x - 1), double(dims.y - 1), double(dims.z - 1)) * vec(spacing);
+    const Vec3 centre = vec(origin) + ext * 0.5;
+    const double radius = std::max(glm::length(ext) * 0.5, 1e-9);
+    Camera c;
+    c.fovDegrees = 30.0;
+    const double half = c.fovDegrees * M_PI / 360.0;
+    const double fit = std::min(std::tan(half), std::tan(half) * aspect);
+    const double dist = radius / std::sin(std::atan(fit)) * 1.05;
+    const Vec3 dir = glm::normalize(Vec3(0.6, -0.45, 0.65));
+    const Vec3 eye = centre + dir * dist;
+    c.eye = {eye.x, eye.y, eye.z};
+    c.center = {centre.x, centre.y, centre.z};
+    c.up = {0, 0, 1};
+    c.autoFit = false;
+    return c;
+}
+
+std::string FrameStats::toJson() const {
+    std::ostringstream o;
+    o.precision(6);
+    o << "{\n  \"frame_ms\": " << frameMs << ",\n  \"level\": " << level
+      << ",\n  \"distribution\": \"" << distribution << "\",\n  \"passes\": [";
+    for (size_t i = 0; i < passes.size(); ++i) o << (i ? ", " : "") << '"' << passes[i] << '"';
+    o << "],\n  \"pass_ms\": {";
+    size_t i = 0;
+    for (const auto& [k, v] : passMs) o << (i++ ? ", " : "") << '"' << k << "\": " << v;
+    o << "},\n  \"kernels_built\": [";
+    for (size_t j = 0; j < kernelsBuilt.size(); ++j)
+        o << (j ? ", " : "") << '"' << kernelsBuilt[j] << '"';
+    o << "],\n  \"bricks_total\": " << bricksTotal << ",\n  \"bricks_visited\": " << bricksVisited
+      << ",\n  \"bricks_skipped\": " << bricksSkipped << ",\n  \"bricks_empty\": " << bricksEmpty
+      << ",\n  \"bricks_culled\": " << bricksCulled << ",\n  \"tiles_rendered\": " << tilesRendered
+      << ",\n  \"tiles_reused\": " << tilesReused << ",\n  \"splats\": " << splats
+      << ",\n  \"bytes_read\": " << bytesRead << ",\n  \"tile_bytes\": " << tileBytes
+      << ",\n  \"cache\": {\"hits\": " << cache.hits << ", \"misses\": " << cache.misses
+      << ", \"evictions\": " << cache.evictions << ", \"resident_bytes\": " << cache.residentBytes
+      << ", \"budget_bytes\": " << cache.budgetBytes << "}\n}\n";
+    return o.str();
+}
+
+// --- References ---------------------------------------------------------------------------------
+
+std::array<double, 4> gaussianTableReference(const TransferFunction& tf, double lo, double hi,
+                                             double mu, double sigma) {
+    auto premul = [&](double v) {
+        const Rgba c = tf.evaluate(v);
+        return std::array<double, 4>{double(c[0]) * c[3], double(c[1]) * c[3],
+                                     double(c[2]) * c[3], double(c[3])};
+    };
+    if (!(sigma > 0)) return premul(mu);
+    // Midpoint rule on a grid fine against both sigma and the range.
+    const int n = 200000;
+    std::array<double, 4> acc{0, 0, 0, 0};
+    double mass = 0;
+    const double h = (hi - lo) / n;
+    for (int i = 0; i < n; ++i) {
+        const double s = lo + (i + 0.5) * h;
+        const double z = (s - mu) / sigma;
+        const double w = std::exp(-0.5 * z * z);
+        if (w == 0) continue;
+        const auto c = premul(s);
+        for (int k = 0; k < 4; ++k) acc[k] += w * c[k];
+        mass += w;
+    }
+    if (mass > 0)
+        for (double& v : acc) v /= mass;
+    return acc;
+}
+
+std::vector<float> compositeReference(const std::vector<TileImage>& tiles, int width, int height,
+                                      const std::array<float, 4>& bg) {
+    std::vector<double> acc(size_t(width) * height * 4);
+    const double b[4] = {double(bg[0]) * bg[3], double(bg[1]) * bg[3], double(bg[2]) * bg[3],
+                         double(bg[3])};
+    for (size_t p = 0; p < size_t(width) * height; ++p)
+        for (int c = 0; c < 4; ++c) acc[4 * p + c] = b[c];
+    for (const TileImage& t : tiles)  // back to front: over
+        for (int y = 0; y < t.h; ++y)
+            for (int x = 0; x < t.w; ++x) {
+                const int X = t.x + x, Y = t.y + y;
+                if (X < 0 || Y < 0 || X >= width || Y >= height) continue;
+                const float* s = t.rgba.data() + 4 * (size_t(y) * t.w + x);
+                double* d = acc.data() + 4 * (size_t(Y) * width + X);
+                for (int c = 0; c < 4; ++c) d[c] = s[c] + (1.0 - s[3]) * d[c];
+            }
+    return std::vector<float>(acc.begin(), acc.end());
+}
+
+Result<std::vector<float>> compositeOnDevice(ClContext& ctx, const std::vector<TileImage>& tiles,
+                                             int width, int height,
+                                             const std::array<float, 4>& bg) {
+    // Mirrors the compositing pass of Renderer::Impl::render with given tiles.
+    std::vector<VsRenderTile> desc(std::max<size_t>(tiles.size(), 1));
+    uint64_t total = 0;
+    for (size_t i = 0; i < tiles.size(); ++i) {
+        const TileImage& t = tiles[i];
+        if (t.x < 0 || t.y < 0 || t.w <= 0 || t.h <= 0 || t.x + t.w > width || t.y + t.h > height ||
+            t.rgba.size() != size_t(t.w) * t.h * 4)
+            return invalidArgument("compositeOnDevice: tile " + std::to_string(i) +
+                                   " is not a rectangle inside the image");
+        desc[i].rect[0] = t.x, desc[i].rect[1] = t.y, desc[i].rect[2] = t.w, desc[i].rect[3] = t.h;
+        desc[i].pixelOffset = uint32_t(total);
+        total += uint64_t(t.w) * t.h;
+    }
+    std::vector<float> pix(std::max<uint64_t>(total, 1) * 4);
+    for (size_t i = 0; i < tiles.size(); ++i)
+        std::memcpy(pix.data() + size_t(desc[i].pixelOffset) * 4, tiles[i].rgba.data(),
+                    tiles[i].rgba.size() * sizeof(float));
+    const int bx = (width + kBlock - 1) / kBlock, by = (height + kBlock - 1) / kBlock;
+    std::vector<uint32_t> start(size_t(bx) * by + 1, 0);
+    std::vector<std::vector<uint32_t>> per(size_t(bx) * by);
+    for (size_t ii = tiles.size(); ii-- > 0;) {
+        const VsRenderTile& t = desc[ii];
+        for (int y = t.rect[1] / kBlock; y <= (t.rect[1] + t.rect[3] - 1) / kBlock; ++y)
+            for (int x = t.rect[0] / kBlock; x <= (t.rect[0] + t.rect[2] - 1) / kBlock; ++x)
+                per[size_t(y) * bx + x].push_back(uint32_t(ii));
+    }
+    std::vector<uint32_t> list;
+    for (size_t b = 0; b < per.size(); ++b) {
+        list.insert(list.end(), per[b].begin(), per[b].end());
+        start[b + 1] = uint32_t(list.size());
+    }
+    if (list.empty()) list.push_back(0);
+    VS_ASSIGN_OR_RETURN(ClKernel * k, ctx.programs().kernel("render", "vs_render_composite"));
+    VS_ASSIGN_OR_RETURN(ClBuffer pixBuf, ClBuffer::fromVector(ctx, pix, BufferAccess::kReadOnly));
+    VS_ASSIGN_OR_RETURN(ClBuffer descBuf, ClBuffer::fromVector(ctx, desc, BufferAccess::kReadOnly));
+    VS_ASSIGN_OR_RETURN(ClBuffer startBuf, ClBuffer::fromVector(ctx, start, BufferAccess::kReadOnly));
+    VS_ASSIGN_OR_RETURN(ClBuffer listBuf, ClBuffer::fromVector(ctx, list, BufferAccess::kReadOnly));
+    VS_ASSIGN_OR_RETURN(ClBuffer outBuf, ClBuffer::create(ctx, size_t(width) * height * 16));
+    const cl_float4 bgp = {{bg[0] * bg[3], bg[1] * bg[3], bg[2] * bg[3], bg[3]}};
+    VS_RETURN_IF_ERROR(launch(ctx, *k, NDRange(size_t(bx) * kBlock, size_t(by) * kBlock),
+                              NDRange(kBlock, kBlock), pixBuf, descBuf, startBuf, listBuf,
+                              cl_uint(bx), cl_uint(width), cl_uint(height), bgp, outBuf));
+    std::vector<float> out(size_t(width) * height * 4);
+    VS_RETURN_IF_ERROR(outBuf.download(out.data(), out.size() * sizeof(float)));
+    return out;
+}
+
+}  // namespace vs::render

@@ -1,0 +1,375 @@
+// Rendering kernels (DESIGN §5): the (mu, sigma) transfer-function table, sheet-buffered splatting
+// of one brick per tile (isosurfaces and shading compiled in only when a scene asks), and the
+// compositor that lays the tiles over each other in visibility order.
+//
+// Options: -DVS_RENDER_ISO (isosurface crossings inside the splat loop; the kernel is then named
+// vs_render_splat_iso), -DVS_RENDER_SHADE (gradient shading; named ..._shade).
+#include "shared/render.h"
+
+// --- The (mu, sigma) table ---------------------------------------------------------------------
+
+// Phi(zb) - Phi(za) for za <= zb without cancellation: erfc on the side of the tail.
+static float vs_render_gauss_mass(float za, float zb) {
+    const float k = 0.70710678118654752f;
+    if (za + zb > 0.0f) return 0.5f * (erfc(za * k) - erfc(zb * k));
+    return 0.5f * (erfc(-zb * k) - erfc(-za * k));
+}
+
+static float vs_render_gauss_pdf(float z) { return 0.39894228040143268f * exp(-0.5f * z * z); }
+
+// T(mu, sigma) = integral of V(s) N(s; mu, sigma) over [valueMin, valueMax] / mass of the range,
+// exactly for piecewise-linear V: premultiplied colour a(s) c(s) is quadratic on each segment and
+// alpha a(s) linear, and the Gaussian's moments over an interval have closed forms. `points` is
+// the function on the range: value, r, g, b, a per point, first at valueMin, last at valueMax.
+// Column 0 (sigma = 0) is V(mu) itself. Global size: (muSize, sigmaSize).
+__kernel void vs_render_gaussian_table(__global const float* points, uint pointCount,
+                                       float valueMin, float valueMax, float sigmaMax,
+                                       uint muSize, uint sigmaSize, __global float4* table) {
+    const uint i = get_global_id(0), j = get_global_id(1);
+    if (i >= muSize || j >= sigmaSize) return;
+    const float t = muSize > 1 ? (float)i / (float)(muSize - 1) : 0.0f;
+    const float mu = valueMin + t * (valueMax - valueMin);
+    const float q = sigmaSize > 1 ? (float)j / (float)(sigmaSize - 1) : 0.0f;
+    const float sigma = sigmaMax * q * q;
+    float4 acc = (float4)(0.0f);
+    if (sigma <= 0.0f) {
+        // V(mu): the segment holding mu, linear inside it.
+        uint k = 0;
+        while (k + 2 < pointCount && points[5 * (k + 1)] < mu) ++k;
+        __global const float* p0 = points + 5 * k;
+        __global const float* p1 = points + 5 * (k + 1);
+        const float span = p1[0] - p0[0];
+        const float f = span > 0.0f ? clamp((mu - p0[0]) / span, 0.0f, 1.0f) : 0.0f;
+        const float a = mix(p0[4], p1[4], f);
+        acc = (float4)(a * mix(p0[1], p1[1], f), a * mix(p0[2], p1[2], f),
+                       a * mix(p0[3], p1[3], f), a);
+    } else {
+        const float inv = 1.0f / sigma;
+        for (uint k = 0; k + 1 < pointCount; ++k) {
+            __global const float* p0 = points + 5 * k;
+            __global const float* p1 = points + 5 * (k + 1);
+            const float span = p1[0] - p0[0];
+            if (!(span > 0.0f)) continue;
+            const float za = clamp((p0[0] - mu) * inv, -40.0f, 40.0f);
+            const float zb = clamp((p1[0] - mu) * inv, -40.0f, 40.0f);
+            const float i0 = vs_render_gauss_mass(za, zb);
+            const float pa = vs_render_gauss_pdf(za), pb = vs_render_gauss_pdf(zb);
+            const float i1 = pa - pb;                        // integral of z phi
+            const float i2 = i0 - (zb * pb - za * pa);       // integral of z^2 phi
+            // Each channel re-centred at mu: x(s) = x0 + x1 (s - mu), s - mu = sigma z.
+            const float aSlope = (p1[4] - p0[4]) / span;
+            const float a0 = p0[4] + aSlope * (mu - p0[0]);
+            const float a1 = aSlope * sigma;
+            float4 c;
+            for (int ch = 0; ch < 3; ++ch) {
+                const float cSlope = (p1[1 + ch] - p0[1 + ch]) / span;
+                const float c0 = p0[1 + ch] + cSlope * (mu - p0[0]);
+                const float c1 = cSlope * sigma;
+                const float v = a0 * c0 * i0 + (a0 * c1 + a1 * c0) * i1 + a1 * c1 * i2;
+                if (ch == 0) c.x = v;
+                else if (ch == 1) c.y = v;
+                else c.z = v;
+            }
+            c.w = a0 * i0 + a1 * i1;
+            acc += c;
+        }
+        const float za = clamp((valueMin - mu) * inv, -40.0f, 40.0f);
+        const float zb = clamp((valueMax - mu) * inv, -40.0f, 40.0f);
+        const float mass = vs_render_gauss_mass(za, zb);
+        acc = mass > 0.0f ? acc / mass : (float4)(0.0f);
+        acc = clamp(acc, 0.0f, 1.0f);
+    }
+    table[i * sigmaSize + j] = acc;
+}
+
+// --- Classification ------------------------------------------------------------------------------
+
+// The 1D table (premultiplied) at value v, linear between samples, clamped at the ends.
+static float4 vs_render_tf(__global const float4* tf, uint n, float vmin, float vmax, float v) {
+    const float x = clamp((v - vmin) / (vmax - vmin), 0.0f, 1.0f) * (float)(n - 1);
+    const uint i = min((uint)x, n - 2);
+    return mix(tf[i], tf[i + 1], x - (float)i);
+}
+
+// The 2D table at (mu, sigma): bilinear, sigma axis quadratic (finer near 0).
+static float4 vs_render_table(__global const float4* table, __global const VsRenderFrame* f,
+                              float mu, float sigma) {
+    const float x = clamp((mu - f->valueMin) / (f->valueMax - f->valueMin), 0.0f, 1.0f) *
+                    (float)(f->muSize - 1);
+    const float y = clamp(sqrt(max(sigma, 0.0f) / f->sigmaMax), 0.0f, 1.0f) *
+                    (float)(f->sigmaSize - 1);
+    const uint i = min((uint)x, f->muSize - 2), j = min((uint)y, f->sigmaSize - 2);
+    const float fx = x - (float)i, fy = y - (float)j;
+    __global const float4* r0 = table + i * f->sigmaSize + j;
+    __global const float4* r1 = r0 + f->sigmaSize;
+    return mix(mix(r0[0], r0[1], fy), mix(r1[0], r1[1], fy), fx);
+}
+
+// --- Splatting -----------------------------------------------------------------------------------
+
+#if defined(VS_RENDER_ISO) && defined(VS_RENDER_SHADE)
+#define VS_SPLAT_KERNEL vs_render_splat_iso_shade
+#elif defined(VS_RENDER_ISO)
+#define VS_SPLAT_KERNEL vs_render_splat_iso
+#elif defined(VS_RENDER_SHADE)
+#define VS_SPLAT_KERNEL vs_render_splat_shade
+#else
+#define VS_SPLAT_KERNEL vs_render_splat
+#endif
+
+// A voxel of the tile's payload (coordinates clamped into its box).
+static float vs_render_voxel(__global const float* data, __global const VsRenderTile* t, int x,
+                             int y, int z, int plane) {
+    if (t->flags & VS_TILE_UNIFORM) return plane ? t->uniformSigma : t->uniformMu;
+    x = clamp(x, t->boxLo[0], t->boxHi[0] - 1) - t->boxLo[0];
+    y = clamp(y, t->boxLo[1], t->boxHi[1] - 1) - t->boxLo[1];
+    z = clamp(z, t->boxLo[2], t->boxHi[2] - 1) - t->boxLo[2];
+    const int sx = t->boxHi[0] - t->boxLo[0], sy = t->boxHi[1] - t->boxLo[1];
+    const int planes = (t->flags & VS_TILE_SIGMA) ? 2 : 1;
+    const uint at = t->dataOffset + (uint)((z * planes + plane) * sy + y) * (uint)sx + (uint)x;
+    return data[at];
+}
+
+// Bilinear sample of plane `plane` on sheet k of axis m at in-plane (u, w) (axes m+1, m+2).
+static float vs_render_sheet(__global const float* data, __global const VsRenderTile* t, int m,
+                             int k, float u, float w, int plane, __global const VsRenderFrame* f) {
+    const int a1 = (m + 1) % 3, a2 = (m + 2) % 3;
+    u = clamp(u, 0.0f, (float)(f->dims[a1] - 1));
+    w = clamp(w, 0.0f, (float)(f->dims[a2] - 1));
+    const int iu = (int)u, iw = (int)w;
+    const float fu = u - (float)iu, fw = w - (float)iw;
+    int c[3];
+    c[m] = k;
+    float s[4];
+    for (int q = 0; q < 4; ++q) {
+        c[a1] = iu + (q & 1);
+        c[a2] = iw + (q >> 1);
+        s[q] = vs_render_voxel(data, t, c[0], c[1], c[2], plane);
+    }
+    return mix(mix(s[0], s[1], fu), mix(s[2], s[3], fu), fw);
+}
+
+#ifdef VS_RENDER_SHADE
+// Central-difference gradient of mu at the voxel nearest p (one-sided at the box edges).
+static float3 vs_render_gradient(__global const float* data, __global const VsRenderTile* t,
+                                 float3 p) {
+    const int x = (int)round(p.x), y = (int)round(p.y), z = (int)round(p.z);
+    float3 g;
+    g.x = vs_render_voxel(data, t, x + 1, y, z, 0) - vs_render_voxel(data, t, x - 1, y, z, 0);
+    g.y = vs_render_voxel(data, t, x, y + 1, z, 0) - vs_render_voxel(data, t, x, y - 1, z, 0);
+    g.z = vs_render_voxel(data, t, x, y, z + 1, 0) - vs_render_voxel(data, t, x, y, z - 1, 0);
+    return g;
+}
+
+// Blinn-Phong on premultiplied colour, two-sided (a surface seen from behind is lit too).
+static float4 vs_render_shade(float4 c, float3 g, float3 view, __global const VsRenderFrame* f) {
+    const float len = length(g);
+    if (!(len > 0.0f)) return c;
+    const float3 n = g / len;
+    const float3 l = (float3)(f->lightDir[0], f->lightDir[1], f->lightDir[2]);
+    const float nl = fabs(dot(n, l));
+    const float3 h = normalize(l - view);
+    const float spec = f->specular * pow(fabs(dot(n, h)), f->shininess);
+    const float k = f->ambient + f->diffuse * nl;
+    return (float4)(c.xyz * k + spec * c.w, c.w);
+}
+#endif
+
+// The ray through pixel (px, py) in the level's voxel space.
+static void vs_render_ray(__global const VsRenderFrame* f, int px, int py, float3* o, float3* d,
+                          float* worldPerT) {
+    const float a = 2.0f * ((float)px + 0.5f) / (float)f->width - 1.0f;
+    const float b = 1.0f - 2.0f * ((float)py + 0.5f) / (float)f->height;
+    const float3 org = (float3)(f->origin[0], f->origin[1], f->origin[2]);
+    const float3 fw = (float3)(f->forward[0], f->forward[1], f->forward[2]);
+    const float3 rt = (float3)(f->right[0], f->right[1], f->right[2]);
+    const float3 up = (float3)(f->up[0], f->up[1], f->up[2]);
+    if (f->flags & VS_RENDER_ORTHO) {
+        *o = org + a * rt + b * up;
+        *d = fw;
+    } else {
+        *o = org;
+        *d = fw + a * rt + b * up;
+    }
+    *worldPerT = sqrt(f->worldPerT[0] + f->worldPerT[1] * a * a + f->worldPerT[2] * b * b);
+}
+
+static float vs_component(float3 v, int i) { return i == 0 ? v.x : (i == 1 ? v.y : v.z); }
+
+// One work-item per tile pixel (tiles back to back, pixelStart[t] = first pixel of tile t, with
+// pixelStart[tileCount] = the total). Each pixel composites, back to front, the sheets of its
+// brick that its ray crosses: on sheet k (the slice k of the tile's major axis) the voxels'
+// footprints are bilinear, so the sheet's value at the ray is the bilinear interpolation of its
+// voxels there (Westover's sheet buffer, gathered per pixel instead of scattered per voxel). Each
+// sheet sample belongs to the brick owning the voxel cell it falls in, so every sample of the
+// volume is drawn exactly once over all tiles. Opacity is corrected for the world distance
+// between sheets along the ray: alpha' = 1 - (1 - alpha)^(distance / level-0 voxel length).
+__kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const uint* pixelStart,
+                              uint tileCount, __global const float* data,
+                              __global const float4* tf, __global const float4* table,
+                              __global const VsRenderFrame* f, __global float4* out,
+                              __global uint* splatCount) {
+    const uint gid = get_global_id(0);
+    if (gid >= pixelStart[tileCount]) return;
+    // The tile of this pixel: the last start <= gid.
+    uint lo = 0, hi = tileCount;
+    while (hi - lo > 1) {
+        const uint mid = (lo + hi) / 2;
+        if (pixelStart[mid] <= gid) lo = mid;
+        else hi = mid;
+    }
+    __global const VsRenderTile* t = tiles + lo;
+    const uint inTile = gid - pixelStart[lo];
+    const int px = t->rect[0] + (int)(inTile % (uint)t->rect[2]);
+    const int py = t->rect[1] + (int)(inTile / (uint)t->rect[2]);
+    float3 o, d;
+    float worldPerT;
+    vs_render_ray(f, px, py, &o, &d, &worldPerT);
+
+    const int m = t->major, a1 = (m + 1) % 3, a2 = (m + 2) % 3;
+    const float dm = vs_component(d, m);
+    float4 acc = (float4)(0.0f);
+    uint splats = 0;
+    if (fabs(dm) > 1e-12f) {
+        // The sheets whose samples can fall in the owned region: clip the ray to the owned box
+        // (in-plane extended by half a voxel at the volume's faces, where the footprints end).
+        float tmin = (f->flags & VS_RENDER_ORTHO) ? -INFINITY : 0.0f, tmax = INFINITY;
+        for (int ax = 0; ax < 3; ++ax) {
+            float bl = (float)t->ownLo[ax], bh = (float)t->ownHi[ax];
+            if (ax != m) {
+                if (t->ownLo[ax] == 0) bl = -0.5f;
+                if (t->ownHi[ax] == f->dims[ax]) bh = (float)f->dims[ax] - 0.5f;
+            } else {
+                bh -= 1.0f;  // sheets ownLo .. ownHi-1
+            }
+            const float oc = vs_component(o, ax), dc = vs_component(d, ax);
+            if (fabs(dc) < 1e-20f) {
+                if (oc < bl || oc > bh) tmax = -INFINITY;
+                continue;
+            }
+            float t0 = (bl - oc) / dc, t1 = (bh - oc) / dc;
+            if (t0 > t1) { const float s = t0; t0 = t1; t1 = s; }
+            tmin = max(tmin, t0);
+            tmax = min(tmax, t1);
+        }
+        if (tmin <= tmax) {
+            const float om = vs_component(o, m);
+            int k0 = (int)ceil(om + min(tmin * dm, tmax * dm) - 1e-4f);
+            int k1 = (int)floor(om + max(tmin * dm, tmax * dm) + 1e-4f);
+            k0 = max(k0, t->ownLo[m]);
+            k1 = min(k1, t->ownHi[m] - 1);
+            const float exponent = worldPerT / fabs(dm);  // level-0 voxel lengths per sheet
+            const int step = dm > 0.0f ? -1 : 1;          // back to front
+            const int first = dm > 0.0f ? k1 : k0;
+            const int count = k1 - k0 + 1;
+#ifdef VS_RENDER_SHADE
+            const float3 view = normalize(d);
+#endif
+            for (int n = 0; n < count; ++n) {
+                const int k = first + n * step;
+                const float tk = ((float)k - om) / dm;
+                if (!(f->flags & VS_RENDER_ORTHO) && tk <= 0.0f) continue;  // behind the eye
+                const float3 p = o + tk * d;
+                const float u = vs_component(p, a1), w = vs_component(p, a2);
+                // Ownership of the sample: the voxel cell it falls in.
+                const int cu = clamp((int)floor(u), 0, f->dims[a1] - 1);
+                const int cw = clamp((int)floor(w), 0, f->dims[a2] - 1);
+                if (u < -0.5f || w < -0.5f || u > (float)f->dims[a1] - 0.5f ||
+                    w > (float)f->dims[a2] - 0.5f)
+                    continue;
+                if (cu < t->ownLo[a1] || cu >= t->ownHi[a1] || cw < t->ownLo[a2] ||
+                    cw >= t->ownHi[a2])
+                    continue;
+                const float mu = vs_render_sheet(data, t, m, k, u, w, 0, f);
+#ifdef VS_RENDER_ISO
+                // Crossings in the cell from sheet k to k+1 (this sample owns that cell): they
+                // lie behind sheet k when the ray runs towards +k, in front of it otherwise.
+                float4 iso = (float4)(0.0f);  // the cell's crossings, composited far to near
+                if (k + 1 < f->dims[m]) {
+                    const float tn = ((float)(k + 1) - om) / dm;
+                    const float3 pn = o + tn * d;
+                    const float mun = vs_render_sheet(data, t, m, k + 1, vs_component(pn, a1),
+                                                      vs_component(pn, a2), 0, f);
+                    // Crossing positions along the cell, as the fraction from the far sheet.
+                    const float farV = dm > 0.0f ? mun : mu, nearV = dm > 0.0f ? mu : mun;
+                    float pos[VS_RENDER_MAX_ISO];
+                    uint idx[VS_RENDER_MAX_ISO];
+                    uint nc = 0;
+                    for (uint s = 0; s < f->isoCount; ++s) {
+                        const float v = f->isoValue[s];
+                        if (!((farV - v) * (nearV - v) < 0.0f || (nearV == v && farV != v)))
+                            continue;
+                        const float frac = (v - farV) / (nearV - farV);
+                        uint at = nc++;
+                        while (at > 0 && pos[at - 1] > frac) {
+                            pos[at] = pos[at - 1];
+                            idx[at] = idx[at - 1];
+                            --at;
+                        }
+                        pos[at] = frac;
+                        idx[at] = s;
+                    }
+                    for (uint q = 0; q < nc; ++q) {
+                        __global const float* c = f->isoColor + 4 * idx[q];
+                        float4 ic = (float4)(c[0], c[1], c[2], c[3]);
+#ifdef VS_RENDER_SHADE
+                        const float3 pc = dm > 0.0f ? mix(pn, p, pos[q]) : mix(p, pn, pos[q]);
+                        ic = vs_render_shade(ic, vs_render_gradient(data, t, pc), view, f);
+#endif
+                        iso = ic + (1.0f - ic.w) * iso;
+                    }
+                }
+                if (dm > 0.0f) acc = iso + (1.0f - iso.w) * acc;
+#endif
+                if (!isnan(mu)) {
+                    float4 c;
+                    if (f->flags & VS_RENDER_GAUSSIAN) {
+                        const float sg = vs_render_sheet(data, t, m, k, u, w, 1, f);
+                        c = vs_render_table(table, f, mu, isnan(sg) ? 0.0f : sg);
+                    } else {
+                        c = vs_render_tf(tf, f->tfSize, f->valueMin, f->valueMax, mu);
+                    }
+                    if (c.w > 0.0f) {
+                        const float a = 1.0f - pow(1.0f - min(c.w, 0.99999994f), exponent);
+                        float4 s = (float4)(c.xyz * (a / c.w), a);
+#ifdef VS_RENDER_SHADE
+                        s = vs_render_shade(s, vs_render_gradient(data, t, p), view, f);
+#endif
+                        acc = s + (1.0f - a) * acc;
+                        ++splats;
+                    }
+                }
+#ifdef VS_RENDER_ISO
+                if (dm <= 0.0f) acc = iso + (1.0f - iso.w) * acc;
+#endif
+            }
+        }
+    }
+    out[t->pixelOffset + inTile] = acc;
+    if (splats) atomic_add(splatCount, splats);
+}
+
+// --- Compositing ---------------------------------------------------------------------------------
+
+// One work-item per image pixel of one 16x16 block grid: the pixel's block lists the tiles that
+// may cover it, front to back; each covering tile goes under what is already there (premultiplied
+// "under" = "over" read back to front), then the background under everything. Global size:
+// (width, height) rounded up to 16.
+__kernel void vs_render_composite(__global const float4* tilePixels,
+                                  __global const VsRenderTile* tiles,
+                                  __global const uint* blockStart, __global const uint* blockTiles,
+                                  uint blocksX, uint width, uint height, float4 background,
+                                  __global float4* out) {
+    const uint x = get_global_id(0), y = get_global_id(1);
+    if (x >= width || y >= height) return;
+    const uint block = (y / 16) * blocksX + x / 16;
+    float4 acc = (float4)(0.0f);
+    for (uint i = blockStart[block]; i < blockStart[block + 1]; ++i) {
+        __global const VsRenderTile* t = tiles + blockTiles[i];
+        const int lx = (int)x - t->rect[0], ly = (int)y - t->rect[1];
+        if (lx < 0 || ly < 0 || lx >= t->rect[2] || ly >= t->rect[3]) continue;
+        const float4 c = tilePixels[t->pixelOffset + (uint)(ly * t->rect[2] + lx)];
+        acc += (1.0f - acc.w) * c;
+    }
+    out[y * width + x] = acc + (1.0f - acc.w) * background;
+}
