@@ -1,0 +1,437 @@
+// Renderer: analytic scenes with known answers (a constant slab's opacity at every level and at an
+// oblique angle, nested translucent isosurfaces), the (mu, sigma) table and the compositor against
+// double references, mean = Gaussian at level 0, tile reuse, histogram-code skipping, and that a
+// scene builds and runs only the kernels it needs.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <memory>
+#include <random>
+
+#include "kernels/shared/render.h"
+#include "support/test_support.h"
+#include "volstream/cl/buffer.h"
+#include "volstream/cl/context.h"
+#include "volstream/cl/launch.h"
+#include "volstream/hybon/builder.h"
+#include "volstream/render/renderer.h"
+
+namespace vs::render {
+namespace {
+
+ClContext& context() {
+    static std::unique_ptr<ClContext> ctx = [] {
+        auto r = ClContext::create();
+        if (!r.ok()) {
+            ADD_FAILURE() << r.status().toString();
+            return std::unique_ptr<ClContext>();
+        }
+        return std::move(r).value();
+    }();
+    VS_CHECK(ctx != nullptr);
+    return *ctx;
+}
+
+/// Builds a store of `v` (dims d) at `path`.
+void buildStore(const std::vector<float>& v, const Dims3& d, const std::string& path,
+                hybon::BuildOptions o = {}) {
+    SlabReader read = [&v, d](int64_t z0, int64_t nz, float* out) {
+        std::memcpy(out, v.data() + size_t(z0 * d.sliceCount()),
+                    size_t(nz * d.sliceCount()) * sizeof(float));
+        return Status::Ok();
+    };
+    auto r = hybon::buildHybon(context(), d, read, path, o);
+    ASSERT_TRUE(r.ok()) << r.status().toString();
+}
+
+TransferFunction tf(std::vector<TfPoint> p) {
+    auto r = TransferFunction::fromPoints(std::move(p));
+    VS_CHECK(r.ok());
+    return std::move(r).value();
+}
+
+Scene orthoScene(const std::string& store, const Dims3& d, int size, double height,
+                 std::array<double, 3> dir = {0, 0, -1}) {
+    Scene s;
+    s.data.path = store;
+    const std::array<double, 3> c{(d.x - 1) / 2.0, (d.y - 1) / 2.0, (d.z - 1) / 2.0};
+    const double len = std::sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
+    s.camera.center = c;
+    for (int i = 0; i < 3; ++i) s.camera.eye[i] = c[i] - dir[i] / len * 4.0 * d[i == 0 ? 0 : i];
+    s.camera.eye = {c[0] - dir[0] / len * 200, c[1] - dir[1] / len * 200, c[2] - dir[2] / len * 200};
+    s.camera.up = {0, 1, 0};
+    s.camera.orthographic = true;
+    s.camera.orthoHeight = height;
+    s.image.width = s.image.height = size;
+    s.image.background = {0, 0, 0, 0};
+    s.level.level = 0;
+    return s;
+}
+
+std::unique_ptr<Renderer> makeRenderer() {
+    auto r = Renderer::create(context());
+    VS_CHECK(r.ok());
+    return std::move(r).value();
+}
+
+std::vector<float> renderFrame(Renderer& r, FrameStats* stats = nullptr) {
+    const Scene& s = r.scene();
+    std::vector<float> img(size_t(s.image.width) * s.image.height * 4);
+    auto st = r.render(img.data());
+    EXPECT_TRUE(st.ok()) << st.status().toString();
+    if (stats && st.ok()) *stats = st.value();
+    return img;
+}
+
+/// A 64^3 volume, 1 inside z in [16, 32), 0 elsewhere.
+std::vector<float> slabVolume(const Dims3& d) {
+    std::vector<float> v(size_t(d.count()), 0.0f);
+    for (int64_t z = 16; z < 32; ++z)
+        std::fill(v.begin() + z * d.sliceCount(), v.begin() + (z + 1) * d.sliceCount(), 1.0f);
+    return v;
+}
+
+class SlabTest : public ::testing::TestWithParam<std::tuple<int, Distribution>> {};
+
+// n = 16 voxels of per-voxel opacity alpha: 1 - (1 - alpha)^16, within 1% at level 0 and 2% at
+// levels 1-3 (box filter, so the slab's coarse voxels stay pure; the sheets get thicker).
+TEST_P(SlabTest, OpacityOfAConstantSlab) {
+    const auto [level, dist] = GetParam();
+    test::TempDir dir;
+    const Dims3 d{64, 64, 64};
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(slabVolume(d), d, dir.file("slab.hybon"), o);
+    const float alpha = 0.1f;
+    Scene s = orthoScene(dir.file("slab.hybon"), d, 24, 24.0);
+    s.transferFunction = tf({{0.0, {1, 1, 1, 0}}, {1.0, {1, 0.5f, 0.25f, alpha}}});
+    s.level.level = level;
+    s.distribution = dist;
+    auto r = makeRenderer();
+    ASSERT_TRUE(r->setScene(s).ok());
+    FrameStats st;
+    const std::vector<float> img = renderFrame(*r, &st);
+    EXPECT_EQ(st.level, uint32_t(level));
+    const double expect = 1.0 - std::pow(1.0 - alpha, 16.0);
+    const double tol = (level == 0 ? 0.01 : 0.02) * expect;
+    for (int p = 0; p < 24 * 24; ++p) {
+        ASSERT_NEAR(img[4 * p + 3], expect, tol) << "pixel " << p << " level " << level;
+        // Premultiplied colour of a white-to-orange ramp: red = alpha at every sheet.
+        ASSERT_NEAR(img[4 * p + 0], expect, tol) << "pixel " << p;
+        ASSERT_NEAR(img[4 * p + 1], 0.5 * expect, tol) << "pixel " << p;
+    }
+}
+
+INSTANTIATE_TEST_SUITE_P(Levels, SlabTest,
+                         ::testing::Combine(::testing::Values(0, 1, 2, 3),
+                                            ::testing::Values(Distribution::kMean,
+                                                              Distribution::kGaussian)));
+
+// Seen at an angle theta, the path is 16 / cos(theta) voxels: the sheets' opacity correction.
+TEST(RendererTest, ObliqueSlabCorrectsOpacityForThePathLength) {
+    test::TempDir dir;
+    const Dims3 d{64, 64, 64};
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(slabVolume(d), d, dir.file("slab.hybon"), o);
+    const std::array<double, 3> view{0.35, 0.2, -1.0};
+    const double cosTheta = 1.0 / std::sqrt(0.35 * 0.35 + 0.2 * 0.2 + 1.0);
+    Scene s = orthoScene(dir.file("slab.hybon"), d, 16, 16.0, view);
+    s.transferFunction = tf({{0.0, {1, 1, 1, 0}}, {1.0, {1, 1, 1, 0.05f}}});
+    auto r = makeRenderer();
+    ASSERT_TRUE(r->setScene(s).ok());
+    const std::vector<float> img = renderFrame(*r);
+    const double expect = 1.0 - std::pow(0.95, 16.0 / cosTheta);
+    for (int p = 0; p < 16 * 16; ++p) ASSERT_NEAR(img[4 * p + 3], expect, 0.01 * expect) << p;
+}
+
+/// A smooth random-ish field for image comparisons.
+std::vector<float> wavyVolume(const Dims3& d) {
+    std::vector<float> v(size_t(d.count()));
+    for (int64_t z = 0; z < d.z; ++z)
+        for (int64_t y = 0; y < d.y; ++y)
+            for (int64_t x = 0; x < d.x; ++x)
+                v[size_t((z * d.y + y) * d.x + x)] =
+                    float(std::sin(x * 0.21) * std::cos(y * 0.17) + std::sin(z * 0.13 + x * 0.05));
+    return v;
+}
+
+Scene wavyScene(const std::string& store) {
+    Scene s;
+    s.data.path = store;
+    s.camera.autoFit = true;
+    s.image.width = 48, s.image.height = 40;
+    s.transferFunction = tf({{-2.0, {0, 0, 1, 0}}, {0.0, {0, 1, 0, 0.05f}}, {0.8, {1, 0, 0, 0.2f}},
+                             {2.0, {1, 1, 0, 0.02f}}});
+    return s;
+}
+
+TEST(RendererTest, MeanAndGaussianAreIdenticalAtLevelZero) {
+    test::TempDir dir;
+    const Dims3 d{45, 38, 29};
+    buildStore(wavyVolume(d), d, dir.file("w.hybon"));
+    Scene s = wavyScene(dir.file("w.hybon"));
+    auto r = makeRenderer();
+    s.distribution = Distribution::kMean;
+    ASSERT_TRUE(r->setScene(s).ok());
+    const std::vector<float> mean = renderFrame(*r);
+    s.distribution = Distribution::kGaussian;
+    ASSERT_TRUE(r->setScene(s).ok());
+    FrameStats st;
+    const std::vector<float> gauss = renderFrame(*r, &st);
+    EXPECT_EQ(mean, gauss);
+    float maxAlpha = 0;
+    for (size_t p = 3; p < mean.size(); p += 4) maxAlpha = std::max(maxAlpha, mean[p]);
+    EXPECT_GT(maxAlpha, 0.3f);  // the image is not empty
+    // Level 0 never needs the sigma table.
+    EXPECT_EQ(std::count(st.passes.begin(), st.passes.end(), "gaussian_table"), 0);
+}
+
+TEST(RendererTest, TilesAreReusedUntilTheViewOrTransferFunctionChanges) {
+    test::TempDir dir;
+    const Dims3 d{45, 38, 29};
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
+    Scene s = wavyScene(dir.file("w.hybon"));
+    auto r = makeRenderer();
+    ASSERT_TRUE(r->setScene(s).ok());
+    FrameStats a, b, c, e;
+    const std::vector<float> first = renderFrame(*r, &a);
+    EXPECT_GT(a.tilesRendered, 4);
+    EXPECT_EQ(a.tilesReused, 0);
+    const std::vector<float> second = renderFrame(*r, &b);
+    EXPECT_EQ(b.tilesRendered, 0);
+    EXPECT_EQ(b.tilesReused, a.tilesRendered);
+    EXPECT_EQ(first, second);
+    // A new transfer function invalidates every tile.
+    ASSERT_TRUE(r->setTransferFunction(tf({{-2.0, {1, 1, 1, 0}}, {2.0, {1, 1, 1, 0.1f}}})).ok());
+    const std::vector<float> third = renderFrame(*r, &c);
+    EXPECT_EQ(c.tilesReused, 0);
+    EXPECT_NE(first, third);
+    // So does a camera move.
+    Camera cam = fitCamera(d, {1, 1, 1}, {0, 0, 0}, 48.0 / 40.0);
+    cam.eye[0] += 5.0;
+    ASSERT_TRUE(r->setCamera(cam).ok());
+    renderFrame(*r, &e);
+    EXPECT_EQ(e.tilesReused, 0);
+    EXPECT_GT(e.tilesRendered, 0);
+}
+
+TEST(RendererTest, BricksOutsideTheTransferFunctionAreSkippedUnread) {
+    test::TempDir dir;
+    const Dims3 d{64, 64, 64};
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(slabVolume(d), d, dir.file("slab.hybon"), o);
+    Scene s = orthoScene(dir.file("slab.hybon"), d, 24, 24.0);
+    // Visible only above 0.5: bricks holding nothing but 0 (z >= 32, overlap included) are
+    // skipped by their histogram code.
+    s.transferFunction = tf({{0.5, {1, 1, 1, 0}}, {1.0, {1, 1, 1, 0.1f}}});
+    auto r = makeRenderer();
+    ASSERT_TRUE(r->setScene(s).ok());
+    FrameStats st;
+    const std::vector<float> img = renderFrame(*r, &st);
+    EXPECT_EQ(st.bricksTotal, 64);
+    EXPECT_EQ(st.bricksSkipped, 32);
+    EXPECT_EQ(st.bricksVisited + st.bricksCulled, 32);
+    // What is drawn is still the whole slab.
+    EXPECT_NEAR(img[4 * (12 * 24 + 12) + 3], 1.0 - std::pow(0.9, 16.0), 0.01);
+}
+
+// Two nested translucent spheres seen through their centre: four crossings, composited in depth
+// order with the (empty) volume; beside the inner sphere only the outer one's two crossings.
+TEST(RendererTest, NestedTranslucentIsosurfacesCompositeInDepthOrder) {
+    test::TempDir dir;
+    const Dims3 d{64, 64, 64};
+    std::vector<float> v(size_t(d.count()));
+    for (int64_t z = 0; z < d.z; ++z)
+        for (int64_t y = 0; y < d.y; ++y)
+            for (int64_t x = 0; x < d.x; ++x)
+                v[size_t((z * d.y + y) * d.x + x)] = float(
+                    std::sqrt((x - 31.5) * (x - 31.5) + (y - 31.5) * (y - 31.5) + (z - 31.5) * (z - 31.5)));
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(v, d, dir.file("sphere.hybon"), o);
+    // From both sides along z: the sheets run towards -z in one view and +z in the other, which
+    // puts a cell's crossings behind its sheet in one case and in front of it in the other.
+    FrameStats st;
+    for (const std::array<double, 3> view : {std::array<double, 3>{0, 0, -1}, {0, 0, 1}}) {
+        SCOPED_TRACE(view[2]);
+        Scene s = orthoScene(dir.file("sphere.hybon"), d, 64, 64.0, view);
+        s.transferFunction = tf({{0.0, {1, 1, 1, 0}}, {60.0, {1, 1, 1, 0}}});
+        s.isosurfaces = {{10.0, {1, 0, 0, 0.5f}}, {20.0, {0, 1, 0, 0.5f}}};
+        auto r = makeRenderer();
+        ASSERT_TRUE(r->setScene(s).ok());
+        const std::vector<float> img = renderFrame(*r, &st);
+        // Through the centre, back to front: green, red, red, green, each alpha 0.5.
+        double R = 0, G = 0, A = 0;
+        for (int k = 0; k < 4; ++k) {
+            const bool green = k == 0 || k == 3;
+            R = (green ? 0.0 : 0.5) + 0.5 * R;
+            G = (green ? 0.5 : 0.0) + 0.5 * G;
+            A = 0.5 + 0.5 * A;
+        }
+        // Pixel (31, 31) and its neighbours straddle the centre.
+        const float* c = &img[4 * (31 * 64 + 31)];
+        EXPECT_NEAR(c[3], A, 0.01);
+        EXPECT_NEAR(c[0], R, 0.01);
+        EXPECT_NEAR(c[1], G, 0.01);
+        // 15 voxels off centre: only the outer sphere, twice.
+        const float* o15 = &img[4 * (31 * 64 + 31 + 15)];
+        EXPECT_NEAR(o15[3], 0.75, 0.01);
+        EXPECT_NEAR(o15[0], 0.0, 0.01);
+        // Outside both: nothing.
+        EXPECT_NEAR(img[4 * (2 * 64 + 2) + 3], 0.0, 1e-6);
+    }
+    EXPECT_TRUE(std::find(st.kernelsBuilt.begin(), st.kernelsBuilt.end(), "vs_render_splat_iso") !=
+                st.kernelsBuilt.end());
+}
+
+// Two planes of a ramp seen from either side: the nearer one is on top, whichever way the sheets
+// run (a palindromic sequence like the spheres' cannot show that).
+TEST(RendererTest, IsosurfaceOrderFollowsTheViewDirection) {
+    test::TempDir dir;
+    const Dims3 d{32, 32, 64};
+    std::vector<float> v(size_t(d.count()));
+    for (int64_t z = 0; z < d.z; ++z)
+        std::fill(v.begin() + z * d.sliceCount(), v.begin() + (z + 1) * d.sliceCount(), float(z));
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(v, d, dir.file("ramp.hybon"), o);
+    for (const double dz : {-1.0, 1.0}) {
+        SCOPED_TRACE(dz);
+        Scene s = orthoScene(dir.file("ramp.hybon"), d, 8, 8.0, {0, 0, dz});
+        s.transferFunction = tf({{0.0, {1, 1, 1, 0}}, {63.0, {1, 1, 1, 0}}});
+        s.isosurfaces = {{20.5, {1, 0, 0, 0.5f}}, {26.5, {0, 1, 0, 0.5f}}};  // one brick
+        auto r = makeRenderer();
+        ASSERT_TRUE(r->setScene(s).ok());
+        const std::vector<float> img = renderFrame(*r);
+        const float* c = &img[4 * (4 * 8 + 4)];
+        const bool greenInFront = dz < 0;  // looking down from +z: z = 26.5 is nearer
+        EXPECT_NEAR(c[3], 0.75, 1e-3);
+        EXPECT_NEAR(c[1], greenInFront ? 0.5 : 0.25, 1e-3);
+        EXPECT_NEAR(c[0], greenInFront ? 0.25 : 0.5, 1e-3);
+    }
+}
+
+// A scene without isosurfaces, unlit, in mean mode builds and runs none of the other kernels.
+TEST(RendererTest, OnlyTheKernelsASceneNeedsAreBuilt) {
+    test::TempDir dir;
+    const Dims3 d{40, 40, 40};
+    buildStore(wavyVolume(d), d, dir.file("w.hybon"));
+    Scene s = wavyScene(dir.file("w.hybon"));
+    s.distribution = Distribution::kMean;
+    s.level.level = 1;
+    auto r = makeRenderer();
+    ASSERT_TRUE(r->setScene(s).ok());
+    FrameStats st;
+    renderFrame(*r, &st);
+    EXPECT_EQ(st.kernelsBuilt, (std::vector<std::string>{"vs_render_composite", "vs_render_splat"}));
+    for (const std::string& p : st.passes) {
+        EXPECT_EQ(p.find("isosurface"), std::string::npos) << p;
+        EXPECT_EQ(p.find("shading"), std::string::npos) << p;
+        EXPECT_NE(p, "gaussian_table");
+    }
+    auto timing = context().profiler().timing("vs_render_splat_iso");
+    ASSERT_TRUE(timing.ok());
+    // (Other tests in this binary may run iso kernels; this renderer's list is what it built.)
+    // Gaussian mode at level 1 adds exactly the table kernel, once.
+    ASSERT_TRUE(r->setDistribution(Distribution::kGaussian).ok());
+    renderFrame(*r, &st);
+    EXPECT_EQ(std::count(st.passes.begin(), st.passes.end(), "gaussian_table"), 1);
+    EXPECT_TRUE(std::find(st.kernelsBuilt.begin(), st.kernelsBuilt.end(),
+                          "vs_render_gaussian_table") != st.kernelsBuilt.end());
+    renderFrame(*r, &st);  // unchanged function: the table is not rebuilt
+    EXPECT_EQ(std::count(st.passes.begin(), st.passes.end(), "gaussian_table"), 0);
+}
+
+// The device table against a double integration, including T(mu, 0) = V(mu) exactly and the
+// renormalisation at the ends of the range.
+TEST(RendererTest, GaussianTableMatchesTheDoubleReference) {
+    ClContext& ctx = context();
+    const TransferFunction f = tf({{10.0, {0.2f, 0.4f, 1.0f, 0.0f}}, {30.0, {1.0f, 0.2f, 0.1f, 0.6f}},
+                                   {35.0, {0.0f, 1.0f, 0.0f, 0.1f}}, {70.0, {1, 1, 1, 0.9f}}});
+    const double lo = 0.0, hi = 100.0;
+    std::vector<float> pts;
+    auto push = [&](double v, const Rgba& c) { pts.insert(pts.end(), {float(v), c[0], c[1], c[2], c[3]}); };
+    push(lo, f.evaluate(lo));
+    for (const TfPoint& p : f.points()) push(p.value, p.rgba);
+    push(hi, f.evaluate(hi));
+    const uint32_t nm = 101, ns = 33;
+    const float sigmaMax = 50.0f;
+    auto points = ClBuffer::fromVector(ctx, pts);
+    auto table = ClBuffer::create(ctx, size_t(nm) * ns * 16);
+    ASSERT_TRUE(points.ok() && table.ok());
+    Status s = launch(ctx, KernelName{"render", "vs_render_gaussian_table"}, NDRange(nm, ns),
+                      NDRange(), *points, cl_uint(pts.size() / 5), float(lo), float(hi), sigmaMax,
+                      cl_uint(nm), cl_uint(ns), *table);
+    ASSERT_TRUE(s.ok()) << s.toString();
+    std::vector<float> t(size_t(nm) * ns * 4);
+    ASSERT_TRUE(table->download(t.data(), t.size() * 4).ok());
+    double worst = 0;
+    for (uint32_t i = 0; i < nm; i += 4)
+        for (uint32_t j = 0; j < ns; j += 2) {
+            const double mu = lo + (hi - lo) * i / (nm - 1);
+            const double q = double(j) / (ns - 1);
+            const double sigma = sigmaMax * q * q;
+            const auto ref = gaussianTableReference(f, lo, hi, mu, sigma);
+            for (int c = 0; c < 4; ++c) {
+                const double got = t[(size_t(i) * ns + j) * 4 + c];
+                worst = std::max(worst, std::fabs(got - ref[c]));
+                if (j == 0) ASSERT_NEAR(got, ref[c], 1e-6) << "V(" << mu << ") channel " << c;
+                else ASSERT_NEAR(got, ref[c], 2e-4) << "mu " << mu << " sigma " << sigma << " ch " << c;
+            }
+        }
+    RecordProperty("worst_abs_error", std::to_string(worst));
+    // A tiny sigma converges to V(mu); a huge one to the range average (renormalised, not cut).
+    const auto tiny = gaussianTableReference(f, lo, hi, 32.0, 1e-3);
+    const auto exact = gaussianTableReference(f, lo, hi, 32.0, 0.0);
+    for (int c = 0; c < 4; ++c) EXPECT_NEAR(tiny[c], exact[c], 1e-4);
+}
+
+TEST(RendererTest, DeviceCompositorEqualsTheReferenceOnRandomTiles) {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    const int w = 97, h = 61;
+    std::vector<TileImage> tiles;
+    for (int i = 0; i < 40; ++i) {
+        TileImage t;
+        t.x = int(rng() % w), t.y = int(rng() % h);
+        t.w = 1 + int(rng() % uint32_t(w - t.x)), t.h = 1 + int(rng() % uint32_t(h - t.y));
+        t.rgba.resize(size_t(t.w) * t.h * 4);
+        for (size_t p = 0; p < size_t(t.w) * t.h; ++p) {
+            const float a = u(rng);
+            for (int c = 0; c < 3; ++c) t.rgba[4 * p + c] = u(rng) * a;  // premultiplied
+            t.rgba[4 * p + 3] = a;
+        }
+        tiles.push_back(std::move(t));
+    }
+    const std::array<float, 4> bg{0.1f, 0.2f, 0.3f, 0.7f};
+    const auto ref = compositeReference(tiles, w, h, bg);
+    auto dev = compositeOnDevice(context(), tiles, w, h, bg);
+    ASSERT_TRUE(dev.ok()) << dev.status().toString();
+    for (size_t i = 0; i < ref.size(); ++i) ASSERT_NEAR(dev.value()[i], ref[i], 2e-5) << i;
+    // A tile outside the image is refused, not drawn out of bounds.
+    tiles[0].w = w + 5;
+    EXPECT_FALSE(compositeOnDevice(context(), tiles, w, h, bg).ok());
+}
+
+TEST(RendererTest, BadInputGivesClearErrors) {
+    auto r = makeRenderer();
+    std::vector<float> img(16);
+    auto none = r->render(img.data());
+    ASSERT_FALSE(none.ok());
+    EXPECT_NE(none.status().message().find("no scene"), std::string::npos);
+    Scene s;
+    s.data.path = "/nonexistent/volume.hybon";
+    const Status st = r->setScene(s);
+    ASSERT_FALSE(st.ok());
+    EXPECT_NE(st.message().find("/nonexistent/volume.hybon"), std::string::npos);
+    EXPECT_FALSE(r->setTime(3).ok());  // not a DTHT scene
+}
+
+}  // namespace
+}  // namespace vs::render
