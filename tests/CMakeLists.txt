@@ -51,6 +51,7 @@ add_test(NAME install_consumer
   COMMAND ${CMAKE_COMMAND}
           -DBUILD_DIR=${PROJECT_BINARY_DIR}
           -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+          -DEXAMPLE_DIR=${PROJECT_SOURCE_DIR}/apps/examples/embed_render
           -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_check
           -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
           -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_install.cmake)

@@ -22,3 +22,23 @@ message(STATUS "consumer said: ${out}${err}")
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "the consumer failed (${rc})")
 endif()
+
+# The embedding example of apps/examples, the same way (only the installed package).
+if(EXAMPLE_DIR)
+  execute_process(COMMAND ${CMAKE_COMMAND} -S ${EXAMPLE_DIR} -B ${WORK_DIR}/example -G ${CMAKE_GENERATOR}
+                          -DCMAKE_PREFIX_PATH=${WORK_DIR}/prefix -DCMAKE_BUILD_TYPE=Release
+                  RESULT_VARIABLE rc)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "configuring ${EXAMPLE_DIR} against the installed package failed (${rc})")
+  endif()
+  execute_process(COMMAND ${CMAKE_COMMAND} --build ${WORK_DIR}/example RESULT_VARIABLE rc)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "building ${EXAMPLE_DIR} failed (${rc})")
+  endif()
+  execute_process(COMMAND ${WORK_DIR}/example/embed_render ${WORK_DIR}/example RESULT_VARIABLE rc
+                  OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  message(STATUS "embed_render said: ${out}${err}")
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "the embedding example failed (${rc})")
+  endif()
+endif()
