@@ -15,6 +15,7 @@
 #include "volstream/cl/buffer.h"
 #include "volstream/cl/context.h"
 #include "volstream/cl/launch.h"
+#include "volstream/dtht/builder.h"
 #include "volstream/hybon/builder.h"
 #include "volstream/render/renderer.h"
 
@@ -417,6 +418,55 @@ TEST(RendererTest, DeviceCompositorEqualsTheReferenceOnRandomTiles) {
     // A tile outside the image is refused, not drawn out of bounds.
     tiles[0].w = w + 5;
     EXPECT_FALSE(compositeOnDevice(context(), tiles, w, h, bg).ok());
+}
+
+// A DTHT scene: a step that changes only the bricks around a moving blob re-renders only their
+// tiles (and the neighbours whose overlap they feed); the image equals a fresh render of the step.
+TEST(RendererTest, DthtStepsReuseTheTilesOfUntouchedBricks) {
+    test::TempDir dir;
+    const Dims3 d{48, 48, 32};
+    auto src = dtht::functionSource(d, 4, [d](int64_t t, float* out) {
+        for (int64_t z = 0; z < d.z; ++z)
+            for (int64_t y = 0; y < d.y; ++y)
+                for (int64_t x = 0; x < d.x; ++x) {
+                    const double bx = 6.0 + 2.0 * double(t), r2 = (x - bx) * (x - bx) +
+                                                                  (y - 6.0) * (y - 6.0) +
+                                                                  (z - 6.0) * (z - 6.0);
+                    out[(z * d.y + y) * d.x + x] =
+                        float(0.3 * z / double(d.z) + std::exp(-r2 / 8.0));
+                }
+        return Status::Ok();
+    });
+    dtht::BuildOptions o;
+    o.brick = 8;
+    o.bins = 16;
+    ASSERT_TRUE(dtht::buildDtht(*src, dir.file("s.dtht"), o).ok());
+    Scene s;
+    s.data.kind = SceneData::Kind::kDtht;
+    s.data.path = dir.file("s.dtht");
+    s.data.time = 0;
+    s.camera.autoFit = true;
+    s.image.width = 40, s.image.height = 40;
+    s.transferFunction = tf({{0.0, {0, 0, 1, 0.02f}}, {1.3, {1, 0.5f, 0, 0.4f}}});
+    auto r = makeRenderer();
+    ASSERT_TRUE(r->setScene(s).ok());
+    FrameStats a, b, c;
+    renderFrame(*r, &a);
+    EXPECT_EQ(a.tilesReused, 0);
+    ASSERT_TRUE(r->setTime(1).ok());
+    const std::vector<float> stepped = renderFrame(*r, &b);
+    EXPECT_GT(b.tilesReused, b.tilesRendered);  // most of the volume did not change
+    EXPECT_GT(b.tilesRendered, 0);
+    s.data.time = 1;
+    auto fresh = makeRenderer();
+    ASSERT_TRUE(fresh->setScene(s).ok());
+    const std::vector<float> direct = renderFrame(*fresh, &c);
+    EXPECT_EQ(c.tilesReused, 0);
+    ASSERT_EQ(stepped.size(), direct.size());
+    for (size_t i = 0; i < stepped.size(); ++i) ASSERT_NEAR(stepped[i], direct[i], 1e-6) << i;
+    EXPECT_FALSE(r->setTime(9).ok());  // past the last step: an error, the set unchanged
+    const std::vector<float> still = renderFrame(*r);
+    EXPECT_EQ(still, stepped);
 }
 
 TEST(RendererTest, BadInputGivesClearErrors) {

@@ -1,0 +1,119 @@
+// `volstream render` as a user runs it: a generated volume -> hybon build -> scene -> PNG, EXR,
+// stats JSON and progressive levels; a DTHT scene; and bad scenes / outputs as one-line errors
+// that leave no partial image behind.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+#include "cli_runner.h"
+
+namespace vs::test {
+namespace {
+
+class RenderCli : public ::testing::Test {
+  protected:
+    static void SetUpTestSuite() {
+        s_dir = new TempDir();
+        RunResult g = runCli("generate plumes -o " + s_dir->file("p") + " --dims 40,36,24 --steps 3",
+                             *s_dir);
+        ASSERT_EQ(g.exitCode, 0) << g.err;
+        RunResult h = runCli("hybon build " + s_dir->file("p") + "/plume_000.nrrd -o " +
+                                 s_dir->file("v.hybon") + " --brick 16",
+                             *s_dir);
+        ASSERT_EQ(h.exitCode, 0) << h.err;
+        RunResult t = runCli("dtht build " + s_dir->file("p") + " -o " + s_dir->file("s.dtht") +
+                                 " --brick 8 --bins 16",
+                             *s_dir);
+        ASSERT_EQ(t.exitCode, 0) << t.err;
+    }
+    static void TearDownTestSuite() {
+        delete s_dir;
+        s_dir = nullptr;
+    }
+    static std::string scene(const std::string& data, const std::string& extra = "") {
+        return R"({"data": )" + data + R"(, "image": {"width": 64, "height": 48},
+          "transfer_function": {"points": [[0, 0, 0, 1, 0], [1, 1, 0.5, 0, 0.3]]})" + extra + "}";
+    }
+    static TempDir* s_dir;
+};
+TempDir* RenderCli::s_dir = nullptr;
+
+TEST_F(RenderCli, WritesImagesAndStats) {
+    TempDir dir;
+    writeFile(dir.file("scene.json"),
+              scene("\"" + s_dir->file("v.hybon") + "\"",
+                    R"(, "level": 1, "distribution": "gaussian",
+                       "isosurfaces": [{"value": 0.5, "color": [1, 1, 1, 0.4]}])"));
+    RunResult r = runCli("render " + dir.file("scene.json") + " -o " + dir.file("out.png") +
+                             " --exr " + dir.file("out.exr") + " --stats " + dir.file("st.json") +
+                             " --repeat 3 --progressive",
+                         dir);
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+    const std::string png = readFile(dir.file("out.png"));
+    ASSERT_GT(png.size(), 8u);
+    EXPECT_EQ(png.substr(1, 3), "PNG");
+    EXPECT_TRUE(std::filesystem::exists(dir.file("out.exr")));
+    EXPECT_TRUE(std::filesystem::exists(dir.file("out_level1.png")));  // progressive: 1 and coarser
+    EXPECT_TRUE(std::filesystem::exists(dir.file("out_level2.png")));
+    EXPECT_FALSE(std::filesystem::exists(dir.file("out_level0.png")));
+    auto j = nlohmann::json::parse(readFile(dir.file("st.json")));
+    for (const char* key : {"frame_ms", "passes", "kernels_built", "bricks_visited", "bricks_skipped",
+                            "splats", "tiles_reused", "pass_ms"})
+        EXPECT_TRUE(j.contains(key)) << key;
+    EXPECT_EQ(j["level"], 1);
+    EXPECT_EQ(j["distribution"], "gaussian");
+    // The stats are the last frame's: the repeats reuse every tile of the first, splatting nothing.
+    EXPECT_EQ(j["tiles_reused"], j["bricks_visited"]);
+    EXPECT_EQ(j["splats"], 0);
+    // --cold drops the tiles before each repeat: every frame splats again.
+    RunResult cold = runCli("render " + dir.file("scene.json") + " -o " + dir.file("c.png") +
+                                " --stats " + dir.file("cold.json") + " --repeat 2 --cold",
+                            dir);
+    ASSERT_EQ(cold.exitCode, 0) << cold.err;
+    auto c = nlohmann::json::parse(readFile(dir.file("cold.json")));
+    EXPECT_EQ(c["tiles_reused"], 0);
+    EXPECT_GT(c["splats"].get<int64_t>(), 0);
+    bool isoKernel = false;
+    for (const auto& k : j["kernels_built"]) isoKernel |= k.get<std::string>() == "vs_render_splat_iso";
+    EXPECT_TRUE(isoKernel);
+}
+
+TEST_F(RenderCli, RendersADthtStep) {
+    TempDir dir;
+    writeFile(dir.file("scene.json"),
+              scene(R"({"dtht": ")" + s_dir->file("s.dtht") + R"(", "time": 2, "range": [0.2, 1]})"));
+    RunResult r = runCli("render " + dir.file("scene.json") + " -o " + dir.file("d.png") +
+                             " --stats " + dir.file("st.json"),
+                         dir);
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+    auto j = nlohmann::json::parse(readFile(dir.file("st.json")));
+    EXPECT_GT(j["bricks_visited"].get<int64_t>(), 0);
+    EXPECT_EQ(j["level"], 0);
+}
+
+TEST_F(RenderCli, BadScenesAndOutputsAreOneLineErrors) {
+    TempDir dir;
+    expectOneLineError(runCli("render " + dir.file("none.json") + " -o " + dir.file("x.png"), dir),
+                       "none.json");
+    writeFile(dir.file("broken.json"), "{\"data\": ");
+    expectOneLineError(runCli("render " + dir.file("broken.json") + " -o " + dir.file("x.png"), dir),
+                       "broken.json");
+    writeFile(dir.file("missing.json"), scene("\"" + dir.file("nope.hybon") + "\""));
+    expectOneLineError(runCli("render " + dir.file("missing.json") + " -o " + dir.file("x.png"), dir),
+                       "nope.hybon");
+    writeFile(dir.file("ok.json"), scene("\"" + s_dir->file("v.hybon") + "\""));
+    expectOneLineError(
+        runCli("render " + dir.file("ok.json") + " -o " + dir.file("no/such/dir/x.png"), dir),
+        "x.png");
+    expectOneLineError(
+        runCli("render " + dir.file("ok.json") + " -o " + dir.file("x.png") + " --repeat 0", dir),
+        "--repeat");
+    // Nothing half-written was left in the folder.
+    for (const auto& e : std::filesystem::directory_iterator(dir.path()))
+        EXPECT_EQ(e.path().extension(), ".json") << e.path();
+}
+
+}  // namespace
+}  // namespace vs::test
