@@ -1,4 +1,5 @@
-# libFuzzer targets (VOLSTREAM_BUILD_FUZZ=ON, clang only): one per reader and store reader.
+# libFuzzer targets (VOLSTREAM_BUILD_FUZZ=ON, clang only): one per reader and store reader, and
+# one for scene JSON with ParaView presets.
 # Configure a separate build dir with CC=clang CXX=clang++ -DVOLSTREAM_SANITIZE=address,undefined;
 # the libraries then carry -fsanitize=fuzzer-no-link (top-level CMakeLists) and these link libFuzzer.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
@@ -22,3 +23,4 @@ volstream_add_fuzzer(fuzz_vti volstream_io)
 volstream_add_fuzzer(fuzz_raw volstream_io)
 volstream_add_fuzzer(fuzz_hybon volstream_engine)
 volstream_add_fuzzer(fuzz_dtht volstream_engine)
+volstream_add_fuzzer(fuzz_scene volstream_engine)

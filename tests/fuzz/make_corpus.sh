@@ -13,7 +13,7 @@ if [[ -z "$cli" ]]; then
   for c in "$root"/build*/apps/volstream; do [[ -x "$c" ]] && cli="$c" && break; done
 fi
 [[ -d "$data" ]] || { echo "make_corpus: no data dir $data (set VOLSTREAM_DATA_DIR)" >&2; exit 1; }
-mkdir -p "$out"/{fuzz_nrrd,fuzz_nifti,fuzz_vti,fuzz_raw,fuzz_hybon,fuzz_dtht}
+mkdir -p "$out"/{fuzz_nrrd,fuzz_nifti,fuzz_vti,fuzz_raw,fuzz_hybon,fuzz_dtht,fuzz_scene}
 scratch="$(mktemp -d)"
 trap 'rm -rf "$scratch"' EXIT
 
@@ -84,6 +84,46 @@ raw_seed("head_48x62x2_u8", (48, 62, 2), 0, 0, 0, head[:48 * 62 * 2])
 raw_seed("head_24x31x2_u16_big_off16", (24, 31, 2), 2, 1, 16, head[:16 + 24 * 31 * 2 * 2])
 raw_seed("head_12x31x2_f32", (12, 31, 2), 8, 0, 0, head[:12 * 31 * 2 * 4])
 raw_seed("head_huge_dims", (1 << 40, 1 << 40, 1), 9, 0, 0, head[:64])
+PY
+
+# Scenes (docs/SCENE.md): every key in its forms, and scene + NUL + ParaView preset pairs (the
+# harness writes the part after the NUL as preset.json beside the scene).
+python3 - "$out/fuzz_scene" <<'PY'
+import json, os, sys
+out = sys.argv[1]
+tf = {"points": [[0, 0, 0, 0, 0], [0.4, 1, 0.5, 0, 0.2], [1, 1, 1, 1, 0.8]]}
+def put(name, scene, preset=None):
+    b = json.dumps(scene, indent=1).encode() if not isinstance(scene, bytes) else scene
+    if preset is not None:
+        b += b"\0" + (json.dumps(preset).encode() if not isinstance(preset, bytes) else preset)
+    with open(os.path.join(out, name), "wb") as f: f.write(b)
+put("minimal.json", {"data": "v.hybon", "transfer_function": tf})
+put("complete.json", {
+    "data": {"dtht": "runs/plume.dtht", "time": 12, "range": [0.25, 0.75]},
+    "camera": {"eye": [10, 20, 30], "center": [1, 2, 3], "up": [0, 0, 1], "fov": 45},
+    "image": {"width": 800, "height": 600, "background": [0.1, 0.2, 0.3, 1]},
+    "transfer_function": tf, "distribution": "mean", "level": {"auto": True, "budget_ms": 50},
+    "isosurfaces": [{"value": 0.5, "color": [1, 0.5, 0, 0.25]}, {"value": 0.7}],
+    "shading": {"enabled": True, "light": [1, -1, 0.5], "ambient": 0.1, "diffuse": 0.8,
+                "specular": 0.4, "shininess": 32}})
+put("ortho_level.json", {"data": "/abs/v.hybon", "transfer_function": tf, "level": 3,
+    "camera": {"eye": [0, 0, 5], "center": [0, 0, 0], "ortho_height": 2.5},
+    "distribution": "gaussian", "shading": True, "isosurfaces": []})
+put("auto_steps.json", {"data": {"dtht": "s.dtht"}, "level": "auto", "shading": False,
+    "transfer_function": {"points": [[0, 0, 0, 0, 0], [1, 0, 0, 0, 0], [1, 1, 1, 1, 1], [2, 1, 1, 1, 0]]}})
+put("errors.json", b'{"data": "v.hybon", "data": 1e999, "camera": {"fov": 0, "fovy": 1}, "x": [}')
+presets = [
+    {"Name": "Ramp", "ColorSpace": "RGB", "NanColor": [1, 0, 0], "RGBPoints": [0, 0, 0, 0, 10, 1, 0.5, 0.25]},
+    {"Name": "Hat", "ColorSpace": "Diverging", "RGBPoints": [0, 0, 0, 1, 2, 1, 1, 1, 4, 1, 0, 0],
+     "Points": [0, 0, 0.5, 0, 1, 0.5, 0.5, 0, 4, 0, 0.5, 0]},
+    {"Name": "Wheel", "ColorSpace": "HSV", "RGBPoints": [0, 1, 0, 0, 1, 0, 0, 1]},
+    {"Name": "Soft", "RGBPoints": [0, 0, 0, 0, 1, 1, 1, 1], "Points": [0, 0, 0.3, 0, 1, 1, 0.5, 0]}]
+put("preset_first.json", {"data": "v.hybon", "transfer_function": {"paraview": "preset.json"}},
+    presets)
+put("preset_named_range.json", {"data": "v.hybon", "transfer_function":
+    {"paraview": "preset.json", "name": "Hat", "range": [100, 300]}}, presets)
+put("preset_single.json", {"data": "v.hybon", "transfer_function": {"paraview": "preset.json"}},
+    {"RGBPoints": [-1, 0, 1, 0, -1, 1, 0, 0, 1, 0, 0, 1], "Points": [-1, 0, 0.5, 0, 1, 1, 0.5, 0]})
 PY
 
 # Stores: built by the tool itself from a small generated series (two sizes, every codec).
