@@ -197,7 +197,7 @@ static void vs_render_ray(__global const VsRenderFrame* f, int px, int py, float
 static float vs_component(float3 v, int i) { return i == 0 ? v.x : (i == 1 ? v.y : v.z); }
 
 // One work-item per tile pixel (tiles back to back, pixelStart[t] = first pixel of tile t, with
-// pixelStart[tileCount] = the total). Each pixel composites, back to front, the sheets of its
+// pixelStart[tileCount] = the total). Each pixel composites, front to back, the sheets of its
 // brick that its ray crosses: on sheet k (the slice k of the tile's major axis) the voxels'
 // footprints are bilinear, so the sheet's value at the ray is the bilinear interpolation of its
 // voxels there (Westover's sheet buffer, gathered per pixel instead of scattered per voxel). Each
@@ -259,14 +259,16 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
             k0 = max(k0, t->ownLo[m]);
             k1 = min(k1, t->ownHi[m] - 1);
             const float exponent = worldPerT / fabs(dm);  // level-0 voxel lengths per sheet
-            const int step = dm > 0.0f ? -1 : 1;          // back to front
-            const int first = dm > 0.0f ? k1 : k0;
+            const int step = dm > 0.0f ? 1 : -1;  // front to back, so that a ray can stop early
+            const int first = dm > 0.0f ? k0 : k1;
             const int count = k1 - k0 + 1;
 #ifdef VS_RENDER_SHADE
             const float3 view = normalize(d);
 #endif
             for (int n = 0; n < count; ++n) {
                 const int k = first + n * step;
+                const int bit = k - t->ownLo[m];
+                if (!((t->sheetMask[bit >> 5] >> (bit & 31)) & 1u)) continue;
                 const float tk = ((float)k - om) / dm;
                 if (!(f->flags & VS_RENDER_ORTHO) && tk <= 0.0f) continue;  // behind the eye
                 const float3 p = o + tk * d;
@@ -319,7 +321,8 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
                         iso = ic + (1.0f - ic.w) * iso;
                     }
                 }
-                if (dm > 0.0f) acc = iso + (1.0f - iso.w) * acc;
+                // The cell (k, k+1) lies in front of sheet k when the ray runs towards -k.
+                if (dm <= 0.0f) acc += (1.0f - acc.w) * iso;
 #endif
                 if (!isnan(mu)) {
                     float4 c;
@@ -330,18 +333,21 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
                         c = vs_render_tf(tf, f->tfSize, f->valueMin, f->valueMax, mu);
                     }
                     if (c.w > 0.0f) {
-                        const float a = 1.0f - pow(1.0f - min(c.w, 0.99999994f), exponent);
+                        // 1 - (1 - alpha)^exponent
+                        const float a = -expm1(exponent * log1p(-min(c.w, 0.99999994f)));
                         float4 s = (float4)(c.xyz * (a / c.w), a);
 #ifdef VS_RENDER_SHADE
                         s = vs_render_shade(s, vs_render_gradient(data, t, p), view, f);
 #endif
-                        acc = s + (1.0f - a) * acc;
+                        acc += (1.0f - acc.w) * s;  // under: s is behind what is there
                         ++splats;
                     }
                 }
 #ifdef VS_RENDER_ISO
-                if (dm <= 0.0f) acc = iso + (1.0f - iso.w) * acc;
+                if (dm > 0.0f) acc += (1.0f - acc.w) * iso;
 #endif
+                // Early ray termination: what is left behind contributes under 1/4096.
+                if (acc.w > 0.99976f) break;
             }
         }
     }

@@ -57,10 +57,13 @@ typedef struct VsRenderTile {
     vs_i32 ownHi[4];
     vs_f32 uniformMu, uniformSigma;
     vs_u32 reserved[2];
+    /* Bit k: sheet ownLo[major] + k can show something (a visible value or an isovalue in its
+     * cell); clear bits are skipped without sampling (empty space inside a drawn brick). */
+    vs_u32 sheetMask[4];
 } VsRenderTile;
 
 #define VS_RENDER_FRAME_SIZE 328
-#define VS_RENDER_TILE_SIZE 112
+#define VS_RENDER_TILE_SIZE 128
 
 #ifdef __cplusplus
 #include <cstddef>
@@ -70,6 +73,7 @@ static_assert(offsetof(VsRenderFrame, isoValue) == 168, "VsRenderFrame::isoValue
 static_assert(sizeof(VsRenderTile) == VS_RENDER_TILE_SIZE, "VsRenderTile size");
 static_assert(offsetof(VsRenderTile, boxLo) == 32, "VsRenderTile::boxLo");
 static_assert(offsetof(VsRenderTile, uniformMu) == 96, "VsRenderTile::uniformMu");
+static_assert(offsetof(VsRenderTile, sheetMask) == 112, "VsRenderTile::sheetMask");
 #endif
 
 #endif /* VS_SHARED_RENDER_H */

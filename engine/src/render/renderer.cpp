@@ -119,6 +119,57 @@ struct CachedTile {
     std::shared_ptr<const TileImage> image;
 };
 
+/// Sets the tile's sheet mask: sheet k (slice k of the major axis over the brick's box) is kept
+/// when its value span can meet the transfer function's visible range (mean: [min mu, max mu];
+/// Gaussian: widened by 3 max sigma, where the table's weight is not negligible), or when an
+/// isovalue lies in the span of its cell (sheets k and k+1).
+void sheetMask(const BrickRef& r, VsRenderTile& t, const std::vector<float>& data, bool hasSigma,
+               bool gaussian, double vis0, double vis1, const VsRenderFrame& f) {
+    const int m = t.major;
+    const int n = int(r.own.hi[m] - r.own.lo[m]);
+    std::fill(std::begin(t.sheetMask), std::end(t.sheetMask), 0u);
+    auto set = [&](int k) { t.sheetMask[k >> 5] |= 1u << (k & 31); };
+    if (t.flags & VS_TILE_UNIFORM) {
+        const double lo = r.mu - (gaussian ? 3.0 * r.sigma : 0.0);
+        const double hi = r.mu + (gaussian ? 3.0 * r.sigma : 0.0);
+        if (hi >= vis0 && lo <= vis1)
+            for (int k = 0; k < n; ++k) set(k);
+        return;
+    }
+    const Dims3 s = r.box.size();
+    const int slices = int(s[m]);
+    std::vector<float> lo(size_t(slices), std::numeric_limits<float>::infinity());
+    std::vector<float> hi(size_t(slices), -std::numeric_limits<float>::infinity());
+    std::vector<float> sg(size_t(slices), 0.0f);
+    const float* mu = data.data() + t.dataOffset;
+    const int64_t plane = s.x * s.y, stride = hasSigma ? 2 * plane : plane;
+    for (int64_t z = 0; z < s.z; ++z)
+        for (int64_t y = 0; y < s.y; ++y)
+            for (int64_t x = 0; x < s.x; ++x) {
+                const int64_t i = z * stride + y * s.x + x;
+                const float v = mu[i];
+                if (std::isnan(v)) continue;
+                const int k = int(m == 0 ? x : (m == 1 ? y : z));
+                lo[size_t(k)] = std::min(lo[size_t(k)], v);
+                hi[size_t(k)] = std::max(hi[size_t(k)], v);
+                if (gaussian) sg[size_t(k)] = std::max(sg[size_t(k)], mu[i + plane]);
+            }
+    for (int k = 0; k < n; ++k) {
+        const size_t a = size_t(k);
+        if (!(lo[a] <= hi[a])) continue;  // all background
+        const double w = gaussian ? 3.0 * sg[a] : 0.0;
+        bool keep = hi[a] + w >= vis0 && lo[a] - w <= vis1;
+        if (!keep && f.isoCount > 0) {
+            float clo = lo[a], chi = hi[a];
+            if (a + 1 < size_t(slices) && lo[a + 1] <= hi[a + 1])
+                clo = std::min(clo, lo[a + 1]), chi = std::max(chi, hi[a + 1]);
+            for (uint32_t i = 0; i < f.isoCount; ++i)
+                keep |= f.isoValue[i] >= clo && f.isoValue[i] <= chi;
+        }
+        if (keep) set(k);
+    }
+}
+
 }  // namespace
 
 struct Renderer::Impl {
@@ -606,6 +657,9 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                                     size_t(s.x) * sizeof(float));
             }
         }
+        // Empty space inside the drawn bricks: sheets where nothing can show are skipped.
+        for (size_t m = 0; m < missing.size(); ++m)
+            sheetMask(refs[missing[m]], tiles[m], data, level > 0, gaussian, vis0, vis1, f);
         pixelStart[missing.size()] = uint32_t(pixels);
         if (pixels > std::numeric_limits<uint32_t>::max())
             return resourceExhausted("render: more than 2^32 tile pixels in one frame");
