@@ -5,7 +5,8 @@ and transfer function as a volstream scene: the peer of bench/render_bench.sh.
 Usage: xvfb-run -a /usr/bin/python3 bench/vtk_raycast.py SCENE.json VOLUME.nrrd
            [--origin X Y Z] [--threads 2] [--repeat 5] [--png OUT.png]
 Prints one CSV line: vtk_ms_median,vtk_ms_min,width,height,threads.
-The scene must give its camera explicitly (eye, center, up, fov). Opacity per unit distance in VTK
+The camera is the scene's (eye, center, up, fov) or, with --camera-from, the one a volstream
+render drew with (autoFit resolved). Opacity per unit distance in VTK
 (ScalarOpacityUnitDistance = the smallest spacing) matches volstream's per level-0 voxel length.
 """
 import argparse
@@ -37,6 +38,11 @@ def read_nrrd(path):
     image.SetDimensions(*dims)
     if "spacings" in fields:
         image.SetSpacing(*[float(x) for x in fields["spacings"].split()])
+    if "space directions" in fields:  # axis-aligned only: the diagonal is the spacing
+        vecs = [[float(c) for c in v.strip("()").split(",")] for v in fields["space directions"].split()]
+        image.SetSpacing(*[abs(vecs[i][i]) for i in range(3)])
+    if "space origin" in fields:
+        image.SetOrigin(*[float(c) for c in fields["space origin"].strip("()").split(",")])
     arr = numpy_support.numpy_to_vtk(np.ascontiguousarray(data), deep=True)
     arr.SetName("scalars")
     image.GetPointData().SetScalars(arr)
@@ -51,9 +57,11 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--png", default=None)
+    ap.add_argument("--camera-from", default=None,
+                    help="a `volstream render --stats` JSON: use the camera it drew with")
     a = ap.parse_args()
     scene = json.load(open(a.scene))
-    cam = scene["camera"]
+    cam = json.load(open(a.camera_from))["camera"] if a.camera_from else scene["camera"]
     width, height = scene["image"]["width"], scene["image"]["height"]
 
     image = read_nrrd(a.volume)

@@ -21,6 +21,7 @@ struct RenderArgs {
     int repeat = 1;
     bool progressive = false;
     bool cold = false;
+    std::string steps;  // DTHT "T0:T1"
 };
 
 /// "out.png" + level 2 -> "out_level2.png".
@@ -73,6 +74,37 @@ Status runRender(const RenderArgs& a) {
         VS_RETURN_IF_ERROR(r->setLevel(scene.level));
     }
 
+    if (!a.steps.empty()) {
+        // DTHT playback: each step by a differential update of the active set; tiles of bricks
+        // the step leaves alone are reused.
+        if (scene.data.kind != render::SceneData::Kind::kDtht)
+            return invalidArgument("--steps needs a DTHT scene (data: {\"dtht\": ...})");
+        const size_t colon = a.steps.find(':');
+        int64_t t0 = 0, t1 = 0;
+        try {
+            t0 = std::stoll(a.steps.substr(0, colon));
+            t1 = colon == std::string::npos ? t0 : std::stoll(a.steps.substr(colon + 1));
+        } catch (...) {
+            return invalidArgument("--steps: expected T0:T1, got '" + a.steps + "'");
+        }
+        const int64_t dir = t1 >= t0 ? 1 : -1;
+        for (int64_t t = t0;; t += dir) {
+            VS_RETURN_IF_ERROR(r->setTime(t));
+            VS_ASSIGN_OR_RETURN(render::FrameStats st, r->render(img.data()));
+            const std::filesystem::path p(a.out);
+            char name[32];
+            std::snprintf(name, sizeof name, "_t%04lld", (long long)t);
+            const std::string path =
+                (p.parent_path() / (p.stem().string() + name + p.extension().string())).string();
+            VS_RETURN_IF_ERROR(io::writeRgbaImage(path, w, h, img.data()));
+            std::printf("step %lld: update %.1f ms, frame %.1f ms, %lld tiles rendered, %lld "
+                        "reused -> %s\n",
+                        (long long)t, st.updateMs, st.frameMs, (long long)st.tilesRendered,
+                        (long long)st.tilesReused, path.c_str());
+            if (t == t1) break;
+        }
+    }
+
     std::vector<double> times;
     render::FrameStats st;
     for (int i = 0; i < a.repeat; ++i) {
@@ -105,6 +137,9 @@ void addRenderCommand(CLI::App& app, Action& action) {
     c->add_option("--exr", a->exr, "Also write the premultiplied float image as OpenEXR");
     c->add_option("--stats", a->stats, "Write the frame's statistics as JSON");
     c->add_option("--repeat", a->repeat, "Render N times; frame_ms is the median");
+    c->add_option("--steps", a->steps,
+                  "DTHT scenes: play steps T0:T1 first (differential updates), one image each "
+                  "(OUT_tNNNN.png)");
     c->add_flag("--cold", a->cold,
                 "With --repeat: drop the image tiles before each frame, so every frame splats "
                 "all bricks again (bricks stay cached)");

@@ -205,6 +205,7 @@ struct Renderer::Impl {
 
     std::set<std::string> kernelsBuilt;
     std::vector<BrickKey> tileKeys;  // every tile inserted (for dropTiles)
+    double lastUpdateMs = 0;         // DTHT query time since the last frame
     // Host staging kept across frames: fresh allocations cost a page fault per 4 KiB, which on
     // this kind of machine costs more than the copy itself.
     std::vector<float> stageData, stageOut, stagePix;
@@ -257,9 +258,11 @@ Status Renderer::Impl::openData(const SceneData& d) {
         if (d.kind == SceneData::Kind::kDtht && active) {
             const auto r = d.range ? *d.range : std::array<double, 2>{range().first, range().second};
             if (active->time() != d.time) {
+                const auto t0 = Clock::now();
                 auto q = active->setTime(d.time);
                 if (!q.ok()) return q.status();
                 updateActive();
+                lastUpdateMs += msSince(t0);
             }
             if (active->binsFor(r[0], r[1]) != std::make_pair(active->binFirst(), active->binLast())) {
                 auto q = active->setRange(r[0], r[1]);
@@ -807,6 +810,10 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
     st.passMs["composite"] = msSince(t0);
     st.kernelsBuilt.assign(kernelsBuilt.begin(), kernelsBuilt.end());
     st.cache = pool->stats();
+    st.camera = cam;
+    st.time = active ? active->time() : -1;
+    st.updateMs = lastUpdateMs;
+    lastUpdateMs = 0;
     st.frameMs = msSince(frameStart);
     return st;
 }
@@ -954,6 +961,14 @@ std::string FrameStats::toJson() const {
       << ",\n  \"bricks_culled\": " << bricksCulled << ",\n  \"tiles_rendered\": " << tilesRendered
       << ",\n  \"tiles_reused\": " << tilesReused << ",\n  \"splats\": " << splats
       << ",\n  \"bytes_read\": " << bytesRead << ",\n  \"tile_bytes\": " << tileBytes
+      << ",\n  \"time\": " << time << ",\n  \"update_ms\": " << updateMs
+      << ",\n  \"camera\": {\"eye\": [" << camera.eye[0] << ", " << camera.eye[1] << ", "
+      << camera.eye[2] << "], \"center\": [" << camera.center[0] << ", " << camera.center[1]
+      << ", " << camera.center[2] << "], \"up\": [" << camera.up[0] << ", " << camera.up[1]
+      << ", " << camera.up[2] << "], "
+      << (camera.orthographic ? "\"ortho_height\": " + std::to_string(camera.orthoHeight)
+                              : "\"fov\": " + std::to_string(camera.fovDegrees))
+      << "}"
       << ",\n  \"cache\": {\"hits\": " << cache.hits << ", \"misses\": " << cache.misses
       << ", \"evictions\": " << cache.evictions << ", \"resident_bytes\": " << cache.residentBytes
       << ", \"budget_bytes\": " << cache.budgetBytes << "}\n}\n";

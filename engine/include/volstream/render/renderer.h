@@ -48,6 +48,9 @@ struct FrameStats {
     uint64_t bytesRead = 0;                   ///< brick payload bytes read from the store
     uint64_t tileBytes = 0;                   ///< pixels of the frame's tiles, bytes
     CacheStats cache;
+    Camera camera;                            ///< the camera drawn (autoFit resolved)
+    int64_t time = -1;                        ///< the DTHT step drawn (-1: a HYBON scene)
+    double updateMs = 0;                      ///< DTHT: the active-set update before this frame
 
     /// The --stats JSON object.
     std::string toJson() const;
