@@ -1,11 +1,16 @@
-// HybonWriter: payloads streamed into a temporary file, then index + header, then the rename.
+// HybonWriter: payloads streamed into a temporary file (directly or through a background writer
+// thread), then index + header, then the rename.
 #include <fcntl.h>
 #include <unistd.h>
 #include <xxhash.h>
 
 #include <algorithm>
 #include <cerrno>
+#include <condition_variable>
 #include <cstring>
+#include <deque>
+#include <mutex>
+#include <thread>
 
 #include "volstream/io/atomic_file.h"
 #include "volstream/io/hybon_format.h"
@@ -22,13 +27,119 @@ struct HybonWriter::Slot {
     }
 };
 
+/// The background writer: pwrites queued payloads in order and starts their writeback early
+/// (sync_file_range), so the fsync of commit() finds little left to do (it took 0.6 s for a 700 MB
+/// store when all of it waited for the commit).
+struct HybonWriter::Queue {
+    static constexpr size_t kMaxQueuedBytes = size_t(8) << 20;
+    static constexpr uint64_t kWritebackBytes = uint64_t(16) << 20;
+    struct Item {
+        uint64_t offset;
+        std::vector<uint8_t> bytes;
+    };
+    std::mutex mutex;
+    std::condition_variable changed;
+    std::deque<Item> items;
+    std::vector<std::vector<uint8_t>> spare;
+    size_t queuedBytes = 0;
+    bool stop = false, busy = false;
+    Status error;
+    std::thread thread;
+    int syncFd = -1;  // a second descriptor of the temporary file, for sync_file_range
+    uint64_t unsyncedFrom = 0, unsyncedTo = 0;
+
+    void run(AtomicFileWriter* file) {
+        std::unique_lock<std::mutex> lock(mutex);
+        for (;;) {
+            changed.wait(lock, [&] { return stop || !items.empty(); });
+            if (items.empty()) return;
+            Item item = std::move(items.front());
+            items.pop_front();
+            busy = true;
+            const bool failed = !error.ok();
+            lock.unlock();
+            Status s = failed ? Status::Ok()
+                              : file->writeAt(item.offset, item.bytes.data(), item.bytes.size());
+            if (s.ok() && !failed) writeback(item.offset, item.bytes.size());
+            lock.lock();
+            if (!s.ok() && error.ok()) error = s;
+            queuedBytes -= item.bytes.size();
+            if (spare.size() < 8) spare.push_back(std::move(item.bytes));
+            busy = false;
+            changed.notify_all();
+        }
+    }
+    void writeback(uint64_t offset, size_t n) {
+        if (syncFd < 0) return;
+        if (unsyncedTo != offset) unsyncedFrom = offset;  // not contiguous: start a new range
+        unsyncedTo = offset + n;
+        if (unsyncedTo - unsyncedFrom < kWritebackBytes) return;
+        // Best effort: a failure here only means the commit's fsync does the work.
+        (void)::sync_file_range(syncFd, static_cast<off_t>(unsyncedFrom),
+                                static_cast<off_t>(unsyncedTo - unsyncedFrom),
+                                SYNC_FILE_RANGE_WRITE);
+        unsyncedFrom = unsyncedTo;
+    }
+};
+
 Result<std::unique_ptr<HybonWriter>> HybonWriter::create(const std::string& path) {
     std::unique_ptr<HybonWriter> w(new HybonWriter());
     VS_ASSIGN_OR_RETURN(w->m_file, AtomicFileWriter::create(path));
     return w;
 }
 
-HybonWriter::~HybonWriter() = default;
+HybonWriter::~HybonWriter() {
+    if (!m_queue) return;
+    {
+        std::lock_guard<std::mutex> lock(m_queue->mutex);
+        m_queue->stop = true;
+    }
+    m_queue->changed.notify_all();
+    m_queue->thread.join();
+    if (m_queue->syncFd >= 0) ::close(m_queue->syncFd);
+}
+
+Result<uint64_t> HybonWriter::appendQueued(std::vector<uint8_t> bytes) {
+    if (!m_queue) {
+        m_queue = std::make_unique<Queue>();
+        m_queue->syncFd = ::open(m_file->tempPath().c_str(), O_RDONLY | O_CLOEXEC);
+        m_queue->thread = std::thread([q = m_queue.get(), f = m_file.get()] { q->run(f); });
+    }
+    Queue& q = *m_queue;
+    const uint64_t at = m_end;
+    const size_t n = bytes.size();
+    {
+        std::unique_lock<std::mutex> lock(q.mutex);
+        q.changed.wait(lock,
+                       [&] { return q.queuedBytes < Queue::kMaxQueuedBytes || !q.error.ok(); });
+        VS_RETURN_IF_ERROR(q.error);
+        q.queuedBytes += n;
+        q.items.push_back({at, std::move(bytes)});
+    }
+    q.changed.notify_all();
+    m_end += n;
+    return at;
+}
+
+std::vector<uint8_t> HybonWriter::queueBuffer(size_t capacity) {
+    std::vector<uint8_t> b;
+    if (m_queue) {
+        std::lock_guard<std::mutex> lock(m_queue->mutex);
+        if (!m_queue->spare.empty()) {
+            b = std::move(m_queue->spare.back());
+            m_queue->spare.pop_back();
+        }
+    }
+    b.reserve(capacity);
+    return b;
+}
+
+Status HybonWriter::drain() {
+    if (!m_queue) return Status::Ok();
+    std::unique_lock<std::mutex> lock(m_queue->mutex);
+    m_queue->changed.wait(lock, [&] { return m_queue->items.empty() && !m_queue->busy; });
+    return m_queue->error;
+}
 
 uint64_t HybonWriter::reserve(uint64_t bytes) {
     auto slot = std::make_unique<Slot>();
@@ -73,6 +184,7 @@ Result<uint64_t> HybonWriter::append(const void* data, size_t n) {
 
 Status HybonWriter::finish(HybonHeader header, std::vector<HybonRecord> records) {
     VS_CHECK(m_slots.empty());
+    VS_RETURN_IF_ERROR(drain());
     std::sort(records.begin(), records.end(), [](const HybonRecord& a, const HybonRecord& b) {
         return std::make_pair(a.level, a.nodeIndex) < std::make_pair(b.level, b.nodeIndex);
     });

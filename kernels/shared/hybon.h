@@ -42,12 +42,65 @@ typedef struct VsHybonDownParams {
     X(VsHybonDownParams, filter)       \
     X(VsHybonDownParams, slices)
 
+/* Parameters of one vs_hybon_plane_stats launch over a global range (gridY, slices): one
+ * work-item per (brick row, z-slice) of a level's host window (x fastest; the launch's slice 0 is
+ * window slice firstSlice). Output: gridX * gridY plane records per slice, x fastest. */
+typedef struct VsHybonStatsParams {
+    vs_u32 dimX, dimY; /* the level's extent in x and y */
+    vs_u32 gridX, gridY;
+    vs_u32 brick;      /* B */
+    vs_u32 firstSlice; /* window slice of global z = 0 */
+    vs_u32 slices;
+    vs_u32 hasSigma;   /* 0 at level 0 (span = [min, max], moments computed) */
+    vs_f32 codeSigmas; /* k of the coarse span mu +- k sigma */
+    vs_u32 reserved1, reserved2, reserved3;
+} VsHybonStatsParams;
+
+/* What one brick's z-plane yields (stored box in x and y, overlap included, for mn/mx/lo/hi; the
+ * owned part, without the overlap, for valid/mean/sigma). No valid voxel: mn = lo = +INF,
+ * mx = hi = -INF, valid = 0. lo/hi are rounded outwards to float, so a histogram code made from
+ * them never misses a bin the exact span meets. mean and sigma (population, two-pass) of the owned
+ * valid voxels are only computed at level 0; sigma, not M2, keeps values near 3e38 finite. */
+typedef struct VsHybonPlaneStats {
+    vs_f32 mn, mx; /* of mu */
+    vs_f32 lo, hi; /* level 0: mn, mx; coarse: min(mu - k sigma), max(mu + k sigma) */
+    vs_f32 mean, sigma;
+    vs_u32 valid;
+    vs_u32 reserved;
+} VsHybonPlaneStats;
+
+#define VS_HYBON_STATS_PARAMS_SIZE 48
+#define VS_HYBON_PLANE_STATS_SIZE 32
+#define VS_HYBON_STATS_PARAMS_FIELDS(X) \
+    X(VsHybonStatsParams, dimX)         \
+    X(VsHybonStatsParams, dimY)         \
+    X(VsHybonStatsParams, gridX)        \
+    X(VsHybonStatsParams, gridY)        \
+    X(VsHybonStatsParams, brick)        \
+    X(VsHybonStatsParams, firstSlice)   \
+    X(VsHybonStatsParams, slices)       \
+    X(VsHybonStatsParams, hasSigma)     \
+    X(VsHybonStatsParams, codeSigmas)
+#define VS_HYBON_PLANE_STATS_FIELDS(X) \
+    X(VsHybonPlaneStats, mn)           \
+    X(VsHybonPlaneStats, mx)           \
+    X(VsHybonPlaneStats, lo)           \
+    X(VsHybonPlaneStats, hi)           \
+    X(VsHybonPlaneStats, mean)         \
+    X(VsHybonPlaneStats, sigma)        \
+    X(VsHybonPlaneStats, valid)
+
 #ifdef __cplusplus
 #include <cstddef>
 static_assert(sizeof(VsHybonDownParams) == VS_HYBON_DOWN_PARAMS_SIZE, "VsHybonDownParams size");
 static_assert(offsetof(VsHybonDownParams, fineZ0) == 20, "VsHybonDownParams::fineZ0");
 static_assert(offsetof(VsHybonDownParams, filter) == 32, "VsHybonDownParams::filter");
 static_assert(offsetof(VsHybonDownParams, slices) == 36, "VsHybonDownParams::slices");
+static_assert(sizeof(VsHybonStatsParams) == VS_HYBON_STATS_PARAMS_SIZE, "VsHybonStatsParams size");
+static_assert(offsetof(VsHybonStatsParams, codeSigmas) == 32, "VsHybonStatsParams::codeSigmas");
+static_assert(sizeof(VsHybonPlaneStats) == VS_HYBON_PLANE_STATS_SIZE, "VsHybonPlaneStats size");
+static_assert(offsetof(VsHybonPlaneStats, mean) == 16, "VsHybonPlaneStats::mean");
+static_assert(offsetof(VsHybonPlaneStats, valid) == 24, "VsHybonPlaneStats::valid");
 #endif
 
 #endif /* VS_SHARED_HYBON_H */

@@ -1,11 +1,16 @@
 // The streaming HYBON builder: level-0 slabs in; each level keeps a host window of consecutive
-// z-slices that the device reads in place, one vs_hybon_downsample launch per slab produces every
-// coarse slice the window allows, and the host cuts bricks while the device computes.
+// z-slices that the device reads in place. Per slab, vs_hybon_plane_stats gives every brick
+// plane's range, code span and moments, one vs_hybon_downsample launch produces every coarse slice
+// the window allows, and the host cuts bricks while the device computes: whole brick layers
+// gathered and written in large pieces when a layer fits in the memory budget, else plane by plane.
 #include "volstream/hybon/builder.h"
+
+#include <sys/mman.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <memory>
@@ -29,6 +34,10 @@ constexpr size_t kGroupX = 8, kGroupY = 4;
 constexpr const char* kFilterOptions[3] = {"-DVS_HYBON_FILTER=0", "-DVS_HYBON_FILTER=1",
                                            "-DVS_HYBON_FILTER=2"};
 
+int64_t slabSlices(const Dims3& dims, const BuildOptions& o);
+uint64_t layerChunkBytes(const BuildOptions& o);
+bool layerModeFits(const Dims3& dims, const BuildOptions& o);
+
 bool isPow2(uint32_t v) { return v && (v & (v - 1)) == 0; }
 
 /// Count, mean and M2 of a set of samples; merged with Chan et al.'s pairwise formula, which has
@@ -49,6 +58,35 @@ struct Moments {
     double sigma() const { return count > 0 ? std::sqrt(std::max(0.0, m2 / count)) : 0.0; }
 };
 
+/// Window memory: not zero-filled, and 2 MiB-aligned with a huge-page hint. The windows are
+/// written by pread and the device before anything reads them, and in this VM faulting in
+/// 4 KiB pages cost more than filling them (12% of a 512³ build went to growing std::vectors).
+class HostFloats {
+  public:
+    float* data() { return m_p.get(); }
+    const float* data() const { return m_p.get(); }
+    size_t size() const { return m_size; }
+    /// Grows to at least n floats, keeping the contents; never shrinks.
+    void resize(size_t n) {
+        if (n <= m_size) return;
+        constexpr size_t kAlign = size_t(2) << 20;
+        const size_t bytes = (n * sizeof(float) + kAlign - 1) / kAlign * kAlign;
+        float* p = static_cast<float*>(std::aligned_alloc(kAlign, bytes));
+        VS_CHECK(p != nullptr);
+        (void)::madvise(p, bytes, MADV_HUGEPAGE);  // a hint: failure only costs speed
+        if (m_size) std::memcpy(p, m_p.get(), m_size * sizeof(float));
+        m_p.reset(p);
+        m_size = bytes / sizeof(float);
+    }
+
+  private:
+    struct Free {
+        void operator()(float* p) const { std::free(p); }
+    };
+    std::unique_ptr<float, Free> m_p;
+    size_t m_size = 0;
+};
+
 /// What the builder remembers of every brick until the index is written.
 struct BrickInfo {
     uint64_t offset = 0, stored = 0, checksum = 0;
@@ -64,7 +102,6 @@ struct BrickInfo {
 struct BrickAcc {
     uint64_t slot = 0;
     std::vector<float> staging;  // compressed codecs: the payload so far
-    Moments planeMoments;        // level 0 only
 };
 
 struct Level {
@@ -75,13 +112,17 @@ struct Level {
     int64_t layer = -1;
     std::vector<BrickAcc> acc;  // grid.x * grid.y while a layer is open
     // Window: this level's slices [winZ0, winZ0 + winCount), x fastest; σ only above level 0.
-    std::vector<float> winMu, winSigma;
+    HostFloats winMu, winSigma;
     int64_t winZ0 = 0, winCount = 0;
     // Downsampling towards index + 1:
     ClBuffer outMu, outSigma;  // device outputs, outSlices coarse slices each
     int64_t outSlices = 0;
     int64_t nextCoarse = 0;
-    std::vector<float> plane;  // one brick's plane being gathered
+    std::vector<float> plane;  // one brick's plane being gathered (plane mode)
+    int64_t nextLayer = 0;     // layer mode: the next brick layer to cut
+    ClBuffer statsOut;         // vs_hybon_plane_stats output
+    int64_t statsSlices = 0;
+    std::vector<VsHybonPlaneStats> stats;
 };
 
 class Builder {
@@ -104,6 +145,8 @@ class Builder {
     Status addToLayer(Level& L, int64_t layer, int64_t z, const float* mu, const float* sigma);
     Status openLayer(Level& L, int64_t layer);
     Status closeLayer(Level& L);
+    void mergePlaneStats(Level& L, int64_t z0, int64_t nz);
+    Status cutLayer(Level& L, int64_t layer);
     void aggregateAndCollapse(std::vector<HybonRecord>& records, BuildSummary& s);
 
     ClContext& m_ctx;
@@ -116,6 +159,8 @@ class Builder {
     uint64_t m_nonFinite = 0, m_background = 0;
     double m_min = INFINITY, m_max = -INFINITY;
     unsigned m_threads = 1;
+    bool m_layerMode = false;      // whole brick layers stay in the windows (see layerModeFits)
+    std::vector<uint8_t> m_chunk;  // layer mode: bricks gathered for one write
 };
 
 Status Builder::init() {
@@ -123,6 +168,7 @@ Status Builder::init() {
     m_root = io::hybonRootLevel(m_dims, m_opt.brickSize);
     m_threads = m_opt.threads > 0 ? unsigned(m_opt.threads)
                                   : std::max(1u, std::thread::hardware_concurrency());
+    m_layerMode = layerModeFits(m_dims, m_opt);
     m_L.resize(m_levels);
     for (uint32_t n = 0; n < m_levels; ++n) {
         Level& L = m_L[n];
@@ -130,17 +176,33 @@ Status Builder::init() {
         L.dims = io::hybonLevelDims(m_dims, n);
         L.grid = io::hybonBrickGrid(m_dims, n, m_opt.brickSize);
         L.bricks.resize(static_cast<size_t>(L.grid.count()));
+        const int64_t B = m_opt.brickSize;
+        auto owned = [&](int64_t b, int64_t d) { return std::min(d, (b + 1) * B) - b * B; };
+        for (int64_t bz = 0; bz < L.grid.z; ++bz)
+            for (int64_t by = 0; by < L.grid.y; ++by)
+                for (int64_t bx = 0; bx < L.grid.x; ++bx)
+                    L.bricks[static_cast<size_t>((bz * L.grid.y + by) * L.grid.x + bx)].ownedTotal =
+                        owned(bx, L.dims.x) * owned(by, L.dims.y) * owned(bz, L.dims.z);
         const size_t B1 = m_opt.brickSize + 1;
         L.plane.resize(B1 * B1 * 2);
+        // The window's largest extent (as plannedBuildMemory counts it), allocated once.
+        const int64_t S = slabSlices(m_dims, m_opt) + 1;
+        const int64_t incoming = (n < 62 ? (S + (int64_t(1) << n) - 1) >> n : 1) + 2;
+        const int64_t kept = m_taps.count + (m_layerMode ? B + 1 : 0);
+        const size_t slices = static_cast<size_t>(std::min(L.dims.z, incoming + kept));
+        L.winMu.resize(slices * static_cast<size_t>(L.dims.sliceCount()));
+        if (n > 0) L.winSigma.resize(slices * static_cast<size_t>(L.dims.sliceCount()));
     }
     return Status::Ok();
 }
 
 std::pair<float*, float*> Builder::room(Level& L, int64_t slices) {
     // Keep only the slices the next coarse slice's taps still reach.
-    const int64_t keepFrom = L.index + 1 < m_levels
-                                 ? std::max<int64_t>(0, 2 * L.nextCoarse + m_taps.first)
-                                 : L.winZ0 + L.winCount;
+    int64_t keepFrom = L.index + 1 < m_levels
+                           ? std::max<int64_t>(0, 2 * L.nextCoarse + m_taps.first)
+                           : L.winZ0 + L.winCount;
+    // Layer mode also keeps the brick layer being completed (its first slice on).
+    if (m_layerMode) keepFrom = std::min<int64_t>(keepFrom, L.nextLayer * m_opt.brickSize);
     const int64_t drop = std::clamp<int64_t>(keepFrom - L.winZ0, 0, L.winCount);
     const size_t slice = static_cast<size_t>(L.dims.sliceCount());
     const bool sigma = L.index > 0;
@@ -191,8 +253,6 @@ Status Builder::pushSlab(uint32_t n, int64_t z0, int64_t nz) {
     const float* winSigma = n > 0 ? L.winSigma.data() : nullptr;
     // The coarse slices whose taps are all present once this slab is in: one launch for all.
     int64_t first = L.nextCoarse, count = 0;
-    ClBuffer inMu, inSigma;
-    ClEvent ready;
     if (n + 1 < m_levels) {
         const Dims3 c = io::hybonHalf(L.dims);
         const int64_t have = z0 + nz - 1;
@@ -201,6 +261,44 @@ Status Builder::pushSlab(uint32_t n, int64_t z0, int64_t nz) {
                                  L.dims.z - 1) <= have)
             ++count;
     }
+    // The device reads the window in place (CL_MEM_USE_HOST_PTR: no copy on CPU devices); the
+    // buffers are made for this push, after the host wrote the window, and dropped before the
+    // host changes it again (the host only reads it meanwhile).
+    ClBuffer inMu, inSigma;
+    const size_t inBytes = static_cast<size_t>(L.winCount) * slice * sizeof(float);
+    VS_ASSIGN_OR_RETURN(inMu, ClBuffer::wrapHost(m_ctx, winMu, inBytes));
+    if (winSigma) {
+        VS_ASSIGN_OR_RETURN(inSigma, ClBuffer::wrapHost(m_ctx, winSigma, inBytes));
+    }
+    const ClBuffer& sig = winSigma ? inSigma : inMu;
+
+    // 1. Brick statistics of the new slices, first in the in-order queue.
+    const size_t planes = static_cast<size_t>(L.grid.x * L.grid.y * nz);
+    if (L.statsSlices < nz) {
+        VS_ASSIGN_OR_RETURN(L.statsOut, ClBuffer::create(m_ctx, planes * sizeof(VsHybonPlaneStats),
+                                                         BufferAccess::kWriteOnly));
+        L.statsSlices = nz;
+    }
+    L.stats.resize(planes);
+    VsHybonStatsParams sp{};
+    sp.dimX = static_cast<vs_u32>(L.dims.x);
+    sp.dimY = static_cast<vs_u32>(L.dims.y);
+    sp.gridX = static_cast<vs_u32>(L.grid.x);
+    sp.gridY = static_cast<vs_u32>(L.grid.y);
+    sp.brick = m_opt.brickSize;
+    sp.firstSlice = static_cast<vs_u32>(z0 - L.winZ0);
+    sp.slices = static_cast<vs_u32>(nz);
+    sp.hasSigma = n > 0 ? 1u : 0u;
+    sp.codeSigmas = io::kHybonCodeSigmas;
+    ClEvent statsReady;
+    VS_RETURN_IF_ERROR(launch(m_ctx, KernelName{"hybon_stats", "vs_hybon_plane_stats"},
+                              NDRange(size_t(L.grid.y), size_t(nz)), NDRange(1, 1), inMu, sig, sp,
+                              L.statsOut));
+    VS_RETURN_IF_ERROR(L.statsOut.downloadAsync(L.stats.data(), planes * sizeof(VsHybonPlaneStats),
+                                                0, &statsReady));
+
+    // 2. The coarse slices.
+    ClEvent ready;
     if (count > 0) {
         Level& C = m_L[n + 1];
         const Dims3 c = io::hybonHalf(L.dims);
@@ -214,14 +312,6 @@ Status Builder::pushSlab(uint32_t n, int64_t z0, int64_t nz) {
             VS_ASSIGN_OR_RETURN(L.outSigma,
                                 ClBuffer::create(m_ctx, bytes, BufferAccess::kWriteOnly));
             L.outSlices = count;
-        }
-        // The device reads the window in place (CL_MEM_USE_HOST_PTR: no copy on CPU devices);
-        // the buffers are made for this launch, after the host wrote the window, and dropped
-        // before the host changes it again.
-        const size_t inBytes = static_cast<size_t>(L.winCount) * slice * sizeof(float);
-        VS_ASSIGN_OR_RETURN(inMu, ClBuffer::wrapHost(m_ctx, winMu, inBytes));
-        if (winSigma) {
-            VS_ASSIGN_OR_RETURN(inSigma, ClBuffer::wrapHost(m_ctx, winSigma, inBytes));
         }
         VsHybonDownParams p{};
         p.fineX = static_cast<vs_u32>(L.dims.x);
@@ -242,7 +332,6 @@ Status Builder::pushSlab(uint32_t n, int64_t z0, int64_t nz) {
         const size_t items = (static_cast<size_t>(c.x) + 7) / 8;  // 8 columns per work-item
         const size_t gx = (items + lx - 1) / lx * lx;
         const size_t gy = (static_cast<size_t>(c.y) + ly - 1) / ly * ly;
-        const ClBuffer& sig = winSigma ? inSigma : inMu;
         VS_RETURN_IF_ERROR(launch(m_ctx,
                                   KernelName{"hybon_downsample", "vs_hybon_downsample",
                                              kFilterOptions[static_cast<int>(m_opt.filter)]},
@@ -252,19 +341,35 @@ Status Builder::pushSlab(uint32_t n, int64_t z0, int64_t nz) {
         VS_RETURN_IF_ERROR(L.outMu.downloadAsync(dstMu, outBytes));
         VS_RETURN_IF_ERROR(L.outSigma.downloadAsync(dstSigma, outBytes, 0, &ready));
     }
-    // Cut this level's bricks while the device works.
-    Status cut;
-    for (int64_t z = z0; z < z0 + nz && cut.ok(); ++z) {
-        const size_t at = static_cast<size_t>(z - L.winZ0) * slice;
-        cut = cutSlice(L, z, winMu + at, winSigma ? winSigma + at : nullptr);
+    auto wait = [&](ClEvent& e, const char* what) -> Status {
+        cl_event ev = e.get();
+        if (clWaitForEvents(1, &ev) != CL_SUCCESS)
+            return internalError("hybon build: " + std::string(what) + " of level " +
+                                 std::to_string(n) + " failed on the device");
+        return Status::Ok();
+    };
+    // 3. Statistics into the bricks, then cut this level's bricks while the device downsamples.
+    Status cut = wait(statsReady, "brick statistics");
+    if (cut.ok()) mergePlaneStats(L, z0, nz);
+    if (cut.ok() && m_layerMode) {
+        const int64_t have = z0 + nz - 1, B = m_opt.brickSize;
+        while (cut.ok() && L.nextLayer < L.grid.z &&
+               std::min<int64_t>((L.nextLayer + 1) * B, L.dims.z - 1) <= have)
+            cut = cutLayer(L, L.nextLayer++);
+    } else {
+        for (int64_t z = z0; z < z0 + nz && cut.ok(); ++z) {
+            const size_t at = static_cast<size_t>(z - L.winZ0) * slice;
+            cut = cutSlice(L, z, winMu + at, winSigma ? winSigma + at : nullptr);
+        }
     }
-    if (count == 0) return cut;
-    // The in-order queue: the last download done means the launch and the first download are.
-    cl_event ev = ready.get();
-    Status done = clWaitForEvents(1, &ev) == CL_SUCCESS
-                      ? m_ctx.profiler().collect(false)
-                      : internalError("hybon build: downsampling level " + std::to_string(n + 1) +
-                                      " failed on the device");
+    if (count == 0) {
+        // The in-order queue: nothing of this push is still running once the stats are in.
+        VS_RETURN_IF_ERROR(cut);
+        return m_ctx.profiler().collect(false);
+    }
+    // The last download done means the launch and the first download are.
+    Status done = wait(ready, "downsampling");
+    if (done.ok()) done = m_ctx.profiler().collect(false);
     VS_RETURN_IF_ERROR(cut);
     VS_RETURN_IF_ERROR(done);
     inMu = ClBuffer();
@@ -272,6 +377,136 @@ Status Builder::pushSlab(uint32_t n, int64_t z0, int64_t nz) {
     m_L[n + 1].winCount += count;
     L.nextCoarse += count;
     return pushSlab(n + 1, first, count);
+}
+
+void Builder::mergePlaneStats(Level& L, int64_t z0, int64_t nz) {
+    const int64_t B = m_opt.brickSize;
+    const size_t perSlice = static_cast<size_t>(L.grid.x * L.grid.y);
+    const bool level0 = L.index == 0;
+    auto merge = [&](BrickInfo& info, const VsHybonPlaneStats& st, bool owned) {
+        info.mn = std::min(info.mn, st.mn);
+        info.mx = std::max(info.mx, st.mx);
+        info.spanLo = std::min(info.spanLo, double(st.lo));
+        info.spanHi = std::max(info.spanHi, double(st.hi));
+        if (!owned || st.valid == 0) return;
+        info.ownedValid += st.valid;
+        if (!level0) return;
+        Moments pl;
+        pl.count = double(st.valid);
+        pl.mean = double(st.mean);
+        pl.m2 = double(st.sigma) * double(st.sigma) * pl.count;
+        info.agg.merge(pl);
+        info.aggMin = std::min(info.aggMin, double(st.mn));
+        info.aggMax = std::max(info.aggMax, double(st.mx));
+    };
+    for (int64_t s = 0; s < nz; ++s) {
+        const int64_t z = z0 + s, layer = z / B;
+        const VsHybonPlaneStats* row = L.stats.data() + static_cast<size_t>(s) * perSlice;
+        BrickInfo* own = L.bricks.data() + static_cast<size_t>(layer) * perSlice;
+        // A slice that starts a layer is also the overlap plane of the layer below.
+        BrickInfo* below = z % B == 0 && z > 0 ? own - perSlice : nullptr;
+        for (size_t i = 0; i < perSlice; ++i) {
+            merge(own[i], row[i], true);
+            if (below) merge(below[i], row[i], false);
+        }
+    }
+}
+
+Status Builder::cutLayer(Level& L, int64_t layer) {
+    const size_t slice = static_cast<size_t>(L.dims.sliceCount());
+    const bool sigma = L.index > 0;
+    const size_t n = static_cast<size_t>(L.grid.x * L.grid.y);
+    BrickInfo* infos = L.bricks.data() + static_cast<size_t>(layer) * n;
+    const int64_t winEnd = L.winZ0 + L.winCount;
+    // Gather bricks in file order into one buffer, up to a chunk size, and write it at once.
+    const size_t chunkCap = static_cast<size_t>(layerChunkBytes(m_opt));
+    std::vector<size_t> idx, at;
+    std::vector<std::vector<uint8_t>> enc;
+    std::vector<Status> st;
+    size_t i = 0;
+    while (i < n) {
+        idx.clear();
+        at.clear();
+        size_t bytes = 0;
+        for (; i < n; ++i) {
+            if (infos[i].ownedValid == 0) continue;  // a background leaf: nothing to store
+            const int64_t bx = int64_t(i) % L.grid.x, by = int64_t(i) / L.grid.x;
+            const size_t b = static_cast<size_t>(io::hybonPayloadBytes(
+                io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize), L.index, false));
+            if (!idx.empty() && bytes + b > chunkCap) break;
+            idx.push_back(i);
+            at.push_back(bytes);
+            bytes += b;
+        }
+        if (idx.empty()) break;
+        // codec none: gathered straight into a buffer the writer thread takes over.
+        std::vector<uint8_t> direct;
+        uint8_t* chunk = nullptr;
+        if (m_opt.codec == io::Codec::kNone) {
+            direct = m_writer.queueBuffer(bytes);
+            direct.resize(bytes);
+            chunk = direct.data();
+        } else {
+            if (m_chunk.size() < bytes) m_chunk.resize(bytes);
+            chunk = m_chunk.data();
+        }
+        enc.assign(m_opt.codec == io::Codec::kNone ? 0 : idx.size(), {});
+        st.assign(idx.size(), Status::Ok());
+        std::vector<uint64_t> sums(idx.size());
+        auto work = [&](size_t t, size_t stride) {
+            for (size_t j = t; j < idx.size(); j += stride) {
+                const int64_t bx = int64_t(idx[j]) % L.grid.x, by = int64_t(idx[j]) / L.grid.x;
+                const Box3 box = io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize);
+                VS_CHECK(box.lo.z >= L.winZ0 && box.hi.z <= winEnd);
+                const size_t w = static_cast<size_t>(box.hi.x - box.lo.x);
+                float* out = reinterpret_cast<float*>(chunk + at[j]);
+                for (int64_t z = box.lo.z; z < box.hi.z; ++z) {
+                    const size_t zs = static_cast<size_t>(z - L.winZ0) * slice;
+                    for (int plane = 0; plane < (sigma ? 2 : 1); ++plane) {
+                        const float* src = (plane ? L.winSigma.data() : L.winMu.data()) + zs;
+                        for (int64_t y = box.lo.y; y < box.hi.y; ++y, out += w)
+                            std::memcpy(out, src + size_t(y) * size_t(L.dims.x) + size_t(box.lo.x),
+                                        w * sizeof(float));
+                    }
+                }
+                const size_t len = (j + 1 < idx.size() ? at[j + 1] : bytes) - at[j];
+                if (m_opt.codec == io::Codec::kNone)
+                    sums[j] = io::checksum64(chunk + at[j], len);
+                else
+                    st[j] = io::encodePayload(m_opt.codec, chunk + at[j], len, enc[j]);
+            }
+        };
+        const size_t threads = std::min<size_t>(m_threads, idx.size());
+        std::vector<std::thread> pool;
+        for (size_t t = 1; t < threads; ++t) pool.emplace_back(work, t, threads);
+        work(0, threads);
+        for (auto& th : pool) th.join();
+        if (m_opt.codec == io::Codec::kNone) {
+            VS_ASSIGN_OR_RETURN(const uint64_t base, m_writer.appendQueued(std::move(direct)));
+            for (size_t j = 0; j < idx.size(); ++j) {
+                BrickInfo& info = infos[idx[j]];
+                info.offset = base + at[j];
+                info.stored = (j + 1 < idx.size() ? at[j + 1] : bytes) - at[j];
+                info.checksum = sums[j];
+                info.written = true;
+            }
+            continue;
+        }
+        for (size_t j = 0; j < idx.size(); ++j) {
+            VS_RETURN_IF_ERROR(st[j]);
+            BrickInfo& info = infos[idx[j]];
+            const size_t rawBytes = (j + 1 < idx.size() ? at[j + 1] : bytes) - at[j];
+            if (enc[j].size() >= rawBytes) {
+                enc[j].assign(chunk + at[j], chunk + at[j] + rawBytes);
+                info.raw = true;
+            }
+            info.stored = enc[j].size();
+            info.checksum = io::checksum64(enc[j].data(), enc[j].size());
+            VS_ASSIGN_OR_RETURN(info.offset, m_writer.appendQueued(std::move(enc[j])));
+            info.written = true;
+        }
+    }
+    return Status::Ok();
 }
 
 Status Builder::cutSlice(Level& L, int64_t z, const float* mu, const float* sigma) {
@@ -292,7 +527,6 @@ Status Builder::cutSlice(Level& L, int64_t z, const float* mu, const float* sigm
 Status Builder::openLayer(Level& L, int64_t layer) {
     L.layer = layer;
     L.acc.assign(static_cast<size_t>(L.grid.x * L.grid.y), BrickAcc{});
-    const int64_t B = m_opt.brickSize;
     for (int64_t by = 0; by < L.grid.y; ++by)
         for (int64_t bx = 0; bx < L.grid.x; ++bx) {
             const Box3 box = io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize);
@@ -302,90 +536,26 @@ Status Builder::openLayer(Level& L, int64_t layer) {
                 a.slot = m_writer.reserve(bytes);
             else
                 a.staging.reserve(bytes / sizeof(float));
-            BrickInfo& info =
-                L.bricks[static_cast<size_t>((layer * L.grid.y + by) * L.grid.x + bx)];
-            const Dims3 own{std::min(L.dims.x, (bx + 1) * B) - bx * B,
-                            std::min(L.dims.y, (by + 1) * B) - by * B,
-                            std::min(L.dims.z, (layer + 1) * B) - layer * B};
-            info.ownedTotal = own.count();
         }
     return Status::Ok();
 }
 
 Status Builder::addToLayer(Level& L, int64_t layer, int64_t z, const float* mu,
                            const float* sigma) {
-    const int64_t B = m_opt.brickSize;
-    const bool owned_z = z < (layer + 1) * B;
-    const double k = io::kHybonCodeSigmas;
+    (void)z;  // the statistics came from the device (mergePlaneStats)
     for (int64_t by = 0; by < L.grid.y; ++by)
         for (int64_t bx = 0; bx < L.grid.x; ++bx) {
             const Box3 box = io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize);
             const int64_t w = box.hi.x - box.lo.x, h = box.hi.y - box.lo.y;
-            const int64_t ownW = std::min(w, B), ownH = std::min(h, B);
             BrickAcc& a = L.acc[static_cast<size_t>(by * L.grid.x + bx)];
-            BrickInfo& info =
-                L.bricks[static_cast<size_t>((layer * L.grid.y + by) * L.grid.x + bx)];
             float* pm = L.plane.data();
             float* ps = pm + w * h;
-            Moments pl;
-            double lo = info.spanLo, hi = info.spanHi;
-            float mn = info.mn, mx = info.mx;
-            int64_t valid = 0;
-            // Branch-free row loops: comparisons with NaN are false, so `m < mn ? m : mn` skips
-            // background without a test, and (m == m) counts the valid samples.
             for (int64_t y = 0; y < h; ++y) {
                 const size_t src = static_cast<size_t>((box.lo.y + y) * L.dims.x + box.lo.x);
-                const float* rm = mu + src;
-                std::memcpy(pm + y * w, rm, static_cast<size_t>(w) * sizeof(float));
-                for (int64_t x = 0; x < w; ++x) {
-                    const float m = rm[x];
-                    mn = m < mn ? m : mn;
-                    mx = m > mx ? m : mx;
-                }
-                if (sigma) {
-                    const float* rs = sigma + src;
-                    std::memcpy(ps + y * w, rs, static_cast<size_t>(w) * sizeof(float));
-                    for (int64_t x = 0; x < w; ++x) {
-                        const double m = rm[x], sd = k * double(rs[x]);
-                        lo = m - sd < lo ? m - sd : lo;
-                        hi = m + sd > hi ? m + sd : hi;
-                    }
-                }
-                if (owned_z && y < ownH) {
-                    int64_t v = 0;
-                    for (int64_t x = 0; x < ownW; ++x) v += rm[x] == rm[x];
-                    valid += v;
-                }
+                std::memcpy(pm + y * w, mu + src, static_cast<size_t>(w) * sizeof(float));
+                if (sigma)
+                    std::memcpy(ps + y * w, sigma + src, static_cast<size_t>(w) * sizeof(float));
             }
-            if (!sigma) {
-                lo = mn;
-                hi = mx;
-                if (owned_z && valid > 0) {
-                    // Two passes over the owned part of the plane: mean, then Σ(v - mean)².
-                    double sum = 0;
-                    for (int64_t y = 0; y < ownH; ++y)
-                        for (int64_t x = 0; x < ownW; ++x) {
-                            const float m = pm[y * w + x];
-                            sum += m == m ? double(m) : 0.0;
-                        }
-                    pl.count = double(valid);
-                    pl.mean = sum / double(valid);
-                    for (int64_t y = 0; y < ownH; ++y)
-                        for (int64_t x = 0; x < ownW; ++x) {
-                            const float m = pm[y * w + x];
-                            const double d = m == m ? double(m) - pl.mean : 0.0;
-                            pl.m2 += d * d;
-                        }
-                    info.aggMin = std::min(info.aggMin, double(mn));
-                    info.aggMax = std::max(info.aggMax, double(mx));
-                    info.agg.merge(pl);
-                }
-            }
-            info.mn = mn;
-            info.mx = mx;
-            info.spanLo = lo;
-            info.spanHi = hi;
-            info.ownedValid += valid;
             const size_t count = static_cast<size_t>(w * h) * (sigma ? 2 : 1);
             if (m_opt.codec == io::Codec::kNone)
                 VS_RETURN_IF_ERROR(m_writer.writeNext(a.slot, pm, count * sizeof(float)));
@@ -581,13 +751,24 @@ Result<BuildSummary> Builder::finish(const std::string& outPath) {
 int64_t slabSlices(const Dims3& dims, const BuildOptions& o) {
     const uint64_t slice = static_cast<uint64_t>(dims.sliceCount()) * sizeof(float);
     const uint64_t target = std::max<uint64_t>(o.memoryBudget / 16, uint64_t(4) << 20);
-    return std::clamp<int64_t>(static_cast<int64_t>(target / std::max<uint64_t>(slice, 1)), 1,
-                               std::min<int64_t>(dims.z, 64));
+    const int64_t S =
+        std::clamp<int64_t>(static_cast<int64_t>(target / std::max<uint64_t>(slice, 1)), 1,
+                            std::min<int64_t>(dims.z, 64));
+    // Whole brick layers per slab: with the first slab one slice longer (see buildHybon), every
+    // slab ends on a layer's overlap slice, and level 0's window keeps almost nothing.
+    return S >= int64_t(o.brickSize) ? S / o.brickSize * o.brickSize : S;
 }
 
-}  // namespace
+/// Layer mode gathers at most this many payload bytes before one write: about one MiB, which stays
+/// in cache between the gather and the kernel's copy into the page cache (pwrite of 32 MiB pieces
+/// ran at a third of the speed of 1 MiB pieces here).
+uint64_t layerChunkBytes(const BuildOptions& o) {
+    (void)o;
+    return uint64_t(1) << 20;
+}
 
-uint64_t plannedBuildMemory(const Dims3& dims, const BuildOptions& o) {
+/// The working memory of a build; `layers`: windows hold whole brick layers (layer mode).
+uint64_t planMemory(const Dims3& dims, const BuildOptions& o, bool layers) {
     const FilterTaps t = filterTaps(o.filter);
     const uint32_t levels = io::hybonLevelCount(dims);
     const uint64_t B = o.brickSize;
@@ -599,22 +780,40 @@ uint64_t plannedBuildMemory(const Dims3& dims, const BuildOptions& o) {
         const Dims3 g = io::hybonBrickGrid(dims, n, o.brickSize);
         const double per = n == 0 ? 4.0 : 8.0;
         bricks += double(g.count());
-        // The host window: the slices a push brings plus the taps kept from the last one.
+        // The host window: the slices a push brings plus the taps kept from the last one (and in
+        // layer mode the layer being completed).
         const double incoming = std::ceil(S / double(uint64_t(1) << std::min(n, 62u))) + 2.0;
-        total += (incoming + double(t.count)) * double(d.sliceCount()) * per;
+        const double kept = double(t.count) + (layers ? double(std::min<uint64_t>(B + 1, d.z)) : 0);
+        total += (incoming + kept) * double(d.sliceCount()) * per;
+        total += incoming * double(g.x) * double(g.y) * sizeof(VsHybonPlaneStats) * 2.0;
         if (n + 1 < levels) {
             const Dims3 c = io::hybonHalf(d);
             total += (incoming / 2.0 + 1.0) * double(c.sliceCount()) * 8.0;  // device outputs
         }
-        if (o.codec != io::Codec::kNone) {
+        if (!layers && o.codec != io::Codec::kNone) {
             // One layer of staging plus its compressed copy.
             const double layer = double(g.x) * double(g.y) * double(B + 1) * double(B + 1) *
                                  double(std::min<uint64_t>(B + 1, uint64_t(d.z)));
             total += 2.0 * layer * per;
         }
     }
+    // Layer mode: the gather chunk, and as much again for its compressed copy.
+    if (layers) {
+        const double chunk = std::max(double(layerChunkBytes(o)), std::pow(double(B + 1), 3) * 8.0);
+        total += chunk * (o.codec != io::Codec::kNone ? 2.0 : 1.0);
+    }
     total += bricks * (sizeof(BrickInfo) + 2.0 * sizeof(HybonRecord));
     return static_cast<uint64_t>(total);
+}
+
+bool layerModeFits(const Dims3& dims, const BuildOptions& o) {
+    return !o.planeByPlane && planMemory(dims, o, true) <= o.memoryBudget;
+}
+
+}  // namespace
+
+uint64_t plannedBuildMemory(const Dims3& dims, const BuildOptions& o) {
+    return planMemory(dims, o, layerModeFits(dims, o));
 }
 
 Status validateBuildOptions(const Dims3& dims, const BuildOptions& o) {
@@ -654,11 +853,12 @@ Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const SlabRea
     Builder b(ctx, dims, options, *writer);
     VS_RETURN_IF_ERROR(b.init());
     const int64_t S = slabSlices(dims, options);
-    for (int64_t z0 = 0; z0 < dims.z; z0 += S) {
-        const int64_t nz = std::min(S, dims.z - z0);
+    for (int64_t z0 = 0; z0 < dims.z;) {
+        const int64_t nz = std::min(z0 == 0 ? S + 1 : S, dims.z - z0);
         VS_RETURN_IF_ERROR(read(z0, nz, b.level0Room(nz)));
         VS_RETURN_IF_ERROR(b.pushLevel0(z0, nz));
         if (options.progress) options.progress(z0 + nz, dims.z);
+        z0 += nz;
     }
     VS_ASSIGN_OR_RETURN(BuildSummary s, b.finish(outPath));
     s.plannedMemory = plannedBuildMemory(dims, options);

@@ -35,6 +35,45 @@ FilterTaps filterTaps(HybonFilter f) {
     return t;
 }
 
+RefPlaneStats referencePlaneStats(const RefLevel& level, uint32_t levelIndex, uint32_t brickSize,
+                                  int64_t bx, int64_t by, int64_t z, double codeSigmas) {
+    const Dims3 d = level.dims;
+    const int64_t B = brickSize;
+    const int64_t x0 = bx * B, y0 = by * B;
+    const int64_t ox1 = std::min(d.x, x0 + B), oy1 = std::min(d.y, y0 + B);
+    const int64_t x1 = std::min(d.x, x0 + B + 1), y1 = std::min(d.y, y0 + B + 1);
+    RefPlaneStats r;
+    r.mn = r.lo = std::numeric_limits<double>::infinity();
+    r.mx = r.hi = -std::numeric_limits<double>::infinity();
+    double sum = 0;
+    auto at = [&](int64_t x, int64_t y) { return static_cast<size_t>((z * d.y + y) * d.x + x); };
+    for (int64_t y = y0; y < y1; ++y)
+        for (int64_t x = x0; x < x1; ++x) {
+            const double m = level.mu[at(x, y)];
+            if (std::isnan(m)) continue;
+            const double s = levelIndex > 0 ? codeSigmas * level.sigma[at(x, y)] : 0.0;
+            r.mn = std::min(r.mn, m);
+            r.mx = std::max(r.mx, m);
+            r.lo = std::min(r.lo, m - s);
+            r.hi = std::max(r.hi, m + s);
+            if (x < ox1 && y < oy1) {
+                ++r.valid;
+                sum += m;
+            }
+        }
+    if (levelIndex == 0 && r.valid > 0) {
+        r.mean = sum / double(r.valid);
+        double m2 = 0;
+        for (int64_t y = y0; y < oy1; ++y)
+            for (int64_t x = x0; x < ox1; ++x) {
+                const double m = level.mu[at(x, y)];
+                if (!std::isnan(m)) m2 += (m - r.mean) * (m - r.mean);
+            }
+        r.sigma = std::sqrt(m2 / double(r.valid));
+    }
+    return r;
+}
+
 RefLevel referenceLevel0(const float* data, const Dims3& dims, std::optional<double> background) {
     RefLevel l;
     l.dims = dims;

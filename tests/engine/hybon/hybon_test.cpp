@@ -499,6 +499,48 @@ TEST_P(HybonFilterTest, BackgroundAndNaNMatchFloat64Recursion) {
     }
 }
 
+// Layer mode (whole brick layers gathered, large writes) and plane mode (the fallback for tight
+// budgets) must write the same bricks: same records, same payload bytes.
+TEST_P(HybonFilterTest, LayerAndPlaneModesWriteTheSameStore) {
+    test::TempDir dir;
+    const Dims3 d{70, 45, 40};
+    auto v = randomVolume(d, 21);
+    std::mt19937 rng(22);
+    for (size_t i = 0; i < v.size(); ++i)
+        if (rng() % 13 == 0) v[i] = std::numeric_limits<float>::quiet_NaN();
+    for (int64_t z = 0; z < 17; ++z)  // background bricks at levels 0 and 1
+        for (int64_t y = 0; y < d.y; ++y)
+            for (int64_t x = 0; x < 20; ++x) v[size_t((z * d.y + y) * d.x + x)] = 0.0f;
+    BuildOptions o;
+    o.filter = GetParam();
+    o.brickSize = 8;
+    o.background = 0.0;
+    o.memoryBudget = 64 << 20;
+    for (io::Codec c : {io::Codec::kNone, io::Codec::kLz4}) {
+        o.codec = c;
+        o.planeByPlane = false;
+        const std::string a = dir.file(std::string("layers_") + io::codecName(c) + ".hybon");
+        const std::string b = dir.file(std::string("planes_") + io::codecName(c) + ".hybon");
+        ASSERT_TRUE(build(v, d, a, o).ok());
+        o.planeByPlane = true;
+        ASSERT_TRUE(build(v, d, b, o).ok());
+        auto sa = HybonStore::open(a), sb = HybonStore::open(b);
+        ASSERT_TRUE(sa.ok() && sb.ok());
+        const auto& ra = (*sa)->file().records();
+        const auto& rb = (*sb)->file().records();
+        ASSERT_EQ(ra.size(), rb.size());
+        for (size_t i = 0; i < ra.size(); ++i) {
+            EXPECT_EQ(ra[i].nodeIndex, rb[i].nodeIndex);
+            EXPECT_EQ(ra[i].code, rb[i].code) << "record " << i;
+            EXPECT_EQ(ra[i].flags, rb[i].flags) << "record " << i;
+            EXPECT_EQ(ra[i].storedBytes, rb[i].storedBytes) << "record " << i;
+            EXPECT_EQ(ra[i].checksum, rb[i].checksum) << "record " << i;
+            EXPECT_EQ(std::memcmp(&ra[i].min, &rb[i].min, 4 * sizeof(float)), 0) << "record " << i;
+        }
+        expectMatchesReference(v, d, o, b);
+    }
+}
+
 INSTANTIATE_TEST_SUITE_P(Filters, HybonFilterTest,
                          ::testing::Values(HybonFilter::kBox, HybonFilter::kTent,
                                            HybonFilter::kCubic),

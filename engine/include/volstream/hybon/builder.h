@@ -34,6 +34,9 @@ struct BuildOptions {
     io::Codec codec = io::Codec::kNone;
     std::array<double, 3> spacing{1.0, 1.0, 1.0};
     std::array<double, 3> origin{0.0, 0.0, 0.0};
+    /// Cut bricks plane by plane (many small writes) even where whole brick layers fit in the
+    /// budget; the builder falls back to it by itself when they do not. For tests and benches.
+    bool planeByPlane = false;
     /// Called after each level-0 slab: (slices done, total slices).
     std::function<void(int64_t, int64_t)> progress;
 };

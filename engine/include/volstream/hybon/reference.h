@@ -41,6 +41,18 @@ RefLevel referenceDownsample(const RefLevel& fine, HybonFilter filter);
 std::vector<RefLevel> referencePyramid(const float* data, const Dims3& dims, HybonFilter filter,
                                        std::optional<double> background = std::nullopt);
 
+/// Statistics of one brick's z-plane at one level, in double (what vs_hybon_plane_stats computes
+/// in float/double): over the stored box in x and y (one voxel of overlap), min/max of μ and the
+/// code span (level 0: [min, max]; coarse: [min(μ − kσ), max(μ + kσ)]); over the owned part (no
+/// overlap), the count, mean and population σ of the valid μ (level 0 only). No valid voxel:
+/// min = lo = +inf, max = hi = -inf.
+struct RefPlaneStats {
+    double mn = 0, mx = 0, lo = 0, hi = 0, mean = 0, sigma = 0;
+    int64_t valid = 0;
+};
+RefPlaneStats referencePlaneStats(const RefLevel& level, uint32_t levelIndex, uint32_t brickSize,
+                                  int64_t bx, int64_t by, int64_t z, double codeSigmas);
+
 /// Full-histogram mode (ground truth): per voxel of `level`, the filter-weighted histogram of the
 /// level-0 samples over `bins` equal bins of [lo, hi] (weights composed through the levels
 /// exactly like μ; background voxels have all-zero histograms). Refuses inputs over 128³.

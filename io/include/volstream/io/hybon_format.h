@@ -177,6 +177,16 @@ class HybonWriter {
     Result<std::pair<uint64_t, uint64_t>> finishSlot(uint64_t slot);
     /// Appends a whole payload; returns its offset.
     Result<uint64_t> append(const void* data, size_t n);
+    /// Appends `bytes` from a background thread (a bounded queue: blocks while more than a few
+    /// MiB wait), so writing overlaps the caller's work; returns the offset at once. A write error
+    /// is returned by the next appendQueued(), drain() or finish().
+    Result<uint64_t> appendQueued(std::vector<uint8_t> bytes);
+    /// A buffer for appendQueued() with at least `capacity` bytes reserved, recycled from written
+    /// ones (fresh allocations would fault their pages in again); its size and bytes are left as
+    /// they were, so resize() it (shrinking or regrowing it costs no zero-fill of reused bytes).
+    std::vector<uint8_t> queueBuffer(size_t capacity);
+    /// Waits until every queued payload is written; the first write error, if any.
+    Status drain();
     /// Payload bytes written so far (including any no record refers to).
     uint64_t payloadBytes() const { return m_end - kHybonHeaderBytes; }
 
@@ -193,6 +203,8 @@ class HybonWriter {
     uint64_t m_end = kHybonHeaderBytes;
     uint64_t m_nextSlot = 0;
     std::unordered_map<uint64_t, std::unique_ptr<Slot>> m_slots;
+    struct Queue;
+    std::unique_ptr<Queue> m_queue;  // appendQueued()'s thread, started on first use
 };
 
 /// Writes a 4D float32 NRRD (raw, attached header) of `bins` x dims: the full-histogram export.
