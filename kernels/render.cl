@@ -117,22 +117,29 @@ static float4 vs_render_table(__global const float4* table, __global const VsRen
 #define VS_SPLAT_KERNEL vs_render_splat
 #endif
 
-// A voxel of the tile's payload (coordinates clamped into its box).
-static float vs_render_voxel(__global const float* data, __global const VsRenderTile* t, int x,
-                             int y, int z, int plane) {
-    if (t->flags & VS_TILE_UNIFORM) return plane ? t->uniformSigma : t->uniformMu;
+// (mu, sigma) of a voxel of the tile's payload, coordinates clamped into its box. Payloads with
+// VS_TILE_SIGMA hold (mu, sigma) pairs per voxel (one load for both), others mu alone.
+static float2 vs_render_voxel2(__global const float* data, __global const VsRenderTile* t, int x,
+                               int y, int z) {
+    if (t->flags & VS_TILE_UNIFORM) return (float2)(t->uniformMu, t->uniformSigma);
     x = clamp(x, t->boxLo[0], t->boxHi[0] - 1) - t->boxLo[0];
     y = clamp(y, t->boxLo[1], t->boxHi[1] - 1) - t->boxLo[1];
     z = clamp(z, t->boxLo[2], t->boxHi[2] - 1) - t->boxLo[2];
     const int sx = t->boxHi[0] - t->boxLo[0], sy = t->boxHi[1] - t->boxLo[1];
-    const int planes = (t->flags & VS_TILE_SIGMA) ? 2 : 1;
-    const uint at = t->dataOffset + (uint)((z * planes + plane) * sy + y) * (uint)sx + (uint)x;
-    return data[at];
+    const uint at = (uint)(z * sy + y) * (uint)sx + (uint)x;
+    if (t->flags & VS_TILE_SIGMA) return vload2(at, data + t->dataOffset);
+    return (float2)(data[t->dataOffset + at], 0.0f);
 }
 
-// Bilinear sample of plane `plane` on sheet k of axis m at in-plane (u, w) (axes m+1, m+2).
-static float vs_render_sheet(__global const float* data, __global const VsRenderTile* t, int m,
-                             int k, float u, float w, int plane, __global const VsRenderFrame* f) {
+static float vs_render_voxel(__global const float* data, __global const VsRenderTile* t, int x,
+                             int y, int z, int plane) {
+    const float2 v = vs_render_voxel2(data, t, x, y, z);
+    return plane ? v.y : v.x;
+}
+
+// Bilinear sample of (mu, sigma) on sheet k of axis m at in-plane (u, w) (axes m+1, m+2).
+static float2 vs_render_sheet2(__global const float* data, __global const VsRenderTile* t, int m,
+                               int k, float u, float w, __global const VsRenderFrame* f) {
     const int a1 = (m + 1) % 3, a2 = (m + 2) % 3;
     u = clamp(u, 0.0f, (float)(f->dims[a1] - 1));
     w = clamp(w, 0.0f, (float)(f->dims[a2] - 1));
@@ -140,13 +147,19 @@ static float vs_render_sheet(__global const float* data, __global const VsRender
     const float fu = u - (float)iu, fw = w - (float)iw;
     int c[3];
     c[m] = k;
-    float s[4];
+    float2 s[4];
     for (int q = 0; q < 4; ++q) {
         c[a1] = iu + (q & 1);
         c[a2] = iw + (q >> 1);
-        s[q] = vs_render_voxel(data, t, c[0], c[1], c[2], plane);
+        s[q] = vs_render_voxel2(data, t, c[0], c[1], c[2]);
     }
     return mix(mix(s[0], s[1], fu), mix(s[2], s[3], fu), fw);
+}
+
+static float vs_render_sheet(__global const float* data, __global const VsRenderTile* t, int m,
+                             int k, float u, float w, int plane, __global const VsRenderFrame* f) {
+    const float2 v = vs_render_sheet2(data, t, m, k, u, w, f);
+    return plane ? v.y : v.x;
 }
 
 #ifdef VS_RENDER_SHADE
@@ -282,7 +295,8 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
                 if (cu < t->ownLo[a1] || cu >= t->ownHi[a1] || cw < t->ownLo[a2] ||
                     cw >= t->ownHi[a2])
                     continue;
-                const float mu = vs_render_sheet(data, t, m, k, u, w, 0, f);
+                const float2 ms = vs_render_sheet2(data, t, m, k, u, w, f);
+                const float mu = ms.x;
 #ifdef VS_RENDER_ISO
                 // Crossings in the cell from sheet k to k+1 (this sample owns that cell): they
                 // lie behind sheet k when the ray runs towards +k, in front of it otherwise.
@@ -327,8 +341,7 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
                 if (!isnan(mu)) {
                     float4 c;
                     if (f->flags & VS_RENDER_GAUSSIAN) {
-                        const float sg = vs_render_sheet(data, t, m, k, u, w, 1, f);
-                        c = vs_render_table(table, f, mu, isnan(sg) ? 0.0f : sg);
+                        c = vs_render_table(table, f, mu, isnan(ms.y) ? 0.0f : ms.y);
                     } else {
                         c = vs_render_tf(tf, f->tfSize, f->valueMin, f->valueMax, mu);
                     }

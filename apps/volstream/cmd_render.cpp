@@ -2,6 +2,7 @@
 // with --stats (what ran, what it cost), --repeat (median frame time) and --progressive (coarse
 // to fine levels, one image each).
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -22,6 +23,7 @@ struct RenderArgs {
     bool progressive = false;
     bool cold = false;
     std::string steps;  // DTHT "T0:T1"
+    std::string compare;
 };
 
 /// "out.png" + level 2 -> "out_level2.png".
@@ -115,14 +117,36 @@ Status runRender(const RenderArgs& a) {
     std::sort(times.begin(), times.end());
     st.frameMs = times[times.size() / 2];
     VS_RETURN_IF_ERROR(io::writeRgbaImage(a.out, w, h, img.data()));
+    std::string compared;
+    if (!a.compare.empty()) {
+        // RMSE of the straight-alpha 8-bit RGBA against a reference image (e.g. the level-0
+        // render): what a coarser level or the mean mode costs in accuracy, in image terms.
+        VS_ASSIGN_OR_RETURN(io::RgbaImage ref, io::readRgbaImage(a.compare));
+        if (ref.width != w || ref.height != h)
+            return invalidArgument(a.compare + ": " + std::to_string(ref.width) + "x" +
+                                   std::to_string(ref.height) + ", not the scene's " +
+                                   std::to_string(w) + "x" + std::to_string(h));
+        VS_ASSIGN_OR_RETURN(io::RgbaImage mine, io::readRgbaImage(a.out));
+        double sum = 0;
+        for (size_t i = 0; i < ref.rgba.size(); ++i) {
+            const double d = double(mine.rgba[i]) - double(ref.rgba[i]);
+            sum += d * d;
+        }
+        const double rmse = std::sqrt(sum / double(ref.rgba.size()));
+        char buf[96];
+        std::snprintf(buf, sizeof buf, ", RMSE %.4f vs %s", rmse,
+                      std::filesystem::path(a.compare).filename().c_str());
+        compared = buf;
+        st.rmseVsReference = rmse;
+    }
     if (!a.exr.empty()) VS_RETURN_IF_ERROR(io::writeRgbaImage(a.exr, w, h, img.data()));
     if (!a.stats.empty()) VS_RETURN_IF_ERROR(writeText(a.stats, st.toJson()));
     std::printf("%s: %dx%d, level %u (%s), %.1f ms%s, %lld of %lld bricks drawn (%lld skipped by "
-                "histogram code), %lld splats, %lld tiles reused\n",
+                "histogram code), %lld splats, %lld tiles reused%s\n",
                 a.out.c_str(), w, h, st.level, st.distribution.c_str(), st.frameMs,
                 a.repeat > 1 ? " median" : "", (long long)st.bricksVisited,
                 (long long)st.bricksTotal, (long long)st.bricksSkipped, (long long)st.splats,
-                (long long)st.tilesReused);
+                (long long)st.tilesReused, compared.c_str());
     return Status::Ok();
 }
 
@@ -136,6 +160,8 @@ void addRenderCommand(CLI::App& app, Action& action) {
         ->required();
     c->add_option("--exr", a->exr, "Also write the premultiplied float image as OpenEXR");
     c->add_option("--stats", a->stats, "Write the frame's statistics as JSON");
+    c->add_option("--compare", a->compare,
+                  "Reference image: print (and put in the stats) the RGBA RMSE against it");
     c->add_option("--repeat", a->repeat, "Render N times; frame_ms is the median");
     c->add_option("--steps", a->steps,
                   "DTHT scenes: play steps T0:T1 first (differential updates), one image each "

@@ -39,10 +39,10 @@ typedef struct VsRenderFrame {
 
 /* Tile flags. */
 #define VS_TILE_UNIFORM 1u /* no payload: constant (uniformMu, uniformSigma) */
-#define VS_TILE_SIGMA 2u   /* the payload holds a sigma plane after each mu plane */
+#define VS_TILE_SIGMA 2u   /* the payload holds (mu, sigma) pairs, else mu alone */
 
 /* One brick to draw into its own tile: the pixel rectangle, where its output starts, where its
- * payload starts (floats; per z a mu plane then, with VS_TILE_SIGMA, a sigma plane), the voxels
+ * payload starts (floats, x fastest; with VS_TILE_SIGMA a (mu, sigma) pair per voxel), the voxels
  * the payload holds (boxLo..boxHi, half-open) and the voxels it owns (ownLo..ownHi), and the
  * axis whose slices are its sheets. */
 typedef struct VsRenderTile {

@@ -142,17 +142,17 @@ void sheetMask(const BrickRef& r, VsRenderTile& t, const std::vector<float>& dat
     std::vector<float> hi(size_t(slices), -std::numeric_limits<float>::infinity());
     std::vector<float> sg(size_t(slices), 0.0f);
     const float* mu = data.data() + t.dataOffset;
-    const int64_t plane = s.x * s.y, stride = hasSigma ? 2 * plane : plane;
+    const int64_t pair = hasSigma ? 2 : 1;  // (mu, sigma) pairs above level 0
     for (int64_t z = 0; z < s.z; ++z)
         for (int64_t y = 0; y < s.y; ++y)
             for (int64_t x = 0; x < s.x; ++x) {
-                const int64_t i = z * stride + y * s.x + x;
+                const int64_t i = ((z * s.y + y) * s.x + x) * pair;
                 const float v = mu[i];
                 if (std::isnan(v)) continue;
                 const int k = int(m == 0 ? x : (m == 1 ? y : z));
                 lo[size_t(k)] = std::min(lo[size_t(k)], v);
                 hi[size_t(k)] = std::max(hi[size_t(k)], v);
-                if (gaussian) sg[size_t(k)] = std::max(sg[size_t(k)], mu[i + plane]);
+                if (gaussian) sg[size_t(k)] = std::max(sg[size_t(k)], mu[i + 1]);
             }
     for (int k = 0; k < n; ++k) {
         const size_t a = size_t(k);
@@ -645,8 +645,22 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                     return corrupt(hybon->file().path() + ": brick " + toString(r.key) +
                                    " is shorter than its box");
                 data.resize(at + floats);
-                std::memcpy(data.data() + at, b.value().bytes().data(), floats * sizeof(float));
-                if (level > 0) t.flags |= VS_TILE_SIGMA;
+                const float* src = reinterpret_cast<const float*>(b.value().bytes().data());
+                if (level == 0) {
+                    std::memcpy(data.data() + at, src, floats * sizeof(float));
+                } else {
+                    // Stored as a mu plane then a sigma plane per z; drawn as (mu, sigma) pairs
+                    // so that the kernel fetches both with one load.
+                    const Dims3 bs = r.box.size();
+                    const size_t plane = size_t(bs.x * bs.y);
+                    float* dst = data.data() + at;
+                    for (int64_t z = 0; z < bs.z; ++z, src += 2 * plane, dst += 2 * plane)
+                        for (size_t i = 0; i < plane; ++i) {
+                            dst[2 * i] = src[i];
+                            dst[2 * i + 1] = src[plane + i];
+                        }
+                    t.flags |= VS_TILE_SIGMA;
+                }
             } else {
                 const Dims3 s = r.box.size();
                 const Dims3& d = dthtReader->header().dims;
@@ -961,7 +975,9 @@ std::string FrameStats::toJson() const {
       << ",\n  \"bricks_culled\": " << bricksCulled << ",\n  \"tiles_rendered\": " << tilesRendered
       << ",\n  \"tiles_reused\": " << tilesReused << ",\n  \"splats\": " << splats
       << ",\n  \"bytes_read\": " << bytesRead << ",\n  \"tile_bytes\": " << tileBytes
-      << ",\n  \"time\": " << time << ",\n  \"update_ms\": " << updateMs
+      << ",\n  \"time\": " << time << ",\n  \"update_ms\": " << updateMs;
+    if (rmseVsReference >= 0) o << ",\n  \"rmse_vs_reference\": " << rmseVsReference;
+    o
       << ",\n  \"camera\": {\"eye\": [" << camera.eye[0] << ", " << camera.eye[1] << ", "
       << camera.eye[2] << "], \"center\": [" << camera.center[0] << ", " << camera.center[1]
       << ", " << camera.center[2] << "], \"up\": [" << camera.up[0] << ", " << camera.up[1]

@@ -51,6 +51,7 @@ struct FrameStats {
     Camera camera;                            ///< the camera drawn (autoFit resolved)
     int64_t time = -1;                        ///< the DTHT step drawn (-1: a HYBON scene)
     double updateMs = 0;                      ///< DTHT: the active-set update before this frame
+    double rmseVsReference = -1;              ///< set by callers that compare (render --compare)
 
     /// The --stats JSON object.
     std::string toJson() const;
