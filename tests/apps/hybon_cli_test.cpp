@@ -1,0 +1,196 @@
+// `volstream hybon build` + `hybon extract --histogram` as a user runs them: the full histograms
+// of a small volume against an independent computation (filter weights of the level-0 samples
+// composed first, then binned), and against the extracted μ those weights must reproduce.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "cli_runner.h"
+#include "volstream/core/types.h"
+#include "volstream/io/volume_source.h"
+#include "volstream/io/volume_writer.h"
+
+namespace vs::test {
+namespace {
+
+struct Hist {
+    int bins = 0;
+    Dims3 dims;
+    std::vector<float> data;
+};
+
+/// Reads the raw 4D NRRD `hybon extract --histogram` writes (attached header, "sizes: B X Y Z").
+Hist readHistNrrd(const std::string& path) {
+    const std::string bytes = readFile(path);
+    Hist h;
+    const size_t end = bytes.find("\n\n");
+    const size_t sizes = bytes.find("sizes: ");
+    EXPECT_NE(end, std::string::npos);
+    EXPECT_NE(sizes, std::string::npos);
+    if (end == std::string::npos || sizes == std::string::npos) return h;
+    long long b, x, y, z;
+    EXPECT_EQ(std::sscanf(bytes.c_str() + sizes, "sizes: %lld %lld %lld %lld", &b, &x, &y, &z), 4);
+    h.bins = int(b);
+    h.dims = {x, y, z};
+    const size_t n = size_t(b * x * y * z);
+    EXPECT_EQ(bytes.size() - (end + 2), n * sizeof(float));
+    h.data.resize(n);
+    std::memcpy(h.data.data(), bytes.data() + end + 2, std::min(n * 4, bytes.size() - end - 2));
+    return h;
+}
+
+Dims3 half(const Dims3& d) { return {(d.x + 1) / 2, (d.y + 1) / 2, (d.z + 1) / 2}; }
+
+/// Per voxel of `level`, the weight of every level-0 sample: DESIGN §3's taps, renormalised over
+/// the taps on valid (non-NaN) voxels at each level, composed level by level. Dense: small inputs.
+std::vector<std::vector<double>> composedWeights(const std::vector<float>& v, const Dims3& d0,
+                                                 const std::vector<int>& taps, int level) {
+    const int first = 1 - int(taps.size()) / 2;
+    const size_t n0 = size_t(d0.count());
+    std::vector<std::vector<double>> w(n0);
+    for (size_t i = 0; i < n0; ++i)
+        if (!std::isnan(v[i])) w[i].assign(n0, 0.0), w[i][i] = 1.0;
+    Dims3 d = d0;
+    for (int l = 0; l < level; ++l) {
+        const Dims3 c = half(d);
+        std::vector<std::vector<double>> cw(size_t(c.count()));
+        for (int64_t z = 0; z < c.z; ++z)
+            for (int64_t y = 0; y < c.y; ++y)
+                for (int64_t x = 0; x < c.x; ++x) {
+                    std::vector<double> acc(n0, 0.0);
+                    double sw = 0;
+                    for (size_t k = 0; k < taps.size(); ++k)
+                        for (size_t j = 0; j < taps.size(); ++j)
+                            for (size_t i = 0; i < taps.size(); ++i) {
+                                const int64_t fx = 2 * x + first + int64_t(i);
+                                const int64_t fy = 2 * y + first + int64_t(j);
+                                const int64_t fz = 2 * z + first + int64_t(k);
+                                if (fx < 0 || fy < 0 || fz < 0 || fx >= d.x || fy >= d.y ||
+                                    fz >= d.z)
+                                    continue;
+                                const auto& src = w[size_t((fz * d.y + fy) * d.x + fx)];
+                                if (src.empty()) continue;  // background
+                                const double t = double(taps[i]) * taps[j] * taps[k];
+                                sw += t;
+                                for (size_t s = 0; s < n0; ++s) acc[s] += t * src[s];
+                            }
+                    if (sw == 0) continue;
+                    for (double& a : acc) a /= sw;
+                    cw[size_t((z * c.y + y) * c.x + x)] = std::move(acc);
+                }
+        w.swap(cw);
+        d = c;
+    }
+    return w;
+}
+
+TEST(HybonCli, ExtractHistogramMatchesComposedFilterWeights) {
+    TempDir dir;
+    const Dims3 d{13, 10, 7};
+    std::mt19937 rng(31);
+    std::uniform_real_distribution<float> u(-2.0f, 5.0f);
+    std::vector<float> v(size_t(d.count()));
+    for (float& x : v) x = rng() % 10 == 0 ? std::numeric_limits<float>::quiet_NaN() : u(rng);
+    for (int64_t y = 0; y < 8; ++y)  // a background corner column: coarse background voxels
+        for (int64_t x = 0; x < 8; ++x)
+            for (int64_t z = 0; z < d.z; ++z)
+                v[size_t((z * d.y + y) * d.x + x)] = std::numeric_limits<float>::quiet_NaN();
+    ASSERT_TRUE(io::writeNrrd(dir.file("in.nrrd"), d, v.data()).ok());
+    double lo = INFINITY, hi = -INFINITY;
+    for (float x : v)
+        if (!std::isnan(x)) lo = std::min(lo, double(x)), hi = std::max(hi, double(x));
+
+    const std::vector<std::pair<std::string, std::vector<int>>> filters = {{"box", {1, 1}},
+                                                                           {"tent", {1, 3, 3, 1}}};
+    for (const auto& [name, taps] : filters) {
+        const std::string store = dir.file(name + ".hybon");
+        RunResult b = runCli(
+            "hybon build " + dir.file("in.nrrd") + " -o " + store + " --brick 8 --filter " + name,
+            dir);
+        ASSERT_EQ(b.exitCode, 0) << b.err;
+        EXPECT_NE(b.out.find("levels"), std::string::npos) << b.out;
+        for (int level : {1, 2}) {
+            const std::string prefix = dir.file(name + "_l" + std::to_string(level));
+            RunResult e = runCli("hybon extract " + store + " --level " + std::to_string(level) +
+                                     " -o " + prefix + " --histogram",
+                                 dir);
+            ASSERT_EQ(e.exitCode, 0) << e.err;
+            RunResult m = runCli(
+                "hybon extract " + store + " --level " + std::to_string(level) + " -o " + prefix,
+                dir);
+            ASSERT_EQ(m.exitCode, 0) << m.err;
+            const Hist h = readHistNrrd(prefix + "_hist.nrrd");
+            ASSERT_EQ(h.bins, 256);
+            Dims3 c = d;
+            for (int l = 0; l < level; ++l) c = half(c);
+            ASSERT_EQ(h.dims, c);
+            auto mu = io::openVolume(prefix + "_mu.nrrd");
+            ASSERT_TRUE(mu.ok()) << mu.status().toString();
+            std::vector<float> muv(size_t(c.count()));
+            ASSERT_TRUE((*mu)->readSlab(0, c.z, muv.data()).ok());
+
+            const auto w = composedWeights(v, d, taps, level);
+            int64_t background = 0;
+            for (size_t i = 0; i < size_t(c.count()); ++i) {
+                const float* got = h.data.data() + i * 256;
+                double sum = 0;
+                for (int k = 0; k < 256; ++k) sum += got[k];
+                if (w[i].empty()) {  // background: an all-zero histogram and NaN μ
+                    ++background;
+                    EXPECT_EQ(sum, 0.0) << name << " level " << level << " voxel " << i;
+                    EXPECT_TRUE(std::isnan(muv[i]));
+                    continue;
+                }
+                EXPECT_NEAR(sum, 1.0, 1e-5) << name << " level " << level << " voxel " << i;
+                std::vector<double> want(256, 0.0);
+                double mean = 0;
+                for (size_t s = 0; s < v.size(); ++s) {
+                    if (w[i][s] == 0) continue;
+                    const double t = (double(v[s]) - lo) / (hi - lo) * 256.0;
+                    want[size_t(std::clamp(std::floor(t), 0.0, 255.0))] += w[i][s];
+                    mean += w[i][s] * double(v[s]);
+                }
+                for (int k = 0; k < 256; ++k)
+                    ASSERT_NEAR(got[k], want[size_t(k)], 1e-6)
+                        << name << " level " << level << " voxel " << i << " bin " << k;
+                // The same weights give the store's μ (DESIGN §3: μ' = Σ w μ).
+                EXPECT_NEAR(muv[i], mean, 1e-5 * (hi - lo)) << name << " voxel " << i;
+            }
+            EXPECT_GT(background, 0);
+        }
+    }
+}
+
+TEST(HybonCli, ExtractHistogramRefusesLargeVolumesAndMissingLevels) {
+    TempDir dir;
+    const Dims3 d{130, 129, 129};  // over the 128³ limit of the full-histogram mode
+    std::vector<float> v(size_t(d.count()), 1.5f);
+    v[7] = 3.0f;
+    ASSERT_TRUE(io::writeNrrd(dir.file("big.nrrd"), d, v.data()).ok());
+    RunResult b =
+        runCli("hybon build " + dir.file("big.nrrd") + " -o " + dir.file("big.hybon"), dir);
+    ASSERT_EQ(b.exitCode, 0) << b.err;
+    RunResult e = runCli("hybon extract " + dir.file("big.hybon") + " --level 1 -o " +
+                             dir.file("h") + " --histogram",
+                         dir);
+    expectOneLineError(e, "128^3");
+    EXPECT_FALSE(std::filesystem::exists(dir.file("h_hist.nrrd")));
+    const Dims3 s{9, 8, 7};
+    std::vector<float> sv(size_t(s.count()), 2.0f);
+    ASSERT_TRUE(io::writeNrrd(dir.file("small.nrrd"), s, sv.data()).ok());
+    ASSERT_EQ(runCli("hybon build " + dir.file("small.nrrd") + " -o " + dir.file("s.hybon"), dir)
+                  .exitCode,
+              0);
+    RunResult m = runCli(
+        "hybon extract " + dir.file("s.hybon") + " --level 99 -o " + dir.file("h") + " --histogram",
+        dir);
+    expectOneLineError(m, "level 99");
+}
+
+}  // namespace
+}  // namespace vs::test
