@@ -85,14 +85,14 @@ __kernel void vs_render_gaussian_table(__global const float* points, uint pointC
 // --- Classification ------------------------------------------------------------------------------
 
 // The 1D table (premultiplied) at value v, linear between samples, clamped at the ends.
-static float4 vs_render_tf(__global const float4* tf, uint n, float vmin, float vmax, float v) {
+static inline __attribute__((always_inline)) float4 vs_render_tf(__global const float4* tf, uint n, float vmin, float vmax, float v) {
     const float x = clamp((v - vmin) / (vmax - vmin), 0.0f, 1.0f) * (float)(n - 1);
     const uint i = min((uint)x, n - 2);
     return mix(tf[i], tf[i + 1], x - (float)i);
 }
 
 // The 2D table at (mu, sigma): bilinear, sigma axis quadratic (finer near 0).
-static float4 vs_render_table(__global const float4* table, __global const VsRenderFrame* f,
+static inline __attribute__((always_inline)) float4 vs_render_table(__global const float4* table, __global const VsRenderFrame* f,
                               float mu, float sigma) {
     const float x = clamp((mu - f->valueMin) / (f->valueMax - f->valueMin), 0.0f, 1.0f) *
                     (float)(f->muSize - 1);
@@ -119,7 +119,7 @@ static float4 vs_render_table(__global const float4* table, __global const VsRen
 
 // (mu, sigma) of a voxel of the tile's payload, coordinates clamped into its box. Payloads with
 // VS_TILE_SIGMA hold (mu, sigma) pairs per voxel (one load for both), others mu alone.
-static float2 vs_render_voxel2(__global const float* data, __global const VsRenderTile* t, int x,
+static inline __attribute__((always_inline)) float2 vs_render_voxel2(__global const float* data, __global const VsRenderTile* t, int x,
                                int y, int z) {
     if (t->flags & VS_TILE_UNIFORM) return (float2)(t->uniformMu, t->uniformSigma);
     x = clamp(x, t->boxLo[0], t->boxHi[0] - 1) - t->boxLo[0];
@@ -131,32 +131,51 @@ static float2 vs_render_voxel2(__global const float* data, __global const VsRend
     return (float2)(data[t->dataOffset + at], 0.0f);
 }
 
-static float vs_render_voxel(__global const float* data, __global const VsRenderTile* t, int x,
+static inline __attribute__((always_inline)) float vs_render_voxel(__global const float* data, __global const VsRenderTile* t, int x,
                              int y, int z, int plane) {
     const float2 v = vs_render_voxel2(data, t, x, y, z);
     return plane ? v.y : v.x;
 }
 
-// Bilinear sample of (mu, sigma) on sheet k of axis m at in-plane (u, w) (axes m+1, m+2).
-static float2 vs_render_sheet2(__global const float* data, __global const VsRenderTile* t, int m,
-                               int k, float u, float w, __global const VsRenderFrame* f) {
+// Bilinear sample of (mu, sigma) on sheet k of axis m at in-plane (u, w) (axes m+1, m+2): the
+// four voxels' offsets from one base index (the + neighbours clamped into the box).
+static inline __attribute__((always_inline)) float2 vs_render_sheet2(
+    __global const float* data, __global const VsRenderTile* t, int m, int k, float u, float w,
+    __global const VsRenderFrame* f) {
+    if (t->flags & VS_TILE_UNIFORM) return (float2)(t->uniformMu, t->uniformSigma);
     const int a1 = (m + 1) % 3, a2 = (m + 2) % 3;
     u = clamp(u, 0.0f, (float)(f->dims[a1] - 1));
     w = clamp(w, 0.0f, (float)(f->dims[a2] - 1));
-    const int iu = (int)u, iw = (int)w;
+    int iu = (int)u, iw = (int)w;
     const float fu = u - (float)iu, fw = w - (float)iw;
+    const int sx = t->boxHi[0] - t->boxLo[0], sy = t->boxHi[1] - t->boxLo[1];
+    int stride[3] = {1, sx, sx * sy};
     int c[3];
-    c[m] = k;
-    float2 s[4];
-    for (int q = 0; q < 4; ++q) {
-        c[a1] = iu + (q & 1);
-        c[a2] = iw + (q >> 1);
-        s[q] = vs_render_voxel2(data, t, c[0], c[1], c[2]);
+    c[m] = clamp(k, t->boxLo[m], t->boxHi[m] - 1) - t->boxLo[m];
+    iu = clamp(iu, t->boxLo[a1], t->boxHi[a1] - 1);
+    iw = clamp(iw, t->boxLo[a2], t->boxHi[a2] - 1);
+    c[a1] = iu - t->boxLo[a1];
+    c[a2] = iw - t->boxLo[a2];
+    const int du = iu + 1 < t->boxHi[a1] ? stride[a1] : 0;
+    const int dw = iw + 1 < t->boxHi[a2] ? stride[a2] : 0;
+    const int base = c[0] + c[1] * sx + c[2] * sx * sy;
+    __global const float* d = data + t->dataOffset;
+    float2 s0, s1, s2, s3;
+    if (t->flags & VS_TILE_SIGMA) {
+        s0 = vload2(base, d);
+        s1 = vload2(base + du, d);
+        s2 = vload2(base + dw, d);
+        s3 = vload2(base + du + dw, d);
+    } else {
+        s0 = (float2)(d[base], 0.0f);
+        s1 = (float2)(d[base + du], 0.0f);
+        s2 = (float2)(d[base + dw], 0.0f);
+        s3 = (float2)(d[base + du + dw], 0.0f);
     }
-    return mix(mix(s[0], s[1], fu), mix(s[2], s[3], fu), fw);
+    return mix(mix(s0, s1, fu), mix(s2, s3, fu), fw);
 }
 
-static float vs_render_sheet(__global const float* data, __global const VsRenderTile* t, int m,
+static inline __attribute__((always_inline)) float vs_render_sheet(__global const float* data, __global const VsRenderTile* t, int m,
                              int k, float u, float w, int plane, __global const VsRenderFrame* f) {
     const float2 v = vs_render_sheet2(data, t, m, k, u, w, f);
     return plane ? v.y : v.x;
