@@ -204,7 +204,8 @@ __kernel void vs_hybon_plane_stats(__global const float* restrict mu,
 #endif
 
 // out: [sizeof(down params), its offsets..., sizeof(stats params), offsets..., sizeof(plane
-// stats), offsets...] in the order of the field lists in shared/hybon.h.
+// stats), offsets..., sizeof(normal params), offsets...] in the order of the field lists in
+// shared/hybon.h.
 __kernel void vs_hybon_layout_check(__global uint* out) {
     if (get_global_id(0) != 0) return;
     uint i = 0;
@@ -215,5 +216,7 @@ __kernel void vs_hybon_layout_check(__global uint* out) {
     VS_HYBON_STATS_PARAMS_FIELDS(VS_HYBON_WRITE_OFFSET)
     out[i++] = (uint)sizeof(VsHybonPlaneStats);
     VS_HYBON_PLANE_STATS_FIELDS(VS_HYBON_WRITE_OFFSET)
+    out[i++] = (uint)sizeof(VsHybonNormalParams);
+    VS_HYBON_NORMAL_PARAMS_FIELDS(VS_HYBON_WRITE_OFFSET)
 #undef VS_HYBON_WRITE_OFFSET
 }

@@ -23,6 +23,7 @@ struct BuildArgs {
     double epsilon = 0.0;
     std::optional<double> background;
     int threads = 0;
+    bool normals = false;
     InputFlags flags;
 };
 
@@ -66,6 +67,7 @@ Status runBuild(const BuildArgs& a) {
     o.epsilon = a.epsilon;
     o.background = a.background;
     o.threads = a.threads;
+    o.normals = a.normals;
     VS_ASSIGN_OR_RETURN(io::OpenOptions options, a.flags.toOptions());
     VS_ASSIGN_OR_RETURN(auto source, io::openVolume(a.input, options));
     VS_RETURN_IF_ERROR(hybon::validateBuildOptions(source->info().dims, o));
@@ -181,6 +183,8 @@ void addHybonCommand(CLI::App& app, Action& action) {
     build->add_option("--memory-budget", b->budget, "working memory limit (e.g. 512M, 1G)")
         ->capture_default_str();
     build->add_option("--threads", b->threads, "compression threads (0 = all cores)");
+    build->add_flag("--normals", b->normals,
+                    "store quantized normals per voxel (8-bit polar angles)");
     build->add_option("--codec", b->codec, "none, zstd or lz4")->capture_default_str();
     b->flags.addTo(*build);
     build->callback([b, &action] { action = [b] { return runBuild(*b); }; });

@@ -241,6 +241,26 @@ uint64_t hybonPayloadBytes(const Box3& box, uint32_t level, bool normals) {
     return n * (level == 0 ? 4u : 8u) + (normals ? n * 2u : 0u);
 }
 
+uint16_t hybonEncodeNormal(double nx, double ny, double nz) {
+    const double len = std::sqrt(nx * nx + ny * ny + nz * nz);
+    if (!(len > 0) || !std::isfinite(len)) return kHybonNoNormal;
+    const double theta = std::acos(std::clamp(nz / len, -1.0, 1.0));
+    const double phi = std::atan2(ny, nx);
+    const auto tq = static_cast<uint32_t>(std::lrint(theta / M_PI * 254.0));
+    const auto pq = static_cast<uint32_t>(std::lrint((phi + M_PI) / (2.0 * M_PI) * 256.0)) & 255u;
+    return static_cast<uint16_t>((std::min(tq, 254u) << 8) | pq);
+}
+
+bool hybonDecodeNormal(uint16_t code, double* nx, double* ny, double* nz) {
+    if (code == kHybonNoNormal) return false;
+    const double theta = double(code >> 8) / 254.0 * M_PI;
+    const double phi = double(code & 255u) / 256.0 * 2.0 * M_PI - M_PI;
+    *nx = std::sin(theta) * std::cos(phi);
+    *ny = std::sin(theta) * std::sin(phi);
+    *nz = std::cos(theta);
+    return true;
+}
+
 std::string hybonBrickName(const HybonRecord& r, uint32_t rootLevel) {
     int64_t bx = 0, by = 0, bz = 0;
     hybonNodeCoords(r.nodeIndex, r.level, rootLevel, &bx, &by, &bz);

@@ -90,6 +90,39 @@ typedef struct VsHybonPlaneStats {
     X(VsHybonPlaneStats, sigma)        \
     X(VsHybonPlaneStats, valid)
 
+/* Quantized normals (u16 per voxel): n = grad(mu) / |grad(mu)| (towards increasing mu), polar
+ * angle theta = acos(n.z) in [0, pi] as round(theta / pi * 254) in the high byte, azimuth
+ * phi = atan2(n.y, n.x) in [-pi, pi] as round((phi + pi) / (2 pi) * 256) mod 256 in the low byte.
+ * 0xFFFF: no normal (background voxel or zero gradient). */
+#define VS_HYBON_NO_NORMAL 0xFFFFu
+#define VS_HYBON_THETA_STEPS 254
+#define VS_HYBON_PHI_STEPS 256
+
+/* Parameters of one vs_hybon_normals launch over (dimX, dimY, slices): normals of level slices
+ * z0 .. z0 + slices - 1, from a window holding level slices winZ0 .. winZ0 + winCount - 1 (which
+ * must include each slice's z neighbours inside the level). invSpacing: 1 / voxel spacing per axis,
+ * so that anisotropic grids get geometric normals. */
+typedef struct VsHybonNormalParams {
+    vs_u32 dimX, dimY, dimZ;
+    vs_u32 winZ0, winCount;
+    vs_u32 z0, slices;
+    vs_f32 invSpacingX, invSpacingY, invSpacingZ;
+    vs_u32 reserved1, reserved2;
+} VsHybonNormalParams;
+
+#define VS_HYBON_NORMAL_PARAMS_SIZE 48
+#define VS_HYBON_NORMAL_PARAMS_FIELDS(X) \
+    X(VsHybonNormalParams, dimX)         \
+    X(VsHybonNormalParams, dimY)         \
+    X(VsHybonNormalParams, dimZ)         \
+    X(VsHybonNormalParams, winZ0)        \
+    X(VsHybonNormalParams, winCount)     \
+    X(VsHybonNormalParams, z0)           \
+    X(VsHybonNormalParams, slices)       \
+    X(VsHybonNormalParams, invSpacingX)  \
+    X(VsHybonNormalParams, invSpacingY)  \
+    X(VsHybonNormalParams, invSpacingZ)
+
 #ifdef __cplusplus
 #include <cstddef>
 static_assert(sizeof(VsHybonDownParams) == VS_HYBON_DOWN_PARAMS_SIZE, "VsHybonDownParams size");
@@ -101,6 +134,8 @@ static_assert(offsetof(VsHybonStatsParams, codeSigmas) == 32, "VsHybonStatsParam
 static_assert(sizeof(VsHybonPlaneStats) == VS_HYBON_PLANE_STATS_SIZE, "VsHybonPlaneStats size");
 static_assert(offsetof(VsHybonPlaneStats, mean) == 16, "VsHybonPlaneStats::mean");
 static_assert(offsetof(VsHybonPlaneStats, valid) == 24, "VsHybonPlaneStats::valid");
+static_assert(sizeof(VsHybonNormalParams) == VS_HYBON_NORMAL_PARAMS_SIZE, "VsHybonNormalParams");
+static_assert(offsetof(VsHybonNormalParams, invSpacingX) == 28, "VsHybonNormalParams::invSpacingX");
 #endif
 
 #endif /* VS_SHARED_HYBON_H */

@@ -125,6 +125,9 @@ struct Level {
     std::vector<VsHybonPlaneStats> stats;
 };
 
+/// Extra slices around a brick layer the normals' z differences read.
+int64_t normalHalo(const BuildOptions& o) { return o.normals ? 1 : 0; }
+
 class Builder {
   public:
     Builder(ClContext& ctx, const Dims3& dims, const BuildOptions& o, io::HybonWriter& writer)
@@ -147,6 +150,7 @@ class Builder {
     Status closeLayer(Level& L);
     void mergePlaneStats(Level& L, int64_t z0, int64_t nz);
     Status cutLayer(Level& L, int64_t layer);
+    Status layerNormals(Level& L, int64_t layer);
     void aggregateAndCollapse(std::vector<HybonRecord>& records, BuildSummary& s);
 
     ClContext& m_ctx;
@@ -159,8 +163,10 @@ class Builder {
     uint64_t m_nonFinite = 0, m_background = 0;
     double m_min = INFINITY, m_max = -INFINITY;
     unsigned m_threads = 1;
-    bool m_layerMode = false;      // whole brick layers stay in the windows (see layerModeFits)
-    std::vector<uint8_t> m_chunk;  // layer mode: bricks gathered for one write
+    bool m_layerMode = false;         // whole brick layers stay in the windows (see layerModeFits)
+    std::vector<uint8_t> m_chunk;     // layer mode: bricks gathered for one write
+    std::vector<uint16_t> m_normals;  // --normals: the layer being cut
+    ClBuffer m_normalsOut;
 };
 
 Status Builder::init() {
@@ -188,7 +194,7 @@ Status Builder::init() {
         // The window's largest extent (as plannedBuildMemory counts it), allocated once.
         const int64_t S = slabSlices(m_dims, m_opt) + 1;
         const int64_t incoming = (n < 62 ? (S + (int64_t(1) << n) - 1) >> n : 1) + 2;
-        const int64_t kept = m_taps.count + (m_layerMode ? B + 1 : 0);
+        const int64_t kept = m_taps.count + (m_layerMode ? B + 1 + 2 * normalHalo(m_opt) : 0);
         const size_t slices = static_cast<size_t>(std::min(L.dims.z, incoming + kept));
         L.winMu.resize(slices * static_cast<size_t>(L.dims.sliceCount()));
         if (n > 0) L.winSigma.resize(slices * static_cast<size_t>(L.dims.sliceCount()));
@@ -202,7 +208,9 @@ std::pair<float*, float*> Builder::room(Level& L, int64_t slices) {
                            ? std::max<int64_t>(0, 2 * L.nextCoarse + m_taps.first)
                            : L.winZ0 + L.winCount;
     // Layer mode also keeps the brick layer being completed (its first slice on).
-    if (m_layerMode) keepFrom = std::min<int64_t>(keepFrom, L.nextLayer * m_opt.brickSize);
+    if (m_layerMode)
+        keepFrom = std::min<int64_t>(
+            keepFrom, std::max<int64_t>(0, L.nextLayer * m_opt.brickSize - normalHalo(m_opt)));
     const int64_t drop = std::clamp<int64_t>(keepFrom - L.winZ0, 0, L.winCount);
     const size_t slice = static_cast<size_t>(L.dims.sliceCount());
     const bool sigma = L.index > 0;
@@ -354,7 +362,7 @@ Status Builder::pushSlab(uint32_t n, int64_t z0, int64_t nz) {
     if (cut.ok() && m_layerMode) {
         const int64_t have = z0 + nz - 1, B = m_opt.brickSize;
         while (cut.ok() && L.nextLayer < L.grid.z &&
-               std::min<int64_t>((L.nextLayer + 1) * B, L.dims.z - 1) <= have)
+               std::min<int64_t>((L.nextLayer + 1) * B + normalHalo(m_opt), L.dims.z - 1) <= have)
             cut = cutLayer(L, L.nextLayer++);
     } else {
         for (int64_t z = z0; z < z0 + nz && cut.ok(); ++z) {
@@ -412,12 +420,48 @@ void Builder::mergePlaneStats(Level& L, int64_t z0, int64_t nz) {
     }
 }
 
+Status Builder::layerNormals(Level& L, int64_t layer) {
+    const int64_t B = m_opt.brickSize;
+    const int64_t z0 = layer * B, z1 = std::min<int64_t>((layer + 1) * B + 1, L.dims.z);
+    VS_CHECK(L.winZ0 <= std::max<int64_t>(0, z0 - 1) &&
+             L.winZ0 + L.winCount >= std::min<int64_t>(z1 + 1, L.dims.z));
+    const size_t slice = static_cast<size_t>(L.dims.sliceCount());
+    const size_t count = static_cast<size_t>(z1 - z0) * slice;
+    m_normals.resize(count);
+    if (m_normalsOut.size() < count * sizeof(uint16_t)) {
+        VS_ASSIGN_OR_RETURN(m_normalsOut, ClBuffer::create(m_ctx, count * sizeof(uint16_t),
+                                                           BufferAccess::kWriteOnly));
+    }
+    VS_ASSIGN_OR_RETURN(
+        ClBuffer in, ClBuffer::wrapHost(m_ctx, L.winMu.data(),
+                                        static_cast<size_t>(L.winCount) * slice * sizeof(float)));
+    VsHybonNormalParams p{};
+    p.dimX = static_cast<vs_u32>(L.dims.x);
+    p.dimY = static_cast<vs_u32>(L.dims.y);
+    p.dimZ = static_cast<vs_u32>(L.dims.z);
+    p.winZ0 = static_cast<vs_u32>(L.winZ0);
+    p.winCount = static_cast<vs_u32>(L.winCount);
+    p.z0 = static_cast<vs_u32>(z0);
+    p.slices = static_cast<vs_u32>(z1 - z0);
+    p.invSpacingX = static_cast<float>(1.0 / m_opt.spacing[0]);
+    p.invSpacingY = static_cast<float>(1.0 / m_opt.spacing[1]);
+    p.invSpacingZ = static_cast<float>(1.0 / m_opt.spacing[2]);
+    VS_RETURN_IF_ERROR(launch(m_ctx, KernelName{"hybon_normals", "vs_hybon_normals"},
+                              NDRange(size_t(L.dims.x), size_t(L.dims.y), size_t(z1 - z0)),
+                              NDRange(), in, p, m_normalsOut));
+    // A blocking read: the in-order queue also finishes any downsampling launched before.
+    return m_normalsOut.download(m_normals.data(), count * sizeof(uint16_t));
+}
+
 Status Builder::cutLayer(Level& L, int64_t layer) {
     const size_t slice = static_cast<size_t>(L.dims.sliceCount());
     const bool sigma = L.index > 0;
     const size_t n = static_cast<size_t>(L.grid.x * L.grid.y);
     BrickInfo* infos = L.bricks.data() + static_cast<size_t>(layer) * n;
     const int64_t winEnd = L.winZ0 + L.winCount;
+    const bool normals = m_opt.normals;
+    const int64_t layerZ0 = layer * int64_t(m_opt.brickSize);
+    if (normals) VS_RETURN_IF_ERROR(layerNormals(L, layer));
     // Gather bricks in file order into one buffer, up to a chunk size, and write it at once.
     const size_t chunkCap = static_cast<size_t>(layerChunkBytes(m_opt));
     std::vector<size_t> idx, at;
@@ -432,7 +476,7 @@ Status Builder::cutLayer(Level& L, int64_t layer) {
             if (infos[i].ownedValid == 0) continue;  // a background leaf: nothing to store
             const int64_t bx = int64_t(i) % L.grid.x, by = int64_t(i) / L.grid.x;
             const size_t b = static_cast<size_t>(io::hybonPayloadBytes(
-                io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize), L.index, false));
+                io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize), L.index, normals));
             if (!idx.empty() && bytes + b > chunkCap) break;
             idx.push_back(i);
             at.push_back(bytes);
@@ -467,6 +511,15 @@ Status Builder::cutLayer(Level& L, int64_t layer) {
                         for (int64_t y = box.lo.y; y < box.hi.y; ++y, out += w)
                             std::memcpy(out, src + size_t(y) * size_t(L.dims.x) + size_t(box.lo.x),
                                         w * sizeof(float));
+                    }
+                    if (normals) {
+                        const uint16_t* src =
+                            m_normals.data() + static_cast<size_t>(z - layerZ0) * slice;
+                        auto* o16 = reinterpret_cast<uint16_t*>(out);
+                        for (int64_t y = box.lo.y; y < box.hi.y; ++y, o16 += w)
+                            std::memcpy(o16, src + size_t(y) * size_t(L.dims.x) + size_t(box.lo.x),
+                                        w * sizeof(uint16_t));
+                        out = reinterpret_cast<float*>(o16);
                     }
                 }
                 const size_t len = (j + 1 < idx.size() ? at[j + 1] : bytes) - at[j];
@@ -725,7 +778,8 @@ Result<BuildSummary> Builder::finish(const std::string& outPath) {
     h.brickSize = m_opt.brickSize;
     h.filter = m_opt.filter;
     h.codec = m_opt.codec;
-    h.flags = m_opt.background ? uint32_t(io::kHybonHasBackground) : 0u;
+    h.flags = (m_opt.background ? uint32_t(io::kHybonHasBackground) : 0u) |
+              (m_opt.normals ? uint32_t(io::kHybonHasNormals) : 0u);
     h.valueMin = m_min;
     h.valueMax = m_max;
     h.background = m_opt.background.value_or(0.0);
@@ -783,7 +837,9 @@ uint64_t planMemory(const Dims3& dims, const BuildOptions& o, bool layers) {
         // The host window: the slices a push brings plus the taps kept from the last one (and in
         // layer mode the layer being completed).
         const double incoming = std::ceil(S / double(uint64_t(1) << std::min(n, 62u))) + 2.0;
-        const double kept = double(t.count) + (layers ? double(std::min<uint64_t>(B + 1, d.z)) : 0);
+        const double halo = o.normals ? 2.0 : 0.0;
+        const double kept =
+            double(t.count) + (layers ? double(std::min<uint64_t>(B + 1, d.z)) + halo : 0);
         total += (incoming + kept) * double(d.sliceCount()) * per;
         total += incoming * double(g.x) * double(g.y) * sizeof(VsHybonPlaneStats) * 2.0;
         if (n + 1 < levels) {
@@ -798,6 +854,9 @@ uint64_t planMemory(const Dims3& dims, const BuildOptions& o, bool layers) {
         }
     }
     // Layer mode: the gather chunk, and as much again for its compressed copy.
+    if (layers && o.normals)  // one layer of level 0's normals, host and device
+        total += 2.0 * double(std::min<uint64_t>(B + 1, uint64_t(dims.z))) *
+                 double(dims.sliceCount()) * 2.0;
     if (layers) {
         const double chunk = std::max(double(layerChunkBytes(o)), std::pow(double(B + 1), 3) * 8.0);
         total += chunk * (o.codec != io::Codec::kNone ? 2.0 : 1.0);
@@ -833,6 +892,12 @@ Status validateBuildOptions(const Dims3& dims, const BuildOptions& o) {
     if (io::hybonRootLevel(dims, o.brickSize) > 20)
         return unsupported("hybon build: the octree of " + toString(dims) +
                            " is deeper than 64-bit node indices allow");
+    if (o.normals && !layerModeFits(dims, o))
+        return resourceExhausted(
+            "hybon build: --normals needs whole brick layers in memory: a " + toString(dims) +
+            " volume with " + std::to_string(o.brickSize) + "-voxel bricks needs about " +
+            std::to_string(planMemory(dims, o, true) >> 20) + " MiB, over the --memory-budget of " +
+            std::to_string(o.memoryBudget >> 20) + " MiB (raise it or use a smaller --brick)");
     const uint64_t need = plannedBuildMemory(dims, o);
     if (need > o.memoryBudget)
         return resourceExhausted(

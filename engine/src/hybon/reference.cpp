@@ -74,6 +74,37 @@ RefPlaneStats referencePlaneStats(const RefLevel& level, uint32_t levelIndex, ui
     return r;
 }
 
+std::vector<uint16_t> referenceNormals(const RefLevel& level,
+                                       const std::array<double, 3>& spacing) {
+    const Dims3 d = level.dims;
+    std::vector<uint16_t> out(static_cast<size_t>(d.count()), io::kHybonNoNormal);
+    auto at = [&](int64_t x, int64_t y, int64_t z) {
+        return level.mu[static_cast<size_t>((z * d.y + y) * d.x + x)];
+    };
+    const int64_t n[3] = {d.x, d.y, d.z};
+    for (int64_t z = 0; z < d.z; ++z)
+        for (int64_t y = 0; y < d.y; ++y)
+            for (int64_t x = 0; x < d.x; ++x) {
+                const double c = at(x, y, z);
+                if (std::isnan(c)) continue;
+                double g[3];
+                for (int a = 0; a < 3; ++a) {
+                    int64_t p[3] = {x, y, z}, q[3] = {x, y, z};
+                    --p[a];
+                    ++q[a];
+                    const bool okA = p[a] >= 0 && !std::isnan(at(p[0], p[1], p[2]));
+                    const bool okB = q[a] < n[a] && !std::isnan(at(q[0], q[1], q[2]));
+                    const double va = okA ? at(p[0], p[1], p[2]) : 0.0;
+                    const double vb = okB ? at(q[0], q[1], q[2]) : 0.0;
+                    g[a] = okA && okB ? 0.5 * (vb - va) : okB ? vb - c : okA ? c - va : 0.0;
+                    g[a] /= spacing[static_cast<size_t>(a)];
+                }
+                out[static_cast<size_t>((z * d.y + y) * d.x + x)] =
+                    io::hybonEncodeNormal(g[0], g[1], g[2]);
+            }
+    return out;
+}
+
 RefLevel referenceLevel0(const float* data, const Dims3& dims, std::optional<double> background) {
     RefLevel l;
     l.dims = dims;

@@ -82,13 +82,22 @@ Status HybonStore::unpack(const Brick& brick, const io::HybonHeader& h, HybonBri
     out.sigma.assign(n, 0.0f);
     const Dims3 s = out.box.size();
     const size_t plane = static_cast<size_t>(s.x * s.y);
-    const auto* src = reinterpret_cast<const float*>(brick.bytes().data());
+    const bool normals = h.hasNormals();
+    if (normals)
+        out.normals.resize(n);
+    else
+        out.normals.clear();
+    const auto* src = reinterpret_cast<const uint8_t*>(brick.bytes().data());
     for (int64_t z = 0; z < s.z; ++z) {
         std::memcpy(out.mu.data() + size_t(z) * plane, src, plane * sizeof(float));
-        src += plane;
+        src += plane * sizeof(float);
         if (level > 0) {
             std::memcpy(out.sigma.data() + size_t(z) * plane, src, plane * sizeof(float));
-            src += plane;
+            src += plane * sizeof(float);
+        }
+        if (normals) {
+            std::memcpy(out.normals.data() + size_t(z) * plane, src, plane * sizeof(uint16_t));
+            src += plane * sizeof(uint16_t);
         }
     }
     if (level == 0)  // σ = 0, except that background is NaN in both

@@ -208,6 +208,8 @@ TEST(HybonKernels, LayoutOfSharedStructsOnTheDevice) {
     VS_HYBON_STATS_PARAMS_FIELDS(VS_HOST_OFFSET)
     host.push_back(sizeof(VsHybonPlaneStats));
     VS_HYBON_PLANE_STATS_FIELDS(VS_HOST_OFFSET)
+    host.push_back(sizeof(VsHybonNormalParams));
+    VS_HYBON_NORMAL_PARAMS_FIELDS(VS_HOST_OFFSET)
 #undef VS_HOST_OFFSET
     auto out = ClBuffer::create(ctx, host.size() * sizeof(uint32_t));
     ASSERT_TRUE(out.ok());

@@ -499,6 +499,90 @@ TEST_P(HybonFilterTest, BackgroundAndNaNMatchFloat64Recursion) {
     }
 }
 
+double angleDegrees(const double a[3], const double b[3]) {
+    const double d = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    return std::acos(std::clamp(d, -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+// --normals on a distance-to-a-point field: normals point radially (away from the centre), and
+// the device's codes agree with referenceNormals (double) to within one quantization step.
+TEST(HybonNormals, SphereDistanceFieldHasRadialNormals) {
+    test::TempDir dir;
+    const Dims3 d{40, 36, 33};
+    const double c[3] = {19.3, 17.6, 15.2};
+    std::vector<float> v(size_t(d.count()));
+    for (int64_t z = 0; z < d.z; ++z)
+        for (int64_t y = 0; y < d.y; ++y)
+            for (int64_t x = 0; x < d.x; ++x)
+                v[size_t((z * d.y + y) * d.x + x)] = float(std::sqrt(
+                    (x - c[0]) * (x - c[0]) + (y - c[1]) * (y - c[1]) + (z - c[2]) * (z - c[2])));
+    BuildOptions o;
+    o.filter = HybonFilter::kTent;
+    o.brickSize = 8;
+    o.normals = true;
+    auto built = build(v, d, dir.file("n.hybon"), o);
+    ASSERT_TRUE(built.ok()) << built.status().toString();
+    auto store = HybonStore::open(dir.file("n.hybon"));
+    ASSERT_TRUE(store.ok()) << store.status().toString();
+    ASSERT_TRUE((*store)->header().hasNormals());
+    const auto ref = referencePyramid(v.data(), d, o.filter);
+    const auto& records = (*store)->file().records();
+    for (uint32_t level : {0u, 1u}) {
+        const auto refCodes = referenceNormals(ref[level], {1.0, 1.0, 1.0});
+        const Dims3 ld = ref[level].dims;
+        // Level-l voxel i sits at fine coordinate 2^l i + (2^l - 1) / 2.
+        const double s = double(1 << level), off = (s - 1.0) / 2.0;
+        int64_t checked = 0;
+        double worstRef = 0, worstRadial = 0;
+        for (size_t r = 0; r < records.size(); ++r) {
+            if (records[r].level != level || !records[r].hasPayload()) continue;
+            auto b = (*store)->readBrick(r);
+            ASSERT_TRUE(b.ok()) << b.status().toString();
+            ASSERT_EQ(b->normals.size(), b->mu.size());
+            const Dims3 bs = b->box.size();
+            for (int64_t z = 0; z < bs.z; ++z)
+                for (int64_t y = 0; y < bs.y; ++y)
+                    for (int64_t x = 0; x < bs.x; ++x) {
+                        const int64_t gx = b->box.lo.x + x, gy = b->box.lo.y + y,
+                                      gz = b->box.lo.z + z;
+                        const uint16_t got = b->normals[size_t((z * bs.y + y) * bs.x + x)];
+                        const uint16_t want = refCodes[size_t((gz * ld.y + gy) * ld.x + gx)];
+                        double g[3], w[3];
+                        ASSERT_TRUE(io::hybonDecodeNormal(got, &g[0], &g[1], &g[2]));
+                        ASSERT_TRUE(io::hybonDecodeNormal(want, &w[0], &w[1], &w[2]));
+                        worstRef = std::max(worstRef, angleDegrees(g, w));
+                        // Radial direction, away from interior edges' one-sided differences.
+                        const double p[3] = {s * gx + off - c[0], s * gy + off - c[1],
+                                             s * gz + off - c[2]};
+                        const double len = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+                        // Coarse voxels at the grid's edge lost taps (renormalised, biased), so
+                        // their neighbours' differences are off too: keep 1 + level voxels away.
+                        const int64_t m = 1 + level;
+                        const bool inside = gx >= m && gy >= m && gz >= m && gx + m < ld.x &&
+                                            gy + m < ld.y && gz + m < ld.z;
+                        if (!inside || len < 6.0 * s) continue;
+                        const double radial[3] = {p[0] / len, p[1] / len, p[2] / len};
+                        worstRadial = std::max(worstRadial, angleDegrees(g, radial));
+                        ++checked;
+                    }
+        }
+        EXPECT_GT(checked, 100) << "level " << level;
+        EXPECT_LE(worstRef, 1.5) << "level " << level << ": device vs referenceNormals";
+        EXPECT_LE(worstRadial, level == 0 ? 3.0 : 4.0) << "level " << level << ": not radial";
+    }
+    // Without --normals there are none; with plane-by-plane cutting they are refused up front.
+    o.normals = false;
+    ASSERT_TRUE(build(v, d, dir.file("plain.hybon"), o).ok());
+    auto plain = HybonStore::open(dir.file("plain.hybon"));
+    ASSERT_TRUE(plain.ok());
+    auto b0 = (*plain)->readBrick(0);
+    ASSERT_TRUE(b0.ok());
+    EXPECT_TRUE(b0->normals.empty());
+    o.normals = true;
+    o.planeByPlane = true;
+    EXPECT_EQ(validateBuildOptions(d, o).code(), StatusCode::kResourceExhausted);
+}
+
 // Layer mode (whole brick layers gathered, large writes) and plane mode (the fallback for tight
 // budgets) must write the same bricks: same records, same payload bytes.
 TEST_P(HybonFilterTest, LayerAndPlaneModesWriteTheSameStore) {

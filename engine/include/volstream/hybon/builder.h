@@ -34,6 +34,9 @@ struct BuildOptions {
     io::Codec codec = io::Codec::kNone;
     std::array<double, 3> spacing{1.0, 1.0, 1.0};
     std::array<double, 3> origin{0.0, 0.0, 0.0};
+    /// Quantized normals per voxel at every level (io::hybonEncodeNormal), computed on the device;
+    /// needs whole brick layers to fit in the budget.
+    bool normals = false;
     /// Cut bricks plane by plane (many small writes) even where whole brick layers fit in the
     /// budget; the builder falls back to it by itself when they do not. For tests and benches.
     bool planeByPlane = false;

@@ -53,6 +53,11 @@ struct RefPlaneStats {
 RefPlaneStats referencePlaneStats(const RefLevel& level, uint32_t levelIndex, uint32_t brickSize,
                                   int64_t bx, int64_t by, int64_t z, double codeSigmas);
 
+/// Quantized normals of a level (io::hybonEncodeNormal of the central-difference gradient of μ
+/// divided by `spacing`; one-sided next to the grid's edge or background; kHybonNoNormal for
+/// background and zero gradients), in double: what vs_hybon_normals computes in float.
+std::vector<uint16_t> referenceNormals(const RefLevel& level, const std::array<double, 3>& spacing);
+
 /// Full-histogram mode (ground truth): per voxel of `level`, the filter-weighted histogram of the
 /// level-0 samples over `bins` equal bins of [lo, hi] (weights composed through the levels
 /// exactly like μ; background voxels have all-zero histograms). Refuses inputs over 128³.

@@ -20,6 +20,8 @@ struct HybonBrick {
     uint32_t level = 0;
     Box3 box;
     std::vector<float> mu, sigma;  ///< sigma is all 0 at level 0
+    /// Quantized normals (io::hybonDecodeNormal) when the store has them, else empty.
+    std::vector<uint16_t> normals;
 };
 
 /// Where a brick position's data lives.

@@ -125,6 +125,14 @@ Result<HybonHeader> decodeHybonHeader(const uint8_t* bytes, size_t n, const std:
 /// level 0), then normals (uint16 per voxel) when the store has them.
 uint64_t hybonPayloadBytes(const Box3& box, uint32_t level, bool normals);
 
+/// Quantized normals (u16 per voxel, with header flag kHybonHasNormals): the unit gradient of μ
+/// as round(θ / π · 254) << 8 | round((φ + π) / 2π · 256) mod 256, θ = acos(n.z), φ = atan2(n.y,
+/// n.x); kHybonNoNormal for background voxels and zero gradients. Worst-case error about 0.8°.
+inline constexpr uint16_t kHybonNoNormal = 0xFFFF;
+uint16_t hybonEncodeNormal(double nx, double ny, double nz);
+/// The unit vector of a code; false (and no output) for kHybonNoNormal.
+bool hybonDecodeNormal(uint16_t code, double* nx, double* ny, double* nz);
+
 /// "level 2 brick (3,0,1) #node 77" for messages.
 std::string hybonBrickName(const HybonRecord& r, uint32_t rootLevel);
 
