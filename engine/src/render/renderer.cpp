@@ -208,7 +208,7 @@ struct Renderer::Impl {
     double lastUpdateMs = 0;         // DTHT query time since the last frame
     // Host staging kept across frames: fresh allocations cost a page fault per 4 KiB, which on
     // this kind of machine costs more than the copy itself.
-    std::vector<float> stageData, stageOut, stagePix;
+    std::vector<float> stageData, stageOut, stagePix, scratch;
     double nsPerSample = 20.0;  // automatic level's cost model, refined by each frame
 
     Dims3 dims() const {
@@ -640,25 +640,33 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                 const Result<Brick>& b = futures[m].get();
                 if (!b.ok()) return b.status();
                 st.bytesRead += b.value().size();
-                const size_t floats = size_t(r.box.count()) * (level > 0 ? 2 : 1);
-                if (b.value().size() < floats * sizeof(float))
+                const bool normals = hybon->header().hasNormals();
+                if (b.value().size() != io::hybonPayloadBytes(r.box, level, normals))
                     return corrupt(hybon->file().path() + ": brick " + toString(r.key) +
-                                   " is shorter than its box");
+                                   " has the wrong payload size");
+                // Stored per z: a mu plane, then (above level 0) a sigma plane, then (with
+                // normals) a uint16 normal plane; drawn as mu alone or (mu, sigma) pairs, so
+                // that the kernel fetches both with one load. Copies go by bytes: a normal plane
+                // of odd size leaves the next plane unaligned.
+                const Dims3 bs = r.box.size();
+                const size_t plane = size_t(bs.x * bs.y);
+                const size_t zBytes = plane * (level > 0 ? 8 : 4) + (normals ? plane * 2 : 0);
+                const size_t floats = size_t(r.box.count()) * (level > 0 ? 2 : 1);
                 data.resize(at + floats);
-                const float* src = reinterpret_cast<const float*>(b.value().bytes().data());
+                const auto* src = reinterpret_cast<const uint8_t*>(b.value().bytes().data());
+                float* dst = data.data() + at;
                 if (level == 0) {
-                    std::memcpy(data.data() + at, src, floats * sizeof(float));
+                    for (int64_t z = 0; z < bs.z; ++z)
+                        std::memcpy(dst + size_t(z) * plane, src + size_t(z) * zBytes, plane * 4);
                 } else {
-                    // Stored as a mu plane then a sigma plane per z; drawn as (mu, sigma) pairs
-                    // so that the kernel fetches both with one load.
-                    const Dims3 bs = r.box.size();
-                    const size_t plane = size_t(bs.x * bs.y);
-                    float* dst = data.data() + at;
-                    for (int64_t z = 0; z < bs.z; ++z, src += 2 * plane, dst += 2 * plane)
+                    scratch.resize(2 * plane);
+                    for (int64_t z = 0; z < bs.z; ++z, dst += 2 * plane) {
+                        std::memcpy(scratch.data(), src + size_t(z) * zBytes, 2 * plane * 4);
                         for (size_t i = 0; i < plane; ++i) {
-                            dst[2 * i] = src[i];
-                            dst[2 * i + 1] = src[plane + i];
+                            dst[2 * i] = scratch[i];
+                            dst[2 * i + 1] = scratch[plane + i];
                         }
+                    }
                     t.flags |= VS_TILE_SIGMA;
                 }
             } else {

@@ -190,6 +190,30 @@ TEST(RendererTest, MeanAndGaussianAreIdenticalAtLevelZero) {
     EXPECT_EQ(std::count(st.passes.begin(), st.passes.end(), "gaussian_table"), 0);
 }
 
+// A store with quantized normals interleaves a uint16 plane per z (odd-sized planes leave the
+// next one unaligned): it must draw exactly like the same store without them, at every level.
+TEST(RendererTest, StoresWithNormalsDrawTheSameImages) {
+    test::TempDir dir;
+    const Dims3 d{45, 37, 29};  // odd planes
+    const std::vector<float> v = wavyVolume(d);
+    hybon::BuildOptions plain, withNormals;
+    plain.brickSize = withNormals.brickSize = 16;
+    withNormals.normals = true;
+    buildStore(v, d, dir.file("a.hybon"), plain);
+    buildStore(v, d, dir.file("n.hybon"), withNormals);
+    for (int level : {0, 1, 2}) {
+        Scene s = wavyScene(dir.file("a.hybon"));
+        s.level.level = level;
+        auto r = makeRenderer();
+        ASSERT_TRUE(r->setScene(s).ok());
+        const std::vector<float> a = renderFrame(*r);
+        s.data.path = dir.file("n.hybon");
+        auto rn = makeRenderer();
+        ASSERT_TRUE(rn->setScene(s).ok());
+        EXPECT_EQ(renderFrame(*rn), a) << "level " << level;
+    }
+}
+
 TEST(RendererTest, TilesAreReusedUntilTheViewOrTransferFunctionChanges) {
     test::TempDir dir;
     const Dims3 d{45, 38, 29};
