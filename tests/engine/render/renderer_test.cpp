@@ -214,6 +214,54 @@ TEST(RendererTest, StoresWithNormalsDrawTheSameImages) {
     }
 }
 
+// "auto": a generous budget draws level 0, a tiny one the coarsest level; a fixed level past the
+// store's last is clamped to it.
+TEST(RendererTest, AutomaticLevelFollowsTheBudget) {
+    test::TempDir dir;
+    const Dims3 d{40, 40, 40};
+    buildStore(wavyVolume(d), d, dir.file("w.hybon"));
+    Scene s = wavyScene(dir.file("w.hybon"));
+    s.level.automatic = true;
+    s.level.budgetMs = 1e9;
+    auto r = makeRenderer();
+    ASSERT_TRUE(r->setScene(s).ok());
+    FrameStats st;
+    renderFrame(*r, &st);
+    EXPECT_EQ(st.level, 0u);
+    LevelChoice tiny;
+    tiny.automatic = true;
+    tiny.budgetMs = 1e-9;
+    ASSERT_TRUE(r->setLevel(tiny).ok());
+    renderFrame(*r, &st);
+    EXPECT_EQ(st.level, r->levels() - 1);
+    LevelChoice past;
+    past.level = 60;
+    ASSERT_TRUE(r->setLevel(past).ok());
+    renderFrame(*r, &st);
+    EXPECT_EQ(st.level, r->levels() - 1);
+}
+
+// Shading draws (a lit variant of the kernel, built only now) and changes the image; it needs no
+// stored normals (gradients come from mu).
+TEST(RendererTest, ShadingBuildsTheLitVariantOnlyWhenAsked) {
+    test::TempDir dir;
+    const Dims3 d{40, 40, 40};
+    buildStore(wavyVolume(d), d, dir.file("w.hybon"));
+    Scene s = wavyScene(dir.file("w.hybon"));
+    auto r = makeRenderer();
+    ASSERT_TRUE(r->setScene(s).ok());
+    FrameStats st;
+    const std::vector<float> unlit = renderFrame(*r, &st);
+    for (const std::string& k : st.kernelsBuilt) EXPECT_EQ(k.find("shade"), std::string::npos) << k;
+    s.shading.enabled = true;
+    ASSERT_TRUE(r->setScene(s).ok());
+    const std::vector<float> lit = renderFrame(*r, &st);
+    EXPECT_TRUE(std::find(st.kernelsBuilt.begin(), st.kernelsBuilt.end(), "vs_render_splat_shade") !=
+                st.kernelsBuilt.end());
+    EXPECT_NE(lit, unlit);
+    for (float x : lit) ASSERT_TRUE(std::isfinite(x));
+}
+
 TEST(RendererTest, TilesAreReusedUntilTheViewOrTransferFunctionChanges) {
     test::TempDir dir;
     const Dims3 d{45, 38, 29};
