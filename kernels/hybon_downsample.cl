@@ -245,10 +245,136 @@ inline VsHybonPartial8 vs_hybon_partial8(__global const float* restrict mu,
     return p;
 }
 
+// The same partial in one pass over the taps: sums of d = μ − K about a shift K taken from the
+// data (the first valid sample of a central tap column), M2 = Σw d² − (Σw d)² / W. In double, d
+// is exact and of the size of the taps' spread, so the subtraction loses at most a factor
+// W / w_K (< 400² even for a corner K) of double's precision, far below float's; a constant
+// region gives d = 0 and M2 = 0 exactly. Lanes with no valid central sample (but some valid tap)
+// fall back to the two-pass partial above.
+inline VsHybonPartial8 vs_hybon_partial8_shifted(__global const float* restrict mu,
+                                                 __global const float* restrict sigma, ulong base,
+                                                 int xs, const int* yi, const float* yw,
+                                                 uint fineX, int hasSigma) {
+    double8 K = 0;
+    long8 haveK = 0;
+#pragma unroll
+    for (int k = 0; k < VS_HYBON_TAPS; ++k) {
+        if (yw[k] == 0.0f) continue;
+        const ulong row = base + (ulong)yi[k] * fineX + (ulong)xs;
+        const float8 m = vload16(0, mu + row + (VS_HYBON_TAPS / 2 - 1)).even;
+        const long8 ok = VS_L8((as_uint8(m) & (uint8)0x7f800000u) != (uint8)0x7f800000u);
+        K = select(K, convert_double8(m), ok & ~haveK);
+        haveK |= ok;
+    }
+    double8 w = 0, sd = 0, s2 = 0, q = 0;
+    float8 mn = INFINITY, mx = -INFINITY;
+#pragma unroll
+    for (int k = 0; k < VS_HYBON_TAPS; ++k) {
+        if (yw[k] == 0.0f) continue;
+        const ulong row = base + (ulong)yi[k] * fineX + (ulong)xs;
+#pragma unroll
+        for (int j = 0; j < VS_HYBON_TAPS; ++j) {
+            const float8 m = vload16(0, mu + row + j).even;
+            const int8 ok = (as_uint8(m) & (uint8)0x7f800000u) != (uint8)0x7f800000u;
+            const long8 okl = VS_L8(ok);
+            const double8 wt =
+                convert_double8(select((float8)0.0f, (float8)(yw[k] * vs_hybon_w[j]), ok));
+            const double8 d = select((double8)0, convert_double8(m) - K, okl);
+            w += wt;
+            sd += wt * d;
+            s2 += wt * d * d;
+            mn = select(mn, fmin(mn, m), ok);
+            mx = select(mx, fmax(mx, m), ok);
+            if (hasSigma) {
+                const float8 sg = vload16(0, sigma + row + j).even;
+                const double8 sv = convert_double8(select((float8)0.0f, sg, ok));
+                q += wt * sv * sv;
+            }
+        }
+    }
+    const long8 has = w > 0;
+    if (any(has & ~haveK))
+        return vs_hybon_partial8(mu, sigma, base, xs, yi, yw, fineX, hasSigma);
+    const double8 lo = convert_double8(mn), hi = convert_double8(mx);
+    const double8 md = sd / select((double8)1, w, has);
+    const double8 mean =
+        select((double8)0, select(clamp(K + md, lo, hi), lo, VS_L8(mn == mx)), has);
+    VsHybonPartial8 p;
+    p.w = w;
+    p.m = mean;
+    // M2 about the clamped mean: Σw (d − (mean − K))² = s2 − 2 c sd + c² w with c = mean − K.
+    const double8 c = mean - K;
+    p.m2 = select((double8)0, fmax(s2 - 2.0 * c * sd + c * c * w, (double8)0), has);
+    p.q = q;
+    p.mn = mn;
+    p.mx = mx;
+    return p;
+}
+
+// The two-pass partial for eight columns at the x edges of the grid: each tap row is copied into
+// private memory with NaN (= dropped, weight 0) where it leaves the grid, then read like a row
+// inside it. (The per-column scalar path cost as much as all inner columns together for cubic.)
+#define VS_HYBON_EDGE_ROW (16 + VS_HYBON_TAPS)
+inline VsHybonPartial8 vs_hybon_partial8_edge(__global const float* restrict mu,
+                                              __global const float* restrict sigma, ulong base,
+                                              int xs, const int* yi, const float* yw, uint fineX,
+                                              int hasSigma) {
+    float rm[VS_HYBON_TAPS][VS_HYBON_EDGE_ROW], rs[VS_HYBON_TAPS][VS_HYBON_EDGE_ROW];
+    for (int k = 0; k < VS_HYBON_TAPS; ++k) {
+        const ulong row = base + (ulong)yi[k] * fineX;
+        for (int t = 0; t < VS_HYBON_EDGE_ROW; ++t) {
+            const int x = xs + t;
+            const int in = x >= 0 && x < (int)fineX && yw[k] > 0.0f;
+            rm[k][t] = in ? mu[row + (ulong)x] : NAN;
+            rs[k][t] = in && hasSigma ? sigma[row + (ulong)x] : 0.0f;
+        }
+    }
+    double8 w = 0, sm = 0;
+    float8 mn = INFINITY, mx = -INFINITY;
+    for (int k = 0; k < VS_HYBON_TAPS; ++k)
+        for (int j = 0; j < VS_HYBON_TAPS; ++j) {
+            const float8 m = vload16(0, &rm[k][j]).even;
+            const int8 ok = (as_uint8(m) & (uint8)0x7f800000u) != (uint8)0x7f800000u;
+            const double8 wt =
+                convert_double8(select((float8)0.0f, (float8)(yw[k] * vs_hybon_w[j]), ok));
+            w += wt;
+            sm += wt * convert_double8(select((float8)0.0f, m, ok));
+            mn = select(mn, fmin(mn, m), ok);
+            mx = select(mx, fmax(mx, m), ok);
+        }
+    const double8 lo = convert_double8(mn), hi = convert_double8(mx);
+    const long8 has = w > 0;
+    const double8 mean = select(
+        (double8)0, select(clamp(sm / select((double8)1, w, has), lo, hi), lo, VS_L8(mn == mx)),
+        has);
+    double8 m2 = 0, q = 0;
+    for (int k = 0; k < VS_HYBON_TAPS; ++k)
+        for (int j = 0; j < VS_HYBON_TAPS; ++j) {
+            const float8 m = vload16(0, &rm[k][j]).even;
+            const int8 ok = (as_uint8(m) & (uint8)0x7f800000u) != (uint8)0x7f800000u;
+            const long8 okl = VS_L8(ok);
+            const double8 wt =
+                convert_double8(select((float8)0.0f, (float8)(yw[k] * vs_hybon_w[j]), ok));
+            const double8 d = select((double8)0, convert_double8(m) - mean, okl);
+            m2 += wt * d * d;
+            const double8 sv =
+                convert_double8(select((float8)0.0f, vload16(0, &rs[k][j]).even, ok));
+            q += wt * sv * sv;
+        }
+    VsHybonPartial8 p;
+    p.w = w;
+    p.m = mean;
+    p.m2 = m2;
+    p.q = q;
+    p.mn = mn;
+    p.mx = mx;
+    return p;
+}
+
 inline void vs_hybon_columns8(__global const float* restrict mu,
                               __global const float* restrict sigma, const VsHybonDownParams p,
                               __global float* restrict outMu, __global float* restrict outSigma,
-                              int cx0, int cy) {
+                              int cx0, int cy, int edge) {
     const int hasSigma = (int)p.hasSigma;
     const int xs = 2 * cx0 + VS_HYBON_FIRST;
     int yi[VS_HYBON_TAPS];
@@ -267,8 +393,10 @@ inline void vs_hybon_columns8(__global const float* restrict mu,
     for (int i = 0; i < VS_HYBON_TAPS - 2; ++i) {
         const int z = zFirst + i;
         if (z >= 0 && z < (int)p.fineZ) {
-            win[i] = vs_hybon_partial8(mu, sigma, (ulong)(z - (int)p.fineZ0) * plane, xs, yi, yw,
-                                       p.fineX, hasSigma);
+            const ulong at = (ulong)(z - (int)p.fineZ0) * plane;
+            win[i] = edge ? vs_hybon_partial8_edge(mu, sigma, at, xs, yi, yw, p.fineX, hasSigma)
+                          : vs_hybon_partial8_shifted(mu, sigma, at, xs, yi, yw, p.fineX,
+                                                      hasSigma);
         } else {
             win[i].w = 0;
         }
@@ -279,8 +407,11 @@ inline void vs_hybon_columns8(__global const float* restrict mu,
         for (int i = VS_HYBON_TAPS - 2; i < VS_HYBON_TAPS; ++i) {
             const int z = z0 + i;
             if (z >= 0 && z < (int)p.fineZ) {
-                win[i] = vs_hybon_partial8(mu, sigma, (ulong)(z - (int)p.fineZ0) * plane, xs, yi,
-                                           yw, p.fineX, hasSigma);
+                const ulong at = (ulong)(z - (int)p.fineZ0) * plane;
+                win[i] = edge
+                             ? vs_hybon_partial8_edge(mu, sigma, at, xs, yi, yw, p.fineX, hasSigma)
+                             : vs_hybon_partial8_shifted(mu, sigma, at, xs, yi, yw, p.fineX,
+                                                         hasSigma);
             } else {
                 win[i].w = 0;
             }
@@ -314,8 +445,19 @@ inline void vs_hybon_columns8(__global const float* restrict mu,
         const float8 sg = fmin(convert_float8(sqrt(s2 / select((double8)1, w, has))), (float8)FLT_MAX);
         const float8 outm = select(clamp(convert_float8(mean), mn, mx), mn, mn == mx);
         const ulong out = (ulong)s * coarsePlane + (ulong)cy * p.coarseX + (ulong)cx0;
-        vstore8(select((float8)NAN, outm, hasi), 0, outMu + out);
-        vstore8(select((float8)NAN, sg, hasi), 0, outSigma + out);
+        const float8 om = select((float8)NAN, outm, hasi), os = select((float8)NAN, sg, hasi);
+        if (cx0 + 8 <= (int)p.coarseX) {
+            vstore8(om, 0, outMu + out);
+            vstore8(os, 0, outSigma + out);
+        } else {  // the row's last, partial group: lanes past the row's end are not stored
+            float lm[8], ls[8];
+            vstore8(om, 0, lm);
+            vstore8(os, 0, ls);
+            for (int c = 0; c < (int)p.coarseX - cx0; ++c) {
+                outMu[out + (ulong)c] = lm[c];
+                outSigma[out + (ulong)c] = ls[c];
+            }
+        }
 #pragma unroll
         for (int i = 0; i < VS_HYBON_TAPS - 2; ++i) win[i] = win[i + 2];
     }
@@ -323,8 +465,9 @@ inline void vs_hybon_columns8(__global const float* restrict mu,
 
 #endif  // VS_HYBON_VECTOR
 
-// Work-item (g, cy) covers coarse columns 8 g .. 8 g + 7 of row cy: the vector path inside the
-// grid (double only), the per-column path at the x edges.
+// Work-item (g, cy) covers coarse columns 8 g .. 8 g + 7 of row cy: with double, the vector
+// path (one-pass shifted partials inside the grid, private padded rows at the x edges); without
+// it, the per-column path.
 __kernel void vs_hybon_downsample(__global const float* restrict mu,
                                   __global const float* restrict sigma, const VsHybonDownParams p,
                                   __global float* restrict outMu,
@@ -334,10 +477,9 @@ __kernel void vs_hybon_downsample(__global const float* restrict mu,
     // The vector path reads fine x from 2 cx0 + FIRST to 2 cx0 + FIRST + 15 + TAPS - 1.
     const int lo = 2 * cx0 + VS_HYBON_FIRST, hi = lo + 15 + VS_HYBON_TAPS - 1;
 #if VS_HYBON_VECTOR
-    if (cx0 + 8 <= (int)p.coarseX && lo >= 0 && hi < (int)p.fineX) {
-        vs_hybon_columns8(mu, sigma, p, outMu, outSigma, cx0, cy);
-        return;
-    }
+    const int edge = !(cx0 + 8 <= (int)p.coarseX && lo >= 0 && hi < (int)p.fineX);
+    vs_hybon_columns8(mu, sigma, p, outMu, outSigma, cx0, cy, edge);
+    return;
 #endif
     {
         for (int cx = cx0; cx < min(cx0 + 8, (int)p.coarseX); ++cx)

@@ -10,10 +10,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <thread>
 #include <vector>
 
@@ -85,6 +87,62 @@ class HostFloats {
     };
     std::unique_ptr<float, Free> m_p;
     size_t m_size = 0;
+};
+
+/// Threads kept for the whole build: bricks are gathered once per 1 MiB chunk, and starting
+/// threads per chunk cost about 0.5 s of a 512³ build (790 clone3 calls with their stacks).
+class WorkerPool {
+  public:
+    explicit WorkerPool(unsigned threads) : m_size(std::max(1u, threads)) {
+        for (unsigned t = 1; t < m_size; ++t) m_workers.emplace_back([this, t] { loop(t); });
+    }
+    ~WorkerPool() {
+        {
+            std::lock_guard<std::mutex> lock(m_mutex);
+            m_stop = true;
+        }
+        m_wake.notify_all();
+        for (auto& w : m_workers) w.join();
+    }
+    unsigned size() const { return m_size; }
+    /// Runs f(t) for every t in [0, size()), t = 0 on the caller, and waits for all of them.
+    void run(const std::function<void(unsigned)>& f) {
+        {
+            std::lock_guard<std::mutex> lock(m_mutex);
+            m_job = &f;
+            m_pending = m_size - 1;
+            ++m_generation;
+        }
+        m_wake.notify_all();
+        f(0);
+        std::unique_lock<std::mutex> lock(m_mutex);
+        m_done.wait(lock, [&] { return m_pending == 0; });
+        m_job = nullptr;
+    }
+
+  private:
+    void loop(unsigned t) {
+        uint64_t seen = 0;
+        std::unique_lock<std::mutex> lock(m_mutex);
+        for (;;) {
+            m_wake.wait(lock, [&] { return m_stop || m_generation != seen; });
+            if (m_stop) return;
+            seen = m_generation;
+            const auto* job = m_job;
+            lock.unlock();
+            (*job)(t);
+            lock.lock();
+            if (--m_pending == 0) m_done.notify_all();
+        }
+    }
+    const unsigned m_size;
+    std::vector<std::thread> m_workers;
+    std::mutex m_mutex;
+    std::condition_variable m_wake, m_done;
+    const std::function<void(unsigned)>* m_job = nullptr;
+    uint64_t m_generation = 0;
+    unsigned m_pending = 0;
+    bool m_stop = false;
 };
 
 /// What the builder remembers of every brick until the index is written.
@@ -167,6 +225,7 @@ class Builder {
     std::vector<uint8_t> m_chunk;     // layer mode: bricks gathered for one write
     std::vector<uint16_t> m_normals;  // --normals: the layer being cut
     ClBuffer m_normalsOut;
+    std::unique_ptr<WorkerPool> m_pool;
 };
 
 Status Builder::init() {
@@ -175,6 +234,7 @@ Status Builder::init() {
     m_threads = m_opt.threads > 0 ? unsigned(m_opt.threads)
                                   : std::max(1u, std::thread::hardware_concurrency());
     m_layerMode = layerModeFits(m_dims, m_opt);
+    m_pool = std::make_unique<WorkerPool>(m_threads);
     m_L.resize(m_levels);
     for (uint32_t n = 0; n < m_levels; ++n) {
         Level& L = m_L[n];
@@ -529,11 +589,7 @@ Status Builder::cutLayer(Level& L, int64_t layer) {
                     st[j] = io::encodePayload(m_opt.codec, chunk + at[j], len, enc[j]);
             }
         };
-        const size_t threads = std::min<size_t>(m_threads, idx.size());
-        std::vector<std::thread> pool;
-        for (size_t t = 1; t < threads; ++t) pool.emplace_back(work, t, threads);
-        work(0, threads);
-        for (auto& th : pool) th.join();
+        m_pool->run([&](unsigned t) { work(t, m_pool->size()); });
         if (m_opt.codec == io::Codec::kNone) {
             VS_ASSIGN_OR_RETURN(const uint64_t base, m_writer.appendQueued(std::move(direct)));
             for (size_t j = 0; j < idx.size(); ++j) {
@@ -641,16 +697,13 @@ Status Builder::closeLayer(Level& L) {
         std::vector<std::vector<uint8_t>> enc(n);
         std::vector<Status> st(n);
         auto work = [&](size_t t) {
-            for (size_t i = t; i < n; i += m_threads) {
+            for (size_t i = t; i < n; i += m_pool->size()) {
                 if (infoOf(i).ownedValid == 0) continue;  // a background leaf: nothing to store
                 const auto& s = L.acc[i].staging;
                 st[i] = io::encodePayload(m_opt.codec, s.data(), s.size() * sizeof(float), enc[i]);
             }
         };
-        std::vector<std::thread> pool;
-        for (size_t t = 1; t < std::min<size_t>(m_threads, n); ++t) pool.emplace_back(work, t);
-        work(0);
-        for (auto& th : pool) th.join();
+        m_pool->run([&](unsigned t) { work(t); });
         for (size_t i = 0; i < n; ++i) {
             VS_RETURN_IF_ERROR(st[i]);
             BrickInfo& info = infoOf(i);
