@@ -2,6 +2,7 @@
 #include "volstream/dtht/active_set.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 
@@ -72,7 +73,8 @@ ActiveSet::ActiveSet(std::shared_ptr<const io::DthtReader> store, ActiveSetOptio
     : m_reader(std::move(store)), m_options(std::move(options)) {
     const int64_t n = m_reader->header().brickCount();
     m_map.resize(static_cast<size_t>(n));
-    m_changedFlag.assign(static_cast<size_t>(n), 0);
+    m_saved.resize(static_cast<size_t>(n));
+    m_changedGen.assign(static_cast<size_t>(n), 0);
     m_order = io::bonBrickOrder(m_reader->header().brickGrid());
 }
 
@@ -114,126 +116,324 @@ void ActiveSet::materialize(float* out) const {
     }
 }
 
+// ------------------------------------------------------------------------- transactions
+
 void ActiveSet::beginCall() {
-    for (int64_t b : m_changed) m_changedFlag[static_cast<size_t>(b)] = 0;
-    m_changed.clear();
+    ++m_gen;
+    m_arenaUsed = 0;
+    m_pending.clear();
+    m_undoSets.clear();
+    m_undoValues.clear();
+    m_cleared = false;
+    m_countBefore = m_count;
 }
 
 void ActiveSet::markChanged(int64_t b) {
-    if (!m_changedFlag[static_cast<size_t>(b)]) {
-        m_changedFlag[static_cast<size_t>(b)] = 1;
-        m_changed.push_back(b);
+    uint64_t& gen = m_changedGen[static_cast<size_t>(b)];
+    if (gen != m_gen) {
+        gen = m_gen;
+        m_pending.push_back(b);
     }
 }
 
-void ActiveSet::endCall(QueryStats& q, std::chrono::steady_clock::time_point t0) {
-    std::sort(m_changed.begin(), m_changed.end());
-    q.bricksTouched = static_cast<int64_t>(m_changed.size());
-    q.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+namespace {
+
+/// Records a voxel whose old value an inverse set would not restore (only stores whose sets
+/// disagree have any): out of line, so that the loops that call it stay tight.
+template <typename Records>
+[[gnu::noinline, gnu::cold]] void keepOld(Records& out, int64_t brick, uint32_t index, float old) {
+    out.push_back({brick, index, old});
 }
 
-Result<std::shared_ptr<const BrickBytes>> ActiveSet::fetch(DthtSetKind kind, int64_t t, int bin,
-                                                           QueryStats& q) {
-    const io::DthtSetEntry& e = m_reader->entry(kind, t, bin);
-    if (m_options.loader) {
-        const BrickKey key = dthtSetKey(m_options.storeId, kind, t, bin, header().bins);
-        // Only a resident set is taken from the loader: waiting on a queued prefetch could wait
-        // for an executor the caller itself drives (ManualExecutor), so a miss reads directly.
-        if (m_options.loader->residency(key) == Residency::kHost) {
-            Future<Result<Brick>> f = m_options.loader->request(key, m_options.demandPriority);
-            if (f.ready() && f.get().ok()) {
-                q.bytesCached += e.bytes;
-                return f.get()->payload;
+/// Adjusts `count` for `v` becoming `next` (NaN = absent).
+inline void setVoxel(float& v, float next, int64_t& count) {
+    count += static_cast<int64_t>(std::isnan(v)) - static_cast<int64_t>(std::isnan(next));
+    v = next;
+}
+
+}  // namespace
+
+void ActiveSet::rollback() {
+    if (m_cleared) {
+        m_map.swap(m_saved);
+        for (auto& slot : m_saved) slot.reset();
+    } else {
+        // Newest first. The leaves of one set are distinct bricks, so within a set the order
+        // does not matter; its explicit records go after its inverse, which they correct.
+        size_t end = m_undoValues.size();
+        for (auto it = m_undoSets.rbegin(); it != m_undoSets.rend(); ++it) {
+            const UndoSet& u = *it;
+            uint32_t seen = 0;
+            // Decoded before, so it decodes again, up to the leaf where it failed if it did.
+            (void)m_reader->decodeSet(
+                u.kind, u.t, u.bin, view(u.bytes), [&](const io::DthtLeaf& leaf) {
+                    if (seen++ >= u.leaves) return;
+                    ActiveBrick& ab = *m_map[static_cast<size_t>(leaf.brick)];
+                    const float absent = std::numeric_limits<float>::quiet_NaN();
+                    for (size_t i = 0; i < leaf.index.size(); ++i)
+                        setVoxel(ab.value[leaf.index[i]], u.add ? absent : leaf.value[i], ab.count);
+                });
+            for (size_t i = u.valuesBegin; i < end; ++i) {
+                const UndoValue& r = m_undoValues[i];
+                ActiveBrick& ab = *m_map[static_cast<size_t>(r.brick)];
+                setVoxel(ab.value[r.index], r.value, ab.count);
             }
+            end = u.valuesBegin;
+        }
+        // Only bricks this call created end empty (and it marked each as changed).
+        for (int64_t b : m_pending) {
+            auto& slot = m_map[static_cast<size_t>(b)];
+            if (slot && slot->count == 0) slot.reset();
         }
     }
-    BrickBytes bytes(static_cast<size_t>(e.bytes));
-    VS_RETURN_IF_ERROR(m_reader->readSetTo(kind, t, bin, bytes.data()));
-    q.bytesRead += e.bytes;
-    return std::make_shared<const BrickBytes>(std::move(bytes));
+    m_count = m_countBefore;
+    m_pending.clear();
+    m_undoSets.clear();
+    m_undoValues.clear();
+    m_cleared = false;
+    m_ahead.clear();
+    m_arenaUsed = 0;
 }
 
-Status ActiveSet::apply(Map& map, DthtSetKind kind, int64_t t, int bin, bool add, QueryStats& q,
-                        bool track) {
-    const io::DthtSetEntry& e = m_reader->entry(kind, t, bin);
-    if (e.bytes == 0) return Status::Ok();
-    VS_ASSIGN_OR_RETURN(std::shared_ptr<const BrickBytes> bytes, fetch(kind, t, bin, q));
-    ++q.setsRead;
-    const io::DthtHeader& h = header();
-    int64_t delta = 0;
-    Status s = m_reader->decodeSet(
-        kind, t, bin,
-        std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size()),
-        [&](const io::DthtLeaf& leaf) {
-            auto& slot = map[static_cast<size_t>(leaf.brick)];
-            if (!slot) {
-                if (!add) return;
-                slot = std::make_unique<ActiveBrick>();
-                slot->value.assign(static_cast<size_t>(h.brickBox(leaf.brick).count()),
-                                   std::numeric_limits<float>::quiet_NaN());
-            }
-            ActiveBrick& ab = *slot;
-            int64_t n = 0;
-            if (add) {
-                for (size_t i = 0; i < leaf.index.size(); ++i) {
-                    float& v = ab.value[leaf.index[i]];
-                    n += std::isnan(v);
-                    v = leaf.value[i];
-                }
-                ab.count += n;
-                q.added += n;
-                delta += n;
-            } else {
-                for (uint32_t i : leaf.index) {
-                    float& v = ab.value[i];
-                    n += !std::isnan(v);
-                    v = std::numeric_limits<float>::quiet_NaN();
-                }
-                ab.count -= n;
-                q.removed += n;
-                delta -= n;
-            }
-            if (track && n > 0) markChanged(leaf.brick);
-            if (ab.count == 0) slot.reset();
-        });
-    if (&map == &m_map) m_count += delta;
-    return s;
-}
-
-Status ActiveSet::stepOnce(Map& map, int64_t from, int64_t to, int k0, int k1, QueryStats& q,
-                           bool track) {
-    // Every removal before any addition: a voxel may leave one active bin and enter another.
-    if (to == from + 1) {
-        for (int k = k0; k < k1; ++k)
-            VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kReverse, from, k, false, q, track));
-        for (int k = k0; k < k1; ++k)
-            VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kForward, from, k, true, q, track));
-    } else {
-        VS_CHECK_EQ(to, from - 1);
-        for (int k = k0; k < k1; ++k)
-            VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kForward, to, k, false, q, track));
-        for (int k = k0; k < k1; ++k)
-            VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kReverse, to, k, true, q, track));
+Result<QueryStats> ActiveSet::endCall(const Status& s, QueryStats& q, Clock::time_point t0,
+                                      int64_t t, int k0, int k1) {
+    if (!s.ok()) {
+        rollback();
+        return s;
     }
-    return Status::Ok();
+    if (m_cleared) {
+        for (auto& slot : m_saved) slot.reset();
+    } else {
+        // Undoable writes keep emptied bricks allocated (the undo needs them): free them now.
+        for (int64_t b : m_pending) {
+            auto& slot = m_map[static_cast<size_t>(b)];
+            if (slot && slot->count == 0) slot.reset();
+        }
+    }
+    m_undoSets.clear();
+    m_undoValues.clear();
+    m_cleared = false;
+    m_ahead.clear();
+    m_arenaUsed = 0;
+    // One long jump should not pin its sets' bytes for the rest of the session.
+    if (m_arena.size() > (size_t(64) << 20)) std::vector<std::byte>().swap(m_arena);
+    m_t = t;
+    m_k0 = k0;
+    m_k1 = k1;
+    std::sort(m_pending.begin(), m_pending.end());
+    m_changed.swap(m_pending);
+    m_pending.clear();
+    dropStalePrefetch();
+    q.bricksTouched = static_cast<int64_t>(m_changed.size());
+    q.ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    return q;
 }
 
-Status ActiveSet::rollFromKeyframe(Map& map, int64_t t, int k0, int k1, QueryStats& q, bool track) {
-    const int64_t kf = header().keyframeAtOrBefore(t);
-    for (int k = k0; k < k1; ++k)
-        VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kActive, kf, k, true, q, track));
-    for (int64_t s = kf; s < t; ++s) VS_RETURN_IF_ERROR(stepOnce(map, s, s + 1, k0, k1, q, track));
-    return Status::Ok();
-}
-
-void ActiveSet::clear(QueryStats& q) {
+void ActiveSet::clearUndoably(QueryStats& q) {
+    VS_DCHECK(m_undoSets.empty() && !m_cleared);
     for (size_t b = 0; b < m_map.size(); ++b) {
         if (!m_map[b]) continue;
         q.removed += m_map[b]->count;
         markChanged(static_cast<int64_t>(b));
-        m_map[b].reset();
     }
+    m_map.swap(m_saved);  // m_saved is all null between calls
     m_count = 0;
+    m_cleared = true;
+}
+
+// ------------------------------------------------------------------------- reading sets
+
+Status ActiveSet::nameSet(const Status& s, DthtSetKind kind, int64_t t, int bin) const {
+    // The reader's own errors name the set already; a loader's (cancelled, queue full) or another
+    // store's do not.
+    const std::string name = m_reader->setName(kind, t, bin);
+    if (s.message().find(name) != std::string::npos) return s;
+    return Status(s.code(), m_reader->path() + ": " + name + ": " + s.message());
+}
+
+void ActiveSet::waitFor(const Future<Result<Brick>>& f) const {
+    while (!f.ready()) {
+        if (!m_options.runPending || !m_options.runPending()) {
+            f.wait();
+            return;
+        }
+    }
+}
+
+void ActiveSet::requestAhead(DthtSetKind kind, int64_t t, int k0, int k1) {
+    if (!m_options.loader) return;
+    const int bins = header().bins;
+    for (int k = k0; k < k1; ++k) {
+        if (m_reader->entry(kind, t, k).bytes == 0) continue;
+        const BrickKey key = dthtSetKey(m_options.storeId, kind, t, k, bins);
+        if (m_ahead.count(key)) continue;
+        const bool cached = m_options.loader->residency(key) == Residency::kHost;
+        m_ahead.emplace(
+            key, AheadRead{m_options.loader->request(key, m_options.demandPriority), cached});
+    }
+}
+
+void ActiveSet::requestStep(int64_t from, int64_t to, int k0, int k1) {
+    const int64_t arrow = std::min(from, to);
+    requestAhead(DthtSetKind::kForward, arrow, k0, k1);
+    requestAhead(DthtSetKind::kReverse, arrow, k0, k1);
+}
+
+std::span<const uint8_t> ActiveSet::view(const SetBytes& b) const {
+    const std::byte* p = b.payload ? b.payload->data() : m_arena.data() + b.offset;
+    return {reinterpret_cast<const uint8_t*>(p), b.payload ? b.payload->size() : b.size};
+}
+
+Result<ActiveSet::SetBytes> ActiveSet::fetch(DthtSetKind kind, int64_t t, int bin, QueryStats& q,
+                                             bool keep) {
+    const io::DthtSetEntry& e = m_reader->entry(kind, t, bin);
+    if (m_options.loader) {
+        BrickLoader& loader = *m_options.loader;
+        const BrickKey key = dthtSetKey(m_options.storeId, kind, t, bin, header().bins);
+        AheadRead read;
+        if (auto it = m_ahead.find(key); it != m_ahead.end()) {
+            read = std::move(it->second);
+            m_ahead.erase(it);
+        } else {
+            read.cached = loader.residency(key) == Residency::kHost;
+            read.future = loader.request(key, m_options.demandPriority);
+        }
+        waitFor(read.future);
+        if (read.future.get().status().code() == StatusCode::kResourceExhausted) {
+            // Refused by a full load queue, which this call's own read-ahead may have filled:
+            // ask once more, ahead of everything requested at the demand priority.
+            read.cached = loader.residency(key) == Residency::kHost;
+            read.future = loader.request(key, m_options.demandPriority + 1);
+            waitFor(read.future);
+        }
+        const Result<Brick>& r = read.future.get();
+        if (!r.ok()) return nameSet(r.status(), kind, t, bin);
+        (read.cached ? q.bytesCached : q.bytesRead) += e.bytes;
+        return SetBytes{r->payload, 0, 0};
+    }
+    const size_t at = m_arenaUsed;
+    const auto n = static_cast<size_t>(e.bytes);
+    if (m_arena.size() < at + n) m_arena.resize(at + n);
+    VS_RETURN_IF_ERROR(m_reader->readSetTo(kind, t, bin, m_arena.data() + at));
+    if (keep) m_arenaUsed += n;
+    q.bytesRead += e.bytes;
+    return SetBytes{nullptr, at, n};
+}
+
+// ------------------------------------------------------------------------- applying sets
+
+Status ActiveSet::apply(Map& map, DthtSetKind kind, int64_t t, int bin, bool add, QueryStats& q,
+                        bool live) {
+    const io::DthtSetEntry& e = m_reader->entry(kind, t, bin);
+    if (e.bytes == 0) return Status::Ok();
+    // A cleared map is undone by swapping the old one back and a temporary map is dropped on
+    // error: only sets applied to the resident map (time steps, range changes) are recorded.
+    const bool undo = live && !m_cleared;
+    VS_ASSIGN_OR_RETURN(const SetBytes bytes, fetch(kind, t, bin, q, undo));
+    ++q.setsRead;
+    const io::DthtHeader& h = header();
+    const size_t undoIndex = m_undoSets.size();
+    if (undo) m_undoSets.push_back({kind, t, bin, add, 0, m_undoValues.size(), bytes});
+    const float absent = std::numeric_limits<float>::quiet_NaN();
+    int64_t delta = 0;
+    Status s = m_reader->decodeSet(kind, t, bin, view(bytes), [&](const io::DthtLeaf& leaf) {
+        auto& slot = map[static_cast<size_t>(leaf.brick)];
+        if (!slot) {
+            // Removing from a brick with no active voxel only happens with sets that
+            // disagree; an undoable call still makes the brick so the inverse has a target.
+            if (!add && !undo) return;
+            slot = std::make_unique<ActiveBrick>();
+            slot->value.assign(static_cast<size_t>(h.brickBox(leaf.brick).count()), absent);
+            if (live) markChanged(leaf.brick);
+        }
+        ActiveBrick& ab = *slot;
+        // Plain pointers: the rare keepOld() call must not make the compiler reload them.
+        const uint32_t* idx = leaf.index.data();
+        const float* src = leaf.value.data();
+        const size_t m = leaf.index.size();
+        float* dst = ab.value.data();
+        int64_t n = 0;
+        if (add && !undo) {
+            for (size_t i = 0; i < m; ++i) {
+                n += std::isnan(dst[idx[i]]);
+                dst[idx[i]] = src[i];
+            }
+        } else if (add) {
+            // The inverse (remove) restores absent voxels; a present one is kept explicitly.
+            for (size_t i = 0; i < m; ++i) {
+                const float old = dst[idx[i]];
+                if (std::isnan(old)) [[likely]]
+                    ++n;
+                else
+                    keepOld(m_undoValues, leaf.brick, idx[i], old);
+                dst[idx[i]] = src[i];
+            }
+        } else if (!undo) {
+            for (size_t i = 0; i < m; ++i) {
+                n += !std::isnan(dst[idx[i]]);
+                dst[idx[i]] = absent;
+            }
+        } else {
+            // The inverse (add) restores the set's own values; any other value (bit for bit)
+            // is kept explicitly.
+            for (size_t i = 0; i < m; ++i) {
+                const float old = dst[idx[i]];
+                n += !std::isnan(old);
+                if (std::bit_cast<uint32_t>(old) != std::bit_cast<uint32_t>(src[i])) [[unlikely]]
+                    keepOld(m_undoValues, leaf.brick, idx[i], old);
+                dst[idx[i]] = absent;
+            }
+        }
+        if (add) {
+            ab.count += n;
+            q.added += n;
+            delta += n;
+        } else {
+            ab.count -= n;
+            q.removed += n;
+            delta -= n;
+        }
+        if (live && n > 0) markChanged(leaf.brick);
+        if (undo) ++m_undoSets[undoIndex].leaves;
+        if (ab.count == 0 && !undo) slot.reset();
+    });
+    // Counted even when decoding stopped halfway: the leaves before the error were applied (and
+    // are undone together with the count).
+    if (live) m_count += delta;
+    return s;
+}
+
+Status ActiveSet::stepOnce(Map& map, int64_t from, int64_t to, int k0, int k1, QueryStats& q,
+                           bool live) {
+    requestStep(from, to, k0, k1);
+    // Every removal before any addition: a voxel may leave one active bin and enter another.
+    if (to == from + 1) {
+        for (int k = k0; k < k1; ++k)
+            VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kReverse, from, k, false, q, live));
+        for (int k = k0; k < k1; ++k)
+            VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kForward, from, k, true, q, live));
+    } else {
+        VS_CHECK_EQ(to, from - 1);
+        for (int k = k0; k < k1; ++k)
+            VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kForward, to, k, false, q, live));
+        for (int k = k0; k < k1; ++k)
+            VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kReverse, to, k, true, q, live));
+    }
+    return Status::Ok();
+}
+
+Status ActiveSet::rollFromKeyframe(Map& map, int64_t t, int k0, int k1, QueryStats& q, bool live) {
+    const int64_t kf = header().keyframeAtOrBefore(t);
+    requestAhead(DthtSetKind::kActive, kf, k0, k1);
+    if (kf < t) requestStep(kf, kf + 1, k0, k1);
+    for (int k = k0; k < k1; ++k)
+        VS_RETURN_IF_ERROR(apply(map, DthtSetKind::kActive, kf, k, true, q, live));
+    for (int64_t s = kf; s < t; ++s) {
+        // The next step's reads run while this one is applied.
+        if (s + 1 < t) requestStep(s + 1, s + 2, k0, k1);
+        VS_RETURN_IF_ERROR(stepOnce(map, s, s + 1, k0, k1, q, live));
+    }
+    return Status::Ok();
 }
 
 Status ActiveSet::checkStep(int64_t t) const {
@@ -244,72 +444,128 @@ Status ActiveSet::checkStep(int64_t t) const {
     return Status::Ok();
 }
 
-Result<QueryStats> ActiveSet::setTime(int64_t t) {
+// ------------------------------------------------------------------------- queries
+
+Status ActiveSet::timeBody(int64_t t, QueryStats& q) {
     const io::DthtHeader& h = header();
-    VS_RETURN_IF_ERROR(checkStep(t));
-    const auto t0 = std::chrono::steady_clock::now();
-    beginCall();
-    QueryStats q;
     const int64_t from = m_t;
-    m_t = t;
     if (t == from) {
         q.kind = "none";
-    } else if (m_k0 == m_k1) {
-        q.kind = "gradual";  // nothing active: nothing to read
-    } else if (std::abs(t - from) == 1) {
-        q.kind = "gradual";
-        VS_RETURN_IF_ERROR(stepOnce(m_map, from, t, m_k0, m_k1, q, true));
-    } else {
-        const int64_t kf = h.keyframeAtOrBefore(t);
-        const int64_t viaCurrent = std::abs(t - from);
-        const int64_t viaKeyframe = (t - kf) + 1;  // one active set load counts as a step
-        if (t != kf && viaCurrent < viaKeyframe) {
-            q.kind = "abrupt";
-            const int dir = t > from ? 1 : -1;
-            for (int64_t s = from; s != t; s += dir)
-                VS_RETURN_IF_ERROR(stepOnce(m_map, s, s + dir, m_k0, m_k1, q, true));
-        } else {
-            q.kind = t == kf ? "keyframe" : "abrupt";
-            clear(q);
-            VS_RETURN_IF_ERROR(rollFromKeyframe(m_map, t, m_k0, m_k1, q, true));
-        }
+        return Status::Ok();
     }
-    dropStalePrefetch();
-    endCall(q, t0);
-    return q;
+    q.kind = "gradual";
+    if (m_k0 == m_k1) return Status::Ok();  // nothing active: nothing to read
+    if (std::abs(t - from) == 1) return stepOnce(m_map, from, t, m_k0, m_k1, q, true);
+    const int64_t kf = h.keyframeAtOrBefore(t);
+    const int64_t viaCurrent = std::abs(t - from);
+    const int64_t viaKeyframe = (t - kf) + 1;  // one active set load counts as a step
+    if (t != kf && viaCurrent < viaKeyframe) {
+        q.kind = "abrupt";
+        const int dir = t > from ? 1 : -1;
+        for (int64_t s = from; s != t; s += dir) {
+            if (s + dir != t) requestStep(s + dir, s + 2 * dir, m_k0, m_k1);
+            VS_RETURN_IF_ERROR(stepOnce(m_map, s, s + dir, m_k0, m_k1, q, true));
+        }
+        return Status::Ok();
+    }
+    q.kind = t == kf ? "keyframe" : "abrupt";
+    clearUndoably(q);
+    return rollFromKeyframe(m_map, t, m_k0, m_k1, q, true);
+}
+
+Status ActiveSet::loadBody(int64_t t, int k0, int k1, QueryStats& q) {
+    q.kind = "direct";
+    clearUndoably(q);
+    return rollFromKeyframe(m_map, t, k0, k1, q, true);
+}
+
+Result<QueryStats> ActiveSet::setTime(int64_t t) {
+    VS_RETURN_IF_ERROR(checkStep(t));
+    const auto t0 = Clock::now();
+    beginCall();
+    QueryStats q;
+    const Status s = timeBody(t, q);
+    return endCall(s, q, t0, t, m_k0, m_k1);
 }
 
 Result<QueryStats> ActiveSet::reload(int64_t t) {
     VS_RETURN_IF_ERROR(checkStep(t));
-    const auto t0 = std::chrono::steady_clock::now();
+    const auto t0 = Clock::now();
     beginCall();
     QueryStats q;
-    q.kind = "direct";
-    m_t = t;
-    clear(q);
-    VS_RETURN_IF_ERROR(rollFromKeyframe(m_map, t, m_k0, m_k1, q, true));
-    dropStalePrefetch();
-    endCall(q, t0);
-    return q;
+    const Status s = loadBody(t, m_k0, m_k1, q);
+    return endCall(s, q, t0, t, m_k0, m_k1);
 }
 
 Result<QueryStats> ActiveSet::reset(int64_t t, double lo, double hi) {
+    VS_RETURN_IF_ERROR(checkStep(t));
     const auto [a, b] = binsFor(lo, hi);
-    m_k0 = a < b ? a : 0;
-    m_k1 = a < b ? b : 0;
-    return reload(t);
+    const int k0 = a < b ? a : 0;
+    const int k1 = a < b ? b : 0;
+    const auto t0 = Clock::now();
+    beginCall();
+    QueryStats q;
+    const Status s = loadBody(t, k0, k1, q);
+    return endCall(s, q, t0, t, k0, k1);
 }
 
 Result<QueryStats> ActiveSet::setRange(double lo, double hi) {
-    const auto t0 = std::chrono::steady_clock::now();
+    const auto [a, b] = binsFor(lo, hi);
+    const int k0 = a < b ? a : 0;
+    const int k1 = a < b ? b : 0;
+    const auto t0 = Clock::now();
     beginCall();
     QueryStats q;
+    const Status s = rangeBody(k0, k1, q);
+    return endCall(s, q, t0, m_t, k0, k1);
+}
+
+Status ActiveSet::rangeBody(int a, int b, QueryStats& q) {
     q.kind = "range";
-    const auto [a, b] = binsFor(lo, hi);
     const io::DthtHeader& h = header();
+    // Bins that entered: [a, b) minus the old [m_k0, m_k1).
+    std::vector<std::pair<int, int>> entering;
+    if (a < b) {
+        if (m_k0 >= m_k1 || b <= m_k0 || a >= m_k1) {
+            entering.push_back({a, b});
+        } else {
+            if (a < m_k0) entering.push_back({a, m_k0});
+            if (b > m_k1) entering.push_back({m_k1, b});
+        }
+    }
+    // Everything that can fail comes first. Entering voxels are disjoint from the resident bins'
+    // at step t (each voxel is in one bin), so stored active sets go straight (undoably) into the
+    // map; rolled bins need their own map (their arrows also name voxels now in other bins).
+    // Each entering range rolls in a map of its own: at the steps in between, the arrows of one
+    // range name voxels that end up in the other.
+    std::vector<Map> rolled;
+    if (!entering.empty()) {
+        if (h.isKeyframe(m_t)) {
+            for (const auto& [e0, e1] : entering) requestAhead(DthtSetKind::kActive, m_t, e0, e1);
+            for (const auto& [e0, e1] : entering)
+                for (int k = e0; k < e1; ++k)
+                    VS_RETURN_IF_ERROR(apply(m_map, DthtSetKind::kActive, m_t, k, true, q, true));
+        } else {
+            QueryStats scratch;
+            for (const auto& [e0, e1] : entering) {
+                rolled.emplace_back(m_map.size());
+                VS_RETURN_IF_ERROR(rollFromKeyframe(rolled.back(), m_t, e0, e1, scratch, false));
+            }
+            q.bytesRead += scratch.bytesRead;
+            q.bytesCached += scratch.bytesCached;
+            q.setsRead += scratch.setsRead;
+        }
+    }
+
     // Drop bins that left: no reads, one pass over the resident voxels.
     if (a >= b) {
-        clear(q);
+        for (size_t i = 0; i < m_map.size(); ++i) {
+            if (!m_map[i]) continue;
+            q.removed += m_map[i]->count;
+            markChanged(static_cast<int64_t>(i));
+            m_map[i].reset();
+        }
+        m_count = 0;
     } else if (m_k0 < m_k1 && (m_k0 < a || m_k1 > b)) {
         const analysis::EqualBins eb(h.rangeMin, h.rangeMax, h.bins);
         for (size_t i = 0; i < m_map.size(); ++i) {
@@ -332,32 +588,9 @@ Result<QueryStats> ActiveSet::setRange(double lo, double hi) {
             if (ab->count == 0) m_map[i].reset();
         }
     }
-    // Load bins that entered: [a, b) minus the old [m_k0, m_k1).
-    std::vector<std::pair<int, int>> entering;
-    if (a < b) {
-        if (m_k0 >= m_k1 || b <= m_k0 || a >= m_k1) {
-            entering.push_back({a, b});
-        } else {
-            if (a < m_k0) entering.push_back({a, m_k0});
-            if (b > m_k1) entering.push_back({m_k1, b});
-        }
-    }
-    m_k0 = a < b ? a : 0;
-    m_k1 = a < b ? b : 0;
-    for (const auto& [e0, e1] : entering) {
-        if (h.isKeyframe(m_t)) {
-            for (int k = e0; k < e1; ++k)
-                VS_RETURN_IF_ERROR(apply(m_map, DthtSetKind::kActive, m_t, k, true, q, true));
-            continue;
-        }
-        // Roll the entering bins alone, then merge: their voxels are disjoint from the resident
-        // bins' at step t (each voxel is in one bin), so merging is a plain insert.
-        Map temp(m_map.size());
-        QueryStats scratch;
-        VS_RETURN_IF_ERROR(rollFromKeyframe(temp, m_t, e0, e1, scratch, false));
-        q.bytesRead += scratch.bytesRead;
-        q.bytesCached += scratch.bytesCached;
-        q.setsRead += scratch.setsRead;
+
+    // Merge rolled bins: a plain insert.
+    for (Map& temp : rolled) {
         for (size_t i = 0; i < temp.size(); ++i) {
             if (!temp[i]) continue;
             auto& slot = m_map[i];
@@ -379,9 +612,7 @@ Result<QueryStats> ActiveSet::setRange(double lo, double hi) {
             markChanged(static_cast<int64_t>(i));
         }
     }
-    dropStalePrefetch();
-    endCall(q, t0);
-    return q;
+    return Status::Ok();
 }
 
 // ------------------------------------------------------------------------- prefetch

@@ -653,13 +653,23 @@ TEST(DthtPrefetch, NextArrowsComeFromTheCacheAndStaleRequestsAreCancelled) {
     auto loader = std::make_shared<BrickLoader>(store, cache, exec);
     ActiveSetOptions ao;
     ao.loader = loader;
+    ao.runPending = [&exec] { return exec.runOne(); };  // queries read through the loader
     ActiveSet set(reader, ao);
     ASSERT_TRUE(set.setRange(8, 12).ok());
     ASSERT_TRUE(set.setTime(5).ok());
+    const size_t demandReads = store->log().size();
+    EXPECT_GT(demandReads, 0u);
     const int k0 = set.binFirst(), k1 = set.binLast();
     auto keyOf = [&](DthtSetKind kind, int64_t t, int k) {
         return dthtSetKey(1, kind, t, k, opt.bins);
     };
+    // Reaching step 5 read the arrows 4<->5 through the loader, so stepping back needs no read;
+    // forget them so that the backward prefetch below has something to request.
+    for (int k = k0; k < k1; ++k)
+        if (reader->entry(DthtSetKind::kForward, 4, k).bytes > 0) {
+            EXPECT_EQ(loader->residency(keyOf(DthtSetKind::kForward, 4, k)), Residency::kHost);
+        }
+    cache->clear();
 
     // Forward: arrows 5->6 of the active bins, removals (reverse) first.
     std::vector<BrickKey> forwardKeys;
@@ -693,7 +703,8 @@ TEST(DthtPrefetch, NextArrowsComeFromTheCacheAndStaleRequestsAreCancelled) {
     EXPECT_EQ(fwd.requested, static_cast<int64_t>(forwardKeys.size()));
     EXPECT_EQ(fwd.cancelled, back.requested);
     exec.runAll();
-    const auto log = store->log();
+    const auto all = store->log();
+    const std::vector<BrickKey> log(all.begin() + static_cast<ptrdiff_t>(demandReads), all.end());
     EXPECT_EQ(log, forwardKeys);  // nothing stale was read, in priority order
     for (const auto& k : forwardKeys) EXPECT_EQ(loader->residency(k), Residency::kHost);
 

@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -58,11 +59,17 @@ class DthtSetStore final : public BrickStore {
 };
 
 struct ActiveSetOptions {
-    /// Optional: reads go through this loader (and its cache), enabling prefetch(). Its store must
-    /// be a DthtSetStore over the same reader with `storeId`.
+    /// Optional: every read of a query goes through this loader (its cache, its coalescing with
+    /// outstanding prefetches, its store), and prefetch() works. Its store must serve the sets of
+    /// the same reader under `storeId` (a DthtSetStore, or a wrapper around one).
     std::shared_ptr<BrickLoader> loader;
     uint32_t storeId = 1;
     int demandPriority = 1000;  ///< priority of reads a query waits for
+    /// With a loader: runs one task of the loader's executor on the calling thread, false when
+    /// none is pending. A query calls it while a set it needs is not read yet, so a caller that
+    /// drives the executor itself (a ManualExecutor: `[&] { return exec.runOne(); }`) does not
+    /// wait forever. Empty: the query blocks on the future (the executor has its own threads).
+    std::function<bool()> runPending;
 };
 
 /// What prefetch() did.
@@ -77,6 +84,15 @@ struct PrefetchStats {
 /// The current active set: all voxels v with bin(c_t(v)) in the bins overlapping [lo, hi], with
 /// their represented values c_t(v), held per leaf brick of the store's octree. Not thread-safe.
 ///
+/// Every query (setTime, setRange, reload, reset) is all or nothing: when it fails (a read error,
+/// a damaged set, a loader future that carries an error, a step out of range) the set is exactly
+/// as before the call: time(), the bins, every voxel, voxelCount(), changedBricks() (still those
+/// of the last successful call) and the outstanding prefetches. The error names the store and the
+/// set. A time step or a range change undoes itself by applying the sets it applied the other way
+/// round, from their bytes held until the call ends (no per-voxel record, no copy); a query that
+/// reloads from stored active sets keeps the old bricks aside instead, so its peak memory is the
+/// old plus the new set.
+///
 /// Cost of queries (S = bytes of the sets named):
 /// - setTime(t ± 1): reads the two arrows of each active bin (gradual).
 /// - setTime(t) otherwise: at a keyframe the stored active sets; else whichever is fewer steps of
@@ -84,6 +100,10 @@ struct PrefetchStats {
 /// - setRange: bins that left are dropped from memory without reading; bins that entered are read
 ///   as active sets when t is a keyframe, otherwise rolled from the keyframe at or before t
 ///   (one active set plus 2·(t − keyframe) arrows per entering bin).
+/// - With a loader, every set goes through it: the sets of one step (and of the next, when a
+///   query rolls over several) are requested together at `demandPriority`, so its workers read
+///   them in parallel, join reads a prefetch already started and keep them in its cache, while
+///   the query applies them in order.
 class ActiveSet {
   public:
     explicit ActiveSet(std::shared_ptr<const io::DthtReader> store, ActiveSetOptions options = {});
@@ -119,24 +139,78 @@ class ActiveSet {
     const ActiveBrick* brick(int64_t index) const;
     /// Non-empty bricks in octree (depth-first) order.
     std::vector<int64_t> bricks() const;
-    /// Bricks whose contents the last call changed (their image tiles are stale), ascending.
+    /// Bricks whose contents the last successful call changed (their image tiles are stale),
+    /// ascending. A failed call changes nothing, this list included.
     const std::vector<int64_t>& changedBricks() const { return m_changed; }
     /// The represented field c_t on the active voxels, NaN elsewhere (dims().count() values).
     void materialize(float* out) const;
 
   private:
     using Map = std::vector<std::unique_ptr<ActiveBrick>>;
+    using Clock = std::chrono::steady_clock;
+    /// The bytes of one set: a loader's payload, or (direct reads) a range of m_arena.
+    struct SetBytes {
+        std::shared_ptr<const BrickBytes> payload;
+        size_t offset = 0;
+        size_t size = 0;
+    };
+    /// A set this call applied to m_map: undone by applying it the other way (a time step's
+    /// arrows are their own inverse), from the bytes kept here, so an undo reads nothing.
+    struct UndoSet {
+        io::DthtSetKind kind;
+        int64_t t;
+        int bin;
+        bool add;
+        uint32_t leaves;     ///< leaves applied (fewer than stored when decoding failed)
+        size_t valuesBegin;  ///< first of its records in m_undoValues
+        SetBytes bytes;
+    };
+    /// A voxel whose old value the inverse would not restore (a store whose sets disagree with
+    /// each other): kept explicitly. None for a consistent store.
+    struct UndoValue {
+        int64_t brick;
+        uint32_t index;
+        float value;
+    };
+    /// A read requested ahead of its use by the call in progress.
+    struct AheadRead {
+        Future<Result<Brick>> future;
+        bool cached;  ///< resident before the request: no read on this call's behalf
+    };
+
+    /// `live`: `map` is m_map (changes are tracked and, unless it was cleared, undone on error).
     Status apply(Map& map, io::DthtSetKind kind, int64_t t, int bin, bool add, QueryStats& q,
-                 bool trackChanges);
-    Status stepOnce(Map& map, int64_t from, int64_t to, int k0, int k1, QueryStats& q, bool track);
-    Status rollFromKeyframe(Map& map, int64_t t, int k0, int k1, QueryStats& q, bool track);
-    Result<std::shared_ptr<const BrickBytes>> fetch(io::DthtSetKind kind, int64_t t, int bin,
-                                                    QueryStats& q);
-    void clear(QueryStats& q);
+                 bool live);
+    Status stepOnce(Map& map, int64_t from, int64_t to, int k0, int k1, QueryStats& q, bool live);
+    Status rollFromKeyframe(Map& map, int64_t t, int k0, int k1, QueryStats& q, bool live);
+    /// `keep`: the bytes stay valid until the call ends (an undo may need them); otherwise a
+    /// direct read's bytes are valid until the next fetch.
+    Result<SetBytes> fetch(io::DthtSetKind kind, int64_t t, int bin, QueryStats& q, bool keep);
+    std::span<const uint8_t> view(const SetBytes& b) const;
+    /// With a loader: requests the non-empty sets (kind, t, k0..k1) now, so that they are read in
+    /// parallel (and adjacent ones together) while earlier sets are applied.
+    void requestAhead(io::DthtSetKind kind, int64_t t, int k0, int k1);
+    /// requestAhead for both arrows of the step from -> to.
+    void requestStep(int64_t from, int64_t to, int k0, int k1);
+    void waitFor(const Future<Result<Brick>>& f) const;
+    /// `s` with the store and the set named (unless its message already names the set).
+    Status nameSet(const Status& s, io::DthtSetKind kind, int64_t t, int bin) const;
+
+    /// The bodies of the queries: they change m_map (undoably) and leave m_t and the bins alone.
+    Status timeBody(int64_t t, QueryStats& q);
+    Status loadBody(int64_t t, int k0, int k1, QueryStats& q);
+    Status rangeBody(int k0, int k1, QueryStats& q);
+    /// Empties m_map undoably: the old bricks move to m_saved until the call ends.
+    void clearUndoably(QueryStats& q);
+
     /// outOfRange naming the store unless 0 <= t < steps.
     Status checkStep(int64_t t) const;
     void beginCall();
-    void endCall(QueryStats& q, std::chrono::steady_clock::time_point t0);
+    /// Commits (time t, bins [k0, k1)) when `s` is ok, otherwise restores the state before the
+    /// call and returns `s`.
+    Result<QueryStats> endCall(const Status& s, QueryStats& q, Clock::time_point t0, int64_t t,
+                               int k0, int k1);
+    void rollback();
     void markChanged(int64_t brick);
     void dropStalePrefetch();
 
@@ -147,8 +221,22 @@ class ActiveSet {
     int m_k0 = 0, m_k1 = 0;
     int64_t m_count = 0;
     std::vector<int64_t> m_order;
-    std::vector<uint8_t> m_changedFlag;
     std::vector<int64_t> m_changed;
+    // The call in progress: bricks it changed (m_changedGen[b] == m_gen marks one), undo records,
+    // the bricks of a cleared map (all null outside a call), the voxel count before it.
+    uint64_t m_gen = 0;
+    std::vector<uint64_t> m_changedGen;
+    std::vector<int64_t> m_pending;
+    std::vector<UndoSet> m_undoSets;
+    std::vector<UndoValue> m_undoValues;
+    Map m_saved;
+    bool m_cleared = false;
+    int64_t m_countBefore = 0;
+    std::unordered_map<BrickKey, AheadRead, BrickKeyHash> m_ahead;
+    // Direct reads land here; [0, m_arenaUsed) are kept for the undo. Reused from call to call
+    // so that a time step neither allocates nor faults in fresh pages for its sets.
+    std::vector<std::byte> m_arena;
+    size_t m_arenaUsed = 0;
     std::unordered_map<BrickKey, Future<Result<Brick>>, BrickKeyHash> m_prefetch;
 };
 
