@@ -7,12 +7,15 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <random>
+#include <string>
 
 #include "support/test_support.h"
 #include "volstream/cl/context.h"
@@ -363,41 +366,59 @@ TEST(HybonBadInput, DiskFullLeavesNothing) {
     EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
 }
 
-TEST(HybonBadInput, KilledBuildLeavesNothingUnderTheFinalName) {
-    test::TempDir dir;
-    const std::string path = dir.file("killed.hybon");
-    const Dims3 d{32, 32, 512};
+// A build killed at the first, a middle and the last slab. Each build runs in a fresh process:
+// "threadsafe" death tests re-execute this binary and run the test up to the statement, so no
+// OpenCL state is forked (a child forked after PoCL is up has none of its worker threads). The
+// child kills itself from the slab reader once the temporary exists and the build has reached
+// the slab, so the point is exact rather than a race against a timer. The folder travels in the
+// environment: the re-executed test would otherwise make a TempDir of its own.
+TEST(HybonBadInputDeathTest, KilledBuildLeavesNothingUnderTheFinalNameAndARerunSucceeds) {
+    constexpr const char* kDirVar = "VOLSTREAM_TEST_KILLED_BUILD_DIR";
+    std::optional<test::TempDir> own;
+    std::string dir;
+    if (const char* inherited = std::getenv(kDirVar)) {
+        dir = inherited;
+    } else {
+        own.emplace();
+        dir = own->path().string();
+        ::setenv(kDirVar, dir.c_str(), 1);
+    }
+    const std::string path = dir + "/killed.hybon";
+    const Dims3 d{32, 32, 512};  // read in 8 slabs of about 64 planes
     auto v = randomVolume(d, 22);
-    const pid_t pid = ::fork();
-    ASSERT_GE(pid, 0);
-    if (pid == 0) {
-        auto ctx = ClContext::create();
-        if (!ctx.ok()) ::_exit(3);
-        BuildOptions o;
-        o.brickSize = 8;
-        SlabReader slow = [&](int64_t z0, int64_t nz, float* out) {
-            if (z0 + nz > d.z / 2) ::pause();  // past halfway: wait to be killed
-            return memoryReader(v, d)(z0, nz, out);
-        };
-        o.memoryBudget = 64 << 20;
-        (void)buildHybon(**ctx, d, slow, path, o);
-        ::_exit(0);
+    BuildOptions o;
+    o.brickSize = 8;
+    o.memoryBudget = 64 << 20;
+    const std::string style = GTEST_FLAG_GET(death_test_style);
+    GTEST_FLAG_SET(death_test_style, "threadsafe");
+    for (int64_t killAt : {int64_t(1), d.z / 2, d.z - 1}) {
+        SCOPED_TRACE("killed reading plane " + std::to_string(killAt));
+        EXPECT_EXIT(
+            {
+                auto ctx = ClContext::create();
+                if (!ctx.ok()) std::_Exit(3);
+                SlabReader dying = [&](int64_t z0, int64_t nz, float* out) {
+                    if (z0 + nz > killAt && !std::filesystem::is_empty(dir)) ::raise(SIGKILL);
+                    return memoryReader(v, d)(z0, nz, out);
+                };
+                (void)buildHybon(**ctx, d, dying, path, o);
+                std::_Exit(0);  // never killed: the build wrote nothing before its last slab
+            },
+            ::testing::KilledBySignal(SIGKILL), "");
+        EXPECT_FALSE(std::filesystem::exists(path));
+        EXPECT_EQ(HybonStore::open(path).status().code(), StatusCode::kNotFound);
     }
-    // Wait until the temporary exists (the build is under way), then kill.
-    bool any = false;
-    for (int i = 0; i < 2000 && !any; ++i) {
-        for (auto& e : std::filesystem::directory_iterator(dir.path())) any = any || e.exists();
-        if (!any) ::usleep(5000);
-    }
-    EXPECT_TRUE(any) << "the build never started writing";
-    ::usleep(200000);
-    ::kill(pid, SIGKILL);
-    int status = 0;
-    ASSERT_EQ(::waitpid(pid, &status, 0), pid);
-    EXPECT_TRUE(WIFSIGNALED(status));
-    EXPECT_FALSE(std::filesystem::exists(path));
-    auto open = HybonStore::open(path);
-    EXPECT_EQ(open.status().code(), StatusCode::kNotFound);
+    GTEST_FLAG_SET(death_test_style, style);
+    ::unsetenv(kDirVar);
+
+    // A rerun next to whatever the killed builds left behind succeeds.
+    auto r = build(v, d, path, o);
+    ASSERT_TRUE(r.ok()) << r.status().toString();
+    auto store = HybonStore::open(path);
+    ASSERT_TRUE(store.ok()) << store.status().toString();
+    auto level0 = extractLevel(*store, 0);
+    ASSERT_TRUE(level0.ok()) << level0.status().toString();
+    EXPECT_EQ(level0->mu, v);
 }
 
 TEST(HybonBadInput, CorruptAndTruncatedStoresNameTheBrick) {
