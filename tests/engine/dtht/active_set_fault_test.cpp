@@ -10,6 +10,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <ostream>
 #include <string>
 #include <thread>
 #include <tuple>
@@ -214,6 +215,10 @@ void expectInjectedError(const Status& s, const BrickKey& key) {
 }
 
 enum class Exec { kManual, kPool };
+// Names the parameter in test listings (ctest shows it next to each test).
+void PrintTo(Exec e, std::ostream* os) {
+    *os << (e == Exec::kManual ? "ManualExecutor" : "ThreadPoolExecutor");
+}
 
 /// An active set reading through a BrickLoader over a FaultyStore, on either executor. Members
 /// are destroyed set first, executor last (the loader's tasks must not outlive it).
