@@ -113,7 +113,8 @@ struct BrickRef {
     std::shared_ptr<const TileImage> tile;
 };
 
-/// A cached tile: the image plus the identity it was made for (the key holds a hash of it).
+/// A cached tile: the image plus its identity, a 64-bit hash of everything the tile depends on
+/// (also the key's index; a collision would reuse a wrong tile, at odds of about n^2 / 2^65).
 struct CachedTile {
     uint64_t identity = 0;
     std::shared_ptr<const TileImage> image;

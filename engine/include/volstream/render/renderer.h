@@ -57,6 +57,7 @@ struct FrameStats {
     std::string toJson() const;
 };
 
+/// Not thread-safe: one thread drives a renderer (brick reads run on its own workers).
 class Renderer {
   public:
     /// A renderer on its own OpenCL context.
