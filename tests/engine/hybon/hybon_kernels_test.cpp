@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "kernels/shared/hybon.h"
+#include "support/shared_context.h"
 #include "support/test_support.h"
 #include "volstream/cl/buffer.h"
 #include "volstream/cl/context.h"
@@ -24,18 +25,7 @@ namespace {
 
 constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
 
-ClContext& context() {
-    static std::unique_ptr<ClContext> ctx = [] {
-        auto r = ClContext::create();
-        if (!r.ok()) {
-            ADD_FAILURE() << r.status().toString();
-            return std::unique_ptr<ClContext>();
-        }
-        return std::move(r).value();
-    }();
-    VS_CHECK(ctx != nullptr);
-    return *ctx;
-}
+ClContext& context() { return test::sharedContext(); }
 
 /// A level of float μ and σ (σ empty at level 0).
 struct FloatLevel {

@@ -17,6 +17,7 @@
 #include <random>
 #include <string>
 
+#include "support/shared_context.h"
 #include "support/test_support.h"
 #include "volstream/cl/context.h"
 #include "volstream/hybon/builder.h"
@@ -30,18 +31,7 @@ namespace {
 
 using io::HybonFilter;
 
-ClContext& context() {
-    static std::unique_ptr<ClContext> ctx = [] {
-        auto r = ClContext::create();
-        if (!r.ok()) {
-            ADD_FAILURE() << r.status().toString();
-            return std::unique_ptr<ClContext>();
-        }
-        return std::move(r).value();
-    }();
-    VS_CHECK(ctx != nullptr);
-    return *ctx;
-}
+ClContext& context() { return test::sharedContext(); }
 
 SlabReader memoryReader(const std::vector<float>& v, const Dims3& d) {
     return [&v, d](int64_t z0, int64_t nz, float* out) {

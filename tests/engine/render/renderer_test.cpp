@@ -11,6 +11,7 @@
 #include <random>
 
 #include "kernels/shared/render.h"
+#include "support/shared_context.h"
 #include "support/test_support.h"
 #include "volstream/cl/buffer.h"
 #include "volstream/cl/context.h"
@@ -22,18 +23,7 @@
 namespace vs::render {
 namespace {
 
-ClContext& context() {
-    static std::unique_ptr<ClContext> ctx = [] {
-        auto r = ClContext::create();
-        if (!r.ok()) {
-            ADD_FAILURE() << r.status().toString();
-            return std::unique_ptr<ClContext>();
-        }
-        return std::move(r).value();
-    }();
-    VS_CHECK(ctx != nullptr);
-    return *ctx;
-}
+ClContext& context() { return test::sharedContext(); }
 
 /// Builds a store of `v` (dims d) at `path`.
 void buildStore(const std::vector<float>& v, const Dims3& d, const std::string& path,
