@@ -471,7 +471,8 @@ Result<std::array<int64_t, 6>> parseExtent(const std::string& path, const std::s
     if (!v) return corrupt(path + ": " + what + " \"" + text + "\" is not six integers");
     for (int i = 0; i < 6; ++i) {
         const double x = (*v)[i];
-        if (x != static_cast<double>(static_cast<int64_t>(x)) || std::abs(x) > 1e15)
+        // Range first: converting a double outside int64 (or NaN) to int64 is undefined.
+        if (!(std::abs(x) <= 1e15) || x != std::trunc(x))
             return corrupt(path + ": " + what + " \"" + text + "\" is not six integers");
         e[i] = static_cast<int64_t>(x);
     }

@@ -141,5 +141,37 @@ TEST(FuzzRegressionTest, RawWithOverflowingOptionsIsRefused) {
     }
 }
 
+// fuzz_vti crash-69bc3452: a Piece Extent of "0 53333333333333333333333 0 4 0 3" was converted
+// to int64 before its range was checked (undefined; UBSan: "outside the range of representable
+// values of type 'long'"). Fixed in parseExtent (io/src/vti_reader.cpp): range first, NaN out.
+TEST(FuzzRegressionTest, VtiExtentOutsideInt64IsRefused) {
+    test::TempDir dir;
+    std::string values;
+    for (int i = 0; i < 6 * 5 * 4; ++i) values += std::to_string(i % 7) + " ";
+    auto doc = [&](const std::string& whole, const std::string& piece) {
+        return "<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=\"0.1\" "
+               "byte_order=\"LittleEndian\" header_type=\"UInt32\">\n<ImageData WholeExtent=\"" +
+               whole + "\" Origin=\"0 0 0\" Spacing=\"1 1 1\">\n<Piece Extent=\"" + piece +
+               "\">\n<PointData Scalars=\"v\">\n<DataArray type=\"Float32\" Name=\"v\" "
+               "format=\"ascii\">\n" +
+               values + "\n</DataArray>\n</PointData>\n</Piece>\n</ImageData>\n</VTKFile>\n";
+    };
+    const std::string good = "0 5 0 4 0 3";
+    const std::string path = dir.file("extent.vti");
+    test::writeFile(path, doc(good, good));
+    ASSERT_TRUE(openVolume(path).ok());  // the document itself is fine
+    for (const char* bad : {"0 53333333333333333333333 0 4 0 3", "0 5 0 4 0 -9.3e18",
+                            "0 5 0 nan 0 3", "0 inf 0 4 0 3", "0 5.5 0 4 0 3"}) {
+        for (bool inPiece : {false, true}) {
+            test::writeFile(path, inPiece ? doc(good, bad) : doc(bad, good));
+            auto src = openVolume(path);
+            ASSERT_FALSE(src.ok()) << bad;
+            EXPECT_EQ(src.status().code(), StatusCode::kCorrupt) << src.status().toString();
+            EXPECT_NE(src.status().message().find("not six integers"), std::string::npos)
+                << src.status().message();
+        }
+    }
+}
+
 }  // namespace
 }  // namespace vs::io
