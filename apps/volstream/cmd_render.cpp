@@ -5,11 +5,11 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <vector>
 
 #include "cli_common.h"
 #include "commands.h"
+#include "volstream/io/atomic_file.h"
 #include "volstream/io/image_io.h"
 #include "volstream/render/renderer.h"
 #include "volstream/render/scene.h"
@@ -34,21 +34,11 @@ std::string levelPath(const std::string& out, uint32_t level) {
         .string();
 }
 
+/// The stats file, written like every other output (temporary name, renamed when complete).
 Status writeText(const std::string& path, const std::string& text) {
-    const std::string tmp = path + ".tmp";
-    {
-        std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-        f << text;
-        f.flush();
-        if (!f) {
-            std::filesystem::remove(tmp);
-            return ioError(path + ": cannot write");
-        }
-    }
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec) return ioError(path + ": cannot rename into place: " + ec.message());
-    return Status::Ok();
+    VS_ASSIGN_OR_RETURN(auto f, io::AtomicFileWriter::create(path));
+    VS_RETURN_IF_ERROR(f->append(text.data(), text.size()));
+    return f->commit();
 }
 
 Status runRender(const RenderArgs& a) {
