@@ -24,6 +24,8 @@ import sys
 import numpy as np
 from scipy.special import erf  # Debian python3-scipy
 
+import nrrd_raw  # bench/nrrd_raw.py, next to this script
+
 BINS = 256
 
 
@@ -32,27 +34,6 @@ def run(cmd):
     if r.returncode != 0:
         raise SystemExit("failed: %s\n%s" % (" ".join(cmd), r.stderr))
     return r.stdout
-
-
-def read_nrrd(path):
-    blob = open(path, "rb").read()
-    end = blob.index(b"\n\n") + 2
-    fields = {}
-    for line in blob[:end].decode().splitlines()[1:]:
-        if ":" in line and not line.startswith("#"):
-            k, v = line.split(":", 1)
-            fields[k.strip()] = v.strip()
-    sizes = [int(x) for x in fields["sizes"].split()]
-    data = np.frombuffer(blob, dtype="<f4", offset=end, count=int(np.prod(sizes)))
-    return data.reshape(sizes[::-1])  # z, y, x (and bins last for histograms)
-
-
-def write_nrrd(path, vol):
-    z, y, x = vol.shape
-    with open(path, "wb") as f:
-        f.write(("NRRD0004\ntype: float\ndimension: 3\nsizes: %d %d %d\nendian: little\n"
-                 "encoding: raw\n\n" % (x, y, z)).encode())
-        f.write(np.ascontiguousarray(vol, dtype="<f4").tobytes())
 
 
 def transfer_functions(lo, hi):
@@ -120,10 +101,10 @@ def main():
         os.makedirs(work, exist_ok=True)
         run([vs, "hybon", "build", inp, "-o", work + "/full.hybon"])
         run([vs, "hybon", "extract", work + "/full.hybon", "--level", "0", "-o", work + "/full"])
-        vol = read_nrrd(work + "/full_mu.nrrd")
+        vol = nrrd_raw.read(work + "/full_mu.nrrd")
         c = [max(0, (n - a.crop) // 2) for n in vol.shape]
         crop = vol[c[0]:c[0] + a.crop, c[1]:c[1] + a.crop, c[2]:c[2] + a.crop]
-        write_nrrd(work + "/crop.nrrd", crop)
+        nrrd_raw.write(work + "/crop.nrrd", crop)
         finite = crop[np.isfinite(crop)]
         lo, hi = float(finite.min()), float(finite.max())
         tfs = transfer_functions(lo, hi)
@@ -135,9 +116,9 @@ def main():
                 pre = "%s/%s_l%d" % (work, filt, level)
                 run([vs, "hybon", "extract", store, "--level", str(level), "-o", pre])
                 run([vs, "hybon", "extract", store, "--level", str(level), "--histogram", "-o", pre])
-                mu = read_nrrd(pre + "_mu.nrrd").ravel().astype(np.float64)
-                sg = read_nrrd(pre + "_sigma.nrrd").ravel().astype(np.float64)
-                hist = read_nrrd(pre + "_hist.nrrd").reshape(-1, BINS).astype(np.float64)
+                mu = nrrd_raw.read(pre + "_mu.nrrd").ravel().astype(np.float64)
+                sg = nrrd_raw.read(pre + "_sigma.nrrd").ravel().astype(np.float64)
+                hist = nrrd_raw.read(pre + "_hist.nrrd").reshape(-1, BINS).astype(np.float64)
                 ok = np.isfinite(mu) & (hist.sum(axis=1) > 0)
                 mu, sg, hist = mu[ok], np.nan_to_num(sg[ok]), hist[ok]
                 hist /= hist.sum(axis=1, keepdims=True)

@@ -19,19 +19,13 @@ import numpy as np
 import vtk
 from vtk.util import numpy_support
 
+import nrrd_raw  # bench/nrrd_raw.py, next to this script
+
 
 def read_nrrd(path):
     """A raw-encoded float32 NRRD with an attached header (what `volstream hybon extract` writes)
     as vtkImageData. (VTK's own vtkNrrdReader in Debian 12 is the MPI variant and fails here.)"""
-    blob = open(path, "rb").read()
-    end = blob.index(b"\n\n") + 2
-    fields = {}
-    for line in blob[:end].decode().splitlines()[1:]:
-        if ":" in line and not line.startswith("#"):
-            k, v = line.split(":", 1)
-            fields[k.strip()] = v.strip().lstrip("=").strip()
-    if fields.get("type") not in ("float", "float32") or fields.get("encoding") != "raw":
-        raise SystemExit(path + ": expected a raw float32 NRRD")
+    fields, end, blob = nrrd_raw.read_header(path)
     dims = [int(x) for x in fields["sizes"].split()]
     data = np.frombuffer(blob, dtype="<f4", offset=end, count=dims[0] * dims[1] * dims[2])
     image = vtk.vtkImageData()
