@@ -371,6 +371,24 @@ inline VsHybonPartial8 vs_hybon_partial8_edge(__global const float* restrict mu,
     return p;
 }
 
+// Stores the first `lanes` of eight coarse (μ, σ): the row's last, partial group stores no lane
+// past the row's end.
+inline void vs_hybon_store8(float8 m, float8 sg, __global float* restrict outMu,
+                            __global float* restrict outSigma, int lanes) {
+    if (lanes == 8) {
+        vstore8(m, 0, outMu);
+        vstore8(sg, 0, outSigma);
+        return;
+    }
+    float lm[8], ls[8];
+    vstore8(m, 0, lm);
+    vstore8(sg, 0, ls);
+    for (int c = 0; c < lanes; ++c) {
+        outMu[c] = lm[c];
+        outSigma[c] = ls[c];
+    }
+}
+
 inline void vs_hybon_columns8(__global const float* restrict mu,
                               __global const float* restrict sigma, const VsHybonDownParams p,
                               __global float* restrict outMu, __global float* restrict outSigma,
@@ -445,44 +463,240 @@ inline void vs_hybon_columns8(__global const float* restrict mu,
         const float8 sg = fmin(convert_float8(sqrt(s2 / select((double8)1, w, has))), (float8)FLT_MAX);
         const float8 outm = select(clamp(convert_float8(mean), mn, mx), mn, mn == mx);
         const ulong out = (ulong)s * coarsePlane + (ulong)cy * p.coarseX + (ulong)cx0;
-        const float8 om = select((float8)NAN, outm, hasi), os = select((float8)NAN, sg, hasi);
-        if (cx0 + 8 <= (int)p.coarseX) {
-            vstore8(om, 0, outMu + out);
-            vstore8(os, 0, outSigma + out);
-        } else {  // the row's last, partial group: lanes past the row's end are not stored
-            float lm[8], ls[8];
-            vstore8(om, 0, lm);
-            vstore8(os, 0, ls);
-            for (int c = 0; c < (int)p.coarseX - cx0; ++c) {
-                outMu[out + (ulong)c] = lm[c];
-                outSigma[out + (ulong)c] = ls[c];
-            }
-        }
+        vs_hybon_store8(select((float8)NAN, outm, hasi), select((float8)NAN, sg, hasi),
+                        outMu + out, outSigma + out, min(8, (int)p.coarseX - cx0));
 #pragma unroll
         for (int i = 0; i < VS_HYBON_TAPS - 2; ++i) win[i] = win[i + 2];
     }
 }
 
+// Separable partials for VS_HYBON_ROWS coarse rows cy0 .. cy0 + ROWS - 1 (cubic): per fine
+// slice, each of the 2 ROWS + TAPS - 2 fine rows under them gets its x-partial (8 taps) once,
+// about a shift K shared by all the rows (the first valid central x tap among them), so the
+// y taps combine x-partials by plain weighted sums of (W, Σw d, Σw d², Q). K lies inside the
+// taps' neighbourhood, so M2 = Σw d² − (Σw d)² / W in double loses at most about ε_double times
+// the squared spread of that neighbourhood (σ error ~1e-8 of it next to a sharp edge); a flat
+// row (min == max) gets M2 = 0 exactly, as in the one-row path. A row with a valid tap but no
+// valid K anywhere falls back to the two-pass partial of vs_hybon_partial8.
+// At the x edges of the grid (edge = 1, a constant at each call site) the fine rows are first
+// copied into private rows padded with NaN (dropped taps), as vs_hybon_partial8_edge does, and
+// lanes past the grid's last coarse column (lane >= lanes) are ignored.
+#define VS_HYBON_ROWS VS_HYBON_ROWS_PER_ITEM(VS_HYBON_FILTER)
+#define VS_HYBON_FINE_ROWS (2 * VS_HYBON_ROWS + VS_HYBON_TAPS - 2)
+#if VS_HYBON_ROWS > 1
+inline void vs_hybon_partials8_rows(__global const float* restrict mu,
+                                    __global const float* restrict sigma, ulong base, int xs,
+                                    int y0, uint fineX, uint fineY, int hasSigma, int edge,
+                                    int lanes, VsHybonPartial8* out) {
+    float rm[VS_HYBON_FINE_ROWS][VS_HYBON_EDGE_ROW], rs[VS_HYBON_FINE_ROWS][VS_HYBON_EDGE_ROW];
+    if (edge) {
+        for (int f = 0; f < VS_HYBON_FINE_ROWS; ++f) {
+            const int y = y0 + f;
+            const ulong row = base + (ulong)clamp(y, 0, (int)fineY - 1) * fineX;
+            for (int t = 0; t < VS_HYBON_EDGE_ROW; ++t) {
+                const int x = xs + t;
+                const int in = x >= 0 && x < (int)fineX && y >= 0 && y < (int)fineY;
+                rm[f][t] = in ? mu[row + (ulong)x] : NAN;
+                rs[f][t] = in && hasSigma ? sigma[row + (ulong)x] : 0.0f;
+            }
+        }
+    }
+#define VS_HYBON_MU8(f, j) \
+    (edge ? vload16(0, &rm[f][j]).even : vload16(0, mu + base + (ulong)(y0 + (f)) * fineX + (ulong)xs + (j)).even)
+#define VS_HYBON_SIGMA8(f, j) \
+    (edge ? vload16(0, &rs[f][j]).even : vload16(0, sigma + base + (ulong)(y0 + (f)) * fineX + (ulong)xs + (j)).even)
+    const long8 inside = edge ? VS_L8((int8)(0, 1, 2, 3, 4, 5, 6, 7) < (int8)lanes) : (long8)-1;
+    double8 K = 0;
+    long8 haveK = 0;
+#pragma unroll
+    for (int f = 0; f < VS_HYBON_FINE_ROWS; ++f) {
+        const int y = y0 + f;
+        if (y < 0 || y >= (int)fineY) continue;
+        const float8 m = VS_HYBON_MU8(f, VS_HYBON_TAPS / 2 - 1);
+        const long8 ok = VS_L8((as_uint8(m) & (uint8)0x7f800000u) != (uint8)0x7f800000u);
+        K = select(K, convert_double8(m), ok & ~haveK);
+        haveK |= ok;
+    }
+    double8 w[VS_HYBON_ROWS], sd[VS_HYBON_ROWS], s2[VS_HYBON_ROWS], q[VS_HYBON_ROWS];
+    float8 mn[VS_HYBON_ROWS], mx[VS_HYBON_ROWS];
+#pragma unroll
+    for (int r = 0; r < VS_HYBON_ROWS; ++r) {
+        w[r] = sd[r] = s2[r] = q[r] = 0;
+        mn[r] = INFINITY;
+        mx[r] = -INFINITY;
+    }
+#pragma unroll
+    for (int f = 0; f < VS_HYBON_FINE_ROWS; ++f) {
+        const int y = y0 + f;
+        if (y < 0 || y >= (int)fineY) continue;
+        double8 xw = 0, xd = 0, x2 = 0, xq = 0;
+        float8 xmn = INFINITY, xmx = -INFINITY;
+#pragma unroll
+        for (int j = 0; j < VS_HYBON_TAPS; ++j) {
+            const float8 m = VS_HYBON_MU8(f, j);
+            const int8 ok = (as_uint8(m) & (uint8)0x7f800000u) != (uint8)0x7f800000u;
+            const double8 wt = convert_double8(select((float8)0.0f, (float8)vs_hybon_w[j], ok));
+            const double8 d = select((double8)0, convert_double8(m) - K, VS_L8(ok));
+            xw += wt;
+            xd += wt * d;
+            x2 += wt * d * d;
+            xmn = select(xmn, fmin(xmn, m), ok);
+            xmx = select(xmx, fmax(xmx, m), ok);
+            if (hasSigma) {
+                const float8 sg = VS_HYBON_SIGMA8(f, j);
+                const double8 sv = convert_double8(select((float8)0.0f, sg, ok));
+                xq += wt * sv * sv;
+            }
+        }
+        // Fine row f is y tap k = f - 2 r of coarse row r (a constant once unrolled).
+#pragma unroll
+        for (int r = 0; r < VS_HYBON_ROWS; ++r) {
+            const int k = f - 2 * r;
+            if (k < 0 || k >= VS_HYBON_TAPS) continue;
+            const double yk = (double)vs_hybon_w[k];
+            w[r] += yk * xw;
+            sd[r] += yk * xd;
+            s2[r] += yk * x2;
+            q[r] += yk * xq;
+            mn[r] = fmin(mn[r], xmn);  // fmin ignores the +-INF of a row with no valid tap
+            mx[r] = fmax(mx[r], xmx);
+        }
+    }
+#pragma unroll
+    for (int r = 0; r < VS_HYBON_ROWS; ++r) {
+        const long8 has = w[r] > 0;
+        if (any(has & ~haveK & inside)) {
+            int yi[VS_HYBON_TAPS];
+            float yw[VS_HYBON_TAPS];
+            for (int k = 0; k < VS_HYBON_TAPS; ++k) {
+                const int y = y0 + 2 * r + k;
+                yi[k] = clamp(y, 0, (int)fineY - 1);
+                yw[k] = (y >= 0 && y < (int)fineY) ? vs_hybon_w[k] : 0.0f;
+            }
+            out[r] = edge ? vs_hybon_partial8_edge(mu, sigma, base, xs, yi, yw, fineX, hasSigma)
+                          : vs_hybon_partial8(mu, sigma, base, xs, yi, yw, fineX, hasSigma);
+            continue;
+        }
+        const double8 lo = convert_double8(mn[r]), hi = convert_double8(mx[r]);
+        const long8 flat = VS_L8(mn[r] == mx[r]);
+        const double8 md = sd[r] / select((double8)1, w[r], has);
+        const double8 mean = select((double8)0, select(clamp(K + md, lo, hi), lo, flat), has);
+        const double8 c = mean - K;
+        out[r].w = w[r];
+        out[r].m = mean;
+        out[r].m2 = select((double8)0, fmax(s2[r] - 2.0 * c * sd[r] + c * c * w[r], (double8)0),
+                           has & ~flat);
+        out[r].q = q[r];
+        out[r].mn = mn[r];
+        out[r].mx = mx[r];
+    }
+#undef VS_HYBON_MU8
+#undef VS_HYBON_SIGMA8
+}
+
+// VS_HYBON_ROWS coarse rows of eight columns: the z walk of vs_hybon_columns8, with a window of
+// TAPS partials per row.
+inline void vs_hybon_rows8(__global const float* restrict mu, __global const float* restrict sigma,
+                           const VsHybonDownParams p, __global float* restrict outMu,
+                           __global float* restrict outSigma, int cx0, int cy0, int edge) {
+    const int hasSigma = (int)p.hasSigma;
+    const int lanes = min(8, (int)p.coarseX - cx0);
+    const int xs = 2 * cx0 + VS_HYBON_FIRST, y0 = 2 * cy0 + VS_HYBON_FIRST;
+    const int rows = min(VS_HYBON_ROWS, (int)p.coarseY - cy0);
+    const ulong plane = (ulong)p.fineX * p.fineY;
+    const ulong coarsePlane = (ulong)p.coarseX * p.coarseY;
+    VsHybonPartial8 win[VS_HYBON_TAPS][VS_HYBON_ROWS];
+    const int zFirst = 2 * (int)p.coarseZ0 + VS_HYBON_FIRST;
+#pragma unroll
+    for (int i = 0; i < VS_HYBON_TAPS - 2; ++i) {
+        const int z = zFirst + i;
+        if (z >= 0 && z < (int)p.fineZ) {
+            vs_hybon_partials8_rows(mu, sigma, (ulong)(z - (int)p.fineZ0) * plane, xs, y0,
+                                    p.fineX, p.fineY, hasSigma, edge, lanes, win[i]);
+        } else {
+            for (int r = 0; r < VS_HYBON_ROWS; ++r) win[i][r].w = 0;
+        }
+    }
+    for (uint s = 0; s < p.slices; ++s) {
+        const int z0 = zFirst + 2 * (int)s;
+        for (int i = VS_HYBON_TAPS - 2; i < VS_HYBON_TAPS; ++i) {
+            const int z = z0 + i;
+            if (z >= 0 && z < (int)p.fineZ) {
+                vs_hybon_partials8_rows(mu, sigma, (ulong)(z - (int)p.fineZ0) * plane, xs, y0,
+                                        p.fineX, p.fineY, hasSigma, edge, lanes, win[i]);
+            } else {
+                for (int r = 0; r < VS_HYBON_ROWS; ++r) win[i][r].w = 0;
+            }
+        }
+        for (int r = 0; r < rows; ++r) {
+            double8 w = 0, sm = 0;
+            float8 mn = INFINITY, mx = -INFINITY;
+#pragma unroll
+            for (int i = 0; i < VS_HYBON_TAPS; ++i) {
+                const long8 ok = win[i][r].w > 0;
+                const double8 wl = select((double8)0, (double)vs_hybon_w[i] * win[i][r].w, ok);
+                w += wl;
+                sm += select((double8)0, wl * win[i][r].m, ok);
+                const int8 oki = convert_int8(ok);
+                mn = select(mn, fmin(mn, win[i][r].mn), oki);
+                mx = select(mx, fmax(mx, win[i][r].mx), oki);
+            }
+            const long8 has = w > 0;
+            const double8 lo = convert_double8(mn), hi = convert_double8(mx);
+            const long8 flat = VS_L8(mn == mx);
+            const double8 mean = select(
+                (double8)0, select(clamp(sm / select((double8)1, w, has), lo, hi), lo, flat), has);
+            double8 s2 = 0;
+#pragma unroll
+            for (int i = 0; i < VS_HYBON_TAPS; ++i) {
+                const long8 ok = win[i][r].w > 0;
+                const double8 d = select((double8)0, win[i][r].m - mean, ok);
+                s2 += select((double8)0, (double)vs_hybon_w[i] *
+                                             (win[i][r].m2 + win[i][r].q + win[i][r].w * d * d),
+                             ok);
+            }
+            const int8 hasi = convert_int8(has);
+            const float8 sg =
+                fmin(convert_float8(sqrt(s2 / select((double8)1, w, has))), (float8)FLT_MAX);
+            const float8 outm = select(clamp(convert_float8(mean), mn, mx), mn, mn == mx);
+            const ulong out = (ulong)s * coarsePlane + (ulong)(cy0 + r) * p.coarseX + (ulong)cx0;
+            vs_hybon_store8(select((float8)NAN, outm, hasi), select((float8)NAN, sg, hasi),
+                            outMu + out, outSigma + out, lanes);
+        }
+        for (int i = 0; i < VS_HYBON_TAPS - 2; ++i)
+            for (int r = 0; r < VS_HYBON_ROWS; ++r) win[i][r] = win[i + 2][r];
+    }
+}
+#endif  // VS_HYBON_ROWS > 1
+
 #endif  // VS_HYBON_VECTOR
 
-// Work-item (g, cy) covers coarse columns 8 g .. 8 g + 7 of row cy: with double, the vector
-// path (one-pass shifted partials inside the grid, private padded rows at the x edges); without
-// it, the per-column path.
+// Work-item (g, h) covers coarse columns 8 g .. 8 g + 7 of rows ROWS h .. ROWS h + ROWS - 1: with
+// double, the vector path (one-pass shifted partials inside the grid, separable across the rows
+// for cubic; private padded rows at the x edges); without it, the per-column path.
 __kernel void vs_hybon_downsample(__global const float* restrict mu,
                                   __global const float* restrict sigma, const VsHybonDownParams p,
                                   __global float* restrict outMu,
                                   __global float* restrict outSigma) {
-    const int cx0 = 8 * (int)get_global_id(0), cy = (int)get_global_id(1);
-    if (cx0 >= (int)p.coarseX || cy >= (int)p.coarseY) return;
+    const int cx0 = 8 * (int)get_global_id(0), cy0 = VS_HYBON_ROWS * (int)get_global_id(1);
+    if (cx0 >= (int)p.coarseX || cy0 >= (int)p.coarseY) return;
+    const int cy1 = min(cy0 + VS_HYBON_ROWS, (int)p.coarseY);
     // The vector path reads fine x from 2 cx0 + FIRST to 2 cx0 + FIRST + 15 + TAPS - 1.
     const int lo = 2 * cx0 + VS_HYBON_FIRST, hi = lo + 15 + VS_HYBON_TAPS - 1;
 #if VS_HYBON_VECTOR
     const int edge = !(cx0 + 8 <= (int)p.coarseX && lo >= 0 && hi < (int)p.fineX);
-    vs_hybon_columns8(mu, sigma, p, outMu, outSigma, cx0, cy, edge);
+#if VS_HYBON_ROWS > 1
+    // Two call sites with constant edge flags: two specialised copies once inlined.
+    if (edge)
+        vs_hybon_rows8(mu, sigma, p, outMu, outSigma, cx0, cy0, 1);
+    else
+        vs_hybon_rows8(mu, sigma, p, outMu, outSigma, cx0, cy0, 0);
+#else
+    vs_hybon_columns8(mu, sigma, p, outMu, outSigma, cx0, cy0, edge);
+#endif
     return;
 #endif
-    {
+    for (int cy = cy0; cy < cy1; ++cy)
         for (int cx = cx0; cx < min(cx0 + 8, (int)p.coarseX); ++cx)
             vs_hybon_column(mu, sigma, p, outMu, outSigma, cx, cy);
-    }
 }

@@ -14,8 +14,15 @@
 #define VS_HYBON_FILTER_CUBIC 2
 #define VS_HYBON_MAX_TAPS 8
 
+/* Coarse rows per vs_hybon_downsample work-item: the cubic filter's work-items share each fine
+ * row's x-partial between the four coarse rows whose y taps read it (14 fine rows of 8 taps for 4
+ * coarse rows instead of 4 x 64 taps); box and tent gain little from it (0% and 12% fewer taps)
+ * and keep one row. The host rounds the global y range to coarseY / rows. */
+#define VS_HYBON_ROWS_PER_ITEM(filter) ((filter) == VS_HYBON_FILTER_CUBIC ? 4 : 1)
+
 /* Parameters of one vs_hybon_downsample launch: `slices` coarse z-slices from coarseZ0 on, over
- * a global range of (coarseX, coarseY) work-items (rounded up to the work-group size). The fine
+ * a global range of (ceil(coarseX / 8), ceil(coarseY / VS_HYBON_ROWS_PER_ITEM)) work-items (each
+ * rounded up to the work-group size): 8 coarse columns by that many rows per work-item. The fine
  * buffers hold consecutive fine z-slices from fineZ0 on (every slice the coarse slices' taps reach
  * inside the grid); coarse slice coarseZ0 + s is written at slice s of the outputs. */
 typedef struct VsHybonDownParams {

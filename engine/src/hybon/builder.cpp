@@ -399,7 +399,8 @@ Status Builder::pushSlab(uint32_t n, int64_t z0, int64_t nz) {
         const size_t lx = kGroupX, ly = kGroupY;
         const size_t items = (static_cast<size_t>(c.x) + 7) / 8;  // 8 columns per work-item
         const size_t gx = (items + lx - 1) / lx * lx;
-        const size_t gy = (static_cast<size_t>(c.y) + ly - 1) / ly * ly;
+        const size_t rows = VS_HYBON_ROWS_PER_ITEM(static_cast<int>(m_opt.filter));
+        const size_t gy = ((static_cast<size_t>(c.y) + rows - 1) / rows + ly - 1) / ly * ly;
         VS_RETURN_IF_ERROR(launch(m_ctx,
                                   KernelName{"hybon_downsample", "vs_hybon_downsample",
                                              kFilterOptions[static_cast<int>(m_opt.filter)]},

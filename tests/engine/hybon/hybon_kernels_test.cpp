@@ -88,7 +88,9 @@ FloatLevel deviceDownsample(const FloatLevel& fine, HybonFilter filter) {
     p.filter = vs_u32(filter);
     p.slices = vs_u32(c.z);
     const std::string options = "-DVS_HYBON_FILTER=" + std::to_string(int(filter));
-    const size_t gx = ((size_t(c.x) + 7) / 8 + 7) / 8 * 8, gy = (size_t(c.y) + 3) / 4 * 4;
+    const size_t rows = VS_HYBON_ROWS_PER_ITEM(int(filter));
+    const size_t gx = ((size_t(c.x) + 7) / 8 + 7) / 8 * 8;
+    const size_t gy = ((size_t(c.y) + rows - 1) / rows + 3) / 4 * 4;
     Status s = launch(ctx, KernelName{"hybon_downsample", "vs_hybon_downsample", options},
                       NDRange(gx, gy), NDRange(8, 4), *mu, *sigma, p, *outMu, *outSigma);
     EXPECT_TRUE(s.ok()) << s.toString();
@@ -218,6 +220,27 @@ TEST(HybonKernels, DownsampleMatchesDoubleReferenceOnRandomData) {
         expectDownsampleMatches(randomLevel({45, 23, 13}, false, 3), f);  // level 0: σ = 0
         expectDownsampleMatches(randomLevel({71, 18, 9}, true, 4), f);    // coarse: μ and σ
         expectDownsampleMatches(randomLevel({1, 7, 2}, true, 5), f);
+    }
+}
+
+TEST(HybonKernels, DownsampleWithoutValidCentralTapsMatchesDoubleReference) {
+    // Every filter's central x tap of coarse column cx is fine x = 2 cx, the sample the one-pass
+    // partials take their shift from. Background on every even x leaves no shift anywhere (the
+    // two-pass fallback for every lane); on even x of the first 10 rows only, cubic's four-row
+    // work-items must take their shift from a row below the coarse row it serves.
+    for (int64_t rows : {int64_t(40), int64_t(10)}) {
+        for (bool withSigma : {false, true}) {
+            FloatLevel l = randomLevel({71, 40, 9}, withSigma, 11);
+            for (int64_t z = 0; z < l.dims.z; ++z)
+                for (int64_t y = 0; y < rows; ++y)
+                    for (int64_t x = 0; x < l.dims.x; x += 2) {
+                        const size_t i = size_t((z * l.dims.y + y) * l.dims.x + x);
+                        l.mu[i] = kNaNf;
+                        if (withSigma) l.sigma[i] = kNaNf;
+                    }
+            for (HybonFilter f : {HybonFilter::kBox, HybonFilter::kTent, HybonFilter::kCubic})
+                expectDownsampleMatches(l, f);
+        }
     }
 }
 
