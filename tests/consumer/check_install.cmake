@@ -1,44 +1,35 @@
 # Installs the build tree into WORK_DIR/prefix, then configures and builds the consumer project
-# against it with find_package(volstream) only, and runs the consumer.
+# (and the embedding example of apps/examples, when EXAMPLE_DIR is set) against it with
+# find_package(volstream) only, and runs each.
 file(REMOVE_RECURSE ${WORK_DIR})
 execute_process(COMMAND ${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${WORK_DIR}/prefix
                 RESULT_VARIABLE rc)
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "cmake --install failed (${rc})")
 endif()
-execute_process(COMMAND ${CMAKE_COMMAND} -S ${SOURCE_DIR} -B ${WORK_DIR}/build -G ${CMAKE_GENERATOR}
-                        -DCMAKE_PREFIX_PATH=${WORK_DIR}/prefix -DCMAKE_BUILD_TYPE=Release
-                RESULT_VARIABLE rc)
-if(NOT rc EQUAL 0)
-  message(FATAL_ERROR "configuring the consumer against the installed package failed (${rc})")
-endif()
-execute_process(COMMAND ${CMAKE_COMMAND} --build ${WORK_DIR}/build RESULT_VARIABLE rc)
-if(NOT rc EQUAL 0)
-  message(FATAL_ERROR "building the consumer failed (${rc})")
-endif()
-execute_process(COMMAND ${WORK_DIR}/build/volstream_consumer RESULT_VARIABLE rc
-                OUTPUT_VARIABLE out ERROR_VARIABLE err)
-message(STATUS "consumer said: ${out}${err}")
-if(NOT rc EQUAL 0)
-  message(FATAL_ERROR "the consumer failed (${rc})")
-endif()
 
-# The embedding example of apps/examples, the same way (only the installed package).
-if(EXAMPLE_DIR)
-  execute_process(COMMAND ${CMAKE_COMMAND} -S ${EXAMPLE_DIR} -B ${WORK_DIR}/example -G ${CMAKE_GENERATOR}
+# build_and_run(SOURCE BINARY_DIR EXECUTABLE [ARGS...]): configure SOURCE against the installed
+# package only, build it, run BINARY_DIR/EXECUTABLE ARGS; any failure stops the test.
+function(build_and_run source binary exe)
+  execute_process(COMMAND ${CMAKE_COMMAND} -S ${source} -B ${binary} -G ${CMAKE_GENERATOR}
                           -DCMAKE_PREFIX_PATH=${WORK_DIR}/prefix -DCMAKE_BUILD_TYPE=Release
                   RESULT_VARIABLE rc)
   if(NOT rc EQUAL 0)
-    message(FATAL_ERROR "configuring ${EXAMPLE_DIR} against the installed package failed (${rc})")
+    message(FATAL_ERROR "configuring ${source} against the installed package failed (${rc})")
   endif()
-  execute_process(COMMAND ${CMAKE_COMMAND} --build ${WORK_DIR}/example RESULT_VARIABLE rc)
+  execute_process(COMMAND ${CMAKE_COMMAND} --build ${binary} RESULT_VARIABLE rc)
   if(NOT rc EQUAL 0)
-    message(FATAL_ERROR "building ${EXAMPLE_DIR} failed (${rc})")
+    message(FATAL_ERROR "building ${source} failed (${rc})")
   endif()
-  execute_process(COMMAND ${WORK_DIR}/example/embed_render ${WORK_DIR}/example RESULT_VARIABLE rc
+  execute_process(COMMAND ${binary}/${exe} ${ARGN} RESULT_VARIABLE rc
                   OUTPUT_VARIABLE out ERROR_VARIABLE err)
-  message(STATUS "embed_render said: ${out}${err}")
+  message(STATUS "${exe} said: ${out}${err}")
   if(NOT rc EQUAL 0)
-    message(FATAL_ERROR "the embedding example failed (${rc})")
+    message(FATAL_ERROR "${exe} failed (${rc})")
   endif()
+endfunction()
+
+build_and_run(${SOURCE_DIR} ${WORK_DIR}/build volstream_consumer)
+if(EXAMPLE_DIR)
+  build_and_run(${EXAMPLE_DIR} ${WORK_DIR}/example embed_render ${WORK_DIR}/example)
 endif()
