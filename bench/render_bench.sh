@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Renderer benchmark (issue 5): ms per 512x512 frame of a 256^3 volume at levels 0-3, mean vs
 # Gaussian, with and without an isosurface; the share of bricks a narrow transfer function skips;
-# DTHT steps whose tiles are mostly reused; and VTK's CPU ray caster (2 threads) on the same
-# volume, camera, image size and transfer function, timed in the same run.
+# and VTK's CPU ray caster (2 threads) on the same volume, camera, image size and transfer
+# function, timed in the same run. DTHT steps whose tiles are mostly reused: dtht_local_reuse.sh.
 #
 # Usage: bench/render_bench.sh [BUILD_DIR] [OUT_DIR] [VOLUME]
 #   VOLUME defaults to ../shared/data/bonsai_ct/bonsai.nii.gz when present, else a generated
