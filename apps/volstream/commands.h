@@ -19,6 +19,8 @@ void addHybonCommand(CLI::App& app, Action& action);
 Status printHybonInfo(const std::string& path);
 void addDthtCommand(CLI::App& app, Action& action);
 void addRenderCommand(CLI::App& app, Action& action);
+/// `volstream bench`: the accuracy-versus-cost study (cmd_bench.cpp).
+void addBenchCommand(CLI::App& app, Action& action);
 /// `volstream info STORE.dtht [--json]`: the store's parameters and sizes (cmd_dtht.cpp).
 Status printDthtInfo(const std::string& path, bool json);
 

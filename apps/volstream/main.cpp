@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
     vs::cli::addHybonCommand(app, action);
     vs::cli::addDthtCommand(app, action);
     vs::cli::addRenderCommand(app, action);
+    vs::cli::addBenchCommand(app, action);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
