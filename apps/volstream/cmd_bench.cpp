@@ -119,7 +119,9 @@ Status writeKnobFigure(const std::vector<Row>& rows, const std::string& title,
     for (const Axis& a : axes) {
         io::LinePanel p;
         p.title = rows.front().errorMetric + " against " + a.label;
-        p.xLabel = a.label;
+        // Costs span decades (a full histogram costs ~100x a Gaussian summary): log x.
+        p.xLabel = a.label + " (log)";
+        p.logX = true;
         p.yLabel = rows.front().errorMetric + (logError ? " (log)" : "");
         p.logY = logError;
         size_t colour = 0;
@@ -494,6 +496,17 @@ class HybonStudy {
     HybonStudy(ClContext& ctx, const VolumeData& vol, std::string work)
         : m_ctx(ctx), m_vol(vol), m_work(std::move(work)) {}
 
+    /// Builds every filter once and forgets the stores, so kernel compilation is paid here.
+    Status warmUp() {
+        for (auto f : {io::HybonFilter::kBox, io::HybonFilter::kTent, io::HybonFilter::kCubic}) {
+            VS_RETURN_IF_ERROR(build(f, 8, 0.0, io::Codec::kNone).status());
+            std::error_code ec;
+            fs::remove(m_builds.begin()->second.path, ec);
+            m_builds.clear();
+        }
+        return Status::Ok();
+    }
+
     Result<const HybonBuild*> build(io::HybonFilter filter, uint32_t brick, double epsilon,
                                     io::Codec codec) {
         const auto key = std::make_tuple(int(filter), brick, epsilon, int(codec));
@@ -728,9 +741,10 @@ Status Bench::dthtKnobs(const SeriesData& data) {
     }
     {
         // Bins trade the precision of a value-range query (whole bins are loaded) for table size.
-        const double qlo = data.lo + 0.3 * range, qhi = data.lo + 0.5 * range;
+        // Off the bin edges of every bin count, so that no count is favoured by alignment.
+        const double qlo = data.lo + 0.33 * range, qhi = data.lo + 0.53 * range;
         Knob k{"dtht_bins",
-               "DTHT: bins; query [30%, 50%] of the range: share of loaded voxels outside it (" +
+               "DTHT: bins; query [33%, 53%] of the range: share of loaded voxels outside it (" +
                    data.name + ")",
                {},
                {storeMiB(), costMs("differential step"), costMiB("differential step")}};
@@ -789,6 +803,8 @@ Status Bench::hybonKnobs(ClContext& ctx, const VolumeData& vol) {
     const render::TransferFunction spiky = spikyTransferFunction(vol.lo, vol.hi);
     const double range = vol.hi - vol.lo;
 
+    // A first build compiles the OpenCL kernels (seconds on PoCL): not a cost of any knob.
+    VS_RETURN_IF_ERROR(study.warmUp());
     VS_ASSIGN_OR_RETURN(const HybonBuild* base,
                         study.build(baseFilter, baseBrick, 0.0, io::Codec::kNone));
     {

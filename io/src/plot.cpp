@@ -104,14 +104,17 @@ Rgb viridis(double t) {
 }
 
 void drawAxes(Canvas& c, const Rect& plot, const std::string& title, const std::string& xLabel,
-              const std::string& yLabel, double xlo, double xhi, double ylo, double yhi, bool logY) {
+              const std::string& yLabel, double xlo, double xhi, double ylo, double yhi, bool logY,
+              bool logX = false) {
     auto px = [&](double x) { return plot.x0 + static_cast<int>((x - xlo) / (xhi - xlo) * plot.w()); };
     auto py = [&](double y) { return plot.y1 - static_cast<int>((y - ylo) / (yhi - ylo) * plot.h()); };
     for (double t : niceTicks(xlo, xhi, 8)) {
         const int x = px(t);
         if (x < plot.x0 || x > plot.x1) continue;
         c.line(x, plot.y1, x, plot.y1 + 6, kBlack);
-        c.text(x, plot.y1 + 10, tickLabel(t, (xhi - xlo) / 8), 15, AX::Center, AY::Top);
+        const std::string label = logX ? tickLabel(std::pow(10.0, t), std::pow(10.0, t) / 2)
+                                       : tickLabel(t, (xhi - xlo) / 8);
+        c.text(x, plot.y1 + 10, label, 15, AX::Center, AY::Top);
     }
     for (double t : niceTicks(ylo, yhi, 6)) {
         const int y = py(t);
@@ -132,8 +135,10 @@ void drawLines(Canvas& c, const Rect& plot, const LinePanel& p) {
     auto ty = [&](double y) { return p.logY ? std::log10(y) : y; };
     for (const LineSeries& s : p.series)
         for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
-            xlo = std::min(xlo, s.x[i]);
-            xhi = std::max(xhi, s.x[i]);
+            if (!p.logX || s.x[i] > 0) {
+                xlo = std::min(xlo, p.logX ? std::log10(s.x[i]) : s.x[i]);
+                xhi = std::max(xhi, p.logX ? std::log10(s.x[i]) : s.x[i]);
+            }
             if (p.logY && !(s.y[i] > 0)) continue;
             ylo = std::min(ylo, ty(s.y[i]));
             yhi = std::max(yhi, ty(s.y[i]));
@@ -141,6 +146,11 @@ void drawLines(Canvas& c, const Rect& plot, const LinePanel& p) {
     if (!std::isfinite(xlo)) xlo = 0, xhi = 1;
     if (!std::isfinite(ylo)) ylo = 0, yhi = 1;
     if (xhi == xlo) xhi = xlo + 1;
+    if (p.logX) {  // a margin so the extreme points do not sit on the frame
+        const double m = (xhi - xlo) * 0.03;
+        xlo -= m, xhi += m;
+    }
+    auto tx = [&](double x) { return p.logX ? (x > 0 ? std::log10(x) : xlo) : x; };
     if (!p.logY) ylo = std::min(ylo, 0.0);
     if (yhi == ylo) yhi = ylo + 1;
     yhi += (yhi - ylo) * 0.05;
@@ -155,14 +165,14 @@ void drawLines(Canvas& c, const Rect& plot, const LinePanel& p) {
         for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
             double yv = s.y[i];
             if (p.logY) yv = yv > 0 ? std::log10(yv) : ylo;
-            const int x = plot.x0 + static_cast<int>((s.x[i] - xlo) / (xhi - xlo) * plot.w());
+            const int x = plot.x0 + static_cast<int>((tx(s.x[i]) - xlo) / (xhi - xlo) * plot.w());
             const int y = plot.y1 - static_cast<int>((yv - ylo) / (yhi - ylo) * plot.h());
             if (have) c.thickLine(lastX, lastY, x, y, s.color.data());
             if (s.x.size() <= 120) c.box(x - 2, y - 2, x + 2, y + 2, s.color.data(), true);
             lastX = x, lastY = y, have = true;
         }
     }
-    drawAxes(c, plot, p.title, p.xLabel, p.yLabel, xlo, xhi, ylo, yhi, p.logY);
+    drawAxes(c, plot, p.title, p.xLabel, p.yLabel, xlo, xhi, ylo, yhi, p.logY, p.logX);
     // Legend on a white card, in the top corner (left or right) that covers fewer data points.
     int entries = 0, widest = 0;
     for (const LineSeries& s : p.series)
@@ -178,7 +188,7 @@ void drawLines(Canvas& c, const Rect& plot, const LinePanel& p) {
             for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
                 double yv = s.y[i];
                 if (p.logY) yv = yv > 0 ? std::log10(yv) : ylo;
-                const int x = plot.x0 + static_cast<int>((s.x[i] - xlo) / (xhi - xlo) * plot.w());
+                const int x = plot.x0 + static_cast<int>((tx(s.x[i]) - xlo) / (xhi - xlo) * plot.w());
                 const int y = plot.y1 - static_cast<int>((yv - ylo) / (yhi - ylo) * plot.h());
                 n += x >= x0 && x <= x0 + cardW && y >= plot.y0 && y <= plot.y0 + 4 + cardH;
             }

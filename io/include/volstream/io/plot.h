@@ -24,6 +24,8 @@ struct LinePanel {
     std::string title, xLabel, yLabel;
     std::vector<LineSeries> series;
     bool logY = false;  ///< log10 y axis (non-positive values are clipped to the axis bottom)
+    /// log10 x axis (non-positive values are clipped to the left edge): costs that span decades.
+    bool logX = false;
 };
 
 /// A grid of values drawn as colours (e.g. histogram count per time step and bin).
