@@ -25,7 +25,7 @@ echo "== volstream analyze: temporal coherence and histograms (thesis 3.2)"
   --plot "$out/plumes_analysis.png"
 echo
 echo "== volstream dtht build: differential time-histogram table, lambda = 1% of the range"
-"$vs" dtht build "$out/plumes" -o "$out/plumes.dtht" --lambda 0.01 --bins 100
+"$vs" dtht build "$out/plumes" -o "$out/plumes.dtht" --lambda 0.01 --bins 100 | tee "$out/dtht_build.txt"
 echo
 echo "== volstream dtht play: 48 steps through the bins of [0.3, 1.3], differential vs direct loading"
 "$vs" dtht play "$out/plumes.dtht" --range 0.3:1.3 --mode differential --csv "$out/play_differential.csv" | tail -2
@@ -33,7 +33,7 @@ echo "== volstream dtht play: 48 steps through the bins of [0.3, 1.3], different
 "$vs" dtht extract "$out/plumes.dtht" --time 47 --range 0.3:1.3 -o "$out/step47_active.nrrd"
 echo
 echo "== volstream hybon build: Gaussian multi-resolution octree of step 0 (tent filter)"
-"$vs" hybon build "$out/plumes/plume_000.nrrd" -o "$out/plume_000.hybon" --filter tent
+"$vs" hybon build "$out/plumes/plume_000.nrrd" -o "$out/plume_000.hybon" --filter tent | tee "$out/hybon_build.txt"
 "$vs" hybon extract "$out/plume_000.hybon" --level 2 -o "$out/plume_000_level2"
 echo
 echo "== volstream render: step 0's HYBON store at levels 0-2, mean and Gaussian, with and without an isosurface"
@@ -71,6 +71,30 @@ JSON
 tail -3 "$out/render/dtht_steps.txt"
 awk '/^step/ {n++; u += $4; f += $7; r += $9; k += $12} END {if (n) printf "DTHT playback: %d steps, mean update %.1f ms, mean frame %.1f ms, %.0f%% of tiles reused\n", n, u / n, f / n, 100 * k / (r + k)}' "$out/render/dtht_steps.txt" | tee -a "$summary"
 echo
+echo "== volstream bench --quick: every accuracy-versus-cost knob on small generated data (CSV + PNG per knob)"
+mkdir -p "$out/bench"
+"$vs" bench --quick --out "$out/bench" > "$out/bench/summary.txt" 2>&1 || { cat "$out/bench/summary.txt"; exit 1; }
+grep '^\[bench' "$out/bench/summary.txt"
+echo
+echo "== summary (one run on this machine; single timings are noisy)"
+{
+  awk '/^wrote .*DTHT|steps of .* voxels/ {for (i = 1; i <= NF; ++i) if ($(i+1) == "steps") s = $i; else if ($(i+1) == "voxels,") v = $i}
+       /range scan/ {t = $1 + $5} END {printf "%-44s %.3g voxels/s (%d steps x %d voxels in %.2f s)\n", "preprocessing: DTHT build", s * v / t, s, v, t}' "$out/dtht_build.txt"
+  awk '/^input/ {v = $(NF-1)} /^time/ {printf "%-44s %.3g voxels/s (%d voxels in %.2f s)\n", "preprocessing: HYBON build (tent)", $4, v, $2}' "$out/hybon_build.txt"
+  for m in differential direct; do
+    awk -F, -v m="$m" 'NR > 2 {n++; ms += $5; b += $2} END {printf "%-44s %.2f ms, %.1f KiB per step (%d steps)\n", "time step, " m " [0.3, 1.3]", ms / n, b / n / 1024, n}' "$out/play_$m.csv"
+  done
+  awk '/\.png:/ {f = $1; sub(/.*\//, "", f); sub(/\.png:/, "", f); iso = f ~ /_iso$/ ? " + isosurface" : ""
+        lvl = $4; mode = $5; gsub(/[(),]/, "", mode); ms = $6; rmse = "-"
+        for (i = 1; i <= NF; ++i) if ($i == "RMSE") rmse = $(i+1)
+        printf "%-44s %7.1f ms, RMSE vs level 0 %s\n", "frame 384x384, level " lvl " " mode iso, ms, rmse}' "$summary"
+  awk '$1 == "dtht_lambda" {l = l sep $2; e = e sep sprintf("%.3g", $4); sep = "/"}
+       $1 == "hybon_level" && $2 > 0 && $4 == "mean" {lv = lv ms_ $2; m = m ms_ sprintf("%.3f", $6); ms_ = "/"}
+       $1 == "hybon_level" && $2 > 0 && $4 == "gaussian" {g = g gs_ sprintf("%.4f", $6); gs_ = "/"}
+       END {printf "%-44s %s (bound: lambda %s)\n", "DTHT max |f - c| / range, bench --quick", e, l
+            printf "%-44s mean %s, Gaussian %s\n", "HYBON distribution RMSE, levels " lv, m, g}' "$out/bench/summary.txt"
+} | tee "$out/summary.txt"
+echo
 echo "outputs are in $out:"
 echo "  plumes/                 the generated series (48 NRRD files)"
 echo "  plumes_coherence.csv, plumes_histogram.csv, plumes_analysis.png   volstream analyze"
@@ -78,3 +102,5 @@ echo "  plumes.dtht, play_*.csv, step47_active.nrrd                        DTHT 
 echo "  plume_000.hybon, plume_000_level2_{mu,sigma}.nrrd                  HYBON store and its level-2 Gaussian summary"
 echo "  render/level*_*.png, render/summary.txt                             renders per level and mode (frame ms, RMSE vs level 0)"
 echo "  render/dtht_t*.png, render/dtht_steps.txt                           DTHT playback renders and per-step costs"
+echo "  bench/*.csv, bench/*.png, bench/summary.txt                         accuracy versus cost, one CSV and plot per knob"
+echo "  summary.txt                                                         the table above"

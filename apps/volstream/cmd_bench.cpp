@@ -1088,6 +1088,9 @@ Status Bench::run() {
             return invalidArgument(m_args.volume + ": no finite value range in the central " +
                                    toString(vol.dims) + " (a constant volume has nothing to study)");
     }
+    if (!seriesSpec.empty()) {
+        VS_ASSIGN_OR_RETURN(series, loadSeries(seriesSpec));
+    }
     VS_RETURN_IF_ERROR(prepareOutput());
     if (seriesSpec.empty()) {
         // The project's own plume series, written as NRRD like `volstream generate plumes`, so
@@ -1109,8 +1112,8 @@ Status Bench::run() {
         }
         log("generated the plume series: " + std::to_string(p.steps) + " steps of " +
             toString(p.dims) + " float32 in " + seriesSpec);
+        VS_ASSIGN_OR_RETURN(series, loadSeries(seriesSpec));
     }
-    VS_ASSIGN_OR_RETURN(series, loadSeries(seriesSpec));
     log("series " + seriesSpec + ": " + std::to_string(series.steps.size()) + " steps of " +
         toString(series.dims) + "; reading one step from its file (direct loading without a " +
         "DTHT): " + num(series.readMsPerStep) + " ms, " +

@@ -57,5 +57,16 @@ TEST(Plot, WritesAPngOfTheRequestedSize) {
     EXPECT_FALSE(writeFigure(Figure{}, dir.file("no/dir/x.png")).ok());
 }
 
+TEST(Plot, LogXClipsNonPositiveCostsAndWrites) {
+    test::TempDir dir;
+    Figure f;
+    LinePanel lp;
+    lp.logX = true;  // costs spanning decades, one of them zero (clipped to the left edge)
+    lp.series.push_back({"a", {0.0, 0.5, 50.0, 5000.0}, {0.06, 0.05, 0.01, 0.0}});
+    f.panels.push_back(lp);
+    ASSERT_TRUE(writeFigure(f, dir.file("logx.png")).ok());
+    EXPECT_EQ(test::readFile(dir.file("logx.png")).substr(1, 3), "PNG");
+}
+
 }  // namespace
 }  // namespace vs::io
