@@ -119,9 +119,13 @@ Status writeKnobFigure(const std::vector<Row>& rows, const std::string& title,
     for (const Axis& a : axes) {
         io::LinePanel p;
         p.title = rows.front().errorMetric + " against " + a.label;
-        // Costs span decades (a full histogram costs ~100x a Gaussian summary): log x.
-        p.xLabel = a.label + " (log)";
-        p.logX = true;
+        // Costs that span decades (a full histogram costs ~1000x a Gaussian summary) get a log
+        // axis; within a decade a linear one reads better.
+        double lo = INFINITY, hi = 0;
+        for (const Row& r : rows)
+            if (a.of(r) > 0) lo = std::min(lo, a.of(r)), hi = std::max(hi, a.of(r));
+        p.logX = hi > 20 * lo;
+        p.xLabel = a.label + (p.logX ? " (log)" : "");
         p.yLabel = rows.front().errorMetric + (logError ? " (log)" : "");
         p.logY = logError;
         size_t colour = 0;
@@ -138,6 +142,14 @@ Status writeKnobFigure(const std::vector<Row>& rows, const std::string& title,
                 p.series.push_back(std::move(s));
             }
         } else {
+            io::LineSeries trend;  // unlabelled: joins the values in knob order
+            trend.color = {0.75f, 0.75f, 0.75f};
+            for (const Row& r : rows)
+                if (std::isfinite(a.of(r)) && std::isfinite(r.error)) {
+                    trend.x.push_back(a.of(r));
+                    trend.y.push_back(r.error);
+                }
+            p.series.push_back(std::move(trend));
             for (const Row& r : rows) {
                 if (!std::isfinite(a.of(r)) || !std::isfinite(r.error)) continue;
                 io::LineSeries s;
@@ -645,6 +657,8 @@ Axis costMiB(const std::string& what) {
     return {what + " MiB", [](const Row& r) { return r.costBytes / 1048576.0; }};
 }
 Axis buildSeconds() { return {"build s", [](const Row& r) { return r.buildS; }}; }
+/// Not a cost but the thesis' x axis (Fig. 4.26-4.28): error per level of coarsening.
+Axis level() { return {"level", [](const Row& r) { return double(r.level); }}; }
 
 class Bench {
   public:
@@ -813,7 +827,7 @@ Status Bench::hybonKnobs(ClContext& ctx, const VolumeData& vol) {
                "HYBON: level x distribution against the full histogram (tent filter, " + vol.name +
                    ")",
                {},
-               {costMs("producing the level"), costMiB("level")}};
+               {level(), costMs("producing the level"), costMiB("level")}};
         k.logError = false;
         for (uint32_t l = 0; l <= maxLevel; ++l) {
             VS_ASSIGN_OR_RETURN(Extracted e, extract(base->path, l));
@@ -1013,7 +1027,7 @@ Status Bench::renderKnob(ClContext& ctx, HybonStudy& study, const std::string& s
            "Rendered level x mode: image RMSE against level 0 (" + std::to_string(size) + "^2, " +
                vol.name + ")",
            {},
-           {costMs("frame")}};
+           {level(), costMs("frame")}};
     for (uint32_t l = 0; l <= maxLevel; ++l)
         for (render::Distribution d : {render::Distribution::kMean, render::Distribution::kGaussian}) {
             scene.level.level = int(l);
