@@ -7,8 +7,14 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 out="${1:-$root/demo-out}"
 "$root/scripts/install-deps.sh"
 echo "== building (first time: a few minutes)"
-"$root/scripts/build.sh" -DVOLSTREAM_BUILD_TESTS=OFF -DVOLSTREAM_BUILD_BENCH=OFF
-vs="${VOLSTREAM_BUILD_DIR:-$root/build}/apps/volstream"
+build="${VOLSTREAM_BUILD_DIR:-$root/build}"
+if [[ -f "$build/CMakeCache.txt" ]]; then
+  # An existing build keeps its options (tests, benches); the demo needs only the command-line tool.
+  cmake --build "$build" --target volstream_cli -j"$(nproc)" >/dev/null
+else
+  "$root/scripts/build.sh" -DVOLSTREAM_BUILD_TESTS=OFF -DVOLSTREAM_BUILD_BENCH=OFF
+fi
+vs="$build/apps/volstream"
 mkdir -p "$out"
 if [[ ! -f "$out/plumes/plume_047.nrrd" ]]; then
   echo "== generating the default dataset: 48 steps of 128x128x64 float32 plumes"
@@ -84,6 +90,8 @@ echo "== summary (one run on this machine; single timings are noisy)"
   for m in differential direct; do
     awk -F, -v m="$m" 'NR > 2 {n++; ms += $5; b += $2} END {printf "%-44s %.2f ms, %.1f KiB per step (%d steps)\n", "time step, " m " [0.3, 1.3]", ms / n, b / n / 1024, n}' "$out/play_$m.csv"
   done
+  # Direct loading from a store with one keyframe (the default) rolls from step 0; the raw step is 4 MiB.
+  grep '^DTHT playback' "$summary" | sed 's/^DTHT playback: /DTHT playback while rendering (256x256):      /'
   awk '/\.png:/ {f = $1; sub(/.*\//, "", f); sub(/\.png:/, "", f); iso = f ~ /_iso$/ ? " + isosurface" : ""
         lvl = $4; mode = $5; gsub(/[(),]/, "", mode); ms = $6; rmse = "-"
         for (i = 1; i <= NF; ++i) if ($i == "RMSE") rmse = $(i+1)
