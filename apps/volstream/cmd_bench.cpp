@@ -585,6 +585,25 @@ Result<Extracted> extract(const std::string& path, uint32_t level) {
     return e;
 }
 
+/// The columns every HYBON store row shares: its build, and (when given) what extracting the
+/// studied level cost.
+Row hybonRow(const std::string& knob, const std::string& value, uint32_t level,
+             const HybonBuild& b, const Extracted* e) {
+    Row row;
+    row.knob = knob;
+    row.value = value;
+    row.level = int(level);
+    row.buildS = b.summary.seconds;
+    row.storeBytes = double(b.summary.storeBytes);
+    row.peakBytes = double(b.summary.plannedMemory);
+    if (e) {
+        row.costMetric = "extract_level";
+        row.costMs = e->ms;
+        row.costBytes = double(e->level.bytesRead);
+    }
+    return row;
+}
+
 /// Level 0 of a store against the input: RMSE and max |μ − f| over the range (ε's error; 0 for a
 /// lossless store).
 std::pair<double, double> level0Error(const std::vector<float>& mu, const VolumeData& vol) {
@@ -837,16 +856,10 @@ Status Bench::hybonKnobs(ClContext& ctx, const VolumeData& vol) {
             const SummaryError se =
                 compareSummary(e.level.mu, e.level.sigma, *hist, vol.lo, vol.hi, spiky);
             for (const char* mode : {"mean", "gaussian", "histogram"}) {
-                Row row;
-                row.knob = k.name;
-                row.value = std::to_string(l);
-                row.level = int(l);
+                Row row = hybonRow(k.name, std::to_string(l), l, *base, nullptr);
                 row.mode = mode;
                 row.errorMetric = "distribution_rmse";
                 row.error2Metric = "rgba_rmse_spiky_tf";
-                row.buildS = base->summary.seconds;
-                row.storeBytes = double(base->summary.storeBytes);
-                row.peakBytes = double(base->summary.plannedMemory);
                 const std::string m = mode;
                 if (m == "histogram") {
                     // The ground truth against itself; its cost is what makes it a reference only.
@@ -885,21 +898,11 @@ Status Bench::hybonKnobs(ClContext& ctx, const VolumeData& vol) {
                                 study.histograms(filter, studyLevel, nullptr));
             const SummaryError se =
                 compareSummary(e.level.mu, e.level.sigma, *hist, vol.lo, vol.hi, spiky);
-            Row row;
-            row.knob = k.name;
-            row.value = f;
-            row.level = int(studyLevel);
-            row.mode = "";
+            Row row = hybonRow(k.name, f, studyLevel, *b, &e);
             row.errorMetric = "gaussian_distribution_rmse";
             row.error = se.gaussDist;
             row.error2Metric = "mean_distribution_rmse";
             row.error2 = se.meanDist;
-            row.buildS = b->summary.seconds;
-            row.storeBytes = double(b->summary.storeBytes);
-            row.peakBytes = double(b->summary.plannedMemory);
-            row.costMetric = "extract_level";
-            row.costMs = e.ms;
-            row.costBytes = double(e.level.bytesRead);
             k.rows.push_back(row);
         }
         VS_RETURN_IF_ERROR(finishKnob(std::move(k)));
@@ -919,26 +922,16 @@ Status Bench::hybonKnobs(ClContext& ctx, const VolumeData& vol) {
             VS_ASSIGN_OR_RETURN(const HybonBuild* b,
                                 study.build(baseFilter, baseBrick, f * range, io::Codec::kNone));
             VS_ASSIGN_OR_RETURN(Extracted e, extract(b->path, 0));
-            const auto [rmse, mx] = level0Error(e.level.mu, vol);
+            const double rmse = level0Error(e.level.mu, vol).first;
             const SummaryError se =
                 compareSummary(e.level.mu, e.level.sigma, *hist0, vol.lo, vol.hi, spiky);
-            Row row;
-            row.knob = k.name;
             char v[32];
             std::snprintf(v, sizeof v, "%g", f);
-            row.value = v;
-            row.level = 0;
+            Row row = hybonRow(k.name, v, 0, *b, &e);
             row.errorMetric = "level0_rmse_over_range";
             row.error = rmse;
             row.error2Metric = "level0_gaussian_distribution_rmse";
             row.error2 = se.gaussDist;
-            (void)mx;
-            row.buildS = b->summary.seconds;
-            row.storeBytes = double(b->summary.storeBytes);
-            row.peakBytes = double(b->summary.plannedMemory);
-            row.costMetric = "extract_level";
-            row.costMs = e.ms;
-            row.costBytes = double(e.level.bytesRead);
             k.rows.push_back(row);
         }
         VS_RETURN_IF_ERROR(finishKnob(std::move(k)));
@@ -960,15 +953,9 @@ Status Bench::hybonKnobs(ClContext& ctx, const VolumeData& vol) {
                                 study.build(baseFilter, bs, 0.0, io::Codec::kNone));
             VS_ASSIGN_OR_RETURN(Extracted e, extract(b->path, 0));
             const auto [waste, bytes, allBytes] = cullingWaste(b->path, vol, qlo, qhi);
-            Row row;
-            row.knob = k.name;
-            row.value = std::to_string(bs);
-            row.level = 0;
+            Row row = hybonRow(k.name, std::to_string(bs), 0, *b, nullptr);
             row.errorMetric = "share_loaded_outside_range";
             row.error = waste;
-            row.buildS = b->summary.seconds;
-            row.storeBytes = double(b->summary.storeBytes);
-            row.peakBytes = double(b->summary.plannedMemory);
             row.costMetric = "bricks_matching_query";
             row.costBytes = bytes;
             row.baselineMetric = "extract_level0";
@@ -986,20 +973,11 @@ Status Bench::hybonKnobs(ClContext& ctx, const VolumeData& vol) {
             VS_ASSIGN_OR_RETURN(const HybonBuild* b, study.build(baseFilter, baseBrick, 0.0, codec));
             VS_ASSIGN_OR_RETURN(Extracted e, extract(b->path, 0));
             const auto [rmse, mx] = level0Error(e.level.mu, vol);
-            Row row;
-            row.knob = k.name;
-            row.value = c;
-            row.level = 0;
+            Row row = hybonRow(k.name, c, 0, *b, &e);
             row.errorMetric = "level0_max_abs_error_over_range";
             row.error = mx;
             row.error2Metric = "level0_rmse_over_range";
             row.error2 = rmse;
-            row.buildS = b->summary.seconds;
-            row.storeBytes = double(b->summary.storeBytes);
-            row.peakBytes = double(b->summary.plannedMemory);
-            row.costMetric = "extract_level";
-            row.costMs = e.ms;
-            row.costBytes = double(e.level.bytesRead);
             k.rows.push_back(row);
         }
         VS_RETURN_IF_ERROR(finishKnob(std::move(k)));
