@@ -94,7 +94,7 @@ Status writeText(const std::string& path, const std::string& text) {
 
 // --- Plots ---------------------------------------------------------------------------------------
 
-const io::Rgb kPalette[] = {{0.12f, 0.47f, 0.71f}, {1.0f, 0.5f, 0.05f}, {0.17f, 0.63f, 0.17f},
+const io::Rgb kPalette[] = {{0.12f, 0.47f, 0.71f}, {1.0f, 0.5f, 0.05f},   {0.17f, 0.63f, 0.17f},
                             {0.84f, 0.15f, 0.16f}, {0.58f, 0.40f, 0.74f}, {0.55f, 0.34f, 0.29f},
                             {0.89f, 0.47f, 0.76f}, {0.5f, 0.5f, 0.5f}};
 
@@ -183,9 +183,10 @@ Result<SeriesData> loadSeries(const std::string& spec) {
     d.dims = series.info().dims;
     const double bytes = 4.0 * double(d.dims.count()) * double(series.steps());
     if (bytes > 2.0 * (1u << 30))
-        return resourceExhausted(spec + ": " + humanBytes(bytes) +
-                                 " as float32; bench holds the series in memory and takes at most 2 "
-                                 "GiB (pass fewer or smaller steps)");
+        return resourceExhausted(
+            spec + ": " + humanBytes(bytes) +
+            " as float32; bench holds the series in memory and takes at most 2 "
+            "GiB (pass fewer or smaller steps)");
     if (series.steps() < 2) return invalidArgument(spec + ": bench needs at least 2 time steps");
     d.lo = INFINITY, d.hi = -INFINITY;
     const auto t0 = Clock::now();
@@ -196,7 +197,8 @@ Result<SeriesData> loadSeries(const std::string& spec) {
         std::vector<float> v(static_cast<size_t>(d.dims.count()));
         VS_RETURN_IF_ERROR(src->readSlab(0, d.dims.z, v.data()));
         for (float f : v)
-            if (std::isfinite(f)) d.lo = std::min(d.lo, double(f)), d.hi = std::max(d.hi, double(f));
+            if (std::isfinite(f))
+                d.lo = std::min(d.lo, double(f)), d.hi = std::max(d.hi, double(f));
         d.steps.push_back(std::move(v));
     }
     d.readMsPerStep = msSince(t0) / double(series.steps());
@@ -236,8 +238,10 @@ Result<VolumeData> loadVolume(const std::string& path, int crop) {
 void finishVolume(VolumeData& d) {
     d.lo = INFINITY, d.hi = -INFINITY;
     for (float& f : d.v) {
-        if (!std::isfinite(f)) f = NAN;
-        else d.lo = std::min(d.lo, double(f)), d.hi = std::max(d.hi, double(f));
+        if (!std::isfinite(f))
+            f = NAN;
+        else
+            d.lo = std::min(d.lo, double(f)), d.hi = std::max(d.hi, double(f));
     }
 }
 
@@ -258,12 +262,11 @@ struct DthtRun {
 Result<DthtRun> runDtht(const SeriesData& data, const dtht::BuildOptions& opt, double qlo,
                         double qhi, bool jumps, const std::string& work) {
     const std::string path = work + "/bench.dtht";
-    auto source = dtht::functionSource(data.dims, int64_t(data.steps.size()),
-                                       [&](int64_t t, float* out) {
-                                           std::copy(data.steps[size_t(t)].begin(),
-                                                     data.steps[size_t(t)].end(), out);
-                                           return Status::Ok();
-                                       });
+    auto source =
+        dtht::functionSource(data.dims, int64_t(data.steps.size()), [&](int64_t t, float* out) {
+            std::copy(data.steps[size_t(t)].begin(), data.steps[size_t(t)].end(), out);
+            return Status::Ok();
+        });
     DthtRun r;
     VS_ASSIGN_OR_RETURN(r.build, dtht::buildDtht(*source, path, opt));
     VS_ASSIGN_OR_RETURN(std::shared_ptr<io::DthtReader> reader, io::DthtReader::open(path));
@@ -337,8 +340,7 @@ std::string keyframeValue(int64_t k) {
     return k == 0 ? "first" : k == 1 ? "all" : std::to_string(k);
 }
 
-Row dthtRow(const std::string& knob, const std::string& value, const DthtRun& r,
-            double voxelsPerStep) {
+Row dthtRow(const std::string& knob, const std::string& value, const DthtRun& r) {
     Row row;
     row.knob = knob;
     row.value = value;
@@ -352,7 +354,6 @@ Row dthtRow(const std::string& knob, const std::string& value, const DthtRun& r,
     row.baselineMetric = "direct_step";
     row.baselineMs = r.direct.ms / n;
     row.baselineBytes = double(r.direct.bytesRead + r.direct.bytesCached) / n;
-    (void)voxelsPerStep;
     return row;
 }
 
@@ -362,8 +363,8 @@ class DthtStudy {
     DthtStudy(const SeriesData& data, std::string work) : m_data(data), m_work(std::move(work)) {}
 
     Result<const DthtRun*> run(const dtht::BuildOptions& o, double qlo, double qhi, bool jumps) {
-        const auto key = std::make_tuple(o.lambda, o.bins, o.keyframeInterval, int(o.codec), o.brick,
-                                         qlo, qhi, jumps);
+        const auto key = std::make_tuple(o.lambda, o.bins, o.keyframeInterval, int(o.codec),
+                                         o.brick, qlo, qhi, jumps);
         auto it = m_runs.find(key);
         if (it != m_runs.end()) return &it->second;
         VS_ASSIGN_OR_RETURN(DthtRun r, runDtht(m_data, o, qlo, qhi, jumps, m_work));
@@ -413,8 +414,8 @@ void gaussianWeights(double mu, double sigma, double lo, double hi, std::vector<
 render::TransferFunction spikyTransferFunction(double lo, double hi) {
     const double r = hi - lo;
     std::vector<render::TfPoint> pts{{lo, {0, 0, 0, 0}}};
-    const render::Rgba cols[3] = {{1, 0.3f, 0.1f, 0.5f}, {0.2f, 0.9f, 0.3f, 0.5f},
-                                  {0.2f, 0.4f, 1.0f, 0.5f}};
+    const render::Rgba cols[3] = {
+        {1, 0.3f, 0.1f, 0.5f}, {0.2f, 0.9f, 0.3f, 0.5f}, {0.2f, 0.4f, 1.0f, 0.5f}};
     const double centres[5] = {0.15, 0.3, 0.45, 0.6, 0.75};
     for (int k = 0; k < 5; ++k) {
         render::Rgba c = cols[k % 3], z = c;
@@ -442,9 +443,9 @@ std::array<double, 4> premultiplied(const render::Rgba& c) {
 
 /// Errors of one level's summaries against the ground truth.
 struct SummaryError {
-    double meanDist = 0, gaussDist = 0;    ///< RMSE over voxels and bins of the distributions
+    double meanDist = 0, gaussDist = 0;      ///< RMSE over voxels and bins of the distributions
     double meanColour = 0, gaussColour = 0;  ///< RMSE of premultiplied RGBA, spiky TF
-    double histColour = 0;                 ///< the ground truth's own colour quantisation: 0
+    double histColour = 0;                   ///< the ground truth's own colour quantisation: 0
     int64_t voxels = 0;
 };
 
@@ -587,8 +588,8 @@ Result<Extracted> extract(const std::string& path, uint32_t level) {
 
 /// The columns every HYBON store row shares: its build, and (when given) what extracting the
 /// studied level cost.
-Row hybonRow(const std::string& knob, const std::string& value, uint32_t level,
-             const HybonBuild& b, const Extracted* e) {
+Row hybonRow(const std::string& knob, const std::string& value, uint32_t level, const HybonBuild& b,
+             const Extracted* e) {
     Row row;
     row.knob = knob;
     row.value = value;
@@ -611,7 +612,8 @@ std::pair<double, double> level0Error(const std::vector<float>& mu, const Volume
     int64_t n = 0;
     for (size_t i = 0; i < mu.size(); ++i) {
         if (std::isnan(vol.v[i])) continue;
-        const double e = std::isfinite(mu[i]) ? std::abs(double(mu[i]) - vol.v[i]) : vol.hi - vol.lo;
+        const double e =
+            std::isfinite(mu[i]) ? std::abs(double(mu[i]) - vol.v[i]) : vol.hi - vol.lo;
         sum += e * e;
         mx = std::max(mx, e);
         ++n;
@@ -668,16 +670,22 @@ struct Knob {
     bool logError = false;
 };
 
-Axis storeMiB() { return {"store MiB", [](const Row& r) { return r.storeBytes / 1048576.0; }}; }
+Axis storeMiB() {
+    return {"store MiB", [](const Row& r) { return r.storeBytes / 1048576.0; }};
+}
 Axis costMs(const std::string& what) {
     return {what + " ms", [](const Row& r) { return r.costMs; }};
 }
 Axis costMiB(const std::string& what) {
     return {what + " MiB", [](const Row& r) { return r.costBytes / 1048576.0; }};
 }
-Axis buildSeconds() { return {"build s", [](const Row& r) { return r.buildS; }}; }
+Axis buildSeconds() {
+    return {"build s", [](const Row& r) { return r.buildS; }};
+}
 /// Not a cost but the thesis' x axis (Fig. 4.26-4.28): error per level of coarsening.
-Axis level() { return {"level", [](const Row& r) { return double(r.level); }}; }
+Axis level() {
+    return {"level", [](const Row& r) { return double(r.level); }};
+}
 
 class Bench {
   public:
@@ -747,7 +755,6 @@ Status Bench::dthtKnobs(const SeriesData& data) {
     base.brick = kn.brick;
     base.keyframeInterval = 1;
     const double range = data.hi - data.lo;
-    const double voxels = double(data.dims.count());
     DthtStudy study(data, m_work);
     const double all = -INFINITY, allHi = INFINITY;
 
@@ -760,7 +767,9 @@ Status Bench::dthtKnobs(const SeriesData& data) {
     };
 
     {
-        Knob k{"dtht_lambda", "DTHT: error bound lambda (" + data.name + ")", {},
+        Knob k{"dtht_lambda",
+               "DTHT: error bound lambda (" + data.name + ")",
+               {},
                {storeMiB(), costMs("differential step"), costMiB("differential step")}};
         for (double l : kn.lambdas) {
             dtht::BuildOptions o = base;
@@ -768,7 +777,7 @@ Status Bench::dthtKnobs(const SeriesData& data) {
             VS_ASSIGN_OR_RETURN(const DthtRun* r, study.run(o, all, allHi, false));
             char v[32];
             std::snprintf(v, sizeof v, "%g", l);
-            k.rows.push_back(errorRow(dthtRow(k.name, v, *r, voxels), *r));
+            k.rows.push_back(errorRow(dthtRow(k.name, v, *r), *r));
         }
         VS_RETURN_IF_ERROR(finishKnob(std::move(k)));
     }
@@ -785,7 +794,7 @@ Status Bench::dthtKnobs(const SeriesData& data) {
             dtht::BuildOptions o = base;
             o.bins = b;
             VS_ASSIGN_OR_RETURN(const DthtRun* r, study.run(o, qlo, qhi, false));
-            Row row = dthtRow(k.name, std::to_string(b), *r, voxels);
+            Row row = dthtRow(k.name, std::to_string(b), *r);
             row.errorMetric = "share_loaded_outside_range";
             row.error = r->outsideShare;
             k.rows.push_back(row);
@@ -801,7 +810,7 @@ Status Bench::dthtKnobs(const SeriesData& data) {
             dtht::BuildOptions o = base;
             o.keyframeInterval = kf == "first" ? 0 : kf == "all" ? 1 : std::stoll(kf);
             VS_ASSIGN_OR_RETURN(const DthtRun* r, study.run(o, all, allHi, true));
-            Row row = errorRow(dthtRow(k.name, keyframeValue(o.keyframeInterval), *r, voxels), *r);
+            Row row = errorRow(dthtRow(k.name, keyframeValue(o.keyframeInterval), *r), *r);
             // Keyframes change what a jump costs, not what a step represents.
             const double n = double(std::max<int64_t>(1, r->abruptJumps));
             row.costMetric = "abrupt_jump";
@@ -812,17 +821,18 @@ Status Bench::dthtKnobs(const SeriesData& data) {
         VS_RETURN_IF_ERROR(finishKnob(std::move(k)));
     }
     {
-        Knob k{"dtht_codec", "DTHT: leaf codec (lossless) (" + data.name + ")", {},
+        Knob k{"dtht_codec",
+               "DTHT: leaf codec (lossless) (" + data.name + ")",
+               {},
                {storeMiB(), costMs("differential step")}};
         for (const std::string& c : kn.codecs) {
             dtht::BuildOptions o = base;
             VS_ASSIGN_OR_RETURN(o.codec, io::parseCodec(c));
             VS_ASSIGN_OR_RETURN(const DthtRun* r, study.run(o, all, allHi, false));
-            k.rows.push_back(errorRow(dthtRow(k.name, c, *r, voxels), *r));
+            k.rows.push_back(errorRow(dthtRow(k.name, c, *r), *r));
         }
         VS_RETURN_IF_ERROR(finishKnob(std::move(k)));
     }
-    (void)range;
     return Status::Ok();
 }
 
@@ -909,8 +919,8 @@ Status Bench::hybonKnobs(ClContext& ctx, const VolumeData& vol) {
     }
     {
         // ε as a fraction of the range: σ below it collapses a subtree into one (μ, σ) leaf.
-        const std::vector<double> eps =
-            m_args.quick ? std::vector<double>{0, 0.01, 0.05} : std::vector<double>{0, 0.002, 0.01, 0.05};
+        const std::vector<double> eps = m_args.quick ? std::vector<double>{0, 0.01, 0.05}
+                                                     : std::vector<double>{0, 0.002, 0.01, 0.05};
         Knob k{"hybon_epsilon",
                "HYBON: uniform-compression threshold epsilon (fraction of the range), level 0 (" +
                    vol.name + ")",
@@ -944,7 +954,8 @@ Status Bench::hybonKnobs(ClContext& ctx, const VolumeData& vol) {
             if (b <= std::max({vol.dims.x, vol.dims.y, vol.dims.z}) && (!m_args.quick || b <= 32))
                 bricks.push_back(b);
         Knob k{"hybon_brick",
-               "HYBON: brick size; query [45%, 55%] of the range: share of loaded voxels outside it (" +
+               "HYBON: brick size; query [45%, 55%] of the range: share of loaded voxels outside "
+               "it (" +
                    vol.name + ")",
                {},
                {storeMiB(), costMiB("bricks loaded for the query")}};
@@ -966,11 +977,14 @@ Status Bench::hybonKnobs(ClContext& ctx, const VolumeData& vol) {
         VS_RETURN_IF_ERROR(finishKnob(std::move(k)));
     }
     {
-        Knob k{"hybon_codec", "HYBON: payload codec (lossless) (" + vol.name + ")", {},
+        Knob k{"hybon_codec",
+               "HYBON: payload codec (lossless) (" + vol.name + ")",
+               {},
                {storeMiB(), costMs("extract level 0"), buildSeconds()}};
         for (const char* c : {"none", "zstd", "lz4"}) {
             VS_ASSIGN_OR_RETURN(io::Codec codec, io::parseCodec(c));
-            VS_ASSIGN_OR_RETURN(const HybonBuild* b, study.build(baseFilter, baseBrick, 0.0, codec));
+            VS_ASSIGN_OR_RETURN(const HybonBuild* b,
+                                study.build(baseFilter, baseBrick, 0.0, codec));
             VS_ASSIGN_OR_RETURN(Extracted e, extract(b->path, 0));
             const auto [rmse, mx] = level0Error(e.level.mu, vol);
             Row row = hybonRow(k.name, c, 0, *b, &e);
@@ -1007,7 +1021,8 @@ Status Bench::renderKnob(ClContext& ctx, HybonStudy& study, const std::string& s
            {},
            {level(), costMs("frame")}};
     for (uint32_t l = 0; l <= maxLevel; ++l)
-        for (render::Distribution d : {render::Distribution::kMean, render::Distribution::kGaussian}) {
+        for (render::Distribution d :
+             {render::Distribution::kMean, render::Distribution::kGaussian}) {
             scene.level.level = int(l);
             scene.distribution = d;
             VS_RETURN_IF_ERROR(r->setScene(scene));
@@ -1055,10 +1070,10 @@ void printSummary(const std::vector<Knob>& knobs) {
                 "bytes");
     for (const Knob& k : knobs)
         for (const Row& r : k.rows)
-            std::printf("%-15s %-6s %-5s %-9s %-33s %10s %9s %11s %-22s %9s %11s\n",
-                        r.knob.c_str(), r.value.c_str(),
-                        r.level >= 0 ? std::to_string(r.level).c_str() : "", r.mode.c_str(),
-                        r.errorMetric.c_str(), num(r.error).c_str(), num(r.buildS).c_str(),
+            std::printf("%-15s %-6s %-5s %-9s %-33s %10s %9s %11s %-22s %9s %11s\n", r.knob.c_str(),
+                        r.value.c_str(), r.level >= 0 ? std::to_string(r.level).c_str() : "",
+                        r.mode.c_str(), r.errorMetric.c_str(), num(r.error).c_str(),
+                        num(r.buildS).c_str(),
                         std::isfinite(r.storeBytes) ? humanBytes(r.storeBytes).c_str() : "",
                         r.costMetric.c_str(), num(r.costMs).c_str(),
                         std::isfinite(r.costBytes) ? humanBytes(r.costBytes).c_str() : "");
@@ -1066,8 +1081,9 @@ void printSummary(const std::vector<Knob>& knobs) {
 
 Status Bench::run() {
     if (m_args.crop < 0 || m_args.crop > 128)
-        return invalidArgument("--crop must be between 1 and 128 (the full-histogram ground truth "
-                               "is for volumes up to 128^3)");
+        return invalidArgument(
+            "--crop must be between 1 and 128 (the full-histogram ground truth "
+            "is for volumes up to 128^3)");
     const int crop = m_args.crop > 0 ? m_args.crop : (m_args.quick ? 48 : 96);
     // Inputs first: a bad path fails before anything is built.
     SeriesData series;
@@ -1078,7 +1094,8 @@ Status Bench::run() {
         finishVolume(vol);
         if (!(vol.hi > vol.lo))
             return invalidArgument(m_args.volume + ": no finite value range in the central " +
-                                   toString(vol.dims) + " (a constant volume has nothing to study)");
+                                   toString(vol.dims) +
+                                   " (a constant volume has nothing to study)");
     }
     if (!seriesSpec.empty()) {
         VS_ASSIGN_OR_RETURN(series, loadSeries(seriesSpec));

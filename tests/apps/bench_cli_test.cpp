@@ -50,7 +50,8 @@ Csv readCsv(const std::string& path) {
         const std::vector<std::string> cells = splitLine(line);
         EXPECT_EQ(cells.size(), c.columns.size()) << path << ": " << line;
         std::map<std::string, std::string> row;
-        for (size_t i = 0; i < cells.size() && i < c.columns.size(); ++i) row[c.columns[i]] = cells[i];
+        for (size_t i = 0; i < cells.size() && i < c.columns.size(); ++i)
+            row[c.columns[i]] = cells[i];
         c.rows.push_back(row);
     }
     return c;
@@ -61,9 +62,9 @@ class BenchCli : public ::testing::Test {
     static void SetUpTestSuite() {
         s_dir = new TempDir();
         // Tiny, odd-sized inputs that are not the bench's defaults.
-        RunResult g = runCli("generate plumes -o " + s_dir->file("series") +
-                                 " --dims 24,20,16 --steps 6 --seed 7",
-                             *s_dir);
+        RunResult g = runCli(
+            "generate plumes -o " + s_dir->file("series") + " --dims 24,20,16 --steps 6 --seed 7",
+            *s_dir);
         ASSERT_EQ(g.exitCode, 0) << g.err;
         s_run = new RunResult(runCli("bench --quick --out " + s_dir->file("out") + " --series " +
                                          s_dir->file("series") + " --volume " +
@@ -76,7 +77,9 @@ class BenchCli : public ::testing::Test {
         s_run = nullptr;
         s_dir = nullptr;
     }
-    static Csv knob(const std::string& name) { return readCsv(s_dir->file("out/" + name + ".csv")); }
+    static Csv knob(const std::string& name) {
+        return readCsv(s_dir->file("out/" + name + ".csv"));
+    }
     static TempDir* s_dir;
     static RunResult* s_run;
 };
@@ -85,8 +88,8 @@ RunResult* BenchCli::s_run = nullptr;
 
 // Quick values per knob; HYBON levels of 24x20x16 (6 levels): 0-3 studied, 0-3 rendered.
 const std::map<std::string, size_t> kRows = {
-    {"dtht_lambda", 3},  {"dtht_bins", 2},     {"dtht_keyframes", 3}, {"dtht_codec", 3},
-    {"hybon_level", 12}, {"hybon_filter", 3},  {"hybon_epsilon", 3},  {"hybon_brick", 2},
+    {"dtht_lambda", 3},  {"dtht_bins", 2},    {"dtht_keyframes", 3}, {"dtht_codec", 3},
+    {"hybon_level", 12}, {"hybon_filter", 3}, {"hybon_epsilon", 3},  {"hybon_brick", 2},
     {"hybon_codec", 3},  {"render_level", 8}};
 
 TEST_F(BenchCli, WritesEveryKnobAsCsvAndPng) {
@@ -196,9 +199,8 @@ TEST_F(BenchCli, HybonErrorsAgainstTheFullHistogram) {
 
 TEST(BenchCliErrors, MissingVolumeIsAClearError) {
     TempDir dir;
-    RunResult r = runCli("bench --quick --out " + dir.file("out") + " --volume " +
-                             dir.file("no_such.nrrd"),
-                         dir);
+    RunResult r = runCli(
+        "bench --quick --out " + dir.file("out") + " --volume " + dir.file("no_such.nrrd"), dir);
     expectOneLineError(r, "no_such.nrrd");
     // Inputs are checked before anything is written.
     EXPECT_FALSE(std::filesystem::exists(dir.file("out")));
