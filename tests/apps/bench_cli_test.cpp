@@ -213,6 +213,16 @@ TEST(BenchCliErrors, UnwritableOutIsAClearError) {
     expectOneLineError(r, "a_file");
 }
 
+TEST(BenchCliErrors, ASingleStepIsNotASeries) {
+    TempDir dir;
+    RunResult g = runCli("generate plumes -o " + dir.file("one") + " --dims 8,8,8 --steps 1", dir);
+    ASSERT_EQ(g.exitCode, 0) << g.err;
+    RunResult r =
+        runCli("bench --quick --out " + dir.file("out") + " --series " + dir.file("one"), dir);
+    expectOneLineError(r, "at least 2 time steps");
+    EXPECT_FALSE(std::filesystem::exists(dir.file("out")));
+}
+
 TEST(BenchCliErrors, CropOutsideTheGroundTruthRangeIsRefused) {
     TempDir dir;
     RunResult r = runCli("bench --quick --out " + dir.file("out") + " --crop 200", dir);
