@@ -88,10 +88,10 @@ echo "== summary (one run on this machine; single timings are noisy)"
        /range scan/ {t = $1 + $5} END {printf "%-44s %.3g voxels/s (%d steps x %d voxels in %.2f s)\n", "preprocessing: DTHT build", s * v / t, s, v, t}' "$out/dtht_build.txt"
   awk '/^input/ {v = $(NF-1)} /^time/ {printf "%-44s %.3g voxels/s (%d voxels in %.2f s)\n", "preprocessing: HYBON build (tent)", $4, v, $2}' "$out/hybon_build.txt"
   for m in differential direct; do
-    awk -F, -v m="$m" 'NR > 2 {n++; ms += $5; b += $2} END {printf "%-44s %.2f ms, %.1f KiB per step (%d steps)\n", "time step, " m " [0.3, 1.3]", ms / n, b / n / 1024, n}' "$out/play_$m.csv"
+    awk -F, -v m="$m" 'NR > 2 {n++; ms += $5; b += $2} END {printf "%-44s %.2f ms, %.1f KiB per step (%d steps)\n", "time step, " m " [0.3, 1.3]" (m == "direct" ? " from keyframe 0" : ""), ms / n, b / n / 1024, n}' "$out/play_$m.csv"
   done
   # Direct loading from a store with one keyframe (the default) rolls from step 0; the raw step is 4 MiB.
-  grep '^DTHT playback' "$summary" | sed 's/^DTHT playback: /DTHT playback while rendering, 256x256     /'
+  grep '^DTHT playback' "$summary" | sed 's/^DTHT playback: /DTHT playback while rendering, 256x256      /'
   awk '/\.png:/ {f = $1; sub(/.*\//, "", f); sub(/\.png:/, "", f); iso = f ~ /_iso$/ ? " + isosurface" : ""
         lvl = $4; mode = $5; gsub(/[(),]/, "", mode); ms = $6; rmse = "-"
         for (i = 1; i <= NF; ++i) if ($i == "RMSE") rmse = $(i+1)
