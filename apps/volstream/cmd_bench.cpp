@@ -86,12 +86,6 @@ std::string csvText(const std::vector<Row>& rows) {
     return s;
 }
 
-Status writeText(const std::string& path, const std::string& text) {
-    VS_ASSIGN_OR_RETURN(auto f, io::AtomicFileWriter::create(path));
-    VS_RETURN_IF_ERROR(f->append(text.data(), text.size()));
-    return f->commit();
-}
-
 // --- Plots ---------------------------------------------------------------------------------------
 
 const io::Rgb kPalette[] = {{0.12f, 0.47f, 0.71f}, {1.0f, 0.5f, 0.05f},   {0.17f, 0.63f, 0.17f},
@@ -715,7 +709,7 @@ Status Bench::prepareOutput() {
     fs::create_directories(m_args.out, ec);
     if (ec) return ioError(m_args.out + ": cannot create the output folder: " + ec.message());
     // Fail now, not after minutes of work, when the folder exists but cannot be written.
-    VS_RETURN_IF_ERROR(writeText(m_args.out + "/.bench-write-check", ""));
+    VS_RETURN_IF_ERROR(io::writeTextFile(m_args.out + "/.bench-write-check", ""));
     fs::remove(m_args.out + "/.bench-write-check", ec);
     m_work = (fs::path(m_args.out) / ".bench-work").string();
     fs::create_directories(m_work, ec);
@@ -726,7 +720,7 @@ Status Bench::prepareOutput() {
 Status Bench::finishKnob(Knob k) {
     const std::string csv = m_args.out + "/" + k.name + ".csv";
     const std::string png = m_args.out + "/" + k.name + ".png";
-    VS_RETURN_IF_ERROR(writeText(csv, csvText(k.rows)));
+    VS_RETURN_IF_ERROR(io::writeTextFile(csv, csvText(k.rows)));
     VS_RETURN_IF_ERROR(writeKnobFigure(k.rows, k.title, k.axes, k.logError, png));
     log(k.name + ": " + std::to_string(k.rows.size()) + " rows -> " + csv + ", " + png);
     m_done.push_back(std::move(k));

@@ -34,13 +34,6 @@ std::string levelPath(const std::string& out, uint32_t level) {
         .string();
 }
 
-/// The stats file, written like every other output (temporary name, renamed when complete).
-Status writeText(const std::string& path, const std::string& text) {
-    VS_ASSIGN_OR_RETURN(auto f, io::AtomicFileWriter::create(path));
-    VS_RETURN_IF_ERROR(f->append(text.data(), text.size()));
-    return f->commit();
-}
-
 Status runRender(const RenderArgs& a) {
     if (a.repeat < 1) return invalidArgument("--repeat must be at least 1");
     VS_ASSIGN_OR_RETURN(render::Scene scene, render::loadScene(a.scene));
@@ -130,7 +123,7 @@ Status runRender(const RenderArgs& a) {
         st.rmseVsReference = rmse;
     }
     if (!a.exr.empty()) VS_RETURN_IF_ERROR(io::writeRgbaImage(a.exr, w, h, img.data()));
-    if (!a.stats.empty()) VS_RETURN_IF_ERROR(writeText(a.stats, st.toJson()));
+    if (!a.stats.empty()) VS_RETURN_IF_ERROR(io::writeTextFile(a.stats, st.toJson()));
     std::printf("%s: %dx%d, level %u (%s), %.1f ms%s, %lld of %lld bricks drawn (%lld skipped by "
                 "histogram code), %lld splats, %lld tiles reused%s\n",
                 a.out.c_str(), w, h, st.level, st.distribution.c_str(), st.frameMs,

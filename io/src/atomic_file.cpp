@@ -76,4 +76,10 @@ Status AtomicFileWriter::commit() {
     return Status::Ok();
 }
 
+Status writeTextFile(const std::string& path, const std::string& text) {
+    VS_ASSIGN_OR_RETURN(std::unique_ptr<AtomicFileWriter> f, AtomicFileWriter::create(path));
+    VS_RETURN_IF_ERROR(f->append(text.data(), text.size()));
+    return f->commit();
+}
+
 }  // namespace vs::io

@@ -91,6 +91,18 @@ TEST(AtomicFileWriter, NothingUnderTheFinalNameUntilCommit) {
     EXPECT_EQ(AtomicFileWriter::create(dir.file("no/such/dir/x")).status().code(), StatusCode::kIoError);
 }
 
+TEST(AtomicFileWriter, WriteTextFileReplacesWholeFilesOnly) {
+    test::TempDir dir;
+    const std::string path = dir.file("stats.json");
+    ASSERT_TRUE(writeTextFile(path, "{\"a\": 1}\n").ok());
+    EXPECT_EQ(test::readFile(path), "{\"a\": 1}\n");
+    ASSERT_TRUE(writeTextFile(path, "").ok());  // an empty text is a real (empty) file
+    EXPECT_EQ(test::readFile(path), "");
+    const Status s = writeTextFile(dir.file("missing/stats.json"), "x");
+    EXPECT_EQ(s.code(), StatusCode::kIoError);
+    EXPECT_NE(s.message().find("missing"), std::string::npos) << s.toString();
+}
+
 // A file-size limit stands in for a full disk: in a child process (the limit is per process),
 // writing past it must fail with a "disk full" error and leave nothing under the final name.
 TEST(AtomicFileWriter, DiskFullIsAClearErrorAndLeavesNothingBehind) {

@@ -43,4 +43,7 @@ private:
     bool m_committed = false;
 };
 
+/// Writes all of `text` to `path` through an AtomicFileWriter (a stats file, a CSV, a table).
+Status writeTextFile(const std::string& path, const std::string& text);
+
 }  // namespace vs::io
