@@ -84,9 +84,10 @@ __kernel void vs_render_gaussian_table(__global const float* points, uint pointC
 
 // --- Classification ------------------------------------------------------------------------------
 
-// The 1D table (premultiplied) at value v, linear between samples, clamped at the ends.
-static inline __attribute__((always_inline)) float4 vs_render_tf(__global const float4* tf, uint n, float vmin, float vmax, float v) {
-    const float x = clamp((v - vmin) / (vmax - vmin), 0.0f, 1.0f) * (float)(n - 1);
+// The 1D table (premultiplied) at value v, linear between samples, clamped at the ends; `scale`
+// is (n - 1) / (vmax - vmin), so that a sample costs no division.
+static inline __attribute__((always_inline)) float4 vs_render_tf(__global const float4* tf, uint n, float vmin, float scale, float v) {
+    const float x = clamp((v - vmin) * scale, 0.0f, (float)(n - 1));
     const uint i = min((uint)x, n - 2);
     return mix(tf[i], tf[i + 1], x - (float)i);
 }
@@ -137,48 +138,44 @@ static inline __attribute__((always_inline)) float vs_render_voxel(__global cons
     return plane ? v.y : v.x;
 }
 
-// Bilinear sample of (mu, sigma) on sheet k of axis m at in-plane (u, w) (axes m+1, m+2): the
-// four voxels' offsets from one base index (the + neighbours clamped into the box).
-static inline __attribute__((always_inline)) float2 vs_render_sheet2(
-    __global const float* data, __global const VsRenderTile* t, int m, int k, float u, float w,
-    __global const VsRenderFrame* f) {
-    if (t->flags & VS_TILE_UNIFORM) return (float2)(t->uniformMu, t->uniformSigma);
-    const int a1 = (m + 1) % 3, a2 = (m + 2) % 3;
-    u = clamp(u, 0.0f, (float)(f->dims[a1] - 1));
-    w = clamp(w, 0.0f, (float)(f->dims[a2] - 1));
+// One pixel's view of its tile, in the tile's sheet axes: k along the major axis m, u and w along
+// m+1 and m+2. Set up once per pixel, so that the loop over sheets does no axis selection, no
+// division and no stride arithmetic of its own.
+typedef struct VsSheetRay {
+    __global const float* d; // the tile's payload
+    int sk, su, sw;          // payload strides (voxels) along k, u, w
+    int loK, hiK, loU, hiU, loW, hiW; // the payload box (half-open)
+    float maxU, maxW;        // the level's last voxel index along u, w
+    int sigma;               // (mu, sigma) pairs, else mu alone
+} VsSheetRay;
+
+// Bilinear sample of (mu, sigma) on sheet k at in-plane (u, w): the four voxels' offsets from one
+// base index (the + neighbours clamped into the box).
+static inline __attribute__((always_inline)) float2 vs_render_sheet_at(const VsSheetRay* r, int k,
+                                                                       float u, float w) {
+    u = clamp(u, 0.0f, r->maxU);
+    w = clamp(w, 0.0f, r->maxW);
     int iu = (int)u, iw = (int)w;
     const float fu = u - (float)iu, fw = w - (float)iw;
-    const int sx = t->boxHi[0] - t->boxLo[0], sy = t->boxHi[1] - t->boxLo[1];
-    int stride[3] = {1, sx, sx * sy};
-    int c[3];
-    c[m] = clamp(k, t->boxLo[m], t->boxHi[m] - 1) - t->boxLo[m];
-    iu = clamp(iu, t->boxLo[a1], t->boxHi[a1] - 1);
-    iw = clamp(iw, t->boxLo[a2], t->boxHi[a2] - 1);
-    c[a1] = iu - t->boxLo[a1];
-    c[a2] = iw - t->boxLo[a2];
-    const int du = iu + 1 < t->boxHi[a1] ? stride[a1] : 0;
-    const int dw = iw + 1 < t->boxHi[a2] ? stride[a2] : 0;
-    const int base = c[0] + c[1] * sx + c[2] * sx * sy;
-    __global const float* d = data + t->dataOffset;
+    iu = clamp(iu, r->loU, r->hiU - 1);
+    iw = clamp(iw, r->loW, r->hiW - 1);
+    const int ck = clamp(k, r->loK, r->hiK - 1);
+    const int du = iu + 1 < r->hiU ? r->su : 0;
+    const int dw = iw + 1 < r->hiW ? r->sw : 0;
+    const int base = (ck - r->loK) * r->sk + (iu - r->loU) * r->su + (iw - r->loW) * r->sw;
     float2 s0, s1, s2, s3;
-    if (t->flags & VS_TILE_SIGMA) {
-        s0 = vload2(base, d);
-        s1 = vload2(base + du, d);
-        s2 = vload2(base + dw, d);
-        s3 = vload2(base + du + dw, d);
+    if (r->sigma) {
+        s0 = vload2(base, r->d);
+        s1 = vload2(base + du, r->d);
+        s2 = vload2(base + dw, r->d);
+        s3 = vload2(base + du + dw, r->d);
     } else {
-        s0 = (float2)(d[base], 0.0f);
-        s1 = (float2)(d[base + du], 0.0f);
-        s2 = (float2)(d[base + dw], 0.0f);
-        s3 = (float2)(d[base + du + dw], 0.0f);
+        s0 = (float2)(r->d[base], 0.0f);
+        s1 = (float2)(r->d[base + du], 0.0f);
+        s2 = (float2)(r->d[base + dw], 0.0f);
+        s3 = (float2)(r->d[base + du + dw], 0.0f);
     }
     return mix(mix(s0, s1, fu), mix(s2, s3, fu), fw);
-}
-
-static inline __attribute__((always_inline)) float vs_render_sheet(__global const float* data, __global const VsRenderTile* t, int m,
-                             int k, float u, float w, int plane, __global const VsRenderFrame* f) {
-    const float2 v = vs_render_sheet2(data, t, m, k, u, w, f);
-    return plane ? v.y : v.x;
 }
 
 #ifdef VS_RENDER_SHADE
@@ -236,11 +233,13 @@ static float vs_component(float3 v, int i) { return i == 0 ? v.x : (i == 1 ? v.y
 // sheet sample belongs to the brick owning the voxel cell it falls in, so every sample of the
 // volume is drawn exactly once over all tiles. Opacity is corrected for the world distance
 // between sheets along the ray: alpha' = 1 - (1 - alpha)^(distance / level-0 voxel length).
+// With VS_TILE_CELLS, `cells` holds one bit per 4^3 cell of the owned voxels (at the tile's
+// cellOffset, x fastest): a sample in a clear cell can show nothing and is not taken.
 __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const uint* pixelStart,
                               uint tileCount, __global const float* data,
                               __global const float4* tf, __global const float4* table,
                               __global const VsRenderFrame* f, __global float4* out,
-                              __global uint* splatCount) {
+                              __global uint* splatCount, __global const uint* cells) {
     const uint gid = get_global_id(0);
     if (gid >= pixelStart[tileCount]) return;
     // The tile of this pixel: the last start <= gid.
@@ -263,14 +262,15 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
     float4 acc = (float4)(0.0f);
     uint splats = 0;
     if (fabs(dm) > 1e-12f) {
-        // The sheets whose samples can fall in the owned region: clip the ray to the owned box
-        // (in-plane extended by half a voxel at the volume's faces, where the footprints end).
+        // The sheets whose samples can fall in the owned region where something can show:
+        // clip the ray to that box (in-plane extended by half a voxel at the volume's faces,
+        // where the footprints end).
         float tmin = (f->flags & VS_RENDER_ORTHO) ? -INFINITY : 0.0f, tmax = INFINITY;
         for (int ax = 0; ax < 3; ++ax) {
-            float bl = (float)t->ownLo[ax], bh = (float)t->ownHi[ax];
+            float bl = (float)t->clipLo[ax], bh = (float)t->clipHi[ax];
             if (ax != m) {
-                if (t->ownLo[ax] == 0) bl = -0.5f;
-                if (t->ownHi[ax] == f->dims[ax]) bh = (float)f->dims[ax] - 0.5f;
+                if (t->clipLo[ax] == 0) bl = -0.5f;
+                if (t->clipHi[ax] == f->dims[ax]) bh = (float)f->dims[ax] - 0.5f;
             } else {
                 bh -= 1.0f;  // sheets ownLo .. ownHi-1
             }
@@ -288,43 +288,78 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
             const float om = vs_component(o, m);
             int k0 = (int)ceil(om + min(tmin * dm, tmax * dm) - 1e-4f);
             int k1 = (int)floor(om + max(tmin * dm, tmax * dm) + 1e-4f);
-            k0 = max(k0, t->ownLo[m]);
-            k1 = min(k1, t->ownHi[m] - 1);
+            k0 = max(k0, t->clipLo[m]);
+            k1 = min(k1, t->clipHi[m] - 1);
             const float exponent = worldPerT / fabs(dm);  // level-0 voxel lengths per sheet
             const int step = dm > 0.0f ? 1 : -1;  // front to back, so that a ray can stop early
             const int first = dm > 0.0f ? k0 : k1;
             const int count = k1 - k0 + 1;
+            // Everything the loop needs in the sheet axes (k, u, w), set up once.
+            const float ou = vs_component(o, a1), ow = vs_component(o, a2);
+            const float invDm = 1.0f / dm;
+            const float du = vs_component(d, a1) * invDm, dw = vs_component(d, a2) * invDm;
+            const int sx = t->boxHi[0] - t->boxLo[0], sxy = sx * (t->boxHi[1] - t->boxLo[1]);
+            VsSheetRay r;
+            r.d = data + t->dataOffset;
+            r.sk = m == 0 ? 1 : (m == 1 ? sx : sxy);
+            r.su = a1 == 0 ? 1 : (a1 == 1 ? sx : sxy);
+            r.sw = a2 == 0 ? 1 : (a2 == 1 ? sx : sxy);
+            r.loK = t->boxLo[m], r.hiK = t->boxHi[m];
+            r.loU = t->boxLo[a1], r.hiU = t->boxHi[a1];
+            r.loW = t->boxLo[a2], r.hiW = t->boxHi[a2];
+            const int dimU = f->dims[a1], dimW = f->dims[a2];
+            r.maxU = (float)(dimU - 1), r.maxW = (float)(dimW - 1);
+            r.sigma = (t->flags & VS_TILE_SIGMA) != 0;
+            const int uniform = (t->flags & VS_TILE_UNIFORM) != 0;
+            const int ownLoK = t->ownLo[m], ownLoU = t->ownLo[a1], ownHiU = t->ownHi[a1];
+            const int ownLoW = t->ownLo[a2], ownHiW = t->ownHi[a2];
+            // The cell bits: cell (cx, cy, cz) of the owned voxels, strides in the sheet axes.
+            const int useCells = (t->flags & VS_TILE_CELLS) != 0;
+            const int ncx = (t->ownHi[0] - t->ownLo[0] + 3) >> 2;
+            const int ncxy = ncx * ((t->ownHi[1] - t->ownLo[1] + 3) >> 2);
+            const int ck = m == 0 ? 1 : (m == 1 ? ncx : ncxy);
+            const int cu = a1 == 0 ? 1 : (a1 == 1 ? ncx : ncxy);
+            const int cw = a2 == 0 ? 1 : (a2 == 1 ? ncx : ncxy);
+            __global const uint* cellBits = cells + t->cellOffset;
+            const int ortho = (f->flags & VS_RENDER_ORTHO) != 0;
+            const int gauss = (f->flags & VS_RENDER_GAUSSIAN) != 0;
+            const float tfScale = (float)(f->tfSize - 1) / (f->valueMax - f->valueMin);
+            const float uniformMu = t->uniformMu, uniformSigma = t->uniformSigma;
 #ifdef VS_RENDER_SHADE
             const float3 view = normalize(d);
 #endif
             for (int n = 0; n < count; ++n) {
                 const int k = first + n * step;
-                const int bit = k - t->ownLo[m];
+                const int bit = k - ownLoK;
                 if (!((t->sheetMask[bit >> 5] >> (bit & 31)) & 1u)) continue;
-                const float tk = ((float)k - om) / dm;
-                if (!(f->flags & VS_RENDER_ORTHO) && tk <= 0.0f) continue;  // behind the eye
-                const float3 p = o + tk * d;
-                const float u = vs_component(p, a1), w = vs_component(p, a2);
+                const float rel = (float)k - om;  // ray parameter times dm
+                if (!ortho && rel * invDm <= 0.0f) continue;  // behind the eye
+                const float u = ou + rel * du, w = ow + rel * dw;
+                if (u < -0.5f || w < -0.5f || u > (float)dimU - 0.5f || w > (float)dimW - 0.5f)
+                    continue;
                 // Ownership of the sample: the voxel cell it falls in.
-                const int cu = clamp((int)floor(u), 0, f->dims[a1] - 1);
-                const int cw = clamp((int)floor(w), 0, f->dims[a2] - 1);
-                if (u < -0.5f || w < -0.5f || u > (float)f->dims[a1] - 0.5f ||
-                    w > (float)f->dims[a2] - 0.5f)
-                    continue;
-                if (cu < t->ownLo[a1] || cu >= t->ownHi[a1] || cw < t->ownLo[a2] ||
-                    cw >= t->ownHi[a2])
-                    continue;
-                const float2 ms = vs_render_sheet2(data, t, m, k, u, w, f);
+                const int iu = clamp((int)floor(u), 0, dimU - 1);
+                const int iw = clamp((int)floor(w), 0, dimW - 1);
+                if (iu < ownLoU || iu >= ownHiU || iw < ownLoW || iw >= ownHiW) continue;
+                if (useCells) {
+                    const int c = (bit >> 2) * ck + ((iu - ownLoU) >> 2) * cu +
+                                  ((iw - ownLoW) >> 2) * cw;
+                    if (!((cellBits[c >> 5] >> (c & 31)) & 1u)) continue;
+                }
+                const float2 ms = uniform ? (float2)(uniformMu, uniformSigma)
+                                          : vs_render_sheet_at(&r, k, u, w);
                 const float mu = ms.x;
 #ifdef VS_RENDER_ISO
+                const float3 p = o + (rel * invDm) * d;
                 // Crossings in the cell from sheet k to k+1 (this sample owns that cell): they
                 // lie behind sheet k when the ray runs towards +k, in front of it otherwise.
                 float4 iso = (float4)(0.0f);  // the cell's crossings, composited far to near
                 if (k + 1 < f->dims[m]) {
-                    const float tn = ((float)(k + 1) - om) / dm;
-                    const float3 pn = o + tn * d;
-                    const float mun = vs_render_sheet(data, t, m, k + 1, vs_component(pn, a1),
-                                                      vs_component(pn, a2), 0, f);
+                    const float reln = rel + 1.0f;
+                    const float3 pn = o + (reln * invDm) * d;
+                    const float mun = uniform ? uniformMu
+                                              : vs_render_sheet_at(&r, k + 1, ou + reln * du,
+                                                                   ow + reln * dw).x;
                     // Crossing positions along the cell, as the fraction from the far sheet.
                     const float farV = dm > 0.0f ? mun : mu, nearV = dm > 0.0f ? mu : mun;
                     float pos[VS_RENDER_MAX_ISO];
@@ -356,13 +391,15 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
                 }
                 // The cell (k, k+1) lies in front of sheet k when the ray runs towards -k.
                 if (dm <= 0.0f) acc += (1.0f - acc.w) * iso;
+#elif defined(VS_RENDER_SHADE)
+                const float3 p = o + (rel * invDm) * d;
 #endif
                 if (!isnan(mu)) {
                     float4 c;
-                    if (f->flags & VS_RENDER_GAUSSIAN) {
+                    if (gauss) {
                         c = vs_render_table(table, f, mu, isnan(ms.y) ? 0.0f : ms.y);
                     } else {
-                        c = vs_render_tf(tf, f->tfSize, f->valueMin, f->valueMax, mu);
+                        c = vs_render_tf(tf, f->tfSize, f->valueMin, tfScale, mu);
                     }
                     if (c.w > 0.0f) {
                         // 1 - (1 - alpha)^exponent

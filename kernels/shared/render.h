@@ -40,6 +40,7 @@ typedef struct VsRenderFrame {
 /* Tile flags. */
 #define VS_TILE_UNIFORM 1u /* no payload: constant (uniformMu, uniformSigma) */
 #define VS_TILE_SIGMA 2u   /* the payload holds (mu, sigma) pairs, else mu alone */
+#define VS_TILE_CELLS 4u   /* cellOffset locates a bit per 4^3 cell of the owned voxels */
 
 /* One brick to draw into its own tile: the pixel rectangle, where its output starts, where its
  * payload starts (floats, x fastest; with VS_TILE_SIGMA a (mu, sigma) pair per voxel), the voxels
@@ -56,14 +57,21 @@ typedef struct VsRenderTile {
     vs_i32 ownLo[4];
     vs_i32 ownHi[4];
     vs_f32 uniformMu, uniformSigma;
-    vs_u32 reserved[2];
+    /* With VS_TILE_CELLS: the first word of the tile's cell bits (one per 4^3 cell of the owned
+     * voxels, x fastest; clear = nothing in it can show, so its samples are not taken). */
+    vs_u32 cellOffset;
+    vs_u32 reserved;
     /* Bit k: sheet ownLo[major] + k can show something (a visible value or an isovalue in its
      * cell); clear bits are skipped without sampling (empty space inside a drawn brick). */
     vs_u32 sheetMask[4];
+    /* The owned voxels that can show something (the bounding box of the kept cells, inside
+     * ownLo..ownHi): rays are clipped to it, so that empty margins of a brick cost no steps. */
+    vs_i32 clipLo[4];
+    vs_i32 clipHi[4];
 } VsRenderTile;
 
 #define VS_RENDER_FRAME_SIZE 328
-#define VS_RENDER_TILE_SIZE 128
+#define VS_RENDER_TILE_SIZE 160
 
 #ifdef __cplusplus
 #include <cstddef>
@@ -73,7 +81,9 @@ static_assert(offsetof(VsRenderFrame, isoValue) == 168, "VsRenderFrame::isoValue
 static_assert(sizeof(VsRenderTile) == VS_RENDER_TILE_SIZE, "VsRenderTile size");
 static_assert(offsetof(VsRenderTile, boxLo) == 32, "VsRenderTile::boxLo");
 static_assert(offsetof(VsRenderTile, uniformMu) == 96, "VsRenderTile::uniformMu");
+static_assert(offsetof(VsRenderTile, cellOffset) == 104, "VsRenderTile::cellOffset");
 static_assert(offsetof(VsRenderTile, sheetMask) == 112, "VsRenderTile::sheetMask");
+static_assert(offsetof(VsRenderTile, clipLo) == 128, "VsRenderTile::clipLo");
 #endif
 
 #endif /* VS_SHARED_RENDER_H */

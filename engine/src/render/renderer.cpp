@@ -120,55 +120,107 @@ struct CachedTile {
     std::shared_ptr<const TileImage> image;
 };
 
-/// Sets the tile's sheet mask: sheet k (slice k of the major axis over the brick's box) is kept
-/// when its value span can meet the transfer function's visible range (mean: [min mu, max mu];
-/// Gaussian: widened by 3 max sigma, where the table's weight is not negligible), or when an
-/// isovalue lies in the span of its cell (sheets k and k+1).
-void sheetMask(const BrickRef& r, VsRenderTile& t, const std::vector<float>& data, bool hasSigma,
-               bool gaussian, double vis0, double vis1, const VsRenderFrame& f) {
+/// What a tile's brick can show, classified against the transfer function and the isovalues.
+/// A value span [lo, hi] can show something when it meets the visible interval [vis0, vis1]
+/// (widened by one table step, over which the sampled 1D table ramps to zero, and in Gaussian
+/// mode by 3 max sigma, where the table's weight is not negligible), or holds an isovalue.
+struct Classifier {
+    double vis0 = 0, vis1 = -1;  // already widened
+    bool gaussian = false;
+    const VsRenderFrame* f = nullptr;
+    bool isoIn(float lo, float hi) const {
+        for (uint32_t i = 0; i < f->isoCount; ++i)
+            if (f->isoValue[i] >= lo && f->isoValue[i] <= hi) return true;
+        return false;
+    }
+    bool visible(float lo, float hi, float sigma) const {
+        if (!(lo <= hi)) return false;  // all background (NaN)
+        const double w = gaussian ? 3.0 * double(sigma) : 0.0;
+        return (hi + w >= vis0 && lo - w <= vis1) || isoIn(lo, hi);
+    }
+};
+
+/// Empty space inside a drawn brick, in one pass over its payload: the tile's sheet mask (sheet
+/// k of the major axis kept when it or the cell to sheet k+1 can show something) and one bit
+/// per 4^3 cell of the owned voxels (appended to `cellBits`; VS_TILE_CELLS). A cell's bit
+/// covers every voxel a sample owned by the cell can read: the bilinear + neighbours, and for
+/// isosurfaces the next sheet, where an oblique ray has moved up to one voxel in-plane; that is
+/// voxels [4c - 1, 4c + 6) per axis, inside the union of box cells c - 1 .. c + 1. Returns the
+/// owned voxels of the kept cells' bounding box (empty when no cell is kept).
+Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const float* data, bool hasSigma,
+                   const Classifier& cls, std::vector<uint32_t>& cellBits) {
     const int m = t.major;
     const int n = int(r.own.hi[m] - r.own.lo[m]);
     std::fill(std::begin(t.sheetMask), std::end(t.sheetMask), 0u);
-    auto set = [&](int k) { t.sheetMask[k >> 5] |= 1u << (k & 31); };
+    auto setSheet = [&](int k) { t.sheetMask[k >> 5] |= 1u << (k & 31); };
     if (t.flags & VS_TILE_UNIFORM) {
-        const double lo = r.mu - (gaussian ? 3.0 * r.sigma : 0.0);
-        const double hi = r.mu + (gaussian ? 3.0 * r.sigma : 0.0);
-        if (hi >= vis0 && lo <= vis1)
-            for (int k = 0; k < n; ++k) set(k);
-        return;
+        if (!cls.visible(r.mu, r.mu, r.sigma)) return Box3{r.own.lo, r.own.lo};
+        for (int k = 0; k < n; ++k) setSheet(k);
+        return r.own;
     }
+    const float inf = std::numeric_limits<float>::infinity();
     const Dims3 s = r.box.size();
     const int slices = int(s[m]);
-    std::vector<float> lo(size_t(slices), std::numeric_limits<float>::infinity());
-    std::vector<float> hi(size_t(slices), -std::numeric_limits<float>::infinity());
-    std::vector<float> sg(size_t(slices), 0.0f);
-    const float* mu = data.data() + t.dataOffset;
+    std::vector<float> lo(size_t(slices), inf), hi(size_t(slices), -inf), sg(size_t(slices), 0.0f);
+    // Disjoint 4^3 cells of the payload box first (min, max mu; max sigma), dilated below.
+    const int64_t bx = (s.x + 3) / 4, by = (s.y + 3) / 4, bz = (s.z + 3) / 4;
+    std::vector<float> clo(size_t(bx * by * bz), inf), chi(clo.size(), -inf), csg(clo.size(), 0.0f);
+    const float* mu = data + t.dataOffset;
     const int64_t pair = hasSigma ? 2 : 1;  // (mu, sigma) pairs above level 0
     for (int64_t z = 0; z < s.z; ++z)
-        for (int64_t y = 0; y < s.y; ++y)
+        for (int64_t y = 0; y < s.y; ++y) {
+            const float* row = mu + (z * s.y + y) * s.x * pair;
+            const size_t crow = size_t(((z >> 2) * by + (y >> 2)) * bx);
             for (int64_t x = 0; x < s.x; ++x) {
-                const int64_t i = ((z * s.y + y) * s.x + x) * pair;
-                const float v = mu[i];
+                const float v = row[x * pair];
                 if (std::isnan(v)) continue;
-                const int k = int(m == 0 ? x : (m == 1 ? y : z));
-                lo[size_t(k)] = std::min(lo[size_t(k)], v);
-                hi[size_t(k)] = std::max(hi[size_t(k)], v);
-                if (gaussian) sg[size_t(k)] = std::max(sg[size_t(k)], mu[i + 1]);
+                const float sig = hasSigma ? row[x * pair + 1] : 0.0f;
+                const size_t k = size_t(m == 0 ? x : (m == 1 ? y : z));
+                lo[k] = std::min(lo[k], v), hi[k] = std::max(hi[k], v);
+                sg[k] = std::max(sg[k], sig);
+                const size_t c = crow + size_t(x >> 2);
+                clo[c] = std::min(clo[c], v), chi[c] = std::max(chi[c], v);
+                csg[c] = std::max(csg[c], sig);
             }
+        }
     for (int k = 0; k < n; ++k) {
         const size_t a = size_t(k);
-        if (!(lo[a] <= hi[a])) continue;  // all background
-        const double w = gaussian ? 3.0 * sg[a] : 0.0;
-        bool keep = hi[a] + w >= vis0 && lo[a] - w <= vis1;
-        if (!keep && f.isoCount > 0) {
-            float clo = lo[a], chi = hi[a];
-            if (a + 1 < size_t(slices) && lo[a + 1] <= hi[a + 1])
-                clo = std::min(clo, lo[a + 1]), chi = std::max(chi, hi[a + 1]);
-            for (uint32_t i = 0; i < f.isoCount; ++i)
-                keep |= f.isoValue[i] >= clo && f.isoValue[i] <= chi;
-        }
-        if (keep) set(k);
+        bool keep = cls.visible(lo[a], hi[a], sg[a]);
+        if (!keep && a + 1 < size_t(slices) && lo[a + 1] <= hi[a + 1])
+            // the cell from sheet k to k+1 holds crossings of the values between the two
+            keep = cls.isoIn(std::min(lo[a], lo[a + 1]), std::max(hi[a], hi[a + 1]));
+        if (keep) setSheet(k);
     }
+    const Dims3 os = r.own.size();
+    const int64_t nx = (os.x + 3) / 4, ny = (os.y + 3) / 4, nz = (os.z + 3) / 4;
+    const size_t first = cellBits.size();
+    cellBits.resize(first + size_t((nx * ny * nz + 31) / 32), 0u);
+    t.cellOffset = uint32_t(first);
+    t.flags |= VS_TILE_CELLS;
+    int64_t keptLo[3] = {r.own.hi.x, r.own.hi.y, r.own.hi.z}, keptHi[3] = {r.own.lo.x, r.own.lo.y, r.own.lo.z};
+    for (int64_t cz = 0; cz < nz; ++cz)
+        for (int64_t cy = 0; cy < ny; ++cy)
+            for (int64_t cx = 0; cx < nx; ++cx) {
+                float l = inf, h = -inf, g = 0.0f;
+                for (int64_t z = std::max<int64_t>(cz - 1, 0); z <= std::min(cz + 1, bz - 1); ++z)
+                    for (int64_t y = std::max<int64_t>(cy - 1, 0); y <= std::min(cy + 1, by - 1); ++y)
+                        for (int64_t x = std::max<int64_t>(cx - 1, 0); x <= std::min(cx + 1, bx - 1);
+                             ++x) {
+                            const size_t c = size_t((z * by + y) * bx + x);
+                            l = std::min(l, clo[c]), h = std::max(h, chi[c]);
+                            g = std::max(g, csg[c]);
+                        }
+                if (!cls.visible(l, h, g)) continue;
+                const size_t bit = size_t((cz * ny + cy) * nx + cx);
+                cellBits[first + bit / 32] |= 1u << (bit % 32);
+                const int64_t c[3] = {cx, cy, cz};
+                for (int a = 0; a < 3; ++a) {
+                    keptLo[a] = std::min(keptLo[a], r.own.lo[a] + 4 * c[a]);
+                    keptHi[a] = std::max(keptHi[a], std::min(r.own.hi[a], r.own.lo[a] + 4 * c[a] + 4));
+                }
+            }
+    if (!(keptLo[0] < keptHi[0])) return Box3{r.own.lo, r.own.lo};
+    return Box3{{keptLo[0], keptLo[1], keptLo[2]}, {keptHi[0], keptHi[1], keptHi[2]}};
 }
 
 }  // namespace
@@ -210,6 +262,7 @@ struct Renderer::Impl {
     // Host staging kept across frames: fresh allocations cost a page fault per 4 KiB, which on
     // this kind of machine costs more than the copy itself.
     std::vector<float> stageData, stageOut, stagePix, scratch;
+    std::vector<uint32_t> stageCells;
     double nsPerSample = 20.0;  // automatic level's cost model, refined by each frame
 
     Dims3 dims() const {
@@ -495,6 +548,30 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
     for (const Isosurface& s : scene.isosurfaces)
         vis |= io::hybonHistogramCode(s.value, s.value, vmin, vmax);
 
+    // The pixel rectangle a box of level voxel space [lo, hi] projects to, padded for rounding
+    // (pixel centres at integers); the whole image when a corner lies behind the eye. False when
+    // it misses the image.
+    auto screenRect = [&](const Vec3& lo, const Vec3& hi, int rect[4]) {
+        double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+        bool behind = false;
+        for (int c = 0; c < 8; ++c) {
+            const Vec3 p{(c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z};
+            const glm::dvec3 q = view.project(space.toWorld(p));
+            if (!view.ortho && q.z <= 1e-9) behind = true;
+            x0 = std::min(x0, q.x), x1 = std::max(x1, q.x);
+            y0 = std::min(y0, q.y), y1 = std::max(y1, q.y);
+        }
+        int rx0 = 0, ry0 = 0, rx1 = W, ry1 = H;
+        if (!behind) {
+            rx0 = std::max(0, int(std::floor(x0)) - 1);
+            ry0 = std::max(0, int(std::floor(y0)) - 1);
+            rx1 = std::min(W, int(std::ceil(x1)) + 2);
+            ry1 = std::min(H, int(std::ceil(y1)) + 2);
+        }
+        rect[0] = rx0, rect[1] = ry0, rect[2] = std::max(0, rx1 - rx0), rect[3] = std::max(0, ry1 - ry0);
+        return rx1 > rx0 && ry1 > ry0;
+    };
+
     // --- The level's bricks: skip by code, cull by screen rectangle, look up tiles -------------
     const uint32_t B = brickSize();
     const Dims3 grid{(ld.x + B - 1) / B, (ld.y + B - 1) / B, (ld.z + B - 1) / B};
@@ -551,30 +628,15 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                     r.version = v;
                     r.key = BrickKey{kBrickStoreId, 0, BrickKind::kBrick, uint64_t(r.linear)};
                 }
-                // The screen rectangle of the owned box (plus the half voxel footprints reach).
-                double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
-                bool behind = false;
-                for (int c = 0; c < 8; ++c) {
-                    const Vec3 p{(c & 1) ? r.own.hi.x - 0.5 : r.own.lo.x - 0.5,
-                                 (c & 2) ? r.own.hi.y - 0.5 : r.own.lo.y - 0.5,
-                                 (c & 4) ? r.own.hi.z - 0.5 : r.own.lo.z - 0.5};
-                    const glm::dvec3 s = view.project(space.toWorld(p));
-                    if (!view.ortho && s.z <= 1e-9) behind = true;
-                    x0 = std::min(x0, s.x), x1 = std::max(x1, s.x);
-                    y0 = std::min(y0, s.y), y1 = std::max(y1, s.y);
-                }
-                int rx0 = 0, ry0 = 0, rx1 = W, ry1 = H;
-                if (!behind) {
-                    rx0 = std::max(0, int(std::floor(x0)) - 1);
-                    ry0 = std::max(0, int(std::floor(y0)) - 1);
-                    rx1 = std::min(W, int(std::ceil(x1)) + 2);
-                    ry1 = std::min(H, int(std::ceil(y1)) + 2);
-                }
-                if (rx1 <= rx0 || ry1 <= ry0) {
+                // The screen rectangle of where the brick's samples can lie: a sample at
+                // in-plane u belongs to voxel cell floor(u), so [lo, hi) on the in-plane axes
+                // (from -0.5 at the volume's faces); the sheets run lo .. hi - 1 along the
+                // major axis, which is chosen later, so take the union of both here.
+                if (!screenRect(Vec3(r.own.lo.x - 0.5, r.own.lo.y - 0.5, r.own.lo.z - 0.5),
+                                Vec3(r.own.hi.x, r.own.hi.y, r.own.hi.z), r.rect)) {
                     ++st.bricksCulled;
                     continue;
                 }
-                r.rect[0] = rx0, r.rect[1] = ry0, r.rect[2] = rx1 - rx0, r.rect[3] = ry1 - ry0;
                 uint64_t id = hashMix(viewHash, uint64_t(r.linear));
                 id = hashMix(id, r.uniform ? r.version : (r.key.index ^ (r.version << 1)));
                 r.identity = id;
@@ -607,8 +669,6 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         std::vector<float>& data = stageData;
         data.clear();
         std::vector<VsRenderTile> tiles(missing.size());
-        std::vector<uint32_t> pixelStart(missing.size() + 1, 0);
-        uint64_t pixels = 0;
         const Vec3 eyeVoxel = space.toVoxel(view.eye);
         for (size_t m = 0; m < missing.size(); ++m) {
             BrickRef& r = refs[missing[m]];
@@ -624,9 +684,6 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                                          r.own.lo.z + r.own.hi.z) * 0.5 - eyeVoxel;
             dir = glm::abs(dir);
             t.major = dir.x >= dir.y && dir.x >= dir.z ? 0 : (dir.y >= dir.z ? 1 : 2);
-            t.pixelOffset = uint32_t(pixels);
-            pixelStart[m] = uint32_t(pixels);
-            pixels += uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
             if (r.uniform) {
                 t.flags = VS_TILE_UNIFORM;
                 t.uniformMu = r.mu;
@@ -683,12 +740,56 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                                     size_t(s.x) * sizeof(float));
             }
         }
-        // Empty space inside the drawn bricks: sheets where nothing can show are skipped.
-        for (size_t m = 0; m < missing.size(); ++m)
-            sheetMask(refs[missing[m]], tiles[m], data, level > 0, gaussian, vis0, vis1, f);
-        pixelStart[missing.size()] = uint32_t(pixels);
+        // Empty space inside the drawn bricks: sheets and 4^3 cells where nothing can show are
+        // skipped, and each tile shrinks to the screen rectangle of its kept cells (a brick
+        // whose code admitted it but whose voxels show nothing gets an empty tile).
+        Classifier cls;
+        {
+            // The sampled tables ramp to zero over one step beyond the function's visible
+            // interval; a sample there still has a (small) opacity.
+            const double step = (vmax - vmin) / double(std::min(opt.tfSize, opt.muSize) - 1);
+            cls.vis0 = vis0 - step, cls.vis1 = vis1 + step;
+        }
+        cls.gaussian = gaussian;
+        cls.f = &f;
+        std::vector<uint32_t>& cellBits = stageCells;
+        cellBits.clear();
+        std::vector<uint32_t> pixelStart;  // of the non-empty tiles, in `launchTiles` order
+        std::vector<VsRenderTile> launchTiles;
+        std::vector<size_t> launchOf(missing.size(), SIZE_MAX);
+        uint64_t pixels = 0;
+        for (size_t m = 0; m < missing.size(); ++m) {
+            BrickRef& r = refs[missing[m]];
+            VsRenderTile& t = tiles[m];
+            const Box3 kept = classifyBrick(r, t, data.data(), level > 0, cls, cellBits);
+            const int mj = t.major;
+            Vec3 lo, hi;
+            for (int a = 0; a < 3; ++a) {
+                if (a == mj) {
+                    lo[a] = double(kept.lo[a]), hi[a] = double(kept.hi[a] - 1);
+                } else {
+                    lo[a] = kept.lo[a] == 0 ? -0.5 : double(kept.lo[a]);
+                    hi[a] = kept.hi[a] == ld[a] ? double(ld[a]) - 0.5 : double(kept.hi[a]);
+                }
+            }
+            if (kept.empty() || !screenRect(lo, hi, r.rect)) {
+                r.rect[2] = r.rect[3] = 0;
+                continue;
+            }
+            for (int c = 0; c < 4; ++c) t.rect[c] = r.rect[c];
+            for (int a = 0; a < 3; ++a)
+                t.clipLo[a] = int32_t(kept.lo[a]), t.clipHi[a] = int32_t(kept.hi[a]);
+            t.pixelOffset = uint32_t(pixels);
+            pixelStart.push_back(uint32_t(pixels));
+            launchOf[m] = launchTiles.size();
+            launchTiles.push_back(t);
+            pixels += uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
+        }
+        pixelStart.push_back(uint32_t(pixels));
         if (pixels > std::numeric_limits<uint32_t>::max())
             return resourceExhausted("render: more than 2^32 tile pixels in one frame");
+        if (cellBits.empty()) cellBits.push_back(0u);
+        if (launchTiles.empty()) launchTiles.resize(1);  // a buffer needs bytes; pixels == 0
         if (data.empty()) data.push_back(0.0f);
         st.passes.push_back("load");
         st.passMs["load"] = msSince(t0);
@@ -701,7 +802,10 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", name, options));
         VS_ASSIGN_OR_RETURN(ClBuffer dataBuf,
                             ClBuffer::wrapHost(*ctx, data.data(), data.size() * sizeof(float)));
-        VS_ASSIGN_OR_RETURN(ClBuffer tileBuf, ClBuffer::fromVector(*ctx, tiles, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer tileBuf,
+                            ClBuffer::fromVector(*ctx, launchTiles, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer cellBuf,
+                            ClBuffer::fromVector(*ctx, cellBits, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer startBuf,
                             ClBuffer::fromVector(*ctx, pixelStart, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer frame, ClBuffer::fromHost(*ctx, &f, sizeof f, BufferAccess::kReadOnly));
@@ -714,9 +818,10 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         const ClBuffer& tableArg = gaussian ? table2d : dummy;
         const size_t group = 64;
         const size_t global = std::max<size_t>((pixels + group - 1) / group * group, group);
-        VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(global), NDRange(group), tileBuf, startBuf,
-                                  cl_uint(missing.size()), dataBuf, tf1d, tableArg, frame, outBuf,
-                                  countBuf));
+        if (pixels > 0)
+            VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(global), NDRange(group), tileBuf,
+                                      startBuf, cl_uint(pixelStart.size() - 1), dataBuf, tf1d,
+                                      tableArg, frame, outBuf, countBuf, cellBuf));
         std::vector<float>& out = stageOut;
         out.resize(pixels * 4);
         if (pixels) VS_RETURN_IF_ERROR(outBuf.download(out.data(), pixels * 16));
@@ -736,8 +841,10 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             auto img = std::make_shared<TileImage>();
             img->x = r.rect[0], img->y = r.rect[1], img->w = r.rect[2], img->h = r.rect[3];
             const size_t n = size_t(img->w) * size_t(img->h) * 4;
-            img->rgba.assign(out.begin() + ptrdiff_t(tiles[m].pixelOffset) * 4,
-                             out.begin() + ptrdiff_t(tiles[m].pixelOffset) * 4 + ptrdiff_t(n));
+            if (launchOf[m] != SIZE_MAX) {
+                const ptrdiff_t from = ptrdiff_t(launchTiles[launchOf[m]].pixelOffset) * 4;
+                img->rgba.assign(out.begin() + from, out.begin() + from + ptrdiff_t(n));
+            }
             r.tile = img;
             auto cached = std::make_shared<CachedTile>();
             cached->identity = r.identity;
@@ -774,7 +881,8 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
     std::vector<TileImage> dummyTiles;  // not used: compositing reads the shared images
     std::vector<std::shared_ptr<const TileImage>> sorted;
     sorted.reserve(order.size());
-    for (size_t i : order) sorted.push_back(refs[i].tile);
+    for (size_t i : order)
+        if (refs[i].tile->w > 0 && refs[i].tile->h > 0) sorted.push_back(refs[i].tile);
     st.passes.push_back("sort");
     st.passMs["sort"] = msSince(t0);
 
