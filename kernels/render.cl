@@ -233,13 +233,15 @@ static float vs_component(float3 v, int i) { return i == 0 ? v.x : (i == 1 ? v.y
 // sheet sample belongs to the brick owning the voxel cell it falls in, so every sample of the
 // volume is drawn exactly once over all tiles. Opacity is corrected for the world distance
 // between sheets along the ray: alpha' = 1 - (1 - alpha)^(distance / level-0 voxel length).
+// `prior` (VS_RENDER_OCCLUSION) is the image's opacity in front of this tile, per pixel.
 // With VS_TILE_CELLS, `cells` holds one bit per 4^3 cell of the owned voxels (at the tile's
 // cellOffset, x fastest): a sample in a clear cell can show nothing and is not taken.
 __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const uint* pixelStart,
                               uint tileCount, __global const float* data,
                               __global const float4* tf, __global const float4* table,
                               __global const VsRenderFrame* f, __global float4* out,
-                              __global uint* splatCount, __global const uint* cells) {
+                              __global uint* splatCount, __global const uint* cells,
+                              __global const float* prior) {
     const uint gid = get_global_id(0);
     if (gid >= pixelStart[tileCount]) return;
     // The tile of this pixel: the last start <= gid.
@@ -261,7 +263,12 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
     const float dm = vs_component(d, m);
     float4 acc = (float4)(0.0f);
     uint splats = 0;
-    if (fabs(dm) > 1e-12f) {
+    // Early ray termination: stop when what is left behind would add under 1/4096 to the
+    // pixel, counting (VS_RENDER_OCCLUSION) the opacity of the tiles in front of this one.
+    float stop = 0.99976f;
+    if (f->flags & VS_RENDER_OCCLUSION)
+        stop = 1.0f - (1.0f - 0.99976f) / max(1.0f - prior[py * (int)f->width + px], 1e-30f);
+    if (fabs(dm) > 1e-12f && stop > 0.0f) {
         // The sheets whose samples can fall in the owned region where something can show:
         // clip the ray to that box (in-plane extended by half a voxel at the volume's faces,
         // where the footprints end).
@@ -415,8 +422,7 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
 #ifdef VS_RENDER_ISO
                 if (dm > 0.0f) acc += (1.0f - acc.w) * iso;
 #endif
-                // Early ray termination: what is left behind contributes under 1/4096.
-                if (acc.w > 0.99976f) break;
+                if (acc.w > stop) break;
             }
         }
     }

@@ -11,6 +11,7 @@
 /* Frame flags. */
 #define VS_RENDER_ORTHO 1u
 #define VS_RENDER_GAUSSIAN 2u /* classify through the (mu, sigma) table, else V(mu) */
+#define VS_RENDER_OCCLUSION 4u /* rays start from the opacity in front of the tile (prior) */
 
 /* One frame at one level. Rays are in that level's voxel index space (voxel i's centre at i):
  * ray(a, b) = origin + a * right + b * up (orthographic) or origin (perspective), direction

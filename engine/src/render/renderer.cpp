@@ -263,6 +263,7 @@ struct Renderer::Impl {
     // this kind of machine costs more than the copy itself.
     std::vector<float> stageData, stageOut, stagePix, scratch;
     std::vector<uint32_t> stageCells;
+    std::vector<float> stagePrior;
     double nsPerSample = 20.0;  // automatic level's cost model, refined by each frame
 
     Dims3 dims() const {
@@ -503,6 +504,8 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
     f.dims[0] = int32_t(ld.x), f.dims[1] = int32_t(ld.y), f.dims[2] = int32_t(ld.z);
     f.width = uint32_t(W), f.height = uint32_t(H);
     if (gaussian) f.flags |= VS_RENDER_GAUSSIAN;
+    const bool occlusion = opt.occlusion && hybon != nullptr;  // see "Tiles to render" below
+    if (occlusion) f.flags |= VS_RENDER_OCCLUSION;
     f.valueMin = float(vmin);
     f.valueMax = float(vmax > vmin ? vmax : vmin + 1.0);
     f.tfSize = opt.tfSize;
@@ -658,20 +661,80 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
     st.passes.push_back("setup");
     st.passMs["setup"] = msSince(t0);
 
-    // --- Bricks for the tiles to render: requested together, read on the workers -----------
-    if (!missing.empty()) {
-        t0 = Clock::now();
-        std::vector<Future<Result<Brick>>> futures(missing.size());
-        if (hybon) {
-            for (size_t m = 0; m < missing.size(); ++m)
-                if (!refs[missing[m]].uniform) futures[m] = loader->request(refs[missing[m]].key);
+    // --- Visibility order --------------------------------------------------------------------
+    t0 = Clock::now();
+    // Bricks of a regular grid in back-to-front order for rays from the eye: per axis, the slabs
+    // on the far side of the eye's slab first (lower ones ascending, upper ones descending), the
+    // eye's own slab last; nested with the axis the view looks along most outermost, then the
+    // other two (a kd-tree over the grid planes, each split valid in any nesting). The outer
+    // slabs are the occlusion batches below.
+    const Vec3 eyeVoxel = space.toVoxel(view.eye);
+    const Vec3 fwdVoxel = space.dirToVoxel(view.fwd);
+    auto axisKey = [&](int a, int64_t idx) -> int64_t {
+        int64_t e;
+        if (view.ortho)
+            e = fwdVoxel[a] > 0 ? std::numeric_limits<int32_t>::min() : std::numeric_limits<int32_t>::max();
+        else
+            e = int64_t(std::floor(eyeVoxel[a] / double(B)));
+        if (idx < e) return idx;                       // ascending, first
+        if (idx > e) return (int64_t(1) << 40) - idx;  // descending, after
+        return int64_t(1) << 41;                       // the eye's slab last
+    };
+    const Vec3 af = glm::abs(fwdVoxel);
+    const int outer = af.x >= af.y && af.x >= af.z ? 0 : (af.y >= af.z ? 1 : 2);
+    const int mid = (outer + 1) % 3, inner = (outer + 2) % 3;
+    std::vector<size_t> order(refs.size());
+    std::iota(order.begin(), order.end(), size_t(0));
+    std::vector<std::array<int64_t, 3>> keys(refs.size());
+    for (size_t i = 0; i < refs.size(); ++i)
+        keys[i] = {axisKey(outer, refs[i].b[outer]), axisKey(mid, refs[i].b[mid]),
+                   axisKey(inner, refs[i].b[inner])};
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return keys[a] < keys[b]; });
+    st.passes.push_back("sort");
+    st.passMs["sort"] = msSince(t0);
+
+    // --- Tiles to render, front to back in batches -------------------------------------------
+    // Early termination across bricks: the bricks go front to back in batches (the outer slabs
+    // of the visibility order); each batch's rays start from the opacity its pixels already have
+    // from the batches in front (`prior`, cached tiles included) and stop as a ray inside a tile
+    // does, when what is left behind would add under 1/4096. A tile rendered so is only valid
+    // behind the same tiles in front of it: for a HYBON store those are fixed by what the tile
+    // identity already holds (level, view, image, transfer function, mode, isosurfaces, shading
+    // and the store, whose bricks never change while open; the batches follow from the view),
+    // so the tile cache stays exact. DTHT bricks change independently from step to step, and a
+    // tile must stay valid behind changed bricks for step reuse: there tiles are rendered
+    // without occlusion, all in one batch. The flag is in the frame flags, so in the identity.
+    std::vector<size_t> isMissing(refs.size(), SIZE_MAX);  // index into `missing`
+    for (size_t m = 0; m < missing.size(); ++m) isMissing[missing[m]] = m;
+    std::vector<Future<Result<Brick>>> futures(missing.size());
+    if (hybon) {  // all requested together, read on the workers while batches render
+        for (size_t i = order.size(); i-- > 0;) {
+            const size_t m = isMissing[order[i]];
+            if (m != SIZE_MAX && !refs[missing[m]].uniform) futures[m] = loader->request(refs[missing[m]].key);
         }
+    }
+    std::vector<float>& prior = stagePrior;
+    prior.assign(size_t(W) * size_t(H), 0.0f);
+    double loadMs = 0, splatMs = 0;
+    const std::string pass = std::string("splat") + (iso ? "+isosurface" : "") +
+                             (shade ? "+shading" : "");
+    for (size_t end = order.size(); end > 0;) {
+        // The next batch, front to back: order[begin, end) shares its outer slab.
+        size_t begin = end - 1;
+        if (occlusion)
+            while (begin > 0 && keys[order[begin - 1]][0] == keys[order[end - 1]][0]) --begin;
+        else
+            begin = 0;
+        std::vector<size_t> batchMissing;  // indices into `missing`
+        for (size_t i = end; i-- > begin;)
+            if (isMissing[order[i]] != SIZE_MAX) batchMissing.push_back(isMissing[order[i]]);
+        if (!batchMissing.empty()) {
+        t0 = Clock::now();
         std::vector<float>& data = stageData;
         data.clear();
-        std::vector<VsRenderTile> tiles(missing.size());
-        const Vec3 eyeVoxel = space.toVoxel(view.eye);
-        for (size_t m = 0; m < missing.size(); ++m) {
-            BrickRef& r = refs[missing[m]];
+        std::vector<VsRenderTile> tiles(batchMissing.size());
+        for (size_t m = 0; m < batchMissing.size(); ++m) {
+            BrickRef& r = refs[missing[batchMissing[m]]];
             VsRenderTile& t = tiles[m];
             for (int c = 0; c < 4; ++c) t.rect[c] = r.rect[c];
             for (int a = 0; a < 3; ++a) {
@@ -695,7 +758,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                 return resourceExhausted("render: more than 2^32 floats of bricks in one frame");
             t.dataOffset = uint32_t(at);
             if (hybon) {
-                const Result<Brick>& b = futures[m].get();
+                const Result<Brick>& b = futures[batchMissing[m]].get();
                 if (!b.ok()) return b.status();
                 st.bytesRead += b.value().size();
                 const bool normals = hybon->header().hasNormals();
@@ -756,10 +819,10 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         cellBits.clear();
         std::vector<uint32_t> pixelStart;  // of the non-empty tiles, in `launchTiles` order
         std::vector<VsRenderTile> launchTiles;
-        std::vector<size_t> launchOf(missing.size(), SIZE_MAX);
+        std::vector<size_t> launchOf(batchMissing.size(), SIZE_MAX);
         uint64_t pixels = 0;
-        for (size_t m = 0; m < missing.size(); ++m) {
-            BrickRef& r = refs[missing[m]];
+        for (size_t m = 0; m < batchMissing.size(); ++m) {
+            BrickRef& r = refs[missing[batchMissing[m]]];
             VsRenderTile& t = tiles[m];
             const Box3 kept = classifyBrick(r, t, data.data(), level > 0, cls, cellBits);
             const int mj = t.major;
@@ -791,8 +854,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         if (cellBits.empty()) cellBits.push_back(0u);
         if (launchTiles.empty()) launchTiles.resize(1);  // a buffer needs bytes; pixels == 0
         if (data.empty()) data.push_back(0.0f);
-        st.passes.push_back("load");
-        st.passMs["load"] = msSince(t0);
+        loadMs += msSince(t0);
 
         t0 = Clock::now();
         std::string options;
@@ -810,6 +872,8 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                             ClBuffer::fromVector(*ctx, pixelStart, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer frame, ClBuffer::fromHost(*ctx, &f, sizeof f, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer outBuf, ClBuffer::create(*ctx, std::max<uint64_t>(pixels, 1) * 16));
+        VS_ASSIGN_OR_RETURN(ClBuffer priorBuf,
+                            ClBuffer::fromVector(*ctx, prior, BufferAccess::kReadOnly));
         uint32_t zero = 0;
         VS_ASSIGN_OR_RETURN(ClBuffer countBuf, ClBuffer::fromHost(*ctx, &zero, sizeof zero));
         if (!dummy.valid()) {  // mean mode reads no table, but the argument must be a buffer
@@ -821,23 +885,16 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         if (pixels > 0)
             VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(global), NDRange(group), tileBuf,
                                       startBuf, cl_uint(pixelStart.size() - 1), dataBuf, tf1d,
-                                      tableArg, frame, outBuf, countBuf, cellBuf));
+                                      tableArg, frame, outBuf, countBuf, cellBuf, priorBuf));
         std::vector<float>& out = stageOut;
         out.resize(pixels * 4);
         if (pixels) VS_RETURN_IF_ERROR(outBuf.download(out.data(), pixels * 16));
         VS_RETURN_IF_ERROR(countBuf.download(&zero, sizeof zero));
-        st.splats = zero;
-        st.tilesRendered = int64_t(missing.size());
-        const std::string pass = std::string("splat") + (iso ? "+isosurface" : "") +
-                                 (shade ? "+shading" : "");
-        st.passes.push_back(pass);
-        st.passMs[pass] = msSince(t0);
-        if (st.splats > 0 && pixels > 0) {
-            // Refine the automatic level's cost model: ms per composited sample.
-            nsPerSample = 0.5 * nsPerSample + 0.5 * (st.passMs[pass] * 1e6 / double(st.splats));
-        }
-        for (size_t m = 0; m < missing.size(); ++m) {
-            BrickRef& r = refs[missing[m]];
+        st.splats += zero;
+        st.tilesRendered += int64_t(batchMissing.size());
+        splatMs += msSince(t0);
+        for (size_t m = 0; m < batchMissing.size(); ++m) {
+            BrickRef& r = refs[missing[batchMissing[m]]];
             auto img = std::make_shared<TileImage>();
             img->x = r.rect[0], img->y = r.rect[1], img->w = r.rect[2], img->h = r.rect[3];
             const size_t n = size_t(img->w) * size_t(img->h) * 4;
@@ -853,38 +910,36 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             if (pool->insert<CachedTile>(tk, cached, n * sizeof(float) + sizeof(TileImage)))
                 tileKeys.push_back(tk);
         }
+        }
+        // The opacity in front of the next batch: this batch's tiles under what was there (the
+        // order inside a batch does not matter for alpha alone).
+        if (occlusion && begin > 0) {
+            for (size_t i = begin; i < end; ++i) {
+                const TileImage& t = *refs[order[i]].tile;
+                for (int y = 0; y < t.h; ++y) {
+                    float* row = prior.data() + size_t(t.y + y) * size_t(W) + size_t(t.x);
+                    const float* a = t.rgba.data() + size_t(y) * size_t(t.w) * 4 + 3;
+                    for (int x = 0; x < t.w; ++x) row[x] += (1.0f - row[x]) * a[4 * x];
+                }
+            }
+        }
+        end = begin;
+    }
+    if (!missing.empty()) {
+        st.passes.push_back("load");
+        st.passMs["load"] = loadMs;
+        st.passes.push_back(pass);
+        st.passMs[pass] = splatMs;
+        if (st.splats > 0) {
+            // Refine the automatic level's cost model: ms per composited sample.
+            nsPerSample = 0.5 * nsPerSample + 0.5 * (splatMs * 1e6 / double(st.splats));
+        }
     }
 
-    // --- Visibility order and compositing -------------------------------------------------------
-    t0 = Clock::now();
-    // Bricks of a regular grid in back-to-front order for rays from the eye: per axis, the slabs
-    // on the far side of the eye's slab first (lower ones ascending, upper ones descending), the
-    // eye's own slab last; nested z, y, x (a kd-tree over the grid planes, each split valid).
-    const Vec3 eyeVoxel = space.toVoxel(view.eye);
-    const Vec3 fwdVoxel = space.dirToVoxel(view.fwd);
-    auto axisKey = [&](int a, int64_t idx) -> int64_t {
-        int64_t e;
-        if (view.ortho)
-            e = fwdVoxel[a] > 0 ? std::numeric_limits<int32_t>::min() : std::numeric_limits<int32_t>::max();
-        else
-            e = int64_t(std::floor(eyeVoxel[a] / double(B)));
-        if (idx < e) return idx;                       // ascending, first
-        if (idx > e) return (int64_t(1) << 40) - idx;  // descending, after
-        return int64_t(1) << 41;                       // the eye's slab last
-    };
-    std::vector<size_t> order(refs.size());
-    std::iota(order.begin(), order.end(), size_t(0));
-    std::vector<std::array<int64_t, 3>> keys(refs.size());
-    for (size_t i = 0; i < refs.size(); ++i)
-        keys[i] = {axisKey(2, refs[i].b[2]), axisKey(1, refs[i].b[1]), axisKey(0, refs[i].b[0])};
-    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return keys[a] < keys[b]; });
-    std::vector<TileImage> dummyTiles;  // not used: compositing reads the shared images
     std::vector<std::shared_ptr<const TileImage>> sorted;
     sorted.reserve(order.size());
     for (size_t i : order)
         if (refs[i].tile->w > 0 && refs[i].tile->h > 0) sorted.push_back(refs[i].tile);
-    st.passes.push_back("sort");
-    st.passMs["sort"] = msSince(t0);
 
     t0 = Clock::now();
     {

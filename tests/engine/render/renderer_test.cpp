@@ -283,6 +283,73 @@ TEST(RendererTest, TilesAreReusedUntilTheViewOrTransferFunctionChanges) {
     EXPECT_GT(e.tilesRendered, 0);
 }
 
+// Early termination across bricks (RendererOptions::occlusion) leaves out only what lies behind
+// pixels the tiles in front have made opaque: each pixel within the 1/4096 the rays inside a
+// tile stop at already, with less work.
+TEST(RendererTest, OcclusionAcrossBricksOnlyDropsWhatIsHidden) {
+    test::TempDir dir;
+    const Dims3 d{48, 40, 64};
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
+    Scene s = wavyScene(dir.file("w.hybon"));
+    s.image.width = 64, s.image.height = 56;
+    s.transferFunction = tf({{-2.0, {0, 0, 1, 0}}, {0.0, {0, 1, 0, 0.3f}}, {0.8, {1, 0, 0, 0.6f}},
+                             {2.0, {1, 1, 0, 0.4f}}});
+    std::vector<float> img[2];
+    FrameStats st[2];
+    for (int on = 0; on < 2; ++on) {
+        RendererOptions opt;
+        opt.occlusion = on == 1;
+        auto r = Renderer::create(context(), opt);
+        ASSERT_TRUE(r.ok()) << r.status().toString();
+        ASSERT_TRUE(r.value()->setScene(s).ok());
+        img[on] = renderFrame(*r.value(), &st[on]);
+    }
+    float worst = 0.0f;
+    for (size_t i = 0; i < img[0].size(); ++i) worst = std::max(worst, std::fabs(img[0][i] - img[1][i]));
+    EXPECT_LT(worst, 5e-4f);
+    EXPECT_LT(st[1].splats, st[0].splats * 9 / 10);  // the volume is opaque enough to hide some
+}
+
+// With occlusion a tile depends on the tiles in front of it. Under a cache too small for all
+// tiles, the next frame re-renders some tiles behind (and in front of) reused ones; the image
+// must be the first one exactly, so a re-rendered tile sees the same opacity in front as before.
+TEST(RendererTest, TilesRenderedBehindReusedTilesMatchTheFirstFrame) {
+    test::TempDir dir;
+    const Dims3 d{48, 40, 64};
+    hybon::BuildOptions o;
+    o.brickSize = 8;
+    buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
+    Scene s = wavyScene(dir.file("w.hybon"));
+    s.image.width = 64, s.image.height = 56;
+    s.transferFunction = tf({{-2.0, {0, 0, 1, 0}}, {0.0, {0, 1, 0, 0.3f}}, {0.8, {1, 0, 0, 0.6f}},
+                             {2.0, {1, 1, 0, 0.4f}}});
+    std::vector<float> want;
+    FrameStats full;
+    {
+        auto r = makeRenderer();
+        ASSERT_TRUE(r->setScene(s).ok());
+        want = renderFrame(*r, &full);
+    }
+    // Budgets under what one frame holds: which tiles survive depends on the eviction order,
+    // so try several; over them, frames mix reused and re-rendered tiles in every depth order.
+    int64_t mixed = 0;
+    for (int eighths = 2; eighths <= 7; ++eighths) {
+        RendererOptions opt;
+        opt.cacheBytes = (full.tileBytes + full.bytesRead) * uint64_t(eighths) / 8;
+        auto r = Renderer::create(context(), opt);
+        ASSERT_TRUE(r.ok());
+        ASSERT_TRUE(r.value()->setScene(s).ok());
+        for (int frame = 0; frame < 3; ++frame) {
+            FrameStats st;
+            EXPECT_TRUE(renderFrame(*r.value(), &st) == want) << eighths << "/8, frame " << frame;
+            if (st.tilesReused > 0 && st.tilesRendered > 0) ++mixed;
+        }
+    }
+    EXPECT_GT(mixed, 0);
+}
+
 TEST(RendererTest, BricksOutsideTheTransferFunctionAreSkippedUnread) {
     test::TempDir dir;
     const Dims3 d{64, 64, 64};

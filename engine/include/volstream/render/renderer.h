@@ -27,6 +27,10 @@ struct RendererOptions {
     ClContextOptions cl;
     /// Samples of the 1D table and of the (mu, sigma) table's two axes.
     uint32_t tfSize = 1024, muSize = 256, sigmaSize = 64;
+    /// Early ray termination across bricks (HYBON stores): bricks render front to back in
+    /// slabs, and a ray stops where the tiles in front of it have made it opaque. Off, every
+    /// tile is rendered on its own (what DTHT stores always do).
+    bool occlusion = true;
 };
 
 /// What one frame did. Times in milliseconds.
