@@ -335,94 +335,130 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
 #ifdef VS_RENDER_SHADE
             const float3 view = normalize(d);
 #endif
-            for (int n = 0; n < count; ++n) {
-                const int k = first + n * step;
-                const int bit = k - ownLoK;
-                if (!((t->sheetMask[bit >> 5] >> (bit & 31)) & 1u)) continue;
-                const float rel = (float)k - om;  // ray parameter times dm
-                if (!ortho && rel * invDm <= 0.0f) continue;  // behind the eye
-                const float u = ou + rel * du, w = ow + rel * dw;
-                if (u < -0.5f || w < -0.5f || u > (float)dimU - 0.5f || w > (float)dimW - 0.5f)
-                    continue;
-                // Ownership of the sample: the voxel cell it falls in.
-                const int iu = clamp((int)floor(u), 0, dimU - 1);
-                const int iw = clamp((int)floor(w), 0, dimW - 1);
-                if (iu < ownLoU || iu >= ownHiU || iw < ownLoW || iw >= ownHiW) continue;
+            const int ncu = (ownHiU - ownLoU + 3) >> 2, ncw = (ownHiW - ownLoW + 3) >> 2;
+            for (int n = 0; n < count;) {
+                // Whole 4-sheet slabs of cells first: the cells the ray passes in the sheets of
+                // this slab lie between its cells at the slab's first and last sheet (its in-plane
+                // position is linear in k); when all are clear the slab is skipped at once.
+                int nEnd = count;  // one past this slab's last sheet on the ray
                 if (useCells) {
-                    const int c = (bit >> 2) * ck + ((iu - ownLoU) >> 2) * cu +
-                                  ((iw - ownLoW) >> 2) * cw;
-                    if (!((cellBits[c >> 5] >> (c & 31)) & 1u)) continue;
-                }
-                const float2 ms = uniform ? (float2)(uniformMu, uniformSigma)
-                                          : vs_render_sheet_at(&r, k, u, w);
-                const float mu = ms.x;
-#ifdef VS_RENDER_ISO
-                const float3 p = o + (rel * invDm) * d;
-                // Crossings in the cell from sheet k to k+1 (this sample owns that cell): they
-                // lie behind sheet k when the ray runs towards +k, in front of it otherwise.
-                float4 iso = (float4)(0.0f);  // the cell's crossings, composited far to near
-                if (k + 1 < f->dims[m]) {
-                    const float reln = rel + 1.0f;
-                    const float3 pn = o + (reln * invDm) * d;
-                    const float mun = uniform ? uniformMu
-                                              : vs_render_sheet_at(&r, k + 1, ou + reln * du,
-                                                                   ow + reln * dw).x;
-                    // Crossing positions along the cell, as the fraction from the far sheet.
-                    const float farV = dm > 0.0f ? mun : mu, nearV = dm > 0.0f ? mu : mun;
-                    float pos[VS_RENDER_MAX_ISO];
-                    uint idx[VS_RENDER_MAX_ISO];
-                    uint nc = 0;
-                    for (uint s = 0; s < f->isoCount; ++s) {
-                        const float v = f->isoValue[s];
-                        if (!((farV - v) * (nearV - v) < 0.0f || (nearV == v && farV != v)))
-                            continue;
-                        const float frac = (v - farV) / (nearV - farV);
-                        uint at = nc++;
-                        while (at > 0 && pos[at - 1] > frac) {
-                            pos[at] = pos[at - 1];
-                            idx[at] = idx[at - 1];
-                            --at;
+                    const int k = first + n * step;
+                    const int slab = (k - ownLoK) >> 2;
+                    const int kLast = step > 0 ? ownLoK + 4 * slab + 3 : ownLoK + 4 * slab;
+                    nEnd = min(count, (kLast - first) * step + 1);
+                    const float ra = (float)k - om, rb = (float)(first + (nEnd - 1) * step) - om;
+                    const float ua = ou + ra * du, ub = ou + rb * du;
+                    const float wa = ow + ra * dw, wb = ow + rb * dw;
+                    const int u0 = clamp(((int)floor(min(ua, ub)) - ownLoU) >> 2, 0, ncu - 1);
+                    const int u1 = clamp(((int)floor(max(ua, ub)) - ownLoU) >> 2, 0, ncu - 1);
+                    const int w0 = clamp(((int)floor(min(wa, wb)) - ownLoW) >> 2, 0, ncw - 1);
+                    const int w1 = clamp(((int)floor(max(wa, wb)) - ownLoW) >> 2, 0, ncw - 1);
+                    uint any = 0;
+                    for (int cwi = w0; cwi <= w1; ++cwi)
+                        for (int cui = u0; cui <= u1; ++cui) {
+                            const int c = slab * ck + cui * cu + cwi * cw;
+                            any |= (cellBits[c >> 5] >> (c & 31)) & 1u;
                         }
-                        pos[at] = frac;
-                        idx[at] = s;
-                    }
-                    for (uint q = 0; q < nc; ++q) {
-                        __global const float* c = f->isoColor + 4 * idx[q];
-                        float4 ic = (float4)(c[0], c[1], c[2], c[3]);
-#ifdef VS_RENDER_SHADE
-                        const float3 pc = dm > 0.0f ? mix(pn, p, pos[q]) : mix(p, pn, pos[q]);
-                        ic = vs_render_shade(ic, vs_render_gradient(data, t, pc), view, f);
-#endif
-                        iso = ic + (1.0f - ic.w) * iso;
+                    if (!any) {
+                        n = nEnd;
+                        continue;
                     }
                 }
-                // The cell (k, k+1) lies in front of sheet k when the ray runs towards -k.
-                if (dm <= 0.0f) acc += (1.0f - acc.w) * iso;
-#elif defined(VS_RENDER_SHADE)
-                const float3 p = o + (rel * invDm) * d;
-#endif
-                if (!isnan(mu)) {
-                    float4 c;
-                    if (gauss) {
-                        c = vs_render_table(table, f, mu, isnan(ms.y) ? 0.0f : ms.y);
-                    } else {
-                        c = vs_render_tf(tf, f->tfSize, f->valueMin, tfScale, mu);
+                for (; n < nEnd; ++n) {
+                    const int k = first + n * step;
+                    const int bit = k - ownLoK;
+                    if (!((t->sheetMask[bit >> 5] >> (bit & 31)) & 1u)) continue;
+                    const float rel = (float)k - om;  // ray parameter times dm
+                    if (!ortho && rel * invDm <= 0.0f) continue;  // behind the eye
+                    const float u = ou + rel * du, w = ow + rel * dw;
+                    if (u < -0.5f || w < -0.5f || u > (float)dimU - 0.5f || w > (float)dimW - 0.5f)
+                        continue;
+                    // Ownership of the sample: the voxel cell it falls in.
+                    const int iu = clamp((int)floor(u), 0, dimU - 1);
+                    const int iw = clamp((int)floor(w), 0, dimW - 1);
+                    if (iu < ownLoU || iu >= ownHiU || iw < ownLoW || iw >= ownHiW) continue;
+                    if (useCells) {
+                        const int c = (bit >> 2) * ck + ((iu - ownLoU) >> 2) * cu +
+                                      ((iw - ownLoW) >> 2) * cw;
+                        if (!((cellBits[c >> 5] >> (c & 31)) & 1u)) continue;
                     }
-                    if (c.w > 0.0f) {
-                        // 1 - (1 - alpha)^exponent
-                        const float a = -expm1(exponent * log1p(-min(c.w, 0.99999994f)));
-                        float4 s = (float4)(c.xyz * (a / c.w), a);
-#ifdef VS_RENDER_SHADE
-                        s = vs_render_shade(s, vs_render_gradient(data, t, p), view, f);
-#endif
-                        acc += (1.0f - acc.w) * s;  // under: s is behind what is there
-                        ++splats;
-                    }
-                }
+                    const float2 ms = uniform ? (float2)(uniformMu, uniformSigma)
+                                              : vs_render_sheet_at(&r, k, u, w);
+                    const float mu = ms.x;
 #ifdef VS_RENDER_ISO
-                if (dm > 0.0f) acc += (1.0f - acc.w) * iso;
+                    const float3 p = o + (rel * invDm) * d;
+                    // Crossings in the cell from sheet k to k+1 (this sample owns that cell): they
+                    // lie behind sheet k when the ray runs towards +k, in front of it otherwise.
+                    float4 iso = (float4)(0.0f);  // the cell's crossings, composited far to near
+                    if (k + 1 < f->dims[m]) {
+                        const float reln = rel + 1.0f;
+                        const float3 pn = o + (reln * invDm) * d;
+                        const float mun = uniform ? uniformMu
+                                                  : vs_render_sheet_at(&r, k + 1, ou + reln * du,
+                                                                       ow + reln * dw).x;
+                        // Crossing positions along the cell, as the fraction from the far sheet.
+                        const float farV = dm > 0.0f ? mun : mu, nearV = dm > 0.0f ? mu : mun;
+                        float pos[VS_RENDER_MAX_ISO];
+                        uint idx[VS_RENDER_MAX_ISO];
+                        uint nc = 0;
+                        for (uint s = 0; s < f->isoCount; ++s) {
+                            const float v = f->isoValue[s];
+                            if (!((farV - v) * (nearV - v) < 0.0f || (nearV == v && farV != v)))
+                                continue;
+                            const float frac = (v - farV) / (nearV - farV);
+                            uint at = nc++;
+                            while (at > 0 && pos[at - 1] > frac) {
+                                pos[at] = pos[at - 1];
+                                idx[at] = idx[at - 1];
+                                --at;
+                            }
+                            pos[at] = frac;
+                            idx[at] = s;
+                        }
+                        for (uint q = 0; q < nc; ++q) {
+                            __global const float* c = f->isoColor + 4 * idx[q];
+                            float4 ic = (float4)(c[0], c[1], c[2], c[3]);
+#ifdef VS_RENDER_SHADE
+                            const float3 pc = dm > 0.0f ? mix(pn, p, pos[q]) : mix(p, pn, pos[q]);
+                            ic = vs_render_shade(ic, vs_render_gradient(data, t, pc), view, f);
 #endif
-                if (acc.w > stop) break;
+                            iso = ic + (1.0f - ic.w) * iso;
+                        }
+                    }
+                    // The cell (k, k+1) lies in front of sheet k when the ray runs towards -k.
+                    if (dm <= 0.0f) acc += (1.0f - acc.w) * iso;
+#elif defined(VS_RENDER_SHADE)
+                    const float3 p = o + (rel * invDm) * d;
+#endif
+                    if (!isnan(mu)) {
+                        float4 c;
+                        if (gauss) {
+                            c = vs_render_table(table, f, mu, isnan(ms.y) ? 0.0f : ms.y);
+                        } else {
+                            c = vs_render_tf(tf, f->tfSize, f->valueMin, tfScale, mu);
+                        }
+                        if (c.w > 0.0f) {
+                            // 1 - (1 - alpha)^exponent. The native base-2 pair costs a fraction of
+                            // expm1/log1p (a third of the splat pass with them); their relative
+                            // error, ~1e-7 / alpha from rounding 1 - alpha, is far under what
+                            // an 8-bit image or the 1% slab tolerance resolves.
+                            const float a = 1.0f - native_exp2(exponent * native_log2(1.0f - min(c.w, 0.99999994f)));
+                            float4 s = (float4)(c.xyz * (a / c.w), a);
+#ifdef VS_RENDER_SHADE
+                            s = vs_render_shade(s, vs_render_gradient(data, t, p), view, f);
+#endif
+                            acc += (1.0f - acc.w) * s;  // under: s is behind what is there
+                            ++splats;
+                        }
+                    }
+#ifdef VS_RENDER_ISO
+                    if (dm > 0.0f) acc += (1.0f - acc.w) * iso;
+#endif
+                    if (acc.w > stop) {
+                        n = count;
+                        break;
+                    }
+                }
             }
         }
     }
