@@ -17,6 +17,8 @@ const char* brickKindName(BrickKind kind) {
             return "differential";
         case BrickKind::kImageTile:
             return "tile";
+        case BrickKind::kBrickSummary:
+            return "summary";
         case BrickKind::kUser:
             return "user";
     }

@@ -32,6 +32,7 @@ using Vec3 = glm::dvec3;
 
 constexpr uint32_t kBrickStoreId = 1;
 constexpr uint32_t kTileStoreId = 0x54494c45;  // "TILE": image tiles in the shared pool
+constexpr uint32_t kSummaryStoreId = 0x53554d4d;  // "SUMM": per-brick value ranges
 constexpr int kBlock = 16;                     // compositor screen blocks (kernel constant)
 
 double msSince(Clock::time_point t0) {
@@ -140,64 +141,68 @@ struct Classifier {
     }
 };
 
-/// Empty space inside a drawn brick, in one pass over its payload: the tile's sheet mask (sheet
-/// k of the major axis kept when it or the cell to sheet k+1 can show something) and one bit
-/// per 4^3 cell of the owned voxels (appended to `cellBits`; VS_TILE_CELLS). A cell's bit
-/// covers every voxel a sample owned by the cell can read: the bilinear + neighbours, and for
-/// isosurfaces the next sheet, where an oblique ray has moved up to one voxel in-plane; that is
-/// voxels [4c - 1, 4c + 6) per axis, inside the union of box cells c - 1 .. c + 1. Returns the
-/// owned voxels of the kept cells' bounding box (empty when no cell is kept).
-Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const float* data, bool hasSigma,
-                   const Classifier& cls, std::vector<uint32_t>& cellBits) {
-    const int m = t.major;
-    const int n = int(r.own.hi[m] - r.own.lo[m]);
-    std::fill(std::begin(t.sheetMask), std::end(t.sheetMask), 0u);
-    auto setSheet = [&](int k) { t.sheetMask[k >> 5] |= 1u << (k & 31); };
-    if (t.flags & VS_TILE_UNIFORM) {
-        if (!cls.visible(r.mu, r.mu, r.sigma)) return Box3{r.own.lo, r.own.lo};
-        for (int k = 0; k < n; ++k) setSheet(k);
-        return r.own;
+/// What a brick holds, independent of the transfer function, so computed once per brick (and
+/// kept in the pool next to it): per sheet of each axis the span of mu and the largest sigma,
+/// and per 4^3 cell of the owned voxels the same over every voxel a sample owned by the cell
+/// can read — the bilinear + neighbours, and for isosurfaces the next sheet, where an oblique
+/// ray has moved up to one voxel in-plane: voxels [4c - 1, 4c + 6) per axis, inside the union
+/// of the payload box's disjoint cells c - 1 .. c + 1.
+struct BrickSummary {
+    uint64_t identity = 0;
+    std::array<std::vector<float>, 3> sheetLo, sheetHi, sheetSigma;
+    int64_t cells[3] = {0, 0, 0};  // owned cells per axis
+    std::vector<float> cellLo, cellHi, cellSigma;
+    size_t bytes() const {
+        size_t n = cellLo.size() * 3;
+        for (int a = 0; a < 3; ++a) n += sheetLo[a].size() * 3;
+        return n * sizeof(float) + sizeof(*this);
     }
+};
+
+std::shared_ptr<BrickSummary> summarize(const BrickRef& r, const float* mu, bool hasSigma) {
+    auto out = std::make_shared<BrickSummary>();
     const float inf = std::numeric_limits<float>::infinity();
     const Dims3 s = r.box.size();
-    const int slices = int(s[m]);
-    std::vector<float> lo(size_t(slices), inf), hi(size_t(slices), -inf), sg(size_t(slices), 0.0f);
-    // Disjoint 4^3 cells of the payload box first (min, max mu; max sigma), dilated below.
+    for (int a = 0; a < 3; ++a) {
+        out->sheetLo[a].assign(size_t(s[a]), inf);
+        out->sheetHi[a].assign(size_t(s[a]), -inf);
+        out->sheetSigma[a].assign(size_t(s[a]), 0.0f);
+    }
+    // Disjoint 4^3 cells of the payload box first, dilated below.
     const int64_t bx = (s.x + 3) / 4, by = (s.y + 3) / 4, bz = (s.z + 3) / 4;
     std::vector<float> clo(size_t(bx * by * bz), inf), chi(clo.size(), -inf), csg(clo.size(), 0.0f);
-    const float* mu = data + t.dataOffset;
     const int64_t pair = hasSigma ? 2 : 1;  // (mu, sigma) pairs above level 0
     for (int64_t z = 0; z < s.z; ++z)
         for (int64_t y = 0; y < s.y; ++y) {
             const float* row = mu + (z * s.y + y) * s.x * pair;
             const size_t crow = size_t(((z >> 2) * by + (y >> 2)) * bx);
+            float rlo = inf, rhi = -inf, rsg = 0.0f;  // the row, for the y and z sheets
             for (int64_t x = 0; x < s.x; ++x) {
                 const float v = row[x * pair];
                 if (std::isnan(v)) continue;
                 const float sig = hasSigma ? row[x * pair + 1] : 0.0f;
-                const size_t k = size_t(m == 0 ? x : (m == 1 ? y : z));
-                lo[k] = std::min(lo[k], v), hi[k] = std::max(hi[k], v);
-                sg[k] = std::max(sg[k], sig);
+                rlo = std::min(rlo, v), rhi = std::max(rhi, v), rsg = std::max(rsg, sig);
+                float& xl = out->sheetLo[0][size_t(x)];
+                float& xh = out->sheetHi[0][size_t(x)];
+                float& xs = out->sheetSigma[0][size_t(x)];
+                xl = std::min(xl, v), xh = std::max(xh, v), xs = std::max(xs, sig);
                 const size_t c = crow + size_t(x >> 2);
                 clo[c] = std::min(clo[c], v), chi[c] = std::max(chi[c], v);
                 csg[c] = std::max(csg[c], sig);
             }
+            for (int a = 1; a < 3; ++a) {
+                const size_t k = size_t(a == 1 ? y : z);
+                out->sheetLo[a][k] = std::min(out->sheetLo[a][k], rlo);
+                out->sheetHi[a][k] = std::max(out->sheetHi[a][k], rhi);
+                out->sheetSigma[a][k] = std::max(out->sheetSigma[a][k], rsg);
+            }
         }
-    for (int k = 0; k < n; ++k) {
-        const size_t a = size_t(k);
-        bool keep = cls.visible(lo[a], hi[a], sg[a]);
-        if (!keep && a + 1 < size_t(slices) && lo[a + 1] <= hi[a + 1])
-            // the cell from sheet k to k+1 holds crossings of the values between the two
-            keep = cls.isoIn(std::min(lo[a], lo[a + 1]), std::max(hi[a], hi[a + 1]));
-        if (keep) setSheet(k);
-    }
     const Dims3 os = r.own.size();
     const int64_t nx = (os.x + 3) / 4, ny = (os.y + 3) / 4, nz = (os.z + 3) / 4;
-    const size_t first = cellBits.size();
-    cellBits.resize(first + size_t((nx * ny * nz + 31) / 32), 0u);
-    t.cellOffset = uint32_t(first);
-    t.flags |= VS_TILE_CELLS;
-    int64_t keptLo[3] = {r.own.hi.x, r.own.hi.y, r.own.hi.z}, keptHi[3] = {r.own.lo.x, r.own.lo.y, r.own.lo.z};
+    out->cells[0] = nx, out->cells[1] = ny, out->cells[2] = nz;
+    out->cellLo.assign(size_t(nx * ny * nz), inf);
+    out->cellHi.assign(out->cellLo.size(), -inf);
+    out->cellSigma.assign(out->cellLo.size(), 0.0f);
     for (int64_t cz = 0; cz < nz; ++cz)
         for (int64_t cy = 0; cy < ny; ++cy)
             for (int64_t cx = 0; cx < nx; ++cx) {
@@ -210,8 +215,49 @@ Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const float* data, bool h
                             l = std::min(l, clo[c]), h = std::max(h, chi[c]);
                             g = std::max(g, csg[c]);
                         }
-                if (!cls.visible(l, h, g)) continue;
+                const size_t c = size_t((cz * ny + cy) * nx + cx);
+                out->cellLo[c] = l, out->cellHi[c] = h, out->cellSigma[c] = g;
+            }
+    return out;
+}
+
+/// Empty space inside a drawn brick, classified from its summary: the tile's sheet mask (sheet
+/// k of the major axis kept when it or the cell to sheet k+1 can show something) and one bit
+/// per 4^3 cell of the owned voxels (appended to `cellBits`; VS_TILE_CELLS). Returns the owned
+/// voxels of the kept cells' bounding box (empty when no cell is kept).
+Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const BrickSummary* sum,
+                   const Classifier& cls, std::vector<uint32_t>& cellBits) {
+    const int m = t.major;
+    const int n = int(r.own.hi[m] - r.own.lo[m]);
+    std::fill(std::begin(t.sheetMask), std::end(t.sheetMask), 0u);
+    auto setSheet = [&](int k) { t.sheetMask[k >> 5] |= 1u << (k & 31); };
+    if (t.flags & VS_TILE_UNIFORM) {
+        if (!cls.visible(r.mu, r.mu, r.sigma)) return Box3{r.own.lo, r.own.lo};
+        for (int k = 0; k < n; ++k) setSheet(k);
+        return r.own;
+    }
+    const std::vector<float>& lo = sum->sheetLo[size_t(m)];
+    const std::vector<float>& hi = sum->sheetHi[size_t(m)];
+    const std::vector<float>& sg = sum->sheetSigma[size_t(m)];
+    for (int k = 0; k < n; ++k) {
+        const size_t a = size_t(k);
+        bool keep = cls.visible(lo[a], hi[a], sg[a]);
+        if (!keep && a + 1 < lo.size() && lo[a + 1] <= hi[a + 1])
+            // the cell from sheet k to k+1 holds crossings of the values between the two
+            keep = cls.isoIn(std::min(lo[a], lo[a + 1]), std::max(hi[a], hi[a + 1]));
+        if (keep) setSheet(k);
+    }
+    const int64_t nx = sum->cells[0], ny = sum->cells[1], nz = sum->cells[2];
+    const size_t first = cellBits.size();
+    cellBits.resize(first + size_t((nx * ny * nz + 31) / 32), 0u);
+    t.cellOffset = uint32_t(first);
+    t.flags |= VS_TILE_CELLS;
+    int64_t keptLo[3] = {r.own.hi.x, r.own.hi.y, r.own.hi.z}, keptHi[3] = {r.own.lo.x, r.own.lo.y, r.own.lo.z};
+    for (int64_t cz = 0; cz < nz; ++cz)
+        for (int64_t cy = 0; cy < ny; ++cy)
+            for (int64_t cx = 0; cx < nx; ++cx) {
                 const size_t bit = size_t((cz * ny + cy) * nx + cx);
+                if (!cls.visible(sum->cellLo[bit], sum->cellHi[bit], sum->cellSigma[bit])) continue;
                 cellBits[first + bit / 32] |= 1u << (bit % 32);
                 const int64_t c[3] = {cx, cy, cz};
                 for (int a = 0; a < 3; ++a) {
@@ -263,6 +309,14 @@ struct Renderer::Impl {
     // this kind of machine costs more than the copy itself.
     std::vector<float> stageData, stageOut, stagePix, scratch;
     std::vector<uint32_t> stageCells;
+    // Device outputs kept across frames too, grown when a frame needs more.
+    ClBuffer splatOut, priorDev, compositeOut;
+    Result<ClBuffer*> grown(ClBuffer& b, size_t bytes) {
+        if (!b.valid() || b.size() < bytes) {
+            VS_ASSIGN_OR_RETURN(b, ClBuffer::create(*ctx, bytes));
+        }
+        return &b;
+    }
     std::vector<float> stagePrior;
     double nsPerSample = 20.0;  // automatic level's cost model, refined by each frame
 
@@ -733,6 +787,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         std::vector<float>& data = stageData;
         data.clear();
         std::vector<VsRenderTile> tiles(batchMissing.size());
+        std::vector<std::shared_ptr<const BrickSummary>> summaries(batchMissing.size());
         for (size_t m = 0; m < batchMissing.size(); ++m) {
             BrickRef& r = refs[missing[batchMissing[m]]];
             VsRenderTile& t = tiles[m];
@@ -802,6 +857,19 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                                                               r.box.lo.x),
                                     size_t(s.x) * sizeof(float));
             }
+            // The brick's value ranges, once per brick (its payload is what the key and version
+            // name; the identity inside guards against a hash collision as for tiles).
+            const uint64_t sid = hashMix(hashMix(hashMix(0x5553, level), uint64_t(r.linear)),
+                                         r.key.index ^ (r.version << 1));
+            const BrickKey sk{kSummaryStoreId, uint16_t(level), BrickKind::kBrickSummary, sid};
+            if (auto hit = pool->find<BrickSummary>(sk); hit && hit->identity == sid) {
+                summaries[m] = hit;
+            } else {
+                auto sum = summarize(r, data.data() + at, level > 0);
+                sum->identity = sid;
+                pool->insert<BrickSummary>(sk, sum, sum->bytes());
+                summaries[m] = std::move(sum);
+            }
         }
         // Empty space inside the drawn bricks: sheets and 4^3 cells where nothing can show are
         // skipped, and each tile shrinks to the screen rectangle of its kept cells (a brick
@@ -824,7 +892,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         for (size_t m = 0; m < batchMissing.size(); ++m) {
             BrickRef& r = refs[missing[batchMissing[m]]];
             VsRenderTile& t = tiles[m];
-            const Box3 kept = classifyBrick(r, t, data.data(), level > 0, cls, cellBits);
+            const Box3 kept = classifyBrick(r, t, summaries[m].get(), cls, cellBits);
             const int mj = t.major;
             Vec3 lo, hi;
             for (int a = 0; a < 3; ++a) {
@@ -871,9 +939,11 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         VS_ASSIGN_OR_RETURN(ClBuffer startBuf,
                             ClBuffer::fromVector(*ctx, pixelStart, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer frame, ClBuffer::fromHost(*ctx, &f, sizeof f, BufferAccess::kReadOnly));
-        VS_ASSIGN_OR_RETURN(ClBuffer outBuf, ClBuffer::create(*ctx, std::max<uint64_t>(pixels, 1) * 16));
-        VS_ASSIGN_OR_RETURN(ClBuffer priorBuf,
-                            ClBuffer::fromVector(*ctx, prior, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer * outBufP, grown(splatOut, std::max<uint64_t>(pixels, 1) * 16));
+        ClBuffer& outBuf = *outBufP;
+        VS_ASSIGN_OR_RETURN(ClBuffer * priorBufP, grown(priorDev, prior.size() * sizeof(float)));
+        ClBuffer& priorBuf = *priorBufP;
+        if (occlusion) VS_RETURN_IF_ERROR(priorBuf.upload(prior.data(), prior.size() * sizeof(float)));
         uint32_t zero = 0;
         VS_ASSIGN_OR_RETURN(ClBuffer countBuf, ClBuffer::fromHost(*ctx, &zero, sizeof zero));
         if (!dummy.valid()) {  // mean mode reads no table, but the argument must be a buffer
@@ -983,7 +1053,8 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         VS_ASSIGN_OR_RETURN(ClBuffer descBuf, ClBuffer::fromVector(*ctx, desc, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer startBuf, ClBuffer::fromVector(*ctx, count, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer listBuf, ClBuffer::fromVector(*ctx, list, BufferAccess::kReadOnly));
-        VS_ASSIGN_OR_RETURN(ClBuffer outBuf, ClBuffer::create(*ctx, size_t(W) * H * 16));
+        VS_ASSIGN_OR_RETURN(ClBuffer * outBufP, grown(compositeOut, size_t(W) * H * 16));
+        ClBuffer& outBuf = *outBufP;
         const auto& bg = scene.image.background;
         const cl_float4 bgp = {{bg[0] * bg[3], bg[1] * bg[3], bg[2] * bg[3], bg[3]}};
         VS_RETURN_IF_ERROR(launch(*ctx, *k,

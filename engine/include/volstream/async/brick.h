@@ -19,6 +19,7 @@ enum class BrickKind : uint16_t {
     kDthtActiveSet = 1,     ///< a DTHT active-set leaf (t, bin)
     kDthtDifferential = 2,  ///< a DTHT temporal differential (arrow t -> t+1, bin)
     kImageTile = 3,         ///< a renderer image tile
+    kBrickSummary = 4,      ///< a renderer's value ranges per cell of a brick
     kUser = 0x8000,         ///< first value free for embedding applications
 };
 
