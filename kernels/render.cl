@@ -234,7 +234,7 @@ static float vs_component(float3 v, int i) { return i == 0 ? v.x : (i == 1 ? v.y
 // volume is drawn exactly once over all tiles. Opacity is corrected for the world distance
 // between sheets along the ray: alpha' = 1 - (1 - alpha)^(distance / level-0 voxel length).
 // `prior` (VS_RENDER_OCCLUSION) is the image's opacity in front of this tile, per pixel.
-// With VS_TILE_CELLS, `cells` holds one bit per 4^3 cell of the owned voxels (at the tile's
+// With VS_TILE_CELLS, `cells` holds one bit per VS_RENDER_CELL^3 cell of the owned voxels (at the tile's
 // cellOffset, x fastest): a sample in a clear cell can show nothing and is not taken.
 __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const uint* pixelStart,
                               uint tileCount, __global const float* data,
@@ -322,8 +322,8 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
             const int ownLoW = t->ownLo[a2], ownHiW = t->ownHi[a2];
             // The cell bits: cell (cx, cy, cz) of the owned voxels, strides in the sheet axes.
             const int useCells = (t->flags & VS_TILE_CELLS) != 0;
-            const int ncx = (t->ownHi[0] - t->ownLo[0] + 3) >> 2;
-            const int ncxy = ncx * ((t->ownHi[1] - t->ownLo[1] + 3) >> 2);
+            const int ncx = (t->ownHi[0] - t->ownLo[0] + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
+            const int ncxy = ncx * ((t->ownHi[1] - t->ownLo[1] + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2);
             const int ck = m == 0 ? 1 : (m == 1 ? ncx : ncxy);
             const int cu = a1 == 0 ? 1 : (a1 == 1 ? ncx : ncxy);
             const int cw = a2 == 0 ? 1 : (a2 == 1 ? ncx : ncxy);
@@ -335,24 +335,26 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
 #ifdef VS_RENDER_SHADE
             const float3 view = normalize(d);
 #endif
-            const int ncu = (ownHiU - ownLoU + 3) >> 2, ncw = (ownHiW - ownLoW + 3) >> 2;
+            const int ncu = (ownHiU - ownLoU + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2,
+                      ncw = (ownHiW - ownLoW + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
             for (int n = 0; n < count;) {
-                // Whole 4-sheet slabs of cells first: the cells the ray passes in the sheets of
+                // Whole slabs of cells (VS_RENDER_CELL sheets) first: the cells the ray passes in the sheets of
                 // this slab lie between its cells at the slab's first and last sheet (its in-plane
                 // position is linear in k); when all are clear the slab is skipped at once.
                 int nEnd = count;  // one past this slab's last sheet on the ray
                 if (useCells) {
                     const int k = first + n * step;
-                    const int slab = (k - ownLoK) >> 2;
-                    const int kLast = step > 0 ? ownLoK + 4 * slab + 3 : ownLoK + 4 * slab;
+                    const int slab = (k - ownLoK) >> VS_RENDER_CELL_LOG2;
+                    const int kLast = step > 0 ? ownLoK + VS_RENDER_CELL * slab + VS_RENDER_CELL - 1
+                                            : ownLoK + VS_RENDER_CELL * slab;
                     nEnd = min(count, (kLast - first) * step + 1);
                     const float ra = (float)k - om, rb = (float)(first + (nEnd - 1) * step) - om;
                     const float ua = ou + ra * du, ub = ou + rb * du;
                     const float wa = ow + ra * dw, wb = ow + rb * dw;
-                    const int u0 = clamp(((int)floor(min(ua, ub)) - ownLoU) >> 2, 0, ncu - 1);
-                    const int u1 = clamp(((int)floor(max(ua, ub)) - ownLoU) >> 2, 0, ncu - 1);
-                    const int w0 = clamp(((int)floor(min(wa, wb)) - ownLoW) >> 2, 0, ncw - 1);
-                    const int w1 = clamp(((int)floor(max(wa, wb)) - ownLoW) >> 2, 0, ncw - 1);
+                    const int u0 = clamp(((int)floor(min(ua, ub)) - ownLoU) >> VS_RENDER_CELL_LOG2, 0, ncu - 1);
+                    const int u1 = clamp(((int)floor(max(ua, ub)) - ownLoU) >> VS_RENDER_CELL_LOG2, 0, ncu - 1);
+                    const int w0 = clamp(((int)floor(min(wa, wb)) - ownLoW) >> VS_RENDER_CELL_LOG2, 0, ncw - 1);
+                    const int w1 = clamp(((int)floor(max(wa, wb)) - ownLoW) >> VS_RENDER_CELL_LOG2, 0, ncw - 1);
                     uint any = 0;
                     for (int cwi = w0; cwi <= w1; ++cwi)
                         for (int cui = u0; cui <= u1; ++cui) {
@@ -378,8 +380,8 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
                     const int iw = clamp((int)floor(w), 0, dimW - 1);
                     if (iu < ownLoU || iu >= ownHiU || iw < ownLoW || iw >= ownHiW) continue;
                     if (useCells) {
-                        const int c = (bit >> 2) * ck + ((iu - ownLoU) >> 2) * cu +
-                                      ((iw - ownLoW) >> 2) * cw;
+                        const int c = (bit >> VS_RENDER_CELL_LOG2) * ck + ((iu - ownLoU) >> VS_RENDER_CELL_LOG2) * cu +
+                                      ((iw - ownLoW) >> VS_RENDER_CELL_LOG2) * cw;
                         if (!((cellBits[c >> 5] >> (c & 31)) & 1u)) continue;
                     }
                     const float2 ms = uniform ? (float2)(uniformMu, uniformSigma)

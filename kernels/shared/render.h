@@ -41,7 +41,11 @@ typedef struct VsRenderFrame {
 /* Tile flags. */
 #define VS_TILE_UNIFORM 1u /* no payload: constant (uniformMu, uniformSigma) */
 #define VS_TILE_SIGMA 2u   /* the payload holds (mu, sigma) pairs, else mu alone */
-#define VS_TILE_CELLS 4u   /* cellOffset locates a bit per 4^3 cell of the owned voxels */
+#define VS_TILE_CELLS 4u   /* cellOffset locates a bit per cell of the owned voxels */
+
+/* Empty-space cells inside a brick: VS_RENDER_CELL^3 voxels each. */
+#define VS_RENDER_CELL_LOG2 1
+#define VS_RENDER_CELL (1 << VS_RENDER_CELL_LOG2)
 
 /* One brick to draw into its own tile: the pixel rectangle, where its output starts, where its
  * payload starts (floats, x fastest; with VS_TILE_SIGMA a (mu, sigma) pair per voxel), the voxels
@@ -58,8 +62,8 @@ typedef struct VsRenderTile {
     vs_i32 ownLo[4];
     vs_i32 ownHi[4];
     vs_f32 uniformMu, uniformSigma;
-    /* With VS_TILE_CELLS: the first word of the tile's cell bits (one per 4^3 cell of the owned
-     * voxels, x fastest; clear = nothing in it can show, so its samples are not taken). */
+    /* With VS_TILE_CELLS: the first word of the tile's cell bits (one per VS_RENDER_CELL^3 cell of
+     * the owned voxels, x fastest; clear = nothing in it can show, so its samples are not taken). */
     vs_u32 cellOffset;
     vs_u32 reserved;
     /* Bit k: sheet ownLo[major] + k can show something (a visible value or an isovalue in its

@@ -143,10 +143,10 @@ struct Classifier {
 
 /// What a brick holds, independent of the transfer function, so computed once per brick (and
 /// kept in the pool next to it): per sheet of each axis the span of mu and the largest sigma,
-/// and per 4^3 cell of the owned voxels the same over every voxel a sample owned by the cell
-/// can read — the bilinear + neighbours, and for isosurfaces the next sheet, where an oblique
-/// ray has moved up to one voxel in-plane: voxels [4c - 1, 4c + 6) per axis, inside the union
-/// of the payload box's disjoint cells c - 1 .. c + 1.
+/// and per cell (VS_RENDER_CELL = C voxels a side) of the owned voxels the same over every voxel
+/// a sample owned by the cell can read — the bilinear + neighbours, and for isosurfaces the next
+/// sheet, where an oblique ray has moved up to one voxel in-plane: voxels [Cc - 1, Cc + C + 2)
+/// per axis, inside the union of the payload box's disjoint cells c - 1 .. c + 1 (C >= 2).
 struct BrickSummary {
     uint64_t identity = 0;
     std::array<std::vector<float>, 3> sheetLo, sheetHi, sheetSigma;
@@ -168,14 +168,16 @@ std::shared_ptr<BrickSummary> summarize(const BrickRef& r, const float* mu, bool
         out->sheetHi[a].assign(size_t(s[a]), -inf);
         out->sheetSigma[a].assign(size_t(s[a]), 0.0f);
     }
-    // Disjoint 4^3 cells of the payload box first, dilated below.
-    const int64_t bx = (s.x + 3) / 4, by = (s.y + 3) / 4, bz = (s.z + 3) / 4;
+    // Disjoint cells of the payload box first, dilated below.
+    constexpr int64_t C = VS_RENDER_CELL, S = VS_RENDER_CELL_LOG2;
+    static_assert(C >= 2, "a cell's dilation by one cell must cover two voxels beyond it");
+    const int64_t bx = (s.x + C - 1) / C, by = (s.y + C - 1) / C, bz = (s.z + C - 1) / C;
     std::vector<float> clo(size_t(bx * by * bz), inf), chi(clo.size(), -inf), csg(clo.size(), 0.0f);
     const int64_t pair = hasSigma ? 2 : 1;  // (mu, sigma) pairs above level 0
     for (int64_t z = 0; z < s.z; ++z)
         for (int64_t y = 0; y < s.y; ++y) {
             const float* row = mu + (z * s.y + y) * s.x * pair;
-            const size_t crow = size_t(((z >> 2) * by + (y >> 2)) * bx);
+            const size_t crow = size_t(((z >> S) * by + (y >> S)) * bx);
             float rlo = inf, rhi = -inf, rsg = 0.0f;  // the row, for the y and z sheets
             for (int64_t x = 0; x < s.x; ++x) {
                 const float v = row[x * pair];
@@ -186,7 +188,7 @@ std::shared_ptr<BrickSummary> summarize(const BrickRef& r, const float* mu, bool
                 float& xh = out->sheetHi[0][size_t(x)];
                 float& xs = out->sheetSigma[0][size_t(x)];
                 xl = std::min(xl, v), xh = std::max(xh, v), xs = std::max(xs, sig);
-                const size_t c = crow + size_t(x >> 2);
+                const size_t c = crow + size_t(x >> S);
                 clo[c] = std::min(clo[c], v), chi[c] = std::max(chi[c], v);
                 csg[c] = std::max(csg[c], sig);
             }
@@ -198,7 +200,7 @@ std::shared_ptr<BrickSummary> summarize(const BrickRef& r, const float* mu, bool
             }
         }
     const Dims3 os = r.own.size();
-    const int64_t nx = (os.x + 3) / 4, ny = (os.y + 3) / 4, nz = (os.z + 3) / 4;
+    const int64_t nx = (os.x + C - 1) / C, ny = (os.y + C - 1) / C, nz = (os.z + C - 1) / C;
     out->cells[0] = nx, out->cells[1] = ny, out->cells[2] = nz;
     out->cellLo.assign(size_t(nx * ny * nz), inf);
     out->cellHi.assign(out->cellLo.size(), -inf);
@@ -223,7 +225,7 @@ std::shared_ptr<BrickSummary> summarize(const BrickRef& r, const float* mu, bool
 
 /// Empty space inside a drawn brick, classified from its summary: the tile's sheet mask (sheet
 /// k of the major axis kept when it or the cell to sheet k+1 can show something) and one bit
-/// per 4^3 cell of the owned voxels (appended to `cellBits`; VS_TILE_CELLS). Returns the owned
+/// per cell of the owned voxels (appended to `cellBits`; VS_TILE_CELLS). Returns the owned
 /// voxels of the kept cells' bounding box (empty when no cell is kept).
 Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const BrickSummary* sum,
                    const Classifier& cls, std::vector<uint32_t>& cellBits) {
@@ -261,8 +263,9 @@ Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const BrickSummary* sum,
                 cellBits[first + bit / 32] |= 1u << (bit % 32);
                 const int64_t c[3] = {cx, cy, cz};
                 for (int a = 0; a < 3; ++a) {
-                    keptLo[a] = std::min(keptLo[a], r.own.lo[a] + 4 * c[a]);
-                    keptHi[a] = std::max(keptHi[a], std::min(r.own.hi[a], r.own.lo[a] + 4 * c[a] + 4));
+                    constexpr int64_t C = VS_RENDER_CELL;
+                    keptLo[a] = std::min(keptLo[a], r.own.lo[a] + C * c[a]);
+                    keptHi[a] = std::max(keptHi[a], std::min(r.own.hi[a], r.own.lo[a] + C * c[a] + C));
                 }
             }
     if (!(keptLo[0] < keptHi[0])) return Box3{r.own.lo, r.own.lo};
@@ -871,7 +874,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                 summaries[m] = std::move(sum);
             }
         }
-        // Empty space inside the drawn bricks: sheets and 4^3 cells where nothing can show are
+        // Empty space inside the drawn bricks: sheets and cells where nothing can show are
         // skipped, and each tile shrinks to the screen rectangle of its kept cells (a brick
         // whose code admitted it but whose voxels show nothing gets an empty tile).
         Classifier cls;
