@@ -92,12 +92,13 @@ static inline __attribute__((always_inline)) float4 vs_render_tf(__global const 
     return mix(tf[i], tf[i + 1], x - (float)i);
 }
 
-// The 2D table at (mu, sigma): bilinear, sigma axis quadratic (finer near 0).
+// The 2D table at (mu, sigma): bilinear, sigma axis quadratic (finer near 0). `muScale` is
+// (muSize - 1) / (valueMax - valueMin) and `sigmaScale` 1 / sigmaMax, set up once per pixel, so
+// that a sample costs no division.
 static inline __attribute__((always_inline)) float4 vs_render_table(__global const float4* table, __global const VsRenderFrame* f,
-                              float mu, float sigma) {
-    const float x = clamp((mu - f->valueMin) / (f->valueMax - f->valueMin), 0.0f, 1.0f) *
-                    (float)(f->muSize - 1);
-    const float y = clamp(sqrt(max(sigma, 0.0f) / f->sigmaMax), 0.0f, 1.0f) *
+                              float muScale, float sigmaScale, float mu, float sigma) {
+    const float x = clamp((mu - f->valueMin) * muScale, 0.0f, (float)(f->muSize - 1));
+    const float y = min(native_sqrt(max(sigma, 0.0f) * sigmaScale), 1.0f) *
                     (float)(f->sigmaSize - 1);
     const uint i = min((uint)x, f->muSize - 2), j = min((uint)y, f->sigmaSize - 2);
     const float fx = x - (float)i, fy = y - (float)j;
@@ -331,6 +332,8 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
             const int ortho = (f->flags & VS_RENDER_ORTHO) != 0;
             const int gauss = (f->flags & VS_RENDER_GAUSSIAN) != 0;
             const float tfScale = (float)(f->tfSize - 1) / (f->valueMax - f->valueMin);
+            const float muScale = (float)(f->muSize - 1) / (f->valueMax - f->valueMin);
+            const float sigmaScale = 1.0f / f->sigmaMax;
             const float uniformMu = t->uniformMu, uniformSigma = t->uniformSigma;
 #ifdef VS_RENDER_SHADE
             const float3 view = normalize(d);
@@ -435,7 +438,8 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
                     if (!isnan(mu)) {
                         float4 c;
                         if (gauss) {
-                            c = vs_render_table(table, f, mu, isnan(ms.y) ? 0.0f : ms.y);
+                            c = vs_render_table(table, f, muScale, sigmaScale, mu,
+                                                isnan(ms.y) ? 0.0f : ms.y);
                         } else {
                             c = vs_render_tf(tf, f->tfSize, f->valueMin, tfScale, mu);
                         }
