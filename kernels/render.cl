@@ -226,8 +226,8 @@ static void vs_render_ray(__global const VsRenderFrame* f, int px, int py, float
 
 static float vs_component(float3 v, int i) { return i == 0 ? v.x : (i == 1 ? v.y : v.z); }
 
-// One work-item per tile pixel (tiles back to back, pixelStart[t] = first pixel of tile t, with
-// pixelStart[tileCount] = the total). Each pixel composites, front to back, the sheets of its
+// One work-item per tile pixel: tile t's pixels are the work-items from itemStart[t], padded to
+// whole work-groups, and groupTile[g] is the tile of work-group g. Each pixel composites, front to back, the sheets of its
 // brick that its ray crosses: on sheet k (the slice k of the tile's major axis) the voxels'
 // footprints are bilinear, so the sheet's value at the ray is the bilinear interpolation of its
 // voxels there (Westover's sheet buffer, gathered per pixel instead of scattered per voxel). Each
@@ -237,23 +237,16 @@ static float vs_component(float3 v, int i) { return i == 0 ? v.x : (i == 1 ? v.y
 // `prior` (VS_RENDER_OCCLUSION) is the image's opacity in front of this tile, per pixel.
 // With VS_TILE_CELLS, `cells` holds one bit per VS_RENDER_CELL^3 cell of the owned voxels (at the tile's
 // cellOffset, x fastest): a sample in a clear cell can show nothing and is not taken.
-__kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const uint* pixelStart,
-                              uint tileCount, __global const float* data,
+__kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const uint* itemStart,
+                              __global const uint* groupTile, __global const float* data,
                               __global const float4* tf, __global const float4* table,
                               __global const VsRenderFrame* f, __global float4* out,
                               __global uint* splatCount, __global const uint* cells,
                               __global const float* prior) {
-    const uint gid = get_global_id(0);
-    if (gid >= pixelStart[tileCount]) return;
-    // The tile of this pixel: the last start <= gid.
-    uint lo = 0, hi = tileCount;
-    while (hi - lo > 1) {
-        const uint mid = (lo + hi) / 2;
-        if (pixelStart[mid] <= gid) lo = mid;
-        else hi = mid;
-    }
-    __global const VsRenderTile* t = tiles + lo;
-    const uint inTile = gid - pixelStart[lo];
+    const uint tile = groupTile[get_group_id(0)];
+    __global const VsRenderTile* t = tiles + tile;
+    const uint inTile = (uint)get_global_id(0) - itemStart[tile];
+    if (inTile >= (uint)(t->rect[2] * t->rect[3])) return;  // the group's padding
     const int px = t->rect[0] + (int)(inTile % (uint)t->rect[2]);
     const int py = t->rect[1] + (int)(inTile / (uint)t->rect[2]);
     float3 o, d;
@@ -449,7 +442,7 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
                             // error, ~1e-7 / alpha from rounding 1 - alpha, is far under what
                             // an 8-bit image or the 1% slab tolerance resolves.
                             const float a = 1.0f - native_exp2(exponent * native_log2(1.0f - min(c.w, 0.99999994f)));
-                            float4 s = (float4)(c.xyz * (a / c.w), a);
+                            float4 s = (float4)(c.xyz * native_divide(a, c.w), a);
 #ifdef VS_RENDER_SHADE
                             s = vs_render_shade(s, vs_render_gradient(data, t, p), view, f);
 #endif

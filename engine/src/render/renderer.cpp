@@ -888,7 +888,11 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         cls.f = &f;
         std::vector<uint32_t>& cellBits = stageCells;
         cellBits.clear();
-        std::vector<uint32_t> pixelStart;  // of the non-empty tiles, in `launchTiles` order
+        // Work-items: each tile's pixels padded to whole work-groups, so that a group belongs to
+        // one tile (groupTile) and no work-item searches for its tile.
+        constexpr uint32_t kGroup = 64;
+        std::vector<uint32_t> itemStart;  // of the non-empty tiles, in `launchTiles` order
+        std::vector<uint32_t> groupTile;
         std::vector<VsRenderTile> launchTiles;
         std::vector<size_t> launchOf(batchMissing.size(), SIZE_MAX);
         uint64_t pixels = 0;
@@ -914,13 +918,16 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             for (int a = 0; a < 3; ++a)
                 t.clipLo[a] = int32_t(kept.lo[a]), t.clipHi[a] = int32_t(kept.hi[a]);
             t.pixelOffset = uint32_t(pixels);
-            pixelStart.push_back(uint32_t(pixels));
+            const uint64_t n = uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
+            itemStart.push_back(uint32_t(groupTile.size() * kGroup));
+            groupTile.insert(groupTile.end(), size_t((n + kGroup - 1) / kGroup),
+                             uint32_t(launchTiles.size()));
             launchOf[m] = launchTiles.size();
             launchTiles.push_back(t);
             pixels += uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
         }
-        pixelStart.push_back(uint32_t(pixels));
-        if (pixels > std::numeric_limits<uint32_t>::max())
+        if (groupTile.empty()) groupTile.push_back(0), itemStart.push_back(0);
+        if (uint64_t(groupTile.size()) * kGroup > std::numeric_limits<uint32_t>::max())
             return resourceExhausted("render: more than 2^32 tile pixels in one frame");
         if (cellBits.empty()) cellBits.push_back(0u);
         if (launchTiles.empty()) launchTiles.resize(1);  // a buffer needs bytes; pixels == 0
@@ -940,7 +947,9 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         VS_ASSIGN_OR_RETURN(ClBuffer cellBuf,
                             ClBuffer::fromVector(*ctx, cellBits, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer startBuf,
-                            ClBuffer::fromVector(*ctx, pixelStart, BufferAccess::kReadOnly));
+                            ClBuffer::fromVector(*ctx, itemStart, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer groupBuf,
+                            ClBuffer::fromVector(*ctx, groupTile, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer frame, ClBuffer::fromHost(*ctx, &f, sizeof f, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer * outBufP, grown(splatOut, std::max<uint64_t>(pixels, 1) * 16));
         ClBuffer& outBuf = *outBufP;
@@ -953,11 +962,9 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             VS_ASSIGN_OR_RETURN(dummy, ClBuffer::create(*ctx, 16));
         }
         const ClBuffer& tableArg = gaussian ? table2d : dummy;
-        const size_t group = 64;
-        const size_t global = std::max<size_t>((pixels + group - 1) / group * group, group);
         if (pixels > 0)
-            VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(global), NDRange(group), tileBuf,
-                                      startBuf, cl_uint(pixelStart.size() - 1), dataBuf, tf1d,
+            VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(groupTile.size() * kGroup),
+                                      NDRange(kGroup), tileBuf, startBuf, groupBuf, dataBuf, tf1d,
                                       tableArg, frame, outBuf, countBuf, cellBuf, priorBuf));
         std::vector<float>& out = stageOut;
         out.resize(pixels * 4);
