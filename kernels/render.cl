@@ -489,3 +489,22 @@ __kernel void vs_render_composite(__global const float4* tilePixels,
     }
     out[y * width + x] = acc + (1.0f - acc.w) * background;
 }
+
+// --- Layout check ----------------------------------------------------------------------------------
+
+// sizeof and the offsets of the shared render structs as this compiler lays them out, for the
+// host to compare with its own (the splat kernel indexes VsRenderTile arrays by its size).
+__kernel void vs_render_layout(__global uint* out) {
+    if (get_global_id(0) != 0) return;
+    out[0] = (uint)sizeof(VsRenderFrame);
+    out[1] = (uint)__builtin_offsetof(VsRenderFrame, width);
+    out[2] = (uint)__builtin_offsetof(VsRenderFrame, isoValue);
+    out[3] = (uint)__builtin_offsetof(VsRenderFrame, isoColor);
+    out[4] = (uint)sizeof(VsRenderTile);
+    out[5] = (uint)__builtin_offsetof(VsRenderTile, boxLo);
+    out[6] = (uint)__builtin_offsetof(VsRenderTile, uniformMu);
+    out[7] = (uint)__builtin_offsetof(VsRenderTile, cellOffset);
+    out[8] = (uint)__builtin_offsetof(VsRenderTile, sheetMask);
+    out[9] = (uint)__builtin_offsetof(VsRenderTile, clipLo);
+    out[10] = (uint)__builtin_offsetof(VsRenderTile, clipHi);
+}

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 #include <memory>
 #include <random>
@@ -480,6 +481,25 @@ TEST(RendererTest, OnlyTheKernelsASceneNeedsAreBuilt) {
 
 // The device table against a double integration, including T(mu, 0) = V(mu) exactly and the
 // renormalisation at the ends of the range.
+// The shared render structs have the same layout on the device as on the host.
+TEST(RendererTest, SharedStructsHaveTheHostLayoutOnTheDevice) {
+    ClContext& ctx = context();
+    auto out = ClBuffer::create(ctx, 11 * sizeof(uint32_t));
+    ASSERT_TRUE(out.ok());
+    Status s = launch(ctx, KernelName{"render", "vs_render_layout"}, NDRange(1), NDRange(), *out);
+    ASSERT_TRUE(s.ok()) << s.toString();
+    std::vector<uint32_t> got(11);
+    ASSERT_TRUE(out->download(got.data(), got.size() * sizeof(uint32_t)).ok());
+    const std::vector<uint32_t> want{
+        uint32_t(sizeof(VsRenderFrame)),           uint32_t(offsetof(VsRenderFrame, width)),
+        uint32_t(offsetof(VsRenderFrame, isoValue)), uint32_t(offsetof(VsRenderFrame, isoColor)),
+        uint32_t(sizeof(VsRenderTile)),            uint32_t(offsetof(VsRenderTile, boxLo)),
+        uint32_t(offsetof(VsRenderTile, uniformMu)), uint32_t(offsetof(VsRenderTile, cellOffset)),
+        uint32_t(offsetof(VsRenderTile, sheetMask)), uint32_t(offsetof(VsRenderTile, clipLo)),
+        uint32_t(offsetof(VsRenderTile, clipHi))};
+    EXPECT_EQ(got, want);
+}
+
 TEST(RendererTest, GaussianTableMatchesTheDoubleReference) {
     ClContext& ctx = context();
     const TransferFunction f = tf({{10.0, {0.2f, 0.4f, 1.0f, 0.0f}}, {30.0, {1.0f, 0.2f, 0.1f, 0.6f}},
