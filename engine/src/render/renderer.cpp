@@ -32,6 +32,7 @@ using Vec3 = glm::dvec3;
 
 constexpr uint32_t kBrickStoreId = 1;
 constexpr uint32_t kTileStoreId = 0x54494c45;  // "TILE": image tiles in the shared pool
+constexpr uint32_t kSummaryStoreId = 0x53554d4d;  // "SUMM": per-brick value ranges
 constexpr int kBlock = 16;                     // compositor screen blocks (kernel constant)
 
 double msSince(Clock::time_point t0) {
@@ -120,55 +121,155 @@ struct CachedTile {
     std::shared_ptr<const TileImage> image;
 };
 
-/// Sets the tile's sheet mask: sheet k (slice k of the major axis over the brick's box) is kept
-/// when its value span can meet the transfer function's visible range (mean: [min mu, max mu];
-/// Gaussian: widened by 3 max sigma, where the table's weight is not negligible), or when an
-/// isovalue lies in the span of its cell (sheets k and k+1).
-void sheetMask(const BrickRef& r, VsRenderTile& t, const std::vector<float>& data, bool hasSigma,
-               bool gaussian, double vis0, double vis1, const VsRenderFrame& f) {
+/// What a tile's brick can show, classified against the transfer function and the isovalues.
+/// A value span [lo, hi] can show something when it meets the visible interval [vis0, vis1]
+/// (widened by one table step, over which the sampled 1D table ramps to zero, and in Gaussian
+/// mode by 3 max sigma, where the table's weight is not negligible), or holds an isovalue.
+struct Classifier {
+    double vis0 = 0, vis1 = -1;  // already widened
+    bool gaussian = false;
+    const VsRenderFrame* f = nullptr;
+    bool isoIn(float lo, float hi) const {
+        for (uint32_t i = 0; i < f->isoCount; ++i)
+            if (f->isoValue[i] >= lo && f->isoValue[i] <= hi) return true;
+        return false;
+    }
+    bool visible(float lo, float hi, float sigma) const {
+        if (!(lo <= hi)) return false;  // all background (NaN)
+        const double w = gaussian ? 3.0 * double(sigma) : 0.0;
+        return (hi + w >= vis0 && lo - w <= vis1) || isoIn(lo, hi);
+    }
+};
+
+/// What a brick holds, independent of the transfer function, so computed once per brick (and
+/// kept in the pool next to it): per sheet of each axis the span of mu and the largest sigma,
+/// and per cell (VS_RENDER_CELL = C voxels a side) of the owned voxels the same over every voxel
+/// a sample owned by the cell can read — the bilinear + neighbours, and for isosurfaces the next
+/// sheet, where an oblique ray has moved up to one voxel in-plane: voxels [Cc - 1, Cc + C + 2)
+/// per axis, inside the union of the payload box's disjoint cells c - 1 .. c + 1 (C >= 2).
+struct BrickSummary {
+    uint64_t identity = 0;
+    std::array<std::vector<float>, 3> sheetLo, sheetHi, sheetSigma;
+    int64_t cells[3] = {0, 0, 0};  // owned cells per axis
+    std::vector<float> cellLo, cellHi, cellSigma;
+    size_t bytes() const {
+        size_t n = cellLo.size() * 3;
+        for (int a = 0; a < 3; ++a) n += sheetLo[a].size() * 3;
+        return n * sizeof(float) + sizeof(*this);
+    }
+};
+
+std::shared_ptr<BrickSummary> summarize(const BrickRef& r, const float* mu, bool hasSigma) {
+    auto out = std::make_shared<BrickSummary>();
+    const float inf = std::numeric_limits<float>::infinity();
+    const Dims3 s = r.box.size();
+    for (int a = 0; a < 3; ++a) {
+        out->sheetLo[a].assign(size_t(s[a]), inf);
+        out->sheetHi[a].assign(size_t(s[a]), -inf);
+        out->sheetSigma[a].assign(size_t(s[a]), 0.0f);
+    }
+    // Disjoint cells of the payload box first, dilated below.
+    constexpr int64_t C = VS_RENDER_CELL, S = VS_RENDER_CELL_LOG2;
+    static_assert(C >= 2, "a cell's dilation by one cell must cover two voxels beyond it");
+    const int64_t bx = (s.x + C - 1) / C, by = (s.y + C - 1) / C, bz = (s.z + C - 1) / C;
+    std::vector<float> clo(size_t(bx * by * bz), inf), chi(clo.size(), -inf), csg(clo.size(), 0.0f);
+    const int64_t pair = hasSigma ? 2 : 1;  // (mu, sigma) pairs above level 0
+    for (int64_t z = 0; z < s.z; ++z)
+        for (int64_t y = 0; y < s.y; ++y) {
+            const float* row = mu + (z * s.y + y) * s.x * pair;
+            const size_t crow = size_t(((z >> S) * by + (y >> S)) * bx);
+            float rlo = inf, rhi = -inf, rsg = 0.0f;  // the row, for the y and z sheets
+            for (int64_t x = 0; x < s.x; ++x) {
+                const float v = row[x * pair];
+                if (std::isnan(v)) continue;
+                const float sig = hasSigma ? row[x * pair + 1] : 0.0f;
+                rlo = std::min(rlo, v), rhi = std::max(rhi, v), rsg = std::max(rsg, sig);
+                float& xl = out->sheetLo[0][size_t(x)];
+                float& xh = out->sheetHi[0][size_t(x)];
+                float& xs = out->sheetSigma[0][size_t(x)];
+                xl = std::min(xl, v), xh = std::max(xh, v), xs = std::max(xs, sig);
+                const size_t c = crow + size_t(x >> S);
+                clo[c] = std::min(clo[c], v), chi[c] = std::max(chi[c], v);
+                csg[c] = std::max(csg[c], sig);
+            }
+            for (int a = 1; a < 3; ++a) {
+                const size_t k = size_t(a == 1 ? y : z);
+                out->sheetLo[a][k] = std::min(out->sheetLo[a][k], rlo);
+                out->sheetHi[a][k] = std::max(out->sheetHi[a][k], rhi);
+                out->sheetSigma[a][k] = std::max(out->sheetSigma[a][k], rsg);
+            }
+        }
+    const Dims3 os = r.own.size();
+    const int64_t nx = (os.x + C - 1) / C, ny = (os.y + C - 1) / C, nz = (os.z + C - 1) / C;
+    out->cells[0] = nx, out->cells[1] = ny, out->cells[2] = nz;
+    out->cellLo.assign(size_t(nx * ny * nz), inf);
+    out->cellHi.assign(out->cellLo.size(), -inf);
+    out->cellSigma.assign(out->cellLo.size(), 0.0f);
+    for (int64_t cz = 0; cz < nz; ++cz)
+        for (int64_t cy = 0; cy < ny; ++cy)
+            for (int64_t cx = 0; cx < nx; ++cx) {
+                float l = inf, h = -inf, g = 0.0f;
+                for (int64_t z = std::max<int64_t>(cz - 1, 0); z <= std::min(cz + 1, bz - 1); ++z)
+                    for (int64_t y = std::max<int64_t>(cy - 1, 0); y <= std::min(cy + 1, by - 1); ++y)
+                        for (int64_t x = std::max<int64_t>(cx - 1, 0); x <= std::min(cx + 1, bx - 1);
+                             ++x) {
+                            const size_t c = size_t((z * by + y) * bx + x);
+                            l = std::min(l, clo[c]), h = std::max(h, chi[c]);
+                            g = std::max(g, csg[c]);
+                        }
+                const size_t c = size_t((cz * ny + cy) * nx + cx);
+                out->cellLo[c] = l, out->cellHi[c] = h, out->cellSigma[c] = g;
+            }
+    return out;
+}
+
+/// Empty space inside a drawn brick, classified from its summary: the tile's sheet mask (sheet
+/// k of the major axis kept when it or the cell to sheet k+1 can show something) and one bit
+/// per cell of the owned voxels (appended to `cellBits`; VS_TILE_CELLS). Returns the owned
+/// voxels of the kept cells' bounding box (empty when no cell is kept).
+Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const BrickSummary* sum,
+                   const Classifier& cls, std::vector<uint32_t>& cellBits) {
     const int m = t.major;
     const int n = int(r.own.hi[m] - r.own.lo[m]);
     std::fill(std::begin(t.sheetMask), std::end(t.sheetMask), 0u);
-    auto set = [&](int k) { t.sheetMask[k >> 5] |= 1u << (k & 31); };
+    auto setSheet = [&](int k) { t.sheetMask[k >> 5] |= 1u << (k & 31); };
     if (t.flags & VS_TILE_UNIFORM) {
-        const double lo = r.mu - (gaussian ? 3.0 * r.sigma : 0.0);
-        const double hi = r.mu + (gaussian ? 3.0 * r.sigma : 0.0);
-        if (hi >= vis0 && lo <= vis1)
-            for (int k = 0; k < n; ++k) set(k);
-        return;
+        if (!cls.visible(r.mu, r.mu, r.sigma)) return Box3{r.own.lo, r.own.lo};
+        for (int k = 0; k < n; ++k) setSheet(k);
+        return r.own;
     }
-    const Dims3 s = r.box.size();
-    const int slices = int(s[m]);
-    std::vector<float> lo(size_t(slices), std::numeric_limits<float>::infinity());
-    std::vector<float> hi(size_t(slices), -std::numeric_limits<float>::infinity());
-    std::vector<float> sg(size_t(slices), 0.0f);
-    const float* mu = data.data() + t.dataOffset;
-    const int64_t pair = hasSigma ? 2 : 1;  // (mu, sigma) pairs above level 0
-    for (int64_t z = 0; z < s.z; ++z)
-        for (int64_t y = 0; y < s.y; ++y)
-            for (int64_t x = 0; x < s.x; ++x) {
-                const int64_t i = ((z * s.y + y) * s.x + x) * pair;
-                const float v = mu[i];
-                if (std::isnan(v)) continue;
-                const int k = int(m == 0 ? x : (m == 1 ? y : z));
-                lo[size_t(k)] = std::min(lo[size_t(k)], v);
-                hi[size_t(k)] = std::max(hi[size_t(k)], v);
-                if (gaussian) sg[size_t(k)] = std::max(sg[size_t(k)], mu[i + 1]);
-            }
+    const std::vector<float>& lo = sum->sheetLo[size_t(m)];
+    const std::vector<float>& hi = sum->sheetHi[size_t(m)];
+    const std::vector<float>& sg = sum->sheetSigma[size_t(m)];
     for (int k = 0; k < n; ++k) {
         const size_t a = size_t(k);
-        if (!(lo[a] <= hi[a])) continue;  // all background
-        const double w = gaussian ? 3.0 * sg[a] : 0.0;
-        bool keep = hi[a] + w >= vis0 && lo[a] - w <= vis1;
-        if (!keep && f.isoCount > 0) {
-            float clo = lo[a], chi = hi[a];
-            if (a + 1 < size_t(slices) && lo[a + 1] <= hi[a + 1])
-                clo = std::min(clo, lo[a + 1]), chi = std::max(chi, hi[a + 1]);
-            for (uint32_t i = 0; i < f.isoCount; ++i)
-                keep |= f.isoValue[i] >= clo && f.isoValue[i] <= chi;
-        }
-        if (keep) set(k);
+        bool keep = cls.visible(lo[a], hi[a], sg[a]);
+        if (!keep && a + 1 < lo.size() && lo[a + 1] <= hi[a + 1])
+            // the cell from sheet k to k+1 holds crossings of the values between the two
+            keep = cls.isoIn(std::min(lo[a], lo[a + 1]), std::max(hi[a], hi[a + 1]));
+        if (keep) setSheet(k);
     }
+    const int64_t nx = sum->cells[0], ny = sum->cells[1], nz = sum->cells[2];
+    const size_t first = cellBits.size();
+    cellBits.resize(first + size_t((nx * ny * nz + 31) / 32), 0u);
+    t.cellOffset = uint32_t(first);
+    t.flags |= VS_TILE_CELLS;
+    int64_t keptLo[3] = {r.own.hi.x, r.own.hi.y, r.own.hi.z}, keptHi[3] = {r.own.lo.x, r.own.lo.y, r.own.lo.z};
+    for (int64_t cz = 0; cz < nz; ++cz)
+        for (int64_t cy = 0; cy < ny; ++cy)
+            for (int64_t cx = 0; cx < nx; ++cx) {
+                const size_t bit = size_t((cz * ny + cy) * nx + cx);
+                if (!cls.visible(sum->cellLo[bit], sum->cellHi[bit], sum->cellSigma[bit])) continue;
+                cellBits[first + bit / 32] |= 1u << (bit % 32);
+                const int64_t c[3] = {cx, cy, cz};
+                for (int a = 0; a < 3; ++a) {
+                    constexpr int64_t C = VS_RENDER_CELL;
+                    keptLo[a] = std::min(keptLo[a], r.own.lo[a] + C * c[a]);
+                    keptHi[a] = std::max(keptHi[a], std::min(r.own.hi[a], r.own.lo[a] + C * c[a] + C));
+                }
+            }
+    if (!(keptLo[0] < keptHi[0])) return Box3{r.own.lo, r.own.lo};
+    return Box3{{keptLo[0], keptLo[1], keptLo[2]}, {keptHi[0], keptHi[1], keptHi[2]}};
 }
 
 }  // namespace
@@ -210,6 +311,16 @@ struct Renderer::Impl {
     // Host staging kept across frames: fresh allocations cost a page fault per 4 KiB, which on
     // this kind of machine costs more than the copy itself.
     std::vector<float> stageData, stageOut, stagePix, scratch;
+    std::vector<uint32_t> stageCells;
+    // Device outputs kept across frames too, grown when a frame needs more.
+    ClBuffer splatOut, priorDev, compositeOut;
+    Result<ClBuffer*> grown(ClBuffer& b, size_t bytes) {
+        if (!b.valid() || b.size() < bytes) {
+            VS_ASSIGN_OR_RETURN(b, ClBuffer::create(*ctx, bytes));
+        }
+        return &b;
+    }
+    std::vector<float> stagePrior;
     double nsPerSample = 20.0;  // automatic level's cost model, refined by each frame
 
     Dims3 dims() const {
@@ -450,6 +561,8 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
     f.dims[0] = int32_t(ld.x), f.dims[1] = int32_t(ld.y), f.dims[2] = int32_t(ld.z);
     f.width = uint32_t(W), f.height = uint32_t(H);
     if (gaussian) f.flags |= VS_RENDER_GAUSSIAN;
+    const bool occlusion = opt.occlusion && hybon != nullptr;  // see "Tiles to render" below
+    if (occlusion) f.flags |= VS_RENDER_OCCLUSION;
     f.valueMin = float(vmin);
     f.valueMax = float(vmax > vmin ? vmax : vmin + 1.0);
     f.tfSize = opt.tfSize;
@@ -494,6 +607,30 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         vis |= io::hybonHistogramCode(std::max(vis0, vmin), std::min(vis1, vmax), vmin, vmax);
     for (const Isosurface& s : scene.isosurfaces)
         vis |= io::hybonHistogramCode(s.value, s.value, vmin, vmax);
+
+    // The pixel rectangle a box of level voxel space [lo, hi] projects to, padded for rounding
+    // (pixel centres at integers); the whole image when a corner lies behind the eye. False when
+    // it misses the image.
+    auto screenRect = [&](const Vec3& lo, const Vec3& hi, int rect[4]) {
+        double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+        bool behind = false;
+        for (int c = 0; c < 8; ++c) {
+            const Vec3 p{(c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z};
+            const glm::dvec3 q = view.project(space.toWorld(p));
+            if (!view.ortho && q.z <= 1e-9) behind = true;
+            x0 = std::min(x0, q.x), x1 = std::max(x1, q.x);
+            y0 = std::min(y0, q.y), y1 = std::max(y1, q.y);
+        }
+        int rx0 = 0, ry0 = 0, rx1 = W, ry1 = H;
+        if (!behind) {
+            rx0 = std::max(0, int(std::floor(x0)) - 1);
+            ry0 = std::max(0, int(std::floor(y0)) - 1);
+            rx1 = std::min(W, int(std::ceil(x1)) + 2);
+            ry1 = std::min(H, int(std::ceil(y1)) + 2);
+        }
+        rect[0] = rx0, rect[1] = ry0, rect[2] = std::max(0, rx1 - rx0), rect[3] = std::max(0, ry1 - ry0);
+        return rx1 > rx0 && ry1 > ry0;
+    };
 
     // --- The level's bricks: skip by code, cull by screen rectangle, look up tiles -------------
     const uint32_t B = brickSize();
@@ -551,30 +688,15 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                     r.version = v;
                     r.key = BrickKey{kBrickStoreId, 0, BrickKind::kBrick, uint64_t(r.linear)};
                 }
-                // The screen rectangle of the owned box (plus the half voxel footprints reach).
-                double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
-                bool behind = false;
-                for (int c = 0; c < 8; ++c) {
-                    const Vec3 p{(c & 1) ? r.own.hi.x - 0.5 : r.own.lo.x - 0.5,
-                                 (c & 2) ? r.own.hi.y - 0.5 : r.own.lo.y - 0.5,
-                                 (c & 4) ? r.own.hi.z - 0.5 : r.own.lo.z - 0.5};
-                    const glm::dvec3 s = view.project(space.toWorld(p));
-                    if (!view.ortho && s.z <= 1e-9) behind = true;
-                    x0 = std::min(x0, s.x), x1 = std::max(x1, s.x);
-                    y0 = std::min(y0, s.y), y1 = std::max(y1, s.y);
-                }
-                int rx0 = 0, ry0 = 0, rx1 = W, ry1 = H;
-                if (!behind) {
-                    rx0 = std::max(0, int(std::floor(x0)) - 1);
-                    ry0 = std::max(0, int(std::floor(y0)) - 1);
-                    rx1 = std::min(W, int(std::ceil(x1)) + 2);
-                    ry1 = std::min(H, int(std::ceil(y1)) + 2);
-                }
-                if (rx1 <= rx0 || ry1 <= ry0) {
+                // The screen rectangle of where the brick's samples can lie: a sample at
+                // in-plane u belongs to voxel cell floor(u), so [lo, hi) on the in-plane axes
+                // (from -0.5 at the volume's faces); the sheets run lo .. hi - 1 along the
+                // major axis, which is chosen later, so take the union of both here.
+                if (!screenRect(Vec3(r.own.lo.x - 0.5, r.own.lo.y - 0.5, r.own.lo.z - 0.5),
+                                Vec3(r.own.hi.x, r.own.hi.y, r.own.hi.z), r.rect)) {
                     ++st.bricksCulled;
                     continue;
                 }
-                r.rect[0] = rx0, r.rect[1] = ry0, r.rect[2] = rx1 - rx0, r.rect[3] = ry1 - ry0;
                 uint64_t id = hashMix(viewHash, uint64_t(r.linear));
                 id = hashMix(id, r.uniform ? r.version : (r.key.index ^ (r.version << 1)));
                 r.identity = id;
@@ -596,22 +718,81 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
     st.passes.push_back("setup");
     st.passMs["setup"] = msSince(t0);
 
-    // --- Bricks for the tiles to render: requested together, read on the workers -----------
-    if (!missing.empty()) {
-        t0 = Clock::now();
-        std::vector<Future<Result<Brick>>> futures(missing.size());
-        if (hybon) {
-            for (size_t m = 0; m < missing.size(); ++m)
-                if (!refs[missing[m]].uniform) futures[m] = loader->request(refs[missing[m]].key);
+    // --- Visibility order --------------------------------------------------------------------
+    t0 = Clock::now();
+    // Bricks of a regular grid in back-to-front order for rays from the eye: per axis, the slabs
+    // on the far side of the eye's slab first (lower ones ascending, upper ones descending), the
+    // eye's own slab last; nested with the axis the view looks along most outermost, then the
+    // other two (a kd-tree over the grid planes, each split valid in any nesting). The outer
+    // slabs are the occlusion batches below.
+    const Vec3 eyeVoxel = space.toVoxel(view.eye);
+    const Vec3 fwdVoxel = space.dirToVoxel(view.fwd);
+    auto axisKey = [&](int a, int64_t idx) -> int64_t {
+        int64_t e;
+        if (view.ortho)
+            e = fwdVoxel[a] > 0 ? std::numeric_limits<int32_t>::min() : std::numeric_limits<int32_t>::max();
+        else
+            e = int64_t(std::floor(eyeVoxel[a] / double(B)));
+        if (idx < e) return idx;                       // ascending, first
+        if (idx > e) return (int64_t(1) << 40) - idx;  // descending, after
+        return int64_t(1) << 41;                       // the eye's slab last
+    };
+    const Vec3 af = glm::abs(fwdVoxel);
+    const int outer = af.x >= af.y && af.x >= af.z ? 0 : (af.y >= af.z ? 1 : 2);
+    const int mid = (outer + 1) % 3, inner = (outer + 2) % 3;
+    std::vector<size_t> order(refs.size());
+    std::iota(order.begin(), order.end(), size_t(0));
+    std::vector<std::array<int64_t, 3>> keys(refs.size());
+    for (size_t i = 0; i < refs.size(); ++i)
+        keys[i] = {axisKey(outer, refs[i].b[outer]), axisKey(mid, refs[i].b[mid]),
+                   axisKey(inner, refs[i].b[inner])};
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return keys[a] < keys[b]; });
+    st.passes.push_back("sort");
+    st.passMs["sort"] = msSince(t0);
+
+    // --- Tiles to render, front to back in batches -------------------------------------------
+    // Early termination across bricks: the bricks go front to back in batches (the outer slabs
+    // of the visibility order); each batch's rays start from the opacity its pixels already have
+    // from the batches in front (`prior`, cached tiles included) and stop as a ray inside a tile
+    // does, when what is left behind would add under 1/4096. A tile rendered so is only valid
+    // behind the same tiles in front of it: for a HYBON store those are fixed by what the tile
+    // identity already holds (level, view, image, transfer function, mode, isosurfaces, shading
+    // and the store, whose bricks never change while open; the batches follow from the view),
+    // so the tile cache stays exact. DTHT bricks change independently from step to step, and a
+    // tile must stay valid behind changed bricks for step reuse: there tiles are rendered
+    // without occlusion, all in one batch. The flag is in the frame flags, so in the identity.
+    std::vector<size_t> isMissing(refs.size(), SIZE_MAX);  // index into `missing`
+    for (size_t m = 0; m < missing.size(); ++m) isMissing[missing[m]] = m;
+    std::vector<Future<Result<Brick>>> futures(missing.size());
+    if (hybon) {  // all requested together, read on the workers while batches render
+        for (size_t i = order.size(); i-- > 0;) {
+            const size_t m = isMissing[order[i]];
+            if (m != SIZE_MAX && !refs[missing[m]].uniform) futures[m] = loader->request(refs[missing[m]].key);
         }
+    }
+    std::vector<float>& prior = stagePrior;
+    prior.assign(size_t(W) * size_t(H), 0.0f);
+    double loadMs = 0, splatMs = 0;
+    const std::string pass = std::string("splat") + (iso ? "+isosurface" : "") +
+                             (shade ? "+shading" : "");
+    for (size_t end = order.size(); end > 0;) {
+        // The next batch, front to back: order[begin, end) shares its outer slab.
+        size_t begin = end - 1;
+        if (occlusion)
+            while (begin > 0 && keys[order[begin - 1]][0] == keys[order[end - 1]][0]) --begin;
+        else
+            begin = 0;
+        std::vector<size_t> batchMissing;  // indices into `missing`
+        for (size_t i = end; i-- > begin;)
+            if (isMissing[order[i]] != SIZE_MAX) batchMissing.push_back(isMissing[order[i]]);
+        if (!batchMissing.empty()) {
+        t0 = Clock::now();
         std::vector<float>& data = stageData;
         data.clear();
-        std::vector<VsRenderTile> tiles(missing.size());
-        std::vector<uint32_t> pixelStart(missing.size() + 1, 0);
-        uint64_t pixels = 0;
-        const Vec3 eyeVoxel = space.toVoxel(view.eye);
-        for (size_t m = 0; m < missing.size(); ++m) {
-            BrickRef& r = refs[missing[m]];
+        std::vector<VsRenderTile> tiles(batchMissing.size());
+        std::vector<std::shared_ptr<const BrickSummary>> summaries(batchMissing.size());
+        for (size_t m = 0; m < batchMissing.size(); ++m) {
+            BrickRef& r = refs[missing[batchMissing[m]]];
             VsRenderTile& t = tiles[m];
             for (int c = 0; c < 4; ++c) t.rect[c] = r.rect[c];
             for (int a = 0; a < 3; ++a) {
@@ -624,9 +805,6 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                                          r.own.lo.z + r.own.hi.z) * 0.5 - eyeVoxel;
             dir = glm::abs(dir);
             t.major = dir.x >= dir.y && dir.x >= dir.z ? 0 : (dir.y >= dir.z ? 1 : 2);
-            t.pixelOffset = uint32_t(pixels);
-            pixelStart[m] = uint32_t(pixels);
-            pixels += uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
             if (r.uniform) {
                 t.flags = VS_TILE_UNIFORM;
                 t.uniformMu = r.mu;
@@ -638,7 +816,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                 return resourceExhausted("render: more than 2^32 floats of bricks in one frame");
             t.dataOffset = uint32_t(at);
             if (hybon) {
-                const Result<Brick>& b = futures[m].get();
+                const Result<Brick>& b = futures[batchMissing[m]].get();
                 if (!b.ok()) return b.status();
                 st.bytesRead += b.value().size();
                 const bool normals = hybon->header().hasNormals();
@@ -682,16 +860,79 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                                                               r.box.lo.x),
                                     size_t(s.x) * sizeof(float));
             }
+            // The brick's value ranges, once per brick (its payload is what the key and version
+            // name; the identity inside guards against a hash collision as for tiles).
+            const uint64_t sid = hashMix(hashMix(hashMix(0x5553, level), uint64_t(r.linear)),
+                                         r.key.index ^ (r.version << 1));
+            const BrickKey sk{kSummaryStoreId, uint16_t(level), BrickKind::kBrickSummary, sid};
+            if (auto hit = pool->find<BrickSummary>(sk); hit && hit->identity == sid) {
+                summaries[m] = hit;
+            } else {
+                auto sum = summarize(r, data.data() + at, level > 0);
+                sum->identity = sid;
+                pool->insert<BrickSummary>(sk, sum, sum->bytes());
+                summaries[m] = std::move(sum);
+            }
         }
-        // Empty space inside the drawn bricks: sheets where nothing can show are skipped.
-        for (size_t m = 0; m < missing.size(); ++m)
-            sheetMask(refs[missing[m]], tiles[m], data, level > 0, gaussian, vis0, vis1, f);
-        pixelStart[missing.size()] = uint32_t(pixels);
-        if (pixels > std::numeric_limits<uint32_t>::max())
+        // Empty space inside the drawn bricks: sheets and cells where nothing can show are
+        // skipped, and each tile shrinks to the screen rectangle of its kept cells (a brick
+        // whose code admitted it but whose voxels show nothing gets an empty tile).
+        Classifier cls;
+        {
+            // The sampled tables ramp to zero over one step beyond the function's visible
+            // interval; a sample there still has a (small) opacity.
+            const double step = (vmax - vmin) / double(std::min(opt.tfSize, opt.muSize) - 1);
+            cls.vis0 = vis0 - step, cls.vis1 = vis1 + step;
+        }
+        cls.gaussian = gaussian;
+        cls.f = &f;
+        std::vector<uint32_t>& cellBits = stageCells;
+        cellBits.clear();
+        // Work-items: each tile's pixels padded to whole work-groups, so that a group belongs to
+        // one tile (groupTile) and no work-item searches for its tile.
+        constexpr uint32_t kGroup = 64;
+        std::vector<uint32_t> itemStart;  // of the non-empty tiles, in `launchTiles` order
+        std::vector<uint32_t> groupTile;
+        std::vector<VsRenderTile> launchTiles;
+        std::vector<size_t> launchOf(batchMissing.size(), SIZE_MAX);
+        uint64_t pixels = 0;
+        for (size_t m = 0; m < batchMissing.size(); ++m) {
+            BrickRef& r = refs[missing[batchMissing[m]]];
+            VsRenderTile& t = tiles[m];
+            const Box3 kept = classifyBrick(r, t, summaries[m].get(), cls, cellBits);
+            const int mj = t.major;
+            Vec3 lo, hi;
+            for (int a = 0; a < 3; ++a) {
+                if (a == mj) {
+                    lo[a] = double(kept.lo[a]), hi[a] = double(kept.hi[a] - 1);
+                } else {
+                    lo[a] = kept.lo[a] == 0 ? -0.5 : double(kept.lo[a]);
+                    hi[a] = kept.hi[a] == ld[a] ? double(ld[a]) - 0.5 : double(kept.hi[a]);
+                }
+            }
+            if (kept.empty() || !screenRect(lo, hi, r.rect)) {
+                r.rect[2] = r.rect[3] = 0;
+                continue;
+            }
+            for (int c = 0; c < 4; ++c) t.rect[c] = r.rect[c];
+            for (int a = 0; a < 3; ++a)
+                t.clipLo[a] = int32_t(kept.lo[a]), t.clipHi[a] = int32_t(kept.hi[a]);
+            t.pixelOffset = uint32_t(pixels);
+            const uint64_t n = uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
+            itemStart.push_back(uint32_t(groupTile.size() * kGroup));
+            groupTile.insert(groupTile.end(), size_t((n + kGroup - 1) / kGroup),
+                             uint32_t(launchTiles.size()));
+            launchOf[m] = launchTiles.size();
+            launchTiles.push_back(t);
+            pixels += uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
+        }
+        if (groupTile.empty()) groupTile.push_back(0), itemStart.push_back(0);
+        if (uint64_t(groupTile.size()) * kGroup > std::numeric_limits<uint32_t>::max())
             return resourceExhausted("render: more than 2^32 tile pixels in one frame");
+        if (cellBits.empty()) cellBits.push_back(0u);
+        if (launchTiles.empty()) launchTiles.resize(1);  // a buffer needs bytes; pixels == 0
         if (data.empty()) data.push_back(0.0f);
-        st.passes.push_back("load");
-        st.passMs["load"] = msSince(t0);
+        loadMs += msSince(t0);
 
         t0 = Clock::now();
         std::string options;
@@ -701,43 +942,46 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", name, options));
         VS_ASSIGN_OR_RETURN(ClBuffer dataBuf,
                             ClBuffer::wrapHost(*ctx, data.data(), data.size() * sizeof(float)));
-        VS_ASSIGN_OR_RETURN(ClBuffer tileBuf, ClBuffer::fromVector(*ctx, tiles, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer tileBuf,
+                            ClBuffer::fromVector(*ctx, launchTiles, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer cellBuf,
+                            ClBuffer::fromVector(*ctx, cellBits, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer startBuf,
-                            ClBuffer::fromVector(*ctx, pixelStart, BufferAccess::kReadOnly));
+                            ClBuffer::fromVector(*ctx, itemStart, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer groupBuf,
+                            ClBuffer::fromVector(*ctx, groupTile, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer frame, ClBuffer::fromHost(*ctx, &f, sizeof f, BufferAccess::kReadOnly));
-        VS_ASSIGN_OR_RETURN(ClBuffer outBuf, ClBuffer::create(*ctx, std::max<uint64_t>(pixels, 1) * 16));
+        VS_ASSIGN_OR_RETURN(ClBuffer * outBufP, grown(splatOut, std::max<uint64_t>(pixels, 1) * 16));
+        ClBuffer& outBuf = *outBufP;
+        VS_ASSIGN_OR_RETURN(ClBuffer * priorBufP, grown(priorDev, prior.size() * sizeof(float)));
+        ClBuffer& priorBuf = *priorBufP;
+        if (occlusion) VS_RETURN_IF_ERROR(priorBuf.upload(prior.data(), prior.size() * sizeof(float)));
         uint32_t zero = 0;
         VS_ASSIGN_OR_RETURN(ClBuffer countBuf, ClBuffer::fromHost(*ctx, &zero, sizeof zero));
         if (!dummy.valid()) {  // mean mode reads no table, but the argument must be a buffer
             VS_ASSIGN_OR_RETURN(dummy, ClBuffer::create(*ctx, 16));
         }
         const ClBuffer& tableArg = gaussian ? table2d : dummy;
-        const size_t group = 64;
-        const size_t global = std::max<size_t>((pixels + group - 1) / group * group, group);
-        VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(global), NDRange(group), tileBuf, startBuf,
-                                  cl_uint(missing.size()), dataBuf, tf1d, tableArg, frame, outBuf,
-                                  countBuf));
+        if (pixels > 0)
+            VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(groupTile.size() * kGroup),
+                                      NDRange(kGroup), tileBuf, startBuf, groupBuf, dataBuf, tf1d,
+                                      tableArg, frame, outBuf, countBuf, cellBuf, priorBuf));
         std::vector<float>& out = stageOut;
         out.resize(pixels * 4);
         if (pixels) VS_RETURN_IF_ERROR(outBuf.download(out.data(), pixels * 16));
         VS_RETURN_IF_ERROR(countBuf.download(&zero, sizeof zero));
-        st.splats = zero;
-        st.tilesRendered = int64_t(missing.size());
-        const std::string pass = std::string("splat") + (iso ? "+isosurface" : "") +
-                                 (shade ? "+shading" : "");
-        st.passes.push_back(pass);
-        st.passMs[pass] = msSince(t0);
-        if (st.splats > 0 && pixels > 0) {
-            // Refine the automatic level's cost model: ms per composited sample.
-            nsPerSample = 0.5 * nsPerSample + 0.5 * (st.passMs[pass] * 1e6 / double(st.splats));
-        }
-        for (size_t m = 0; m < missing.size(); ++m) {
-            BrickRef& r = refs[missing[m]];
+        st.splats += zero;
+        st.tilesRendered += int64_t(batchMissing.size());
+        splatMs += msSince(t0);
+        for (size_t m = 0; m < batchMissing.size(); ++m) {
+            BrickRef& r = refs[missing[batchMissing[m]]];
             auto img = std::make_shared<TileImage>();
             img->x = r.rect[0], img->y = r.rect[1], img->w = r.rect[2], img->h = r.rect[3];
             const size_t n = size_t(img->w) * size_t(img->h) * 4;
-            img->rgba.assign(out.begin() + ptrdiff_t(tiles[m].pixelOffset) * 4,
-                             out.begin() + ptrdiff_t(tiles[m].pixelOffset) * 4 + ptrdiff_t(n));
+            if (launchOf[m] != SIZE_MAX) {
+                const ptrdiff_t from = ptrdiff_t(launchTiles[launchOf[m]].pixelOffset) * 4;
+                img->rgba.assign(out.begin() + from, out.begin() + from + ptrdiff_t(n));
+            }
             r.tile = img;
             auto cached = std::make_shared<CachedTile>();
             cached->identity = r.identity;
@@ -746,37 +990,36 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             if (pool->insert<CachedTile>(tk, cached, n * sizeof(float) + sizeof(TileImage)))
                 tileKeys.push_back(tk);
         }
+        }
+        // The opacity in front of the next batch: this batch's tiles under what was there (the
+        // order inside a batch does not matter for alpha alone).
+        if (occlusion && begin > 0) {
+            for (size_t i = begin; i < end; ++i) {
+                const TileImage& t = *refs[order[i]].tile;
+                for (int y = 0; y < t.h; ++y) {
+                    float* row = prior.data() + size_t(t.y + y) * size_t(W) + size_t(t.x);
+                    const float* a = t.rgba.data() + size_t(y) * size_t(t.w) * 4 + 3;
+                    for (int x = 0; x < t.w; ++x) row[x] += (1.0f - row[x]) * a[4 * x];
+                }
+            }
+        }
+        end = begin;
+    }
+    if (!missing.empty()) {
+        st.passes.push_back("load");
+        st.passMs["load"] = loadMs;
+        st.passes.push_back(pass);
+        st.passMs[pass] = splatMs;
+        if (st.splats > 0) {
+            // Refine the automatic level's cost model: ms per composited sample.
+            nsPerSample = 0.5 * nsPerSample + 0.5 * (splatMs * 1e6 / double(st.splats));
+        }
     }
 
-    // --- Visibility order and compositing -------------------------------------------------------
-    t0 = Clock::now();
-    // Bricks of a regular grid in back-to-front order for rays from the eye: per axis, the slabs
-    // on the far side of the eye's slab first (lower ones ascending, upper ones descending), the
-    // eye's own slab last; nested z, y, x (a kd-tree over the grid planes, each split valid).
-    const Vec3 eyeVoxel = space.toVoxel(view.eye);
-    const Vec3 fwdVoxel = space.dirToVoxel(view.fwd);
-    auto axisKey = [&](int a, int64_t idx) -> int64_t {
-        int64_t e;
-        if (view.ortho)
-            e = fwdVoxel[a] > 0 ? std::numeric_limits<int32_t>::min() : std::numeric_limits<int32_t>::max();
-        else
-            e = int64_t(std::floor(eyeVoxel[a] / double(B)));
-        if (idx < e) return idx;                       // ascending, first
-        if (idx > e) return (int64_t(1) << 40) - idx;  // descending, after
-        return int64_t(1) << 41;                       // the eye's slab last
-    };
-    std::vector<size_t> order(refs.size());
-    std::iota(order.begin(), order.end(), size_t(0));
-    std::vector<std::array<int64_t, 3>> keys(refs.size());
-    for (size_t i = 0; i < refs.size(); ++i)
-        keys[i] = {axisKey(2, refs[i].b[2]), axisKey(1, refs[i].b[1]), axisKey(0, refs[i].b[0])};
-    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return keys[a] < keys[b]; });
-    std::vector<TileImage> dummyTiles;  // not used: compositing reads the shared images
     std::vector<std::shared_ptr<const TileImage>> sorted;
     sorted.reserve(order.size());
-    for (size_t i : order) sorted.push_back(refs[i].tile);
-    st.passes.push_back("sort");
-    st.passMs["sort"] = msSince(t0);
+    for (size_t i : order)
+        if (refs[i].tile->w > 0 && refs[i].tile->h > 0) sorted.push_back(refs[i].tile);
 
     t0 = Clock::now();
     {
@@ -820,7 +1063,8 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         VS_ASSIGN_OR_RETURN(ClBuffer descBuf, ClBuffer::fromVector(*ctx, desc, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer startBuf, ClBuffer::fromVector(*ctx, count, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer listBuf, ClBuffer::fromVector(*ctx, list, BufferAccess::kReadOnly));
-        VS_ASSIGN_OR_RETURN(ClBuffer outBuf, ClBuffer::create(*ctx, size_t(W) * H * 16));
+        VS_ASSIGN_OR_RETURN(ClBuffer * outBufP, grown(compositeOut, size_t(W) * H * 16));
+        ClBuffer& outBuf = *outBufP;
         const auto& bg = scene.image.background;
         const cl_float4 bgp = {{bg[0] * bg[3], bg[1] * bg[3], bg[2] * bg[3], bg[3]}};
         VS_RETURN_IF_ERROR(launch(*ctx, *k,
