@@ -11,7 +11,6 @@
 
 namespace vs::io {
 
-
 namespace {
 
 // The Debian font every machine with fontconfig has (fonts-dejavu-core); OIIO searches too.
@@ -33,8 +32,9 @@ const float kGrey[3] = {0.55f, 0.55f, 0.55f};
 const float kLight[3] = {0.9f, 0.9f, 0.9f};
 
 class Canvas {
-public:
-    Canvas(int w, int h) : m_buf(OIIO::ImageSpec(w, h, 3, OIIO::TypeDesc::FLOAT)), m_font(fontPath()) {
+  public:
+    Canvas(int w, int h)
+        : m_buf(OIIO::ImageSpec(w, h, 3, OIIO::TypeDesc::FLOAT)), m_font(fontPath()) {
         const float white[3] = {1.f, 1.f, 1.f};
         OIIO::ImageBufAlgo::fill(m_buf, white);
     }
@@ -53,7 +53,8 @@ public:
     void text(int x, int y, const std::string& s, int size, OIIO::ImageBufAlgo::TextAlignX ax,
               OIIO::ImageBufAlgo::TextAlignY ay, const float* c = kBlack) {
         if (s.empty()) return;
-        OIIO::ImageBufAlgo::render_text(m_buf, x, y, s, size, m_font, OIIO::cspan<float>(c, 3), ax, ay);
+        OIIO::ImageBufAlgo::render_text(m_buf, x, y, s, size, m_font, OIIO::cspan<float>(c, 3), ax,
+                                        ay);
     }
     // Vertical text: render into a scratch buffer, rotate, paste.
     void textVertical(int x, int y, const std::string& s, int size) {
@@ -64,12 +65,13 @@ public:
         OIIO::ImageBuf tmp(OIIO::ImageSpec(w, h, 3, OIIO::TypeDesc::FLOAT));
         const float white[3] = {1.f, 1.f, 1.f};
         OIIO::ImageBufAlgo::fill(tmp, white);
-        OIIO::ImageBufAlgo::render_text(tmp, 2, size, s, size, m_font, OIIO::cspan<float>(kBlack, 3));
+        OIIO::ImageBufAlgo::render_text(tmp, 2, size, s, size, m_font,
+                                        OIIO::cspan<float>(kBlack, 3));
         OIIO::ImageBuf rot = OIIO::ImageBufAlgo::rotate270(tmp);
         OIIO::ImageBufAlgo::paste(m_buf, x - h / 2, y - w / 2, 0, 0, rot);
     }
 
-private:
+  private:
     OIIO::ImageBuf m_buf;
     std::string m_font;
 };
@@ -81,7 +83,8 @@ std::string tickLabel(double v, double step) {
     char b[64];
     const double a = std::fabs(v);
     if (v == 0) return "0";
-    if (a >= 1e5 || a < 1e-3) std::snprintf(b, sizeof b, "%.2g", v);
+    if (a >= 1e5 || a < 1e-3)
+        std::snprintf(b, sizeof b, "%.2g", v);
     else {
         const int decimals = std::max(0, static_cast<int>(-std::floor(std::log10(step) + 1e-9)));
         std::snprintf(b, sizeof b, "%.*f", decimals, v);
@@ -91,11 +94,10 @@ std::string tickLabel(double v, double step) {
 
 // A perceptually ordered colour map (viridis, sampled at 9 points, linearly interpolated).
 Rgb viridis(double t) {
-    static const float k[9][3] = {{0.267f, 0.005f, 0.329f}, {0.283f, 0.141f, 0.458f},
-                                  {0.254f, 0.265f, 0.530f}, {0.207f, 0.372f, 0.553f},
-                                  {0.164f, 0.471f, 0.558f}, {0.128f, 0.567f, 0.551f},
-                                  {0.135f, 0.659f, 0.518f}, {0.267f, 0.749f, 0.441f},
-                                  {0.993f, 0.906f, 0.144f}};
+    static const float k[9][3] = {
+        {0.267f, 0.005f, 0.329f}, {0.283f, 0.141f, 0.458f}, {0.254f, 0.265f, 0.530f},
+        {0.207f, 0.372f, 0.553f}, {0.164f, 0.471f, 0.558f}, {0.128f, 0.567f, 0.551f},
+        {0.135f, 0.659f, 0.518f}, {0.267f, 0.749f, 0.441f}, {0.993f, 0.906f, 0.144f}};
     t = std::clamp(t, 0.0, 1.0) * 8.0;
     const int i = std::min(7, static_cast<int>(t));
     const float f = static_cast<float>(t - i);
@@ -106,8 +108,12 @@ Rgb viridis(double t) {
 void drawAxes(Canvas& c, const Rect& plot, const std::string& title, const std::string& xLabel,
               const std::string& yLabel, double xlo, double xhi, double ylo, double yhi, bool logY,
               bool logX = false) {
-    auto px = [&](double x) { return plot.x0 + static_cast<int>((x - xlo) / (xhi - xlo) * plot.w()); };
-    auto py = [&](double y) { return plot.y1 - static_cast<int>((y - ylo) / (yhi - ylo) * plot.h()); };
+    auto px = [&](double x) {
+        return plot.x0 + static_cast<int>((x - xlo) / (xhi - xlo) * plot.w());
+    };
+    auto py = [&](double y) {
+        return plot.y1 - static_cast<int>((y - ylo) / (yhi - ylo) * plot.h());
+    };
     for (double t : niceTicks(xlo, xhi, 8)) {
         const int x = px(t);
         if (x < plot.x0 || x > plot.x1) continue;
@@ -188,7 +194,8 @@ void drawLines(Canvas& c, const Rect& plot, const LinePanel& p) {
             for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
                 double yv = s.y[i];
                 if (p.logY) yv = yv > 0 ? std::log10(yv) : ylo;
-                const int x = plot.x0 + static_cast<int>((tx(s.x[i]) - xlo) / (xhi - xlo) * plot.w());
+                const int x =
+                    plot.x0 + static_cast<int>((tx(s.x[i]) - xlo) / (xhi - xlo) * plot.w());
                 const int y = plot.y1 - static_cast<int>((yv - ylo) / (yhi - ylo) * plot.h());
                 n += x >= x0 && x <= x0 + cardW && y >= plot.y0 && y <= plot.y0 + 4 + cardH;
             }
@@ -217,10 +224,13 @@ void drawHeatmap(Canvas& c, const Rect& full, const HeatmapPanel& p) {
     OIIO::ImageBuf& buf = c.buf();
     if (p.cols > 0 && p.rows > 0) {
         for (int y = plot.y0 + 1; y < plot.y1; ++y) {
-            const int row = std::clamp(static_cast<int>((plot.y1 - y) / double(plot.h()) * p.rows), 0, p.rows - 1);
+            const int row = std::clamp(static_cast<int>((plot.y1 - y) / double(plot.h()) * p.rows),
+                                       0, p.rows - 1);
             for (int x = plot.x0 + 1; x < plot.x1; ++x) {
-                const int col = std::clamp(static_cast<int>((x - plot.x0) / double(plot.w()) * p.cols), 0, p.cols - 1);
-                const Rgb rgb = viridis(tv(p.values[static_cast<size_t>(row) * p.cols + col]) / vmax);
+                const int col = std::clamp(
+                    static_cast<int>((x - plot.x0) / double(plot.w()) * p.cols), 0, p.cols - 1);
+                const Rgb rgb =
+                    viridis(tv(p.values[static_cast<size_t>(row) * p.cols + col]) / vmax);
                 buf.setpixel(x, y, rgb.data(), 3);
             }
         }
@@ -276,7 +286,8 @@ Status writeFigure(const Figure& fig, const std::string& path) {
     }
     // Temporary name keeps the extension so OIIO picks the same format.
     const std::filesystem::path p(path);
-    const std::string tmp = (p.parent_path() / ("." + p.stem().string() + ".tmp" + p.extension().string())).string();
+    const std::string tmp =
+        (p.parent_path() / ("." + p.stem().string() + ".tmp" + p.extension().string())).string();
     OIIO::ImageBuf out = c.buf().copy(OIIO::TypeDesc::UINT8);
     if (!out.write(tmp)) {
         std::error_code ec;

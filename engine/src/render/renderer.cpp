@@ -7,12 +7,11 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <glm/glm.hpp>
 #include <limits>
 #include <numeric>
 #include <set>
 #include <sstream>
-
-#include <glm/glm.hpp>
 
 #include "kernels/shared/render.h"
 #include "volstream/async/brick_loader.h"
@@ -31,9 +30,9 @@ using Clock = std::chrono::steady_clock;
 using Vec3 = glm::dvec3;
 
 constexpr uint32_t kBrickStoreId = 1;
-constexpr uint32_t kTileStoreId = 0x54494c45;  // "TILE": image tiles in the shared pool
+constexpr uint32_t kTileStoreId = 0x54494c45;     // "TILE": image tiles in the shared pool
 constexpr uint32_t kSummaryStoreId = 0x53554d4d;  // "SUMM": per-brick value ranges
-constexpr int kBlock = 16;                     // compositor screen blocks (kernel constant)
+constexpr int kBlock = 16;                        // compositor screen blocks (kernel constant)
 
 double msSince(Clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
@@ -93,9 +92,7 @@ View makeView(const Camera& c, int width, int height) {
 struct LevelSpace {
     Vec3 spacing, origin;
     double scale = 1;  // 2^l
-    Vec3 toWorld(const Vec3& v) const {
-        return origin + spacing * ((v + 0.5) * scale - 0.5);
-    }
+    Vec3 toWorld(const Vec3& v) const { return origin + spacing * ((v + 0.5) * scale - 0.5); }
     Vec3 toVoxel(const Vec3& w) const { return ((w - origin) / spacing + 0.5) / scale - 0.5; }
     Vec3 dirToVoxel(const Vec3& d) const { return d / (spacing * scale); }
 };
@@ -210,9 +207,10 @@ std::shared_ptr<BrickSummary> summarize(const BrickRef& r, const float* mu, bool
             for (int64_t cx = 0; cx < nx; ++cx) {
                 float l = inf, h = -inf, g = 0.0f;
                 for (int64_t z = std::max<int64_t>(cz - 1, 0); z <= std::min(cz + 1, bz - 1); ++z)
-                    for (int64_t y = std::max<int64_t>(cy - 1, 0); y <= std::min(cy + 1, by - 1); ++y)
-                        for (int64_t x = std::max<int64_t>(cx - 1, 0); x <= std::min(cx + 1, bx - 1);
-                             ++x) {
+                    for (int64_t y = std::max<int64_t>(cy - 1, 0); y <= std::min(cy + 1, by - 1);
+                         ++y)
+                        for (int64_t x = std::max<int64_t>(cx - 1, 0);
+                             x <= std::min(cx + 1, bx - 1); ++x) {
                             const size_t c = size_t((z * by + y) * bx + x);
                             l = std::min(l, clo[c]), h = std::max(h, chi[c]);
                             g = std::max(g, csg[c]);
@@ -254,7 +252,8 @@ Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const BrickSummary* sum,
     cellBits.resize(first + size_t((nx * ny * nz + 31) / 32), 0u);
     t.cellOffset = uint32_t(first);
     t.flags |= VS_TILE_CELLS;
-    int64_t keptLo[3] = {r.own.hi.x, r.own.hi.y, r.own.hi.z}, keptHi[3] = {r.own.lo.x, r.own.lo.y, r.own.lo.z};
+    int64_t keptLo[3] = {r.own.hi.x, r.own.hi.y, r.own.hi.z},
+            keptHi[3] = {r.own.lo.x, r.own.lo.y, r.own.lo.z};
     for (int64_t cz = 0; cz < nz; ++cz)
         for (int64_t cy = 0; cy < ny; ++cy)
             for (int64_t cx = 0; cx < nx; ++cx) {
@@ -265,7 +264,8 @@ Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const BrickSummary* sum,
                 for (int a = 0; a < 3; ++a) {
                     constexpr int64_t C = VS_RENDER_CELL;
                     keptLo[a] = std::min(keptLo[a], r.own.lo[a] + C * c[a]);
-                    keptHi[a] = std::max(keptHi[a], std::min(r.own.hi[a], r.own.lo[a] + C * c[a] + C));
+                    keptHi[a] =
+                        std::max(keptHi[a], std::min(r.own.hi[a], r.own.lo[a] + C * c[a] + C));
                 }
             }
     if (!(keptLo[0] < keptHi[0])) return Box3{r.own.lo, r.own.lo};
@@ -293,7 +293,7 @@ struct Renderer::Impl {
     std::unique_ptr<dtht::ActiveSet> active;
     std::vector<uint64_t> brickVersion;  // DTHT: bumped when a step changes the brick
     uint64_t versionCounter = 1;
-    std::vector<float> dthtField;        // the active set, materialised (NaN = not active)
+    std::vector<float> dthtField;  // the active set, materialised (NaN = not active)
 
     // Device tables.
     uint64_t tfUploaded = 0;
@@ -368,7 +368,8 @@ struct Renderer::Impl {
 Status Renderer::Impl::openData(const SceneData& d) {
     if (d.path == openPath && d.kind == openKind && (hybon || dthtReader)) {
         if (d.kind == SceneData::Kind::kDtht && active) {
-            const auto r = d.range ? *d.range : std::array<double, 2>{range().first, range().second};
+            const auto r =
+                d.range ? *d.range : std::array<double, 2>{range().first, range().second};
             if (active->time() != d.time) {
                 const auto t0 = Clock::now();
                 auto q = active->setTime(d.time);
@@ -376,7 +377,8 @@ Status Renderer::Impl::openData(const SceneData& d) {
                 updateActive();
                 lastUpdateMs += msSince(t0);
             }
-            if (active->binsFor(r[0], r[1]) != std::make_pair(active->binFirst(), active->binLast())) {
+            if (active->binsFor(r[0], r[1]) !=
+                std::make_pair(active->binFirst(), active->binLast())) {
                 auto q = active->setRange(r[0], r[1]);
                 if (!q.ok()) return q.status();
                 updateActive();
@@ -425,8 +427,9 @@ void Renderer::Impl::updateActive() {
         const dtht::ActiveBrick* b = active->brick(index);
         for (int64_t z = 0; z < s.z; ++z)
             for (int64_t y = 0; y < s.y; ++y) {
-                float* row = dthtField.data() +
-                             size_t(((box.lo.z + z) * h.dims.y + box.lo.y + y) * h.dims.x + box.lo.x);
+                float* row =
+                    dthtField.data() +
+                    size_t(((box.lo.z + z) * h.dims.y + box.lo.y + y) * h.dims.x + box.lo.x);
                 if (b)
                     std::memcpy(row, b->value.data() + size_t((z * s.y + y) * s.x),
                                 size_t(s.x) * sizeof(float));
@@ -628,7 +631,8 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             rx1 = std::min(W, int(std::ceil(x1)) + 2);
             ry1 = std::min(H, int(std::ceil(y1)) + 2);
         }
-        rect[0] = rx0, rect[1] = ry0, rect[2] = std::max(0, rx1 - rx0), rect[3] = std::max(0, ry1 - ry0);
+        rect[0] = rx0, rect[1] = ry0, rect[2] = std::max(0, rx1 - rx0),
+        rect[3] = std::max(0, ry1 - ry0);
         return rx1 > rx0 && ry1 > ry0;
     };
 
@@ -644,7 +648,8 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                 r.b[0] = bx, r.b[1] = by, r.b[2] = bz;
                 r.linear = (bz * grid.y + by) * grid.x + bx;
                 r.own.lo = {bx * B, by * B, bz * B};
-                r.own.hi = {std::min<int64_t>(ld.x, (bx + 1) * B), std::min<int64_t>(ld.y, (by + 1) * B),
+                r.own.hi = {std::min<int64_t>(ld.x, (bx + 1) * B),
+                            std::min<int64_t>(ld.y, (by + 1) * B),
                             std::min<int64_t>(ld.z, (bz + 1) * B)};
                 r.box.lo = r.own.lo;
                 r.box.hi = {std::min(ld.x, r.own.hi.x + 1), std::min(ld.y, r.own.hi.y + 1),
@@ -730,7 +735,8 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
     auto axisKey = [&](int a, int64_t idx) -> int64_t {
         int64_t e;
         if (view.ortho)
-            e = fwdVoxel[a] > 0 ? std::numeric_limits<int32_t>::min() : std::numeric_limits<int32_t>::max();
+            e = fwdVoxel[a] > 0 ? std::numeric_limits<int32_t>::min()
+                                : std::numeric_limits<int32_t>::max();
         else
             e = int64_t(std::floor(eyeVoxel[a] / double(B)));
         if (idx < e) return idx;                       // ascending, first
@@ -767,14 +773,15 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
     if (hybon) {  // all requested together, read on the workers while batches render
         for (size_t i = order.size(); i-- > 0;) {
             const size_t m = isMissing[order[i]];
-            if (m != SIZE_MAX && !refs[missing[m]].uniform) futures[m] = loader->request(refs[missing[m]].key);
+            if (m != SIZE_MAX && !refs[missing[m]].uniform)
+                futures[m] = loader->request(refs[missing[m]].key);
         }
     }
     std::vector<float>& prior = stagePrior;
     prior.assign(size_t(W) * size_t(H), 0.0f);
     double loadMs = 0, splatMs = 0;
-    const std::string pass = std::string("splat") + (iso ? "+isosurface" : "") +
-                             (shade ? "+shading" : "");
+    const std::string pass =
+        std::string("splat") + (iso ? "+isosurface" : "") + (shade ? "+shading" : "");
     for (size_t end = order.size(); end > 0;) {
         // The next batch, front to back: order[begin, end) shares its outer slab.
         size_t begin = end - 1;
@@ -786,210 +793,220 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         for (size_t i = end; i-- > begin;)
             if (isMissing[order[i]] != SIZE_MAX) batchMissing.push_back(isMissing[order[i]]);
         if (!batchMissing.empty()) {
-        t0 = Clock::now();
-        std::vector<float>& data = stageData;
-        data.clear();
-        std::vector<VsRenderTile> tiles(batchMissing.size());
-        std::vector<std::shared_ptr<const BrickSummary>> summaries(batchMissing.size());
-        for (size_t m = 0; m < batchMissing.size(); ++m) {
-            BrickRef& r = refs[missing[batchMissing[m]]];
-            VsRenderTile& t = tiles[m];
-            for (int c = 0; c < 4; ++c) t.rect[c] = r.rect[c];
-            for (int a = 0; a < 3; ++a) {
-                t.boxLo[a] = int32_t(r.box.lo[a]), t.boxHi[a] = int32_t(r.box.hi[a]);
-                t.ownLo[a] = int32_t(r.own.lo[a]), t.ownHi[a] = int32_t(r.own.hi[a]);
-            }
-            // Sheets across the axis the view looks along most at this brick.
-            Vec3 dir = view.ortho ? space.dirToVoxel(view.fwd)
-                                  : Vec3(r.own.lo.x + r.own.hi.x, r.own.lo.y + r.own.hi.y,
-                                         r.own.lo.z + r.own.hi.z) * 0.5 - eyeVoxel;
-            dir = glm::abs(dir);
-            t.major = dir.x >= dir.y && dir.x >= dir.z ? 0 : (dir.y >= dir.z ? 1 : 2);
-            if (r.uniform) {
-                t.flags = VS_TILE_UNIFORM;
-                t.uniformMu = r.mu;
-                t.uniformSigma = r.sigma;
-                continue;
-            }
-            const size_t at = data.size();
-            if (at > std::numeric_limits<uint32_t>::max())
-                return resourceExhausted("render: more than 2^32 floats of bricks in one frame");
-            t.dataOffset = uint32_t(at);
-            if (hybon) {
-                const Result<Brick>& b = futures[batchMissing[m]].get();
-                if (!b.ok()) return b.status();
-                st.bytesRead += b.value().size();
-                const bool normals = hybon->header().hasNormals();
-                if (b.value().size() != io::hybonPayloadBytes(r.box, level, normals))
-                    return corrupt(hybon->file().path() + ": brick " + toString(r.key) +
-                                   " has the wrong payload size");
-                // Stored per z: a mu plane, then (above level 0) a sigma plane, then (with
-                // normals) a uint16 normal plane; drawn as mu alone or (mu, sigma) pairs, so
-                // that the kernel fetches both with one load. Copies go by bytes: a normal plane
-                // of odd size leaves the next plane unaligned.
-                const Dims3 bs = r.box.size();
-                const size_t plane = size_t(bs.x * bs.y);
-                const size_t zBytes = plane * (level > 0 ? 8 : 4) + (normals ? plane * 2 : 0);
-                const size_t floats = size_t(r.box.count()) * (level > 0 ? 2 : 1);
-                data.resize(at + floats);
-                const auto* src = reinterpret_cast<const uint8_t*>(b.value().bytes().data());
-                float* dst = data.data() + at;
-                if (level == 0) {
-                    for (int64_t z = 0; z < bs.z; ++z)
-                        std::memcpy(dst + size_t(z) * plane, src + size_t(z) * zBytes, plane * 4);
-                } else {
-                    scratch.resize(2 * plane);
-                    for (int64_t z = 0; z < bs.z; ++z, dst += 2 * plane) {
-                        std::memcpy(scratch.data(), src + size_t(z) * zBytes, 2 * plane * 4);
-                        for (size_t i = 0; i < plane; ++i) {
-                            dst[2 * i] = scratch[i];
-                            dst[2 * i + 1] = scratch[plane + i];
+            t0 = Clock::now();
+            std::vector<float>& data = stageData;
+            data.clear();
+            std::vector<VsRenderTile> tiles(batchMissing.size());
+            std::vector<std::shared_ptr<const BrickSummary>> summaries(batchMissing.size());
+            for (size_t m = 0; m < batchMissing.size(); ++m) {
+                BrickRef& r = refs[missing[batchMissing[m]]];
+                VsRenderTile& t = tiles[m];
+                for (int c = 0; c < 4; ++c) t.rect[c] = r.rect[c];
+                for (int a = 0; a < 3; ++a) {
+                    t.boxLo[a] = int32_t(r.box.lo[a]), t.boxHi[a] = int32_t(r.box.hi[a]);
+                    t.ownLo[a] = int32_t(r.own.lo[a]), t.ownHi[a] = int32_t(r.own.hi[a]);
+                }
+                // Sheets across the axis the view looks along most at this brick.
+                Vec3 dir = view.ortho ? space.dirToVoxel(view.fwd)
+                                      : Vec3(r.own.lo.x + r.own.hi.x, r.own.lo.y + r.own.hi.y,
+                                             r.own.lo.z + r.own.hi.z) *
+                                                0.5 -
+                                            eyeVoxel;
+                dir = glm::abs(dir);
+                t.major = dir.x >= dir.y && dir.x >= dir.z ? 0 : (dir.y >= dir.z ? 1 : 2);
+                if (r.uniform) {
+                    t.flags = VS_TILE_UNIFORM;
+                    t.uniformMu = r.mu;
+                    t.uniformSigma = r.sigma;
+                    continue;
+                }
+                const size_t at = data.size();
+                if (at > std::numeric_limits<uint32_t>::max())
+                    return resourceExhausted(
+                        "render: more than 2^32 floats of bricks in one frame");
+                t.dataOffset = uint32_t(at);
+                if (hybon) {
+                    const Result<Brick>& b = futures[batchMissing[m]].get();
+                    if (!b.ok()) return b.status();
+                    st.bytesRead += b.value().size();
+                    const bool normals = hybon->header().hasNormals();
+                    if (b.value().size() != io::hybonPayloadBytes(r.box, level, normals))
+                        return corrupt(hybon->file().path() + ": brick " + toString(r.key) +
+                                       " has the wrong payload size");
+                    // Stored per z: a mu plane, then (above level 0) a sigma plane, then (with
+                    // normals) a uint16 normal plane; drawn as mu alone or (mu, sigma) pairs, so
+                    // that the kernel fetches both with one load. Copies go by bytes: a normal
+                    // plane of odd size leaves the next plane unaligned.
+                    const Dims3 bs = r.box.size();
+                    const size_t plane = size_t(bs.x * bs.y);
+                    const size_t zBytes = plane * (level > 0 ? 8 : 4) + (normals ? plane * 2 : 0);
+                    const size_t floats = size_t(r.box.count()) * (level > 0 ? 2 : 1);
+                    data.resize(at + floats);
+                    const auto* src = reinterpret_cast<const uint8_t*>(b.value().bytes().data());
+                    float* dst = data.data() + at;
+                    if (level == 0) {
+                        for (int64_t z = 0; z < bs.z; ++z)
+                            std::memcpy(dst + size_t(z) * plane, src + size_t(z) * zBytes,
+                                        plane * 4);
+                    } else {
+                        scratch.resize(2 * plane);
+                        for (int64_t z = 0; z < bs.z; ++z, dst += 2 * plane) {
+                            std::memcpy(scratch.data(), src + size_t(z) * zBytes, 2 * plane * 4);
+                            for (size_t i = 0; i < plane; ++i) {
+                                dst[2 * i] = scratch[i];
+                                dst[2 * i + 1] = scratch[plane + i];
+                            }
                         }
+                        t.flags |= VS_TILE_SIGMA;
                     }
-                    t.flags |= VS_TILE_SIGMA;
-                }
-            } else {
-                const Dims3 s = r.box.size();
-                const Dims3& d = dthtReader->header().dims;
-                data.resize(at + size_t(s.count()));
-                float* dst = data.data() + at;
-                for (int64_t z = 0; z < s.z; ++z)
-                    for (int64_t y = 0; y < s.y; ++y, dst += s.x)
-                        std::memcpy(dst,
-                                    dthtField.data() + size_t(((r.box.lo.z + z) * d.y + r.box.lo.y + y) * d.x +
-                                                              r.box.lo.x),
-                                    size_t(s.x) * sizeof(float));
-            }
-            // The brick's value ranges, once per brick (its payload is what the key and version
-            // name; the identity inside guards against a hash collision as for tiles).
-            const uint64_t sid = hashMix(hashMix(hashMix(0x5553, level), uint64_t(r.linear)),
-                                         r.key.index ^ (r.version << 1));
-            const BrickKey sk{kSummaryStoreId, uint16_t(level), BrickKind::kBrickSummary, sid};
-            if (auto hit = pool->find<BrickSummary>(sk); hit && hit->identity == sid) {
-                summaries[m] = hit;
-            } else {
-                auto sum = summarize(r, data.data() + at, level > 0);
-                sum->identity = sid;
-                pool->insert<BrickSummary>(sk, sum, sum->bytes());
-                summaries[m] = std::move(sum);
-            }
-        }
-        // Empty space inside the drawn bricks: sheets and cells where nothing can show are
-        // skipped, and each tile shrinks to the screen rectangle of its kept cells (a brick
-        // whose code admitted it but whose voxels show nothing gets an empty tile).
-        Classifier cls;
-        {
-            // The sampled tables ramp to zero over one step beyond the function's visible
-            // interval; a sample there still has a (small) opacity.
-            const double step = (vmax - vmin) / double(std::min(opt.tfSize, opt.muSize) - 1);
-            cls.vis0 = vis0 - step, cls.vis1 = vis1 + step;
-        }
-        cls.gaussian = gaussian;
-        cls.f = &f;
-        std::vector<uint32_t>& cellBits = stageCells;
-        cellBits.clear();
-        // Work-items: each tile's pixels padded to whole work-groups, so that a group belongs to
-        // one tile (groupTile) and no work-item searches for its tile.
-        constexpr uint32_t kGroup = 64;
-        std::vector<uint32_t> itemStart;  // of the non-empty tiles, in `launchTiles` order
-        std::vector<uint32_t> groupTile;
-        std::vector<VsRenderTile> launchTiles;
-        std::vector<size_t> launchOf(batchMissing.size(), SIZE_MAX);
-        uint64_t pixels = 0;
-        for (size_t m = 0; m < batchMissing.size(); ++m) {
-            BrickRef& r = refs[missing[batchMissing[m]]];
-            VsRenderTile& t = tiles[m];
-            const Box3 kept = classifyBrick(r, t, summaries[m].get(), cls, cellBits);
-            const int mj = t.major;
-            Vec3 lo, hi;
-            for (int a = 0; a < 3; ++a) {
-                if (a == mj) {
-                    lo[a] = double(kept.lo[a]), hi[a] = double(kept.hi[a] - 1);
                 } else {
-                    lo[a] = kept.lo[a] == 0 ? -0.5 : double(kept.lo[a]);
-                    hi[a] = kept.hi[a] == ld[a] ? double(ld[a]) - 0.5 : double(kept.hi[a]);
+                    const Dims3 s = r.box.size();
+                    const Dims3& d = dthtReader->header().dims;
+                    data.resize(at + size_t(s.count()));
+                    float* dst = data.data() + at;
+                    for (int64_t z = 0; z < s.z; ++z)
+                        for (int64_t y = 0; y < s.y; ++y, dst += s.x)
+                            std::memcpy(dst,
+                                        dthtField.data() +
+                                            size_t(((r.box.lo.z + z) * d.y + r.box.lo.y + y) * d.x +
+                                                   r.box.lo.x),
+                                        size_t(s.x) * sizeof(float));
+                }
+                // The brick's value ranges, once per brick (its payload is what the key and version
+                // name; the identity inside guards against a hash collision as for tiles).
+                const uint64_t sid = hashMix(hashMix(hashMix(0x5553, level), uint64_t(r.linear)),
+                                             r.key.index ^ (r.version << 1));
+                const BrickKey sk{kSummaryStoreId, uint16_t(level), BrickKind::kBrickSummary, sid};
+                if (auto hit = pool->find<BrickSummary>(sk); hit && hit->identity == sid) {
+                    summaries[m] = hit;
+                } else {
+                    auto sum = summarize(r, data.data() + at, level > 0);
+                    sum->identity = sid;
+                    pool->insert<BrickSummary>(sk, sum, sum->bytes());
+                    summaries[m] = std::move(sum);
                 }
             }
-            if (kept.empty() || !screenRect(lo, hi, r.rect)) {
-                r.rect[2] = r.rect[3] = 0;
-                continue;
+            // Empty space inside the drawn bricks: sheets and cells where nothing can show are
+            // skipped, and each tile shrinks to the screen rectangle of its kept cells (a brick
+            // whose code admitted it but whose voxels show nothing gets an empty tile).
+            Classifier cls;
+            {
+                // The sampled tables ramp to zero over one step beyond the function's visible
+                // interval; a sample there still has a (small) opacity.
+                const double step = (vmax - vmin) / double(std::min(opt.tfSize, opt.muSize) - 1);
+                cls.vis0 = vis0 - step, cls.vis1 = vis1 + step;
             }
-            for (int c = 0; c < 4; ++c) t.rect[c] = r.rect[c];
-            for (int a = 0; a < 3; ++a)
-                t.clipLo[a] = int32_t(kept.lo[a]), t.clipHi[a] = int32_t(kept.hi[a]);
-            t.pixelOffset = uint32_t(pixels);
-            const uint64_t n = uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
-            itemStart.push_back(uint32_t(groupTile.size() * kGroup));
-            groupTile.insert(groupTile.end(), size_t((n + kGroup - 1) / kGroup),
-                             uint32_t(launchTiles.size()));
-            launchOf[m] = launchTiles.size();
-            launchTiles.push_back(t);
-            pixels += uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
-        }
-        if (groupTile.empty()) groupTile.push_back(0), itemStart.push_back(0);
-        if (uint64_t(groupTile.size()) * kGroup > std::numeric_limits<uint32_t>::max())
-            return resourceExhausted("render: more than 2^32 tile pixels in one frame");
-        if (cellBits.empty()) cellBits.push_back(0u);
-        if (launchTiles.empty()) launchTiles.resize(1);  // a buffer needs bytes; pixels == 0
-        if (data.empty()) data.push_back(0.0f);
-        loadMs += msSince(t0);
+            cls.gaussian = gaussian;
+            cls.f = &f;
+            std::vector<uint32_t>& cellBits = stageCells;
+            cellBits.clear();
+            // Work-items: each tile's pixels padded to whole work-groups, so that a group belongs
+            // to one tile (groupTile) and no work-item searches for its tile.
+            constexpr uint32_t kGroup = 64;
+            std::vector<uint32_t> itemStart;  // of the non-empty tiles, in `launchTiles` order
+            std::vector<uint32_t> groupTile;
+            std::vector<VsRenderTile> launchTiles;
+            std::vector<size_t> launchOf(batchMissing.size(), SIZE_MAX);
+            uint64_t pixels = 0;
+            for (size_t m = 0; m < batchMissing.size(); ++m) {
+                BrickRef& r = refs[missing[batchMissing[m]]];
+                VsRenderTile& t = tiles[m];
+                const Box3 kept = classifyBrick(r, t, summaries[m].get(), cls, cellBits);
+                const int mj = t.major;
+                Vec3 lo, hi;
+                for (int a = 0; a < 3; ++a) {
+                    if (a == mj) {
+                        lo[a] = double(kept.lo[a]), hi[a] = double(kept.hi[a] - 1);
+                    } else {
+                        lo[a] = kept.lo[a] == 0 ? -0.5 : double(kept.lo[a]);
+                        hi[a] = kept.hi[a] == ld[a] ? double(ld[a]) - 0.5 : double(kept.hi[a]);
+                    }
+                }
+                if (kept.empty() || !screenRect(lo, hi, r.rect)) {
+                    r.rect[2] = r.rect[3] = 0;
+                    continue;
+                }
+                for (int c = 0; c < 4; ++c) t.rect[c] = r.rect[c];
+                for (int a = 0; a < 3; ++a)
+                    t.clipLo[a] = int32_t(kept.lo[a]), t.clipHi[a] = int32_t(kept.hi[a]);
+                t.pixelOffset = uint32_t(pixels);
+                const uint64_t n = uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
+                itemStart.push_back(uint32_t(groupTile.size() * kGroup));
+                groupTile.insert(groupTile.end(), size_t((n + kGroup - 1) / kGroup),
+                                 uint32_t(launchTiles.size()));
+                launchOf[m] = launchTiles.size();
+                launchTiles.push_back(t);
+                pixels += uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
+            }
+            if (groupTile.empty()) groupTile.push_back(0), itemStart.push_back(0);
+            if (uint64_t(groupTile.size()) * kGroup > std::numeric_limits<uint32_t>::max())
+                return resourceExhausted("render: more than 2^32 tile pixels in one frame");
+            if (cellBits.empty()) cellBits.push_back(0u);
+            if (launchTiles.empty()) launchTiles.resize(1);  // a buffer needs bytes; pixels == 0
+            if (data.empty()) data.push_back(0.0f);
+            loadMs += msSince(t0);
 
-        t0 = Clock::now();
-        std::string options;
-        std::string name = "vs_render_splat";
-        if (iso) options += " -DVS_RENDER_ISO", name += "_iso";
-        if (shade) options += " -DVS_RENDER_SHADE", name += "_shade";
-        VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", name, options));
-        VS_ASSIGN_OR_RETURN(ClBuffer dataBuf,
-                            ClBuffer::wrapHost(*ctx, data.data(), data.size() * sizeof(float)));
-        VS_ASSIGN_OR_RETURN(ClBuffer tileBuf,
-                            ClBuffer::fromVector(*ctx, launchTiles, BufferAccess::kReadOnly));
-        VS_ASSIGN_OR_RETURN(ClBuffer cellBuf,
-                            ClBuffer::fromVector(*ctx, cellBits, BufferAccess::kReadOnly));
-        VS_ASSIGN_OR_RETURN(ClBuffer startBuf,
-                            ClBuffer::fromVector(*ctx, itemStart, BufferAccess::kReadOnly));
-        VS_ASSIGN_OR_RETURN(ClBuffer groupBuf,
-                            ClBuffer::fromVector(*ctx, groupTile, BufferAccess::kReadOnly));
-        VS_ASSIGN_OR_RETURN(ClBuffer frame, ClBuffer::fromHost(*ctx, &f, sizeof f, BufferAccess::kReadOnly));
-        VS_ASSIGN_OR_RETURN(ClBuffer * outBufP, grown(splatOut, std::max<uint64_t>(pixels, 1) * 16));
-        ClBuffer& outBuf = *outBufP;
-        VS_ASSIGN_OR_RETURN(ClBuffer * priorBufP, grown(priorDev, prior.size() * sizeof(float)));
-        ClBuffer& priorBuf = *priorBufP;
-        if (occlusion) VS_RETURN_IF_ERROR(priorBuf.upload(prior.data(), prior.size() * sizeof(float)));
-        uint32_t zero = 0;
-        VS_ASSIGN_OR_RETURN(ClBuffer countBuf, ClBuffer::fromHost(*ctx, &zero, sizeof zero));
-        if (!dummy.valid()) {  // mean mode reads no table, but the argument must be a buffer
-            VS_ASSIGN_OR_RETURN(dummy, ClBuffer::create(*ctx, 16));
-        }
-        const ClBuffer& tableArg = gaussian ? table2d : dummy;
-        if (pixels > 0)
-            VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(groupTile.size() * kGroup),
-                                      NDRange(kGroup), tileBuf, startBuf, groupBuf, dataBuf, tf1d,
-                                      tableArg, frame, outBuf, countBuf, cellBuf, priorBuf));
-        std::vector<float>& out = stageOut;
-        out.resize(pixels * 4);
-        if (pixels) VS_RETURN_IF_ERROR(outBuf.download(out.data(), pixels * 16));
-        VS_RETURN_IF_ERROR(countBuf.download(&zero, sizeof zero));
-        st.splats += zero;
-        st.tilesRendered += int64_t(batchMissing.size());
-        splatMs += msSince(t0);
-        for (size_t m = 0; m < batchMissing.size(); ++m) {
-            BrickRef& r = refs[missing[batchMissing[m]]];
-            auto img = std::make_shared<TileImage>();
-            img->x = r.rect[0], img->y = r.rect[1], img->w = r.rect[2], img->h = r.rect[3];
-            const size_t n = size_t(img->w) * size_t(img->h) * 4;
-            if (launchOf[m] != SIZE_MAX) {
-                const ptrdiff_t from = ptrdiff_t(launchTiles[launchOf[m]].pixelOffset) * 4;
-                img->rgba.assign(out.begin() + from, out.begin() + from + ptrdiff_t(n));
+            t0 = Clock::now();
+            std::string options;
+            std::string name = "vs_render_splat";
+            if (iso) options += " -DVS_RENDER_ISO", name += "_iso";
+            if (shade) options += " -DVS_RENDER_SHADE", name += "_shade";
+            VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", name, options));
+            VS_ASSIGN_OR_RETURN(ClBuffer dataBuf,
+                                ClBuffer::wrapHost(*ctx, data.data(), data.size() * sizeof(float)));
+            VS_ASSIGN_OR_RETURN(ClBuffer tileBuf,
+                                ClBuffer::fromVector(*ctx, launchTiles, BufferAccess::kReadOnly));
+            VS_ASSIGN_OR_RETURN(ClBuffer cellBuf,
+                                ClBuffer::fromVector(*ctx, cellBits, BufferAccess::kReadOnly));
+            VS_ASSIGN_OR_RETURN(ClBuffer startBuf,
+                                ClBuffer::fromVector(*ctx, itemStart, BufferAccess::kReadOnly));
+            VS_ASSIGN_OR_RETURN(ClBuffer groupBuf,
+                                ClBuffer::fromVector(*ctx, groupTile, BufferAccess::kReadOnly));
+            VS_ASSIGN_OR_RETURN(ClBuffer frame,
+                                ClBuffer::fromHost(*ctx, &f, sizeof f, BufferAccess::kReadOnly));
+            VS_ASSIGN_OR_RETURN(ClBuffer * outBufP,
+                                grown(splatOut, std::max<uint64_t>(pixels, 1) * 16));
+            ClBuffer& outBuf = *outBufP;
+            VS_ASSIGN_OR_RETURN(ClBuffer * priorBufP,
+                                grown(priorDev, prior.size() * sizeof(float)));
+            ClBuffer& priorBuf = *priorBufP;
+            if (occlusion)
+                VS_RETURN_IF_ERROR(priorBuf.upload(prior.data(), prior.size() * sizeof(float)));
+            uint32_t zero = 0;
+            VS_ASSIGN_OR_RETURN(ClBuffer countBuf, ClBuffer::fromHost(*ctx, &zero, sizeof zero));
+            if (!dummy.valid()) {  // mean mode reads no table, but the argument must be a buffer
+                VS_ASSIGN_OR_RETURN(dummy, ClBuffer::create(*ctx, 16));
             }
-            r.tile = img;
-            auto cached = std::make_shared<CachedTile>();
-            cached->identity = r.identity;
-            cached->image = img;
-            const BrickKey tk{kTileStoreId, uint16_t(level), BrickKind::kImageTile, r.identity};
-            if (pool->insert<CachedTile>(tk, cached, n * sizeof(float) + sizeof(TileImage)))
-                tileKeys.push_back(tk);
-        }
+            const ClBuffer& tableArg = gaussian ? table2d : dummy;
+            if (pixels > 0)
+                VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(groupTile.size() * kGroup),
+                                          NDRange(kGroup), tileBuf, startBuf, groupBuf, dataBuf,
+                                          tf1d, tableArg, frame, outBuf, countBuf, cellBuf,
+                                          priorBuf));
+            std::vector<float>& out = stageOut;
+            out.resize(pixels * 4);
+            if (pixels) VS_RETURN_IF_ERROR(outBuf.download(out.data(), pixels * 16));
+            VS_RETURN_IF_ERROR(countBuf.download(&zero, sizeof zero));
+            st.splats += zero;
+            st.tilesRendered += int64_t(batchMissing.size());
+            splatMs += msSince(t0);
+            for (size_t m = 0; m < batchMissing.size(); ++m) {
+                BrickRef& r = refs[missing[batchMissing[m]]];
+                auto img = std::make_shared<TileImage>();
+                img->x = r.rect[0], img->y = r.rect[1], img->w = r.rect[2], img->h = r.rect[3];
+                const size_t n = size_t(img->w) * size_t(img->h) * 4;
+                if (launchOf[m] != SIZE_MAX) {
+                    const ptrdiff_t from = ptrdiff_t(launchTiles[launchOf[m]].pixelOffset) * 4;
+                    img->rgba.assign(out.begin() + from, out.begin() + from + ptrdiff_t(n));
+                }
+                r.tile = img;
+                auto cached = std::make_shared<CachedTile>();
+                cached->identity = r.identity;
+                cached->image = img;
+                const BrickKey tk{kTileStoreId, uint16_t(level), BrickKind::kImageTile, r.identity};
+                if (pool->insert<CachedTile>(tk, cached, n * sizeof(float) + sizeof(TileImage)))
+                    tileKeys.push_back(tk);
+            }
         }
         // The opacity in front of the next batch: this batch's tiles under what was there (the
         // order inside a batch does not matter for alpha alone).
@@ -1060,15 +1077,17 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", "vs_render_composite", ""));
         VS_ASSIGN_OR_RETURN(ClBuffer pixBuf,
                             ClBuffer::wrapHost(*ctx, pix.data(), pix.size() * sizeof(float)));
-        VS_ASSIGN_OR_RETURN(ClBuffer descBuf, ClBuffer::fromVector(*ctx, desc, BufferAccess::kReadOnly));
-        VS_ASSIGN_OR_RETURN(ClBuffer startBuf, ClBuffer::fromVector(*ctx, count, BufferAccess::kReadOnly));
-        VS_ASSIGN_OR_RETURN(ClBuffer listBuf, ClBuffer::fromVector(*ctx, list, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer descBuf,
+                            ClBuffer::fromVector(*ctx, desc, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer startBuf,
+                            ClBuffer::fromVector(*ctx, count, BufferAccess::kReadOnly));
+        VS_ASSIGN_OR_RETURN(ClBuffer listBuf,
+                            ClBuffer::fromVector(*ctx, list, BufferAccess::kReadOnly));
         VS_ASSIGN_OR_RETURN(ClBuffer * outBufP, grown(compositeOut, size_t(W) * H * 16));
         ClBuffer& outBuf = *outBufP;
         const auto& bg = scene.image.background;
         const cl_float4 bgp = {{bg[0] * bg[3], bg[1] * bg[3], bg[2] * bg[3], bg[3]}};
-        VS_RETURN_IF_ERROR(launch(*ctx, *k,
-                                  NDRange(size_t(bx) * kBlock, size_t(by) * kBlock),
+        VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(size_t(bx) * kBlock, size_t(by) * kBlock),
                                   NDRange(kBlock, kBlock), pixBuf, descBuf, startBuf, listBuf,
                                   cl_uint(bx), cl_uint(W), cl_uint(H), bgp, outBuf));
         VS_RETURN_IF_ERROR(outBuf.download(rgba, size_t(W) * H * 16));
@@ -1194,7 +1213,8 @@ Result<FrameStats> Renderer::renderRgba8(uint8_t* rgba) {
 
 Camera fitCamera(const Dims3& dims, const std::array<double, 3>& spacing,
                  const std::array<double, 3>& origin, double aspect) {
-    const Vec3 ext = Vec3(double(dims.x - 1), double(dims.y - 1), double(dims.z - 1)) * vec(spacing);
+    const Vec3 ext =
+        Vec3(double(dims.x - 1), double(dims.y - 1), double(dims.z - 1)) * vec(spacing);
     const Vec3 centre = vec(origin) + ext * 0.5;
     const double radius = std::max(glm::length(ext) * 0.5, 1e-9);
     Camera c;
@@ -1230,11 +1250,10 @@ std::string FrameStats::toJson() const {
       << ",\n  \"bytes_read\": " << bytesRead << ",\n  \"tile_bytes\": " << tileBytes
       << ",\n  \"time\": " << time << ",\n  \"update_ms\": " << updateMs;
     if (rmseVsReference >= 0) o << ",\n  \"rmse_vs_reference\": " << rmseVsReference;
-    o
-      << ",\n  \"camera\": {\"eye\": [" << camera.eye[0] << ", " << camera.eye[1] << ", "
-      << camera.eye[2] << "], \"center\": [" << camera.center[0] << ", " << camera.center[1]
-      << ", " << camera.center[2] << "], \"up\": [" << camera.up[0] << ", " << camera.up[1]
-      << ", " << camera.up[2] << "], "
+    o << ",\n  \"camera\": {\"eye\": [" << camera.eye[0] << ", " << camera.eye[1] << ", "
+      << camera.eye[2] << "], \"center\": [" << camera.center[0] << ", " << camera.center[1] << ", "
+      << camera.center[2] << "], \"up\": [" << camera.up[0] << ", " << camera.up[1] << ", "
+      << camera.up[2] << "], "
       << (camera.orthographic ? "\"ortho_height\": " + std::to_string(camera.orthoHeight)
                               : "\"fov\": " + std::to_string(camera.fovDegrees))
       << "}"
@@ -1250,8 +1269,8 @@ std::array<double, 4> gaussianTableReference(const TransferFunction& tf, double 
                                              double mu, double sigma) {
     auto premul = [&](double v) {
         const Rgba c = tf.evaluate(v);
-        return std::array<double, 4>{double(c[0]) * c[3], double(c[1]) * c[3],
-                                     double(c[2]) * c[3], double(c[3])};
+        return std::array<double, 4>{double(c[0]) * c[3], double(c[1]) * c[3], double(c[2]) * c[3],
+                                     double(c[3])};
     };
     if (!(sigma > 0)) return premul(mu);
     // Midpoint rule on a grid fine against both sigma and the range.
@@ -1330,7 +1349,8 @@ Result<std::vector<float>> compositeOnDevice(ClContext& ctx, const std::vector<T
     VS_ASSIGN_OR_RETURN(ClKernel * k, ctx.programs().kernel("render", "vs_render_composite"));
     VS_ASSIGN_OR_RETURN(ClBuffer pixBuf, ClBuffer::fromVector(ctx, pix, BufferAccess::kReadOnly));
     VS_ASSIGN_OR_RETURN(ClBuffer descBuf, ClBuffer::fromVector(ctx, desc, BufferAccess::kReadOnly));
-    VS_ASSIGN_OR_RETURN(ClBuffer startBuf, ClBuffer::fromVector(ctx, start, BufferAccess::kReadOnly));
+    VS_ASSIGN_OR_RETURN(ClBuffer startBuf,
+                        ClBuffer::fromVector(ctx, start, BufferAccess::kReadOnly));
     VS_ASSIGN_OR_RETURN(ClBuffer listBuf, ClBuffer::fromVector(ctx, list, BufferAccess::kReadOnly));
     VS_ASSIGN_OR_RETURN(ClBuffer outBuf, ClBuffer::create(ctx, size_t(width) * height * 16));
     const cl_float4 bgp = {{bg[0] * bg[3], bg[1] * bg[3], bg[2] * bg[3], bg[3]}};

@@ -2,6 +2,8 @@
 // oblique angle, nested translucent isosurfaces), the (mu, sigma) table and the compositor against
 // double references, mean = Gaussian at level 0, tile reuse, histogram-code skipping, and that a
 // scene builds and runs only the kernels it needs.
+#include "volstream/render/renderer.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -19,7 +21,6 @@
 #include "volstream/cl/launch.h"
 #include "volstream/dtht/builder.h"
 #include "volstream/hybon/builder.h"
-#include "volstream/render/renderer.h"
 
 namespace vs::render {
 namespace {
@@ -52,7 +53,8 @@ Scene orthoScene(const std::string& store, const Dims3& d, int size, double heig
     const double len = std::sqrt(dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]);
     s.camera.center = c;
     for (int i = 0; i < 3; ++i) s.camera.eye[i] = c[i] - dir[i] / len * 4.0 * d[i == 0 ? 0 : i];
-    s.camera.eye = {c[0] - dir[0] / len * 200, c[1] - dir[1] / len * 200, c[2] - dir[2] / len * 200};
+    s.camera.eye = {c[0] - dir[0] / len * 200, c[1] - dir[1] / len * 200,
+                    c[2] - dir[2] / len * 200};
     s.camera.up = {0, 1, 0};
     s.camera.orthographic = true;
     s.camera.orthoHeight = height;
@@ -155,7 +157,9 @@ Scene wavyScene(const std::string& store) {
     s.data.path = store;
     s.camera.autoFit = true;
     s.image.width = 48, s.image.height = 40;
-    s.transferFunction = tf({{-2.0, {0, 0, 1, 0}}, {0.0, {0, 1, 0, 0.05f}}, {0.8, {1, 0, 0, 0.2f}},
+    s.transferFunction = tf({{-2.0, {0, 0, 1, 0}},
+                             {0.0, {0, 1, 0, 0.05f}},
+                             {0.8, {1, 0, 0, 0.2f}},
                              {2.0, {1, 1, 0, 0.02f}}});
     return s;
 }
@@ -247,8 +251,8 @@ TEST(RendererTest, ShadingBuildsTheLitVariantOnlyWhenAsked) {
     s.shading.enabled = true;
     ASSERT_TRUE(r->setScene(s).ok());
     const std::vector<float> lit = renderFrame(*r, &st);
-    EXPECT_TRUE(std::find(st.kernelsBuilt.begin(), st.kernelsBuilt.end(), "vs_render_splat_shade") !=
-                st.kernelsBuilt.end());
+    EXPECT_TRUE(std::find(st.kernelsBuilt.begin(), st.kernelsBuilt.end(),
+                          "vs_render_splat_shade") != st.kernelsBuilt.end());
     EXPECT_NE(lit, unlit);
     for (float x : lit) ASSERT_TRUE(std::isfinite(x));
 }
@@ -295,7 +299,9 @@ TEST(RendererTest, OcclusionAcrossBricksOnlyDropsWhatIsHidden) {
     buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
     Scene s = wavyScene(dir.file("w.hybon"));
     s.image.width = 64, s.image.height = 56;
-    s.transferFunction = tf({{-2.0, {0, 0, 1, 0}}, {0.0, {0, 1, 0, 0.3f}}, {0.8, {1, 0, 0, 0.6f}},
+    s.transferFunction = tf({{-2.0, {0, 0, 1, 0}},
+                             {0.0, {0, 1, 0, 0.3f}},
+                             {0.8, {1, 0, 0, 0.6f}},
                              {2.0, {1, 1, 0, 0.4f}}});
     std::vector<float> img[2];
     FrameStats st[2];
@@ -308,7 +314,8 @@ TEST(RendererTest, OcclusionAcrossBricksOnlyDropsWhatIsHidden) {
         img[on] = renderFrame(*r.value(), &st[on]);
     }
     float worst = 0.0f;
-    for (size_t i = 0; i < img[0].size(); ++i) worst = std::max(worst, std::fabs(img[0][i] - img[1][i]));
+    for (size_t i = 0; i < img[0].size(); ++i)
+        worst = std::max(worst, std::fabs(img[0][i] - img[1][i]));
     EXPECT_LT(worst, 5e-4f);
     EXPECT_LT(st[1].splats, st[0].splats * 9 / 10);  // the volume is opaque enough to hide some
 }
@@ -324,7 +331,9 @@ TEST(RendererTest, TilesRenderedBehindReusedTilesMatchTheFirstFrame) {
     buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
     Scene s = wavyScene(dir.file("w.hybon"));
     s.image.width = 64, s.image.height = 56;
-    s.transferFunction = tf({{-2.0, {0, 0, 1, 0}}, {0.0, {0, 1, 0, 0.3f}}, {0.8, {1, 0, 0, 0.6f}},
+    s.transferFunction = tf({{-2.0, {0, 0, 1, 0}},
+                             {0.0, {0, 1, 0, 0.3f}},
+                             {0.8, {1, 0, 0, 0.6f}},
                              {2.0, {1, 1, 0, 0.4f}}});
     std::vector<float> want;
     FrameStats full;
@@ -381,8 +390,8 @@ TEST(RendererTest, NestedTranslucentIsosurfacesCompositeInDepthOrder) {
     for (int64_t z = 0; z < d.z; ++z)
         for (int64_t y = 0; y < d.y; ++y)
             for (int64_t x = 0; x < d.x; ++x)
-                v[size_t((z * d.y + y) * d.x + x)] = float(
-                    std::sqrt((x - 31.5) * (x - 31.5) + (y - 31.5) * (y - 31.5) + (z - 31.5) * (z - 31.5)));
+                v[size_t((z * d.y + y) * d.x + x)] = float(std::sqrt(
+                    (x - 31.5) * (x - 31.5) + (y - 31.5) * (y - 31.5) + (z - 31.5) * (z - 31.5)));
     hybon::BuildOptions o;
     o.brickSize = 16;
     buildStore(v, d, dir.file("sphere.hybon"), o);
@@ -460,7 +469,8 @@ TEST(RendererTest, OnlyTheKernelsASceneNeedsAreBuilt) {
     ASSERT_TRUE(r->setScene(s).ok());
     FrameStats st;
     renderFrame(*r, &st);
-    EXPECT_EQ(st.kernelsBuilt, (std::vector<std::string>{"vs_render_composite", "vs_render_splat"}));
+    EXPECT_EQ(st.kernelsBuilt,
+              (std::vector<std::string>{"vs_render_composite", "vs_render_splat"}));
     for (const std::string& p : st.passes) {
         EXPECT_EQ(p.find("isosurface"), std::string::npos) << p;
         EXPECT_EQ(p.find("shading"), std::string::npos) << p;
@@ -490,23 +500,31 @@ TEST(RendererTest, SharedStructsHaveTheHostLayoutOnTheDevice) {
     ASSERT_TRUE(s.ok()) << s.toString();
     std::vector<uint32_t> got(11);
     ASSERT_TRUE(out->download(got.data(), got.size() * sizeof(uint32_t)).ok());
-    const std::vector<uint32_t> want{
-        uint32_t(sizeof(VsRenderFrame)),           uint32_t(offsetof(VsRenderFrame, width)),
-        uint32_t(offsetof(VsRenderFrame, isoValue)), uint32_t(offsetof(VsRenderFrame, isoColor)),
-        uint32_t(sizeof(VsRenderTile)),            uint32_t(offsetof(VsRenderTile, boxLo)),
-        uint32_t(offsetof(VsRenderTile, uniformMu)), uint32_t(offsetof(VsRenderTile, cellOffset)),
-        uint32_t(offsetof(VsRenderTile, sheetMask)), uint32_t(offsetof(VsRenderTile, clipLo)),
-        uint32_t(offsetof(VsRenderTile, clipHi))};
+    const std::vector<uint32_t> want{uint32_t(sizeof(VsRenderFrame)),
+                                     uint32_t(offsetof(VsRenderFrame, width)),
+                                     uint32_t(offsetof(VsRenderFrame, isoValue)),
+                                     uint32_t(offsetof(VsRenderFrame, isoColor)),
+                                     uint32_t(sizeof(VsRenderTile)),
+                                     uint32_t(offsetof(VsRenderTile, boxLo)),
+                                     uint32_t(offsetof(VsRenderTile, uniformMu)),
+                                     uint32_t(offsetof(VsRenderTile, cellOffset)),
+                                     uint32_t(offsetof(VsRenderTile, sheetMask)),
+                                     uint32_t(offsetof(VsRenderTile, clipLo)),
+                                     uint32_t(offsetof(VsRenderTile, clipHi))};
     EXPECT_EQ(got, want);
 }
 
 TEST(RendererTest, GaussianTableMatchesTheDoubleReference) {
     ClContext& ctx = context();
-    const TransferFunction f = tf({{10.0, {0.2f, 0.4f, 1.0f, 0.0f}}, {30.0, {1.0f, 0.2f, 0.1f, 0.6f}},
-                                   {35.0, {0.0f, 1.0f, 0.0f, 0.1f}}, {70.0, {1, 1, 1, 0.9f}}});
+    const TransferFunction f = tf({{10.0, {0.2f, 0.4f, 1.0f, 0.0f}},
+                                   {30.0, {1.0f, 0.2f, 0.1f, 0.6f}},
+                                   {35.0, {0.0f, 1.0f, 0.0f, 0.1f}},
+                                   {70.0, {1, 1, 1, 0.9f}}});
     const double lo = 0.0, hi = 100.0;
     std::vector<float> pts;
-    auto push = [&](double v, const Rgba& c) { pts.insert(pts.end(), {float(v), c[0], c[1], c[2], c[3]}); };
+    auto push = [&](double v, const Rgba& c) {
+        pts.insert(pts.end(), {float(v), c[0], c[1], c[2], c[3]});
+    };
     push(lo, f.evaluate(lo));
     for (const TfPoint& p : f.points()) push(p.value, p.rgba);
     push(hi, f.evaluate(hi));
@@ -531,8 +549,11 @@ TEST(RendererTest, GaussianTableMatchesTheDoubleReference) {
             for (int c = 0; c < 4; ++c) {
                 const double got = t[(size_t(i) * ns + j) * 4 + c];
                 worst = std::max(worst, std::fabs(got - ref[c]));
-                if (j == 0) ASSERT_NEAR(got, ref[c], 1e-6) << "V(" << mu << ") channel " << c;
-                else ASSERT_NEAR(got, ref[c], 2e-4) << "mu " << mu << " sigma " << sigma << " ch " << c;
+                if (j == 0)
+                    ASSERT_NEAR(got, ref[c], 1e-6) << "V(" << mu << ") channel " << c;
+                else
+                    ASSERT_NEAR(got, ref[c], 2e-4)
+                        << "mu " << mu << " sigma " << sigma << " ch " << c;
             }
         }
     RecordProperty("worst_abs_error", std::to_string(worst));
