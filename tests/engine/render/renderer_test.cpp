@@ -288,14 +288,12 @@ TEST(RendererTest, TilesAreReusedUntilTheViewOrTransferFunctionChanges) {
     EXPECT_GT(e.tilesRendered, 0);
 }
 
-// Early termination across bricks (RendererOptions::occlusion) leaves out only what lies behind
-// pixels the tiles in front have made opaque: each pixel within the 1/4096 the rays inside a
-// tile stop at already, with less work.
-TEST(RendererTest, OcclusionAcrossBricksOnlyDropsWhatIsHidden) {
-    test::TempDir dir;
+// A 48x40x64 wavy volume of `brick`-sized bricks under a transfer function opaque enough for
+// the tiles in front to hide some of those behind (the occlusion tests).
+Scene occludingScene(const test::TempDir& dir, uint32_t brick) {
     const Dims3 d{48, 40, 64};
     hybon::BuildOptions o;
-    o.brickSize = 16;
+    o.brickSize = brick;
     buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
     Scene s = wavyScene(dir.file("w.hybon"));
     s.image.width = 64, s.image.height = 56;
@@ -303,6 +301,15 @@ TEST(RendererTest, OcclusionAcrossBricksOnlyDropsWhatIsHidden) {
                              {0.0, {0, 1, 0, 0.3f}},
                              {0.8, {1, 0, 0, 0.6f}},
                              {2.0, {1, 1, 0, 0.4f}}});
+    return s;
+}
+
+// Early termination across bricks (RendererOptions::occlusion) leaves out only what lies behind
+// pixels the tiles in front have made opaque: each pixel within the 1/4096 the rays inside a
+// tile stop at already, with less work.
+TEST(RendererTest, OcclusionAcrossBricksOnlyDropsWhatIsHidden) {
+    test::TempDir dir;
+    const Scene s = occludingScene(dir, 16);
     std::vector<float> img[2];
     FrameStats st[2];
     for (int on = 0; on < 2; ++on) {
@@ -325,16 +332,7 @@ TEST(RendererTest, OcclusionAcrossBricksOnlyDropsWhatIsHidden) {
 // must be the first one exactly, so a re-rendered tile sees the same opacity in front as before.
 TEST(RendererTest, TilesRenderedBehindReusedTilesMatchTheFirstFrame) {
     test::TempDir dir;
-    const Dims3 d{48, 40, 64};
-    hybon::BuildOptions o;
-    o.brickSize = 8;
-    buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
-    Scene s = wavyScene(dir.file("w.hybon"));
-    s.image.width = 64, s.image.height = 56;
-    s.transferFunction = tf({{-2.0, {0, 0, 1, 0}},
-                             {0.0, {0, 1, 0, 0.3f}},
-                             {0.8, {1, 0, 0, 0.6f}},
-                             {2.0, {1, 1, 0, 0.4f}}});
+    const Scene s = occludingScene(dir, 8);
     std::vector<float> want;
     FrameStats full;
     {
