@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The main job on the default dataset: generate the project's synthetic plume series, analyse it,
-# build its DTHT and HYBON stores, play through time, and render images at several levels in mean
-# and Gaussian modes, with and without a translucent isosurface. Outputs go to demo-out/ (or $1).
+# The main job on the default dataset: generate the project's synthetic plume series and a 256^3
+# static plume volume, analyse the series, build its DTHT store and the volume's HYBON store, play
+# through time, and render images at several levels in mean and Gaussian modes, with and without a
+# translucent isosurface. Outputs go to demo-out/ (or $1).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 out="${1:-$root/demo-out}"
@@ -38,16 +39,20 @@ echo "== volstream dtht play: 48 steps through the bins of [0.3, 1.3], different
 "$vs" dtht play "$out/plumes.dtht" --range 0.3:1.3 --mode direct --csv "$out/play_direct.csv" | tail -2
 "$vs" dtht extract "$out/plumes.dtht" --time 47 --range 0.3:1.3 -o "$out/step47_active.nrrd"
 echo
-echo "== volstream hybon build: Gaussian multi-resolution octree of step 0 (tent filter)"
-"$vs" hybon build "$out/plumes/plume_000.nrrd" -o "$out/plume_000.hybon" --filter tent | tee "$out/hybon_build.txt"
-"$vs" hybon extract "$out/plume_000.hybon" --level 2 -o "$out/plume_000_level2"
+if [[ ! -f "$out/volume/plume_000.nrrd" ]]; then
+  echo "== generating the default static volume: one 256x256x256 float32 plume field (64 MiB)"
+  "$vs" generate plumes -o "$out/volume" --dims 256,256,256 --steps 1 --seed 7
+fi
+echo "== volstream hybon build: Gaussian multi-resolution octree of the static volume (tent filter)"
+"$vs" hybon build "$out/volume/plume_000.nrrd" -o "$out/volume.hybon" --filter tent | tee "$out/hybon_build.txt"
+"$vs" hybon extract "$out/volume.hybon" --level 2 -o "$out/volume_level2"
 echo
-echo "== volstream render: step 0's HYBON store at levels 0-2, mean and Gaussian, with and without an isosurface"
+echo "== volstream render: the static volume's HYBON store at levels 0-2, mean and Gaussian, with and without an isosurface"
 mkdir -p "$out/render"
 tf='{"points": [[0.05, 0.1, 0.2, 1.0, 0.0], [0.3, 0.2, 0.8, 0.5, 0.02], [0.6, 1.0, 0.8, 0.2, 0.08], [1.0, 1.0, 0.3, 0.1, 0.3]]}'
 scene() {  # scene FILE LEVEL DIST ISOSURFACES
   cat > "$1" <<JSON
-{"data": "$out/plume_000.hybon", "image": {"width": 384, "height": 384, "background": [0.02, 0.02, 0.05, 1]},
+{"data": "$out/volume.hybon", "image": {"width": 384, "height": 384, "background": [0.02, 0.02, 0.05, 1]},
  "transfer_function": $tf, "distribution": "$3", "level": $2, "isosurfaces": $4}
 JSON
 }
@@ -107,7 +112,7 @@ echo "outputs are in $out:"
 echo "  plumes/                 the generated series (48 NRRD files)"
 echo "  plumes_coherence.csv, plumes_histogram.csv, plumes_analysis.png   volstream analyze"
 echo "  plumes.dtht, play_*.csv, step47_active.nrrd                        DTHT store, playback costs, one extracted step"
-echo "  plume_000.hybon, plume_000_level2_{mu,sigma}.nrrd                  HYBON store and its level-2 Gaussian summary"
+echo "  volume/, volume.hybon, volume_level2_{mu,sigma}.nrrd               the 256^3 static volume, its HYBON store and level-2 Gaussian summary"
 echo "  render/level*_*.png, render/summary.txt                             renders per level and mode (frame ms, RMSE vs level 0)"
 echo "  render/dtht_t*.png, render/dtht_steps.txt                           DTHT playback renders and per-step costs"
 echo "  bench/*.csv, bench/*.png, bench/summary.txt                         accuracy versus cost, one CSV and plot per knob"
