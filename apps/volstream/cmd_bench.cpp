@@ -6,6 +6,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <map>
@@ -55,7 +57,7 @@ struct Row {
     double error = kNaN;
     std::string error2Metric;
     double error2 = kNaN;
-    double buildS = kNaN, storeBytes = kNaN, peakBytes = kNaN;
+    double buildS = kNaN, storeBytes = kNaN, peakBytes = kNaN, rssAddedBytes = kNaN;
     std::string costMetric;
     double costMs = kNaN, costBytes = kNaN;
     std::string baselineMetric;
@@ -64,7 +66,8 @@ struct Row {
 
 const char* kCsvHeader =
     "knob,value,level,mode,error_metric,error,error2_metric,error2,build_s,store_bytes,"
-    "peak_bytes,cost_metric,cost_ms,cost_bytes,baseline_metric,baseline_ms,baseline_bytes\n";
+    "peak_bytes,rss_added_bytes,cost_metric,cost_ms,cost_bytes,baseline_metric,baseline_ms,"
+    "baseline_bytes\n";
 
 std::string cell(double v) {
     if (!std::isfinite(v)) return "";
@@ -79,7 +82,7 @@ std::string csvText(const std::vector<Row>& rows) {
         s += r.knob + "," + r.value + "," + (r.level >= 0 ? std::to_string(r.level) : "") + "," +
              r.mode + "," + r.errorMetric + "," + cell(r.error) + "," + r.error2Metric + "," +
              cell(r.error2) + "," + cell(r.buildS) + "," + cell(r.storeBytes) + "," +
-             cell(r.peakBytes) + "," + r.costMetric + "," + cell(r.costMs) + "," +
+             cell(r.peakBytes) + "," + cell(r.rssAddedBytes) + "," + r.costMetric + "," + cell(r.costMs) + "," +
              cell(r.costBytes) + "," + r.baselineMetric + "," + cell(r.baselineMs) + "," +
              cell(r.baselineBytes) + "\n";
     }
@@ -239,11 +242,50 @@ void finishVolume(VolumeData& d) {
     }
 }
 
+// --- Memory -------------------------------------------------------------------------------------
+
+/// The process' resident-set peak during a build, measured: Linux's high-water mark (VmHWM in
+/// /proc/self/status) is reset by writing "5" to /proc/self/clear_refs at construction, so
+/// added() is the peak since then above the resident set at that moment. NaN where /proc is
+/// missing or refuses the reset (the planned figure in peak_bytes remains).
+class RssPeak {
+  public:
+    RssPeak() : m_start(statusBytes("VmRSS:")) {
+        std::FILE* f = std::fopen("/proc/self/clear_refs", "w");
+        m_reset = f && std::fputs("5", f) >= 0;
+        if (f) m_reset = (std::fclose(f) == 0) && m_reset;
+    }
+    double added() const {
+        if (!m_reset) return kNaN;
+        return std::max(0.0, statusBytes("VmHWM:") - m_start);
+    }
+
+  private:
+    /// A "Name:   123 kB" line of /proc/self/status in bytes; NaN when absent.
+    static double statusBytes(const char* name) {
+        std::FILE* f = std::fopen("/proc/self/status", "r");
+        if (!f) return kNaN;
+        char line[256];
+        double v = kNaN;
+        const size_t n = std::strlen(name);
+        while (std::fgets(line, sizeof line, f))
+            if (std::strncmp(line, name, n) == 0) {
+                v = std::strtod(line + n, nullptr) * 1024.0;
+                break;
+            }
+        std::fclose(f);
+        return v;
+    }
+    double m_start;
+    bool m_reset = false;
+};
+
 // --- DTHT ----------------------------------------------------------------------------------------
 
 /// What one DTHT configuration costs and how far its represented field is from the truth.
 struct DthtRun {
     dtht::BuildSummary build;
+    double buildRssAdded = kNaN;  ///< measured: the build's resident-set peak above its start
     double maxErr = 0, rmsErr = 0;  ///< |f_t − c_t| over every step and voxel, / range
     double outsideShare = 0;        ///< active voxels outside the query range (whole bins), mean
     dtht::QueryStats gradual, direct, abrupt;
@@ -262,7 +304,9 @@ Result<DthtRun> runDtht(const SeriesData& data, const dtht::BuildOptions& opt, d
             return Status::Ok();
         });
     DthtRun r;
+    const RssPeak rss;
     VS_ASSIGN_OR_RETURN(r.build, dtht::buildDtht(*source, path, opt));
+    r.buildRssAdded = rss.added();
     VS_ASSIGN_OR_RETURN(std::shared_ptr<io::DthtReader> reader, io::DthtReader::open(path));
     const double range = r.build.rangeMax - r.build.rangeMin;
     const bool everything = !std::isfinite(qlo);
@@ -341,6 +385,7 @@ Row dthtRow(const std::string& knob, const std::string& value, const DthtRun& r)
     row.buildS = r.build.scanSeconds + r.build.buildSeconds;
     row.storeBytes = double(r.build.fileBytes);
     row.peakBytes = double(r.build.peakBufferBytes);
+    row.rssAddedBytes = r.buildRssAdded;
     const double n = double(std::max<int64_t>(1, r.gradualSteps));
     row.costMetric = "differential_step";
     row.costMs = r.gradual.ms / n;
@@ -493,6 +538,7 @@ SummaryError compareSummary(const std::vector<float>& mu, const std::vector<floa
 
 struct HybonBuild {
     hybon::BuildSummary summary;
+    double rssAdded = kNaN;  ///< measured: the build's resident-set peak above its start
     std::string path;
 };
 
@@ -535,7 +581,9 @@ class HybonStudy {
                       m_vol.v.begin() + std::ptrdiff_t(size_t(z0 + nz) * slice), out);
             return Status::Ok();
         };
+        const RssPeak rss;
         VS_ASSIGN_OR_RETURN(b.summary, hybon::buildHybon(m_ctx, d, read, b.path, o));
+        b.rssAdded = rss.added();
         return &m_builds.emplace(key, std::move(b)).first->second;
     }
 
@@ -591,6 +639,7 @@ Row hybonRow(const std::string& knob, const std::string& value, uint32_t level, 
     row.buildS = b.summary.seconds;
     row.storeBytes = double(b.summary.storeBytes);
     row.peakBytes = double(b.summary.plannedMemory);
+    row.rssAddedBytes = b.rssAdded;
     if (e) {
         row.costMetric = "extract_level";
         row.costMs = e->ms;

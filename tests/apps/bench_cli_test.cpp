@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <map>
 #include <sstream>
@@ -19,7 +20,8 @@ namespace {
 
 const char* kHeader =
     "knob,value,level,mode,error_metric,error,error2_metric,error2,build_s,store_bytes,"
-    "peak_bytes,cost_metric,cost_ms,cost_bytes,baseline_metric,baseline_ms,baseline_bytes";
+    "peak_bytes,rss_added_bytes,cost_metric,cost_ms,cost_bytes,baseline_metric,baseline_ms,"
+    "baseline_bytes";
 
 /// A CSV as rows of named cells.
 struct Csv {
@@ -140,6 +142,19 @@ TEST_F(BenchCli, DthtErrorIsBoundedByLambda) {
         EXPECT_LE(c.num(r, "error2"), c.num(r, "error"));  // RMS <= max
         EXPECT_GT(c.num(r, "store_bytes"), 0);
         EXPECT_GT(c.num(r, "baseline_bytes"), 0);  // direct loading reads every step's sets
+    }
+    // Memory is measured (the resident-set peak of each build) where Linux lets a process reset
+    // its high-water mark, as it does here and in CI; elsewhere the cell is empty, not made up.
+    std::FILE* f = std::fopen("/proc/self/clear_refs", "w");
+    const bool measurable = f && std::fputs("5", f) >= 0 && std::fclose(f) == 0;
+    if (measurable) {
+        for (const char* name : {"dtht_lambda", "hybon_filter"}) {
+            const Csv k = knob(name);
+            for (size_t r = 0; r < k.rows.size(); ++r) {
+                EXPECT_FALSE(k.rows[r].at("rss_added_bytes").empty()) << name << " row " << r;
+                EXPECT_GE(k.num(r, "rss_added_bytes"), 0) << name << " row " << r;
+            }
+        }
     }
     EXPECT_EQ(values, (std::vector<std::string>{"0.003", "0.01", "0.03"}));
     // Keyframes and codecs change costs, never what a step represents.
