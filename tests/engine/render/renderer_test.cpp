@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstring>
+#include <glm/glm.hpp>
 #include <memory>
 #include <random>
 
@@ -255,6 +256,55 @@ TEST(RendererTest, ShadingBuildsTheLitVariantOnlyWhenAsked) {
                           "vs_render_splat_shade") != st.kernelsBuilt.end());
     EXPECT_NE(lit, unlit);
     for (float x : lit) ASSERT_TRUE(std::isfinite(x));
+}
+
+// Blinn-Phong against the analytic value: in a linear ramp along x every sample's gradient is
+// +x, so with a constant colour every sample is shaded by the same factor k = ambient + diffuse
+// |n.l| and specular term e = specular |n.h|^shininess, and compositing is linear in colour: the
+// lit pixel must be k * unlit.rgb + e * unlit.a with the same alpha. l points to the light (the
+// scene gives the direction light travels), h = normalize(l - view). Levels 0 and 1 (the ramp
+// stays linear when averaged), both distributions.
+TEST(RendererTest, ShadingOfARampMatchesBlinnPhong) {
+    test::TempDir dir;
+    const Dims3 d{32, 32, 32};
+    std::vector<float> v(size_t(d.count()));
+    for (int64_t z = 0; z < d.z; ++z)
+        for (int64_t y = 0; y < d.y; ++y)
+            for (int64_t x = 0; x < d.x; ++x)
+                v[size_t((z * d.y + y) * d.x + x)] = 0.25f + 0.5f * float(x) / float(d.x - 1);
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(v, d, dir.file("ramp.hybon"), o);
+    Scene s = orthoScene(dir.file("ramp.hybon"), d, 24, 24.0);  // looks along -z
+    s.transferFunction = tf({{0.0, {0.8f, 0.6f, 0.4f, 0.05f}}, {1.0, {0.8f, 0.6f, 0.4f, 0.05f}}});
+    s.shading.lightDirection = {-1.0, -0.5, -1.0};
+    s.shading.ambient = 0.25f, s.shading.diffuse = 0.6f, s.shading.specular = 0.3f;
+    s.shading.shininess = 2.0f;
+    const glm::dvec3 n(1, 0, 0), l = glm::normalize(glm::dvec3(1.0, 0.5, 1.0));
+    const glm::dvec3 view(0, 0, -1), h = glm::normalize(l - view);
+    const double k = s.shading.ambient + s.shading.diffuse * std::fabs(glm::dot(n, l));
+    const double e = s.shading.specular * std::pow(std::fabs(glm::dot(n, h)), 2.0);
+    for (int level : {0, 1})
+        for (Distribution dist : {Distribution::kMean, Distribution::kGaussian}) {
+            s.level.level = level;
+            s.distribution = dist;
+            auto r = makeRenderer();
+            s.shading.enabled = false;
+            ASSERT_TRUE(r->setScene(s).ok());
+            const std::vector<float> unlit = renderFrame(*r);
+            s.shading.enabled = true;
+            ASSERT_TRUE(r->setScene(s).ok());
+            const std::vector<float> lit = renderFrame(*r);
+            ASSERT_EQ(lit.size(), unlit.size());
+            for (size_t p = 0; p < lit.size() / 4; ++p) {
+                const float* u = &unlit[4 * p];
+                ASSERT_GT(u[3], 0.5f) << "pixel " << p;  // the ray crossed the volume
+                for (int c = 0; c < 3; ++c)
+                    ASSERT_NEAR(lit[4 * p + c], k * u[c] + e * u[3], 2e-4)
+                        << "pixel " << p << " channel " << c << " level " << level;
+                ASSERT_NEAR(lit[4 * p + 3], u[3], 1e-6) << "pixel " << p;
+            }
+        }
 }
 
 TEST(RendererTest, TilesAreReusedUntilTheViewOrTransferFunctionChanges) {
