@@ -82,9 +82,9 @@ std::string csvText(const std::vector<Row>& rows) {
         s += r.knob + "," + r.value + "," + (r.level >= 0 ? std::to_string(r.level) : "") + "," +
              r.mode + "," + r.errorMetric + "," + cell(r.error) + "," + r.error2Metric + "," +
              cell(r.error2) + "," + cell(r.buildS) + "," + cell(r.storeBytes) + "," +
-             cell(r.peakBytes) + "," + cell(r.rssAddedBytes) + "," + r.costMetric + "," + cell(r.costMs) + "," +
-             cell(r.costBytes) + "," + r.baselineMetric + "," + cell(r.baselineMs) + "," +
-             cell(r.baselineBytes) + "\n";
+             cell(r.peakBytes) + "," + cell(r.rssAddedBytes) + "," + r.costMetric + "," +
+             cell(r.costMs) + "," + cell(r.costBytes) + "," + r.baselineMetric + "," +
+             cell(r.baselineMs) + "," + cell(r.baselineBytes) + "\n";
     }
     return s;
 }
@@ -285,7 +285,7 @@ class RssPeak {
 /// What one DTHT configuration costs and how far its represented field is from the truth.
 struct DthtRun {
     dtht::BuildSummary build;
-    double buildRssAdded = kNaN;  ///< measured: the build's resident-set peak above its start
+    double buildRssAdded = kNaN;    ///< measured: the build's resident-set peak above its start
     double maxErr = 0, rmsErr = 0;  ///< |f_t − c_t| over every step and voxel, / range
     double outsideShare = 0;        ///< active voxels outside the query range (whole bins), mean
     dtht::QueryStats gradual, direct, abrupt;
