@@ -146,7 +146,8 @@ TEST_F(BenchCli, DthtErrorIsBoundedByLambda) {
     // Memory is measured (the resident-set peak of each build) where Linux lets a process reset
     // its high-water mark, as it does here and in CI; elsewhere the cell is empty, not made up.
     std::FILE* f = std::fopen("/proc/self/clear_refs", "w");
-    const bool measurable = f && std::fputs("5", f) >= 0 && std::fclose(f) == 0;
+    bool measurable = f && std::fputs("5", f) >= 0;
+    if (f) measurable = std::fclose(f) == 0 && measurable;
     if (measurable) {
         for (const char* name : {"dtht_lambda", "hybon_filter"}) {
             const Csv k = knob(name);
