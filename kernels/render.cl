@@ -237,18 +237,13 @@ static float vs_component(float3 v, int i) { return i == 0 ? v.x : (i == 1 ? v.y
 // `prior` (VS_RENDER_OCCLUSION) is the image's opacity in front of this tile, per pixel.
 // With VS_TILE_CELLS, `cells` holds one bit per VS_RENDER_CELL^3 cell of the owned voxels (at the tile's
 // cellOffset, x fastest): a sample in a clear cell can show nothing and is not taken.
-__kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const uint* itemStart,
-                              __global const uint* groupTile, __global const float* data,
-                              __global const float4* tf, __global const float4* table,
-                              __global const VsRenderFrame* f, __global float4* out,
-                              __global uint* splatCount, __global const uint* cells,
-                              __global const float* prior) {
-    const uint tile = groupTile[get_group_id(0)];
-    __global const VsRenderTile* t = tiles + tile;
-    const uint inTile = (uint)get_global_id(0) - itemStart[tile];
-    if (inTile >= (uint)(t->rect[2] * t->rect[3])) return;  // the group's padding
-    const int px = t->rect[0] + (int)(inTile % (uint)t->rect[2]);
-    const int py = t->rect[1] + (int)(inTile / (uint)t->rect[2]);
+//
+// vs_render_splat_pixel is one such pixel; the kernel below runs it per work-item, and the
+// eight-lane kernel (vs_render_splat_x8) falls back to it where its lanes cannot step together.
+static float4 vs_render_splat_pixel(__global const VsRenderTile* t, __global const float* data,
+                                    __global const float4* tf, __global const float4* table,
+                                    __global const VsRenderFrame* f, __global const uint* cells,
+                                    __global const float* prior, int px, int py, uint* splatsOut) {
     float3 o, d;
     float worldPerT;
     vs_render_ray(f, px, py, &o, &d, &worldPerT);
@@ -461,9 +456,308 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
             }
         }
     }
-    out[t->pixelOffset + inTile] = acc;
+    *splatsOut += splats;
+    return acc;
+}
+
+__kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const uint* itemStart,
+                              __global const uint* groupTile, __global const float* data,
+                              __global const float4* tf, __global const float4* table,
+                              __global const VsRenderFrame* f, __global float4* out,
+                              __global uint* splatCount, __global const uint* cells,
+                              __global const float* prior) {
+    const uint tile = groupTile[get_group_id(0)];
+    __global const VsRenderTile* t = tiles + tile;
+    const uint inTile = (uint)get_global_id(0) - itemStart[tile];
+    if (inTile >= (uint)(t->rect[2] * t->rect[3])) return;  // the group's padding
+    const int px = t->rect[0] + (int)(inTile % (uint)t->rect[2]);
+    const int py = t->rect[1] + (int)(inTile / (uint)t->rect[2]);
+    uint splats = 0;
+    out[t->pixelOffset + inTile] =
+        vs_render_splat_pixel(t, data, tf, table, f, cells, prior, px, py, &splats);
     if (splats) atomic_add(splatCount, splats);
 }
+
+#if !defined(VS_RENDER_ISO) && !defined(VS_RENDER_SHADE)
+// --- Eight-lane splatting ------------------------------------------------------------------------
+//
+// The same compositing as vs_render_splat_pixel, for eight neighbouring pixels of one tile row
+// per work-item, their sheets in lockstep: on this CPU back end a work-item runs as scalar code
+// (a data-dependent ray loop does not vectorise across work-items), so the lanes are explicit
+// (float8, int8 masks). Each lane's arithmetic is the scalar path's, in the same order, so that
+// lanes and the fallback agree on which tile owns a sample. Work-items: per tile, its rows times
+// ceil(width / 8), padded to whole work-groups as for vs_render_splat. Lanes whose rays run
+// towards opposite ends of the major axis (a perspective eye beside the brick's sheets) cannot
+// share a sheet order; such a work-item draws its pixels one at a time.
+
+static inline float8 vs_gather8(__global const float* p, int8 i) {
+    return (float8)(p[i.s0], p[i.s1], p[i.s2], p[i.s3], p[i.s4], p[i.s5], p[i.s6], p[i.s7]);
+}
+
+static inline uint8 vs_gather8u(__global const uint* p, int8 i) {
+    return (uint8)(p[i.s0], p[i.s1], p[i.s2], p[i.s3], p[i.s4], p[i.s5], p[i.s6], p[i.s7]);
+}
+
+// Eight premultiplied RGBA entries of a table, as four channel vectors.
+typedef struct VsRgba8 {
+    float8 r, g, b, a;
+} VsRgba8;
+
+static inline VsRgba8 vs_gather_rgba8(__global const float4* p, int8 i) {
+    const float4 v0 = p[i.s0], v1 = p[i.s1], v2 = p[i.s2], v3 = p[i.s3];
+    const float4 v4 = p[i.s4], v5 = p[i.s5], v6 = p[i.s6], v7 = p[i.s7];
+    VsRgba8 c;
+    c.r = (float8)(v0.x, v1.x, v2.x, v3.x, v4.x, v5.x, v6.x, v7.x);
+    c.g = (float8)(v0.y, v1.y, v2.y, v3.y, v4.y, v5.y, v6.y, v7.y);
+    c.b = (float8)(v0.z, v1.z, v2.z, v3.z, v4.z, v5.z, v6.z, v7.z);
+    c.a = (float8)(v0.w, v1.w, v2.w, v3.w, v4.w, v5.w, v6.w, v7.w);
+    return c;
+}
+
+static inline VsRgba8 vs_mix_rgba8(VsRgba8 x, VsRgba8 y, float8 f) {
+    x.r = mix(x.r, y.r, f), x.g = mix(x.g, y.g, f), x.b = mix(x.b, y.b, f), x.a = mix(x.a, y.a, f);
+    return x;
+}
+
+static inline int vs_hmin8(int8 v) {
+    const int4 a = min(v.lo, v.hi);
+    const int2 b = min(a.lo, a.hi);
+    return min(b.x, b.y);
+}
+
+static inline int vs_hmax8(int8 v) {
+    const int4 a = max(v.lo, v.hi);
+    const int2 b = max(a.lo, a.hi);
+    return max(b.x, b.y);
+}
+
+// The number of set lanes of a mask.
+static inline uint vs_count8(int8 mask) {
+    const int8 one = mask & 1;
+    const int4 a = one.lo + one.hi;
+    const int2 b = a.lo + a.hi;
+    return (uint)(b.x + b.y);
+}
+
+static inline float8 vs_axis8(float8 x, float8 y, float8 z, int i) {
+    return i == 0 ? x : (i == 1 ? y : z);
+}
+
+__kernel void vs_render_splat_x8(__global const VsRenderTile* tiles, __global const uint* itemStart,
+                                 __global const uint* groupTile, __global const float* data,
+                                 __global const float4* tf, __global const float4* table,
+                                 __global const VsRenderFrame* f, __global float4* out,
+                                 __global uint* splatCount, __global const uint* cells,
+                                 __global const float* prior) {
+    const uint tile = groupTile[get_group_id(0)];
+    __global const VsRenderTile* t = tiles + tile;
+    const uint inTile = (uint)get_global_id(0) - itemStart[tile];
+    const int runs = (t->rect[2] + 7) >> 3;
+    if (inTile >= (uint)(runs * t->rect[3])) return;  // the group's padding
+    const int ly = (int)(inTile / (uint)runs), lx0 = 8 * (int)(inTile % (uint)runs);
+    const int py = t->rect[1] + ly;
+    const int8 lx = lx0 + (int8)(0, 1, 2, 3, 4, 5, 6, 7);
+    const int8 valid = lx < t->rect[2];
+    const int8 px = t->rect[0] + min(lx, t->rect[2] - 1);  // lanes past the row repeat its end
+    const int ortho = (f->flags & VS_RENDER_ORTHO) != 0;
+
+    // The rays (vs_render_ray per lane).
+    const float8 a = 2.0f * (convert_float8(px) + 0.5f) / (float)f->width - 1.0f;
+    const float b = 1.0f - 2.0f * ((float)py + 0.5f) / (float)f->height;
+    float8 ox, oy, oz, dx, dy, dz;
+    if (ortho) {
+        ox = f->origin[0] + a * f->right[0] + b * f->up[0];
+        oy = f->origin[1] + a * f->right[1] + b * f->up[1];
+        oz = f->origin[2] + a * f->right[2] + b * f->up[2];
+        dx = (float8)(f->forward[0]), dy = (float8)(f->forward[1]), dz = (float8)(f->forward[2]);
+    } else {
+        ox = (float8)(f->origin[0]), oy = (float8)(f->origin[1]), oz = (float8)(f->origin[2]);
+        dx = f->forward[0] + a * f->right[0] + b * f->up[0];
+        dy = f->forward[1] + a * f->right[1] + b * f->up[1];
+        dz = f->forward[2] + a * f->right[2] + b * f->up[2];
+    }
+    const float8 worldPerT = sqrt(f->worldPerT[0] + f->worldPerT[1] * a * a + f->worldPerT[2] * b * b);
+
+    const int m = t->major, a1 = (m + 1) % 3, a2 = (m + 2) % 3;
+    const float8 dm = vs_axis8(dx, dy, dz, m);
+    float8 stop = (float8)(0.99976f);
+    if (f->flags & VS_RENDER_OCCLUSION)
+        stop = 1.0f - (1.0f - 0.99976f) /
+                          max(1.0f - vs_gather8(prior, py * (int)f->width + px), 1e-30f);
+    int8 live = valid & (fabs(dm) > 1e-12f) & (stop > 0.0f);
+
+    // The ray's sheets inside the tile's clip box, per lane (as in vs_render_splat_pixel).
+    float8 tmin = ortho ? (float8)(-INFINITY) : (float8)(0.0f), tmax = (float8)(INFINITY);
+    for (int ax = 0; ax < 3; ++ax) {
+        float bl = (float)t->clipLo[ax], bh = (float)t->clipHi[ax];
+        if (ax != m) {
+            if (t->clipLo[ax] == 0) bl = -0.5f;
+            if (t->clipHi[ax] == f->dims[ax]) bh = (float)f->dims[ax] - 0.5f;
+        } else {
+            bh -= 1.0f;
+        }
+        const float8 oc = vs_axis8(ox, oy, oz, ax), dc = vs_axis8(dx, dy, dz, ax);
+        const int8 flat = fabs(dc) < 1e-20f;
+        tmax = select(tmax, (float8)(-INFINITY), flat & ((oc < bl) | (oc > bh)));
+        const float8 t0 = (bl - oc) / dc, t1 = (bh - oc) / dc;
+        tmin = select(max(tmin, min(t0, t1)), tmin, flat);
+        tmax = select(min(tmax, max(t0, t1)), tmax, flat);
+    }
+    live &= tmin <= tmax;
+    // Lanes that are not live get finite stand-ins, so that nothing below meets inf or NaN.
+    const float8 dmL = select((float8)(1.0f), dm, live);
+    tmin = select((float8)(0.0f), tmin, live), tmax = select((float8)(0.0f), tmax, live);
+    const float8 om = select((float8)(0.0f), vs_axis8(ox, oy, oz, m), live);
+    int8 k0 = convert_int8(ceil(om + min(tmin * dmL, tmax * dmL) - 1e-4f));
+    int8 k1 = convert_int8(floor(om + max(tmin * dmL, tmax * dmL) + 1e-4f));
+    k0 = max(k0, t->clipLo[m]);
+    k1 = min(k1, t->clipHi[m] - 1);
+    live &= k0 <= k1;
+
+    float8 accR = 0.0f, accG = 0.0f, accB = 0.0f, accA = 0.0f;
+    uint splats = 0;
+    const int8 forward = dmL > 0.0f;
+    const int allForward = all(forward | ~live), allBackward = all(~forward | ~live);
+    if (any(live) && !allForward && !allBackward) {
+        // The lanes' sheet orders differ: one pixel at a time.
+        float rr[8], gg[8], bb[8], aa[8];
+        int pp[8], vv[8];
+        vstore8(px, 0, pp);
+        vstore8(valid, 0, vv);
+        for (int i = 0; i < 8; ++i) {
+            float4 c = (float4)(0.0f);
+            if (vv[i]) c = vs_render_splat_pixel(t, data, tf, table, f, cells, prior, pp[i], py, &splats);
+            rr[i] = c.x, gg[i] = c.y, bb[i] = c.z, aa[i] = c.w;
+        }
+        accR = vload8(0, rr), accG = vload8(0, gg), accB = vload8(0, bb), accA = vload8(0, aa);
+    } else if (any(live)) {
+        const int step = allForward ? 1 : -1;
+        const int kFirst = step > 0 ? vs_hmin8(select((int8)(INT_MAX), k0, live))
+                                    : vs_hmax8(select((int8)(INT_MIN), k1, live));
+        const int kLast = step > 0 ? vs_hmax8(select((int8)(INT_MIN), k1, live))
+                                   : vs_hmin8(select((int8)(INT_MAX), k0, live));
+        const float8 exponent = worldPerT / fabs(dmL);
+        const float8 ou = select((float8)(0.0f), vs_axis8(ox, oy, oz, a1), live);
+        const float8 ow = select((float8)(0.0f), vs_axis8(ox, oy, oz, a2), live);
+        const float8 invDm = 1.0f / dmL;
+        const float8 du = select((float8)(0.0f), vs_axis8(dx, dy, dz, a1) * invDm, live);
+        const float8 dw = select((float8)(0.0f), vs_axis8(dx, dy, dz, a2) * invDm, live);
+        const int sx = t->boxHi[0] - t->boxLo[0], sxy = sx * (t->boxHi[1] - t->boxLo[1]);
+        const int sk = m == 0 ? 1 : (m == 1 ? sx : sxy);
+        const int su = a1 == 0 ? 1 : (a1 == 1 ? sx : sxy);
+        const int sw = a2 == 0 ? 1 : (a2 == 1 ? sx : sxy);
+        const int loK = t->boxLo[m], hiK = t->boxHi[m];
+        const int loU = t->boxLo[a1], hiU = t->boxHi[a1];
+        const int loW = t->boxLo[a2], hiW = t->boxHi[a2];
+        const int dimU = f->dims[a1], dimW = f->dims[a2];
+        const float maxU = (float)(dimU - 1), maxW = (float)(dimW - 1);
+        const int sigma = (t->flags & VS_TILE_SIGMA) != 0;
+        const int uniform = (t->flags & VS_TILE_UNIFORM) != 0;
+        const int ownLoK = t->ownLo[m], ownLoU = t->ownLo[a1], ownHiU = t->ownHi[a1];
+        const int ownLoW = t->ownLo[a2], ownHiW = t->ownHi[a2];
+        const int useCells = (t->flags & VS_TILE_CELLS) != 0;
+        const int ncx = (t->ownHi[0] - t->ownLo[0] + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
+        const int ncxy =
+            ncx * ((t->ownHi[1] - t->ownLo[1] + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2);
+        const int ck = m == 0 ? 1 : (m == 1 ? ncx : ncxy);
+        const int cu = a1 == 0 ? 1 : (a1 == 1 ? ncx : ncxy);
+        const int cw = a2 == 0 ? 1 : (a2 == 1 ? ncx : ncxy);
+        __global const uint* cellBits = cells + t->cellOffset;
+        __global const float* d = data + t->dataOffset;
+        const int gauss = (f->flags & VS_RENDER_GAUSSIAN) != 0;
+        const float tfScale = (float)(f->tfSize - 1) / (f->valueMax - f->valueMin);
+        const float muScale = (float)(f->muSize - 1) / (f->valueMax - f->valueMin);
+        const float sigmaScale = 1.0f / f->sigmaMax;
+        for (int k = kFirst; step > 0 ? k <= kLast : k >= kLast; k += step) {
+            const int bit = k - ownLoK;
+            if (!((t->sheetMask[bit >> 5] >> (bit & 31)) & 1u)) continue;
+            int8 act = live & (k0 <= k) & (k <= k1);
+            const float8 rel = (float)k - om;
+            if (!ortho) act &= rel * invDm > 0.0f;  // in front of the eye
+            const float8 u = ou + rel * du, w = ow + rel * dw;
+            act &= ~((u < -0.5f) | (w < -0.5f) | (u > (float)dimU - 0.5f) | (w > (float)dimW - 0.5f));
+            // Ownership of the sample: the voxel cell it falls in.
+            // (u, w) clamped first, so that a lane off the sheet converts a finite float; a
+            // lane on it keeps its value.
+            const int8 iu = clamp(convert_int8(floor(clamp(u, -1.0f, (float)dimU))), 0, dimU - 1);
+            const int8 iw = clamp(convert_int8(floor(clamp(w, -1.0f, (float)dimW))), 0, dimW - 1);
+            act &= (iu >= ownLoU) & (iu < ownHiU) & (iw >= ownLoW) & (iw < ownHiW);
+            if (useCells && any(act)) {
+                const int8 c = (bit >> VS_RENDER_CELL_LOG2) * ck +
+                               ((clamp(iu, ownLoU, ownHiU - 1) - ownLoU) >> VS_RENDER_CELL_LOG2) * cu +
+                               ((clamp(iw, ownLoW, ownHiW - 1) - ownLoW) >> VS_RENDER_CELL_LOG2) * cw;
+                act &= ((vs_gather8u(cellBits, c >> 5) >> as_uint8(c & 31)) & 1u) != 0u;
+            }
+            if (!any(act)) continue;
+            // (mu, sigma) on the sheet (vs_render_sheet_at per lane).
+            float8 mu, sg;
+            if (uniform) {
+                mu = (float8)(t->uniformMu), sg = (float8)(t->uniformSigma);
+            } else {
+                const float8 uc = clamp(u, 0.0f, maxU), wc = clamp(w, 0.0f, maxW);
+                int8 ju = convert_int8(uc), jw = convert_int8(wc);
+                const float8 fu = uc - convert_float8(ju), fw = wc - convert_float8(jw);
+                ju = clamp(ju, loU, hiU - 1);
+                jw = clamp(jw, loW, hiW - 1);
+                const int ckk = clamp(k, loK, hiK - 1);
+                const int8 ou1 = select((int8)(0), (int8)(su), ju + 1 < hiU);
+                const int8 ow1 = select((int8)(0), (int8)(sw), jw + 1 < hiW);
+                const int8 base = (ckk - loK) * sk + (ju - loU) * su + (jw - loW) * sw;
+                if (sigma) {
+                    const int8 b0 = 2 * base, b1 = 2 * (base + ou1), b2 = 2 * (base + ow1),
+                               b3 = 2 * (base + ou1 + ow1);
+                    mu = mix(mix(vs_gather8(d, b0), vs_gather8(d, b1), fu),
+                             mix(vs_gather8(d, b2), vs_gather8(d, b3), fu), fw);
+                    sg = mix(mix(vs_gather8(d, b0 + 1), vs_gather8(d, b1 + 1), fu),
+                             mix(vs_gather8(d, b2 + 1), vs_gather8(d, b3 + 1), fu), fw);
+                } else {
+                    mu = mix(mix(vs_gather8(d, base), vs_gather8(d, base + ou1), fu),
+                             mix(vs_gather8(d, base + ow1), vs_gather8(d, base + ou1 + ow1), fu), fw);
+                    sg = (float8)(0.0f);
+                }
+            }
+            act &= ~isnan(mu);
+            mu = select(mu, (float8)(f->valueMin), isnan(mu));  // keep table indices in range
+            VsRgba8 c;
+            if (gauss) {
+                sg = select(sg, (float8)(0.0f), isnan(sg));
+                const float8 x = clamp((mu - f->valueMin) * muScale, 0.0f, (float)(f->muSize - 1));
+                const float8 y = min(native_sqrt(max(sg, 0.0f) * sigmaScale), 1.0f) *
+                                 (float)(f->sigmaSize - 1);
+                const int8 i = convert_int8(min(convert_uint8(x), f->muSize - 2));
+                const int8 j = convert_int8(min(convert_uint8(y), f->sigmaSize - 2));
+                const float8 fx = x - convert_float8(i), fy = y - convert_float8(j);
+                const int8 r0 = i * (int)f->sigmaSize + j, r1 = r0 + (int)f->sigmaSize;
+                c = vs_mix_rgba8(vs_mix_rgba8(vs_gather_rgba8(table, r0), vs_gather_rgba8(table, r0 + 1), fy),
+                                 vs_mix_rgba8(vs_gather_rgba8(table, r1), vs_gather_rgba8(table, r1 + 1), fy), fx);
+            } else {
+                const float8 x = clamp((mu - f->valueMin) * tfScale, 0.0f, (float)(f->tfSize - 1));
+                const int8 i = convert_int8(min(convert_uint8(x), f->tfSize - 2));
+                c = vs_mix_rgba8(vs_gather_rgba8(tf, i), vs_gather_rgba8(tf, i + 1),
+                                 x - convert_float8(i));
+            }
+            act &= c.a > 0.0f;
+            if (!any(act)) continue;
+            const float8 ca = select((float8)(1.0f), c.a, act);
+            const float8 al = 1.0f - native_exp2(exponent * native_log2(1.0f - min(ca, 0.99999994f)));
+            const float8 q = native_divide(al, ca), wgt = 1.0f - accA;
+            accR = select(accR, accR + wgt * (c.r * q), act);
+            accG = select(accG, accG + wgt * (c.g * q), act);
+            accB = select(accB, accB + wgt * (c.b * q), act);
+            accA = select(accA, accA + wgt * al, act);
+            splats += vs_count8(act);
+            live &= ~(act & (accA > stop));  // early ray termination, per lane
+            if (!any(live)) break;
+        }
+    }
+    float rr[8], gg[8], bb[8], aa[8];
+    vstore8(accR, 0, rr), vstore8(accG, 0, gg), vstore8(accB, 0, bb), vstore8(accA, 0, aa);
+    const int n = min(8, t->rect[2] - lx0);
+    __global float4* row = out + t->pixelOffset + (uint)(ly * t->rect[2] + lx0);
+    for (int i = 0; i < n; ++i) row[i] = (float4)(rr[i], gg[i], bb[i], aa[i]);
+    if (splats) atomic_add(splatCount, splats);
+}
+#endif
 
 // --- Compositing ---------------------------------------------------------------------------------
 

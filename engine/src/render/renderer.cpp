@@ -900,9 +900,11 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             cls.f = &f;
             std::vector<uint32_t>& cellBits = stageCells;
             cellBits.clear();
-            // Work-items: each tile's pixels padded to whole work-groups, so that a group belongs
-            // to one tile (groupTile) and no work-item searches for its tile.
-            constexpr uint32_t kGroup = 64;
+            // Work-items: each tile's pixels (or runs of eight pixels of a row, for the lane
+            // kernel) padded to whole work-groups, so that a group belongs to one tile
+            // (groupTile) and no work-item searches for its tile.
+            const bool lanes = opt.splatLanes && !iso && !shade;
+            const uint32_t kGroup = lanes ? 16 : 64;
             std::vector<uint32_t> itemStart;  // of the non-empty tiles, in `launchTiles` order
             std::vector<uint32_t> groupTile;
             std::vector<VsRenderTile> launchTiles;
@@ -930,7 +932,8 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                 for (int a = 0; a < 3; ++a)
                     t.clipLo[a] = int32_t(kept.lo[a]), t.clipHi[a] = int32_t(kept.hi[a]);
                 t.pixelOffset = uint32_t(pixels);
-                const uint64_t n = uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
+                const uint64_t n = (lanes ? uint64_t(r.rect[2] + 7) / 8 : uint64_t(r.rect[2])) *
+                                   uint64_t(r.rect[3]);
                 itemStart.push_back(uint32_t(groupTile.size() * kGroup));
                 groupTile.insert(groupTile.end(), size_t((n + kGroup - 1) / kGroup),
                                  uint32_t(launchTiles.size()));
@@ -948,7 +951,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
 
             t0 = Clock::now();
             std::string options;
-            std::string name = "vs_render_splat";
+            std::string name = lanes ? "vs_render_splat_x8" : "vs_render_splat";
             if (iso) options += " -DVS_RENDER_ISO", name += "_iso";
             if (shade) options += " -DVS_RENDER_SHADE", name += "_shade";
             VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", name, options));

@@ -377,6 +377,69 @@ TEST(RendererTest, OcclusionAcrossBricksOnlyDropsWhatIsHidden) {
     EXPECT_LT(st[1].splats, st[0].splats * 9 / 10);  // the volume is opaque enough to hide some
 }
 
+// The eight-lane splat kernel draws what the one-pixel kernel draws: the same samples (splat
+// counts equal) and the same pixels, for tile widths that are not multiples of eight, in mean and
+// Gaussian mode at levels 0-2, for an orthographic view, a perspective view from outside and a
+// perspective eye inside the volume (lanes behind the eye, and lanes whose rays run towards
+// opposite ends of a brick's sheets, which fall back to one pixel at a time), and a narrow
+// transfer function (most cells clear).
+TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
+    test::TempDir dir;
+    const Dims3 d{45, 38, 29};
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
+    struct View {
+        const char* name;
+        Scene s;
+    };
+    std::vector<View> views;
+    views.push_back({"perspective", wavyScene(dir.file("w.hybon"))});
+    views.push_back({"orthographic", orthoScene(dir.file("w.hybon"), d, 44, 60.0, {0.3, -0.5, -1})});
+    views.back().s.transferFunction = views.front().s.transferFunction;
+    Scene inside = wavyScene(dir.file("w.hybon"));
+    inside.camera.autoFit = false;
+    inside.camera.eye = {20.5, 18.0, 14.0};
+    inside.camera.center = {44.0, 30.0, 10.0};
+    inside.camera.up = {0, 0, 1};
+    inside.camera.fovDegrees = 100.0;
+    views.push_back({"eye inside", inside});
+    // A narrow band: most cells of the drawn bricks are clear (empty space skipped per lane).
+    views.push_back({"narrow band", wavyScene(dir.file("w.hybon"))});
+    views.back().s.transferFunction =
+        tf({{-2.0, {0, 0, 0, 0}}, {0.3, {0, 0, 0, 0}}, {0.4, {1, 0.5, 0, 0.5f}}, {0.5, {0, 0, 0, 0}},
+            {2.0, {0, 0, 0, 0}}});
+    for (View& v : views) {
+        for (int level : {0, 1, 2}) {
+            for (Distribution dist : {Distribution::kMean, Distribution::kGaussian}) {
+                v.s.level.level = level;
+                v.s.distribution = dist;
+                std::vector<float> img[2];
+                FrameStats st[2];
+                for (int lanes = 0; lanes < 2; ++lanes) {
+                    RendererOptions opt;
+                    opt.splatLanes = lanes == 1;
+                    auto r = Renderer::create(context(), opt);
+                    ASSERT_TRUE(r.ok()) << r.status().toString();
+                    ASSERT_TRUE(r.value()->setScene(v.s).ok());
+                    img[lanes] = renderFrame(*r.value(), &st[lanes]);
+                }
+                const std::string what = std::string(v.name) + ", level " + std::to_string(level) +
+                                         ", " + distributionName(dist);
+                EXPECT_EQ(st[1].kernelsBuilt.back(), "vs_render_splat_x8") << what;
+                EXPECT_EQ(st[0].splats, st[1].splats) << what;
+                EXPECT_GT(st[1].splats, 0) << what;
+                float worst = 0.0f;
+                for (size_t i = 0; i < img[0].size(); ++i)
+                    worst = std::max(worst, std::fabs(img[0][i] - img[1][i]));
+                // Same samples, so only rounding differs (the vector builds of native_exp2 and
+                // native_log2 are not the scalar ones bit for bit): far under one 8-bit step.
+                EXPECT_LT(worst, 1e-4f) << what;
+            }
+        }
+    }
+}
+
 // With occlusion a tile depends on the tiles in front of it. Under a cache too small for all
 // tiles, the next frame re-renders some tiles behind (and in front of) reused ones; the image
 // must be the first one exactly, so a re-rendered tile sees the same opacity in front as before.
@@ -518,7 +581,7 @@ TEST(RendererTest, OnlyTheKernelsASceneNeedsAreBuilt) {
     FrameStats st;
     renderFrame(*r, &st);
     EXPECT_EQ(st.kernelsBuilt,
-              (std::vector<std::string>{"vs_render_composite", "vs_render_splat"}));
+              (std::vector<std::string>{"vs_render_composite", "vs_render_splat_x8"}));
     for (const std::string& p : st.passes) {
         EXPECT_EQ(p.find("isosurface"), std::string::npos) << p;
         EXPECT_EQ(p.find("shading"), std::string::npos) << p;
@@ -537,8 +600,6 @@ TEST(RendererTest, OnlyTheKernelsASceneNeedsAreBuilt) {
     EXPECT_EQ(std::count(st.passes.begin(), st.passes.end(), "gaussian_table"), 0);
 }
 
-// The device table against a double integration, including T(mu, 0) = V(mu) exactly and the
-// renormalisation at the ends of the range.
 // The shared render structs have the same layout on the device as on the host.
 TEST(RendererTest, SharedStructsHaveTheHostLayoutOnTheDevice) {
     ClContext& ctx = context();
