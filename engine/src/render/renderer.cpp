@@ -34,6 +34,26 @@ constexpr uint32_t kTileStoreId = 0x54494c45;     // "TILE": image tiles in the 
 constexpr uint32_t kSummaryStoreId = 0x53554d4d;  // "SUMM": per-brick value ranges
 constexpr int kBlock = 16;                        // compositor screen blocks (kernel constant)
 
+// An allocator whose resize() leaves new floats uninitialised: the staging buffers are filled
+// right after they grow (brick payloads, kernel outputs), and zeroing them first cost as much as
+// the copy (4 ms of a 50 ms frame at level 0).
+template <typename T>
+struct NoInitAllocator : std::allocator<T> {
+    template <typename U>
+    struct rebind {
+        using other = NoInitAllocator<U>;
+    };
+    template <typename U>
+    void construct(U* p) noexcept {
+        ::new (static_cast<void*>(p)) U;
+    }
+    template <typename U, typename... Args>
+    void construct(U* p, Args&&... args) {
+        ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+    }
+};
+using StagingFloats = std::vector<float, NoInitAllocator<float>>;
+
 double msSince(Clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
@@ -310,7 +330,7 @@ struct Renderer::Impl {
     double lastUpdateMs = 0;         // DTHT query time since the last frame
     // Host staging kept across frames: fresh allocations cost a page fault per 4 KiB, which on
     // this kind of machine costs more than the copy itself.
-    std::vector<float> stageData, stageOut, stagePix, scratch;
+    StagingFloats stageData, stageOut, stagePix, scratch;
     std::vector<uint32_t> stageCells;
     // Device outputs kept across frames too, grown when a frame needs more.
     ClBuffer splatOut, priorDev, compositeOut;
@@ -794,7 +814,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             if (isMissing[order[i]] != SIZE_MAX) batchMissing.push_back(isMissing[order[i]]);
         if (!batchMissing.empty()) {
             t0 = Clock::now();
-            std::vector<float>& data = stageData;
+            StagingFloats& data = stageData;
             data.clear();
             std::vector<VsRenderTile> tiles(batchMissing.size());
             std::vector<std::shared_ptr<const BrickSummary>> summaries(batchMissing.size());
@@ -986,7 +1006,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                                           NDRange(kGroup), tileBuf, startBuf, groupBuf, dataBuf,
                                           tf1d, tableArg, frame, outBuf, countBuf, cellBuf,
                                           priorBuf));
-            std::vector<float>& out = stageOut;
+            StagingFloats& out = stageOut;
             out.resize(pixels * 4);
             if (pixels) VS_RETURN_IF_ERROR(outBuf.download(out.data(), pixels * 16));
             VS_RETURN_IF_ERROR(countBuf.download(&zero, sizeof zero));
@@ -1055,7 +1075,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         }
         if (total > std::numeric_limits<uint32_t>::max())
             return resourceExhausted("render: more than 2^32 tile pixels in one frame");
-        std::vector<float>& pix = stagePix;
+        StagingFloats& pix = stagePix;
         pix.resize(std::max<uint64_t>(total, 1) * 4);
         for (size_t i = 0; i < sorted.size(); ++i)
             std::memcpy(pix.data() + size_t(desc[i].pixelOffset) * 4, sorted[i]->rgba.data(),
