@@ -395,7 +395,8 @@ TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
     };
     std::vector<View> views;
     views.push_back({"perspective", wavyScene(dir.file("w.hybon"))});
-    views.push_back({"orthographic", orthoScene(dir.file("w.hybon"), d, 44, 60.0, {0.3, -0.5, -1})});
+    views.push_back(
+        {"orthographic", orthoScene(dir.file("w.hybon"), d, 44, 60.0, {0.3, -0.5, -1})});
     views.back().s.transferFunction = views.front().s.transferFunction;
     Scene inside = wavyScene(dir.file("w.hybon"));
     inside.camera.autoFit = false;
@@ -406,9 +407,11 @@ TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
     views.push_back({"eye inside", inside});
     // A narrow band: most cells of the drawn bricks are clear (empty space skipped per lane).
     views.push_back({"narrow band", wavyScene(dir.file("w.hybon"))});
-    views.back().s.transferFunction =
-        tf({{-2.0, {0, 0, 0, 0}}, {0.3, {0, 0, 0, 0}}, {0.4, {1, 0.5, 0, 0.5f}}, {0.5, {0, 0, 0, 0}},
-            {2.0, {0, 0, 0, 0}}});
+    views.back().s.transferFunction = tf({{-2.0, {0, 0, 0, 0}},
+                                          {0.3, {0, 0, 0, 0}},
+                                          {0.4, {1, 0.5, 0, 0.5f}},
+                                          {0.5, {0, 0, 0, 0}},
+                                          {2.0, {0, 0, 0, 0}}});
     for (View& v : views) {
         for (int level : {0, 1, 2}) {
             for (Distribution dist : {Distribution::kMean, Distribution::kGaussian}) {
