@@ -12,6 +12,7 @@
 #include <numeric>
 #include <set>
 #include <sstream>
+#include <unordered_map>
 
 #include "kernels/shared/render.h"
 #include "volstream/async/brick_loader.h"
@@ -241,45 +242,44 @@ std::shared_ptr<BrickSummary> summarize(const BrickRef& r, const float* mu, bool
     return out;
 }
 
-/// Empty space inside a drawn brick, classified from its summary: the tile's sheet mask (sheet
-/// k of the major axis kept when it or the cell to sheet k+1 can show something) and one bit
-/// per cell of the owned voxels (appended to `cellBits`; VS_TILE_CELLS). Returns the owned
-/// voxels of the kept cells' bounding box (empty when no cell is kept).
-Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const BrickSummary* sum,
-                   const Classifier& cls, std::vector<uint32_t>& cellBits) {
-    const int m = t.major;
-    const int n = int(r.own.hi[m] - r.own.lo[m]);
-    std::fill(std::begin(t.sheetMask), std::end(t.sheetMask), 0u);
-    auto setSheet = [&](int k) { t.sheetMask[k >> 5] |= 1u << (k & 31); };
-    if (t.flags & VS_TILE_UNIFORM) {
-        if (!cls.visible(r.mu, r.mu, r.sigma)) return Box3{r.own.lo, r.own.lo};
-        for (int k = 0; k < n; ++k) setSheet(k);
-        return r.own;
+/// Empty space inside a drawn brick, classified from its summary against one classifier: per
+/// axis the sheet mask that axis' tiles use (sheet k kept when it or the cell to sheet k+1 can
+/// show something), one bit per cell of the owned voxels, and the owned voxels of the kept
+/// cells' bounding box (empty when no cell is kept). Independent of the view, so kept across
+/// frames while the transfer function, mode and isovalues stay (a camera move re-renders every
+/// tile but classifies nothing).
+struct CellClasses {
+    Box3 kept;
+    uint32_t sheetMask[3][4] = {};
+    std::vector<uint32_t> bits;
+};
+
+CellClasses classifyCells(const BrickRef& r, const BrickSummary& sum, const Classifier& cls) {
+    CellClasses out;
+    for (int m = 0; m < 3; ++m) {
+        const int n = int(r.own.hi[m] - r.own.lo[m]);
+        const std::vector<float>& lo = sum.sheetLo[size_t(m)];
+        const std::vector<float>& hi = sum.sheetHi[size_t(m)];
+        const std::vector<float>& sg = sum.sheetSigma[size_t(m)];
+        for (int k = 0; k < n; ++k) {
+            const size_t a = size_t(k);
+            bool keep = cls.visible(lo[a], hi[a], sg[a]);
+            if (!keep && a + 1 < lo.size() && lo[a + 1] <= hi[a + 1])
+                // the cell from sheet k to k+1 holds crossings of the values between the two
+                keep = cls.isoIn(std::min(lo[a], lo[a + 1]), std::max(hi[a], hi[a + 1]));
+            if (keep) out.sheetMask[m][k >> 5] |= 1u << (k & 31);
+        }
     }
-    const std::vector<float>& lo = sum->sheetLo[size_t(m)];
-    const std::vector<float>& hi = sum->sheetHi[size_t(m)];
-    const std::vector<float>& sg = sum->sheetSigma[size_t(m)];
-    for (int k = 0; k < n; ++k) {
-        const size_t a = size_t(k);
-        bool keep = cls.visible(lo[a], hi[a], sg[a]);
-        if (!keep && a + 1 < lo.size() && lo[a + 1] <= hi[a + 1])
-            // the cell from sheet k to k+1 holds crossings of the values between the two
-            keep = cls.isoIn(std::min(lo[a], lo[a + 1]), std::max(hi[a], hi[a + 1]));
-        if (keep) setSheet(k);
-    }
-    const int64_t nx = sum->cells[0], ny = sum->cells[1], nz = sum->cells[2];
-    const size_t first = cellBits.size();
-    cellBits.resize(first + size_t((nx * ny * nz + 31) / 32), 0u);
-    t.cellOffset = uint32_t(first);
-    t.flags |= VS_TILE_CELLS;
+    const int64_t nx = sum.cells[0], ny = sum.cells[1], nz = sum.cells[2];
+    out.bits.assign(size_t((nx * ny * nz + 31) / 32), 0u);
     int64_t keptLo[3] = {r.own.hi.x, r.own.hi.y, r.own.hi.z},
             keptHi[3] = {r.own.lo.x, r.own.lo.y, r.own.lo.z};
     for (int64_t cz = 0; cz < nz; ++cz)
         for (int64_t cy = 0; cy < ny; ++cy)
             for (int64_t cx = 0; cx < nx; ++cx) {
                 const size_t bit = size_t((cz * ny + cy) * nx + cx);
-                if (!cls.visible(sum->cellLo[bit], sum->cellHi[bit], sum->cellSigma[bit])) continue;
-                cellBits[first + bit / 32] |= 1u << (bit % 32);
+                if (!cls.visible(sum.cellLo[bit], sum.cellHi[bit], sum.cellSigma[bit])) continue;
+                out.bits[bit / 32] |= 1u << (bit % 32);
                 const int64_t c[3] = {cx, cy, cz};
                 for (int a = 0; a < 3; ++a) {
                     constexpr int64_t C = VS_RENDER_CELL;
@@ -288,8 +288,30 @@ Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const BrickSummary* sum,
                         std::max(keptHi[a], std::min(r.own.hi[a], r.own.lo[a] + C * c[a] + C));
                 }
             }
-    if (!(keptLo[0] < keptHi[0])) return Box3{r.own.lo, r.own.lo};
-    return Box3{{keptLo[0], keptLo[1], keptLo[2]}, {keptHi[0], keptHi[1], keptHi[2]}};
+    if (!(keptLo[0] < keptHi[0]))
+        out.kept = Box3{r.own.lo, r.own.lo};
+    else
+        out.kept = Box3{{keptLo[0], keptLo[1], keptLo[2]}, {keptHi[0], keptHi[1], keptHi[2]}};
+    return out;
+}
+
+/// The tile's share of its brick's classes: the sheet mask of its major axis and its cell bits
+/// (appended to `cellBits`; VS_TILE_CELLS). Returns the kept box (empty: nothing can show).
+Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const CellClasses* classes,
+                   const Classifier& cls, std::vector<uint32_t>& cellBits) {
+    std::fill(std::begin(t.sheetMask), std::end(t.sheetMask), 0u);
+    if (t.flags & VS_TILE_UNIFORM) {
+        if (!cls.visible(r.mu, r.mu, r.sigma)) return Box3{r.own.lo, r.own.lo};
+        const int n = int(r.own.hi[t.major] - r.own.lo[t.major]);
+        for (int k = 0; k < n; ++k) t.sheetMask[k >> 5] |= 1u << (k & 31);
+        return r.own;
+    }
+    std::copy(std::begin(classes->sheetMask[t.major]), std::end(classes->sheetMask[t.major]),
+              std::begin(t.sheetMask));
+    t.cellOffset = uint32_t(cellBits.size());
+    t.flags |= VS_TILE_CELLS;
+    cellBits.insert(cellBits.end(), classes->bits.begin(), classes->bits.end());
+    return classes->kept;
 }
 
 }  // namespace
@@ -332,6 +354,9 @@ struct Renderer::Impl {
     // this kind of machine costs more than the copy itself.
     StagingFloats stageData, stageOut, stagePix, scratch;
     std::vector<uint32_t> stageCells;
+    // Cell classes per brick summary, for the classifier `cellClassesFor` only.
+    std::unordered_map<uint64_t, CellClasses> cellClasses;
+    uint64_t cellClassesFor = 0;
     // Device outputs kept across frames too, grown when a frame needs more.
     ClBuffer splatOut, priorDev, compositeOut;
     Result<ClBuffer*> grown(ClBuffer& b, size_t bytes) {
@@ -918,6 +943,14 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             }
             cls.gaussian = gaussian;
             cls.f = &f;
+            {
+                uint64_t h = hashDouble(hashDouble(hashMix(0xc1a55, gaussian), cls.vis0), cls.vis1);
+                for (uint32_t i = 0; i < f.isoCount; ++i) h = hashDouble(h, f.isoValue[i]);
+                if (h != cellClassesFor || cellClasses.size() > (size_t(1) << 16)) {
+                    cellClasses.clear();
+                    cellClassesFor = h;
+                }
+            }
             std::vector<uint32_t>& cellBits = stageCells;
             cellBits.clear();
             // Work-items: each tile's pixels (or runs of eight pixels of a row, for the lane
@@ -933,7 +966,15 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             for (size_t m = 0; m < batchMissing.size(); ++m) {
                 BrickRef& r = refs[missing[batchMissing[m]]];
                 VsRenderTile& t = tiles[m];
-                const Box3 kept = classifyBrick(r, t, summaries[m].get(), cls, cellBits);
+                const CellClasses* classes = nullptr;
+                if (!(t.flags & VS_TILE_UNIFORM)) {
+                    const BrickSummary& sum = *summaries[m];
+                    auto it = cellClasses.find(sum.identity);
+                    if (it == cellClasses.end())
+                        it = cellClasses.emplace(sum.identity, classifyCells(r, sum, cls)).first;
+                    classes = &it->second;
+                }
+                const Box3 kept = classifyBrick(r, t, classes, cls, cellBits);
                 const int mj = t.major;
                 Vec3 lo, hi;
                 for (int a = 0; a < 3; ++a) {

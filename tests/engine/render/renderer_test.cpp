@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstring>
+#include <functional>
 #include <glm/glm.hpp>
 #include <memory>
 #include <random>
@@ -409,7 +410,7 @@ TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
     views.push_back({"narrow band", wavyScene(dir.file("w.hybon"))});
     views.back().s.transferFunction = tf({{-2.0, {0, 0, 0, 0}},
                                           {0.3, {0, 0, 0, 0}},
-                                          {0.4, {1, 0.5, 0, 0.5f}},
+                                          {0.4, {1, 0.5, 0, 0.04f}},
                                           {0.5, {0, 0, 0, 0}},
                                           {2.0, {0, 0, 0, 0}}});
     for (View& v : views) {
@@ -440,6 +441,77 @@ TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
                 EXPECT_LT(worst, 1e-4f) << what;
             }
         }
+    }
+}
+
+// A renderer keeps each brick's empty-space classes while the transfer function, mode and
+// isovalues stay, across camera moves: every frame of a sequence of changes equals a fresh
+// renderer's frame of the same scene.
+TEST(RendererTest, KeptCellClassesFollowTheTransferFunctionModeAndIsovalues) {
+    test::TempDir dir;
+    const Dims3 d{45, 38, 29};
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    // Waves plus a +-0.5 checkerboard: coarse means follow the waves (the checkerboard averages
+    // out), coarse sigmas are ~0.5, far beyond the means' spread across a cell.
+    std::vector<float> v = wavyVolume(d);
+    for (int64_t z = 0; z < d.z; ++z)
+        for (int64_t y = 0; y < d.y; ++y)
+            for (int64_t x = 0; x < d.x; ++x)
+                v[size_t((z * d.y + y) * d.x + x)] += (x + y + z) % 2 ? 0.5f : -0.5f;
+    buildStore(v, d, dir.file("w.hybon"), o);
+    Scene s = wavyScene(dir.file("w.hybon"));
+    s.level.level = 1;
+    s.distribution = Distribution::kMean;
+    const TransferFunction broad = s.transferFunction;  // visible over (-2, 2]
+    auto band = [](double hi) {
+        return tf({{-2.0, {0, 0, 0, 0}},
+                   {0.3, {0, 0, 0, 0}},
+                   {0.4, {1, 0.5, 0, 0.04f}},
+                   {hi, {1, 0.5, 0, 0.04f}},
+                   {hi + 0.1, {0, 0, 0, 0}},
+                   {2.0, {0, 0, 0, 0}}});
+    };
+    const TransferFunction high = tf({{-2.0, {0, 0, 0, 0}},
+                                      {1.2, {0, 0, 0, 0}},
+                                      {1.5, {0, 1, 1, 0.04f}},
+                                      {2.0, {0, 1, 1, 0.04f}}});
+    s.transferFunction = band(0.45);
+    auto kept = makeRenderer();
+    ASSERT_TRUE(kept->setScene(s).ok());
+    renderFrame(*kept);
+    // Each change widens what can show where the classes kept from before would be too few
+    // (kept classes that are too many draw the same image): the visible interval's upper end
+    // alone, its lower end alone, the mode, an isovalue.
+    std::vector<std::pair<std::string, std::function<void(Scene&)>>> steps = {
+        {"wider band", [&](Scene& x) { x.transferFunction = band(1.0); }},
+        {"high", [&](Scene& x) { x.transferFunction = high; }},
+        {"broad", [&](Scene& x) { x.transferFunction = broad; }},
+        {"high again", [&](Scene& x) { x.transferFunction = high; }},
+        {"camera",
+         [&](Scene& x) {
+             x.camera.autoFit = false, x.camera.eye = {90, -40, 60};
+             x.camera.center = {22, 19, 14}, x.camera.up = {0, 0, 1};
+         }},
+        {"gaussian", [&](Scene& x) { x.distribution = Distribution::kGaussian; }},
+        {"isosurface",
+         [&](Scene& x) {
+             x.isosurfaces = {{-0.5, {1, 1, 1, 0.5f}}};
+         }},
+    };
+    for (auto& [what, change] : steps) {
+        change(s);
+        ASSERT_TRUE(kept->setScene(s).ok()) << what;
+        const std::vector<float> got = renderFrame(*kept);
+        auto fresh = makeRenderer();
+        ASSERT_TRUE(fresh->setScene(s).ok()) << what;
+        const std::vector<float> want = renderFrame(*fresh);
+        float worst = 0.0f, alpha = 0.0f;
+        for (size_t i = 0; i < want.size(); ++i)
+            worst = std::max(worst, std::fabs(got[i] - want[i]));
+        for (size_t i = 3; i < want.size(); i += 4) alpha = std::max(alpha, want[i]);
+        EXPECT_EQ(worst, 0.0f) << what;
+        EXPECT_GT(alpha, 0.05f) << what << ": the image is not empty";
     }
 }
 
