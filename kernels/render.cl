@@ -478,7 +478,7 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
     if (splats) atomic_add(splatCount, splats);
 }
 
-#if !defined(VS_RENDER_ISO) && !defined(VS_RENDER_SHADE)
+#if !defined(VS_RENDER_SHADE)
 // --- Eight-lane splatting ------------------------------------------------------------------------
 //
 // The same compositing as vs_render_splat_pixel, for eight neighbouring pixels of one tile row
@@ -488,7 +488,14 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
 // lanes and the fallback agree on which tile owns a sample. Work-items: per tile, its rows times
 // ceil(width / 8), padded to whole work-groups as for vs_render_splat. Lanes whose rays run
 // towards opposite ends of the major axis (a perspective eye beside the brick's sheets) cannot
-// share a sheet order; such a work-item draws its pixels one at a time.
+// share a sheet order; such a work-item draws its pixels one at a time. With -DVS_RENDER_ISO the
+// kernel is vs_render_splat_x8_iso (crossings per lane as in vs_render_splat_pixel); shading
+// has no eight-lane form.
+#ifdef VS_RENDER_ISO
+#define VS_SPLAT_X8_KERNEL vs_render_splat_x8_iso
+#else
+#define VS_SPLAT_X8_KERNEL vs_render_splat_x8
+#endif
 
 static inline float8 vs_gather8(__global const float* p, int8 i) {
     return (float8)(p[i.s0], p[i.s1], p[i.s2], p[i.s3], p[i.s4], p[i.s5], p[i.s6], p[i.s7]);
@@ -543,7 +550,83 @@ static inline float8 vs_axis8(float8 x, float8 y, float8 z, int i) {
     return i == 0 ? x : (i == 1 ? y : z);
 }
 
-__kernel void vs_render_splat_x8(__global const VsRenderTile* tiles, __global const uint* itemStart,
+// One tile's payload in its sheet axes, as VsSheetRay, for eight lanes.
+typedef struct VsSheet8 {
+    __global const float* d;
+    int sk, su, sw;
+    int loK, hiK, loU, hiU, loW, hiW;
+    float maxU, maxW;
+    int sigma;
+} VsSheet8;
+
+// vs_render_sheet_at per lane: mu, and sigma into *sg (0 without sigma).
+static inline float8 vs_render_sheet8(const VsSheet8* r, int k, float8 u, float8 w, float8* sg) {
+    const float8 uc = clamp(u, 0.0f, r->maxU), wc = clamp(w, 0.0f, r->maxW);
+    int8 ju = convert_int8(uc), jw = convert_int8(wc);
+    const float8 fu = uc - convert_float8(ju), fw = wc - convert_float8(jw);
+    ju = clamp(ju, r->loU, r->hiU - 1);
+    jw = clamp(jw, r->loW, r->hiW - 1);
+    const int ck = clamp(k, r->loK, r->hiK - 1);
+    const int8 ou1 = select((int8)(0), (int8)(r->su), ju + 1 < r->hiU);
+    const int8 ow1 = select((int8)(0), (int8)(r->sw), jw + 1 < r->hiW);
+    const int8 base = (ck - r->loK) * r->sk + (ju - r->loU) * r->su + (jw - r->loW) * r->sw;
+    if (r->sigma) {
+        const int8 b0 = 2 * base, b1 = 2 * (base + ou1), b2 = 2 * (base + ow1),
+                   b3 = 2 * (base + ou1 + ow1);
+        *sg = mix(mix(vs_gather8(r->d, b0 + 1), vs_gather8(r->d, b1 + 1), fu),
+                  mix(vs_gather8(r->d, b2 + 1), vs_gather8(r->d, b3 + 1), fu), fw);
+        return mix(mix(vs_gather8(r->d, b0), vs_gather8(r->d, b1), fu),
+                   mix(vs_gather8(r->d, b2), vs_gather8(r->d, b3), fu), fw);
+    }
+    *sg = (float8)(0.0f);
+    return mix(mix(vs_gather8(r->d, base), vs_gather8(r->d, base + ou1), fu),
+               mix(vs_gather8(r->d, base + ow1), vs_gather8(r->d, base + ou1 + ow1), fu), fw);
+}
+
+#ifdef VS_RENDER_ISO
+// The isosurface crossings of each lane's cell from the far sheet value farV to the near one
+// nearV, composited far to near (vs_render_splat_pixel's insertion sort, as a selection per
+// lane: the crossings in ascending position, ties in isovalue order).
+static inline VsRgba8 vs_render_iso8(__global const VsRenderFrame* f, int8 take, float8 farV,
+                                     float8 nearV) {
+    float8 pos[VS_RENDER_MAX_ISO];
+    int8 hit[VS_RENDER_MAX_ISO];
+    const uint n = min(f->isoCount, (uint)VS_RENDER_MAX_ISO);
+    for (uint s = 0; s < n; ++s) {
+        const float v = f->isoValue[s];
+        hit[s] = take & (((farV - v) * (nearV - v) < 0.0f) | ((nearV == v) & (farV != v)));
+        pos[s] = (v - farV) / (nearV - farV);
+    }
+    VsRgba8 iso;
+    iso.r = iso.g = iso.b = iso.a = (float8)(0.0f);
+    for (uint q = 0; q < n; ++q) {
+        float8 best = (float8)(INFINITY);
+        int8 pick = (int8)(-1);
+        for (uint s = 0; s < n; ++s) {
+            const int8 better = hit[s] & ((pos[s] < best) | (pick < 0));
+            best = select(best, pos[s], better);
+            pick = select(pick, (int8)((int)s), better);
+        }
+        if (!any(pick >= 0)) break;
+        VsRgba8 ic;
+        ic.r = ic.g = ic.b = ic.a = (float8)(0.0f);
+        for (uint s = 0; s < n; ++s) {
+            const int8 is = pick == (int)s;
+            __global const float* c = f->isoColor + 4 * s;
+            ic.r = select(ic.r, (float8)(c[0]), is), ic.g = select(ic.g, (float8)(c[1]), is);
+            ic.b = select(ic.b, (float8)(c[2]), is), ic.a = select(ic.a, (float8)(c[3]), is);
+            hit[s] &= ~is;
+        }
+        const int8 some = pick >= 0;
+        const float8 wgt = 1.0f - ic.a;
+        iso.r = select(iso.r, ic.r + wgt * iso.r, some), iso.g = select(iso.g, ic.g + wgt * iso.g, some);
+        iso.b = select(iso.b, ic.b + wgt * iso.b, some), iso.a = select(iso.a, ic.a + wgt * iso.a, some);
+    }
+    return iso;
+}
+#endif
+
+__kernel void VS_SPLAT_X8_KERNEL(__global const VsRenderTile* tiles, __global const uint* itemStart,
                                  __global const uint* groupTile, __global const float* data,
                                  __global const float4* tf, __global const float4* table,
                                  __global const VsRenderFrame* f, __global float4* out,
@@ -643,15 +726,17 @@ __kernel void vs_render_splat_x8(__global const VsRenderTile* tiles, __global co
         const float8 du = select((float8)(0.0f), vs_axis8(dx, dy, dz, a1) * invDm, live);
         const float8 dw = select((float8)(0.0f), vs_axis8(dx, dy, dz, a2) * invDm, live);
         const int sx = t->boxHi[0] - t->boxLo[0], sxy = sx * (t->boxHi[1] - t->boxLo[1]);
-        const int sk = m == 0 ? 1 : (m == 1 ? sx : sxy);
-        const int su = a1 == 0 ? 1 : (a1 == 1 ? sx : sxy);
-        const int sw = a2 == 0 ? 1 : (a2 == 1 ? sx : sxy);
-        const int loK = t->boxLo[m], hiK = t->boxHi[m];
-        const int loU = t->boxLo[a1], hiU = t->boxHi[a1];
-        const int loW = t->boxLo[a2], hiW = t->boxHi[a2];
         const int dimU = f->dims[a1], dimW = f->dims[a2];
-        const float maxU = (float)(dimU - 1), maxW = (float)(dimW - 1);
-        const int sigma = (t->flags & VS_TILE_SIGMA) != 0;
+        VsSheet8 r;
+        r.d = data + t->dataOffset;
+        r.sk = m == 0 ? 1 : (m == 1 ? sx : sxy);
+        r.su = a1 == 0 ? 1 : (a1 == 1 ? sx : sxy);
+        r.sw = a2 == 0 ? 1 : (a2 == 1 ? sx : sxy);
+        r.loK = t->boxLo[m], r.hiK = t->boxHi[m];
+        r.loU = t->boxLo[a1], r.hiU = t->boxHi[a1];
+        r.loW = t->boxLo[a2], r.hiW = t->boxHi[a2];
+        r.maxU = (float)(dimU - 1), r.maxW = (float)(dimW - 1);
+        r.sigma = (t->flags & VS_TILE_SIGMA) != 0;
         const int uniform = (t->flags & VS_TILE_UNIFORM) != 0;
         const int ownLoK = t->ownLo[m], ownLoU = t->ownLo[a1], ownHiU = t->ownHi[a1];
         const int ownLoW = t->ownLo[a2], ownHiW = t->ownHi[a2];
@@ -663,7 +748,6 @@ __kernel void vs_render_splat_x8(__global const VsRenderTile* tiles, __global co
         const int cu = a1 == 0 ? 1 : (a1 == 1 ? ncx : ncxy);
         const int cw = a2 == 0 ? 1 : (a2 == 1 ? ncx : ncxy);
         __global const uint* cellBits = cells + t->cellOffset;
-        __global const float* d = data + t->dataOffset;
         const int gauss = (f->flags & VS_RENDER_GAUSSIAN) != 0;
         const float tfScale = (float)(f->tfSize - 1) / (f->valueMax - f->valueMin);
         const float muScale = (float)(f->muSize - 1) / (f->valueMax - f->valueMin);
@@ -691,31 +775,29 @@ __kernel void vs_render_splat_x8(__global const VsRenderTile* tiles, __global co
             if (!any(act)) continue;
             // (mu, sigma) on the sheet (vs_render_sheet_at per lane).
             float8 mu, sg;
-            if (uniform) {
+            if (uniform)
                 mu = (float8)(t->uniformMu), sg = (float8)(t->uniformSigma);
-            } else {
-                const float8 uc = clamp(u, 0.0f, maxU), wc = clamp(w, 0.0f, maxW);
-                int8 ju = convert_int8(uc), jw = convert_int8(wc);
-                const float8 fu = uc - convert_float8(ju), fw = wc - convert_float8(jw);
-                ju = clamp(ju, loU, hiU - 1);
-                jw = clamp(jw, loW, hiW - 1);
-                const int ckk = clamp(k, loK, hiK - 1);
-                const int8 ou1 = select((int8)(0), (int8)(su), ju + 1 < hiU);
-                const int8 ow1 = select((int8)(0), (int8)(sw), jw + 1 < hiW);
-                const int8 base = (ckk - loK) * sk + (ju - loU) * su + (jw - loW) * sw;
-                if (sigma) {
-                    const int8 b0 = 2 * base, b1 = 2 * (base + ou1), b2 = 2 * (base + ow1),
-                               b3 = 2 * (base + ou1 + ow1);
-                    mu = mix(mix(vs_gather8(d, b0), vs_gather8(d, b1), fu),
-                             mix(vs_gather8(d, b2), vs_gather8(d, b3), fu), fw);
-                    sg = mix(mix(vs_gather8(d, b0 + 1), vs_gather8(d, b1 + 1), fu),
-                             mix(vs_gather8(d, b2 + 1), vs_gather8(d, b3 + 1), fu), fw);
-                } else {
-                    mu = mix(mix(vs_gather8(d, base), vs_gather8(d, base + ou1), fu),
-                             mix(vs_gather8(d, base + ow1), vs_gather8(d, base + ou1 + ow1), fu), fw);
-                    sg = (float8)(0.0f);
-                }
+            else
+                mu = vs_render_sheet8(&r, k, u, w, &sg);
+            const int8 take = act;  // the lanes that took a sample at sheet k
+#ifdef VS_RENDER_ISO
+            // Crossings in the cell from sheet k to k+1 (owned by this sample): behind sheet k
+            // when the rays run towards +k, in front of it otherwise.
+            VsRgba8 iso;
+            iso.r = iso.g = iso.b = iso.a = (float8)(0.0f);
+            if (k + 1 < f->dims[m]) {
+                const float8 reln = rel + 1.0f;
+                float8 sgn;
+                const float8 mun = uniform ? (float8)(t->uniformMu)
+                                           : vs_render_sheet8(&r, k + 1, ou + reln * du,
+                                                              ow + reln * dw, &sgn);
+                iso = step > 0 ? vs_render_iso8(f, take, mun, mu) : vs_render_iso8(f, take, mu, mun);
             }
+            if (step < 0) {
+                const float8 wgt = 1.0f - accA;
+                accR += wgt * iso.r, accG += wgt * iso.g, accB += wgt * iso.b, accA += wgt * iso.a;
+            }
+#endif
             act &= ~isnan(mu);
             mu = select(mu, (float8)(f->valueMin), isnan(mu));  // keep table indices in range
             VsRgba8 c;
@@ -737,16 +819,26 @@ __kernel void vs_render_splat_x8(__global const VsRenderTile* tiles, __global co
                                  x - convert_float8(i));
             }
             act &= c.a > 0.0f;
+            if (any(act)) {
+                const float8 ca = select((float8)(1.0f), c.a, act);
+                const float8 al =
+                    1.0f - native_exp2(exponent * native_log2(1.0f - min(ca, 0.99999994f)));
+                const float8 q = native_divide(al, ca), wgt = 1.0f - accA;
+                accR = select(accR, accR + wgt * (c.r * q), act);
+                accG = select(accG, accG + wgt * (c.g * q), act);
+                accB = select(accB, accB + wgt * (c.b * q), act);
+                accA = select(accA, accA + wgt * al, act);
+                splats += vs_count8(act);
+            }
+#ifdef VS_RENDER_ISO
+            if (step > 0) {
+                const float8 wgt = 1.0f - accA;
+                accR += wgt * iso.r, accG += wgt * iso.g, accB += wgt * iso.b, accA += wgt * iso.a;
+            }
+#else
             if (!any(act)) continue;
-            const float8 ca = select((float8)(1.0f), c.a, act);
-            const float8 al = 1.0f - native_exp2(exponent * native_log2(1.0f - min(ca, 0.99999994f)));
-            const float8 q = native_divide(al, ca), wgt = 1.0f - accA;
-            accR = select(accR, accR + wgt * (c.r * q), act);
-            accG = select(accG, accG + wgt * (c.g * q), act);
-            accB = select(accB, accB + wgt * (c.b * q), act);
-            accA = select(accA, accA + wgt * al, act);
-            splats += vs_count8(act);
-            live &= ~(act & (accA > stop));  // early ray termination, per lane
+#endif
+            live &= ~(take & (accA > stop));  // early ray termination, per lane
             if (!any(live)) break;
         }
     }

@@ -2,10 +2,10 @@
 // stats JSON and progressive levels; a DTHT scene; and bad scenes / outputs as one-line errors
 // that leave no partial image behind.
 #include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "cli_runner.h"
 
@@ -16,8 +16,8 @@ class RenderCli : public ::testing::Test {
   protected:
     static void SetUpTestSuite() {
         s_dir = new TempDir();
-        RunResult g = runCli("generate plumes -o " + s_dir->file("p") + " --dims 40,36,24 --steps 3",
-                             *s_dir);
+        RunResult g =
+            runCli("generate plumes -o " + s_dir->file("p") + " --dims 40,36,24 --steps 3", *s_dir);
         ASSERT_EQ(g.exitCode, 0) << g.err;
         RunResult h = runCli("hybon build " + s_dir->file("p") + "/plume_000.nrrd -o " +
                                  s_dir->file("v.hybon") + " --brick 16",
@@ -34,7 +34,8 @@ class RenderCli : public ::testing::Test {
     }
     static std::string scene(const std::string& data, const std::string& extra = "") {
         return R"({"data": )" + data + R"(, "image": {"width": 64, "height": 48},
-          "transfer_function": {"points": [[0, 0, 0, 1, 0], [1, 1, 0.5, 0, 0.3]]})" + extra + "}";
+          "transfer_function": {"points": [[0, 0, 0, 1, 0], [1, 1, 0.5, 0, 0.3]]})" +
+               extra + "}";
     }
     static TempDir* s_dir;
 };
@@ -42,9 +43,8 @@ TempDir* RenderCli::s_dir = nullptr;
 
 TEST_F(RenderCli, WritesImagesAndStats) {
     TempDir dir;
-    writeFile(dir.file("scene.json"),
-              scene("\"" + s_dir->file("v.hybon") + "\"",
-                    R"(, "level": 1, "distribution": "gaussian",
+    writeFile(dir.file("scene.json"), scene("\"" + s_dir->file("v.hybon") + "\"",
+                                            R"(, "level": 1, "distribution": "gaussian",
                        "isosurfaces": [{"value": 0.5, "color": [1, 1, 1, 0.4]}])"));
     RunResult r = runCli("render " + dir.file("scene.json") + " -o " + dir.file("out.png") +
                              " --exr " + dir.file("out.exr") + " --stats " + dir.file("st.json") +
@@ -59,8 +59,8 @@ TEST_F(RenderCli, WritesImagesAndStats) {
     EXPECT_TRUE(std::filesystem::exists(dir.file("out_level2.png")));
     EXPECT_FALSE(std::filesystem::exists(dir.file("out_level0.png")));
     auto j = nlohmann::json::parse(readFile(dir.file("st.json")));
-    for (const char* key : {"frame_ms", "passes", "kernels_built", "bricks_visited", "bricks_skipped",
-                            "splats", "tiles_reused", "pass_ms"})
+    for (const char* key : {"frame_ms", "passes", "kernels_built", "bricks_visited",
+                            "bricks_skipped", "splats", "tiles_reused", "pass_ms"})
         EXPECT_TRUE(j.contains(key)) << key;
     EXPECT_EQ(j["level"], 1);
     EXPECT_EQ(j["distribution"], "gaussian");
@@ -76,14 +76,15 @@ TEST_F(RenderCli, WritesImagesAndStats) {
     EXPECT_EQ(c["tiles_reused"], 0);
     EXPECT_GT(c["splats"].get<int64_t>(), 0);
     bool isoKernel = false;
-    for (const auto& k : j["kernels_built"]) isoKernel |= k.get<std::string>() == "vs_render_splat_iso";
+    for (const auto& k : j["kernels_built"])
+        isoKernel |= k.get<std::string>() == "vs_render_splat_x8_iso";
     EXPECT_TRUE(isoKernel);
 }
 
 TEST_F(RenderCli, RendersADthtStep) {
     TempDir dir;
-    writeFile(dir.file("scene.json"),
-              scene(R"({"dtht": ")" + s_dir->file("s.dtht") + R"(", "time": 2, "range": [0.2, 1]})"));
+    writeFile(dir.file("scene.json"), scene(R"({"dtht": ")" + s_dir->file("s.dtht") +
+                                            R"(", "time": 2, "range": [0.2, 1]})"));
     RunResult r = runCli("render " + dir.file("scene.json") + " -o " + dir.file("d.png") +
                              " --stats " + dir.file("st.json"),
                          dir);
@@ -98,11 +99,13 @@ TEST_F(RenderCli, BadScenesAndOutputsAreOneLineErrors) {
     expectOneLineError(runCli("render " + dir.file("none.json") + " -o " + dir.file("x.png"), dir),
                        "none.json");
     writeFile(dir.file("broken.json"), "{\"data\": ");
-    expectOneLineError(runCli("render " + dir.file("broken.json") + " -o " + dir.file("x.png"), dir),
-                       "broken.json");
+    expectOneLineError(
+        runCli("render " + dir.file("broken.json") + " -o " + dir.file("x.png"), dir),
+        "broken.json");
     writeFile(dir.file("missing.json"), scene("\"" + dir.file("nope.hybon") + "\""));
-    expectOneLineError(runCli("render " + dir.file("missing.json") + " -o " + dir.file("x.png"), dir),
-                       "nope.hybon");
+    expectOneLineError(
+        runCli("render " + dir.file("missing.json") + " -o " + dir.file("x.png"), dir),
+        "nope.hybon");
     writeFile(dir.file("ok.json"), scene("\"" + s_dir->file("v.hybon") + "\""));
     expectOneLineError(
         runCli("render " + dir.file("ok.json") + " -o " + dir.file("no/such/dir/x.png"), dir),

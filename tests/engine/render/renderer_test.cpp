@@ -382,8 +382,8 @@ TEST(RendererTest, OcclusionAcrossBricksOnlyDropsWhatIsHidden) {
 // counts equal) and the same pixels, for tile widths that are not multiples of eight, in mean and
 // Gaussian mode at levels 0-2, for an orthographic view, a perspective view from outside and a
 // perspective eye inside the volume (lanes behind the eye, and lanes whose rays run towards
-// opposite ends of a brick's sheets, which fall back to one pixel at a time), and a narrow
-// transfer function (most cells clear).
+// opposite ends of a brick's sheets, which fall back to one pixel at a time), nested
+// isosurfaces, and a narrow transfer function (most cells clear).
 TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
     test::TempDir dir;
     const Dims3 d{45, 38, 29};
@@ -406,6 +406,11 @@ TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
     inside.camera.up = {0, 0, 1};
     inside.camera.fovDegrees = 100.0;
     views.push_back({"eye inside", inside});
+    // Isosurfaces: two nested values crossing in the same cells, from outside and from inside.
+    views.push_back({"isosurfaces", wavyScene(dir.file("w.hybon"))});
+    views.back().s.isosurfaces = {{0.2, {1, 1, 1, 0.3f}}, {0.25, {0, 0, 1, 0.4f}}};
+    views.push_back({"isosurfaces, eye inside", inside});
+    views.back().s.isosurfaces = {{-0.4, {0, 1, 0, 0.5f}}, {0.6, {1, 0, 1, 0.3f}}};
     // A narrow band: most cells of the drawn bricks are clear (empty space skipped per lane).
     views.push_back({"narrow band", wavyScene(dir.file("w.hybon"))});
     views.back().s.transferFunction = tf({{-2.0, {0, 0, 0, 0}},
@@ -430,7 +435,10 @@ TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
                 }
                 const std::string what = std::string(v.name) + ", level " + std::to_string(level) +
                                          ", " + distributionName(dist);
-                EXPECT_EQ(st[1].kernelsBuilt.back(), "vs_render_splat_x8") << what;
+                const bool iso = !v.s.isosurfaces.empty();
+                EXPECT_EQ(st[1].kernelsBuilt.back(),
+                          iso ? "vs_render_splat_x8_iso" : "vs_render_splat_x8")
+                    << what;
                 EXPECT_EQ(st[0].splats, st[1].splats) << what;
                 EXPECT_GT(st[1].splats, 0) << what;
                 float worst = 0.0f;
@@ -582,38 +590,48 @@ TEST(RendererTest, NestedTranslucentIsosurfacesCompositeInDepthOrder) {
     o.brickSize = 16;
     buildStore(v, d, dir.file("sphere.hybon"), o);
     // From both sides along z: the sheets run towards -z in one view and +z in the other, which
-    // puts a cell's crossings behind its sheet in one case and in front of it in the other.
-    FrameStats st;
-    for (const std::array<double, 3> view : {std::array<double, 3>{0, 0, -1}, {0, 0, 1}}) {
-        SCOPED_TRACE(view[2]);
-        Scene s = orthoScene(dir.file("sphere.hybon"), d, 64, 64.0, view);
-        s.transferFunction = tf({{0.0, {1, 1, 1, 0}}, {60.0, {1, 1, 1, 0}}});
-        s.isosurfaces = {{10.0, {1, 0, 0, 0.5f}}, {20.0, {0, 1, 0, 0.5f}}};
-        auto r = makeRenderer();
-        ASSERT_TRUE(r->setScene(s).ok());
-        const std::vector<float> img = renderFrame(*r, &st);
-        // Through the centre, back to front: green, red, red, green, each alpha 0.5.
-        double R = 0, G = 0, A = 0;
-        for (int k = 0; k < 4; ++k) {
-            const bool green = k == 0 || k == 3;
-            R = (green ? 0.0 : 0.5) + 0.5 * R;
-            G = (green ? 0.5 : 0.0) + 0.5 * G;
-            A = 0.5 + 0.5 * A;
+    // puts a cell's crossings behind its sheet in one case and in front of it in the other. Both
+    // splat kernels: eight lanes per work-item (the default) and one pixel.
+    for (const bool lanes : {true, false}) {
+        FrameStats st;
+        for (const std::array<double, 3> view : {std::array<double, 3>{0, 0, -1}, {0, 0, 1}}) {
+            SCOPED_TRACE(std::string(lanes ? "eight lanes, view z " : "one pixel, view z ") +
+                         std::to_string(view[2]));
+            Scene s = orthoScene(dir.file("sphere.hybon"), d, 64, 64.0, view);
+            s.transferFunction = tf({{0.0, {1, 1, 1, 0}}, {60.0, {1, 1, 1, 0}}});
+            s.isosurfaces = {{10.0, {1, 0, 0, 0.5f}}, {20.0, {0, 1, 0, 0.5f}}};
+            RendererOptions opt;
+            opt.splatLanes = lanes;
+            auto made = Renderer::create(context(), opt);
+            ASSERT_TRUE(made.ok()) << made.status().toString();
+            auto r = std::move(made).value();
+            ASSERT_TRUE(r->setScene(s).ok());
+            const std::vector<float> img = renderFrame(*r, &st);
+            // Through the centre, back to front: green, red, red, green, each alpha 0.5.
+            double R = 0, G = 0, A = 0;
+            for (int k = 0; k < 4; ++k) {
+                const bool green = k == 0 || k == 3;
+                R = (green ? 0.0 : 0.5) + 0.5 * R;
+                G = (green ? 0.5 : 0.0) + 0.5 * G;
+                A = 0.5 + 0.5 * A;
+            }
+            // Pixel (31, 31) and its neighbours straddle the centre.
+            const float* c = &img[4 * (31 * 64 + 31)];
+            EXPECT_NEAR(c[3], A, 0.01);
+            EXPECT_NEAR(c[0], R, 0.01);
+            EXPECT_NEAR(c[1], G, 0.01);
+            // 15 voxels off centre: only the outer sphere, twice.
+            const float* o15 = &img[4 * (31 * 64 + 31 + 15)];
+            EXPECT_NEAR(o15[3], 0.75, 0.01);
+            EXPECT_NEAR(o15[0], 0.0, 0.01);
+            // Outside both: nothing.
+            EXPECT_NEAR(img[4 * (2 * 64 + 2) + 3], 0.0, 1e-6);
         }
-        // Pixel (31, 31) and its neighbours straddle the centre.
-        const float* c = &img[4 * (31 * 64 + 31)];
-        EXPECT_NEAR(c[3], A, 0.01);
-        EXPECT_NEAR(c[0], R, 0.01);
-        EXPECT_NEAR(c[1], G, 0.01);
-        // 15 voxels off centre: only the outer sphere, twice.
-        const float* o15 = &img[4 * (31 * 64 + 31 + 15)];
-        EXPECT_NEAR(o15[3], 0.75, 0.01);
-        EXPECT_NEAR(o15[0], 0.0, 0.01);
-        // Outside both: nothing.
-        EXPECT_NEAR(img[4 * (2 * 64 + 2) + 3], 0.0, 1e-6);
+        const char* kernel = lanes ? "vs_render_splat_x8_iso" : "vs_render_splat_iso";
+        EXPECT_TRUE(std::find(st.kernelsBuilt.begin(), st.kernelsBuilt.end(), kernel) !=
+                    st.kernelsBuilt.end())
+            << kernel;
     }
-    EXPECT_TRUE(std::find(st.kernelsBuilt.begin(), st.kernelsBuilt.end(), "vs_render_splat_iso") !=
-                st.kernelsBuilt.end());
 }
 
 // Two planes of a ramp seen from either side: the nearer one is on top, whichever way the sheets
@@ -662,7 +680,7 @@ TEST(RendererTest, OnlyTheKernelsASceneNeedsAreBuilt) {
         EXPECT_EQ(p.find("shading"), std::string::npos) << p;
         EXPECT_NE(p, "gaussian_table");
     }
-    auto timing = context().profiler().timing("vs_render_splat_iso");
+    auto timing = context().profiler().timing("vs_render_splat_x8_iso");
     ASSERT_TRUE(timing.ok());
     // (Other tests in this binary may run iso kernels; this renderer's list is what it built.)
     // Gaussian mode at level 1 adds exactly the table kernel, once.
