@@ -97,6 +97,7 @@ Status runRender(const RenderArgs& a) {
         VS_ASSIGN_OR_RETURN(st, r->render(img.data()));
         times.push_back(st.frameMs);
     }
+    if (times.size() > 1) st.frameMsEach = times;  // in order, before the median is taken
     std::sort(times.begin(), times.end());
     st.frameMs = times[times.size() / 2];
     VS_RETURN_IF_ERROR(io::writeRgbaImage(a.out, w, h, img.data()));

@@ -3,6 +3,7 @@
 // that leave no partial image behind.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -64,6 +65,12 @@ TEST_F(RenderCli, WritesImagesAndStats) {
         EXPECT_TRUE(j.contains(key)) << key;
     EXPECT_EQ(j["level"], 1);
     EXPECT_EQ(j["distribution"], "gaussian");
+    // Every repeat's frame time, in order; frame_ms is their median.
+    ASSERT_TRUE(j.contains("frame_ms_each"));
+    std::vector<double> each = j["frame_ms_each"].get<std::vector<double>>();
+    ASSERT_EQ(each.size(), 3u);
+    std::sort(each.begin(), each.end());
+    EXPECT_DOUBLE_EQ(j["frame_ms"].get<double>(), each[1]);
     // The stats are the last frame's: the repeats reuse every tile of the first, splatting nothing.
     EXPECT_EQ(j["tiles_reused"], j["bricks_visited"]);
     EXPECT_EQ(j["splats"], 0);

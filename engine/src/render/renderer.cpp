@@ -1314,6 +1314,11 @@ std::string FrameStats::toJson() const {
       << ",\n  \"bytes_read\": " << bytesRead << ",\n  \"tile_bytes\": " << tileBytes
       << ",\n  \"time\": " << time << ",\n  \"update_ms\": " << updateMs;
     if (rmseVsReference >= 0) o << ",\n  \"rmse_vs_reference\": " << rmseVsReference;
+    if (!frameMsEach.empty()) {
+        o << ",\n  \"frame_ms_each\": [";
+        for (size_t j = 0; j < frameMsEach.size(); ++j) o << (j ? ", " : "") << frameMsEach[j];
+        o << "]";
+    }
     o << ",\n  \"camera\": {\"eye\": [" << camera.eye[0] << ", " << camera.eye[1] << ", "
       << camera.eye[2] << "], \"center\": [" << camera.center[0] << ", " << camera.center[1] << ", "
       << camera.center[2] << "], \"up\": [" << camera.up[0] << ", " << camera.up[1] << ", "

@@ -60,6 +60,7 @@ struct FrameStats {
     int64_t time = -1;                        ///< the DTHT step drawn (-1: a HYBON scene)
     double updateMs = 0;                      ///< DTHT: the active-set update before this frame
     double rmseVsReference = -1;              ///< set by callers that compare (render --compare)
+    std::vector<double> frameMsEach;          ///< set by callers that repeat (render --repeat)
 
     /// The --stats JSON object.
     std::string toJson() const;
