@@ -379,13 +379,13 @@ static float4 vs_render_splat_pixel(__global const VsRenderTile* t, __global con
                                               : vs_render_sheet_at(&r, k, u, w);
                     const float mu = ms.x;
 #ifdef VS_RENDER_ISO
-                    const float3 p = o + (rel * invDm) * d;
+                    const float3 p = fma((float3)(rel * invDm), d, o);  // fma: the lanes' points bit for bit
                     // Crossings in the cell from sheet k to k+1 (this sample owns that cell): they
                     // lie behind sheet k when the ray runs towards +k, in front of it otherwise.
                     float4 iso = (float4)(0.0f);  // the cell's crossings, composited far to near
                     if (k + 1 < f->dims[m]) {
                         const float reln = rel + 1.0f;
-                        const float3 pn = o + (reln * invDm) * d;
+                        const float3 pn = fma((float3)(reln * invDm), d, o);
                         const float mun = uniform ? uniformMu
                                                   : vs_render_sheet_at(&r, k + 1, ou + reln * du,
                                                                        ow + reln * dw).x;
@@ -421,7 +421,7 @@ static float4 vs_render_splat_pixel(__global const VsRenderTile* t, __global con
                     // The cell (k, k+1) lies in front of sheet k when the ray runs towards -k.
                     if (dm <= 0.0f) acc += (1.0f - acc.w) * iso;
 #elif defined(VS_RENDER_SHADE)
-                    const float3 p = o + (rel * invDm) * d;
+                    const float3 p = fma((float3)(rel * invDm), d, o);  // fma: the lanes' points bit for bit
 #endif
                     if (!isnan(mu)) {
                         float4 c;
@@ -478,7 +478,6 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
     if (splats) atomic_add(splatCount, splats);
 }
 
-#if !defined(VS_RENDER_SHADE)
 // --- Eight-lane splatting ------------------------------------------------------------------------
 //
 // The same compositing as vs_render_splat_pixel, for eight neighbouring pixels of one tile row
@@ -488,11 +487,14 @@ __kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const
 // lanes and the fallback agree on which tile owns a sample. Work-items: per tile, its rows times
 // ceil(width / 8), padded to whole work-groups as for vs_render_splat. Lanes whose rays run
 // towards opposite ends of the major axis (a perspective eye beside the brick's sheets) cannot
-// share a sheet order; such a work-item draws its pixels one at a time. With -DVS_RENDER_ISO the
-// kernel is vs_render_splat_x8_iso (crossings per lane as in vs_render_splat_pixel); shading
-// has no eight-lane form.
-#ifdef VS_RENDER_ISO
+// share a sheet order; such a work-item draws its pixels one at a time. Named as
+// vs_render_splat: vs_render_splat_x8, _x8_iso, _x8_shade, _x8_iso_shade.
+#if defined(VS_RENDER_ISO) && defined(VS_RENDER_SHADE)
+#define VS_SPLAT_X8_KERNEL vs_render_splat_x8_iso_shade
+#elif defined(VS_RENDER_ISO)
 #define VS_SPLAT_X8_KERNEL vs_render_splat_x8_iso
+#elif defined(VS_RENDER_SHADE)
+#define VS_SPLAT_X8_KERNEL vs_render_splat_x8_shade
 #else
 #define VS_SPLAT_X8_KERNEL vs_render_splat_x8
 #endif
@@ -583,12 +585,70 @@ static inline float8 vs_render_sheet8(const VsSheet8* r, int k, float8 u, float8
                mix(vs_gather8(r->d, base + ow1), vs_gather8(r->d, base + ou1 + ow1), fu), fw);
 }
 
+#ifdef VS_RENDER_SHADE
+typedef struct VsVec8 {
+    float8 x, y, z;
+} VsVec8;
+
+// vs_render_voxel per lane (mu).
+static inline float8 vs_render_voxel8(__global const float* data, __global const VsRenderTile* t,
+                                      int8 x, int8 y, int8 z) {
+    if (t->flags & VS_TILE_UNIFORM) return (float8)(t->uniformMu);
+    x = clamp(x, t->boxLo[0], t->boxHi[0] - 1) - t->boxLo[0];
+    y = clamp(y, t->boxLo[1], t->boxHi[1] - 1) - t->boxLo[1];
+    z = clamp(z, t->boxLo[2], t->boxHi[2] - 1) - t->boxLo[2];
+    const int sx = t->boxHi[0] - t->boxLo[0], sy = t->boxHi[1] - t->boxLo[1];
+    const int8 at = (z * sy + y) * sx + x;
+    return vs_gather8(data + t->dataOffset, (t->flags & VS_TILE_SIGMA) ? 2 * at : at);
+}
+
+// vs_render_gradient per lane (p clamped first, so that any lane converts a finite float).
+static inline VsVec8 vs_render_gradient8(__global const float* data,
+                                         __global const VsRenderTile* t, VsVec8 p) {
+    const int8 x = convert_int8(round(clamp(p.x, -2.0f, 1e7f)));
+    const int8 y = convert_int8(round(clamp(p.y, -2.0f, 1e7f)));
+    const int8 z = convert_int8(round(clamp(p.z, -2.0f, 1e7f)));
+    VsVec8 g;
+    g.x = vs_render_voxel8(data, t, x + 1, y, z) - vs_render_voxel8(data, t, x - 1, y, z);
+    g.y = vs_render_voxel8(data, t, x, y + 1, z) - vs_render_voxel8(data, t, x, y - 1, z);
+    g.z = vs_render_voxel8(data, t, x, y, z + 1) - vs_render_voxel8(data, t, x, y, z - 1);
+    return g;
+}
+
+// vs_render_shade per lane.
+static inline VsRgba8 vs_render_shade8(VsRgba8 c, VsVec8 g, VsVec8 view,
+                                       __global const VsRenderFrame* f) {
+    const float8 len = sqrt(g.x * g.x + g.y * g.y + g.z * g.z);
+    const int8 lit = len > 0.0f;
+    const float8 il = 1.0f / select((float8)(1.0f), len, lit);
+    const float8 nx = g.x * il, ny = g.y * il, nz = g.z * il;
+    const float lx = f->lightDir[0], ly = f->lightDir[1], lz = f->lightDir[2];
+    const float8 nl = fabs(nx * lx + ny * ly + nz * lz);
+    float8 hx = lx - view.x, hy = ly - view.y, hz = lz - view.z;
+    const float8 h2 = hx * hx + hy * hy + hz * hz;
+    const float8 ih = select((float8)(0.0f), rsqrt(select((float8)(1.0f), h2, h2 > 0.0f)), h2 > 0.0f);
+    hx *= ih, hy *= ih, hz *= ih;
+    const float8 spec =
+        f->specular * pow(fabs(nx * hx + ny * hy + nz * hz), (float8)(f->shininess));
+    const float8 k = f->ambient + f->diffuse * nl;
+    c.r = select(c.r, c.r * k + spec * c.a, lit);
+    c.g = select(c.g, c.g * k + spec * c.a, lit);
+    c.b = select(c.b, c.b * k + spec * c.a, lit);
+    return c;
+}
+#endif
+
 #ifdef VS_RENDER_ISO
 // The isosurface crossings of each lane's cell from the far sheet value farV to the near one
 // nearV, composited far to near (vs_render_splat_pixel's insertion sort, as a selection per
 // lane: the crossings in ascending position, ties in isovalue order).
 static inline VsRgba8 vs_render_iso8(__global const VsRenderFrame* f, int8 take, float8 farV,
-                                     float8 nearV) {
+                                     float8 nearV
+#ifdef VS_RENDER_SHADE
+                                     , __global const float* data, __global const VsRenderTile* t,
+                                     VsVec8 pFar, VsVec8 pNear, VsVec8 view
+#endif
+) {
     float8 pos[VS_RENDER_MAX_ISO];
     int8 hit[VS_RENDER_MAX_ISO];
     const uint n = min(f->isoCount, (uint)VS_RENDER_MAX_ISO);
@@ -618,6 +678,14 @@ static inline VsRgba8 vs_render_iso8(__global const VsRenderFrame* f, int8 take,
             hit[s] &= ~is;
         }
         const int8 some = pick >= 0;
+#ifdef VS_RENDER_SHADE
+        // Lit at the crossing: from the far sheet's point towards the near one's.
+        VsVec8 pc;
+        const float8 at = select((float8)(0.0f), best, some);  // lanes without a pick: finite
+        pc.x = mix(pFar.x, pNear.x, at), pc.y = mix(pFar.y, pNear.y, at);
+        pc.z = mix(pFar.z, pNear.z, at);
+        ic = vs_render_shade8(ic, vs_render_gradient8(data, t, pc), view, f);
+#endif
         const float8 wgt = 1.0f - ic.a;
         iso.r = select(iso.r, ic.r + wgt * iso.r, some), iso.g = select(iso.g, ic.g + wgt * iso.g, some);
         iso.b = select(iso.b, ic.b + wgt * iso.b, some), iso.a = select(iso.a, ic.a + wgt * iso.a, some);
@@ -725,6 +793,13 @@ __kernel void VS_SPLAT_X8_KERNEL(__global const VsRenderTile* tiles, __global co
         const float8 invDm = 1.0f / dmL;
         const float8 du = select((float8)(0.0f), vs_axis8(dx, dy, dz, a1) * invDm, live);
         const float8 dw = select((float8)(0.0f), vs_axis8(dx, dy, dz, a2) * invDm, live);
+#ifdef VS_RENDER_SHADE
+        VsVec8 view;  // normalize(d) per lane
+        {
+            const float8 il = rsqrt(dx * dx + dy * dy + dz * dz);
+            view.x = dx * il, view.y = dy * il, view.z = dz * il;
+        }
+#endif
         const int sx = t->boxHi[0] - t->boxLo[0], sxy = sx * (t->boxHi[1] - t->boxLo[1]);
         const int dimU = f->dims[a1], dimW = f->dims[a2];
         VsSheet8 r;
@@ -791,7 +866,16 @@ __kernel void VS_SPLAT_X8_KERNEL(__global const VsRenderTile* tiles, __global co
                 const float8 mun = uniform ? (float8)(t->uniformMu)
                                            : vs_render_sheet8(&r, k + 1, ou + reln * du,
                                                               ow + reln * dw, &sgn);
+#ifdef VS_RENDER_SHADE
+                VsVec8 p, pn;  // the sample's point and the next sheet's, as in the one-pixel kernel
+                const float8 tk = rel * invDm, tn = reln * invDm;
+                p.x = fma(tk, dx, ox), p.y = fma(tk, dy, oy), p.z = fma(tk, dz, oz);
+                pn.x = fma(tn, dx, ox), pn.y = fma(tn, dy, oy), pn.z = fma(tn, dz, oz);
+                iso = step > 0 ? vs_render_iso8(f, take, mun, mu, data, t, pn, p, view)
+                               : vs_render_iso8(f, take, mu, mun, data, t, p, pn, view);
+#else
                 iso = step > 0 ? vs_render_iso8(f, take, mun, mu) : vs_render_iso8(f, take, mu, mun);
+#endif
             }
             if (step < 0) {
                 const float8 wgt = 1.0f - accA;
@@ -824,10 +908,18 @@ __kernel void VS_SPLAT_X8_KERNEL(__global const VsRenderTile* tiles, __global co
                 const float8 al =
                     1.0f - native_exp2(exponent * native_log2(1.0f - min(ca, 0.99999994f)));
                 const float8 q = native_divide(al, ca), wgt = 1.0f - accA;
-                accR = select(accR, accR + wgt * (c.r * q), act);
-                accG = select(accG, accG + wgt * (c.g * q), act);
-                accB = select(accB, accB + wgt * (c.b * q), act);
-                accA = select(accA, accA + wgt * al, act);
+                VsRgba8 sm;
+                sm.r = c.r * q, sm.g = c.g * q, sm.b = c.b * q, sm.a = al;
+#ifdef VS_RENDER_SHADE
+                VsVec8 ps;
+                const float8 tk = rel * invDm;
+                ps.x = fma(tk, dx, ox), ps.y = fma(tk, dy, oy), ps.z = fma(tk, dz, oz);
+                sm = vs_render_shade8(sm, vs_render_gradient8(data, t, ps), view, f);
+#endif
+                accR = select(accR, accR + wgt * sm.r, act);
+                accG = select(accG, accG + wgt * sm.g, act);
+                accB = select(accB, accB + wgt * sm.b, act);
+                accA = select(accA, accA + wgt * sm.a, act);
                 splats += vs_count8(act);
             }
 #ifdef VS_RENDER_ISO
@@ -849,7 +941,6 @@ __kernel void VS_SPLAT_X8_KERNEL(__global const VsRenderTile* tiles, __global co
     for (int i = 0; i < n; ++i) row[i] = (float4)(rr[i], gg[i], bb[i], aa[i]);
     if (splats) atomic_add(splatCount, splats);
 }
-#endif
 
 // --- Compositing ---------------------------------------------------------------------------------
 

@@ -956,7 +956,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             // Work-items: each tile's pixels (or runs of eight pixels of a row, for the lane
             // kernel) padded to whole work-groups, so that a group belongs to one tile
             // (groupTile) and no work-item searches for its tile.
-            const bool lanes = opt.splatLanes && !shade;
+            const bool lanes = opt.splatLanes;
             const uint32_t kGroup = lanes ? 16 : 64;
             std::vector<uint32_t> itemStart;  // of the non-empty tiles, in `launchTiles` order
             std::vector<uint32_t> groupTile;

@@ -254,7 +254,7 @@ TEST(RendererTest, ShadingBuildsTheLitVariantOnlyWhenAsked) {
     ASSERT_TRUE(r->setScene(s).ok());
     const std::vector<float> lit = renderFrame(*r, &st);
     EXPECT_TRUE(std::find(st.kernelsBuilt.begin(), st.kernelsBuilt.end(),
-                          "vs_render_splat_shade") != st.kernelsBuilt.end());
+                          "vs_render_splat_x8_shade") != st.kernelsBuilt.end());
     EXPECT_NE(lit, unlit);
     for (float x : lit) ASSERT_TRUE(std::isfinite(x));
 }
@@ -411,6 +411,11 @@ TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
     views.back().s.isosurfaces = {{0.2, {1, 1, 1, 0.3f}}, {0.25, {0, 0, 1, 0.4f}}};
     views.push_back({"isosurfaces, eye inside", inside});
     views.back().s.isosurfaces = {{-0.4, {0, 1, 0, 0.5f}}, {0.6, {1, 0, 1, 0.3f}}};
+    // Shading, alone and on isosurfaces.
+    views.push_back({"shading", wavyScene(dir.file("w.hybon"))});
+    views.back().s.shading.enabled = true;
+    views.push_back({"shaded isosurfaces, eye inside", views[views.size() - 2].s});
+    views.back().s.shading.enabled = true;
     // A narrow band: most cells of the drawn bricks are clear (empty space skipped per lane).
     views.push_back({"narrow band", wavyScene(dir.file("w.hybon"))});
     views.back().s.transferFunction = tf({{-2.0, {0, 0, 0, 0}},
@@ -435,17 +440,18 @@ TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
                 }
                 const std::string what = std::string(v.name) + ", level " + std::to_string(level) +
                                          ", " + distributionName(dist);
-                const bool iso = !v.s.isosurfaces.empty();
-                EXPECT_EQ(st[1].kernelsBuilt.back(),
-                          iso ? "vs_render_splat_x8_iso" : "vs_render_splat_x8")
-                    << what;
+                const std::string kernel = std::string("vs_render_splat_x8") +
+                                           (v.s.isosurfaces.empty() ? "" : "_iso") +
+                                           (v.s.shading.enabled ? "_shade" : "");
+                EXPECT_EQ(st[1].kernelsBuilt.back(), kernel) << what;
                 EXPECT_EQ(st[0].splats, st[1].splats) << what;
                 EXPECT_GT(st[1].splats, 0) << what;
                 float worst = 0.0f;
                 for (size_t i = 0; i < img[0].size(); ++i)
                     worst = std::max(worst, std::fabs(img[0][i] - img[1][i]));
                 // Same samples, so only rounding differs (the vector builds of native_exp2 and
-                // native_log2 are not the scalar ones bit for bit): far under one 8-bit step.
+                // native_log2 are not the scalar ones bit for bit; 2e-6 measured): far under one
+                // 8-bit step.
                 EXPECT_LT(worst, 1e-4f) << what;
             }
         }

@@ -31,9 +31,9 @@ struct RendererOptions {
     /// slabs, and a ray stops where the tiles in front of it have made it opaque. Off, every
     /// tile is rendered on its own (what DTHT stores always do).
     bool occlusion = true;
-    /// Unlit scenes splat eight pixels of a tile row per work-item, in lockstep
-    /// (vs_render_splat_x8, _x8_iso with isosurfaces); off, and with shading, one pixel per
-    /// work-item (vs_render_splat...). The images agree; the option exists to compare them.
+    /// Eight pixels of a tile row per work-item, their sheets in lockstep (vs_render_splat_x8,
+    /// with _iso and _shade variants); off, one pixel per work-item (vs_render_splat...). The
+    /// images agree; the option exists to compare them.
     bool splatLanes = true;
 };
 
