@@ -603,8 +603,8 @@ static inline float8 vs_render_voxel8(__global const float* data, __global const
 }
 
 // vs_render_gradient per lane (p clamped first, so that any lane converts a finite float).
-static inline VsVec8 vs_render_gradient8(__global const float* data,
-                                         __global const VsRenderTile* t, VsVec8 p) {
+static inline VsVec8 vs_render_gradient8(__global const float* data, __global const VsRenderTile* t,
+                                         VsVec8 p) {
     const int8 x = convert_int8(round(clamp(p.x, -2.0f, 1e7f)));
     const int8 y = convert_int8(round(clamp(p.y, -2.0f, 1e7f)));
     const int8 z = convert_int8(round(clamp(p.z, -2.0f, 1e7f)));
@@ -626,7 +626,8 @@ static inline VsRgba8 vs_render_shade8(VsRgba8 c, VsVec8 g, VsVec8 view,
     const float8 nl = fabs(nx * lx + ny * ly + nz * lz);
     float8 hx = lx - view.x, hy = ly - view.y, hz = lz - view.z;
     const float8 h2 = hx * hx + hy * hy + hz * hz;
-    const float8 ih = select((float8)(0.0f), rsqrt(select((float8)(1.0f), h2, h2 > 0.0f)), h2 > 0.0f);
+    const float8 ih =
+        select((float8)(0.0f), rsqrt(select((float8)(1.0f), h2, h2 > 0.0f)), h2 > 0.0f);
     hx *= ih, hy *= ih, hz *= ih;
     const float8 spec =
         f->specular * pow(fabs(nx * hx + ny * hy + nz * hz), (float8)(f->shininess));
@@ -642,13 +643,16 @@ static inline VsRgba8 vs_render_shade8(VsRgba8 c, VsVec8 g, VsVec8 view,
 // The isosurface crossings of each lane's cell from the far sheet value farV to the near one
 // nearV, composited far to near (vs_render_splat_pixel's insertion sort, as a selection per
 // lane: the crossings in ascending position, ties in isovalue order).
-static inline VsRgba8 vs_render_iso8(__global const VsRenderFrame* f, int8 take, float8 farV,
-                                     float8 nearV
+// Lit, each crossing is shaded at its point between the far sheet's point and the near one's.
 #ifdef VS_RENDER_SHADE
-                                     , __global const float* data, __global const VsRenderTile* t,
-                                     VsVec8 pFar, VsVec8 pNear, VsVec8 view
+#define VS_ISO8_LIGHT                                                                     \
+    , __global const float *data, __global const VsRenderTile *t, VsVec8 pFar, VsVec8 pNear, \
+        VsVec8 view
+#else
+#define VS_ISO8_LIGHT
 #endif
-) {
+static inline VsRgba8 vs_render_iso8(__global const VsRenderFrame* f, int8 take, float8 farV,
+                                     float8 nearV VS_ISO8_LIGHT) {
     float8 pos[VS_RENDER_MAX_ISO];
     int8 hit[VS_RENDER_MAX_ISO];
     const uint n = min(f->isoCount, (uint)VS_RENDER_MAX_ISO);
@@ -679,7 +683,6 @@ static inline VsRgba8 vs_render_iso8(__global const VsRenderFrame* f, int8 take,
         }
         const int8 some = pick >= 0;
 #ifdef VS_RENDER_SHADE
-        // Lit at the crossing: from the far sheet's point towards the near one's.
         VsVec8 pc;
         const float8 at = select((float8)(0.0f), best, some);  // lanes without a pick: finite
         pc.x = mix(pFar.x, pNear.x, at), pc.y = mix(pFar.y, pNear.y, at);
@@ -687,8 +690,10 @@ static inline VsRgba8 vs_render_iso8(__global const VsRenderFrame* f, int8 take,
         ic = vs_render_shade8(ic, vs_render_gradient8(data, t, pc), view, f);
 #endif
         const float8 wgt = 1.0f - ic.a;
-        iso.r = select(iso.r, ic.r + wgt * iso.r, some), iso.g = select(iso.g, ic.g + wgt * iso.g, some);
-        iso.b = select(iso.b, ic.b + wgt * iso.b, some), iso.a = select(iso.a, ic.a + wgt * iso.a, some);
+        iso.r = select(iso.r, ic.r + wgt * iso.r, some);
+        iso.g = select(iso.g, ic.g + wgt * iso.g, some);
+        iso.b = select(iso.b, ic.b + wgt * iso.b, some);
+        iso.a = select(iso.a, ic.a + wgt * iso.a, some);
     }
     return iso;
 }
@@ -727,14 +732,15 @@ __kernel void VS_SPLAT_X8_KERNEL(__global const VsRenderTile* tiles, __global co
         dy = f->forward[1] + a * f->right[1] + b * f->up[1];
         dz = f->forward[2] + a * f->right[2] + b * f->up[2];
     }
-    const float8 worldPerT = sqrt(f->worldPerT[0] + f->worldPerT[1] * a * a + f->worldPerT[2] * b * b);
+    const float8 worldPerT =
+        sqrt(f->worldPerT[0] + f->worldPerT[1] * a * a + f->worldPerT[2] * b * b);
 
     const int m = t->major, a1 = (m + 1) % 3, a2 = (m + 2) % 3;
     const float8 dm = vs_axis8(dx, dy, dz, m);
     float8 stop = (float8)(0.99976f);
     if (f->flags & VS_RENDER_OCCLUSION)
-        stop = 1.0f - (1.0f - 0.99976f) /
-                          max(1.0f - vs_gather8(prior, py * (int)f->width + px), 1e-30f);
+        stop = 1.0f -
+               (1.0f - 0.99976f) / max(1.0f - vs_gather8(prior, py * (int)f->width + px), 1e-30f);
     int8 live = valid & (fabs(dm) > 1e-12f) & (stop > 0.0f);
 
     // The ray's sheets inside the tile's clip box, per lane (as in vs_render_splat_pixel).
@@ -777,7 +783,8 @@ __kernel void VS_SPLAT_X8_KERNEL(__global const VsRenderTile* tiles, __global co
         vstore8(valid, 0, vv);
         for (int i = 0; i < 8; ++i) {
             float4 c = (float4)(0.0f);
-            if (vv[i]) c = vs_render_splat_pixel(t, data, tf, table, f, cells, prior, pp[i], py, &splats);
+            if (vv[i])
+                c = vs_render_splat_pixel(t, data, tf, table, f, cells, prior, pp[i], py, &splats);
             rr[i] = c.x, gg[i] = c.y, bb[i] = c.z, aa[i] = c.w;
         }
         accR = vload8(0, rr), accG = vload8(0, gg), accB = vload8(0, bb), accA = vload8(0, aa);
@@ -834,7 +841,8 @@ __kernel void VS_SPLAT_X8_KERNEL(__global const VsRenderTile* tiles, __global co
             const float8 rel = (float)k - om;
             if (!ortho) act &= rel * invDm > 0.0f;  // in front of the eye
             const float8 u = ou + rel * du, w = ow + rel * dw;
-            act &= ~((u < -0.5f) | (w < -0.5f) | (u > (float)dimU - 0.5f) | (w > (float)dimW - 0.5f));
+            act &=
+                ~((u < -0.5f) | (w < -0.5f) | (u > (float)dimU - 0.5f) | (w > (float)dimW - 0.5f));
             // Ownership of the sample: the voxel cell it falls in.
             // (u, w) clamped first, so that a lane off the sheet converts a finite float; a
             // lane on it keeps its value.
@@ -842,9 +850,10 @@ __kernel void VS_SPLAT_X8_KERNEL(__global const VsRenderTile* tiles, __global co
             const int8 iw = clamp(convert_int8(floor(clamp(w, -1.0f, (float)dimW))), 0, dimW - 1);
             act &= (iu >= ownLoU) & (iu < ownHiU) & (iw >= ownLoW) & (iw < ownHiW);
             if (useCells && any(act)) {
-                const int8 c = (bit >> VS_RENDER_CELL_LOG2) * ck +
-                               ((clamp(iu, ownLoU, ownHiU - 1) - ownLoU) >> VS_RENDER_CELL_LOG2) * cu +
-                               ((clamp(iw, ownLoW, ownHiW - 1) - ownLoW) >> VS_RENDER_CELL_LOG2) * cw;
+                const int8 c =
+                    (bit >> VS_RENDER_CELL_LOG2) * ck +
+                    ((clamp(iu, ownLoU, ownHiU - 1) - ownLoU) >> VS_RENDER_CELL_LOG2) * cu +
+                    ((clamp(iw, ownLoW, ownHiW - 1) - ownLoW) >> VS_RENDER_CELL_LOG2) * cw;
                 act &= ((vs_gather8u(cellBits, c >> 5) >> as_uint8(c & 31)) & 1u) != 0u;
             }
             if (!any(act)) continue;
@@ -863,18 +872,20 @@ __kernel void VS_SPLAT_X8_KERNEL(__global const VsRenderTile* tiles, __global co
             if (k + 1 < f->dims[m]) {
                 const float8 reln = rel + 1.0f;
                 float8 sgn;
-                const float8 mun = uniform ? (float8)(t->uniformMu)
-                                           : vs_render_sheet8(&r, k + 1, ou + reln * du,
-                                                              ow + reln * dw, &sgn);
+                const float8 mun =
+                    uniform ? (float8)(t->uniformMu)
+                            : vs_render_sheet8(&r, k + 1, ou + reln * du, ow + reln * dw, &sgn);
 #ifdef VS_RENDER_SHADE
-                VsVec8 p, pn;  // the sample's point and the next sheet's, as in the one-pixel kernel
+                VsVec8 p,
+                    pn;  // the sample's point and the next sheet's, as in the one-pixel kernel
                 const float8 tk = rel * invDm, tn = reln * invDm;
                 p.x = fma(tk, dx, ox), p.y = fma(tk, dy, oy), p.z = fma(tk, dz, oz);
                 pn.x = fma(tn, dx, ox), pn.y = fma(tn, dy, oy), pn.z = fma(tn, dz, oz);
                 iso = step > 0 ? vs_render_iso8(f, take, mun, mu, data, t, pn, p, view)
                                : vs_render_iso8(f, take, mu, mun, data, t, p, pn, view);
 #else
-                iso = step > 0 ? vs_render_iso8(f, take, mun, mu) : vs_render_iso8(f, take, mu, mun);
+                iso =
+                    step > 0 ? vs_render_iso8(f, take, mun, mu) : vs_render_iso8(f, take, mu, mun);
 #endif
             }
             if (step < 0) {
@@ -888,14 +899,16 @@ __kernel void VS_SPLAT_X8_KERNEL(__global const VsRenderTile* tiles, __global co
             if (gauss) {
                 sg = select(sg, (float8)(0.0f), isnan(sg));
                 const float8 x = clamp((mu - f->valueMin) * muScale, 0.0f, (float)(f->muSize - 1));
-                const float8 y = min(native_sqrt(max(sg, 0.0f) * sigmaScale), 1.0f) *
-                                 (float)(f->sigmaSize - 1);
+                const float8 y =
+                    min(native_sqrt(max(sg, 0.0f) * sigmaScale), 1.0f) * (float)(f->sigmaSize - 1);
                 const int8 i = convert_int8(min(convert_uint8(x), f->muSize - 2));
                 const int8 j = convert_int8(min(convert_uint8(y), f->sigmaSize - 2));
                 const float8 fx = x - convert_float8(i), fy = y - convert_float8(j);
                 const int8 r0 = i * (int)f->sigmaSize + j, r1 = r0 + (int)f->sigmaSize;
-                c = vs_mix_rgba8(vs_mix_rgba8(vs_gather_rgba8(table, r0), vs_gather_rgba8(table, r0 + 1), fy),
-                                 vs_mix_rgba8(vs_gather_rgba8(table, r1), vs_gather_rgba8(table, r1 + 1), fy), fx);
+                c = vs_mix_rgba8(
+                    vs_mix_rgba8(vs_gather_rgba8(table, r0), vs_gather_rgba8(table, r0 + 1), fy),
+                    vs_mix_rgba8(vs_gather_rgba8(table, r1), vs_gather_rgba8(table, r1 + 1), fy),
+                    fx);
             } else {
                 const float8 x = clamp((mu - f->valueMin) * tfScale, 0.0f, (float)(f->tfSize - 1));
                 const int8 i = convert_int8(min(convert_uint8(x), f->tfSize - 2));
