@@ -460,15 +460,21 @@ static float4 vs_render_splat_pixel(__global const VsRenderTile* t, __global con
     return acc;
 }
 
-__kernel void VS_SPLAT_KERNEL(__global const VsRenderTile* tiles, __global const uint* itemStart,
-                              __global const uint* groupTile, __global const float* data,
-                              __global const float4* tf, __global const float4* table,
-                              __global const VsRenderFrame* f, __global float4* out,
-                              __global uint* splatCount, __global const uint* cells,
-                              __global const float* prior) {
-    const uint tile = groupTile[get_group_id(0)];
-    __global const VsRenderTile* t = tiles + tile;
-    const uint inTile = (uint)get_global_id(0) - itemStart[tile];
+// The splat kernels' arguments (both kernels take the same, so the host sets them alike) and
+// their prologue: a work-group belongs to one tile (groupTile), its work-items numbered from the
+// tile's itemStart.
+#define VS_SPLAT_ARGS                                                                           \
+    __global const VsRenderTile *tiles, __global const uint *itemStart,                          \
+        __global const uint *groupTile, __global const float *data, __global const float4 *tf,  \
+        __global const float4 *table, __global const VsRenderFrame *f, __global float4 *out,    \
+        __global uint *splatCount, __global const uint *cells, __global const float *prior
+#define VS_SPLAT_TILE                                               \
+    const uint tile = groupTile[get_group_id(0)];                   \
+    __global const VsRenderTile* t = tiles + tile;                  \
+    const uint inTile = (uint)get_global_id(0) - itemStart[tile]
+
+__kernel void VS_SPLAT_KERNEL(VS_SPLAT_ARGS) {
+    VS_SPLAT_TILE;
     if (inTile >= (uint)(t->rect[2] * t->rect[3])) return;  // the group's padding
     const int px = t->rect[0] + (int)(inTile % (uint)t->rect[2]);
     const int py = t->rect[1] + (int)(inTile / (uint)t->rect[2]);
@@ -699,15 +705,8 @@ static inline VsRgba8 vs_render_iso8(__global const VsRenderFrame* f, int8 take,
 }
 #endif
 
-__kernel void VS_SPLAT_X8_KERNEL(__global const VsRenderTile* tiles, __global const uint* itemStart,
-                                 __global const uint* groupTile, __global const float* data,
-                                 __global const float4* tf, __global const float4* table,
-                                 __global const VsRenderFrame* f, __global float4* out,
-                                 __global uint* splatCount, __global const uint* cells,
-                                 __global const float* prior) {
-    const uint tile = groupTile[get_group_id(0)];
-    __global const VsRenderTile* t = tiles + tile;
-    const uint inTile = (uint)get_global_id(0) - itemStart[tile];
+__kernel void VS_SPLAT_X8_KERNEL(VS_SPLAT_ARGS) {
+    VS_SPLAT_TILE;
     const int runs = (t->rect[2] + 7) >> 3;
     if (inTile >= (uint)(runs * t->rect[3])) return;  // the group's padding
     const int ly = (int)(inTile / (uint)runs), lx0 = 8 * (int)(inTile % (uint)runs);

@@ -143,15 +143,22 @@ TEST(RendererTest, ObliqueSlabCorrectsOpacityForThePathLength) {
     for (int p = 0; p < 16 * 16; ++p) ASSERT_NEAR(img[4 * p + 3], expect, 0.01 * expect) << p;
 }
 
-/// A smooth random-ish field for image comparisons.
-std::vector<float> wavyVolume(const Dims3& d) {
+/// A volume of dims d whose voxel (x, y, z) is f(x, y, z), x fastest.
+template <typename F>
+std::vector<float> volumeOf(const Dims3& d, F f) {
     std::vector<float> v(size_t(d.count()));
     for (int64_t z = 0; z < d.z; ++z)
         for (int64_t y = 0; y < d.y; ++y)
             for (int64_t x = 0; x < d.x; ++x)
-                v[size_t((z * d.y + y) * d.x + x)] =
-                    float(std::sin(x * 0.21) * std::cos(y * 0.17) + std::sin(z * 0.13 + x * 0.05));
+                v[size_t((z * d.y + y) * d.x + x)] = float(f(x, y, z));
     return v;
+}
+
+/// A smooth random-ish field for image comparisons.
+std::vector<float> wavyVolume(const Dims3& d) {
+    return volumeOf(d, [](int64_t x, int64_t y, int64_t z) {
+        return std::sin(x * 0.21) * std::cos(y * 0.17) + std::sin(z * 0.13 + x * 0.05);
+    });
 }
 
 Scene wavyScene(const std::string& store) {
@@ -268,11 +275,8 @@ TEST(RendererTest, ShadingBuildsTheLitVariantOnlyWhenAsked) {
 TEST(RendererTest, ShadingOfARampMatchesBlinnPhong) {
     test::TempDir dir;
     const Dims3 d{32, 32, 32};
-    std::vector<float> v(size_t(d.count()));
-    for (int64_t z = 0; z < d.z; ++z)
-        for (int64_t y = 0; y < d.y; ++y)
-            for (int64_t x = 0; x < d.x; ++x)
-                v[size_t((z * d.y + y) * d.x + x)] = 0.25f + 0.5f * float(x) / float(d.x - 1);
+    const std::vector<float> v = volumeOf(
+        d, [&](int64_t x, int64_t, int64_t) { return 0.25f + 0.5f * float(x) / float(d.x - 1); });
     hybon::BuildOptions o;
     o.brickSize = 16;
     buildStore(v, d, dir.file("ramp.hybon"), o);
@@ -469,10 +473,9 @@ TEST(RendererTest, KeptCellClassesFollowTheTransferFunctionModeAndIsovalues) {
     // Waves plus a +-0.5 checkerboard: coarse means follow the waves (the checkerboard averages
     // out), coarse sigmas are ~0.5, far beyond the means' spread across a cell.
     std::vector<float> v = wavyVolume(d);
-    for (int64_t z = 0; z < d.z; ++z)
-        for (int64_t y = 0; y < d.y; ++y)
-            for (int64_t x = 0; x < d.x; ++x)
-                v[size_t((z * d.y + y) * d.x + x)] += (x + y + z) % 2 ? 0.5f : -0.5f;
+    const std::vector<float> checker =
+        volumeOf(d, [](int64_t x, int64_t y, int64_t z) { return (x + y + z) % 2 ? 0.5f : -0.5f; });
+    for (size_t i = 0; i < v.size(); ++i) v[i] += checker[i];
     buildStore(v, d, dir.file("w.hybon"), o);
     Scene s = wavyScene(dir.file("w.hybon"));
     s.level.level = 1;
@@ -586,12 +589,10 @@ TEST(RendererTest, BricksOutsideTheTransferFunctionAreSkippedUnread) {
 TEST(RendererTest, NestedTranslucentIsosurfacesCompositeInDepthOrder) {
     test::TempDir dir;
     const Dims3 d{64, 64, 64};
-    std::vector<float> v(size_t(d.count()));
-    for (int64_t z = 0; z < d.z; ++z)
-        for (int64_t y = 0; y < d.y; ++y)
-            for (int64_t x = 0; x < d.x; ++x)
-                v[size_t((z * d.y + y) * d.x + x)] = float(std::sqrt(
-                    (x - 31.5) * (x - 31.5) + (y - 31.5) * (y - 31.5) + (z - 31.5) * (z - 31.5)));
+    const std::vector<float> v = volumeOf(d, [](int64_t x, int64_t y, int64_t z) {
+        return std::sqrt((x - 31.5) * (x - 31.5) + (y - 31.5) * (y - 31.5) +
+                         (z - 31.5) * (z - 31.5));
+    });
     hybon::BuildOptions o;
     o.brickSize = 16;
     buildStore(v, d, dir.file("sphere.hybon"), o);
