@@ -1,12 +1,20 @@
 // volstream command-line tool: dispatches subcommands; the one place a Status becomes an exit code.
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 
 #include "commands.h"
 
 int main(int argc, char** argv) {
     // A file-size limit must surface as an EFBIG write error with a message, not a kill.
     std::signal(SIGXFSZ, SIG_IGN);
+    // PoCL's CPU device runs a kernel on one worker thread per core, and leaves the threads
+    // unpinned. Between launches the host thread works alone; at the next launch the scheduler
+    // sometimes wakes both workers on one core and leaves them there for tens of milliseconds, so
+    // identical level-0 frames took 39-66 ms unpinned against 39-44 ms pinned (same run,
+    // docs/BENCHMARKS.md). POCL_AFFINITY=1 pins worker i to core i. Set here, before any thread
+    // or OpenCL call exists; a value the user set (POCL_AFFINITY=0 to unpin) wins.
+    setenv("POCL_AFFINITY", "1", /*overwrite=*/0);
     CLI::App app{"volstream: out-of-core exploration of large and time-varying volumes"};
     app.require_subcommand(1);
     vs::cli::Action action;

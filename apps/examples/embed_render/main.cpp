@@ -3,6 +3,7 @@
 // level drops for interaction — reading what each frame cost. Usage: embed_render [OUT_DIR]
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -22,6 +23,9 @@ int fail(const vs::Status& s) {
 }  // namespace
 
 int main(int argc, char** argv) {
+    // Steadier frame times on PoCL's CPU device: pin its worker threads to cores, before the first
+    // OpenCL call (the volstream tool does the same; docs/BENCHMARKS.md has the numbers).
+    setenv("POCL_AFFINITY", "1", /*overwrite=*/0);
     const std::string dir = argc > 1 ? argv[1] : ".";
     // The application's data: two blobs in a 96 x 80 x 64 grid.
     const vs::Dims3 dims{96, 80, 64};

@@ -9,6 +9,9 @@
 #include <cstring>
 #include <glm/glm.hpp>
 #include <limits>
+#include <map>
+#include <memory>
+#include <mutex>
 #include <numeric>
 #include <set>
 #include <sstream>
@@ -58,6 +61,57 @@ using StagingFloats = std::vector<float, NoInitAllocator<float>>;
 double msSince(Clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
+
+// Pixel storage for tile images, reused. Every frame that re-renders tiles (a camera move, a
+// transfer-function change, `render --cold`) frees the old tiles and allocates new ones; a fresh
+// vector of a large tile is a new mapping that page-faults once per 4 KiB as it is first written,
+// which in a level-2 frame of 512x512 (eight tiles of about 1 MB) cost 4-8 ms of 26. A tile made
+// here hands its vector back when the last reference to it goes (from the pool, a frame or a
+// caller), and the next tile of a similar size takes it. What is kept is bounded by `maxBytes`.
+class TileRecycler : public std::enable_shared_from_this<TileRecycler> {
+public:
+    explicit TileRecycler(size_t maxBytes) : m_maxBytes(maxBytes) {}
+
+    // A tile image whose rgba vector has room for `floats` floats (empty, so that assign()
+    // fills it without reallocating).
+    std::shared_ptr<TileImage> make(size_t floats) {
+        std::vector<float> v;
+        {
+            std::lock_guard<std::mutex> lock(m_mutex);
+            // The smallest spare that fits, unless it is much larger than asked for (the pool
+            // charges a tile its capacity).
+            auto it = m_spare.lower_bound(floats);
+            if (it != m_spare.end() && it->first <= floats + floats / 4 + 1024) {
+                v = std::move(it->second);
+                m_bytes -= it->first * sizeof(float);
+                m_spare.erase(it);
+            }
+        }
+        v.clear();
+        if (v.capacity() < floats) v.reserve(floats);
+        std::weak_ptr<TileRecycler> self = weak_from_this();
+        return std::shared_ptr<TileImage>(new TileImage{0, 0, 0, 0, std::move(v)},
+                                          [self](TileImage* t) {
+                                              if (auto r = self.lock()) r->give(std::move(t->rgba));
+                                              delete t;
+                                          });
+    }
+
+private:
+    void give(std::vector<float>&& v) {
+        const size_t cap = v.capacity();
+        if (cap == 0) return;
+        std::lock_guard<std::mutex> lock(m_mutex);
+        if (m_bytes + cap * sizeof(float) > m_maxBytes) return;  // freed by the caller's delete
+        m_bytes += cap * sizeof(float);
+        m_spare.emplace(cap, std::move(v));
+    }
+
+    const size_t m_maxBytes;
+    mutable std::mutex m_mutex;
+    std::multimap<size_t, std::vector<float>> m_spare;  // by capacity in floats
+    size_t m_bytes = 0;
+};
 
 uint64_t hashMix(uint64_t h, uint64_t v) { return mixBits64(h ^ (v + 0x9e3779b97f4a7c15ull)); }
 uint64_t hashDouble(uint64_t h, double v) {
@@ -353,6 +407,7 @@ struct Renderer::Impl {
     // Host staging kept across frames: fresh allocations cost a page fault per 4 KiB, which on
     // this kind of machine costs more than the copy itself.
     StagingFloats stageData, stageOut, stagePix, scratch;
+    std::shared_ptr<TileRecycler> tileStore;
     std::vector<uint32_t> stageCells;
     // Cell classes per brick summary, for the classifier `cellClassesFor` only.
     std::unordered_map<uint64_t, CellClasses> cellClasses;
@@ -1056,9 +1111,10 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             splatMs += msSince(t0);
             for (size_t m = 0; m < batchMissing.size(); ++m) {
                 BrickRef& r = refs[missing[batchMissing[m]]];
-                auto img = std::make_shared<TileImage>();
+                const size_t n = launchOf[m] != SIZE_MAX ? size_t(r.rect[2]) * size_t(r.rect[3]) * 4
+                                                         : 0;
+                std::shared_ptr<TileImage> img = tileStore->make(n);
                 img->x = r.rect[0], img->y = r.rect[1], img->w = r.rect[2], img->h = r.rect[3];
-                const size_t n = size_t(img->w) * size_t(img->h) * 4;
                 if (launchOf[m] != SIZE_MAX) {
                     const ptrdiff_t from = ptrdiff_t(launchTiles[launchOf[m]].pixelOffset) * 4;
                     img->rgba.assign(out.begin() + from, out.begin() + from + ptrdiff_t(n));
@@ -1068,7 +1124,9 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                 cached->identity = r.identity;
                 cached->image = img;
                 const BrickKey tk{kTileStoreId, uint16_t(level), BrickKind::kImageTile, r.identity};
-                if (pool->insert<CachedTile>(tk, cached, n * sizeof(float) + sizeof(TileImage)))
+                if (pool->insert<CachedTile>(tk, cached,
+                                             img->rgba.capacity() * sizeof(float) +
+                                                 sizeof(TileImage)))
                     tileKeys.push_back(tk);
             }
         }
@@ -1195,6 +1253,9 @@ Result<std::unique_ptr<Renderer>> Renderer::create(ClContext& context,
     m.opt = options;
     m.ctx = &context;
     m.pool = std::make_shared<CachePool>(options.cacheBytes);
+    // Spare tile storage up to 1/16 of the budget (64 MiB of the default 1 GiB): several
+    // frames' worth of tiles at 512x512 (10 MB at level 0).
+    m.tileStore = std::make_shared<TileRecycler>(size_t(options.cacheBytes / 16));
     m.executor = std::make_unique<ThreadPoolExecutor>(size_t(std::max(1, options.ioThreads)));
     return r;
 }

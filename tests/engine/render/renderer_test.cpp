@@ -532,6 +532,48 @@ TEST(RendererTest, KeptCellClassesFollowTheTransferFunctionModeAndIsovalues) {
     }
 }
 
+// Tile pixel storage is reused from tiles that were dropped (or evicted): a zoom sequence, each
+// view rendered, its tiles dropped and rendered again into reused storage of other sizes, must
+// draw what a fresh renderer draws, also under a budget that evicts tiles within a frame.
+TEST(RendererTest, ReusedTileStorageDrawsWhatFreshTilesDraw) {
+    test::TempDir dir;
+    const Dims3 d{45, 38, 29};
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
+    Scene s = wavyScene(dir.file("w.hybon"));
+    s.image.width = 96, s.image.height = 80;
+    s.level.level = 0;
+    s.camera.autoFit = false;
+    s.camera.center = {22, 19, 14}, s.camera.up = {0, 0, 1};
+    for (uint64_t budget : {uint64_t(1) << 30, uint64_t(1) << 17}) {
+        RendererOptions opt;
+        opt.cacheBytes = budget;
+        auto made = Renderer::create(context(), opt);
+        ASSERT_TRUE(made.ok());
+        std::unique_ptr<Renderer> kept = std::move(made).value();
+        for (double dist : {160.0, 90.0, 60.0, 120.0, 75.0}) {
+            s.camera.eye = {22 + dist * 0.8, 19 - dist * 0.45, 14 + dist * 0.4};
+            ASSERT_TRUE(kept->setScene(s).ok());
+            auto fresh = makeRenderer();
+            ASSERT_TRUE(fresh->setScene(s).ok());
+            const std::vector<float> want = renderFrame(*fresh);
+            for (int pass = 0; pass < 2; ++pass) {
+                const std::vector<float> got = renderFrame(*kept);
+                kept->dropTiles();
+                float worst = 0.0f;
+                for (size_t i = 0; i < want.size(); ++i)
+                    worst = std::max(worst, std::fabs(got[i] - want[i]));
+                EXPECT_EQ(worst, 0.0f) << "budget " << budget << ", distance " << dist
+                                       << ", pass " << pass;
+            }
+            float alpha = 0.0f;
+            for (size_t i = 3; i < want.size(); i += 4) alpha = std::max(alpha, want[i]);
+            EXPECT_GT(alpha, 0.05f) << "distance " << dist << ": the image is not empty";
+        }
+    }
+}
+
 // With occlusion a tile depends on the tiles in front of it. Under a cache too small for all
 // tiles, the next frame re-renders some tiles behind (and in front of) reused ones; the image
 // must be the first one exactly, so a re-rendered tile sees the same opacity in front as before.
