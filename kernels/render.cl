@@ -431,7 +431,7 @@ static float4 vs_render_splat_pixel(__global const VsRenderTile* t, __global con
                         } else {
                             c = vs_render_tf(tf, f->tfSize, f->valueMin, tfScale, mu);
                         }
-                        if (c.w > 0.0f) {
+                        if (c.w > f->opacityFloor) {
                             // 1 - (1 - alpha)^exponent. The native base-2 pair costs a fraction of
                             // expm1/log1p (a third of the splat pass with them); their relative
                             // error, ~1e-7 / alpha from rounding 1 - alpha, is far under what
@@ -914,7 +914,7 @@ __kernel void VS_SPLAT_X8_KERNEL(VS_SPLAT_ARGS) {
                 c = vs_mix_rgba8(vs_gather_rgba8(tf, i), vs_gather_rgba8(tf, i + 1),
                                  x - convert_float8(i));
             }
-            act &= c.a > 0.0f;
+            act &= c.a > f->opacityFloor;
             if (any(act)) {
                 const float8 ca = select((float8)(1.0f), c.a, act);
                 const float8 al =
@@ -996,4 +996,5 @@ __kernel void vs_render_layout(__global uint* out) {
     out[8] = (uint)__builtin_offsetof(VsRenderTile, sheetMask);
     out[9] = (uint)__builtin_offsetof(VsRenderTile, clipLo);
     out[10] = (uint)__builtin_offsetof(VsRenderTile, clipHi);
+    out[11] = (uint)__builtin_offsetof(VsRenderFrame, opacityFloor);
 }

@@ -36,6 +36,9 @@ typedef struct VsRenderFrame {
     vs_f32 ambient, diffuse, specular, shininess;
     vs_f32 isoValue[VS_RENDER_MAX_ISO];
     vs_f32 isoColor[VS_RENDER_MAX_ISO * 4]; /* premultiplied RGBA per crossing */
+    /* Samples of table opacity <= opacityFloor are not composited (0: only transparent ones). */
+    vs_f32 opacityFloor;
+    vs_u32 reserved[3];
 } VsRenderFrame;
 
 /* Tile flags. */
@@ -75,7 +78,7 @@ typedef struct VsRenderTile {
     vs_i32 clipHi[4];
 } VsRenderTile;
 
-#define VS_RENDER_FRAME_SIZE 328
+#define VS_RENDER_FRAME_SIZE 344
 #define VS_RENDER_TILE_SIZE 160
 
 #ifdef __cplusplus
@@ -83,6 +86,7 @@ typedef struct VsRenderTile {
 static_assert(sizeof(VsRenderFrame) == VS_RENDER_FRAME_SIZE, "VsRenderFrame size");
 static_assert(offsetof(VsRenderFrame, width) == 112, "VsRenderFrame::width");
 static_assert(offsetof(VsRenderFrame, isoValue) == 168, "VsRenderFrame::isoValue");
+static_assert(offsetof(VsRenderFrame, opacityFloor) == 328, "VsRenderFrame::opacityFloor");
 static_assert(sizeof(VsRenderTile) == VS_RENDER_TILE_SIZE, "VsRenderTile size");
 static_assert(offsetof(VsRenderTile, boxLo) == 32, "VsRenderTile::boxLo");
 static_assert(offsetof(VsRenderTile, uniformMu) == 96, "VsRenderTile::uniformMu");

@@ -26,6 +26,7 @@
 #include "volstream/dtht/active_set.h"
 #include "volstream/hybon/store.h"
 #include "volstream/io/dtht_format.h"
+#include "volstream/render/table_bound.h"
 
 namespace vs::render {
 namespace {
@@ -201,6 +202,9 @@ struct Classifier {
     double vis0 = 0, vis1 = -1;  // already widened
     bool gaussian = false;
     const VsRenderFrame* f = nullptr;
+    // With an opacity floor in Gaussian mode: what the table can give at most must exceed it.
+    const TableOpacityBound* alphaMax = nullptr;
+    float floor = 0.0f;
     bool isoIn(float lo, float hi) const {
         for (uint32_t i = 0; i < f->isoCount; ++i)
             if (f->isoValue[i] >= lo && f->isoValue[i] <= hi) return true;
@@ -209,7 +213,11 @@ struct Classifier {
     bool visible(float lo, float hi, float sigma) const {
         if (!(lo <= hi)) return false;  // all background (NaN)
         const double w = gaussian ? 3.0 * double(sigma) : 0.0;
-        return (hi + w >= vis0 && lo - w <= vis1) || isoIn(lo, hi);
+        bool shows = hi + w >= vis0 && lo - w <= vis1;
+        // The kernel drops samples of table opacity <= floor; a blend of entries exceeds the
+        // largest by at most rounding, hence the 1e-5 margin.
+        if (shows && alphaMax) shows = alphaMax->query(lo, hi, sigma) * (1.0f + 1e-5f) >= floor;
+        return shows || isoIn(lo, hi);
     }
 };
 
@@ -398,6 +406,8 @@ struct Renderer::Impl {
     uint64_t tableBuilt = 0;
     bool tableValid = false;
     ClBuffer table2d;
+    TableOpacityBound alphaMax;  // of table2d, built while a scene has an opacity floor
+    uint64_t alphaMaxFor = 0;    // the function hash alphaMax was built for
     ClBuffer frameBuf;
     ClBuffer dummy;
 
@@ -570,7 +580,10 @@ Status Renderer::Impl::ensureTables(uint32_t level, bool gaussian, FrameStats& s
         st.passes.push_back("transfer_function");
         st.passMs["transfer_function"] = msSince(t0);
     }
-    if (!gaussian || level == 0 || (tableValid && tableBuilt == h)) return Status::Ok();
+    if (!gaussian || level == 0 ||
+        (tableValid && tableBuilt == h &&
+         (scene.opacityFloor <= 0.0 || !opt.floorCells || alphaMaxFor == h)))
+        return Status::Ok();
     const auto t0 = Clock::now();
     // The function on [lo, hi] exactly: the end points evaluated there, the inner points as they
     // are (outside the control points V is constant, so the clamped ends are exact too).
@@ -593,6 +606,13 @@ Status Renderer::Impl::ensureTables(uint32_t level, bool gaussian, FrameStats& s
     VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(opt.muSize, opt.sigmaSize), NDRange(), points, n,
                               float(lo), float(hi), sigmaMax, cl_uint(opt.muSize),
                               cl_uint(opt.sigmaSize), table2d));
+    if (scene.opacityFloor > 0.0 && opt.floorCells) {
+        // The floor's classification reads the table's opacities on the host.
+        std::vector<float> rgba(size_t(opt.muSize) * opt.sigmaSize * 4);
+        VS_RETURN_IF_ERROR(table2d.download(rgba.data(), rgba.size() * sizeof(float)));
+        alphaMax.build(rgba, opt.muSize, opt.sigmaSize, float(lo), float(hi), sigmaMax);
+        alphaMaxFor = h;
+    }
     VS_RETURN_IF_ERROR(ctx->finish());
     tableBuilt = h;
     tableValid = true;
@@ -678,6 +698,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
     if (scene.isosurfaces.size() > VS_RENDER_MAX_ISO)
         return invalidArgument("render: at most " + std::to_string(VS_RENDER_MAX_ISO) +
                                " isosurfaces");
+    f.opacityFloor = float(scene.opacityFloor);
     f.isoCount = uint32_t(scene.isosurfaces.size());
     for (size_t i = 0; i < scene.isosurfaces.size(); ++i) {
         const Isosurface& s = scene.isosurfaces[i];
@@ -692,7 +713,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
         for (int i = 0; i < 3; ++i) viewHash = hashDouble(viewHash, a[i]);
     viewHash = hashMix(hashMix(hashMix(viewHash, uint64_t(W) << 32 | uint64_t(H)), f.flags),
                        uint64_t(shade));
-    viewHash = hashMix(viewHash, tfUploaded);
+    viewHash = hashDouble(hashMix(viewHash, tfUploaded), f.opacityFloor);
     for (const Isosurface& s : scene.isosurfaces) {
         viewHash = hashDouble(viewHash, s.value);
         for (float c : s.color) viewHash = hashDouble(viewHash, c);
@@ -998,8 +1019,13 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             }
             cls.gaussian = gaussian;
             cls.f = &f;
+            cls.floor = f.opacityFloor;
+            if (gaussian && f.opacityFloor > 0.0f && opt.floorCells) cls.alphaMax = &alphaMax;
             {
                 uint64_t h = hashDouble(hashDouble(hashMix(0xc1a55, gaussian), cls.vis0), cls.vis1);
+                // With the floor in Gaussian mode the classes follow the table, not just the
+                // visible interval.
+                if (cls.alphaMax) h = hashDouble(hashMix(h, tableBuilt), cls.floor);
                 for (uint32_t i = 0; i < f.isoCount; ++i) h = hashDouble(h, f.isoValue[i]);
                 if (h != cellClassesFor || cellClasses.size() > (size_t(1) << 16)) {
                     cellClasses.clear();

@@ -633,7 +633,7 @@ Result<Scene> parseSceneJson(const Reader& r, const json& j) {
     if (!j.is_object()) return invalidArgument(r.what() + ": a scene must be a JSON object");
     VS_RETURN_IF_ERROR(r.checkKeys(j, "",
                                    {"data", "camera", "image", "transfer_function", "distribution",
-                                    "level", "isosurfaces", "shading"}));
+                                    "opacity_floor", "level", "isosurfaces", "shading"}));
     Scene s;
     if (!j.contains("data"))
         return r.fail("data", "is required (a .hybon path or {\"dtht\": ...})");
@@ -652,6 +652,10 @@ Result<Scene> parseSceneJson(const Reader& r, const json& j) {
     VS_ASSIGN_OR_RETURN(s.transferFunction, parseTransferFunction(r, j["transfer_function"]));
     if (j.contains("distribution")) {
         VS_ASSIGN_OR_RETURN(s.distribution, parseDistribution(r, j["distribution"]));
+    }
+    if (j.contains("opacity_floor")) {
+        VS_ASSIGN_OR_RETURN(s.opacityFloor, r.number(j["opacity_floor"], "opacity_floor",
+                                                     Range{0.0, 1.0, false, true}));
     }
     if (j.contains("level")) {
         VS_ASSIGN_OR_RETURN(s.level, parseLevel(r, j["level"]));

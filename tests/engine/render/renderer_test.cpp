@@ -3,6 +3,7 @@
 // double references, mean = Gaussian at level 0, tile reuse, histogram-code skipping, and that a
 // scene builds and runs only the kernels it needs.
 #include "volstream/render/renderer.h"
+#include "volstream/render/table_bound.h"
 
 #include <gtest/gtest.h>
 
@@ -511,6 +512,10 @@ TEST(RendererTest, KeptCellClassesFollowTheTransferFunctionModeAndIsovalues) {
              x.camera.center = {22, 19, 14}, x.camera.up = {0, 0, 1};
          }},
         {"gaussian", [&](Scene& x) { x.distribution = Distribution::kGaussian; }},
+        // A lower floor keeps cells a higher one skipped.
+        {"opacity floor", [&](Scene& x) { x.opacityFloor = 0.03; }},
+        {"lower opacity floor", [&](Scene& x) { x.opacityFloor = 0.002; }},
+        {"no opacity floor", [&](Scene& x) { x.opacityFloor = 0.0; }},
         {"isosurface",
          [&](Scene& x) {
              x.isosurfaces = {{-0.5, {1, 1, 1, 0.5f}}};
@@ -530,6 +535,74 @@ TEST(RendererTest, KeptCellClassesFollowTheTransferFunctionModeAndIsovalues) {
         EXPECT_EQ(worst, 0.0f) << what;
         EXPECT_GT(alpha, 0.05f) << what << ": the image is not empty";
     }
+}
+
+// The opacity floor: samples of table opacity <= floor are dropped; in Gaussian mode the cells
+// whose (mu, sigma) box the table maps to opacities <= floor are skipped, which must draw exactly
+// what sampling them and dropping every sample draws. What the floor leaves out is bounded: per
+// dropped sample at most exponent * floor of opacity (exponent = the level's step in level-0
+// voxels over the ray's cosine, <= 2^level * sqrt(3)), at most one per sheet.
+TEST(RendererTest, OpacityFloorSkipsOnlyCellsWhoseSamplesItDrops) {
+    test::TempDir dir;
+    const Dims3 d{45, 38, 29};
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    std::vector<float> v = wavyVolume(d);
+    const std::vector<float> checker =
+        volumeOf(d, [](int64_t x, int64_t y, int64_t z) { return (x + y + z) % 2 ? 0.5f : -0.5f; });
+    for (size_t i = 0; i < v.size(); ++i) v[i] += checker[i];
+    buildStore(v, d, dir.file("w.hybon"), o);
+    Scene s = wavyScene(dir.file("w.hybon"));
+    s.image.width = 64, s.image.height = 56;
+    // Opaque only in a band, so that sigma's tails reach into it from either side.
+    s.transferFunction = tf({{-2.0, {0, 0, 0, 0}},
+                             {0.5, {0, 0, 0, 0}},
+                             {0.7, {1, 0.5, 0, 0.3f}},
+                             {1.0, {0.2f, 0.5f, 1, 0.3f}},
+                             {1.2, {0, 0, 0, 0}},
+                             {2.0, {0, 0, 0, 0}}});
+    RendererOptions sampled;
+    sampled.floorCells = false;
+    auto made = Renderer::create(context(), sampled);
+    ASSERT_TRUE(made.ok());
+    std::unique_ptr<Renderer> dropping = std::move(made).value();
+    auto skipping = makeRenderer();
+    for (Distribution mode : {Distribution::kGaussian, Distribution::kMean})
+        for (int level : {1, 2}) {
+            s.distribution = mode;
+            s.level.level = level;
+            s.opacityFloor = 0.0;
+            ASSERT_TRUE(skipping->setScene(s).ok());
+            FrameStats exactStats;
+            const std::vector<float> exact = renderFrame(*skipping, &exactStats);
+            // Many floors, so that some cells' largest opacity lies just above one of them.
+            std::vector<double> floors;
+            for (double x = 0.001; x < 0.3; x *= mode == Distribution::kGaussian ? 1.25 : 4.0)
+                floors.push_back(x);
+            for (double floor : floors) {
+                const std::string what = std::string(distributionName(mode)) + ", level " +
+                                         std::to_string(level) + ", floor " +
+                                         std::to_string(floor);
+                s.opacityFloor = floor;
+                ASSERT_TRUE(skipping->setScene(s).ok());
+                ASSERT_TRUE(dropping->setScene(s).ok());
+                FrameStats a, b;
+                const std::vector<float> got = renderFrame(*skipping, &a);
+                const std::vector<float> want = renderFrame(*dropping, &b);
+                float worst = 0.0f, left = 0.0f;
+                for (size_t i = 0; i < want.size(); ++i) {
+                    worst = std::max(worst, std::fabs(got[i] - want[i]));
+                    left = std::max(left, std::fabs(got[i] - exact[i]));
+                }
+                EXPECT_EQ(worst, 0.0f) << what;
+                EXPECT_EQ(a.splats, b.splats) << what;
+                EXPECT_LT(a.splats, exactStats.splats) << what << ": the floor drops samples";
+                const int sheets = int(std::max({d.x, d.y, d.z}) >> level) + 1;
+                EXPECT_LE(left, float(sheets * std::ldexp(1.0, level) * std::sqrt(3.0) * floor))
+                    << what;
+                EXPECT_GT(left, 0.0f) << what << ": the floor changes the image";
+            }
+        }
 }
 
 // Tile pixel storage is reused from tiles that were dropped (or evicted): a zoom sequence, each
@@ -745,11 +818,11 @@ TEST(RendererTest, OnlyTheKernelsASceneNeedsAreBuilt) {
 // The shared render structs have the same layout on the device as on the host.
 TEST(RendererTest, SharedStructsHaveTheHostLayoutOnTheDevice) {
     ClContext& ctx = context();
-    auto out = ClBuffer::create(ctx, 11 * sizeof(uint32_t));
+    auto out = ClBuffer::create(ctx, 12 * sizeof(uint32_t));
     ASSERT_TRUE(out.ok());
     Status s = launch(ctx, KernelName{"render", "vs_render_layout"}, NDRange(1), NDRange(), *out);
     ASSERT_TRUE(s.ok()) << s.toString();
-    std::vector<uint32_t> got(11);
+    std::vector<uint32_t> got(12);
     ASSERT_TRUE(out->download(got.data(), got.size() * sizeof(uint32_t)).ok());
     const std::vector<uint32_t> want{uint32_t(sizeof(VsRenderFrame)),
                                      uint32_t(offsetof(VsRenderFrame, width)),
@@ -761,8 +834,86 @@ TEST(RendererTest, SharedStructsHaveTheHostLayoutOnTheDevice) {
                                      uint32_t(offsetof(VsRenderTile, cellOffset)),
                                      uint32_t(offsetof(VsRenderTile, sheetMask)),
                                      uint32_t(offsetof(VsRenderTile, clipLo)),
-                                     uint32_t(offsetof(VsRenderTile, clipHi))};
+                                     uint32_t(offsetof(VsRenderTile, clipHi)),
+                                     uint32_t(offsetof(VsRenderFrame, opacityFloor))};
     EXPECT_EQ(got, want);
+}
+
+// The opacity bound of the floor's cell skipping: at least every lookup the splat kernel makes
+// inside a (mu, sigma) box (the kernel's float arithmetic, replayed here), and not far above the
+// entries those lookups blend.
+TEST(RendererTest, TableOpacityBoundCoversEveryLookupInItsBox) {
+    ClContext& ctx = context();
+    // Steep ramps and a narrow peak: neighbouring entries differ a lot.
+    const TransferFunction f = tf({{0.0, {0, 0, 0, 0}},
+                                   {20.0, {0, 0, 0, 0}},
+                                   {21.0, {1, 0, 0, 0.8f}},
+                                   {40.0, {0, 1, 0, 0.05f}},
+                                   {60.0, {0, 0, 0, 0}},
+                                   {61.5, {0, 0, 1, 0.9f}},
+                                   {63.0, {0, 0, 0, 0}},
+                                   {100.0, {0, 0, 0, 0}}});
+    const float lo = -3.0f, hi = 97.0f, sigmaMax = (hi - lo) / 2.0f;
+    std::vector<float> pts;
+    auto push = [&](double v, const Rgba& c) {
+        pts.insert(pts.end(), {float(v), c[0], c[1], c[2], c[3]});
+    };
+    push(lo, f.evaluate(lo));
+    for (const TfPoint& p : f.points())
+        if (p.value > lo && p.value < hi) push(p.value, p.rgba);
+    push(hi, f.evaluate(hi));
+    const uint32_t nm = 256, ns = 64;
+    auto points = ClBuffer::fromVector(ctx, pts);
+    auto table = ClBuffer::create(ctx, size_t(nm) * ns * 16);
+    ASSERT_TRUE(points.ok() && table.ok());
+    Status s = launch(ctx, KernelName{"render", "vs_render_gaussian_table"}, NDRange(nm, ns),
+                      NDRange(), *points, cl_uint(pts.size() / 5), lo, hi, sigmaMax, cl_uint(nm),
+                      cl_uint(ns), *table);
+    ASSERT_TRUE(s.ok()) << s.toString();
+    std::vector<float> t(size_t(nm) * ns * 4);
+    ASSERT_TRUE(table->download(t.data(), t.size() * 4).ok());
+    TableOpacityBound bound;
+    bound.build(t, nm, ns, lo, hi, sigmaMax);
+    auto alphaAt = [&](uint32_t i, uint32_t j) { return t[(size_t(i) * ns + j) * 4 + 3]; };
+    // vs_render_table's index arithmetic, in float.
+    const float muScale = float(nm - 1) / (hi - lo), sigmaScale = 1.0f / sigmaMax;
+    auto lookup = [&](float mu, float sigma, uint32_t* ii, uint32_t* jj) {
+        const float x = std::clamp((mu - lo) * muScale, 0.0f, float(nm - 1));
+        const float y = std::min(std::sqrt(std::max(sigma, 0.0f) * sigmaScale), 1.0f) * float(ns - 1);
+        const uint32_t i = std::min(uint32_t(x), nm - 2), j = std::min(uint32_t(y), ns - 2);
+        const float fx = x - float(i), fy = y - float(j);
+        *ii = i, *jj = j;
+        const float a0 = alphaAt(i, j) + fy * (alphaAt(i, j + 1) - alphaAt(i, j));
+        const float a1 = alphaAt(i + 1, j) + fy * (alphaAt(i + 1, j + 1) - alphaAt(i + 1, j));
+        return a0 + fx * (a1 - a0);
+    };
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+    int tight = 0;
+    for (int box = 0; box < 3000; ++box) {
+        // Boxes from a fraction of an entry to a fifth of the range, some at the range's ends.
+        float a = lo - 5.0f + unit(rng) * (hi - lo + 10.0f);
+        float b = a + (hi - lo) * 0.2f * unit(rng) * unit(rng) * unit(rng);
+        const float sg = sigmaMax * 0.3f * unit(rng) * unit(rng) * (box % 7 == 0 ? 0.0f : 1.0f);
+        const float got = bound.query(a, b, sg);
+        float worst = 0.0f;
+        uint32_t iLo = nm, iHi = 0, jHi = 0;
+        for (int k = 0; k < 400; ++k) {
+            const float mu = k < 4 ? ((k & 1) ? b : a) : a + (b - a) * unit(rng);
+            const float sigma = k < 4 ? ((k & 2) ? sg : 0.0f) : sg * unit(rng);
+            uint32_t i = 0, j = 0;
+            worst = std::max(worst, lookup(mu, sigma, &i, &j));
+            iLo = std::min(iLo, i), iHi = std::max(iHi, i + 1), jHi = std::max(jHi, j + 1);
+        }
+        ASSERT_GE(got * (1.0f + 1e-5f), worst) << "box mu [" << a << ", " << b << "], sigma <= " << sg;
+        // Not far above: the entries blended, one more on each side.
+        float near = 0.0f;
+        for (uint32_t i = iLo > 0 ? iLo - 1 : 0; i <= std::min(iHi + 1, nm - 1); ++i)
+            for (uint32_t j = 0; j <= std::min(jHi + 1, ns - 1); ++j) near = std::max(near, alphaAt(i, j));
+        ASSERT_LE(got, near) << "box mu [" << a << ", " << b << "], sigma <= " << sg;
+        tight += got <= worst * 1.5f + 1e-6f;
+    }
+    EXPECT_GT(tight, 1500) << "the bound is rarely close to what the box reaches";
 }
 
 TEST(RendererTest, GaussianTableMatchesTheDoubleReference) {

@@ -303,6 +303,7 @@ TEST(Scene, MinimalSceneTakesTheDefaults) {
     EXPECT_EQ(s->image.background, (std::array<float, 4>{0, 0, 0, 0}));
     ASSERT_EQ(s->transferFunction.points().size(), 2u);
     EXPECT_EQ(s->distribution, Distribution::kGaussian);
+    EXPECT_EQ(s->opacityFloor, 0.0);
     EXPECT_FALSE(s->level.automatic);
     EXPECT_EQ(s->level.level, 0);
     EXPECT_TRUE(s->isosurfaces.empty());
@@ -529,6 +530,14 @@ TEST(Scene, Distribution) {
                 "key 'distribution': must be \"mean\" or \"gaussian\"");
     expectError(scene(R"("distribution": "Mean")"), "key 'distribution'");
     expectError(scene(R"("distribution": 1)"), "key 'distribution'");
+}
+
+TEST(Scene, OpacityFloor) {
+    EXPECT_EQ(parse(scene(R"("opacity_floor": 0.004)"))->opacityFloor, 0.004);
+    EXPECT_EQ(parse(scene(R"("opacity_floor": 0)"))->opacityFloor, 0.0);
+    for (const char* bad : {"-0.001", "1", "1.5", "\"0.01\"", "null", "[0.01]"})
+        expectError(scene(std::string(R"("opacity_floor": )") + bad),
+                    "key 'opacity_floor': must be a number in [0, 1)");
 }
 
 TEST(Scene, Levels) {

@@ -35,6 +35,11 @@ struct RendererOptions {
     /// with _iso and _shade variants); off, one pixel per work-item (vs_render_splat...). The
     /// images agree; the option exists to compare them.
     bool splatLanes = true;
+    /// Under a scene's opacity floor in Gaussian mode, skip the cells whose (mu, sigma) the
+    /// table maps to opacities at most the floor (samples there would be dropped anyway). Off,
+    /// such cells are sampled and every sample dropped; the images agree, the option exists
+    /// to compare them.
+    bool floorCells = true;
 };
 
 /// What one frame did. Times in milliseconds.
@@ -52,7 +57,7 @@ struct FrameStats {
     int64_t bricksCulled = 0;                 ///< outside the image
     int64_t tilesRendered = 0;
     int64_t tilesReused = 0;
-    int64_t splats = 0;                       ///< sheet samples composited with opacity > 0
+    int64_t splats = 0;                       ///< sheet samples composited (opacity > floor)
     uint64_t bytesRead = 0;                   ///< brick payload bytes read from the store
     uint64_t tileBytes = 0;                   ///< pixels of the frame's tiles, bytes
     CacheStats cache;

@@ -68,6 +68,12 @@ struct Scene {
     ImageSpec image;
     TransferFunction transferFunction;
     Distribution distribution = Distribution::kGaussian;
+    /// Samples whose transfer-function opacity (per level-0 voxel, before the spacing
+    /// correction) is at most this are left out, and cells whose (mu, sigma) can give no more are
+    /// skipped. 0 (the default) leaves out only samples of opacity 0: the exact image. Above 0 it
+    /// trades accuracy for time (docs/BENCHMARKS.md measures both); in Gaussian mode it is what
+    /// skips cells whose opacity comes from the far tails of N(mu, sigma).
+    double opacityFloor = 0.0;
     LevelChoice level;
     std::vector<Isosurface> isosurfaces;
     Shading shading;
