@@ -412,7 +412,8 @@ struct Renderer::Impl {
     ClBuffer dummy;
 
     std::set<std::string> kernelsBuilt;
-    std::vector<BrickKey> tileKeys;  // every tile inserted (for dropTiles)
+    std::vector<BrickKey> tileKeys;  // tiles inserted (for dropTiles), some maybe evicted since
+    size_t tileKeysKept = 0;         // tileKeys.size() after its last pruning
     double lastUpdateMs = 0;         // DTHT query time since the last frame
     // Host staging kept across frames: fresh allocations cost a page fault per 4 KiB, which on
     // this kind of machine costs more than the copy itself.
@@ -1155,6 +1156,12 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                                                  sizeof(TileImage)))
                     tileKeys.push_back(tk);
             }
+            // Keys of tiles the pool has since evicted are dropped now and then, so that the
+            // list stays a few times what the pool holds over a long interactive session.
+            if (tileKeys.size() > std::max<size_t>(4096, 2 * tileKeysKept)) {
+                std::erase_if(tileKeys, [&](const BrickKey& k) { return !pool->contains(k); });
+                tileKeysKept = tileKeys.size();
+            }
         }
         // The opacity in front of the next batch: this batch's tiles under what was there (the
         // order inside a batch does not matter for alpha alone).
@@ -1341,6 +1348,7 @@ std::pair<double, double> Renderer::valueRange() const { return m_impl->range();
 void Renderer::dropTiles() {
     for (const BrickKey& k : m_impl->tileKeys) m_impl->pool->erase(k);
     m_impl->tileKeys.clear();
+    m_impl->tileKeysKept = 0;
 }
 ClContext& Renderer::context() { return *m_impl->ctx; }
 CachePool& Renderer::cache() { return *m_impl->pool; }

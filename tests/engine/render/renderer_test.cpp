@@ -605,6 +605,50 @@ TEST(RendererTest, OpacityFloorSkipsOnlyCellsWhoseSamplesItDrops) {
         }
 }
 
+// The renderer keeps the keys of the tiles it inserted for dropTiles(), pruning those the pool
+// has evicted once the list is long. A first view's tiles, then hundreds of other views (over
+// 4096 keys): dropTiles() must still reach the first view's tiles when they are cached, and
+// leave no tile to reuse under a budget that evicts.
+TEST(RendererTest, DropTilesReachesEveryLiveTileAfterManyViews) {
+    test::TempDir dir;
+    const Dims3 d{45, 38, 29};
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
+    Scene s = wavyScene(dir.file("w.hybon"));
+    s.image.width = 24, s.image.height = 20;
+    s.camera.autoFit = false;
+    s.camera.center = {22, 19, 14}, s.camera.up = {0, 0, 1};
+    // 1 GiB: every tile fits. 1 MiB: the bricks (about 0.3 MB) and a few hundred tiles.
+    for (uint64_t budget : {uint64_t(1) << 30, uint64_t(1) << 20}) {
+        RendererOptions opt;
+        opt.cacheBytes = budget;
+        auto made = Renderer::create(context(), opt);
+        ASSERT_TRUE(made.ok());
+        std::unique_ptr<Renderer> r = std::move(made).value();
+        auto view = [&](int i) {
+            const double a = 0.02 * i;
+            s.camera.eye = {22 + 120 * std::cos(a), 19 + 120 * std::sin(a), 60};
+            return r->setScene(s).ok();
+        };
+        FrameStats st;
+        for (int i = 0; i <= 300; ++i) {  // up to 18 tiles a view
+            ASSERT_TRUE(view(i));
+            renderFrame(*r, &st);
+            ASSERT_EQ(st.tilesReused, 0) << "view " << i;
+        }
+        ASSERT_TRUE(view(0));
+        if (budget == uint64_t(1) << 30) {
+            renderFrame(*r, &st);
+            EXPECT_EQ(st.tilesReused, st.bricksVisited) << "the first view's tiles are cached";
+        }
+        r->dropTiles();
+        renderFrame(*r, &st);
+        EXPECT_EQ(st.tilesReused, 0) << "budget " << budget << ": dropTiles left a tile behind";
+        EXPECT_GT(st.tilesRendered, 0);
+    }
+}
+
 // Tile pixel storage is reused from tiles that were dropped (or evicted): a zoom sequence, each
 // view rendered, its tiles dropped and rendered again into reused storage of other sizes, must
 // draw what a fresh renderer draws, also under a budget that evicts tiles within a frame.
