@@ -70,7 +70,7 @@ double msSince(Clock::time_point t0) {
 // here hands its vector back when the last reference to it goes (from the pool, a frame or a
 // caller), and the next tile of a similar size takes it. What is kept is bounded by `maxBytes`.
 class TileRecycler : public std::enable_shared_from_this<TileRecycler> {
-public:
+  public:
     explicit TileRecycler(size_t maxBytes) : m_maxBytes(maxBytes) {}
 
     // A tile image whose rgba vector has room for `floats` floats (empty, so that assign()
@@ -98,7 +98,7 @@ public:
                                           });
     }
 
-private:
+  private:
     void give(std::vector<float>&& v) {
         const size_t cap = v.capacity();
         if (cap == 0) return;
@@ -1138,8 +1138,8 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             splatMs += msSince(t0);
             for (size_t m = 0; m < batchMissing.size(); ++m) {
                 BrickRef& r = refs[missing[batchMissing[m]]];
-                const size_t n = launchOf[m] != SIZE_MAX ? size_t(r.rect[2]) * size_t(r.rect[3]) * 4
-                                                         : 0;
+                const size_t n =
+                    launchOf[m] != SIZE_MAX ? size_t(r.rect[2]) * size_t(r.rect[3]) * 4 : 0;
                 std::shared_ptr<TileImage> img = tileStore->make(n);
                 img->x = r.rect[0], img->y = r.rect[1], img->w = r.rect[2], img->h = r.rect[3];
                 if (launchOf[m] != SIZE_MAX) {
@@ -1151,9 +1151,8 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
                 cached->identity = r.identity;
                 cached->image = img;
                 const BrickKey tk{kTileStoreId, uint16_t(level), BrickKind::kImageTile, r.identity};
-                if (pool->insert<CachedTile>(tk, cached,
-                                             img->rgba.capacity() * sizeof(float) +
-                                                 sizeof(TileImage)))
+                if (pool->insert<CachedTile>(
+                        tk, cached, img->rgba.capacity() * sizeof(float) + sizeof(TileImage)))
                     tileKeys.push_back(tk);
             }
             // Keys of tiles the pool has since evicted are dropped now and then, so that the

@@ -6,9 +6,8 @@
 
 namespace vs::render {
 
-void TableOpacityBound::build(const std::vector<float>& rgba, uint32_t muSize,
-                              uint32_t sigmaSize, float valueMin, float valueMax,
-                              float sigmaMax) {
+void TableOpacityBound::build(const std::vector<float>& rgba, uint32_t muSize, uint32_t sigmaSize,
+                              float valueMin, float valueMax, float sigmaMax) {
     m_mu = muSize, m_sigma = sigmaSize;
     m_vmin = valueMin;
     m_muScale = double(muSize - 1) / double(valueMax - valueMin);

@@ -3,7 +3,6 @@
 // double references, mean = Gaussian at level 0, tile reuse, histogram-code skipping, and that a
 // scene builds and runs only the kernels it needs.
 #include "volstream/render/renderer.h"
-#include "volstream/render/table_bound.h"
 
 #include <gtest/gtest.h>
 
@@ -24,6 +23,7 @@
 #include "volstream/cl/launch.h"
 #include "volstream/dtht/builder.h"
 #include "volstream/hybon/builder.h"
+#include "volstream/render/table_bound.h"
 
 namespace vs::render {
 namespace {
@@ -581,8 +581,7 @@ TEST(RendererTest, OpacityFloorSkipsOnlyCellsWhoseSamplesItDrops) {
                 floors.push_back(x);
             for (double floor : floors) {
                 const std::string what = std::string(distributionName(mode)) + ", level " +
-                                         std::to_string(level) + ", floor " +
-                                         std::to_string(floor);
+                                         std::to_string(level) + ", floor " + std::to_string(floor);
                 s.opacityFloor = floor;
                 ASSERT_TRUE(skipping->setScene(s).ok());
                 ASSERT_TRUE(dropping->setScene(s).ok());
@@ -681,8 +680,8 @@ TEST(RendererTest, ReusedTileStorageDrawsWhatFreshTilesDraw) {
                 float worst = 0.0f;
                 for (size_t i = 0; i < want.size(); ++i)
                     worst = std::max(worst, std::fabs(got[i] - want[i]));
-                EXPECT_EQ(worst, 0.0f) << "budget " << budget << ", distance " << dist
-                                       << ", pass " << pass;
+                EXPECT_EQ(worst, 0.0f)
+                    << "budget " << budget << ", distance " << dist << ", pass " << pass;
             }
             float alpha = 0.0f;
             for (size_t i = 3; i < want.size(); i += 4) alpha = std::max(alpha, want[i]);
@@ -923,7 +922,8 @@ TEST(RendererTest, TableOpacityBoundCoversEveryLookupInItsBox) {
     const float muScale = float(nm - 1) / (hi - lo), sigmaScale = 1.0f / sigmaMax;
     auto lookup = [&](float mu, float sigma, uint32_t* ii, uint32_t* jj) {
         const float x = std::clamp((mu - lo) * muScale, 0.0f, float(nm - 1));
-        const float y = std::min(std::sqrt(std::max(sigma, 0.0f) * sigmaScale), 1.0f) * float(ns - 1);
+        const float y =
+            std::min(std::sqrt(std::max(sigma, 0.0f) * sigmaScale), 1.0f) * float(ns - 1);
         const uint32_t i = std::min(uint32_t(x), nm - 2), j = std::min(uint32_t(y), ns - 2);
         const float fx = x - float(i), fy = y - float(j);
         *ii = i, *jj = j;
@@ -949,11 +949,13 @@ TEST(RendererTest, TableOpacityBoundCoversEveryLookupInItsBox) {
             worst = std::max(worst, lookup(mu, sigma, &i, &j));
             iLo = std::min(iLo, i), iHi = std::max(iHi, i + 1), jHi = std::max(jHi, j + 1);
         }
-        ASSERT_GE(got * (1.0f + 1e-5f), worst) << "box mu [" << a << ", " << b << "], sigma <= " << sg;
+        ASSERT_GE(got * (1.0f + 1e-5f), worst)
+            << "box mu [" << a << ", " << b << "], sigma <= " << sg;
         // Not far above: the entries blended, one more on each side.
         float near = 0.0f;
         for (uint32_t i = iLo > 0 ? iLo - 1 : 0; i <= std::min(iHi + 1, nm - 1); ++i)
-            for (uint32_t j = 0; j <= std::min(jHi + 1, ns - 1); ++j) near = std::max(near, alphaAt(i, j));
+            for (uint32_t j = 0; j <= std::min(jHi + 1, ns - 1); ++j)
+                near = std::max(near, alphaAt(i, j));
         ASSERT_LE(got, near) << "box mu [" << a << ", " << b << "], sigma <= " << sg;
         tight += got <= worst * 1.5f + 1e-6f;
     }
