@@ -66,9 +66,9 @@ double msSince(Clock::time_point t0) {
 // Pixel storage for tile images, reused. Every frame that re-renders tiles (a camera move, a
 // transfer-function change, `render --cold`) frees the old tiles and allocates new ones; a fresh
 // vector of a large tile is a new mapping that page-faults once per 4 KiB as it is first written,
-// which in a level-2 frame of 512x512 (eight tiles of about 1 MB) cost 4-8 ms of 26. A tile made
-// here hands its vector back when the last reference to it goes (from the pool, a frame or a
-// caller), and the next tile of a similar size takes it. What is kept is bounded by `maxBytes`.
+// which in a level-2 frame of 512x512 (eight tiles of about 1 MB) cost about 12 ms of 26. A tile
+// made here hands its vector back when the last reference to it goes (from the pool, a frame or
+// a caller), and the next tile of a similar size takes it. What is kept is bounded by maxBytes.
 class TileRecycler : public std::enable_shared_from_this<TileRecycler> {
   public:
     explicit TileRecycler(size_t maxBytes) : m_maxBytes(maxBytes) {}
