@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -65,6 +66,11 @@ TEST_F(RenderCli, WritesImagesAndStats) {
         EXPECT_TRUE(j.contains(key)) << key;
     EXPECT_EQ(j["level"], 1);
     EXPECT_EQ(j["distribution"], "gaussian");
+    EXPECT_EQ(j["opacity_floor"], 0.0);
+    EXPECT_FALSE(j["device"].get<std::string>().empty());
+    // The tool pins PoCL's workers unless the environment says otherwise.
+    const char* pin = std::getenv("POCL_AFFINITY");
+    EXPECT_EQ(j["pocl_affinity"], pin ? pin : "1");
     // Every repeat's frame time, in order; frame_ms is their median.
     ASSERT_TRUE(j.contains("frame_ms_each"));
     std::vector<double> each = j["frame_ms_each"].get<std::vector<double>>();

@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <glm/glm.hpp>
 #include <limits>
@@ -652,6 +654,11 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
     const bool shade = scene.shading.enabled;
     st.level = level;
     st.distribution = gaussian ? "gaussian" : "mean";
+    st.opacityFloor = scene.opacityFloor;
+    // What drew the frame, for comparing timings across runs and machines (PoCL's workers pinned
+    // or not changes the frame-to-frame spread: docs/BENCHMARKS.md).
+    st.device = ctx->info().deviceName;
+    if (const char* pin = std::getenv("POCL_AFFINITY")) st.poclAffinity = pin;
     VS_RETURN_IF_ERROR(ensureTables(level, gaussian, st));
 
     // --- Frame parameters in the level's voxel space -------------------------------------------
@@ -1158,7 +1165,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
             // Keys of tiles the pool has since evicted are dropped now and then, so that the
             // list stays a few times what the pool holds over a long interactive session.
             if (tileKeys.size() > std::max<size_t>(4096, 2 * tileKeysKept)) {
-                std::erase_if(tileKeys, [&](const BrickKey& k) { return !pool->contains(k); });
+                std::erase_if(tileKeys, [&](const BrickKey& key) { return !pool->contains(key); });
                 tileKeysKept = tileKeys.size();
             }
         }
@@ -1389,11 +1396,34 @@ Camera fitCamera(const Dims3& dims, const std::array<double, 3>& spacing,
     return c;
 }
 
+namespace {
+// A string as the inside of a JSON string literal.
+std::string jsonEscaped(const std::string& in) {
+    std::string out;
+    for (const char c : in) {
+        if (c == '"' || c == '\\') {
+            out += '\\';
+            out += c;
+        } else if (static_cast<unsigned char>(c) < 0x20) {
+            char buf[8];
+            std::snprintf(buf, sizeof buf, "\\u%04x", c);
+            out += buf;
+        } else {
+            out += c;
+        }
+    }
+    return out;
+}
+}  // namespace
+
 std::string FrameStats::toJson() const {
     std::ostringstream o;
     o.precision(6);
     o << "{\n  \"frame_ms\": " << frameMs << ",\n  \"level\": " << level
-      << ",\n  \"distribution\": \"" << distribution << "\",\n  \"passes\": [";
+      << ",\n  \"distribution\": \"" << distribution << "\",\n  \"opacity_floor\": " << opacityFloor
+      << ",\n  \"device\": \"" << jsonEscaped(device) << "\",\n  \"pocl_affinity\": "
+      << (poclAffinity.empty() ? std::string("null") : '"' + jsonEscaped(poclAffinity) + '"')
+      << ",\n  \"passes\": [";
     for (size_t i = 0; i < passes.size(); ++i) o << (i ? ", " : "") << '"' << passes[i] << '"';
     o << "],\n  \"pass_ms\": {";
     size_t i = 0;

@@ -64,6 +64,9 @@ struct FrameStats {
     Camera camera;                            ///< the camera drawn (autoFit resolved)
     int64_t time = -1;                        ///< the DTHT step drawn (-1: a HYBON scene)
     double updateMs = 0;                      ///< DTHT: the active-set update before this frame
+    double opacityFloor = 0;                  ///< the scene's opacity floor drawn with
+    std::string device;                       ///< the OpenCL device that drew the frame
+    std::string poclAffinity;                 ///< POCL_AFFINITY as the process had it ("": unset)
     double rmseVsReference = -1;              ///< set by callers that compare (render --compare)
     std::vector<double> frameMsEach;          ///< set by callers that repeat (render --repeat)
 
