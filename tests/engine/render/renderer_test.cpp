@@ -162,6 +162,25 @@ std::vector<float> wavyVolume(const Dims3& d) {
     });
 }
 
+const Dims3 kWavyDims{45, 38, 29};
+
+/// wavyVolume(kWavyDims) in 16^3 bricks as DIR/w.hybon, its path. With `checkerboard`, plus a
+/// +-0.5 checkerboard: coarse means follow the waves (the checkerboard averages out), coarse
+/// sigmas are ~0.5, far beyond the means' spread across a cell.
+std::string wavyStore(const test::TempDir& dir, bool checkerboard = false) {
+    std::vector<float> v = wavyVolume(kWavyDims);
+    if (checkerboard) {
+        const std::vector<float> checker = volumeOf(kWavyDims, [](int64_t x, int64_t y, int64_t z) {
+            return (x + y + z) % 2 ? 0.5f : -0.5f;
+        });
+        for (size_t i = 0; i < v.size(); ++i) v[i] += checker[i];
+    }
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(v, kWavyDims, dir.file("w.hybon"), o);
+    return dir.file("w.hybon");
+}
+
 Scene wavyScene(const std::string& store) {
     Scene s;
     s.data.path = store;
@@ -315,10 +334,7 @@ TEST(RendererTest, ShadingOfARampMatchesBlinnPhong) {
 
 TEST(RendererTest, TilesAreReusedUntilTheViewOrTransferFunctionChanges) {
     test::TempDir dir;
-    const Dims3 d{45, 38, 29};
-    hybon::BuildOptions o;
-    o.brickSize = 16;
-    buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
+    wavyStore(dir);
     Scene s = wavyScene(dir.file("w.hybon"));
     auto r = makeRenderer();
     ASSERT_TRUE(r->setScene(s).ok());
@@ -336,7 +352,7 @@ TEST(RendererTest, TilesAreReusedUntilTheViewOrTransferFunctionChanges) {
     EXPECT_EQ(c.tilesReused, 0);
     EXPECT_NE(first, third);
     // So does a camera move.
-    Camera cam = fitCamera(d, {1, 1, 1}, {0, 0, 0}, 48.0 / 40.0);
+    Camera cam = fitCamera(kWavyDims, {1, 1, 1}, {0, 0, 0}, 48.0 / 40.0);
     cam.eye[0] += 5.0;
     ASSERT_TRUE(r->setCamera(cam).ok());
     renderFrame(*r, &e);
@@ -391,10 +407,7 @@ TEST(RendererTest, OcclusionAcrossBricksOnlyDropsWhatIsHidden) {
 // isosurfaces, and a narrow transfer function (most cells clear).
 TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
     test::TempDir dir;
-    const Dims3 d{45, 38, 29};
-    hybon::BuildOptions o;
-    o.brickSize = 16;
-    buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
+    wavyStore(dir);
     struct View {
         const char* name;
         Scene s;
@@ -402,7 +415,7 @@ TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
     std::vector<View> views;
     views.push_back({"perspective", wavyScene(dir.file("w.hybon"))});
     views.push_back(
-        {"orthographic", orthoScene(dir.file("w.hybon"), d, 44, 60.0, {0.3, -0.5, -1})});
+        {"orthographic", orthoScene(dir.file("w.hybon"), kWavyDims, 44, 60.0, {0.3, -0.5, -1})});
     views.back().s.transferFunction = views.front().s.transferFunction;
     Scene inside = wavyScene(dir.file("w.hybon"));
     inside.camera.autoFit = false;
@@ -468,16 +481,7 @@ TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
 // renderer's frame of the same scene.
 TEST(RendererTest, KeptCellClassesFollowTheTransferFunctionModeAndIsovalues) {
     test::TempDir dir;
-    const Dims3 d{45, 38, 29};
-    hybon::BuildOptions o;
-    o.brickSize = 16;
-    // Waves plus a +-0.5 checkerboard: coarse means follow the waves (the checkerboard averages
-    // out), coarse sigmas are ~0.5, far beyond the means' spread across a cell.
-    std::vector<float> v = wavyVolume(d);
-    const std::vector<float> checker =
-        volumeOf(d, [](int64_t x, int64_t y, int64_t z) { return (x + y + z) % 2 ? 0.5f : -0.5f; });
-    for (size_t i = 0; i < v.size(); ++i) v[i] += checker[i];
-    buildStore(v, d, dir.file("w.hybon"), o);
+    wavyStore(dir, /*checkerboard=*/true);
     Scene s = wavyScene(dir.file("w.hybon"));
     s.level.level = 1;
     s.distribution = Distribution::kMean;
@@ -544,14 +548,8 @@ TEST(RendererTest, KeptCellClassesFollowTheTransferFunctionModeAndIsovalues) {
 // voxels over the ray's cosine, <= 2^level * sqrt(3)), at most one per sheet.
 TEST(RendererTest, OpacityFloorSkipsOnlyCellsWhoseSamplesItDrops) {
     test::TempDir dir;
-    const Dims3 d{45, 38, 29};
-    hybon::BuildOptions o;
-    o.brickSize = 16;
-    std::vector<float> v = wavyVolume(d);
-    const std::vector<float> checker =
-        volumeOf(d, [](int64_t x, int64_t y, int64_t z) { return (x + y + z) % 2 ? 0.5f : -0.5f; });
-    for (size_t i = 0; i < v.size(); ++i) v[i] += checker[i];
-    buildStore(v, d, dir.file("w.hybon"), o);
+    const Dims3 d = kWavyDims;
+    wavyStore(dir, /*checkerboard=*/true);
     Scene s = wavyScene(dir.file("w.hybon"));
     s.image.width = 64, s.image.height = 56;
     // Opaque only in a band, so that sigma's tails reach into it from either side.
@@ -610,10 +608,7 @@ TEST(RendererTest, OpacityFloorSkipsOnlyCellsWhoseSamplesItDrops) {
 // leave no tile to reuse under a budget that evicts.
 TEST(RendererTest, DropTilesReachesEveryLiveTileAfterManyViews) {
     test::TempDir dir;
-    const Dims3 d{45, 38, 29};
-    hybon::BuildOptions o;
-    o.brickSize = 16;
-    buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
+    wavyStore(dir);
     Scene s = wavyScene(dir.file("w.hybon"));
     s.image.width = 24, s.image.height = 20;
     s.camera.autoFit = false;
@@ -653,10 +648,7 @@ TEST(RendererTest, DropTilesReachesEveryLiveTileAfterManyViews) {
 // draw what a fresh renderer draws, also under a budget that evicts tiles within a frame.
 TEST(RendererTest, ReusedTileStorageDrawsWhatFreshTilesDraw) {
     test::TempDir dir;
-    const Dims3 d{45, 38, 29};
-    hybon::BuildOptions o;
-    o.brickSize = 16;
-    buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
+    wavyStore(dir);
     Scene s = wavyScene(dir.file("w.hybon"));
     s.image.width = 96, s.image.height = 80;
     s.level.level = 0;
