@@ -67,8 +67,8 @@ Scene orthoScene(const std::string& store, const Dims3& d, int size, double heig
     return s;
 }
 
-std::unique_ptr<Renderer> makeRenderer() {
-    auto r = Renderer::create(context());
+std::unique_ptr<Renderer> makeRenderer(const RendererOptions& options = {}) {
+    auto r = Renderer::create(context(), options);
     VS_CHECK(r.ok());
     return std::move(r).value();
 }
@@ -561,9 +561,7 @@ TEST(RendererTest, OpacityFloorSkipsOnlyCellsWhoseSamplesItDrops) {
                              {2.0, {0, 0, 0, 0}}});
     RendererOptions sampled;
     sampled.floorCells = false;
-    auto made = Renderer::create(context(), sampled);
-    ASSERT_TRUE(made.ok());
-    std::unique_ptr<Renderer> dropping = std::move(made).value();
+    std::unique_ptr<Renderer> dropping = makeRenderer(sampled);
     auto skipping = makeRenderer();
     for (Distribution mode : {Distribution::kGaussian, Distribution::kMean})
         for (int level : {1, 2}) {
@@ -617,9 +615,7 @@ TEST(RendererTest, DropTilesReachesEveryLiveTileAfterManyViews) {
     for (uint64_t budget : {uint64_t(1) << 30, uint64_t(1) << 20}) {
         RendererOptions opt;
         opt.cacheBytes = budget;
-        auto made = Renderer::create(context(), opt);
-        ASSERT_TRUE(made.ok());
-        std::unique_ptr<Renderer> r = std::move(made).value();
+        std::unique_ptr<Renderer> r = makeRenderer(opt);
         auto view = [&](int i) {
             const double a = 0.02 * i;
             s.camera.eye = {22 + 120 * std::cos(a), 19 + 120 * std::sin(a), 60};
@@ -657,9 +653,7 @@ TEST(RendererTest, ReusedTileStorageDrawsWhatFreshTilesDraw) {
     for (uint64_t budget : {uint64_t(1) << 30, uint64_t(1) << 17}) {
         RendererOptions opt;
         opt.cacheBytes = budget;
-        auto made = Renderer::create(context(), opt);
-        ASSERT_TRUE(made.ok());
-        std::unique_ptr<Renderer> kept = std::move(made).value();
+        std::unique_ptr<Renderer> kept = makeRenderer(opt);
         for (double dist : {160.0, 90.0, 60.0, 120.0, 75.0}) {
             s.camera.eye = {22 + dist * 0.8, 19 - dist * 0.45, 14 + dist * 0.4};
             ASSERT_TRUE(kept->setScene(s).ok());
@@ -759,9 +753,7 @@ TEST(RendererTest, NestedTranslucentIsosurfacesCompositeInDepthOrder) {
             s.isosurfaces = {{10.0, {1, 0, 0, 0.5f}}, {20.0, {0, 1, 0, 0.5f}}};
             RendererOptions opt;
             opt.splatLanes = lanes;
-            auto made = Renderer::create(context(), opt);
-            ASSERT_TRUE(made.ok()) << made.status().toString();
-            auto r = std::move(made).value();
+            std::unique_ptr<Renderer> r = makeRenderer(opt);
             ASSERT_TRUE(r->setScene(s).ok());
             const std::vector<float> img = renderFrame(*r, &st);
             // Through the centre, back to front: green, red, red, green, each alpha 0.5.
