@@ -54,11 +54,13 @@ function(volstream_target_defaults target)
                                           $<BUILD_INTERFACE:volstream_sanitize>)
 endfunction()
 
-# Dependencies run one way: kernels/shared -> engine core -> io -> engine -> apps.
+# Dependencies run one way: core -> io -> engine -> apps, with kernels/shared (C99 headers) used by
+# the engine and the kernels. Each target's include root holds only its own headers, so a wrong
+# include fails to compile instead of relying on a comment.
 add_subdirectory(kernels)
-add_subdirectory(engine)
+add_subdirectory(engine/core)
 add_subdirectory(io)
-add_subdirectory(engine/src)   # the engine proper, after io (it links io)
+add_subdirectory(engine)
 if(VOLSTREAM_BUILD_APPS)
   add_subdirectory(apps)
 endif()
@@ -71,8 +73,7 @@ if(VOLSTREAM_BUILD_BENCH)
 endif()
 
 # --- Install and the exported package (find_package(volstream)) ---------------------------------
-install(DIRECTORY engine/include/ io/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(DIRECTORY kernels/shared/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/volstream/kernels/shared)
+install(DIRECTORY engine/core/include/ engine/include/ io/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS volstream_core volstream_kernels volstream_io volstream_engine
         EXPORT volstreamTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -6,7 +6,7 @@
 #include <limits>
 #include <string>
 
-#include "kernels/shared/brick_stats.h"
+#include "volstream/kernels/shared/brick_stats.h"
 #include "volstream/cl/buffer.h"
 #include "volstream/cl/context.h"
 #include "volstream/cl/error.h"

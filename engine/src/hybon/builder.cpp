@@ -19,7 +19,7 @@
 #include <thread>
 #include <vector>
 
-#include "kernels/shared/hybon.h"
+#include "volstream/kernels/shared/hybon.h"
 #include "volstream/cl/buffer.h"
 #include "volstream/cl/context.h"
 #include "volstream/cl/launch.h"

@@ -19,7 +19,7 @@
 #include <sstream>
 #include <unordered_map>
 
-#include "kernels/shared/render.h"
+#include "volstream/kernels/shared/render.h"
 #include "volstream/async/brick_loader.h"
 #include "volstream/async/executor.h"
 #include "volstream/cl/buffer.h"

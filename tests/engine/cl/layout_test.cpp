@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "cl_test_env.h"
-#include "kernels/shared/brick_stats.h"
+#include "volstream/kernels/shared/brick_stats.h"
 #include "volstream/cl/buffer.h"
 #include "volstream/cl/launch.h"
 

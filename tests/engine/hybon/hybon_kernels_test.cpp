@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "kernels/shared/hybon.h"
+#include "volstream/kernels/shared/hybon.h"
 #include "support/shared_context.h"
 #include "support/test_support.h"
 #include "volstream/cl/buffer.h"

@@ -15,7 +15,7 @@
 #include <memory>
 #include <random>
 
-#include "kernels/shared/render.h"
+#include "volstream/kernels/shared/render.h"
 #include "support/shared_context.h"
 #include "support/test_support.h"
 #include "volstream/cl/buffer.h"
