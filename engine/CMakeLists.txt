@@ -1,5 +1,5 @@
-# The engine proper (volstream::engine): OpenCL runtime, async loader and caches, and later the
-# DTHT, HYBON and renderer. Sources are globbed per area so that areas can land independently.
+# The engine proper (volstream::engine): OpenCL runtime, async loader and caches, analysis, HYBON,
+# DTHT and the renderer with its render sources. Sources are globbed per area.
 file(GLOB VOLSTREAM_ENGINE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/src/cl/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/async/*.cpp
@@ -7,7 +7,8 @@ file(GLOB VOLSTREAM_ENGINE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/src/synth/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/hybon/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/dtht/*.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/src/render/*.cpp)
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/render/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/render/sources/*.cpp)
 add_library(volstream_engine STATIC ${VOLSTREAM_ENGINE_SOURCES})
 add_library(volstream::engine ALIAS volstream_engine)
 set_target_properties(volstream_engine PROPERTIES EXPORT_NAME engine OUTPUT_NAME volstream_engine)

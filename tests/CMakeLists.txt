@@ -37,6 +37,11 @@ volstream_add_test(analysis_tests engine/analysis volstream_engine)
 volstream_add_test(hybon_tests engine/hybon volstream_engine)
 volstream_add_test(dtht_tests engine/dtht volstream_engine)
 volstream_add_test(render_tests engine/render volstream_engine)
+if(TARGET render_tests)
+  # The renderer's double references (compositor, Gaussian table) are private headers, not
+  # installed: the render tests alone see engine/src/render.
+  target_include_directories(render_tests PRIVATE ${PROJECT_SOURCE_DIR}/engine/src/render)
+endif()
 if(VOLSTREAM_BUILD_APPS)
   volstream_add_test(app_tests apps volstream_io)
   if(TARGET app_tests)

@@ -24,6 +24,7 @@
 #include "volstream/dtht/builder.h"
 #include "volstream/hybon/builder.h"
 #include "volstream/render/table_bound.h"
+#include "references.h"
 
 namespace vs::render {
 namespace {

@@ -14,6 +14,7 @@
 #include "volstream/cl/context.h"
 #include "volstream/core/status.h"
 #include "volstream/core/types.h"
+#include "volstream/render/render_source.h"
 #include "volstream/render/scene.h"
 
 namespace vs::render {
@@ -87,16 +88,20 @@ class Renderer {
     Renderer& operator=(const Renderer&) = delete;
 
     /// Takes a whole scene; opens its data when the path (or kind) changed. Cheap otherwise.
+    /// After setSource(), a scene whose data path is empty keeps drawing that source.
     Status setScene(const Scene& scene);
+    /// Draws `source` (an in-memory volume, or any other RenderSource) instead of a scene's
+    /// store, from the next frame on; the scene's other settings still apply.
+    Status setSource(std::shared_ptr<RenderSource> source);
     Status setCamera(const Camera& camera);
     Status setTransferFunction(const TransferFunction& tf);
     Status setDistribution(Distribution d);
     Status setLevel(const LevelChoice& level);
     Status setIsosurfaces(const std::vector<Isosurface>& isos);
-    /// DTHT scenes: moves to step t (differential update of the active set); bricks it leaves
+    /// Time-varying sources (DTHT scenes): moves to step t (differential update of the active set); bricks it leaves
     /// untouched keep their tiles.
     Status setTime(int64_t t);
-    /// DTHT scenes: the value range of the active set.
+    /// Time-varying sources (DTHT scenes): the value range of the active set.
     Status setRange(double lo, double hi);
 
     const Scene& scene() const;
@@ -127,26 +132,5 @@ class Renderer {
 /// `spacing`, plus `origin`) from a fixed oblique direction, the whole volume in view.
 Camera fitCamera(const Dims3& dims, const std::array<double, 3>& spacing,
                  const std::array<double, 3>& origin, double aspect);
-
-// --- References for tests ----------------------------------------------------------------------
-
-/// T(mu, sigma) in double by dense numerical integration (premultiplied RGBA), renormalised over
-/// [lo, hi]; sigma = 0 gives V(mu) premultiplied.
-std::array<double, 4> gaussianTableReference(const TransferFunction& tf, double lo, double hi,
-                                             double mu, double sigma);
-
-/// A tile for the compositor reference: a pixel rectangle of premultiplied RGBA.
-struct TileImage {
-    int x = 0, y = 0, w = 0, h = 0;
-    std::vector<float> rgba;  ///< w * h * 4
-};
-/// Lays `tiles` (back to front) over `background` (straight RGBA) as the compositor kernel does,
-/// in double. Returns width * height * 4 premultiplied floats.
-std::vector<float> compositeReference(const std::vector<TileImage>& tiles, int width, int height,
-                                      const std::array<float, 4>& background);
-/// The OpenCL compositor on the same input (tests compare the two).
-Result<std::vector<float>> compositeOnDevice(ClContext& ctx, const std::vector<TileImage>& tiles,
-                                             int width, int height,
-                                             const std::array<float, 4>& background);
 
 }  // namespace vs::render

@@ -1,0 +1,60 @@
+// Frame statistics: what a frame ran and cost, filled in as its last phase, and the --stats JSON.
+#include <cstdlib>
+#include <nlohmann/json.hpp>
+
+#include "renderer_impl.h"
+
+namespace vs::render {
+
+void Renderer::Impl::finishStats(const Frame& fr, FrameStats& st) {
+    st.kernelsBuilt.assign(kernelsBuilt.begin(), kernelsBuilt.end());
+    st.cache = pool->stats();
+    st.camera = fr.camera;
+    st.time = source->time();
+    st.updateMs = source->takeUpdateMs();
+    st.frameMs = msSince(fr.start);
+}
+
+std::string FrameStats::toJson() const {
+    nlohmann::ordered_json j;
+    j["frame_ms"] = frameMs;
+    j["level"] = level;
+    j["distribution"] = distribution;
+    j["opacity_floor"] = opacityFloor;
+    j["device"] = device;
+    j["pocl_affinity"] = poclAffinity.empty() ? nlohmann::ordered_json() : nlohmann::ordered_json(poclAffinity);
+    j["passes"] = passes;
+    j["pass_ms"] = passMs;
+    j["kernels_built"] = kernelsBuilt;
+    j["bricks_total"] = bricksTotal;
+    j["bricks_visited"] = bricksVisited;
+    j["bricks_skipped"] = bricksSkipped;
+    j["bricks_empty"] = bricksEmpty;
+    j["bricks_culled"] = bricksCulled;
+    j["tiles_rendered"] = tilesRendered;
+    j["tiles_reused"] = tilesReused;
+    j["splats"] = splats;
+    j["bytes_read"] = bytesRead;
+    j["tile_bytes"] = tileBytes;
+    j["time"] = time;
+    j["update_ms"] = updateMs;
+    if (rmseVsReference >= 0) j["rmse_vs_reference"] = rmseVsReference;
+    if (!frameMsEach.empty()) j["frame_ms_each"] = frameMsEach;
+    nlohmann::ordered_json cam;
+    cam["eye"] = camera.eye;
+    cam["center"] = camera.center;
+    cam["up"] = camera.up;
+    if (camera.orthographic)
+        cam["ortho_height"] = camera.orthoHeight;
+    else
+        cam["fov"] = camera.fovDegrees;
+    j["camera"] = cam;
+    j["cache"] = {{"hits", cache.hits},
+                  {"misses", cache.misses},
+                  {"evictions", cache.evictions},
+                  {"resident_bytes", cache.residentBytes},
+                  {"budget_bytes", cache.budgetBytes}};
+    return j.dump(2) + "\n";
+}
+
+}  // namespace vs::render

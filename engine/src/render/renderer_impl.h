@@ -1,0 +1,120 @@
+// The renderer's private state and its phases, one method (and file) per phase: view and
+// camera (view.cpp), transfer-function tables (tables.cpp), brick classification and its cache
+// (bricks.cpp, brick_classes.cpp), the tile cache (tile_cache.cpp), the splat pass
+// (splat_pass.cpp), compositing (composite.cpp) and frame statistics (frame_stats.cpp).
+#pragma once
+
+#include <array>
+#include <chrono>
+#include <memory>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "brick_classes.h"
+#include "tile_cache.h"
+#include "view.h"
+#include "volstream/async/executor.h"
+#include "volstream/cl/buffer.h"
+#include "volstream/cl/launch.h"
+#include "volstream/core/host_buffer.h"
+#include "volstream/core/parallel_for.h"
+#include "volstream/render/render_source.h"
+#include "volstream/render/renderer.h"
+#include "volstream/render/table_bound.h"
+
+namespace vs::render {
+
+using Clock = std::chrono::steady_clock;
+
+inline double msSince(Clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+/// Everything one frame works out before and while drawing.
+struct Frame {
+    Clock::time_point start;
+    int width = 0, height = 0;
+    Camera camera;  // autoFit resolved
+    View view;
+    uint32_t level = 0;
+    bool gaussian = false, iso = false, shade = false, occlusion = false;
+    std::pair<double, double> range{0, 1};
+    LevelSpace space;
+    Dims3 levelDims;
+    VsRenderFrame params{};
+    uint64_t viewHash = 0;
+    uint32_t visCode = 0;            // the visualization code: what can show plus the isovalues
+    double vis0 = 0, vis1 = -1;      // the transfer function's visible interval
+    std::vector<BrickRef> refs;      // the level's bricks that are drawn
+    std::vector<size_t> missing;     // refs without a cached tile
+    std::vector<size_t> order;       // refs back to front
+    std::vector<std::array<int64_t, 3>> orderKeys;  // per ref; [0] = its occlusion batch
+};
+
+struct Renderer::Impl {
+    RendererOptions opt;
+    std::unique_ptr<ClContext> ownContext;
+    ClContext* ctx = nullptr;
+    std::shared_ptr<CachePool> pool;
+    std::unique_ptr<ThreadPoolExecutor> executor;
+    std::unique_ptr<WorkerPool> workers;  // host passes over a frame's bricks
+
+    Scene scene;
+    bool haveScene = false;
+
+    // The open data: a scene's store, or a source the caller set.
+    std::shared_ptr<RenderSource> source;
+    bool callerSource = false;
+    std::string openPath;
+    SceneData::Kind openKind = SceneData::Kind::kHybon;
+
+    // Device tables.
+    uint64_t tfUploaded = 0;
+    bool tfValid = false;
+    ClBuffer tf1d;
+    uint64_t tableBuilt = 0;
+    bool tableValid = false;
+    ClBuffer table2d;
+    TableOpacityBound alphaMax;  // of table2d, built while a scene has an opacity floor
+    uint64_t alphaMaxFor = 0;    // the function hash alphaMax was built for
+    ClBuffer dummy;
+
+    std::set<std::string> kernelsBuilt;
+    std::unique_ptr<TileCache> tileCache;
+    CellClassCache cellClasses;
+    // Host staging kept across frames: fresh allocations cost a page fault per 4 KiB, which on
+    // this kind of machine costs more than the copy itself.
+    HostBuffer<float> stageData, stageOut, stagePix;
+    std::vector<uint32_t> stageCells;
+    std::vector<float> stagePrior;
+    // Device outputs kept across frames too, grown when a frame needs more.
+    ClBuffer splatOut, priorDev, compositeOut;
+    double nsPerSample = 20.0;  // automatic level's cost model, refined by each frame
+
+    Result<ClBuffer*> grown(ClBuffer& b, size_t bytes);
+    Result<ClKernel*> kernel(std::string_view program, std::string_view name,
+                             std::string_view options);
+    Status openData(const SceneData& d);
+    void useSource(std::shared_ptr<RenderSource> s);
+
+    /// The frame: its phases in order.
+    Result<FrameStats> render(float* rgba);
+    // Phases.
+    Status setUpView(Frame& fr, FrameStats& st);                    // view.cpp's helpers
+    Status ensureTables(uint32_t level, bool gaussian, FrameStats& st);  // tables.cpp
+    uint32_t chooseLevel(const View& view) const;
+    Status collectBricks(Frame& fr, FrameStats& st);                // bricks.cpp
+    void sortBricks(Frame& fr, FrameStats& st);                     // bricks.cpp
+    Status splatPass(Frame& fr, FrameStats& st);                    // splat_pass.cpp
+    Status composite(const Frame& fr, float* rgba, FrameStats& st);  // composite.cpp
+    void finishStats(const Frame& fr, FrameStats& st);              // frame_stats.cpp
+
+    // Inside the splat pass, one occlusion batch: order[begin, end).
+    Status renderBatch(Frame& fr, size_t begin, size_t end, const std::vector<size_t>& isMissing,
+                       std::vector<float>& prior, double& loadMs, double& splatMs,
+                       FrameStats& st);
+    Classifier classifier(const Frame& fr) const;
+};
+
+}  // namespace vs::render

@@ -1,0 +1,309 @@
+// The splat pass: the tiles without a cached image rendered front to back in occlusion batches;
+// per batch, bricks staged from the source and summarised, empty space classified, and one
+// launch of the splat kernel over every tile's pixels.
+#include <algorithm>
+#include <cstring>
+#include <limits>
+
+#include "renderer_impl.h"
+
+namespace vs::render {
+namespace {
+constexpr uint32_t kSummaryStoreId = 0x53554d4d;  // "SUMM": per-brick value ranges
+}  // namespace
+
+// Early termination across bricks: the bricks go front to back in batches (the outer slabs of
+// the visibility order); each batch's rays start from the opacity its pixels already have from
+// the batches in front (`prior`, cached tiles included) and stop as a ray inside a tile does,
+// when what is left behind would add under 1/4096. A tile rendered so is only valid behind the
+// same tiles in front of it: for a static source those are fixed by what the tile identity
+// already holds (level, view, image, transfer function, mode, isosurfaces, shading and the
+// source's brick versions; the batches follow from the view), so the tile cache stays exact.
+// A time-varying source's bricks change independently from step to step, and a tile must stay
+// valid behind changed bricks for step reuse: there tiles are rendered without occlusion, all in
+// one batch. The flag is in the frame flags, so in the identity.
+Status Renderer::Impl::splatPass(Frame& fr, FrameStats& st) {
+    std::vector<size_t> isMissing(fr.refs.size(), SIZE_MAX);  // index into `missing`
+    for (size_t m = 0; m < fr.missing.size(); ++m) isMissing[fr.missing[m]] = m;
+    {  // all requested together, the first needed first, read while batches render
+        std::vector<BrickKey> keys;
+        for (size_t i = fr.order.size(); i-- > 0;) {
+            const size_t m = isMissing[fr.order[i]];
+            if (m != SIZE_MAX && !fr.refs[fr.missing[m]].uniform)
+                keys.push_back(fr.refs[fr.missing[m]].source.key);
+        }
+        source->prefetch(fr.level, keys);
+    }
+    std::vector<float>& prior = stagePrior;
+    prior.assign(size_t(fr.width) * size_t(fr.height), 0.0f);
+    double loadMs = 0, splatMs = 0;
+    for (size_t end = fr.order.size(); end > 0;) {
+        // The next batch, front to back: order[begin, end) shares its outer slab.
+        size_t begin = end - 1;
+        if (fr.occlusion)
+            while (begin > 0 &&
+                   fr.orderKeys[fr.order[begin - 1]][0] == fr.orderKeys[fr.order[end - 1]][0])
+                --begin;
+        else
+            begin = 0;
+        VS_RETURN_IF_ERROR(renderBatch(fr, begin, end, isMissing, prior, loadMs, splatMs, st));
+        // The opacity in front of the next batch: this batch's tiles under what was there (the
+        // order inside a batch does not matter for alpha alone).
+        if (fr.occlusion && begin > 0) {
+            for (size_t i = begin; i < end; ++i) {
+                const TileImage& t = *fr.refs[fr.order[i]].tile;
+                for (int y = 0; y < t.h; ++y) {
+                    float* row = prior.data() + size_t(t.y + y) * size_t(fr.width) + size_t(t.x);
+                    const float* a = t.rgba.data() + size_t(y) * size_t(t.w) * 4 + 3;
+                    for (int x = 0; x < t.w; ++x) row[x] += (1.0f - row[x]) * a[4 * x];
+                }
+            }
+        }
+        end = begin;
+    }
+    source->prefetch(fr.level, {});  // nothing left to read
+    if (!fr.missing.empty()) {
+        const std::string pass = std::string("splat") + (fr.iso ? "+isosurface" : "") +
+                                 (fr.shade ? "+shading" : "");
+        st.passes.push_back("load");
+        st.passMs["load"] = loadMs;
+        st.passes.push_back(pass);
+        st.passMs[pass] = splatMs;
+        if (st.splats > 0) {
+            // Refine the automatic level's cost model: ms per composited sample.
+            nsPerSample = 0.5 * nsPerSample + 0.5 * (splatMs * 1e6 / double(st.splats));
+        }
+    }
+    return Status::Ok();
+}
+
+Classifier Renderer::Impl::classifier(const Frame& fr) const {
+    Classifier cls;
+    // The sampled tables ramp to zero over one step beyond the function's visible interval; a
+    // sample there still has a (small) opacity.
+    const double step =
+        (fr.range.second - fr.range.first) / double(std::min(opt.tfSize, opt.muSize) - 1);
+    cls.vis0 = fr.vis0 - step, cls.vis1 = fr.vis1 + step;
+    cls.gaussian = fr.gaussian;
+    cls.f = &fr.params;
+    cls.floor = fr.params.opacityFloor;
+    if (fr.gaussian && fr.params.opacityFloor > 0.0f && opt.floorCells) cls.alphaMax = &alphaMax;
+    return cls;
+}
+
+Status Renderer::Impl::renderBatch(Frame& fr, size_t begin, size_t end,
+                                   const std::vector<size_t>& isMissing, std::vector<float>& prior,
+                                   double& loadMs, double& splatMs, FrameStats& st) {
+    std::vector<size_t> batch;  // indices into fr.missing, front to back
+    for (size_t i = end; i-- > begin;)
+        if (isMissing[fr.order[i]] != SIZE_MAX) batch.push_back(isMissing[fr.order[i]]);
+    if (batch.empty()) return Status::Ok();
+    const uint32_t level = fr.level;
+    const Dims3 ld = fr.levelDims;
+    auto ref = [&](size_t m) -> BrickRef& { return fr.refs[fr.missing[batch[m]]]; };
+
+    // --- Staging: tile descriptors, brick samples from the source, brick summaries ------------
+    auto t0 = Clock::now();
+    HostBuffer<float>& data = stageData;
+    data.clear();
+    std::vector<VsRenderTile> descs(batch.size());
+    std::vector<size_t> dataAt(batch.size(), SIZE_MAX);
+    const Vec3 eyeVoxel = fr.space.toVoxel(fr.view.eye);
+    for (size_t m = 0; m < batch.size(); ++m) {
+        BrickRef& r = ref(m);
+        VsRenderTile& t = descs[m];
+        for (int c = 0; c < 4; ++c) t.rect[c] = r.rect[c];
+        for (int a = 0; a < 3; ++a) {
+            t.boxLo[a] = int32_t(r.box.lo[a]), t.boxHi[a] = int32_t(r.box.hi[a]);
+            t.ownLo[a] = int32_t(r.own.lo[a]), t.ownHi[a] = int32_t(r.own.hi[a]);
+        }
+        // Sheets across the axis the view looks along most at this brick.
+        Vec3 dir = fr.view.ortho ? fr.space.dirToVoxel(fr.view.fwd)
+                                 : Vec3(r.own.lo.x + r.own.hi.x, r.own.lo.y + r.own.hi.y,
+                                        r.own.lo.z + r.own.hi.z) *
+                                           0.5 -
+                                       eyeVoxel;
+        dir = glm::abs(dir);
+        t.major = dir.x >= dir.y && dir.x >= dir.z ? 0 : (dir.y >= dir.z ? 1 : 2);
+        if (r.uniform) {
+            t.flags = VS_TILE_UNIFORM;
+            t.uniformMu = r.mu;
+            t.uniformSigma = r.sigma;
+            continue;
+        }
+        const size_t at = data.size();
+        if (at > std::numeric_limits<uint32_t>::max())
+            return resourceExhausted("render: more than 2^32 floats of bricks in one frame");
+        t.dataOffset = uint32_t(at);
+        dataAt[m] = at;
+        data.resize(at + size_t(r.box.count()) * (level > 0 ? 2 : 1));
+        VS_ASSIGN_OR_RETURN(uint64_t bytes,
+                            source->stage(level, r.box, r.source, data.data() + at));
+        st.bytesRead += bytes;
+        if (level > 0) t.flags |= VS_TILE_SIGMA;
+    }
+    // The bricks' value ranges, once per brick version (the identity inside guards against a
+    // hash collision as for tiles); new ones computed in parallel.
+    std::vector<std::shared_ptr<const BrickSummary>> summaries(batch.size());
+    std::vector<uint64_t> sids(batch.size());
+    std::vector<size_t> fresh;
+    for (size_t m = 0; m < batch.size(); ++m) {
+        const BrickRef& r = ref(m);
+        if (r.uniform) continue;
+        sids[m] = hashMix(hashMix(hashMix(0x5553, level), uint64_t(r.linear)),
+                          r.source.key.index ^ (r.version << 1));
+        const BrickKey sk{kSummaryStoreId, uint16_t(level), BrickKind::kBrickSummary, sids[m]};
+        if (auto hit = pool->find<BrickSummary>(sk); hit && hit->identity == sids[m])
+            summaries[m] = hit;
+        else
+            fresh.push_back(m);
+    }
+    std::vector<std::shared_ptr<BrickSummary>> made(fresh.size());
+    parallelFor(*workers, fresh.size(), [&](size_t b, size_t e) {
+        for (size_t i = b; i < e; ++i) {
+            const size_t m = fresh[i];
+            made[i] = summarize(ref(m), data.data() + dataAt[m], level > 0);
+            made[i]->identity = sids[m];
+        }
+    });
+    for (size_t i = 0; i < fresh.size(); ++i) {
+        const size_t m = fresh[i];
+        const BrickKey sk{kSummaryStoreId, uint16_t(level), BrickKind::kBrickSummary, sids[m]};
+        pool->insert<BrickSummary>(sk, made[i], made[i]->bytes());
+        summaries[m] = std::move(made[i]);
+    }
+
+    // --- Empty space inside the drawn bricks ---------------------------------------------------
+    // Sheets and cells where nothing can show are skipped, and each tile shrinks to the screen
+    // rectangle of its kept cells (a brick whose code admitted it but whose voxels show nothing
+    // gets an empty tile).
+    const Classifier cls = classifier(fr);
+    cellClasses.use(cls.identity(tableBuilt));
+    {
+        std::vector<size_t> unclassified;
+        for (size_t m = 0; m < batch.size(); ++m)
+            if (summaries[m] && !cellClasses.find(summaries[m]->identity))
+                unclassified.push_back(m);
+        std::vector<CellClasses> classes(unclassified.size());
+        parallelFor(*workers, unclassified.size(), [&](size_t b, size_t e) {
+            for (size_t i = b; i < e; ++i) {
+                const size_t m = unclassified[i];
+                classes[i] = classifyCells(ref(m), *summaries[m], cls);
+            }
+        });
+        for (size_t i = 0; i < unclassified.size(); ++i)
+            cellClasses.insert(summaries[unclassified[i]]->identity, std::move(classes[i]));
+    }
+    std::vector<uint32_t>& cellBits = stageCells;
+    cellBits.clear();
+    // Work-items: each tile's pixels (or runs of eight pixels of a row, for the lane kernel)
+    // padded to whole work-groups, so that a group belongs to one tile (groupTile) and no
+    // work-item searches for its tile.
+    const bool lanes = opt.splatLanes;
+    const uint32_t kGroup = lanes ? 16 : 64;
+    std::vector<uint32_t> itemStart;  // of the non-empty tiles, in `launchTiles` order
+    std::vector<uint32_t> groupTile;
+    std::vector<VsRenderTile> launchTiles;
+    std::vector<size_t> launchOf(batch.size(), SIZE_MAX);
+    uint64_t pixels = 0;
+    for (size_t m = 0; m < batch.size(); ++m) {
+        BrickRef& r = ref(m);
+        VsRenderTile& t = descs[m];
+        const CellClasses* classes =
+            (t.flags & VS_TILE_UNIFORM) ? nullptr : cellClasses.find(summaries[m]->identity);
+        const Box3 kept = classifyBrick(r, t, classes, cls, cellBits);
+        const int mj = t.major;
+        Vec3 lo, hi;
+        for (int a = 0; a < 3; ++a) {
+            if (a == mj) {
+                lo[a] = double(kept.lo[a]), hi[a] = double(kept.hi[a] - 1);
+            } else {
+                lo[a] = kept.lo[a] == 0 ? -0.5 : double(kept.lo[a]);
+                hi[a] = kept.hi[a] == ld[a] ? double(ld[a]) - 0.5 : double(kept.hi[a]);
+            }
+        }
+        if (kept.empty() || !screenRect(fr.view, fr.space, lo, hi, r.rect)) {
+            r.rect[2] = r.rect[3] = 0;
+            continue;
+        }
+        for (int c = 0; c < 4; ++c) t.rect[c] = r.rect[c];
+        for (int a = 0; a < 3; ++a)
+            t.clipLo[a] = int32_t(kept.lo[a]), t.clipHi[a] = int32_t(kept.hi[a]);
+        t.pixelOffset = uint32_t(pixels);
+        const uint64_t n =
+            (lanes ? uint64_t(r.rect[2] + 7) / 8 : uint64_t(r.rect[2])) * uint64_t(r.rect[3]);
+        itemStart.push_back(uint32_t(groupTile.size() * kGroup));
+        groupTile.insert(groupTile.end(), size_t((n + kGroup - 1) / kGroup),
+                         uint32_t(launchTiles.size()));
+        launchOf[m] = launchTiles.size();
+        launchTiles.push_back(t);
+        pixels += uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
+    }
+    if (groupTile.empty()) groupTile.push_back(0), itemStart.push_back(0);
+    if (uint64_t(groupTile.size()) * kGroup > std::numeric_limits<uint32_t>::max())
+        return resourceExhausted("render: more than 2^32 tile pixels in one frame");
+    if (cellBits.empty()) cellBits.push_back(0u);
+    if (launchTiles.empty()) launchTiles.resize(1);  // a buffer needs bytes; pixels == 0
+    if (data.empty()) data.push_back(0.0f);
+    loadMs += msSince(t0);
+
+    // --- The launch ----------------------------------------------------------------------------
+    t0 = Clock::now();
+    std::string options;
+    std::string name = lanes ? "vs_render_splat_x8" : "vs_render_splat";
+    if (fr.iso) options += " -DVS_RENDER_ISO", name += "_iso";
+    if (fr.shade) options += " -DVS_RENDER_SHADE", name += "_shade";
+    VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", name, options));
+    VS_ASSIGN_OR_RETURN(ClBuffer dataBuf,
+                        ClBuffer::wrapHost(*ctx, data.data(), data.size() * sizeof(float)));
+    VS_ASSIGN_OR_RETURN(ClBuffer tileBuf,
+                        ClBuffer::fromVector(*ctx, launchTiles, BufferAccess::kReadOnly));
+    VS_ASSIGN_OR_RETURN(ClBuffer cellBuf,
+                        ClBuffer::fromVector(*ctx, cellBits, BufferAccess::kReadOnly));
+    VS_ASSIGN_OR_RETURN(ClBuffer startBuf,
+                        ClBuffer::fromVector(*ctx, itemStart, BufferAccess::kReadOnly));
+    VS_ASSIGN_OR_RETURN(ClBuffer groupBuf,
+                        ClBuffer::fromVector(*ctx, groupTile, BufferAccess::kReadOnly));
+    VS_ASSIGN_OR_RETURN(ClBuffer frame, ClBuffer::fromHost(*ctx, &fr.params, sizeof fr.params,
+                                                           BufferAccess::kReadOnly));
+    VS_ASSIGN_OR_RETURN(ClBuffer * outBufP, grown(splatOut, std::max<uint64_t>(pixels, 1) * 16));
+    ClBuffer& outBuf = *outBufP;
+    VS_ASSIGN_OR_RETURN(ClBuffer * priorBufP, grown(priorDev, prior.size() * sizeof(float)));
+    ClBuffer& priorBuf = *priorBufP;
+    if (fr.occlusion)
+        VS_RETURN_IF_ERROR(priorBuf.upload(prior.data(), prior.size() * sizeof(float)));
+    uint32_t count = 0;
+    VS_ASSIGN_OR_RETURN(ClBuffer countBuf, ClBuffer::fromHost(*ctx, &count, sizeof count));
+    if (!dummy.valid()) {  // mean mode reads no table, but the argument must be a buffer
+        VS_ASSIGN_OR_RETURN(dummy, ClBuffer::create(*ctx, 16));
+    }
+    const ClBuffer& tableArg = fr.gaussian ? table2d : dummy;
+    if (pixels > 0)
+        VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(groupTile.size() * kGroup), NDRange(kGroup),
+                                  tileBuf, startBuf, groupBuf, dataBuf, tf1d, tableArg, frame,
+                                  outBuf, countBuf, cellBuf, priorBuf));
+    HostBuffer<float>& out = stageOut;
+    out.resize(pixels * 4);
+    if (pixels) VS_RETURN_IF_ERROR(outBuf.download(out.data(), pixels * 16));
+    VS_RETURN_IF_ERROR(countBuf.download(&count, sizeof count));
+    st.splats += count;
+    st.tilesRendered += int64_t(batch.size());
+    splatMs += msSince(t0);
+
+    // --- The batch's tiles into the tile cache -------------------------------------------------
+    for (size_t m = 0; m < batch.size(); ++m) {
+        BrickRef& r = ref(m);
+        const size_t n = launchOf[m] != SIZE_MAX ? size_t(r.rect[2]) * size_t(r.rect[3]) * 4 : 0;
+        std::shared_ptr<TileImage> img = tileCache->make(n);
+        img->x = r.rect[0], img->y = r.rect[1], img->w = r.rect[2], img->h = r.rect[3];
+        if (launchOf[m] != SIZE_MAX) {
+            const size_t from = size_t(launchTiles[launchOf[m]].pixelOffset) * 4;
+            img->rgba.assign(out.data() + from, out.data() + from + n);
+        }
+        r.tile = img;
+        tileCache->insert(level, r.identity, std::move(img));
+    }
+    return Status::Ok();
+}
+
+}  // namespace vs::render
