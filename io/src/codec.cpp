@@ -35,7 +35,7 @@ Status encodePayload(Codec codec, const void* src, size_t n, std::vector<uint8_t
             return Status::Ok();
         case Codec::kZstd: {
             out.resize(base + ZSTD_compressBound(n));
-            // Level 3: zstd's default, ~300 MB/s per core; higher levels cost more than they save here.
+            // Level 3, zstd's default: higher levels cost more time than they save bytes on bricks.
             const size_t r = ZSTD_compress(out.data() + base, out.size() - base, src, n, 3);
             if (ZSTD_isError(r)) return internalError(std::string("zstd: ") + ZSTD_getErrorName(r));
             out.resize(base + r);

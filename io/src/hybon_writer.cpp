@@ -28,8 +28,8 @@ struct HybonWriter::Slot {
 };
 
 /// The background writer: pwrites queued payloads in order and starts their writeback early
-/// (sync_file_range), so the fsync of commit() finds little left to do (it took 0.6 s for a 700 MB
-/// store when all of it waited for the commit).
+/// (sync_file_range), so the fsync of commit() finds little left to do instead of the whole store
+/// waiting for it.
 struct HybonWriter::Queue {
     static constexpr size_t kMaxQueuedBytes = size_t(8) << 20;
     static constexpr uint64_t kWritebackBytes = uint64_t(16) << 20;

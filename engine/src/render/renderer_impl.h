@@ -31,6 +31,18 @@ inline double msSince(Clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
+/// One occlusion batch of the splat pass: its missing tiles, front to back.
+struct Batch {
+    std::vector<size_t> refs;                 // into Frame::refs
+    std::vector<VsRenderTile> descs;          // per ref
+    std::vector<size_t> dataAt;               // per ref: its samples in the staging buffer
+    std::vector<std::shared_ptr<const BrickSummary>> summaries;  // per ref (null: uniform)
+    std::vector<VsRenderTile> launchTiles;    // the non-empty tiles
+    std::vector<size_t> launchOf;             // per ref: its launch tile, or SIZE_MAX
+    std::vector<uint32_t> itemStart, groupTile;
+    uint64_t pixels = 0;
+};
+
 /// Everything one frame works out before and while drawing.
 struct Frame {
     Clock::time_point start;
@@ -110,10 +122,15 @@ struct Renderer::Impl {
     Status composite(const Frame& fr, float* rgba, FrameStats& st);  // composite.cpp
     void finishStats(const Frame& fr, FrameStats& st);              // frame_stats.cpp
 
-    // Inside the splat pass, one occlusion batch: order[begin, end).
+    // Inside the splat pass, one occlusion batch: order[begin, end), in steps.
     Status renderBatch(Frame& fr, size_t begin, size_t end, const std::vector<size_t>& isMissing,
                        std::vector<float>& prior, double& loadMs, double& splatMs,
                        FrameStats& st);
+    Status stageBatch(Frame& fr, Batch& batch, FrameStats& st);
+    void summarizeBatch(const Frame& fr, Batch& batch);
+    Status layOutBatch(Frame& fr, Batch& batch);
+    Status launchBatch(Frame& fr, Batch& batch, std::vector<float>& prior, FrameStats& st);
+    void keepTiles(Frame& fr, const Batch& batch);
     Classifier classifier(const Frame& fr) const;
 };
 

@@ -94,24 +94,33 @@ Classifier Renderer::Impl::classifier(const Frame& fr) const {
 Status Renderer::Impl::renderBatch(Frame& fr, size_t begin, size_t end,
                                    const std::vector<size_t>& isMissing, std::vector<float>& prior,
                                    double& loadMs, double& splatMs, FrameStats& st) {
-    std::vector<size_t> batch;  // indices into fr.missing, front to back
-    for (size_t i = end; i-- > begin;)
-        if (isMissing[fr.order[i]] != SIZE_MAX) batch.push_back(isMissing[fr.order[i]]);
-    if (batch.empty()) return Status::Ok();
-    const uint32_t level = fr.level;
-    const Dims3 ld = fr.levelDims;
-    auto ref = [&](size_t m) -> BrickRef& { return fr.refs[fr.missing[batch[m]]]; };
-
-    // --- Staging: tile descriptors, brick samples from the source, brick summaries ------------
+    Batch batch;
+    for (size_t i = end; i-- > begin;)  // front to back
+        if (isMissing[fr.order[i]] != SIZE_MAX) batch.refs.push_back(fr.order[i]);
+    if (batch.refs.empty()) return Status::Ok();
     auto t0 = Clock::now();
+    VS_RETURN_IF_ERROR(stageBatch(fr, batch, st));
+    summarizeBatch(fr, batch);
+    VS_RETURN_IF_ERROR(layOutBatch(fr, batch));
+    loadMs += msSince(t0);
+    t0 = Clock::now();
+    VS_RETURN_IF_ERROR(launchBatch(fr, batch, prior, st));
+    splatMs += msSince(t0);
+    keepTiles(fr, batch);
+    return Status::Ok();
+}
+
+// Tile descriptors, and the payload bricks' samples staged from the source into one buffer.
+Status Renderer::Impl::stageBatch(Frame& fr, Batch& batch, FrameStats& st) {
+    const uint32_t level = fr.level;
     HostBuffer<float>& data = stageData;
     data.clear();
-    std::vector<VsRenderTile> descs(batch.size());
-    std::vector<size_t> dataAt(batch.size(), SIZE_MAX);
+    batch.descs.assign(batch.refs.size(), VsRenderTile{});
+    batch.dataAt.assign(batch.refs.size(), SIZE_MAX);
     const Vec3 eyeVoxel = fr.space.toVoxel(fr.view.eye);
-    for (size_t m = 0; m < batch.size(); ++m) {
-        BrickRef& r = ref(m);
-        VsRenderTile& t = descs[m];
+    for (size_t m = 0; m < batch.refs.size(); ++m) {
+        const BrickRef& r = fr.refs[batch.refs[m]];
+        VsRenderTile& t = batch.descs[m];
         for (int c = 0; c < 4; ++c) t.rect[c] = r.rect[c];
         for (int a = 0; a < 3; ++a) {
             t.boxLo[a] = int32_t(r.box.lo[a]), t.boxHi[a] = int32_t(r.box.hi[a]);
@@ -135,26 +144,34 @@ Status Renderer::Impl::renderBatch(Frame& fr, size_t begin, size_t end,
         if (at > std::numeric_limits<uint32_t>::max())
             return resourceExhausted("render: more than 2^32 floats of bricks in one frame");
         t.dataOffset = uint32_t(at);
-        dataAt[m] = at;
+        batch.dataAt[m] = at;
         data.resize(at + size_t(r.box.count()) * (level > 0 ? 2 : 1));
         VS_ASSIGN_OR_RETURN(uint64_t bytes,
                             source->stage(level, r.box, r.source, data.data() + at));
         st.bytesRead += bytes;
         if (level > 0) t.flags |= VS_TILE_SIGMA;
     }
-    // The bricks' value ranges, once per brick version (the identity inside guards against a
-    // hash collision as for tiles); new ones computed in parallel.
-    std::vector<std::shared_ptr<const BrickSummary>> summaries(batch.size());
-    std::vector<uint64_t> sids(batch.size());
+    return Status::Ok();
+}
+
+// The bricks' value ranges, once per brick version (kept in the pool; the identity inside guards
+// against a hash collision as for tiles); the new ones computed in parallel.
+void Renderer::Impl::summarizeBatch(const Frame& fr, Batch& batch) {
+    const uint32_t level = fr.level;
+    const size_t n = batch.refs.size();
+    batch.summaries.assign(n, nullptr);
+    std::vector<uint64_t> sids(n);
     std::vector<size_t> fresh;
-    for (size_t m = 0; m < batch.size(); ++m) {
-        const BrickRef& r = ref(m);
+    auto keyOf = [&](uint64_t sid) {
+        return BrickKey{kSummaryStoreId, uint16_t(level), BrickKind::kBrickSummary, sid};
+    };
+    for (size_t m = 0; m < n; ++m) {
+        const BrickRef& r = fr.refs[batch.refs[m]];
         if (r.uniform) continue;
         sids[m] = hashMix(hashMix(hashMix(0x5553, level), uint64_t(r.linear)),
                           r.source.key.index ^ (r.version << 1));
-        const BrickKey sk{kSummaryStoreId, uint16_t(level), BrickKind::kBrickSummary, sids[m]};
-        if (auto hit = pool->find<BrickSummary>(sk); hit && hit->identity == sids[m])
-            summaries[m] = hit;
+        if (auto hit = pool->find<BrickSummary>(keyOf(sids[m])); hit && hit->identity == sids[m])
+            batch.summaries[m] = hit;
         else
             fresh.push_back(m);
     }
@@ -162,55 +179,54 @@ Status Renderer::Impl::renderBatch(Frame& fr, size_t begin, size_t end,
     parallelFor(*workers, fresh.size(), [&](size_t b, size_t e) {
         for (size_t i = b; i < e; ++i) {
             const size_t m = fresh[i];
-            made[i] = summarize(ref(m), data.data() + dataAt[m], level > 0);
+            made[i] = summarize(fr.refs[batch.refs[m]], stageData.data() + batch.dataAt[m],
+                                level > 0);
             made[i]->identity = sids[m];
         }
     });
     for (size_t i = 0; i < fresh.size(); ++i) {
         const size_t m = fresh[i];
-        const BrickKey sk{kSummaryStoreId, uint16_t(level), BrickKind::kBrickSummary, sids[m]};
-        pool->insert<BrickSummary>(sk, made[i], made[i]->bytes());
-        summaries[m] = std::move(made[i]);
+        pool->insert<BrickSummary>(keyOf(sids[m]), made[i], made[i]->bytes());
+        batch.summaries[m] = std::move(made[i]);
     }
+}
 
-    // --- Empty space inside the drawn bricks ---------------------------------------------------
-    // Sheets and cells where nothing can show are skipped, and each tile shrinks to the screen
-    // rectangle of its kept cells (a brick whose code admitted it but whose voxels show nothing
-    // gets an empty tile).
+// Empty space inside the drawn bricks: sheets and cells where nothing can show are skipped, and
+// each tile shrinks to the screen rectangle of its kept cells (a brick whose code admitted it but
+// whose voxels show nothing gets an empty tile). Then the work-items: each tile's pixels (or runs
+// of eight pixels of a row, for the lane kernel) padded to whole work-groups, so that a group
+// belongs to one tile (groupTile) and no work-item searches for its tile.
+Status Renderer::Impl::layOutBatch(Frame& fr, Batch& batch) {
+    const Dims3 ld = fr.levelDims;
     const Classifier cls = classifier(fr);
     cellClasses.use(cls.identity(tableBuilt));
     {
-        std::vector<size_t> unclassified;
-        for (size_t m = 0; m < batch.size(); ++m)
-            if (summaries[m] && !cellClasses.find(summaries[m]->identity))
-                unclassified.push_back(m);
-        std::vector<CellClasses> classes(unclassified.size());
-        parallelFor(*workers, unclassified.size(), [&](size_t b, size_t e) {
-            for (size_t i = b; i < e; ++i) {
-                const size_t m = unclassified[i];
-                classes[i] = classifyCells(ref(m), *summaries[m], cls);
-            }
+        std::vector<size_t> todo;
+        for (size_t m = 0; m < batch.refs.size(); ++m)
+            if (batch.summaries[m] && !cellClasses.find(batch.summaries[m]->identity))
+                todo.push_back(m);
+        std::vector<CellClasses> classes(todo.size());
+        parallelFor(*workers, todo.size(), [&](size_t b, size_t e) {
+            for (size_t i = b; i < e; ++i)
+                classes[i] = classifyCells(fr.refs[batch.refs[todo[i]]],
+                                           *batch.summaries[todo[i]], cls);
         });
-        for (size_t i = 0; i < unclassified.size(); ++i)
-            cellClasses.insert(summaries[unclassified[i]]->identity, std::move(classes[i]));
+        for (size_t i = 0; i < todo.size(); ++i)
+            cellClasses.insert(batch.summaries[todo[i]]->identity, std::move(classes[i]));
     }
     std::vector<uint32_t>& cellBits = stageCells;
     cellBits.clear();
-    // Work-items: each tile's pixels (or runs of eight pixels of a row, for the lane kernel)
-    // padded to whole work-groups, so that a group belongs to one tile (groupTile) and no
-    // work-item searches for its tile.
     const bool lanes = opt.splatLanes;
     const uint32_t kGroup = lanes ? 16 : 64;
-    std::vector<uint32_t> itemStart;  // of the non-empty tiles, in `launchTiles` order
-    std::vector<uint32_t> groupTile;
-    std::vector<VsRenderTile> launchTiles;
-    std::vector<size_t> launchOf(batch.size(), SIZE_MAX);
-    uint64_t pixels = 0;
-    for (size_t m = 0; m < batch.size(); ++m) {
-        BrickRef& r = ref(m);
-        VsRenderTile& t = descs[m];
-        const CellClasses* classes =
-            (t.flags & VS_TILE_UNIFORM) ? nullptr : cellClasses.find(summaries[m]->identity);
+    batch.itemStart.clear(), batch.groupTile.clear(), batch.launchTiles.clear();
+    batch.launchOf.assign(batch.refs.size(), SIZE_MAX);
+    batch.pixels = 0;
+    for (size_t m = 0; m < batch.refs.size(); ++m) {
+        BrickRef& r = fr.refs[batch.refs[m]];
+        VsRenderTile& t = batch.descs[m];
+        const CellClasses* classes = (t.flags & VS_TILE_UNIFORM)
+                                         ? nullptr
+                                         : cellClasses.find(batch.summaries[m]->identity);
         const Box3 kept = classifyBrick(r, t, classes, cls, cellBits);
         const int mj = t.major;
         Vec3 lo, hi;
@@ -229,43 +245,49 @@ Status Renderer::Impl::renderBatch(Frame& fr, size_t begin, size_t end,
         for (int c = 0; c < 4; ++c) t.rect[c] = r.rect[c];
         for (int a = 0; a < 3; ++a)
             t.clipLo[a] = int32_t(kept.lo[a]), t.clipHi[a] = int32_t(kept.hi[a]);
-        t.pixelOffset = uint32_t(pixels);
+        t.pixelOffset = uint32_t(batch.pixels);
         const uint64_t n =
             (lanes ? uint64_t(r.rect[2] + 7) / 8 : uint64_t(r.rect[2])) * uint64_t(r.rect[3]);
-        itemStart.push_back(uint32_t(groupTile.size() * kGroup));
-        groupTile.insert(groupTile.end(), size_t((n + kGroup - 1) / kGroup),
-                         uint32_t(launchTiles.size()));
-        launchOf[m] = launchTiles.size();
-        launchTiles.push_back(t);
-        pixels += uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
+        batch.itemStart.push_back(uint32_t(batch.groupTile.size() * kGroup));
+        batch.groupTile.insert(batch.groupTile.end(), size_t((n + kGroup - 1) / kGroup),
+                               uint32_t(batch.launchTiles.size()));
+        batch.launchOf[m] = batch.launchTiles.size();
+        batch.launchTiles.push_back(t);
+        batch.pixels += uint64_t(r.rect[2]) * uint64_t(r.rect[3]);
     }
-    if (groupTile.empty()) groupTile.push_back(0), itemStart.push_back(0);
-    if (uint64_t(groupTile.size()) * kGroup > std::numeric_limits<uint32_t>::max())
+    if (batch.groupTile.empty()) batch.groupTile.push_back(0), batch.itemStart.push_back(0);
+    if (uint64_t(batch.groupTile.size()) * kGroup > std::numeric_limits<uint32_t>::max())
         return resourceExhausted("render: more than 2^32 tile pixels in one frame");
     if (cellBits.empty()) cellBits.push_back(0u);
-    if (launchTiles.empty()) launchTiles.resize(1);  // a buffer needs bytes; pixels == 0
-    if (data.empty()) data.push_back(0.0f);
-    loadMs += msSince(t0);
+    if (batch.launchTiles.empty()) batch.launchTiles.resize(1);  // a buffer needs bytes
+    if (stageData.empty()) stageData.push_back(0.0f);
+    return Status::Ok();
+}
 
-    // --- The launch ----------------------------------------------------------------------------
-    t0 = Clock::now();
+// One launch of the splat kernel variant the scene needs over every tile of the batch.
+Status Renderer::Impl::launchBatch(Frame& fr, Batch& batch, std::vector<float>& prior,
+                                   FrameStats& st) {
+    const bool lanes = opt.splatLanes;
+    const uint32_t kGroup = lanes ? 16 : 64;
     std::string options;
     std::string name = lanes ? "vs_render_splat_x8" : "vs_render_splat";
     if (fr.iso) options += " -DVS_RENDER_ISO", name += "_iso";
     if (fr.shade) options += " -DVS_RENDER_SHADE", name += "_shade";
     VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", name, options));
+    HostBuffer<float>& data = stageData;
     VS_ASSIGN_OR_RETURN(ClBuffer dataBuf,
                         ClBuffer::wrapHost(*ctx, data.data(), data.size() * sizeof(float)));
     VS_ASSIGN_OR_RETURN(ClBuffer tileBuf,
-                        ClBuffer::fromVector(*ctx, launchTiles, BufferAccess::kReadOnly));
+                        ClBuffer::fromVector(*ctx, batch.launchTiles, BufferAccess::kReadOnly));
     VS_ASSIGN_OR_RETURN(ClBuffer cellBuf,
-                        ClBuffer::fromVector(*ctx, cellBits, BufferAccess::kReadOnly));
+                        ClBuffer::fromVector(*ctx, stageCells, BufferAccess::kReadOnly));
     VS_ASSIGN_OR_RETURN(ClBuffer startBuf,
-                        ClBuffer::fromVector(*ctx, itemStart, BufferAccess::kReadOnly));
+                        ClBuffer::fromVector(*ctx, batch.itemStart, BufferAccess::kReadOnly));
     VS_ASSIGN_OR_RETURN(ClBuffer groupBuf,
-                        ClBuffer::fromVector(*ctx, groupTile, BufferAccess::kReadOnly));
+                        ClBuffer::fromVector(*ctx, batch.groupTile, BufferAccess::kReadOnly));
     VS_ASSIGN_OR_RETURN(ClBuffer frame, ClBuffer::fromHost(*ctx, &fr.params, sizeof fr.params,
                                                            BufferAccess::kReadOnly));
+    const uint64_t pixels = batch.pixels;
     VS_ASSIGN_OR_RETURN(ClBuffer * outBufP, grown(splatOut, std::max<uint64_t>(pixels, 1) * 16));
     ClBuffer& outBuf = *outBufP;
     VS_ASSIGN_OR_RETURN(ClBuffer * priorBufP, grown(priorDev, prior.size() * sizeof(float)));
@@ -279,31 +301,33 @@ Status Renderer::Impl::renderBatch(Frame& fr, size_t begin, size_t end,
     }
     const ClBuffer& tableArg = fr.gaussian ? table2d : dummy;
     if (pixels > 0)
-        VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(groupTile.size() * kGroup), NDRange(kGroup),
-                                  tileBuf, startBuf, groupBuf, dataBuf, tf1d, tableArg, frame,
-                                  outBuf, countBuf, cellBuf, priorBuf));
-    HostBuffer<float>& out = stageOut;
-    out.resize(pixels * 4);
-    if (pixels) VS_RETURN_IF_ERROR(outBuf.download(out.data(), pixels * 16));
+        VS_RETURN_IF_ERROR(launch(*ctx, *k, NDRange(batch.groupTile.size() * kGroup),
+                                  NDRange(kGroup), tileBuf, startBuf, groupBuf, dataBuf, tf1d,
+                                  tableArg, frame, outBuf, countBuf, cellBuf, priorBuf));
+    stageOut.resize(pixels * 4);
+    if (pixels) VS_RETURN_IF_ERROR(outBuf.download(stageOut.data(), pixels * 16));
     VS_RETURN_IF_ERROR(countBuf.download(&count, sizeof count));
     st.splats += count;
-    st.tilesRendered += int64_t(batch.size());
-    splatMs += msSince(t0);
+    st.tilesRendered += int64_t(batch.refs.size());
+    return Status::Ok();
+}
 
-    // --- The batch's tiles into the tile cache -------------------------------------------------
-    for (size_t m = 0; m < batch.size(); ++m) {
-        BrickRef& r = ref(m);
-        const size_t n = launchOf[m] != SIZE_MAX ? size_t(r.rect[2]) * size_t(r.rect[3]) * 4 : 0;
+// The batch's tiles out of the kernel's output into the tile cache (an empty tile for a brick
+// that showed nothing, so that the next frame does not look at it again).
+void Renderer::Impl::keepTiles(Frame& fr, const Batch& batch) {
+    for (size_t m = 0; m < batch.refs.size(); ++m) {
+        BrickRef& r = fr.refs[batch.refs[m]];
+        const bool drawn = batch.launchOf[m] != SIZE_MAX;
+        const size_t n = drawn ? size_t(r.rect[2]) * size_t(r.rect[3]) * 4 : 0;
         std::shared_ptr<TileImage> img = tileCache->make(n);
         img->x = r.rect[0], img->y = r.rect[1], img->w = r.rect[2], img->h = r.rect[3];
-        if (launchOf[m] != SIZE_MAX) {
-            const size_t from = size_t(launchTiles[launchOf[m]].pixelOffset) * 4;
-            img->rgba.assign(out.data() + from, out.data() + from + n);
+        if (drawn) {
+            const size_t from = size_t(batch.launchTiles[batch.launchOf[m]].pixelOffset) * 4;
+            img->rgba.assign(stageOut.data() + from, stageOut.data() + from + n);
         }
         r.tile = img;
-        tileCache->insert(level, r.identity, std::move(img));
+        tileCache->insert(fr.level, r.identity, std::move(img));
     }
-    return Status::Ok();
 }
 
 }  // namespace vs::render
