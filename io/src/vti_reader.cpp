@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -20,6 +21,7 @@
 #include "file_util.h"
 #include "gzip_stream.h"
 #include "readers.h"
+#include "volstream/core/parallel_for.h"
 #include "xml_lite.h"
 
 namespace vs::io {
@@ -30,6 +32,9 @@ namespace {
 constexpr uint64_t kMaxDeflateRatio = 1032;
 /// Compressed bytes read with one pread when a slab spans many blocks.
 constexpr uint64_t kReadGroupBytes = uint64_t(4) << 20;
+/// Threads that inflate a run's blocks: zlib inflates at a few hundred MB/s per thread, so a few
+/// threads keep up with a disk.
+constexpr unsigned kMaxInflateThreads = 8;
 /// Base64 characters decoded per step (a multiple of 4).
 constexpr size_t kBase64StepChars = size_t(1) << 20;
 
@@ -161,6 +166,13 @@ class VtiSource final : public VolumeSource {
     /// Reads decoded sample bytes [off, off + n) of the array, without byte swapping.
     Status readBytes(uint64_t off, uint64_t n, unsigned char* out);
     Status readBlocks(uint64_t off, uint64_t n, unsigned char* out);
+    /// Inflates blocks [first, last) of the compressed run that starts at block runStart, all
+    /// inside the request [off, ...), into out (in parallel).
+    Status inflateWhole(uint64_t first, uint64_t last, uint64_t runStart, uint64_t off,
+                        unsigned char* out);
+    /// Inflates block b (partly inside [off, end)) into the cache and copies its part out.
+    Status inflatePartial(uint64_t b, uint64_t runStart, uint64_t off, uint64_t end,
+                          unsigned char* out);
     uint64_t blockBytes(uint64_t b) const {
         return b + 1 == m_blockCount && m_lastBlockBytes != 0 ? m_lastBlockBytes : m_blockBytes;
     }
@@ -181,6 +193,7 @@ class VtiSource final : public VolumeSource {
     int64_t m_cachedBlock = -1;          // the one block kept inflated between calls
     std::vector<unsigned char> m_cache;
     std::vector<unsigned char> m_compressed;
+    std::unique_ptr<WorkerPool> m_pool;  // inflates whole blocks, started on first use
 };
 
 Status VtiSource::init(bool base64, bool zlib, int headerBytes, Endian endian, uint64_t pos,
@@ -385,32 +398,68 @@ Status VtiSource::readBlocks(uint64_t off, uint64_t n, unsigned char* out) {
         m_compressed.resize(static_cast<size_t>(runBytes));
         VS_RETURN_IF_ERROR(m_stream.read(m_blockStart[runStart], runBytes, m_compressed.data(),
                                          blockName(runStart)));
-        for (; b < runEnd; ++b) {
-            const uint64_t blockBegin = b * m_blockBytes;
-            const uint64_t size = blockBytes(b);
-            const uint64_t lo = std::max(off, blockBegin);
-            const uint64_t hi = std::min(end, blockBegin + size);
+        // Only the request's first and last blocks can be partial; the whole ones between are
+        // independent and inflate in parallel. In block order, so the first error is the same.
+        auto whole = [&](uint64_t k) {
+            return k * m_blockBytes >= off && k * m_blockBytes + blockBytes(k) <= end;
+        };
+        if (!whole(b)) {
+            VS_RETURN_IF_ERROR(inflatePartial(b, runStart, off, end, out));
+            ++b;
+        }
+        const uint64_t wholeEnd = runEnd > b && !whole(runEnd - 1) ? runEnd - 1 : runEnd;
+        if (wholeEnd > b) VS_RETURN_IF_ERROR(inflateWhole(b, wholeEnd, runStart, off, out));
+        b = wholeEnd;
+        if (b < runEnd) {
+            VS_RETURN_IF_ERROR(inflatePartial(b, runStart, off, end, out));
+            ++b;
+        }
+    }
+    return Status::Ok();
+}
+
+Status VtiSource::inflateWhole(uint64_t first, uint64_t last, uint64_t runStart, uint64_t off,
+                               unsigned char* out) {
+    const size_t count = static_cast<size_t>(last - first);
+    std::vector<Status> status(count, Status::Ok());
+    auto inflateRange = [&](size_t begin, size_t stop) {
+        for (size_t i = begin; i < stop; ++i) {
+            const uint64_t b = first + i;
             const unsigned char* comp =
                 m_compressed.data() + (m_blockStart[b] - m_blockStart[runStart]);
             const size_t compSize = static_cast<size_t>(m_blockStart[b + 1] - m_blockStart[b]);
-            if (lo == blockBegin && hi == blockBegin + size) {
-                // A whole block inflates straight into the caller's buffer.
-                VS_RETURN_IF_ERROR(inflateBuffer(comp, compSize, out + (lo - off),
-                                                 static_cast<size_t>(size), DeflateFormat::kZlib,
-                                                 blockName(b)));
-                continue;
-            }
-            // A partial block is kept: the next slab usually starts inside it.
-            m_cachedBlock = -1;
-            m_cache.resize(static_cast<size_t>(m_blockBytes));
-            VS_RETURN_IF_ERROR(inflateBuffer(comp, compSize, m_cache.data(),
-                                             static_cast<size_t>(size), DeflateFormat::kZlib,
-                                             blockName(b)));
-            m_cachedBlock = static_cast<int64_t>(b);
-            std::memcpy(out + (lo - off), m_cache.data() + (lo - blockBegin),
-                        static_cast<size_t>(hi - lo));
+            // A whole block inflates straight into the caller's buffer.
+            status[i] = inflateBuffer(comp, compSize, out + (b * m_blockBytes - off),
+                                      static_cast<size_t>(blockBytes(b)), DeflateFormat::kZlib,
+                                      blockName(b));
         }
+    };
+    if (count < 2) {
+        inflateRange(0, count);
+    } else {
+        if (!m_pool)
+            m_pool = std::make_unique<WorkerPool>(std::min(workerCount(0), kMaxInflateThreads));
+        parallelFor(*m_pool, count, inflateRange);
     }
+    for (const Status& st : status) VS_RETURN_IF_ERROR(st);
+    return Status::Ok();
+}
+
+Status VtiSource::inflatePartial(uint64_t b, uint64_t runStart, uint64_t off, uint64_t end,
+                                 unsigned char* out) {
+    const uint64_t blockBegin = b * m_blockBytes;
+    const uint64_t size = blockBytes(b);
+    const uint64_t lo = std::max(off, blockBegin);
+    const uint64_t hi = std::min(end, blockBegin + size);
+    const unsigned char* comp = m_compressed.data() + (m_blockStart[b] - m_blockStart[runStart]);
+    const size_t compSize = static_cast<size_t>(m_blockStart[b + 1] - m_blockStart[b]);
+    // A partial block is kept: the next slab usually starts inside it.
+    m_cachedBlock = -1;
+    m_cache.resize(static_cast<size_t>(m_blockBytes));
+    VS_RETURN_IF_ERROR(inflateBuffer(comp, compSize, m_cache.data(), static_cast<size_t>(size),
+                                     DeflateFormat::kZlib, blockName(b)));
+    m_cachedBlock = static_cast<int64_t>(b);
+    std::memcpy(out + (lo - off), m_cache.data() + (lo - blockBegin), static_cast<size_t>(hi - lo));
     return Status::Ok();
 }
 

@@ -8,6 +8,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "volstream/analysis/brick_stats.h"
 #include "volstream/core/status.h"
@@ -61,6 +62,13 @@ struct BuildSummary {
     double voxelsPerSecond() const { return seconds > 0 ? double(inputVoxels) / seconds : 0.0; }
 };
 
+/// One level's μ and σ in full (x fastest): background μ and σ NaN, level-0 σ 0 elsewhere,
+/// exactly as extractLevel gives a stored level.
+struct LevelArrays {
+    Dims3 dims;
+    std::vector<float> mu, sigma;
+};
+
 /// Validates options against dims (brick size, ε, budget) before any work.
 Status validateBuildOptions(const Dims3& dims, const BuildOptions& options);
 
@@ -75,5 +83,15 @@ Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const SlabRea
 /// The same from an opened volume (its spacing and origin go into the header).
 Result<BuildSummary> buildHybon(ClContext& ctx, io::VolumeSource& source,
                                 const std::string& outPath, BuildOptions options);
+
+/// Every level of the pyramid of `samples` (dims.count() floats, x fastest), computed by the
+/// same windows and kernels as buildHybon without writing a store: with epsilon 0 each level
+/// equals extractLevel of the store buildHybon builds from the same samples, bit for bit.
+/// `options.normals` and `options.codec` are ignored; a uniform subtree (epsilon > 0) keeps its
+/// own voxels rather than its leaf's mean. Holds all levels at once (about 8/7 of 8 bytes per
+/// sample) beside the build's working memory.
+Result<std::vector<LevelArrays>> buildLevelsInMemory(ClContext& ctx, const Dims3& dims,
+                                                     const float* samples,
+                                                     const BuildOptions& options);
 
 }  // namespace vs::hybon

@@ -1,0 +1,208 @@
+// The builder's brick cutting: a level's new slices become bricks with one voxel of overlap.
+// Layer mode gathers whole brick layers from the window and writes them in large pieces; plane
+// mode (when a layer does not fit in the budget) adds every slice to the open layer's bricks.
+#include <algorithm>
+#include <cstring>
+
+#include "builder_impl.h"
+#include "volstream/cl/launch.h"
+
+namespace vs::hybon::detail {
+
+Status Builder::cutSlices(Level& L, int64_t z0, int64_t nz) {
+    if (m_layerMode) {
+        // A layer is complete once its overlap slice (and the normals' halo) is in.
+        const int64_t have = z0 + nz - 1, B = m_opt.brickSize;
+        while (L.nextLayer < L.grid.z &&
+               std::min<int64_t>((L.nextLayer + 1) * B + normalHalo(m_opt), L.dims.z - 1) <= have)
+            VS_RETURN_IF_ERROR(cutLayer(L, L.nextLayer++));
+        return Status::Ok();
+    }
+    const size_t slice = static_cast<size_t>(L.dims.sliceCount());
+    for (int64_t z = z0; z < z0 + nz; ++z) {
+        const size_t at = static_cast<size_t>(z - L.winZ0) * slice;
+        VS_RETURN_IF_ERROR(
+            cutSlice(L, z, L.winMu.data() + at, L.index > 0 ? L.winSigma.data() + at : nullptr));
+    }
+    return Status::Ok();
+}
+
+void Builder::gatherBrick(const Level& L, int64_t layer, int64_t bx, int64_t by,
+                          uint8_t* bytes) const {
+    const size_t slice = static_cast<size_t>(L.dims.sliceCount());
+    const bool sigma = L.index > 0;
+    const Box3 box = io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize);
+    VS_CHECK(box.lo.z >= L.winZ0 && box.hi.z <= L.winZ0 + L.winCount);
+    const size_t w = static_cast<size_t>(box.hi.x - box.lo.x);
+    const int64_t layerZ0 = layer * int64_t(m_opt.brickSize);
+    auto row = [&](int64_t y) { return size_t(y) * size_t(L.dims.x) + size_t(box.lo.x); };
+    float* out = reinterpret_cast<float*>(bytes);
+    for (int64_t z = box.lo.z; z < box.hi.z; ++z) {
+        const size_t zs = static_cast<size_t>(z - L.winZ0) * slice;
+        for (int plane = 0; plane < (sigma ? 2 : 1); ++plane) {
+            const float* src = (plane ? L.winSigma.data() : L.winMu.data()) + zs;
+            for (int64_t y = box.lo.y; y < box.hi.y; ++y, out += w)
+                std::memcpy(out, src + row(y), w * sizeof(float));
+        }
+        if (m_opt.normals) {
+            const uint16_t* src = m_normals.data() + static_cast<size_t>(z - layerZ0) * slice;
+            auto* o16 = reinterpret_cast<uint16_t*>(out);
+            for (int64_t y = box.lo.y; y < box.hi.y; ++y, o16 += w)
+                std::memcpy(o16, src + row(y), w * sizeof(uint16_t));
+            out = reinterpret_cast<float*>(o16);
+        }
+    }
+}
+
+Status Builder::cutLayer(Level& L, int64_t layer) {
+    const size_t n = static_cast<size_t>(L.grid.x * L.grid.y);
+    BrickInfo* infos = L.bricks.data() + static_cast<size_t>(layer) * n;
+    if (m_opt.normals) VS_RETURN_IF_ERROR(layerNormals(L, layer));
+    // Bricks in file order, gathered into one batch up to a chunk size and written at once.
+    const size_t chunkCap = static_cast<size_t>(layerChunkBytes(m_opt));
+    std::vector<size_t> idx;
+    for (size_t i = 0; i < n;) {
+        m_chunk.clear();
+        idx.clear();
+        for (; i < n; ++i) {
+            if (infos[i].ownedValid == 0) continue;  // a background leaf: nothing to store
+            const int64_t bx = int64_t(i) % L.grid.x, by = int64_t(i) / L.grid.x;
+            const size_t b = static_cast<size_t>(io::hybonPayloadBytes(
+                io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize), L.index, m_opt.normals));
+            if (!idx.empty() && m_chunk.totalBytes() + b > chunkCap) break;
+            idx.push_back(i);
+            m_chunk.add(b);
+        }
+        if (idx.empty()) break;
+        m_writer->start(m_chunk);
+        // Each brick is sealed (checksummed or encoded) right after its gather, still in cache.
+        parallelFor(*m_pool, idx.size(), [&](size_t begin, size_t end) {
+            for (size_t j = begin; j < end; ++j) {
+                const int64_t bx = int64_t(idx[j]) % L.grid.x, by = int64_t(idx[j]) / L.grid.x;
+                gatherBrick(L, layer, bx, by, m_chunk.payload(j));
+                m_writer->seal(m_chunk, j);
+            }
+        });
+        VS_RETURN_IF_ERROR(m_writer->commit(m_chunk));
+        for (size_t j = 0; j < idx.size(); ++j) infos[idx[j]].payload = m_chunk.ref(j);
+    }
+    return Status::Ok();
+}
+
+Status Builder::layerNormals(Level& L, int64_t layer) {
+    const int64_t B = m_opt.brickSize;
+    const int64_t z0 = layer * B, z1 = std::min<int64_t>((layer + 1) * B + 1, L.dims.z);
+    VS_CHECK(L.winZ0 <= std::max<int64_t>(0, z0 - 1) &&
+             L.winZ0 + L.winCount >= std::min<int64_t>(z1 + 1, L.dims.z));
+    const size_t slice = static_cast<size_t>(L.dims.sliceCount());
+    const size_t count = static_cast<size_t>(z1 - z0) * slice;
+    m_normals.resize(count);
+    if (m_normalsOut.size() < count * sizeof(uint16_t)) {
+        VS_ASSIGN_OR_RETURN(m_normalsOut, ClBuffer::create(m_ctx, count * sizeof(uint16_t),
+                                                           BufferAccess::kWriteOnly));
+    }
+    VS_ASSIGN_OR_RETURN(
+        ClBuffer in, ClBuffer::wrapHost(m_ctx, L.winMu.data(),
+                                        static_cast<size_t>(L.winCount) * slice * sizeof(float)));
+    VsHybonNormalParams p{};
+    p.dimX = static_cast<vs_u32>(L.dims.x);
+    p.dimY = static_cast<vs_u32>(L.dims.y);
+    p.dimZ = static_cast<vs_u32>(L.dims.z);
+    p.winZ0 = static_cast<vs_u32>(L.winZ0);
+    p.winCount = static_cast<vs_u32>(L.winCount);
+    p.z0 = static_cast<vs_u32>(z0);
+    p.slices = static_cast<vs_u32>(z1 - z0);
+    p.invSpacingX = static_cast<float>(1.0 / m_opt.spacing[0]);
+    p.invSpacingY = static_cast<float>(1.0 / m_opt.spacing[1]);
+    p.invSpacingZ = static_cast<float>(1.0 / m_opt.spacing[2]);
+    VS_RETURN_IF_ERROR(launch(m_ctx, KernelName{"hybon_normals", "vs_hybon_normals"},
+                              NDRange(size_t(L.dims.x), size_t(L.dims.y), size_t(z1 - z0)),
+                              NDRange(), in, p, m_normalsOut));
+    // A blocking read: the in-order queue also finishes any downsampling launched before.
+    return m_normalsOut.download(m_normals.data(), count * sizeof(uint16_t));
+}
+
+Status Builder::cutSlice(Level& L, int64_t z, const float* mu, const float* sigma) {
+    const int64_t B = m_opt.brickSize;
+    // Slice z belongs to layer z / B; when it starts a layer it is also the overlap slice of the
+    // layer before, which it completes.
+    const int64_t layer = z / B;
+    if (z % B == 0 && z > 0) {
+        VS_RETURN_IF_ERROR(addToLayer(L, layer - 1, mu, sigma));
+        VS_RETURN_IF_ERROR(closeLayer(L));
+    }
+    if (L.layer != layer) openLayer(L, layer);
+    VS_RETURN_IF_ERROR(addToLayer(L, layer, mu, sigma));
+    if (z == L.dims.z - 1) VS_RETURN_IF_ERROR(closeLayer(L));
+    return Status::Ok();
+}
+
+void Builder::openLayer(Level& L, int64_t layer) {
+    L.layer = layer;
+    L.acc.assign(static_cast<size_t>(L.grid.x * L.grid.y), BrickAcc{});
+    const bool stream = m_writer->codec() == io::Codec::kNone;
+    L.staging.clear();
+    for (int64_t by = 0; by < L.grid.y; ++by)
+        for (int64_t bx = 0; bx < L.grid.x; ++bx) {
+            const Box3 box = io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize);
+            const uint64_t bytes = io::hybonPayloadBytes(box, L.index, false);
+            if (stream)
+                L.acc[static_cast<size_t>(by * L.grid.x + bx)].stream = m_writer->openStream(bytes);
+            else
+                L.staging.add(static_cast<size_t>(bytes));
+        }
+    if (!stream) m_writer->start(L.staging);
+}
+
+Status Builder::addToLayer(Level& L, int64_t layer, const float* mu, const float* sigma) {
+    // The statistics came from the device (mergePlaneStats); this only moves samples.
+    const bool stream = m_writer->codec() == io::Codec::kNone;
+    for (int64_t by = 0; by < L.grid.y; ++by)
+        for (int64_t bx = 0; bx < L.grid.x; ++bx) {
+            const Box3 box = io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize);
+            const int64_t w = box.hi.x - box.lo.x, h = box.hi.y - box.lo.y;
+            const size_t i = static_cast<size_t>(by * L.grid.x + bx);
+            BrickAcc& a = L.acc[i];
+            float* pm =
+                stream ? L.plane.data() : reinterpret_cast<float*>(L.staging.payload(i) + a.filled);
+            float* ps = pm + w * h;
+            for (int64_t y = 0; y < h; ++y) {
+                const size_t src = static_cast<size_t>((box.lo.y + y) * L.dims.x + box.lo.x);
+                std::memcpy(pm + y * w, mu + src, static_cast<size_t>(w) * sizeof(float));
+                if (sigma)
+                    std::memcpy(ps + y * w, sigma + src, static_cast<size_t>(w) * sizeof(float));
+            }
+            const size_t bytes = static_cast<size_t>(w * h) * (sigma ? 2 : 1) * sizeof(float);
+            a.filled += bytes;
+            if (stream) VS_RETURN_IF_ERROR(m_writer->writeStream(a.stream, pm, bytes));
+        }
+    return Status::Ok();
+}
+
+Status Builder::closeLayer(Level& L) {
+    if (L.layer < 0) return Status::Ok();
+    const size_t n = L.acc.size();
+    BrickInfo* infos = L.bricks.data() + static_cast<size_t>(L.layer * L.grid.y * L.grid.x);
+    if (m_writer->codec() == io::Codec::kNone) {
+        for (size_t i = 0; i < n; ++i) {
+            VS_ASSIGN_OR_RETURN(infos[i].payload,
+                                m_writer->closeStream(L.acc[i].stream, L.acc[i].filled));
+        }
+    } else {
+        parallelFor(*m_pool, n, [&](size_t begin, size_t end) {
+            for (size_t i = begin; i < end; ++i)
+                if (infos[i].ownedValid > 0) m_writer->seal(L.staging, i);  // else background
+        });
+        VS_RETURN_IF_ERROR(m_writer->commit(L.staging));
+        for (size_t i = 0; i < n; ++i) {
+            if (infos[i].ownedValid == 0) continue;
+            VS_CHECK_EQ(L.acc[i].filled, L.staging.bytes(i));
+            infos[i].payload = L.staging.ref(i);
+        }
+    }
+    L.acc.clear();
+    L.layer = -1;
+    return Status::Ok();
+}
+
+}  // namespace vs::hybon::detail

@@ -1,0 +1,155 @@
+// The HYBON builder's private parts, shared by its stage files: the slab pipeline
+// (builder_slab.cpp), brick cutting (builder_cut.cpp), collapse into the index
+// (builder_collapse.cpp) and the memory plan (builder_plan.cpp).
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <vector>
+
+#include "payload_writer.h"
+#include "volstream/cl/buffer.h"
+#include "volstream/core/host_buffer.h"
+#include "volstream/core/parallel_for.h"
+#include "volstream/hybon/builder.h"
+#include "volstream/hybon/reference.h"
+#include "volstream/kernels/shared/hybon.h"
+
+namespace vs::hybon::detail {
+
+constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
+
+/// Count, mean and M2 of a set of samples; merged with Chan et al.'s pairwise formula, which has
+/// no catastrophic cancellation (no Σx² anywhere).
+struct Moments {
+    double count = 0, mean = 0, m2 = 0;
+    void merge(const Moments& o);
+    double sigma() const { return count > 0 ? std::sqrt(std::max(0.0, m2 / count)) : 0.0; }
+};
+
+/// What the builder remembers of every brick until the index is written.
+struct BrickInfo {
+    PayloadRef payload;                   // where the payload went, once written
+    float mn = INFINITY, mx = -INFINITY;  // μ over stored voxels
+    double spanLo = INFINITY, spanHi = -INFINITY;
+    int64_t ownedValid = 0, ownedTotal = 0;  // owned = not overlap
+    Moments agg;                             // of the level-0 samples in the extent
+    double aggMin = INFINITY, aggMax = -INFINITY;
+};
+
+/// One brick of the layer being cut plane by plane.
+struct BrickAcc {
+    uint64_t stream = 0;  // codec none: the payload being written
+    size_t filled = 0;    // a codec: bytes of it gathered into the level's batch so far
+};
+
+struct Level {
+    uint32_t index = 0;
+    Dims3 dims, grid;
+    std::vector<BrickInfo> bricks;
+    // Window: this level's slices [winZ0, winZ0 + winCount), x fastest; σ only above level 0.
+    // Written by pread and the device before anything reads them, hence not zero-filled.
+    HostBuffer<float> winMu, winSigma;
+    int64_t winZ0 = 0, winCount = 0;
+    // Downsampling towards index + 1:
+    ClBuffer outMu, outSigma;  // device outputs, outSlices coarse slices each
+    int64_t outSlices = 0;
+    int64_t nextCoarse = 0;
+    ClBuffer statsOut;  // vs_hybon_plane_stats output
+    int64_t statsSlices = 0;
+    std::vector<VsHybonPlaneStats> stats;
+    // Plane mode: the open layer, its bricks, one brick's plane being gathered (codec none) and
+    // the staged payloads (a codec).
+    int64_t layer = -1;
+    std::vector<BrickAcc> acc;  // grid.x * grid.y while a layer is open
+    std::vector<float> plane;
+    PayloadBatch staging;
+    int64_t nextLayer = 0;  // layer mode: the next brick layer to cut
+};
+
+/// Extra slices around a brick layer the normals' z differences read.
+inline int64_t normalHalo(const BuildOptions& o) { return o.normals ? 1 : 0; }
+
+// The memory plan (builder_plan.cpp).
+/// Level-0 slices per slab (the first slab has one more).
+int64_t slabSlices(const Dims3& dims, const BuildOptions& o);
+/// Layer mode gathers at most this many payload bytes before one write.
+uint64_t layerChunkBytes(const BuildOptions& o);
+/// The working memory of a build; `layers`: windows hold whole brick layers (layer mode).
+uint64_t planMemory(const Dims3& dims, const BuildOptions& o, bool layers);
+/// Whether whole brick layers fit in the budget (and plane mode is not forced).
+bool layerModeFits(const Dims3& dims, const BuildOptions& o);
+
+/// Streams level-0 slabs through the levels. With a PayloadWriter it cuts every level into
+/// bricks and writes the store; without one it copies every level's μ and σ into `capture`
+/// as the slices arrive (buildLevelsInMemory), with the same windows and kernels.
+class Builder {
+  public:
+    Builder(ClContext& ctx, const Dims3& dims, const BuildOptions& o, PayloadWriter* writer,
+            std::vector<LevelArrays>* capture)
+        : m_ctx(ctx),
+          m_dims(dims),
+          m_opt(o),
+          m_writer(writer),
+          m_capture(capture),
+          m_taps(filterTaps(o.filter)) {}
+
+    Status init();
+    /// Room for `slices` more level-0 slices at the end of level 0's window.
+    float* level0Room(int64_t slices) { return room(m_L[0], slices).first; }
+    /// The `nz` level-0 slices from z0 just written at level0Room(): background and non-finite
+    /// samples become NaN, then they go through every level.
+    Status pushLevel0(int64_t z0, int64_t nz);
+    /// Writes the index and the header (a writer's build only).
+    Result<BuildSummary> finish();
+
+  private:
+    // The slab pipeline (builder_slab.cpp).
+    std::pair<float*, float*> room(Level& L, int64_t slices);
+    Status pushSlab(uint32_t n, int64_t z0, int64_t nz);
+    int64_t coarseSlicesReady(const Level& L, int64_t have) const;
+    Status launchPlaneStats(Level& L, const ClBuffer& mu, const ClBuffer& sigma, int64_t z0,
+                            int64_t nz, ClEvent* ready);
+    Status launchDownsample(Level& L, const ClBuffer& mu, const ClBuffer& sigma, int64_t first,
+                            int64_t count, ClEvent* ready);
+    void mergePlaneStats(Level& L, int64_t z0, int64_t nz);
+    void captureSlices(const Level& L, int64_t z0, int64_t nz);
+    // Brick cutting (builder_cut.cpp).
+    Status cutSlices(Level& L, int64_t z0, int64_t nz);
+    Status cutLayer(Level& L, int64_t layer);
+    void gatherBrick(const Level& L, int64_t layer, int64_t bx, int64_t by, uint8_t* out) const;
+    Status layerNormals(Level& L, int64_t layer);
+    Status cutSlice(Level& L, int64_t z, const float* mu, const float* sigma);
+    void openLayer(Level& L, int64_t layer);
+    Status addToLayer(Level& L, int64_t layer, const float* mu, const float* sigma);
+    Status closeLayer(Level& L);
+    // Collapse into the index (builder_collapse.cpp).
+    void aggregateMoments();
+    void collapse(std::vector<io::HybonRecord>& records, BuildSummary& s);
+    io::HybonHeader header() const;
+
+    BrickInfo& brickAt(uint32_t n, int64_t bx, int64_t by, int64_t bz) {
+        const Level& L = m_L[n];
+        return m_L[n].bricks[static_cast<size_t>((bz * L.grid.y + by) * L.grid.x + bx)];
+    }
+
+    ClContext& m_ctx;
+    Dims3 m_dims;
+    BuildOptions m_opt;
+    PayloadWriter* m_writer;              // null: capture instead
+    std::vector<LevelArrays>* m_capture;  // buildLevelsInMemory's output
+    FilterTaps m_taps;
+    uint32_t m_levels = 1, m_root = 0;
+    std::vector<Level> m_L;
+    uint64_t m_nonFinite = 0, m_background = 0;
+    double m_min = INFINITY, m_max = -INFINITY;
+    bool m_layerMode = false;         // whole brick layers stay in the windows (see layerModeFits)
+    PayloadBatch m_chunk;             // layer mode: bricks gathered for one write
+    std::vector<uint16_t> m_normals;  // --normals: the layer being cut
+    ClBuffer m_normalsOut;
+    std::unique_ptr<WorkerPool> m_pool;
+};
+
+}  // namespace vs::hybon::detail

@@ -1,0 +1,100 @@
+// PayloadBatch and PayloadWriter (payload_writer.h).
+#include "payload_writer.h"
+
+#include <utility>
+
+namespace vs::hybon::detail {
+
+void PayloadBatch::clear() {
+    m_at.assign(1, 0);
+    m_data = nullptr;
+}
+
+size_t PayloadBatch::add(size_t bytes) {
+    VS_DCHECK(m_data == nullptr);
+    m_at.push_back(m_at.back() + bytes);
+    return count() - 1;
+}
+
+void PayloadWriter::start(PayloadBatch& b) {
+    const size_t n = b.count(), bytes = b.totalBytes();
+    if (m_codec == io::Codec::kNone) {
+        // A recycled buffer of the writer thread: its pages are already faulted in.
+        b.m_queued = m_file.queueBuffer(bytes);
+        b.m_queued.resize(bytes);
+        b.m_data = b.m_queued.data();
+    } else {
+        b.m_raw.resize(bytes);
+        b.m_data = b.m_raw.data();
+        b.m_encoded.resize(n);
+    }
+    b.m_status.assign(n, Status::Ok());
+    b.m_sealed.assign(n, 0);
+    b.m_refs.assign(n, PayloadRef{});
+}
+
+void PayloadWriter::seal(PayloadBatch& b, size_t j) {
+    const uint8_t* raw = b.payload(j);
+    const size_t rawBytes = b.bytes(j);
+    PayloadRef& ref = b.m_refs[j];
+    b.m_sealed[j] = 1;
+    if (m_codec == io::Codec::kNone) {
+        ref.stored = rawBytes;
+        ref.checksum = io::checksum64(raw, rawBytes);
+        return;
+    }
+    std::vector<uint8_t>& enc = b.m_encoded[j];
+    enc.clear();
+    b.m_status[j] = io::encodePayload(m_codec, raw, rawBytes, enc);
+    if (!b.m_status[j].ok()) return;
+    if (enc.size() >= rawBytes) {
+        enc.assign(raw, raw + rawBytes);
+        ref.raw = true;
+    }
+    ref.stored = enc.size();
+    ref.checksum = io::checksum64(enc.data(), enc.size());
+}
+
+Status PayloadWriter::commit(PayloadBatch& b) {
+    const size_t n = b.count();
+    for (size_t j = 0; j < n; ++j) VS_RETURN_IF_ERROR(b.m_status[j]);
+    if (m_codec == io::Codec::kNone) {
+        // One write for the whole batch; unsealed payloads stay in it as dead bytes, which the
+        // store's compaction drops (the builder seals every payload it gathers).
+        VS_ASSIGN_OR_RETURN(const uint64_t base, m_file.appendQueued(std::move(b.m_queued)));
+        for (size_t j = 0; j < n; ++j)
+            if (b.m_sealed[j]) b.m_refs[j].offset = base + b.m_at[j];
+    } else {
+        for (size_t j = 0; j < n; ++j)
+            if (b.m_sealed[j]) {
+                VS_ASSIGN_OR_RETURN(b.m_refs[j].offset,
+                                    m_file.appendQueued(std::move(b.m_encoded[j])));
+            }
+    }
+    b.m_data = nullptr;
+    return Status::Ok();
+}
+
+uint64_t PayloadWriter::openStream(uint64_t bytes) {
+    VS_CHECK(m_codec == io::Codec::kNone);
+    return m_file.reserve(bytes);
+}
+
+Status PayloadWriter::writeStream(uint64_t stream, const void* data, size_t n) {
+    return m_file.writeNext(stream, data, n);
+}
+
+Result<PayloadRef> PayloadWriter::closeStream(uint64_t stream, uint64_t bytes) {
+    VS_ASSIGN_OR_RETURN(auto oc, m_file.finishSlot(stream));
+    PayloadRef ref;
+    ref.offset = oc.first;
+    ref.checksum = oc.second;
+    ref.stored = bytes;
+    return ref;
+}
+
+Status PayloadWriter::finish(const io::HybonHeader& header, std::vector<io::HybonRecord> records) {
+    return m_file.finish(header, std::move(records));
+}
+
+}  // namespace vs::hybon::detail

@@ -1,0 +1,82 @@
+// The builder's one way to store brick payloads: raw or encoded (falling back to raw where the
+// codec does not shrink a brick), checksummed, appended to the store in brick order.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "volstream/core/host_buffer.h"
+#include "volstream/core/status.h"
+#include "volstream/io/codec.h"
+#include "volstream/io/hybon_format.h"
+
+namespace vs::hybon::detail {
+
+/// Where one payload went: what its index record needs.
+struct PayloadRef {
+    uint64_t offset = 0, stored = 0, checksum = 0;
+    bool raw = false;  ///< kept uncompressed although the store has a codec
+};
+
+/// Payloads laid back to back in one buffer: the caller gathers them, PayloadWriter seals them
+/// (in parallel) and appends them in order. Reused across batches: clear() keeps the memory.
+class PayloadBatch {
+  public:
+    void clear();
+    /// Adds a payload of `bytes` (before PayloadWriter::start); returns its index.
+    size_t add(size_t bytes);
+    size_t count() const { return m_at.size() - 1; }
+    size_t totalBytes() const { return m_at.back(); }
+    size_t bytes(size_t j) const { return m_at[j + 1] - m_at[j]; }
+    /// Payload j's bytes, once started.
+    uint8_t* payload(size_t j) { return m_data + m_at[j]; }
+    /// Where payload j went, once committed (default for a payload that was not sealed).
+    const PayloadRef& ref(size_t j) const { return m_refs[j]; }
+
+  private:
+    friend class PayloadWriter;
+    std::vector<size_t> m_at{0};    // payload j is [m_at[j], m_at[j + 1])
+    uint8_t* m_data = nullptr;      // m_queued's or m_raw's bytes
+    std::vector<uint8_t> m_queued;  // codec none: handed to the writer thread whole
+    HostBuffer<uint8_t> m_raw;      // a codec: the raw payloads, encoded into m_encoded
+    std::vector<std::vector<uint8_t>> m_encoded;
+    std::vector<Status> m_status;
+    std::vector<uint8_t> m_sealed;  // not vector<bool>: seal() writes entries from many threads
+    std::vector<PayloadRef> m_refs;
+};
+
+/// Stores payloads through an io::HybonWriter with one codec.
+class PayloadWriter {
+  public:
+    PayloadWriter(io::HybonWriter& file, io::Codec codec) : m_file(file), m_codec(codec) {}
+
+    io::Codec codec() const { return m_codec; }
+    /// Gives `batch` its buffer for the payloads added so far (contents uninitialised).
+    void start(PayloadBatch& batch);
+    /// Payload j of a started batch is complete: checksum it, or encode it, keep the raw bytes
+    /// where the codec does not shrink them and checksum what will be stored. Safe to call for
+    /// distinct j at once. Payloads never sealed are not written (background bricks).
+    void seal(PayloadBatch& batch, size_t j);
+    /// Appends the sealed payloads in order through the writer thread; then batch.ref(j) says
+    /// where each went. The first error of seal() or of the write, if any.
+    Status commit(PayloadBatch& batch);
+
+    /// Codec none only: a payload of `bytes` that arrives piece by piece in file order, written
+    /// as it comes (no staging; the checksum grows with it). Returns the stream.
+    uint64_t openStream(uint64_t bytes);
+    Status writeStream(uint64_t stream, const void* data, size_t n);
+    /// Closes a stream whose `bytes` have all been written.
+    Result<PayloadRef> closeStream(uint64_t stream, uint64_t bytes);
+
+    /// Payload bytes written so far, including any no record refers to.
+    uint64_t payloadBytes() const { return m_file.payloadBytes(); }
+    /// Writes the index and header and renames the store into place (io::HybonWriter::finish).
+    Status finish(const io::HybonHeader& header, std::vector<io::HybonRecord> records);
+
+  private:
+    io::HybonWriter& m_file;
+    const io::Codec m_codec;
+};
+
+}  // namespace vs::hybon::detail
