@@ -82,9 +82,12 @@ install(TARGETS volstream_core volstream_kernels volstream_io volstream_engine
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT volstreamTargets NAMESPACE volstream::
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/volstream)
+# The image module (OpenImageIO) is no part of the link interface: io loads it when first needed.
+install(TARGETS volstream_image LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 configure_package_config_file(cmake/volstreamConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/volstreamConfig.cmake
-  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/volstream)
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/volstream
+  PATH_VARS CMAKE_INSTALL_LIBDIR)
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/volstreamConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/volstreamConfig.cmake

@@ -8,5 +8,21 @@ target_include_directories(volstream_io PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(volstream_io PUBLIC volstream_core
-  PRIVATE ZLIB::ZLIB PkgConfig::OIIO PkgConfig::ZSTD PkgConfig::LZ4 PkgConfig::XXHASH)
+  PRIVATE ZLIB::ZLIB PkgConfig::ZSTD PkgConfig::LZ4 PkgConfig::XXHASH ${CMAKE_DL_LIBS})
 volstream_target_defaults(volstream_io)
+
+# OpenImageIO and its tree of some 250 shared libraries live in this module, which io dlopen()s on
+# the first image call (src/image_module.cpp), so a program that never reads or writes an image
+# never loads them. The places io looks are compiled in: the build tree's file, the installed one.
+add_library(volstream_image MODULE image/image_module.cpp)
+set_target_properties(volstream_image PROPERTIES CXX_VISIBILITY_PRESET hidden
+                                                 VISIBILITY_INLINES_HIDDEN ON)
+target_include_directories(volstream_image PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(volstream_image PRIVATE PkgConfig::OIIO)
+volstream_target_defaults(volstream_image)
+set_property(SOURCE src/image_module.cpp APPEND PROPERTY COMPILE_DEFINITIONS
+  VOLSTREAM_IMAGE_MODULE_BUILD_PATH="$<TARGET_FILE:volstream_image>"
+  VOLSTREAM_IMAGE_MODULE_INSTALL_PATH="${CMAKE_INSTALL_FULL_LIBDIR}/$<TARGET_FILE_NAME:volstream_image>"
+  VOLSTREAM_IMAGE_MODULE_NAME="$<TARGET_FILE_NAME:volstream_image>")
+# Whatever links io can write an image, so the module is built with it.
+add_dependencies(volstream_io volstream_image)

@@ -8,7 +8,7 @@
 #include "cli_common.h"
 #include "commands.h"
 #include "volstream/analysis/coherence.h"
-#include "volstream/io/plot.h"
+#include "volstream/plot/plot.h"
 
 namespace vs::cli {
 
@@ -20,8 +20,8 @@ struct AnalyzeArgs {
     InputFlags input;
 };
 
-const io::Rgb kPalette[] = {{0.12f, 0.47f, 0.71f}, {1.0f, 0.5f, 0.05f}, {0.17f, 0.63f, 0.17f},
-                            {0.84f, 0.15f, 0.16f}, {0.58f, 0.40f, 0.74f}, {0.55f, 0.34f, 0.29f}};
+const plot::Rgb kPalette[] = {{0.12f, 0.47f, 0.71f}, {1.0f, 0.5f, 0.05f},   {0.17f, 0.63f, 0.17f},
+                              {0.84f, 0.15f, 0.16f}, {0.58f, 0.40f, 0.74f}, {0.55f, 0.34f, 0.29f}};
 
 std::string lambdaLabel(double l) {
     char b[48];
@@ -29,19 +29,20 @@ std::string lambdaLabel(double l) {
     return b;
 }
 
-io::Figure makeFigure(const analysis::CoherenceReport& r, const std::string& name) {
-    io::Figure fig;
+plot::Figure makeFigure(const analysis::CoherenceReport& r, const std::string& name) {
+    plot::Figure fig;
     fig.width = 1400;
     fig.height = 1500;
     fig.title = "Temporal coherence and histogram distribution: " + name;
     const double total = static_cast<double>(r.voxelsPerStep);
 
-    io::LinePanel changed;
-    changed.title = "Voxels changing by more than lambda x range from the previous step (thesis Fig. 3.1)";
+    plot::LinePanel changed;
+    changed.title =
+        "Voxels changing by more than lambda x range from the previous step (thesis Fig. 3.1)";
     changed.xLabel = "time step";
     changed.yLabel = "changed voxels (%)";
     for (size_t l = 0; l < r.lambdas.size(); ++l) {
-        io::LineSeries s;
+        plot::LineSeries s;
         s.label = lambdaLabel(r.lambdas[l]);
         s.color = kPalette[l % 6];
         for (int64_t t = 1; t < r.steps; ++t) {
@@ -52,8 +53,9 @@ io::Figure makeFigure(const analysis::CoherenceReport& r, const std::string& nam
     }
     fig.panels.push_back(changed);
 
-    io::HeatmapPanel hist;
-    hist.title = "Histogram per time step (" + std::to_string(r.bins) + " equal bins; colour: log count)";
+    plot::HeatmapPanel hist;
+    hist.title =
+        "Histogram per time step (" + std::to_string(r.bins) + " equal bins; colour: log count)";
     hist.xLabel = "time step";
     hist.yLabel = "value";
     hist.valueLabel = "voxels in bin";
@@ -66,20 +68,21 @@ io::Figure makeFigure(const analysis::CoherenceReport& r, const std::string& nam
     hist.values.resize(static_cast<size_t>(hist.cols) * static_cast<size_t>(hist.rows));
     for (int64_t t = 0; t < r.steps; ++t)
         for (int k = 0; k < r.bins; ++k)
-            hist.values[static_cast<size_t>(k) * static_cast<size_t>(hist.cols) + static_cast<size_t>(t)] =
-                static_cast<double>(r.histogramAt(t, k));
+            hist.values[static_cast<size_t>(k) * static_cast<size_t>(hist.cols) +
+                        static_cast<size_t>(t)] = static_cast<double>(r.histogramAt(t, k));
     fig.panels.push_back(hist);
 
     // Per bin, averaged over steps: the active-set size and the part of it an arrow must replace.
-    io::LinePanel perBin;
-    perBin.title = "Per bin, mean over steps: active set and its voxels changing by more than lambda "
-                   "(thesis Fig. 3.2-3.5)";
+    plot::LinePanel perBin;
+    perBin.title =
+        "Per bin, mean over steps: active set and its voxels changing by more than lambda "
+        "(thesis Fig. 3.2-3.5)";
     perBin.xLabel = "value";
     perBin.yLabel = "voxels (% of a step, log)";
     perBin.logY = true;
     const double binWidth = (r.rangeMax - r.rangeMin) / r.bins;
     auto centre = [&](int k) { return r.rangeMin + (k + 0.5) * binWidth; };
-    io::LineSeries active;
+    plot::LineSeries active;
     active.label = "in bin (histogram)";
     active.color = {0.3f, 0.3f, 0.3f};
     for (int k = 0; k < r.bins; ++k) {
@@ -90,12 +93,13 @@ io::Figure makeFigure(const analysis::CoherenceReport& r, const std::string& nam
     }
     perBin.series.push_back(active);
     for (size_t l = 0; l < r.lambdas.size() && r.steps > 1; ++l) {
-        io::LineSeries s;
+        plot::LineSeries s;
         s.label = "changed, " + lambdaLabel(r.lambdas[l]);
         s.color = kPalette[l % 6];
         for (int k = 0; k < r.bins; ++k) {
             double sum = 0;
-            for (int64_t t = 1; t < r.steps; ++t) sum += static_cast<double>(r.changedInBinAt(t, l, k));
+            for (int64_t t = 1; t < r.steps; ++t)
+                sum += static_cast<double>(r.changedInBinAt(t, l, k));
             s.x.push_back(centre(k));
             s.y.push_back(100.0 * sum / static_cast<double>(r.steps - 1) / total);
         }
@@ -107,14 +111,15 @@ io::Figure makeFigure(const analysis::CoherenceReport& r, const std::string& nam
 
 void printSummary(const analysis::CoherenceReport& r) {
     std::printf("steps %lld, %lld voxels per step, range [%.9g, %.9g], %d bins\n",
-                static_cast<long long>(r.steps), static_cast<long long>(r.voxelsPerStep), r.rangeMin,
-                r.rangeMax, r.bins);
+                static_cast<long long>(r.steps), static_cast<long long>(r.voxelsPerStep),
+                r.rangeMin, r.rangeMax, r.bins);
     if (r.steps < 2) {
         std::printf("a single step: no temporal coherence to measure\n");
         return;
     }
-    std::printf("\n%-10s %10s %10s %10s %10s   (share of voxels changing > lambda x range per step)\n",
-                "lambda", "mean %", "median %", "min %", "max %");
+    std::printf(
+        "\n%-10s %10s %10s %10s %10s   (share of voxels changing > lambda x range per step)\n",
+        "lambda", "mean %", "median %", "min %", "max %");
     for (size_t l = 0; l < r.lambdas.size(); ++l) {
         std::vector<double> pct;
         for (int64_t t = 1; t < r.steps; ++t)
@@ -126,8 +131,8 @@ void printSummary(const analysis::CoherenceReport& r) {
         double mean = 0;
         for (double p : pct) mean += p;
         mean /= static_cast<double>(n);
-        std::printf("%-10g %10.3f %10.3f %10.3f %10.3f\n", r.lambdas[l], mean, median, sorted.front(),
-                    sorted.back());
+        std::printf("%-10g %10.3f %10.3f %10.3f %10.3f\n", r.lambdas[l], mean, median,
+                    sorted.front(), sorted.back());
     }
 }
 
@@ -151,14 +156,15 @@ Status runAnalyze(const AnalyzeArgs& args) {
     VS_RETURN_IF_ERROR(analysis::writeHistogramCsv(report, histogramPath));
     printSummary(report);
     const double seconds = report.rangeSeconds + report.passSeconds;
-    std::printf("\nread %s of samples in %.2f s (range scan %.2f s, coherence pass %.2f s): %.1f MB/s\n",
-                humanBytes(static_cast<double>(report.bytesDecoded)).c_str(), seconds,
-                report.rangeSeconds, report.passSeconds,
-                seconds > 0 ? report.bytesDecoded / seconds / 1e6 : 0.0);
+    std::printf(
+        "\nread %s of samples in %.2f s (range scan %.2f s, coherence pass %.2f s): %.1f MB/s\n",
+        humanBytes(static_cast<double>(report.bytesDecoded)).c_str(), seconds, report.rangeSeconds,
+        report.passSeconds, seconds > 0 ? report.bytesDecoded / seconds / 1e6 : 0.0);
     std::printf("wrote %s\nwrote %s\n", coherencePath.c_str(), histogramPath.c_str());
     if (!args.plot.empty()) {
         const std::string name = std::filesystem::path(args.series).filename().string();
-        VS_RETURN_IF_ERROR(io::writeFigure(makeFigure(report, name.empty() ? args.series : name), args.plot));
+        VS_RETURN_IF_ERROR(
+            plot::writeFigure(makeFigure(report, name.empty() ? args.series : name), args.plot));
         std::printf("wrote %s\n", args.plot.c_str());
     }
     return Status::Ok();
@@ -169,12 +175,15 @@ Status runAnalyze(const AnalyzeArgs& args) {
 void addAnalyzeCommand(CLI::App& app, Action& action) {
     auto args = std::make_shared<AnalyzeArgs>();
     CLI::App* cmd = app.add_subcommand(
-        "analyze", "Temporal coherence and histograms of a series (thesis 3.2): will a DTHT pay off?");
+        "analyze",
+        "Temporal coherence and histograms of a series (thesis 3.2): will a DTHT pay off?");
     cmd->add_option("series", args->series, "a series: 4D file, directory, glob or list file")
         ->required();
-    cmd->add_option("--lambda", args->lambdas, "error bounds as fractions of the range, comma-separated")
+    cmd->add_option("--lambda", args->lambdas,
+                    "error bounds as fractions of the range, comma-separated")
         ->capture_default_str();
-    cmd->add_option("--bins", args->bins, "equal-width histogram bins")->capture_default_str()
+    cmd->add_option("--bins", args->bins, "equal-width histogram bins")
+        ->capture_default_str()
         ->check(CLI::Range(1, 1 << 20));
     cmd->add_option("--csv", args->csv, "write PREFIX_coherence.csv and PREFIX_histogram.csv")
         ->required();

@@ -1,63 +1,57 @@
-// PNG / EXR output and input through OpenImageIO (2.4 API).
+// PNG / EXR output and input through the image module (OpenImageIO, loaded on the first call).
 #include "volstream/io/image_io.h"
 
-#include <OpenImageIO/imagebuf.h>
-#include <OpenImageIO/imagebufalgo.h>
-#include <OpenImageIO/imageio.h>
-
+#include <cstdint>
 #include <filesystem>
-#include <system_error>
-#include <unistd.h>
+
+#include "image_module.h"
 
 namespace vs::io {
 
 Status writeRgbaImage(const std::string& path, int width, int height, const float* rgba) {
     if (width <= 0 || height <= 0) return invalidArgument(path + ": empty image");
-    const std::filesystem::path p(path);
-    const std::string ext = p.extension().string();
-    // The temporary keeps the extension: OIIO picks the format by it.
-    const std::string tmp = (p.parent_path() / ("." + p.stem().string() + ".tmp-" +
-                                                std::to_string(::getpid()) + ext))
-                                .string();
-    OIIO::ImageSpec spec(width, height, 4, OIIO::TypeDesc::FLOAT);
-    spec.alpha_channel = 3;
-    OIIO::ImageBuf buf(spec, const_cast<float*>(rgba));  // wraps, no copy
+    VS_ASSIGN_OR_RETURN(const VsImageModule* m, detail::imageModule());
+    const std::string ext = std::filesystem::path(path).extension().string();
     const bool exr = ext == ".exr" || ext == ".EXR";
-    buf.set_write_format(exr ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::UINT8);
-    if (!buf.write(tmp)) {
-        std::error_code ec;
-        std::filesystem::remove(tmp, ec);
-        std::string err = buf.geterror();
-        if (err.empty()) err = OIIO::geterror();
-        return ioError(path + ": cannot write image: " + err);
-    }
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec) {
-        std::filesystem::remove(tmp, ec);
-        return ioError(path + ": cannot rename the finished image into place: " + ec.message());
-    }
-    return Status::Ok();
+    return detail::writeThroughTemporary(path, [&](const char* tmp, detail::ModuleError& err) {
+        return m->writeRgba(tmp, width, height, rgba, exr ? 1 : 0, &detail::ModuleError::collect,
+                            &err);
+    });
 }
 
 Result<RgbaImage> readRgbaImage(const std::string& path) {
-    auto in = OIIO::ImageInput::open(path);
-    if (!in) return ioError(path + ": cannot read image: " + OIIO::geterror());
-    const OIIO::ImageSpec& spec = in->spec();
-    if (spec.width <= 0 || spec.height <= 0 || spec.nchannels < 1 || spec.depth != 1)
-        return corrupt(path + ": not a 2D image");
-    if (int64_t(spec.width) * spec.height > (int64_t(1) << 28))
-        return resourceExhausted(path + ": image too large");
-    const int n = spec.nchannels;
-    std::vector<float> raw(size_t(spec.width) * spec.height * n);
-    if (!in->read_image(0, 0, 0, n, OIIO::TypeDesc::FLOAT, raw.data()))
-        return corrupt(path + ": cannot decode image: " + in->geterror());
+    VS_ASSIGN_OR_RETURN(const VsImageModule* m, detail::imageModule());
+    struct Target {
+        detail::ModuleError err;
+        std::vector<float> raw;
+        int width = 0, height = 0, channels = 0;
+    } t;
+    const VsImageAllocFn alloc = [](void* user, int w, int h, int n) -> float* {
+        auto* target = static_cast<Target*>(user);
+        target->width = w, target->height = h, target->channels = n;
+        target->raw.resize(size_t(w) * size_t(h) * size_t(n));
+        return target->raw.data();
+    };
+    const VsImageErrorFn error = [](void* user, const char* message) {
+        static_cast<Target*>(user)->err.message = message;
+    };
+    switch (m->read(path.c_str(), int64_t(1) << 28, alloc, error, &t)) {
+        case VS_IMAGE_OK:
+            break;
+        case VS_IMAGE_CORRUPT:
+            return corrupt(path + ": " + t.err.message);
+        case VS_IMAGE_TOO_LARGE:
+            return resourceExhausted(path + ": " + t.err.message);
+        default:
+            return ioError(path + ": " + t.err.message);
+    }
+    const int n = t.channels;
     RgbaImage img;
-    img.width = spec.width;
-    img.height = spec.height;
-    img.rgba.resize(size_t(spec.width) * spec.height * 4);
-    for (size_t i = 0; i < size_t(spec.width) * spec.height; ++i) {
-        const float* s = raw.data() + i * n;
+    img.width = t.width;
+    img.height = t.height;
+    img.rgba.resize(size_t(t.width) * t.height * 4);
+    for (size_t i = 0; i < size_t(t.width) * t.height; ++i) {
+        const float* s = t.raw.data() + i * n;
         const float a = n == 4 ? s[3] : (n == 2 ? s[1] : 1.0f);
         const int colours = n >= 3 ? 3 : 1;
         for (int c = 0; c < 3; ++c) img.rgba[4 * i + c] = s[colours == 3 ? c : 0];
@@ -67,5 +61,7 @@ Result<RgbaImage> readRgbaImage(const std::string& path) {
     // disk; OIIO premultiplies on read by default).
     return img;
 }
+
+Result<std::string> loadImageModule() { return detail::imageModuleFile(); }
 
 }  // namespace vs::io

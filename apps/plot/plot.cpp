@@ -1,25 +1,14 @@
-// Figure rendering with OpenImageIO's ImageBufAlgo drawing primitives.
-#include "volstream/io/plot.h"
-
-#include <OpenImageIO/imagebuf.h>
-#include <OpenImageIO/imagebufalgo.h>
+// Figure layout (axes, ticks, legends, colour maps) drawn on io::Canvas.
+#include "volstream/plot/plot.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
+#include <vector>
 
-namespace vs::io {
+namespace vs::plot {
 
 namespace {
-
-// The Debian font every machine with fontconfig has (fonts-dejavu-core); OIIO searches too.
-std::string fontPath() {
-    for (const char* p : {"/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-                          "/usr/share/fonts/dejavu/DejaVuSans.ttf"})
-        if (std::filesystem::exists(p)) return p;
-    return "";
-}
 
 struct Rect {
     int x0, y0, x1, y1;  // pixels, y down
@@ -27,57 +16,19 @@ struct Rect {
     int h() const { return y1 - y0; }
 };
 
-const float kBlack[3] = {0.f, 0.f, 0.f};
-const float kGrey[3] = {0.55f, 0.55f, 0.55f};
-const float kLight[3] = {0.9f, 0.9f, 0.9f};
+const Rgb kBlack{0.f, 0.f, 0.f};
+const Rgb kGrey{0.55f, 0.55f, 0.55f};
+const Rgb kLight{0.9f, 0.9f, 0.9f};
+const Rgb kWhite{1.f, 1.f, 1.f};
 
-class Canvas {
-  public:
-    Canvas(int w, int h)
-        : m_buf(OIIO::ImageSpec(w, h, 3, OIIO::TypeDesc::FLOAT)), m_font(fontPath()) {
-        const float white[3] = {1.f, 1.f, 1.f};
-        OIIO::ImageBufAlgo::fill(m_buf, white);
-    }
-    OIIO::ImageBuf& buf() { return m_buf; }
-    void line(int x0, int y0, int x1, int y1, const float* c) {
-        OIIO::ImageBufAlgo::render_line(m_buf, x0, y0, x1, y1, OIIO::cspan<float>(c, 3));
-    }
-    void thickLine(int x0, int y0, int x1, int y1, const float* c) {
-        line(x0, y0, x1, y1, c);
-        line(x0, y0 + 1, x1, y1 + 1, c);
-        line(x0 + 1, y0, x1 + 1, y1, c);
-    }
-    void box(int x0, int y0, int x1, int y1, const float* c, bool fill) {
-        OIIO::ImageBufAlgo::render_box(m_buf, x0, y0, x1, y1, OIIO::cspan<float>(c, 3), fill);
-    }
-    void text(int x, int y, const std::string& s, int size, OIIO::ImageBufAlgo::TextAlignX ax,
-              OIIO::ImageBufAlgo::TextAlignY ay, const float* c = kBlack) {
-        if (s.empty()) return;
-        OIIO::ImageBufAlgo::render_text(m_buf, x, y, s, size, m_font, OIIO::cspan<float>(c, 3), ax,
-                                        ay);
-    }
-    // Vertical text: render into a scratch buffer, rotate, paste.
-    void textVertical(int x, int y, const std::string& s, int size) {
-        if (s.empty()) return;
-        OIIO::ROI r = OIIO::ImageBufAlgo::text_size(s, size, m_font);
-        if (!r.defined()) return;
-        const int w = r.width() + 4, h = size + size / 2;
-        OIIO::ImageBuf tmp(OIIO::ImageSpec(w, h, 3, OIIO::TypeDesc::FLOAT));
-        const float white[3] = {1.f, 1.f, 1.f};
-        OIIO::ImageBufAlgo::fill(tmp, white);
-        OIIO::ImageBufAlgo::render_text(tmp, 2, size, s, size, m_font,
-                                        OIIO::cspan<float>(kBlack, 3));
-        OIIO::ImageBuf rot = OIIO::ImageBufAlgo::rotate270(tmp);
-        OIIO::ImageBufAlgo::paste(m_buf, x - h / 2, y - w / 2, 0, 0, rot);
-    }
+void thickLine(io::Canvas& c, int x0, int y0, int x1, int y1, const Rgb& rgb) {
+    c.line(x0, y0, x1, y1, rgb);
+    c.line(x0, y0 + 1, x1, y1 + 1, rgb);
+    c.line(x0 + 1, y0, x1 + 1, y1, rgb);
+}
 
-  private:
-    OIIO::ImageBuf m_buf;
-    std::string m_font;
-};
-
-using AX = OIIO::ImageBufAlgo::TextAlignX;
-using AY = OIIO::ImageBufAlgo::TextAlignY;
+using AX = io::Canvas::AlignX;
+using AY = io::Canvas::AlignY;
 
 std::string tickLabel(double v, double step) {
     char b[64];
@@ -105,7 +56,7 @@ Rgb viridis(double t) {
             k[i][2] + f * (k[i + 1][2] - k[i][2])};
 }
 
-void drawAxes(Canvas& c, const Rect& plot, const std::string& title, const std::string& xLabel,
+void drawAxes(io::Canvas& c, const Rect& plot, const std::string& title, const std::string& xLabel,
               const std::string& yLabel, double xlo, double xhi, double ylo, double yhi, bool logY,
               bool logX = false) {
     auto px = [&](double x) {
@@ -120,7 +71,7 @@ void drawAxes(Canvas& c, const Rect& plot, const std::string& title, const std::
         c.line(x, plot.y1, x, plot.y1 + 6, kBlack);
         const std::string label = logX ? tickLabel(std::pow(10.0, t), std::pow(10.0, t) / 2)
                                        : tickLabel(t, (xhi - xlo) / 8);
-        c.text(x, plot.y1 + 10, label, 15, AX::Center, AY::Top);
+        c.text(x, plot.y1 + 10, label, 15, AX::kCenter, AY::kTop);
     }
     for (double t : niceTicks(ylo, yhi, 6)) {
         const int y = py(t);
@@ -128,15 +79,15 @@ void drawAxes(Canvas& c, const Rect& plot, const std::string& title, const std::
         c.line(plot.x0 - 6, y, plot.x0, y, kBlack);
         std::string label = logY ? tickLabel(std::pow(10.0, t), std::pow(10.0, t) / 2)
                                  : tickLabel(t, (yhi - ylo) / 6);
-        c.text(plot.x0 - 10, y, label, 15, AX::Right, AY::Center);
+        c.text(plot.x0 - 10, y, label, 15, AX::kRight, AY::kCenter);
     }
     c.box(plot.x0, plot.y0, plot.x1, plot.y1, kBlack, false);
-    c.text((plot.x0 + plot.x1) / 2, plot.y0 - 10, title, 19, AX::Center, AY::Bottom);
-    c.text((plot.x0 + plot.x1) / 2, plot.y1 + 34, xLabel, 16, AX::Center, AY::Top);
+    c.text((plot.x0 + plot.x1) / 2, plot.y0 - 10, title, 19, AX::kCenter, AY::kBottom);
+    c.text((plot.x0 + plot.x1) / 2, plot.y1 + 34, xLabel, 16, AX::kCenter, AY::kTop);
     c.textVertical(plot.x0 - 72, (plot.y0 + plot.y1) / 2, yLabel, 16);
 }
 
-void drawLines(Canvas& c, const Rect& plot, const LinePanel& p) {
+void drawLines(io::Canvas& c, const Rect& plot, const LinePanel& p) {
     double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
     auto ty = [&](double y) { return p.logY ? std::log10(y) : y; };
     for (const LineSeries& s : p.series)
@@ -173,8 +124,8 @@ void drawLines(Canvas& c, const Rect& plot, const LinePanel& p) {
             if (p.logY) yv = yv > 0 ? std::log10(yv) : ylo;
             const int x = plot.x0 + static_cast<int>((tx(s.x[i]) - xlo) / (xhi - xlo) * plot.w());
             const int y = plot.y1 - static_cast<int>((yv - ylo) / (yhi - ylo) * plot.h());
-            if (have) c.thickLine(lastX, lastY, x, y, s.color.data());
-            if (s.x.size() <= 120) c.box(x - 2, y - 2, x + 2, y + 2, s.color.data(), true);
+            if (have) thickLine(c, lastX, lastY, x, y, s.color);
+            if (s.x.size() <= 120) c.box(x - 2, y - 2, x + 2, y + 2, s.color, true);
             lastX = x, lastY = y, have = true;
         }
     }
@@ -203,26 +154,27 @@ void drawLines(Canvas& c, const Rect& plot, const LinePanel& p) {
     };
     const int leftX = plot.x0 + 6, rightX = plot.x1 - 6 - cardW;
     const int cx = covered(rightX) < covered(leftX) ? rightX : leftX;
-    const float white[3] = {1.f, 1.f, 1.f};
-    c.box(cx, plot.y0 + 4, cx + cardW, plot.y0 + 4 + cardH, white, true);
+    c.box(cx, plot.y0 + 4, cx + cardW, plot.y0 + 4 + cardH, kWhite, true);
     c.box(cx, plot.y0 + 4, cx + cardW, plot.y0 + 4 + cardH, kGrey, false);
     int ly = plot.y0 + 18;
     for (const LineSeries& s : p.series) {
         if (s.label.empty()) continue;
-        c.box(cx + 6, ly - 3, cx + 30, ly + 1, s.color.data(), true);
-        c.text(cx + 38, ly, s.label, 15, AX::Left, AY::Center);
+        c.box(cx + 6, ly - 3, cx + 30, ly + 1, s.color, true);
+        c.text(cx + 38, ly, s.label, 15, AX::kLeft, AY::kCenter);
         ly += 22;
     }
 }
 
-void drawHeatmap(Canvas& c, const Rect& full, const HeatmapPanel& p) {
+void drawHeatmap(io::Canvas& c, const Rect& full, const HeatmapPanel& p) {
     const Rect plot{full.x0, full.y0, full.x1 - 90, full.y1};
     double vmax = 0;
     auto tv = [&](double v) { return p.logScale ? std::log10(1.0 + std::max(0.0, v)) : v; };
     for (double v : p.values) vmax = std::max(vmax, tv(v));
     if (vmax <= 0) vmax = 1;
-    OIIO::ImageBuf& buf = c.buf();
-    if (p.cols > 0 && p.rows > 0) {
+    if (p.cols > 0 && p.rows > 0 && plot.w() > 1 && plot.h() > 1) {
+        // The cells' pixels inside the frame, handed over in one piece.
+        const int w = plot.w() - 1, h = plot.h() - 1;
+        std::vector<float> pixels(size_t(w) * size_t(h) * 3);
         for (int y = plot.y0 + 1; y < plot.y1; ++y) {
             const int row = std::clamp(static_cast<int>((plot.y1 - y) / double(plot.h()) * p.rows),
                                        0, p.rows - 1);
@@ -231,23 +183,27 @@ void drawHeatmap(Canvas& c, const Rect& full, const HeatmapPanel& p) {
                     static_cast<int>((x - plot.x0) / double(plot.w()) * p.cols), 0, p.cols - 1);
                 const Rgb rgb =
                     viridis(tv(p.values[static_cast<size_t>(row) * p.cols + col]) / vmax);
-                buf.setpixel(x, y, rgb.data(), 3);
+                std::copy(rgb.begin(), rgb.end(),
+                          pixels.begin() + std::ptrdiff_t((size_t(y - plot.y0 - 1) * size_t(w) +
+                                                           size_t(x - plot.x0 - 1)) *
+                                                          3));
             }
         }
+        c.setPixels(plot.x0 + 1, plot.y0 + 1, w, h, pixels.data());
     }
     drawAxes(c, plot, p.title, p.xLabel, p.yLabel, p.x0, p.x1, p.y0, p.y1, false);
     // Colour bar.
     const Rect bar{plot.x1 + 20, plot.y0, plot.x1 + 40, plot.y1};
     for (int y = bar.y0; y <= bar.y1; ++y) {
         const Rgb rgb = viridis(double(bar.y1 - y) / bar.h());
-        c.line(bar.x0, y, bar.x1, y, rgb.data());
+        c.line(bar.x0, y, bar.x1, y, rgb);
     }
     c.box(bar.x0, bar.y0, bar.x1, bar.y1, kGrey, false);
     const double top = p.logScale ? std::pow(10.0, vmax) - 1 : vmax;
     char b[64];
     std::snprintf(b, sizeof b, "%.3g", top);
-    c.text(bar.x1 + 4, bar.y0, b, 14, AX::Left, AY::Top);
-    c.text(bar.x1 + 4, bar.y1, "0", 14, AX::Left, AY::Bottom);
+    c.text(bar.x1 + 4, bar.y0, b, 14, AX::kLeft, AY::kTop);
+    c.text(bar.x1 + 4, bar.y1, "0", 14, AX::kLeft, AY::kBottom);
     c.textVertical(bar.x1 + 30, (bar.y0 + bar.y1) / 2, p.valueLabel, 15);
 }
 
@@ -272,9 +228,9 @@ std::vector<double> niceTicks(double lo, double hi, int target) {
 Status writeFigure(const Figure& fig, const std::string& path) {
     if (fig.width < 200 || fig.height < 150 || fig.width > 16384 || fig.height > 16384)
         return invalidArgument(path + ": figure size out of range");
-    Canvas c(fig.width, fig.height);
+    VS_ASSIGN_OR_RETURN(io::Canvas c, io::Canvas::create(fig.width, fig.height));
     const int top = fig.title.empty() ? 10 : 50;
-    c.text(fig.width / 2, 12, fig.title, 22, AX::Center, AY::Top);
+    c.text(fig.width / 2, 12, fig.title, 22, AX::kCenter, AY::kTop);
     const int n = std::max<int>(1, static_cast<int>(fig.panels.size()));
     const int ph = (fig.height - top) / n;
     for (int i = 0; i < static_cast<int>(fig.panels.size()); ++i) {
@@ -284,23 +240,7 @@ Status writeFigure(const Figure& fig, const std::string& path) {
         else
             drawHeatmap(c, r, std::get<HeatmapPanel>(fig.panels[static_cast<size_t>(i)]));
     }
-    // Temporary name keeps the extension so OIIO picks the same format.
-    const std::filesystem::path p(path);
-    const std::string tmp =
-        (p.parent_path() / ("." + p.stem().string() + ".tmp" + p.extension().string())).string();
-    OIIO::ImageBuf out = c.buf().copy(OIIO::TypeDesc::UINT8);
-    if (!out.write(tmp)) {
-        std::error_code ec;
-        std::filesystem::remove(tmp, ec);
-        return ioError(path + ": cannot write image: " + out.geterror());
-    }
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec) {
-        std::filesystem::remove(tmp, ec);
-        return ioError(path + ": cannot move the written image into place");
-    }
-    return Status::Ok();
+    return c.write(path);
 }
 
-}  // namespace vs::io
+}  // namespace vs::plot

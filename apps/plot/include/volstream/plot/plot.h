@@ -1,17 +1,17 @@
-// Figures as PNG through OpenImageIO: line charts and heat maps with axes, ticks, labels and
+// Figures as PNG for the volstream tool: line charts and heat maps with axes, ticks, labels and
 // legends — enough to make the analysis output a picture a person can read without Python.
 #pragma once
 
-#include <array>
 #include <string>
 #include <variant>
 #include <vector>
 
 #include "volstream/core/status.h"
+#include "volstream/io/canvas.h"
 
-namespace vs::io {
+namespace vs::plot {
 
-using Rgb = std::array<float, 3>;
+using io::Rgb;
 
 struct LineSeries {
     std::string label;
@@ -45,11 +45,12 @@ struct Figure {
     std::vector<std::variant<LinePanel, HeatmapPanel>> panels;
 };
 
-/// Renders the figure and writes it to `path` (PNG, or any format OpenImageIO infers from the
-/// extension) through a temporary name, so a failed write never leaves a partial file.
+/// Renders the figure on an io::Canvas and writes it to `path` (PNG, or any format OpenImageIO
+/// infers from the extension) through a temporary name, so a failed write never leaves a partial
+/// file.
 Status writeFigure(const Figure& figure, const std::string& path);
 
 /// "Nice" tick positions (1, 2, 5 × 10^k steps) covering [lo, hi], about `target` of them.
 std::vector<double> niceTicks(double lo, double hi, int target = 6);
 
-}  // namespace vs::io
+}  // namespace vs::plot

@@ -1,5 +1,5 @@
 // Figures: tick placement, and a PNG of the requested size written through a temporary name.
-#include "volstream/io/plot.h"
+#include "volstream/plot/plot.h"
 
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 
 #include "support/test_support.h"
 
-namespace vs::io {
+namespace vs::plot {
 namespace {
 
 uint32_t bigEndian32(const std::string& b, size_t at) {
@@ -69,4 +69,4 @@ TEST(Plot, LogXClipsNonPositiveCostsAndWrites) {
 }
 
 }  // namespace
-}  // namespace vs::io
+}  // namespace vs::plot
