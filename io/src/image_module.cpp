@@ -29,9 +29,11 @@ Result<const VsImageModule*> tryLoad(const std::string& path) {
     }
     auto entry = reinterpret_cast<VsImageModuleEntryFn>(::dlsym(handle, VS_IMAGE_MODULE_ENTRY));
     if (!entry) {
+        // Copied first: dlclose reuses the buffer dlerror's message lives in.
         const char* e = ::dlerror();
+        std::string why = e ? e : path + ": no " VS_IMAGE_MODULE_ENTRY;
         ::dlclose(handle);
-        return notFound(e ? e : path + ": no " VS_IMAGE_MODULE_ENTRY);
+        return notFound(std::move(why));
     }
     const VsImageModule* module = entry(VS_IMAGE_MODULE_ABI);
     if (!module) {

@@ -56,8 +56,9 @@ TEST(Startup, OnlyImageCommandsNeedTheImageModule) {
     RunResult i = runWithoutModule("info " + dir.file("p/plume_000.nrrd"), dir);
     EXPECT_EQ(i.exitCode, 0) << i.err;
     // A figure is an image: the one-line error names the module it could not load and why.
-    RunResult a =
-        runWithoutModule("analyze " + dir.file("p") + " --plot " + dir.file("a.png"), dir);
+    RunResult a = runWithoutModule(
+        "analyze " + dir.file("p") + " --csv " + dir.file("a") + " --plot " + dir.file("a.png"),
+        dir);
     expectOneLineError(a, "VOLSTREAM_IMAGE_PLUGIN=/nonexistent/libvs_nope.so");
     EXPECT_NE(a.err.find("No such file"), std::string::npos) << a.err;
     EXPECT_FALSE(std::filesystem::exists(dir.file("a.png")));
