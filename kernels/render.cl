@@ -23,8 +23,8 @@ static float vs_render_gauss_pdf(float z) { return 0.39894228040143268f * exp(-0
 // the function on the range: value, r, g, b, a per point, first at valueMin, last at valueMax.
 // Column 0 (sigma = 0) is V(mu) itself. Global size: (muSize, sigmaSize).
 __kernel void vs_render_gaussian_table(__global const float* points, uint pointCount,
-                                       float valueMin, float valueMax, float sigmaMax,
-                                       uint muSize, uint sigmaSize, __global float4* table) {
+                                       float valueMin, float valueMax, float sigmaMax, uint muSize,
+                                       uint sigmaSize, __global float4* table) {
     const uint i = get_global_id(0), j = get_global_id(1);
     if (i >= muSize || j >= sigmaSize) return;
     const float t = muSize > 1 ? (float)i / (float)(muSize - 1) : 0.0f;
@@ -41,8 +41,8 @@ __kernel void vs_render_gaussian_table(__global const float* points, uint pointC
         const float span = p1[0] - p0[0];
         const float f = span > 0.0f ? clamp((mu - p0[0]) / span, 0.0f, 1.0f) : 0.0f;
         const float a = mix(p0[4], p1[4], f);
-        acc = (float4)(a * mix(p0[1], p1[1], f), a * mix(p0[2], p1[2], f),
-                       a * mix(p0[3], p1[3], f), a);
+        acc = (float4)(a * mix(p0[1], p1[1], f), a * mix(p0[2], p1[2], f), a * mix(p0[3], p1[3], f),
+                       a);
     } else {
         const float inv = 1.0f / sigma;
         for (uint k = 0; k + 1 < pointCount; ++k) {
@@ -54,8 +54,8 @@ __kernel void vs_render_gaussian_table(__global const float* points, uint pointC
             const float zb = clamp((p1[0] - mu) * inv, -40.0f, 40.0f);
             const float i0 = vs_render_gauss_mass(za, zb);
             const float pa = vs_render_gauss_pdf(za), pb = vs_render_gauss_pdf(zb);
-            const float i1 = pa - pb;                        // integral of z phi
-            const float i2 = i0 - (zb * pb - za * pa);       // integral of z^2 phi
+            const float i1 = pa - pb;                   // integral of z phi
+            const float i2 = i0 - (zb * pb - za * pa);  // integral of z^2 phi
             // Each channel re-centred at mu: x(s) = x0 + x1 (s - mu), s - mu = sigma z.
             const float aSlope = (p1[4] - p0[4]) / span;
             const float a0 = p0[4] + aSlope * (mu - p0[0]);
@@ -66,9 +66,12 @@ __kernel void vs_render_gaussian_table(__global const float* points, uint pointC
                 const float c0 = p0[1 + ch] + cSlope * (mu - p0[0]);
                 const float c1 = cSlope * sigma;
                 const float v = a0 * c0 * i0 + (a0 * c1 + a1 * c0) * i1 + a1 * c1 * i2;
-                if (ch == 0) c.x = v;
-                else if (ch == 1) c.y = v;
-                else c.z = v;
+                if (ch == 0)
+                    c.x = v;
+                else if (ch == 1)
+                    c.y = v;
+                else
+                    c.z = v;
             }
             c.w = a0 * i0 + a1 * i1;
             acc += c;
@@ -82,434 +85,40 @@ __kernel void vs_render_gaussian_table(__global const float* points, uint pointC
     table[i * sigmaSize + j] = acc;
 }
 
-// --- Classification ------------------------------------------------------------------------------
-
-// The 1D table (premultiplied) at value v, linear between samples, clamped at the ends; `scale`
-// is (n - 1) / (vmax - vmin), so that a sample costs no division.
-static inline __attribute__((always_inline)) float4 vs_render_tf(__global const float4* tf, uint n, float vmin, float scale, float v) {
-    const float x = clamp((v - vmin) * scale, 0.0f, (float)(n - 1));
-    const uint i = min((uint)x, n - 2);
-    return mix(tf[i], tf[i + 1], x - (float)i);
-}
-
-// The 2D table at (mu, sigma): bilinear, sigma axis quadratic (finer near 0). `muScale` is
-// (muSize - 1) / (valueMax - valueMin) and `sigmaScale` 1 / sigmaMax, set up once per pixel, so
-// that a sample costs no division.
-static inline __attribute__((always_inline)) float4 vs_render_table(__global const float4* table, __global const VsRenderFrame* f,
-                              float muScale, float sigmaScale, float mu, float sigma) {
-    const float x = clamp((mu - f->valueMin) * muScale, 0.0f, (float)(f->muSize - 1));
-    const float y = min(native_sqrt(max(sigma, 0.0f) * sigmaScale), 1.0f) *
-                    (float)(f->sigmaSize - 1);
-    const uint i = min((uint)x, f->muSize - 2), j = min((uint)y, f->sigmaSize - 2);
-    const float fx = x - (float)i, fy = y - (float)j;
-    __global const float4* r0 = table + i * f->sigmaSize + j;
-    __global const float4* r1 = r0 + f->sigmaSize;
-    return mix(mix(r0[0], r0[1], fy), mix(r1[0], r1[1], fy), fx);
-}
-
 // --- Splatting -----------------------------------------------------------------------------------
-
+//
+// One algorithm for both splat kernels: a work-item draws L neighbouring pixels of one tile row,
+// their rays walking the brick's sheets in lockstep (L = 1: vs_render_splat, one pixel per
+// work-item; L = 8: vs_render_splat_x8). On this CPU back end a work-item runs as scalar code (a
+// data-dependent ray loop does not vectorise across work-items), so the lanes are explicit:
+// float8 values and int8 masks, one lane per pixel, lanes from L on never live. L is a constant
+// where each kernel calls vs_render_splat_lanes (always inlined), so each kernel is its own
+// specialised copy: the one-pixel copy loads one lane where the eight-lane copy gathers eight.
+// Kernel names follow the options: vs_render_splat[_x8][_iso][_shade].
 #if defined(VS_RENDER_ISO) && defined(VS_RENDER_SHADE)
 #define VS_SPLAT_KERNEL vs_render_splat_iso_shade
-#elif defined(VS_RENDER_ISO)
-#define VS_SPLAT_KERNEL vs_render_splat_iso
-#elif defined(VS_RENDER_SHADE)
-#define VS_SPLAT_KERNEL vs_render_splat_shade
-#else
-#define VS_SPLAT_KERNEL vs_render_splat
-#endif
-
-// (mu, sigma) of a voxel of the tile's payload, coordinates clamped into its box. Payloads with
-// VS_TILE_SIGMA hold (mu, sigma) pairs per voxel (one load for both), others mu alone.
-static inline __attribute__((always_inline)) float2 vs_render_voxel2(__global const float* data, __global const VsRenderTile* t, int x,
-                               int y, int z) {
-    if (t->flags & VS_TILE_UNIFORM) return (float2)(t->uniformMu, t->uniformSigma);
-    x = clamp(x, t->boxLo[0], t->boxHi[0] - 1) - t->boxLo[0];
-    y = clamp(y, t->boxLo[1], t->boxHi[1] - 1) - t->boxLo[1];
-    z = clamp(z, t->boxLo[2], t->boxHi[2] - 1) - t->boxLo[2];
-    const int sx = t->boxHi[0] - t->boxLo[0], sy = t->boxHi[1] - t->boxLo[1];
-    const uint at = (uint)(z * sy + y) * (uint)sx + (uint)x;
-    if (t->flags & VS_TILE_SIGMA) return vload2(at, data + t->dataOffset);
-    return (float2)(data[t->dataOffset + at], 0.0f);
-}
-
-static inline __attribute__((always_inline)) float vs_render_voxel(__global const float* data, __global const VsRenderTile* t, int x,
-                             int y, int z, int plane) {
-    const float2 v = vs_render_voxel2(data, t, x, y, z);
-    return plane ? v.y : v.x;
-}
-
-// One pixel's view of its tile, in the tile's sheet axes: k along the major axis m, u and w along
-// m+1 and m+2. Set up once per pixel, so that the loop over sheets does no axis selection, no
-// division and no stride arithmetic of its own.
-typedef struct VsSheetRay {
-    __global const float* d; // the tile's payload
-    int sk, su, sw;          // payload strides (voxels) along k, u, w
-    int loK, hiK, loU, hiU, loW, hiW; // the payload box (half-open)
-    float maxU, maxW;        // the level's last voxel index along u, w
-    int sigma;               // (mu, sigma) pairs, else mu alone
-} VsSheetRay;
-
-// Bilinear sample of (mu, sigma) on sheet k at in-plane (u, w): the four voxels' offsets from one
-// base index (the + neighbours clamped into the box).
-static inline __attribute__((always_inline)) float2 vs_render_sheet_at(const VsSheetRay* r, int k,
-                                                                       float u, float w) {
-    u = clamp(u, 0.0f, r->maxU);
-    w = clamp(w, 0.0f, r->maxW);
-    int iu = (int)u, iw = (int)w;
-    const float fu = u - (float)iu, fw = w - (float)iw;
-    iu = clamp(iu, r->loU, r->hiU - 1);
-    iw = clamp(iw, r->loW, r->hiW - 1);
-    const int ck = clamp(k, r->loK, r->hiK - 1);
-    const int du = iu + 1 < r->hiU ? r->su : 0;
-    const int dw = iw + 1 < r->hiW ? r->sw : 0;
-    const int base = (ck - r->loK) * r->sk + (iu - r->loU) * r->su + (iw - r->loW) * r->sw;
-    float2 s0, s1, s2, s3;
-    if (r->sigma) {
-        s0 = vload2(base, r->d);
-        s1 = vload2(base + du, r->d);
-        s2 = vload2(base + dw, r->d);
-        s3 = vload2(base + du + dw, r->d);
-    } else {
-        s0 = (float2)(r->d[base], 0.0f);
-        s1 = (float2)(r->d[base + du], 0.0f);
-        s2 = (float2)(r->d[base + dw], 0.0f);
-        s3 = (float2)(r->d[base + du + dw], 0.0f);
-    }
-    return mix(mix(s0, s1, fu), mix(s2, s3, fu), fw);
-}
-
-#ifdef VS_RENDER_SHADE
-// Central-difference gradient of mu at the voxel nearest p (one-sided at the box edges).
-static float3 vs_render_gradient(__global const float* data, __global const VsRenderTile* t,
-                                 float3 p) {
-    const int x = (int)round(p.x), y = (int)round(p.y), z = (int)round(p.z);
-    float3 g;
-    g.x = vs_render_voxel(data, t, x + 1, y, z, 0) - vs_render_voxel(data, t, x - 1, y, z, 0);
-    g.y = vs_render_voxel(data, t, x, y + 1, z, 0) - vs_render_voxel(data, t, x, y - 1, z, 0);
-    g.z = vs_render_voxel(data, t, x, y, z + 1, 0) - vs_render_voxel(data, t, x, y, z - 1, 0);
-    return g;
-}
-
-// Blinn-Phong on premultiplied colour, two-sided (a surface seen from behind is lit too).
-static float4 vs_render_shade(float4 c, float3 g, float3 view, __global const VsRenderFrame* f) {
-    const float len = length(g);
-    if (!(len > 0.0f)) return c;
-    const float3 n = g / len;
-    const float3 l = (float3)(f->lightDir[0], f->lightDir[1], f->lightDir[2]);
-    const float nl = fabs(dot(n, l));
-    const float3 h = normalize(l - view);
-    const float spec = f->specular * pow(fabs(dot(n, h)), f->shininess);
-    const float k = f->ambient + f->diffuse * nl;
-    return (float4)(c.xyz * k + spec * c.w, c.w);
-}
-#endif
-
-// The ray through pixel (px, py) in the level's voxel space.
-static void vs_render_ray(__global const VsRenderFrame* f, int px, int py, float3* o, float3* d,
-                          float* worldPerT) {
-    const float a = 2.0f * ((float)px + 0.5f) / (float)f->width - 1.0f;
-    const float b = 1.0f - 2.0f * ((float)py + 0.5f) / (float)f->height;
-    const float3 org = (float3)(f->origin[0], f->origin[1], f->origin[2]);
-    const float3 fw = (float3)(f->forward[0], f->forward[1], f->forward[2]);
-    const float3 rt = (float3)(f->right[0], f->right[1], f->right[2]);
-    const float3 up = (float3)(f->up[0], f->up[1], f->up[2]);
-    if (f->flags & VS_RENDER_ORTHO) {
-        *o = org + a * rt + b * up;
-        *d = fw;
-    } else {
-        *o = org;
-        *d = fw + a * rt + b * up;
-    }
-    *worldPerT = sqrt(f->worldPerT[0] + f->worldPerT[1] * a * a + f->worldPerT[2] * b * b);
-}
-
-static float vs_component(float3 v, int i) { return i == 0 ? v.x : (i == 1 ? v.y : v.z); }
-
-// One work-item per tile pixel: tile t's pixels are the work-items from itemStart[t], padded to
-// whole work-groups, and groupTile[g] is the tile of work-group g. Each pixel composites, front to back, the sheets of its
-// brick that its ray crosses: on sheet k (the slice k of the tile's major axis) the voxels'
-// footprints are bilinear, so the sheet's value at the ray is the bilinear interpolation of its
-// voxels there (Westover's sheet buffer, gathered per pixel instead of scattered per voxel). Each
-// sheet sample belongs to the brick owning the voxel cell it falls in, so every sample of the
-// volume is drawn exactly once over all tiles. Opacity is corrected for the world distance
-// between sheets along the ray: alpha' = 1 - (1 - alpha)^(distance / level-0 voxel length).
-// `prior` (VS_RENDER_OCCLUSION) is the image's opacity in front of this tile, per pixel.
-// With VS_TILE_CELLS, `cells` holds one bit per VS_RENDER_CELL^3 cell of the owned voxels (at the tile's
-// cellOffset, x fastest): a sample in a clear cell can show nothing and is not taken.
-//
-// vs_render_splat_pixel is one such pixel; the kernel below runs it per work-item, and the
-// eight-lane kernel (vs_render_splat_x8) falls back to it where its lanes cannot step together.
-static float4 vs_render_splat_pixel(__global const VsRenderTile* t, __global const float* data,
-                                    __global const float4* tf, __global const float4* table,
-                                    __global const VsRenderFrame* f, __global const uint* cells,
-                                    __global const float* prior, int px, int py, uint* splatsOut) {
-    float3 o, d;
-    float worldPerT;
-    vs_render_ray(f, px, py, &o, &d, &worldPerT);
-
-    const int m = t->major, a1 = (m + 1) % 3, a2 = (m + 2) % 3;
-    const float dm = vs_component(d, m);
-    float4 acc = (float4)(0.0f);
-    uint splats = 0;
-    // Early ray termination: stop when what is left behind would add under 1/4096 to the
-    // pixel, counting (VS_RENDER_OCCLUSION) the opacity of the tiles in front of this one.
-    float stop = 0.99976f;
-    if (f->flags & VS_RENDER_OCCLUSION)
-        stop = 1.0f - (1.0f - 0.99976f) / max(1.0f - prior[py * (int)f->width + px], 1e-30f);
-    if (fabs(dm) > 1e-12f && stop > 0.0f) {
-        // The sheets whose samples can fall in the owned region where something can show:
-        // clip the ray to that box (in-plane extended by half a voxel at the volume's faces,
-        // where the footprints end).
-        float tmin = (f->flags & VS_RENDER_ORTHO) ? -INFINITY : 0.0f, tmax = INFINITY;
-        for (int ax = 0; ax < 3; ++ax) {
-            float bl = (float)t->clipLo[ax], bh = (float)t->clipHi[ax];
-            if (ax != m) {
-                if (t->clipLo[ax] == 0) bl = -0.5f;
-                if (t->clipHi[ax] == f->dims[ax]) bh = (float)f->dims[ax] - 0.5f;
-            } else {
-                bh -= 1.0f;  // sheets ownLo .. ownHi-1
-            }
-            const float oc = vs_component(o, ax), dc = vs_component(d, ax);
-            if (fabs(dc) < 1e-20f) {
-                if (oc < bl || oc > bh) tmax = -INFINITY;
-                continue;
-            }
-            float t0 = (bl - oc) / dc, t1 = (bh - oc) / dc;
-            if (t0 > t1) { const float s = t0; t0 = t1; t1 = s; }
-            tmin = max(tmin, t0);
-            tmax = min(tmax, t1);
-        }
-        if (tmin <= tmax) {
-            const float om = vs_component(o, m);
-            int k0 = (int)ceil(om + min(tmin * dm, tmax * dm) - 1e-4f);
-            int k1 = (int)floor(om + max(tmin * dm, tmax * dm) + 1e-4f);
-            k0 = max(k0, t->clipLo[m]);
-            k1 = min(k1, t->clipHi[m] - 1);
-            const float exponent = worldPerT / fabs(dm);  // level-0 voxel lengths per sheet
-            const int step = dm > 0.0f ? 1 : -1;  // front to back, so that a ray can stop early
-            const int first = dm > 0.0f ? k0 : k1;
-            const int count = k1 - k0 + 1;
-            // Everything the loop needs in the sheet axes (k, u, w), set up once.
-            const float ou = vs_component(o, a1), ow = vs_component(o, a2);
-            const float invDm = 1.0f / dm;
-            const float du = vs_component(d, a1) * invDm, dw = vs_component(d, a2) * invDm;
-            const int sx = t->boxHi[0] - t->boxLo[0], sxy = sx * (t->boxHi[1] - t->boxLo[1]);
-            VsSheetRay r;
-            r.d = data + t->dataOffset;
-            r.sk = m == 0 ? 1 : (m == 1 ? sx : sxy);
-            r.su = a1 == 0 ? 1 : (a1 == 1 ? sx : sxy);
-            r.sw = a2 == 0 ? 1 : (a2 == 1 ? sx : sxy);
-            r.loK = t->boxLo[m], r.hiK = t->boxHi[m];
-            r.loU = t->boxLo[a1], r.hiU = t->boxHi[a1];
-            r.loW = t->boxLo[a2], r.hiW = t->boxHi[a2];
-            const int dimU = f->dims[a1], dimW = f->dims[a2];
-            r.maxU = (float)(dimU - 1), r.maxW = (float)(dimW - 1);
-            r.sigma = (t->flags & VS_TILE_SIGMA) != 0;
-            const int uniform = (t->flags & VS_TILE_UNIFORM) != 0;
-            const int ownLoK = t->ownLo[m], ownLoU = t->ownLo[a1], ownHiU = t->ownHi[a1];
-            const int ownLoW = t->ownLo[a2], ownHiW = t->ownHi[a2];
-            // The cell bits: cell (cx, cy, cz) of the owned voxels, strides in the sheet axes.
-            const int useCells = (t->flags & VS_TILE_CELLS) != 0;
-            const int ncx = (t->ownHi[0] - t->ownLo[0] + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
-            const int ncxy = ncx * ((t->ownHi[1] - t->ownLo[1] + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2);
-            const int ck = m == 0 ? 1 : (m == 1 ? ncx : ncxy);
-            const int cu = a1 == 0 ? 1 : (a1 == 1 ? ncx : ncxy);
-            const int cw = a2 == 0 ? 1 : (a2 == 1 ? ncx : ncxy);
-            __global const uint* cellBits = cells + t->cellOffset;
-            const int ortho = (f->flags & VS_RENDER_ORTHO) != 0;
-            const int gauss = (f->flags & VS_RENDER_GAUSSIAN) != 0;
-            const float tfScale = (float)(f->tfSize - 1) / (f->valueMax - f->valueMin);
-            const float muScale = (float)(f->muSize - 1) / (f->valueMax - f->valueMin);
-            const float sigmaScale = 1.0f / f->sigmaMax;
-            const float uniformMu = t->uniformMu, uniformSigma = t->uniformSigma;
-#ifdef VS_RENDER_SHADE
-            const float3 view = normalize(d);
-#endif
-            const int ncu = (ownHiU - ownLoU + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2,
-                      ncw = (ownHiW - ownLoW + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
-            for (int n = 0; n < count;) {
-                // Whole slabs of cells (VS_RENDER_CELL sheets) first: the cells the ray passes in the sheets of
-                // this slab lie between its cells at the slab's first and last sheet (its in-plane
-                // position is linear in k); when all are clear the slab is skipped at once.
-                int nEnd = count;  // one past this slab's last sheet on the ray
-                if (useCells) {
-                    const int k = first + n * step;
-                    const int slab = (k - ownLoK) >> VS_RENDER_CELL_LOG2;
-                    const int kLast = step > 0 ? ownLoK + VS_RENDER_CELL * slab + VS_RENDER_CELL - 1
-                                            : ownLoK + VS_RENDER_CELL * slab;
-                    nEnd = min(count, (kLast - first) * step + 1);
-                    const float ra = (float)k - om, rb = (float)(first + (nEnd - 1) * step) - om;
-                    const float ua = ou + ra * du, ub = ou + rb * du;
-                    const float wa = ow + ra * dw, wb = ow + rb * dw;
-                    const int u0 = clamp(((int)floor(min(ua, ub)) - ownLoU) >> VS_RENDER_CELL_LOG2, 0, ncu - 1);
-                    const int u1 = clamp(((int)floor(max(ua, ub)) - ownLoU) >> VS_RENDER_CELL_LOG2, 0, ncu - 1);
-                    const int w0 = clamp(((int)floor(min(wa, wb)) - ownLoW) >> VS_RENDER_CELL_LOG2, 0, ncw - 1);
-                    const int w1 = clamp(((int)floor(max(wa, wb)) - ownLoW) >> VS_RENDER_CELL_LOG2, 0, ncw - 1);
-                    uint any = 0;
-                    for (int cwi = w0; cwi <= w1; ++cwi)
-                        for (int cui = u0; cui <= u1; ++cui) {
-                            const int c = slab * ck + cui * cu + cwi * cw;
-                            any |= (cellBits[c >> 5] >> (c & 31)) & 1u;
-                        }
-                    if (!any) {
-                        n = nEnd;
-                        continue;
-                    }
-                }
-                for (; n < nEnd; ++n) {
-                    const int k = first + n * step;
-                    const int bit = k - ownLoK;
-                    if (!((t->sheetMask[bit >> 5] >> (bit & 31)) & 1u)) continue;
-                    const float rel = (float)k - om;  // ray parameter times dm
-                    if (!ortho && rel * invDm <= 0.0f) continue;  // behind the eye
-                    const float u = ou + rel * du, w = ow + rel * dw;
-                    if (u < -0.5f || w < -0.5f || u > (float)dimU - 0.5f || w > (float)dimW - 0.5f)
-                        continue;
-                    // Ownership of the sample: the voxel cell it falls in.
-                    const int iu = clamp((int)floor(u), 0, dimU - 1);
-                    const int iw = clamp((int)floor(w), 0, dimW - 1);
-                    if (iu < ownLoU || iu >= ownHiU || iw < ownLoW || iw >= ownHiW) continue;
-                    if (useCells) {
-                        const int c = (bit >> VS_RENDER_CELL_LOG2) * ck + ((iu - ownLoU) >> VS_RENDER_CELL_LOG2) * cu +
-                                      ((iw - ownLoW) >> VS_RENDER_CELL_LOG2) * cw;
-                        if (!((cellBits[c >> 5] >> (c & 31)) & 1u)) continue;
-                    }
-                    const float2 ms = uniform ? (float2)(uniformMu, uniformSigma)
-                                              : vs_render_sheet_at(&r, k, u, w);
-                    const float mu = ms.x;
-#ifdef VS_RENDER_ISO
-                    const float3 p = fma((float3)(rel * invDm), d, o);  // fma: the lanes' points bit for bit
-                    // Crossings in the cell from sheet k to k+1 (this sample owns that cell): they
-                    // lie behind sheet k when the ray runs towards +k, in front of it otherwise.
-                    float4 iso = (float4)(0.0f);  // the cell's crossings, composited far to near
-                    if (k + 1 < f->dims[m]) {
-                        const float reln = rel + 1.0f;
-                        const float3 pn = fma((float3)(reln * invDm), d, o);
-                        const float mun = uniform ? uniformMu
-                                                  : vs_render_sheet_at(&r, k + 1, ou + reln * du,
-                                                                       ow + reln * dw).x;
-                        // Crossing positions along the cell, as the fraction from the far sheet.
-                        const float farV = dm > 0.0f ? mun : mu, nearV = dm > 0.0f ? mu : mun;
-                        float pos[VS_RENDER_MAX_ISO];
-                        uint idx[VS_RENDER_MAX_ISO];
-                        uint nc = 0;
-                        for (uint s = 0; s < f->isoCount; ++s) {
-                            const float v = f->isoValue[s];
-                            if (!((farV - v) * (nearV - v) < 0.0f || (nearV == v && farV != v)))
-                                continue;
-                            const float frac = (v - farV) / (nearV - farV);
-                            uint at = nc++;
-                            while (at > 0 && pos[at - 1] > frac) {
-                                pos[at] = pos[at - 1];
-                                idx[at] = idx[at - 1];
-                                --at;
-                            }
-                            pos[at] = frac;
-                            idx[at] = s;
-                        }
-                        for (uint q = 0; q < nc; ++q) {
-                            __global const float* c = f->isoColor + 4 * idx[q];
-                            float4 ic = (float4)(c[0], c[1], c[2], c[3]);
-#ifdef VS_RENDER_SHADE
-                            const float3 pc = dm > 0.0f ? mix(pn, p, pos[q]) : mix(p, pn, pos[q]);
-                            ic = vs_render_shade(ic, vs_render_gradient(data, t, pc), view, f);
-#endif
-                            iso = ic + (1.0f - ic.w) * iso;
-                        }
-                    }
-                    // The cell (k, k+1) lies in front of sheet k when the ray runs towards -k.
-                    if (dm <= 0.0f) acc += (1.0f - acc.w) * iso;
-#elif defined(VS_RENDER_SHADE)
-                    const float3 p = fma((float3)(rel * invDm), d, o);  // fma: the lanes' points bit for bit
-#endif
-                    if (!isnan(mu)) {
-                        float4 c;
-                        if (gauss) {
-                            c = vs_render_table(table, f, muScale, sigmaScale, mu,
-                                                isnan(ms.y) ? 0.0f : ms.y);
-                        } else {
-                            c = vs_render_tf(tf, f->tfSize, f->valueMin, tfScale, mu);
-                        }
-                        if (c.w > f->opacityFloor) {
-                            // 1 - (1 - alpha)^exponent. The native base-2 pair costs a fraction of
-                            // expm1/log1p (a third of the splat pass with them); their relative
-                            // error, ~1e-7 / alpha from rounding 1 - alpha, is far under what
-                            // an 8-bit image or the 1% slab tolerance resolves.
-                            const float a = 1.0f - native_exp2(exponent * native_log2(1.0f - min(c.w, 0.99999994f)));
-                            float4 s = (float4)(c.xyz * native_divide(a, c.w), a);
-#ifdef VS_RENDER_SHADE
-                            s = vs_render_shade(s, vs_render_gradient(data, t, p), view, f);
-#endif
-                            acc += (1.0f - acc.w) * s;  // under: s is behind what is there
-                            ++splats;
-                        }
-                    }
-#ifdef VS_RENDER_ISO
-                    if (dm > 0.0f) acc += (1.0f - acc.w) * iso;
-#endif
-                    if (acc.w > stop) {
-                        n = count;
-                        break;
-                    }
-                }
-            }
-        }
-    }
-    *splatsOut += splats;
-    return acc;
-}
-
-// The splat kernels' arguments (both kernels take the same, so the host sets them alike) and
-// their prologue: a work-group belongs to one tile (groupTile), its work-items numbered from the
-// tile's itemStart.
-#define VS_SPLAT_ARGS                                                                           \
-    __global const VsRenderTile *tiles, __global const uint *itemStart,                          \
-        __global const uint *groupTile, __global const float *data, __global const float4 *tf,  \
-        __global const float4 *table, __global const VsRenderFrame *f, __global float4 *out,    \
-        __global uint *splatCount, __global const uint *cells, __global const float *prior
-#define VS_SPLAT_TILE                                               \
-    const uint tile = groupTile[get_group_id(0)];                   \
-    __global const VsRenderTile* t = tiles + tile;                  \
-    const uint inTile = (uint)get_global_id(0) - itemStart[tile]
-
-__kernel void VS_SPLAT_KERNEL(VS_SPLAT_ARGS) {
-    VS_SPLAT_TILE;
-    if (inTile >= (uint)(t->rect[2] * t->rect[3])) return;  // the group's padding
-    const int px = t->rect[0] + (int)(inTile % (uint)t->rect[2]);
-    const int py = t->rect[1] + (int)(inTile / (uint)t->rect[2]);
-    uint splats = 0;
-    out[t->pixelOffset + inTile] =
-        vs_render_splat_pixel(t, data, tf, table, f, cells, prior, px, py, &splats);
-    if (splats) atomic_add(splatCount, splats);
-}
-
-// --- Eight-lane splatting ------------------------------------------------------------------------
-//
-// The same compositing as vs_render_splat_pixel, for eight neighbouring pixels of one tile row
-// per work-item, their sheets in lockstep: on this CPU back end a work-item runs as scalar code
-// (a data-dependent ray loop does not vectorise across work-items), so the lanes are explicit
-// (float8, int8 masks). Each lane's arithmetic is the scalar path's, in the same order, so that
-// lanes and the fallback agree on which tile owns a sample. Work-items: per tile, its rows times
-// ceil(width / 8), padded to whole work-groups as for vs_render_splat. Lanes whose rays run
-// towards opposite ends of the major axis (a perspective eye beside the brick's sheets) cannot
-// share a sheet order; such a work-item draws its pixels one at a time. Named as
-// vs_render_splat: vs_render_splat_x8, _x8_iso, _x8_shade, _x8_iso_shade.
-#if defined(VS_RENDER_ISO) && defined(VS_RENDER_SHADE)
 #define VS_SPLAT_X8_KERNEL vs_render_splat_x8_iso_shade
 #elif defined(VS_RENDER_ISO)
+#define VS_SPLAT_KERNEL vs_render_splat_iso
 #define VS_SPLAT_X8_KERNEL vs_render_splat_x8_iso
 #elif defined(VS_RENDER_SHADE)
+#define VS_SPLAT_KERNEL vs_render_splat_shade
 #define VS_SPLAT_X8_KERNEL vs_render_splat_x8_shade
 #else
+#define VS_SPLAT_KERNEL vs_render_splat
 #define VS_SPLAT_X8_KERNEL vs_render_splat_x8
 #endif
 
-static inline float8 vs_gather8(__global const float* p, int8 i) {
+#define VS_INLINE static inline __attribute__((always_inline))
+
+// p[i] per lane for the `lanes` lanes in use: with one lane, lane 0's element for all.
+VS_INLINE float8 vs_gather8(__global const float* p, int8 i, int lanes) {
+    if (lanes == 1) return (float8)(p[i.s0]);
     return (float8)(p[i.s0], p[i.s1], p[i.s2], p[i.s3], p[i.s4], p[i.s5], p[i.s6], p[i.s7]);
 }
 
-static inline uint8 vs_gather8u(__global const uint* p, int8 i) {
+VS_INLINE uint8 vs_gather8u(__global const uint* p, int8 i, int lanes) {
+    if (lanes == 1) return (uint8)(p[i.s0]);
     return (uint8)(p[i.s0], p[i.s1], p[i.s2], p[i.s3], p[i.s4], p[i.s5], p[i.s6], p[i.s7]);
 }
 
@@ -518,10 +127,15 @@ typedef struct VsRgba8 {
     float8 r, g, b, a;
 } VsRgba8;
 
-static inline VsRgba8 vs_gather_rgba8(__global const float4* p, int8 i) {
+VS_INLINE VsRgba8 vs_gather_rgba8(__global const float4* p, int8 i, int lanes) {
+    VsRgba8 c;
+    if (lanes == 1) {
+        const float4 v = p[i.s0];
+        c.r = (float8)(v.x), c.g = (float8)(v.y), c.b = (float8)(v.z), c.a = (float8)(v.w);
+        return c;
+    }
     const float4 v0 = p[i.s0], v1 = p[i.s1], v2 = p[i.s2], v3 = p[i.s3];
     const float4 v4 = p[i.s4], v5 = p[i.s5], v6 = p[i.s6], v7 = p[i.s7];
-    VsRgba8 c;
     c.r = (float8)(v0.x, v1.x, v2.x, v3.x, v4.x, v5.x, v6.x, v7.x);
     c.g = (float8)(v0.y, v1.y, v2.y, v3.y, v4.y, v5.y, v6.y, v7.y);
     c.b = (float8)(v0.z, v1.z, v2.z, v3.z, v4.z, v5.z, v6.z, v7.z);
@@ -529,46 +143,96 @@ static inline VsRgba8 vs_gather_rgba8(__global const float4* p, int8 i) {
     return c;
 }
 
-static inline VsRgba8 vs_mix_rgba8(VsRgba8 x, VsRgba8 y, float8 f) {
+VS_INLINE VsRgba8 vs_mix_rgba8(VsRgba8 x, VsRgba8 y, float8 f) {
     x.r = mix(x.r, y.r, f), x.g = mix(x.g, y.g, f), x.b = mix(x.b, y.b, f), x.a = mix(x.a, y.a, f);
     return x;
 }
 
-static inline int vs_hmin8(int8 v) {
+VS_INLINE int vs_hmin8(int8 v) {
     const int4 a = min(v.lo, v.hi);
     const int2 b = min(a.lo, a.hi);
     return min(b.x, b.y);
 }
 
-static inline int vs_hmax8(int8 v) {
+VS_INLINE int vs_hmax8(int8 v) {
     const int4 a = max(v.lo, v.hi);
     const int2 b = max(a.lo, a.hi);
     return max(b.x, b.y);
 }
 
+VS_INLINE float vs_hminf8(float8 v) {
+    const float4 a = min(v.lo, v.hi);
+    const float2 b = min(a.lo, a.hi);
+    return min(b.x, b.y);
+}
+
+VS_INLINE float vs_hmaxf8(float8 v) {
+    const float4 a = max(v.lo, v.hi);
+    const float2 b = max(a.lo, a.hi);
+    return max(b.x, b.y);
+}
+
 // The number of set lanes of a mask.
-static inline uint vs_count8(int8 mask) {
+VS_INLINE uint vs_count8(int8 mask) {
     const int8 one = mask & 1;
     const int4 a = one.lo + one.hi;
     const int2 b = a.lo + a.hi;
     return (uint)(b.x + b.y);
 }
 
-static inline float8 vs_axis8(float8 x, float8 y, float8 z, int i) {
+VS_INLINE float8 vs_axis8(float8 x, float8 y, float8 z, int i) {
     return i == 0 ? x : (i == 1 ? y : z);
 }
 
-// One tile's payload in its sheet axes, as VsSheetRay, for eight lanes.
+// --- Classification ------------------------------------------------------------------------------
+
+// The 1D table (premultiplied) at mu, linear between samples, clamped at the ends; `scale` is
+// (tfSize - 1) / (valueMax - valueMin), so that a sample costs no division.
+VS_INLINE VsRgba8 vs_render_tf8(__global const float4* tf, __global const VsRenderFrame* f,
+                                float scale, float8 mu, int lanes) {
+    const float8 x = clamp((mu - f->valueMin) * scale, 0.0f, (float)(f->tfSize - 1));
+    const int8 i = convert_int8(min(convert_uint8(x), f->tfSize - 2));
+    return vs_mix_rgba8(vs_gather_rgba8(tf, i, lanes), vs_gather_rgba8(tf, i + 1, lanes),
+                        x - convert_float8(i));
+}
+
+// The 2D table at (mu, sigma): bilinear, sigma axis quadratic (finer near 0). `muScale` is
+// (muSize - 1) / (valueMax - valueMin) and `sigmaScale` 1 / sigmaMax, set up once per work-item,
+// so that a sample costs no division.
+VS_INLINE VsRgba8 vs_render_table8(__global const float4* table, __global const VsRenderFrame* f,
+                                   float muScale, float sigmaScale, float8 mu, float8 sigma,
+                                   int lanes) {
+    const float8 x = clamp((mu - f->valueMin) * muScale, 0.0f, (float)(f->muSize - 1));
+    const float8 y =
+        min(native_sqrt(max(sigma, 0.0f) * sigmaScale), 1.0f) * (float)(f->sigmaSize - 1);
+    const int8 i = convert_int8(min(convert_uint8(x), f->muSize - 2));
+    const int8 j = convert_int8(min(convert_uint8(y), f->sigmaSize - 2));
+    const float8 fx = x - convert_float8(i), fy = y - convert_float8(j);
+    const int8 r0 = i * (int)f->sigmaSize + j, r1 = r0 + (int)f->sigmaSize;
+    return vs_mix_rgba8(
+        vs_mix_rgba8(vs_gather_rgba8(table, r0, lanes), vs_gather_rgba8(table, r0 + 1, lanes), fy),
+        vs_mix_rgba8(vs_gather_rgba8(table, r1, lanes), vs_gather_rgba8(table, r1 + 1, lanes), fy),
+        fx);
+}
+
+// --- Sheets --------------------------------------------------------------------------------------
+
+// One tile's payload in its sheet axes: k along the major axis m, u and w along m+1 and m+2. Set
+// up once per work-item, so that the loop over sheets does no axis selection, no division and no
+// stride arithmetic of its own.
 typedef struct VsSheet8 {
-    __global const float* d;
-    int sk, su, sw;
-    int loK, hiK, loU, hiU, loW, hiW;
-    float maxU, maxW;
-    int sigma;
+    __global const float* d;           // the tile's payload
+    int sk, su, sw;                    // payload strides (voxels) along k, u, w
+    int loK, hiK, loU, hiU, loW, hiW;  // the payload box (half-open)
+    float maxU, maxW;                  // the level's last voxel index along u, w
+    int sigma;                         // (mu, sigma) pairs, else mu alone
 } VsSheet8;
 
-// vs_render_sheet_at per lane: mu, and sigma into *sg (0 without sigma).
-static inline float8 vs_render_sheet8(const VsSheet8* r, int k, float8 u, float8 w, float8* sg) {
+// Bilinear sample of (mu, sigma) on sheet k at in-plane (u, w) per lane: mu, and sigma into *sg
+// (0 without sigma). The four voxels are offsets from one base index, the + neighbours clamped
+// into the box.
+VS_INLINE float8 vs_render_sheet8(const VsSheet8* r, int k, float8 u, float8 w, float8* sg,
+                                  int lanes) {
     const float8 uc = clamp(u, 0.0f, r->maxU), wc = clamp(w, 0.0f, r->maxW);
     int8 ju = convert_int8(uc), jw = convert_int8(wc);
     const float8 fu = uc - convert_float8(ju), fw = wc - convert_float8(jw);
@@ -578,17 +242,19 @@ static inline float8 vs_render_sheet8(const VsSheet8* r, int k, float8 u, float8
     const int8 ou1 = select((int8)(0), (int8)(r->su), ju + 1 < r->hiU);
     const int8 ow1 = select((int8)(0), (int8)(r->sw), jw + 1 < r->hiW);
     const int8 base = (ck - r->loK) * r->sk + (ju - r->loU) * r->su + (jw - r->loW) * r->sw;
+    __global const float* d = r->d;
     if (r->sigma) {
         const int8 b0 = 2 * base, b1 = 2 * (base + ou1), b2 = 2 * (base + ow1),
                    b3 = 2 * (base + ou1 + ow1);
-        *sg = mix(mix(vs_gather8(r->d, b0 + 1), vs_gather8(r->d, b1 + 1), fu),
-                  mix(vs_gather8(r->d, b2 + 1), vs_gather8(r->d, b3 + 1), fu), fw);
-        return mix(mix(vs_gather8(r->d, b0), vs_gather8(r->d, b1), fu),
-                   mix(vs_gather8(r->d, b2), vs_gather8(r->d, b3), fu), fw);
+        *sg = mix(mix(vs_gather8(d, b0 + 1, lanes), vs_gather8(d, b1 + 1, lanes), fu),
+                  mix(vs_gather8(d, b2 + 1, lanes), vs_gather8(d, b3 + 1, lanes), fu), fw);
+        return mix(mix(vs_gather8(d, b0, lanes), vs_gather8(d, b1, lanes), fu),
+                   mix(vs_gather8(d, b2, lanes), vs_gather8(d, b3, lanes), fu), fw);
     }
     *sg = (float8)(0.0f);
-    return mix(mix(vs_gather8(r->d, base), vs_gather8(r->d, base + ou1), fu),
-               mix(vs_gather8(r->d, base + ow1), vs_gather8(r->d, base + ou1 + ow1), fu), fw);
+    return mix(mix(vs_gather8(d, base, lanes), vs_gather8(d, base + ou1, lanes), fu),
+               mix(vs_gather8(d, base + ow1, lanes), vs_gather8(d, base + ou1 + ow1, lanes), fu),
+               fw);
 }
 
 #ifdef VS_RENDER_SHADE
@@ -596,34 +262,38 @@ typedef struct VsVec8 {
     float8 x, y, z;
 } VsVec8;
 
-// vs_render_voxel per lane (mu).
-static inline float8 vs_render_voxel8(__global const float* data, __global const VsRenderTile* t,
-                                      int8 x, int8 y, int8 z) {
+// mu of the tile's payload at voxel (x, y, z) per lane, coordinates clamped into its box.
+VS_INLINE float8 vs_render_voxel8(__global const float* data, __global const VsRenderTile* t,
+                                  int8 x, int8 y, int8 z, int lanes) {
     if (t->flags & VS_TILE_UNIFORM) return (float8)(t->uniformMu);
     x = clamp(x, t->boxLo[0], t->boxHi[0] - 1) - t->boxLo[0];
     y = clamp(y, t->boxLo[1], t->boxHi[1] - 1) - t->boxLo[1];
     z = clamp(z, t->boxLo[2], t->boxHi[2] - 1) - t->boxLo[2];
     const int sx = t->boxHi[0] - t->boxLo[0], sy = t->boxHi[1] - t->boxLo[1];
     const int8 at = (z * sy + y) * sx + x;
-    return vs_gather8(data + t->dataOffset, (t->flags & VS_TILE_SIGMA) ? 2 * at : at);
+    return vs_gather8(data + t->dataOffset, (t->flags & VS_TILE_SIGMA) ? 2 * at : at, lanes);
 }
 
-// vs_render_gradient per lane (p clamped first, so that any lane converts a finite float).
-static inline VsVec8 vs_render_gradient8(__global const float* data, __global const VsRenderTile* t,
-                                         VsVec8 p) {
+// Central-difference gradient of mu at the voxel nearest p (one-sided at the box edges); p is
+// clamped first, so that any lane converts a finite float.
+VS_INLINE VsVec8 vs_render_gradient8(__global const float* data, __global const VsRenderTile* t,
+                                     VsVec8 p, int lanes) {
     const int8 x = convert_int8(round(clamp(p.x, -2.0f, 1e7f)));
     const int8 y = convert_int8(round(clamp(p.y, -2.0f, 1e7f)));
     const int8 z = convert_int8(round(clamp(p.z, -2.0f, 1e7f)));
     VsVec8 g;
-    g.x = vs_render_voxel8(data, t, x + 1, y, z) - vs_render_voxel8(data, t, x - 1, y, z);
-    g.y = vs_render_voxel8(data, t, x, y + 1, z) - vs_render_voxel8(data, t, x, y - 1, z);
-    g.z = vs_render_voxel8(data, t, x, y, z + 1) - vs_render_voxel8(data, t, x, y, z - 1);
+    g.x = vs_render_voxel8(data, t, x + 1, y, z, lanes) -
+          vs_render_voxel8(data, t, x - 1, y, z, lanes);
+    g.y = vs_render_voxel8(data, t, x, y + 1, z, lanes) -
+          vs_render_voxel8(data, t, x, y - 1, z, lanes);
+    g.z = vs_render_voxel8(data, t, x, y, z + 1, lanes) -
+          vs_render_voxel8(data, t, x, y, z - 1, lanes);
     return g;
 }
 
-// vs_render_shade per lane.
-static inline VsRgba8 vs_render_shade8(VsRgba8 c, VsVec8 g, VsVec8 view,
-                                       __global const VsRenderFrame* f) {
+// Blinn-Phong on premultiplied colour, two-sided (a surface seen from behind is lit too).
+VS_INLINE VsRgba8 vs_render_shade8(VsRgba8 c, VsVec8 g, VsVec8 view,
+                                   __global const VsRenderFrame* f) {
     const float8 len = sqrt(g.x * g.x + g.y * g.y + g.z * g.z);
     const int8 lit = len > 0.0f;
     const float8 il = 1.0f / select((float8)(1.0f), len, lit);
@@ -647,18 +317,18 @@ static inline VsRgba8 vs_render_shade8(VsRgba8 c, VsVec8 g, VsVec8 view,
 
 #ifdef VS_RENDER_ISO
 // The isosurface crossings of each lane's cell from the far sheet value farV to the near one
-// nearV, composited far to near (vs_render_splat_pixel's insertion sort, as a selection per
-// lane: the crossings in ascending position, ties in isovalue order).
-// Lit, each crossing is shaded at its point between the far sheet's point and the near one's.
+// nearV, composited far to near: a selection per lane of the crossings in ascending position,
+// ties in isovalue order. Lit, each crossing is shaded at its point between the far sheet's point
+// and the near one's.
 #ifdef VS_RENDER_SHADE
-#define VS_ISO8_LIGHT                                                                     \
+#define VS_ISO8_LIGHT                                                                        \
     , __global const float *data, __global const VsRenderTile *t, VsVec8 pFar, VsVec8 pNear, \
         VsVec8 view
 #else
 #define VS_ISO8_LIGHT
 #endif
-static inline VsRgba8 vs_render_iso8(__global const VsRenderFrame* f, int8 take, float8 farV,
-                                     float8 nearV VS_ISO8_LIGHT) {
+VS_INLINE VsRgba8 vs_render_iso8(__global const VsRenderFrame* f, int8 take, float8 farV,
+                                 float8 nearV, int lanes VS_ISO8_LIGHT) {
     float8 pos[VS_RENDER_MAX_ISO];
     int8 hit[VS_RENDER_MAX_ISO];
     const uint n = min(f->isoCount, (uint)VS_RENDER_MAX_ISO);
@@ -693,7 +363,7 @@ static inline VsRgba8 vs_render_iso8(__global const VsRenderFrame* f, int8 take,
         const float8 at = select((float8)(0.0f), best, some);  // lanes without a pick: finite
         pc.x = mix(pFar.x, pNear.x, at), pc.y = mix(pFar.y, pNear.y, at);
         pc.z = mix(pFar.z, pNear.z, at);
-        ic = vs_render_shade8(ic, vs_render_gradient8(data, t, pc), view, f);
+        ic = vs_render_shade8(ic, vs_render_gradient8(data, t, pc, lanes), view, f);
 #endif
         const float8 wgt = 1.0f - ic.a;
         iso.r = select(iso.r, ic.r + wgt * iso.r, some);
@@ -705,18 +375,47 @@ static inline VsRgba8 vs_render_iso8(__global const VsRenderFrame* f, int8 take,
 }
 #endif
 
-__kernel void VS_SPLAT_X8_KERNEL(VS_SPLAT_ARGS) {
-    VS_SPLAT_TILE;
-    const int runs = (t->rect[2] + 7) >> 3;
+// --- The splat kernels ---------------------------------------------------------------------------
+
+// The splat kernels' arguments (both kernels take the same, so the host sets them alike).
+#define VS_SPLAT_ARGS                                                                          \
+    __global const VsRenderTile *tiles, __global const uint *itemStart,                        \
+        __global const uint *groupTile, __global const float *data, __global const float4 *tf, \
+        __global const float4 *table, __global const VsRenderFrame *f, __global float4 *out,   \
+        __global uint *splatCount, __global const uint *cells, __global const float *prior
+#define VS_SPLAT_ARG_NAMES \
+    tiles, itemStart, groupTile, data, tf, table, f, out, splatCount, cells, prior
+
+// A work-group belongs to one tile (groupTile[g] is the tile of work-group g); tile t's
+// work-items are numbered from itemStart[t], one per run of `lanes` pixels of a tile row, padded
+// to whole work-groups. Each pixel composites, front to back, the sheets of its brick that its ray
+// crosses: on sheet k (the slice k of the tile's major axis) the voxels' footprints are bilinear,
+// so the sheet's value at the ray is the bilinear interpolation of its voxels there (Westover's
+// sheet buffer, gathered per pixel instead of scattered per voxel). Each sheet sample belongs to
+// the brick owning the voxel cell it falls in, so every sample of the volume is drawn exactly once
+// over all tiles. Opacity is corrected for the world distance between sheets along the ray:
+// alpha' = 1 - (1 - alpha)^(distance / level-0 voxel length). `prior` (VS_RENDER_OCCLUSION) is the
+// image's opacity in front of this tile, per pixel. With VS_TILE_CELLS, `cells` holds one bit per
+// VS_RENDER_CELL^3 cell of the owned voxels (at the tile's cellOffset, x fastest): a sample in a
+// clear cell can show nothing and is not taken, and a slab of cells clear for all lanes is
+// skipped at once. Lanes whose rays run towards opposite ends of the major axis (a perspective
+// eye beside the brick's sheets) cannot share a sheet order: the lanes running towards +k walk
+// first, then the others, each group in lockstep.
+VS_INLINE void vs_render_splat_lanes(VS_SPLAT_ARGS, const int lanes) {
+    const uint tile = groupTile[get_group_id(0)];
+    __global const VsRenderTile* t = tiles + tile;
+    const uint inTile = (uint)get_global_id(0) - itemStart[tile];
+    const int runs = (t->rect[2] + lanes - 1) / lanes;
     if (inTile >= (uint)(runs * t->rect[3])) return;  // the group's padding
-    const int ly = (int)(inTile / (uint)runs), lx0 = 8 * (int)(inTile % (uint)runs);
+    const int ly = (int)(inTile / (uint)runs), lx0 = lanes * (int)(inTile % (uint)runs);
     const int py = t->rect[1] + ly;
-    const int8 lx = lx0 + (int8)(0, 1, 2, 3, 4, 5, 6, 7);
-    const int8 valid = lx < t->rect[2];
+    const int8 lane = (int8)(0, 1, 2, 3, 4, 5, 6, 7);
+    const int8 lx = lx0 + lane;
+    const int8 valid = (lane < lanes) & (lx < t->rect[2]);
     const int8 px = t->rect[0] + min(lx, t->rect[2] - 1);  // lanes past the row repeat its end
     const int ortho = (f->flags & VS_RENDER_ORTHO) != 0;
 
-    // The rays (vs_render_ray per lane).
+    // The rays through the lanes' pixels in the level's voxel space.
     const float8 a = 2.0f * (convert_float8(px) + 0.5f) / (float)f->width - 1.0f;
     const float b = 1.0f - 2.0f * ((float)py + 0.5f) / (float)f->height;
     float8 ox, oy, oz, dx, dy, dz;
@@ -736,13 +435,17 @@ __kernel void VS_SPLAT_X8_KERNEL(VS_SPLAT_ARGS) {
 
     const int m = t->major, a1 = (m + 1) % 3, a2 = (m + 2) % 3;
     const float8 dm = vs_axis8(dx, dy, dz, m);
+    // Early ray termination: stop when what is left behind would add under 1/4096 to the
+    // pixel, counting (VS_RENDER_OCCLUSION) the opacity of the tiles in front of this one.
     float8 stop = (float8)(0.99976f);
     if (f->flags & VS_RENDER_OCCLUSION)
-        stop = 1.0f -
-               (1.0f - 0.99976f) / max(1.0f - vs_gather8(prior, py * (int)f->width + px), 1e-30f);
+        stop = 1.0f - (1.0f - 0.99976f) /
+                          max(1.0f - vs_gather8(prior, py * (int)f->width + px, lanes), 1e-30f);
     int8 live = valid & (fabs(dm) > 1e-12f) & (stop > 0.0f);
 
-    // The ray's sheets inside the tile's clip box, per lane (as in vs_render_splat_pixel).
+    // The sheets whose samples can fall in the owned region where something can show: clip each
+    // ray to that box (in-plane extended by half a voxel at the volume's faces, where the
+    // footprints end).
     float8 tmin = ortho ? (float8)(-INFINITY) : (float8)(0.0f), tmax = (float8)(INFINITY);
     for (int ax = 0; ax < 3; ++ax) {
         float bl = (float)t->clipLo[ax], bh = (float)t->clipHi[ax];
@@ -750,7 +453,7 @@ __kernel void VS_SPLAT_X8_KERNEL(VS_SPLAT_ARGS) {
             if (t->clipLo[ax] == 0) bl = -0.5f;
             if (t->clipHi[ax] == f->dims[ax]) bh = (float)f->dims[ax] - 0.5f;
         } else {
-            bh -= 1.0f;
+            bh -= 1.0f;  // sheets ownLo .. ownHi-1
         }
         const float8 oc = vs_axis8(ox, oy, oz, ax), dc = vs_axis8(dx, dy, dz, ax);
         const int8 flat = fabs(dc) < 1e-20f;
@@ -772,28 +475,9 @@ __kernel void VS_SPLAT_X8_KERNEL(VS_SPLAT_ARGS) {
 
     float8 accR = 0.0f, accG = 0.0f, accB = 0.0f, accA = 0.0f;
     uint splats = 0;
-    const int8 forward = dmL > 0.0f;
-    const int allForward = all(forward | ~live), allBackward = all(~forward | ~live);
-    if (any(live) && !allForward && !allBackward) {
-        // The lanes' sheet orders differ: one pixel at a time.
-        float rr[8], gg[8], bb[8], aa[8];
-        int pp[8], vv[8];
-        vstore8(px, 0, pp);
-        vstore8(valid, 0, vv);
-        for (int i = 0; i < 8; ++i) {
-            float4 c = (float4)(0.0f);
-            if (vv[i])
-                c = vs_render_splat_pixel(t, data, tf, table, f, cells, prior, pp[i], py, &splats);
-            rr[i] = c.x, gg[i] = c.y, bb[i] = c.z, aa[i] = c.w;
-        }
-        accR = vload8(0, rr), accG = vload8(0, gg), accB = vload8(0, bb), accA = vload8(0, aa);
-    } else if (any(live)) {
-        const int step = allForward ? 1 : -1;
-        const int kFirst = step > 0 ? vs_hmin8(select((int8)(INT_MAX), k0, live))
-                                    : vs_hmax8(select((int8)(INT_MIN), k1, live));
-        const int kLast = step > 0 ? vs_hmax8(select((int8)(INT_MIN), k1, live))
-                                   : vs_hmin8(select((int8)(INT_MAX), k0, live));
-        const float8 exponent = worldPerT / fabs(dmL);
+    if (any(live)) {
+        // Everything the sheet loop needs in the sheet axes (k, u, w), set up once.
+        const float8 exponent = worldPerT / fabs(dmL);  // level-0 voxel lengths per sheet
         const float8 ou = select((float8)(0.0f), vs_axis8(ox, oy, oz, a1), live);
         const float8 ow = select((float8)(0.0f), vs_axis8(ox, oy, oz, a2), live);
         const float8 invDm = 1.0f / dmL;
@@ -821,6 +505,7 @@ __kernel void VS_SPLAT_X8_KERNEL(VS_SPLAT_ARGS) {
         const int uniform = (t->flags & VS_TILE_UNIFORM) != 0;
         const int ownLoK = t->ownLo[m], ownLoU = t->ownLo[a1], ownHiU = t->ownHi[a1];
         const int ownLoW = t->ownLo[a2], ownHiW = t->ownHi[a2];
+        // The cell bits: cell (cx, cy, cz) of the owned voxels, strides in the sheet axes.
         const int useCells = (t->flags & VS_TILE_CELLS) != 0;
         const int ncx = (t->ownHi[0] - t->ownLo[0] + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
         const int ncxy =
@@ -828,131 +513,184 @@ __kernel void VS_SPLAT_X8_KERNEL(VS_SPLAT_ARGS) {
         const int ck = m == 0 ? 1 : (m == 1 ? ncx : ncxy);
         const int cu = a1 == 0 ? 1 : (a1 == 1 ? ncx : ncxy);
         const int cw = a2 == 0 ? 1 : (a2 == 1 ? ncx : ncxy);
+        const int ncu = (ownHiU - ownLoU + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
+        const int ncw = (ownHiW - ownLoW + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
         __global const uint* cellBits = cells + t->cellOffset;
         const int gauss = (f->flags & VS_RENDER_GAUSSIAN) != 0;
         const float tfScale = (float)(f->tfSize - 1) / (f->valueMax - f->valueMin);
         const float muScale = (float)(f->muSize - 1) / (f->valueMax - f->valueMin);
         const float sigmaScale = 1.0f / f->sigmaMax;
-        for (int k = kFirst; step > 0 ? k <= kLast : k >= kLast; k += step) {
-            const int bit = k - ownLoK;
-            if (!((t->sheetMask[bit >> 5] >> (bit & 31)) & 1u)) continue;
-            int8 act = live & (k0 <= k) & (k <= k1);
-            const float8 rel = (float)k - om;
-            if (!ortho) act &= rel * invDm > 0.0f;  // in front of the eye
-            const float8 u = ou + rel * du, w = ow + rel * dw;
-            act &=
-                ~((u < -0.5f) | (w < -0.5f) | (u > (float)dimU - 0.5f) | (w > (float)dimW - 0.5f));
-            // Ownership of the sample: the voxel cell it falls in.
-            // (u, w) clamped first, so that a lane off the sheet converts a finite float; a
-            // lane on it keeps its value.
-            const int8 iu = clamp(convert_int8(floor(clamp(u, -1.0f, (float)dimU))), 0, dimU - 1);
-            const int8 iw = clamp(convert_int8(floor(clamp(w, -1.0f, (float)dimW))), 0, dimW - 1);
-            act &= (iu >= ownLoU) & (iu < ownHiU) & (iw >= ownLoW) & (iw < ownHiW);
-            if (useCells && any(act)) {
-                const int8 c =
-                    (bit >> VS_RENDER_CELL_LOG2) * ck +
-                    ((clamp(iu, ownLoU, ownHiU - 1) - ownLoU) >> VS_RENDER_CELL_LOG2) * cu +
-                    ((clamp(iw, ownLoW, ownHiW - 1) - ownLoW) >> VS_RENDER_CELL_LOG2) * cw;
-                act &= ((vs_gather8u(cellBits, c >> 5) >> as_uint8(c & 31)) & 1u) != 0u;
-            }
-            if (!any(act)) continue;
-            // (mu, sigma) on the sheet (vs_render_sheet_at per lane).
-            float8 mu, sg;
-            if (uniform)
-                mu = (float8)(t->uniformMu), sg = (float8)(t->uniformSigma);
-            else
-                mu = vs_render_sheet8(&r, k, u, w, &sg);
-            const int8 take = act;  // the lanes that took a sample at sheet k
+        const int8 forward = dmL > 0.0f;
+        for (int pass = 0; pass < 2; ++pass) {
+            // The lanes walking this sheet order (front to back, so that a ray can stop early).
+            int8 run = live & (pass == 0 ? forward : ~forward);
+            if (!any(run)) continue;
+            const int step = pass == 0 ? 1 : -1;
+            const int kFirst = step > 0 ? vs_hmin8(select((int8)(INT_MAX), k0, run))
+                                        : vs_hmax8(select((int8)(INT_MIN), k1, run));
+            const int kLast = step > 0 ? vs_hmax8(select((int8)(INT_MIN), k1, run))
+                                       : vs_hmin8(select((int8)(INT_MAX), k0, run));
+            for (int k = kFirst; step > 0 ? k <= kLast : k >= kLast; k += step) {
+                const int bit = k - ownLoK;
+                const int slabStart = step > 0 ? (bit & (VS_RENDER_CELL - 1)) == 0
+                                               : (bit & (VS_RENDER_CELL - 1)) == VS_RENDER_CELL - 1;
+                if (useCells && (k == kFirst || slabStart)) {
+                    // A whole slab of cells (VS_RENDER_CELL sheets) first: the cells the rays
+                    // pass in its sheets lie between their cells at the slab's first and last
+                    // sheet on the walk (a ray's in-plane position is linear in k); when all are
+                    // clear the slab is skipped at once.
+                    const int slab = bit >> VS_RENDER_CELL_LOG2;
+                    const int kEnd =
+                        step > 0 ? min(ownLoK + VS_RENDER_CELL * slab + VS_RENDER_CELL - 1, kLast)
+                                 : max(ownLoK + VS_RENDER_CELL * slab, kLast);
+                    const float8 ra = (float)k - om, rb = (float)kEnd - om;
+                    const float8 ua = ou + ra * du, ub = ou + rb * du;
+                    const float8 wa = ow + ra * dw, wb = ow + rb * dw;
+                    // Clamped before the conversion, so that a ray nearly along the sheets
+                    // converts a finite float in range; a cell index is clamped anyway.
+                    const float uLo = clamp(vs_hminf8(select((float8)(INFINITY), min(ua, ub), run)),
+                                            -1.0f, (float)dimU);
+                    const float uHi =
+                        clamp(vs_hmaxf8(select((float8)(-INFINITY), max(ua, ub), run)), -1.0f,
+                              (float)dimU);
+                    const float wLo = clamp(vs_hminf8(select((float8)(INFINITY), min(wa, wb), run)),
+                                            -1.0f, (float)dimW);
+                    const float wHi =
+                        clamp(vs_hmaxf8(select((float8)(-INFINITY), max(wa, wb), run)), -1.0f,
+                              (float)dimW);
+                    const int u0 =
+                        clamp(((int)floor(uLo) - ownLoU) >> VS_RENDER_CELL_LOG2, 0, ncu - 1);
+                    const int u1 =
+                        clamp(((int)floor(uHi) - ownLoU) >> VS_RENDER_CELL_LOG2, 0, ncu - 1);
+                    const int w0 =
+                        clamp(((int)floor(wLo) - ownLoW) >> VS_RENDER_CELL_LOG2, 0, ncw - 1);
+                    const int w1 =
+                        clamp(((int)floor(wHi) - ownLoW) >> VS_RENDER_CELL_LOG2, 0, ncw - 1);
+                    uint open = 0;
+                    for (int cwi = w0; cwi <= w1; ++cwi)
+                        for (int cui = u0; cui <= u1; ++cui) {
+                            const int c = slab * ck + cui * cu + cwi * cw;
+                            open |= (cellBits[c >> 5] >> (c & 31)) & 1u;
+                        }
+                    if (!open) {
+                        k = kEnd;
+                        continue;
+                    }
+                }
+                if (!((t->sheetMask[bit >> 5] >> (bit & 31)) & 1u)) continue;
+                int8 act = run & (k0 <= k) & (k <= k1);
+                const float8 rel = (float)k - om;       // ray parameter times dm
+                if (!ortho) act &= rel * invDm > 0.0f;  // in front of the eye
+                const float8 u = ou + rel * du, w = ow + rel * dw;
+                act &= ~((u < -0.5f) | (w < -0.5f) | (u > (float)dimU - 0.5f) |
+                         (w > (float)dimW - 0.5f));
+                // Ownership of the sample: the voxel cell it falls in. (u, w) clamped first, so
+                // that a lane off the sheet converts a finite float; a lane on it keeps its value.
+                const int8 iu =
+                    clamp(convert_int8(floor(clamp(u, -1.0f, (float)dimU))), 0, dimU - 1);
+                const int8 iw =
+                    clamp(convert_int8(floor(clamp(w, -1.0f, (float)dimW))), 0, dimW - 1);
+                act &= (iu >= ownLoU) & (iu < ownHiU) & (iw >= ownLoW) & (iw < ownHiW);
+                if (useCells && any(act)) {
+                    const int8 c =
+                        (bit >> VS_RENDER_CELL_LOG2) * ck +
+                        ((clamp(iu, ownLoU, ownHiU - 1) - ownLoU) >> VS_RENDER_CELL_LOG2) * cu +
+                        ((clamp(iw, ownLoW, ownHiW - 1) - ownLoW) >> VS_RENDER_CELL_LOG2) * cw;
+                    act &= ((vs_gather8u(cellBits, c >> 5, lanes) >> as_uint8(c & 31)) & 1u) != 0u;
+                }
+                if (!any(act)) continue;
+                // (mu, sigma) on the sheet.
+                float8 mu, sg;
+                if (uniform)
+                    mu = (float8)(t->uniformMu), sg = (float8)(t->uniformSigma);
+                else
+                    mu = vs_render_sheet8(&r, k, u, w, &sg, lanes);
+                const int8 take = act;  // the lanes that took a sample at sheet k
 #ifdef VS_RENDER_ISO
-            // Crossings in the cell from sheet k to k+1 (owned by this sample): behind sheet k
-            // when the rays run towards +k, in front of it otherwise.
-            VsRgba8 iso;
-            iso.r = iso.g = iso.b = iso.a = (float8)(0.0f);
-            if (k + 1 < f->dims[m]) {
-                const float8 reln = rel + 1.0f;
-                float8 sgn;
-                const float8 mun =
-                    uniform ? (float8)(t->uniformMu)
-                            : vs_render_sheet8(&r, k + 1, ou + reln * du, ow + reln * dw, &sgn);
+                // Crossings in the cell from sheet k to k+1 (this sample owns that cell): they
+                // lie behind sheet k when the rays run towards +k, in front of it otherwise.
+                VsRgba8 iso;
+                iso.r = iso.g = iso.b = iso.a = (float8)(0.0f);
+                if (k + 1 < f->dims[m]) {
+                    const float8 reln = rel + 1.0f;
+                    float8 sgn;
+                    const float8 mun = uniform ? (float8)(t->uniformMu)
+                                               : vs_render_sheet8(&r, k + 1, ou + reln * du,
+                                                                  ow + reln * dw, &sgn, lanes);
 #ifdef VS_RENDER_SHADE
-                VsVec8 p,
-                    pn;  // the sample's point and the next sheet's, as in the one-pixel kernel
-                const float8 tk = rel * invDm, tn = reln * invDm;
-                p.x = fma(tk, dx, ox), p.y = fma(tk, dy, oy), p.z = fma(tk, dz, oz);
-                pn.x = fma(tn, dx, ox), pn.y = fma(tn, dy, oy), pn.z = fma(tn, dz, oz);
-                iso = step > 0 ? vs_render_iso8(f, take, mun, mu, data, t, pn, p, view)
-                               : vs_render_iso8(f, take, mu, mun, data, t, p, pn, view);
+                    VsVec8 p, pn;  // the sample's point and the next sheet's
+                    const float8 tk = rel * invDm, tn = reln * invDm;
+                    p.x = fma(tk, dx, ox), p.y = fma(tk, dy, oy), p.z = fma(tk, dz, oz);
+                    pn.x = fma(tn, dx, ox), pn.y = fma(tn, dy, oy), pn.z = fma(tn, dz, oz);
+                    iso = step > 0 ? vs_render_iso8(f, take, mun, mu, lanes, data, t, pn, p, view)
+                                   : vs_render_iso8(f, take, mu, mun, lanes, data, t, p, pn, view);
 #else
-                iso =
-                    step > 0 ? vs_render_iso8(f, take, mun, mu) : vs_render_iso8(f, take, mu, mun);
+                    iso = step > 0 ? vs_render_iso8(f, take, mun, mu, lanes)
+                                   : vs_render_iso8(f, take, mu, mun, lanes);
 #endif
-            }
-            if (step < 0) {
-                const float8 wgt = 1.0f - accA;
-                accR += wgt * iso.r, accG += wgt * iso.g, accB += wgt * iso.b, accA += wgt * iso.a;
-            }
+                }
+                if (step < 0) {
+                    const float8 wgt = 1.0f - accA;
+                    accR += wgt * iso.r, accG += wgt * iso.g, accB += wgt * iso.b,
+                        accA += wgt * iso.a;
+                }
 #endif
-            act &= ~isnan(mu);
-            mu = select(mu, (float8)(f->valueMin), isnan(mu));  // keep table indices in range
-            VsRgba8 c;
-            if (gauss) {
-                sg = select(sg, (float8)(0.0f), isnan(sg));
-                const float8 x = clamp((mu - f->valueMin) * muScale, 0.0f, (float)(f->muSize - 1));
-                const float8 y =
-                    min(native_sqrt(max(sg, 0.0f) * sigmaScale), 1.0f) * (float)(f->sigmaSize - 1);
-                const int8 i = convert_int8(min(convert_uint8(x), f->muSize - 2));
-                const int8 j = convert_int8(min(convert_uint8(y), f->sigmaSize - 2));
-                const float8 fx = x - convert_float8(i), fy = y - convert_float8(j);
-                const int8 r0 = i * (int)f->sigmaSize + j, r1 = r0 + (int)f->sigmaSize;
-                c = vs_mix_rgba8(
-                    vs_mix_rgba8(vs_gather_rgba8(table, r0), vs_gather_rgba8(table, r0 + 1), fy),
-                    vs_mix_rgba8(vs_gather_rgba8(table, r1), vs_gather_rgba8(table, r1 + 1), fy),
-                    fx);
-            } else {
-                const float8 x = clamp((mu - f->valueMin) * tfScale, 0.0f, (float)(f->tfSize - 1));
-                const int8 i = convert_int8(min(convert_uint8(x), f->tfSize - 2));
-                c = vs_mix_rgba8(vs_gather_rgba8(tf, i), vs_gather_rgba8(tf, i + 1),
-                                 x - convert_float8(i));
-            }
-            act &= c.a > f->opacityFloor;
-            if (any(act)) {
-                const float8 ca = select((float8)(1.0f), c.a, act);
-                const float8 al =
-                    1.0f - native_exp2(exponent * native_log2(1.0f - min(ca, 0.99999994f)));
-                const float8 q = native_divide(al, ca), wgt = 1.0f - accA;
-                VsRgba8 sm;
-                sm.r = c.r * q, sm.g = c.g * q, sm.b = c.b * q, sm.a = al;
+                act &= ~isnan(mu);
+                mu = select(mu, (float8)(f->valueMin), isnan(mu));  // keep table indices in range
+                const VsRgba8 c =
+                    gauss ? vs_render_table8(table, f, muScale, sigmaScale, mu,
+                                             select(sg, (float8)(0.0f), isnan(sg)), lanes)
+                          : vs_render_tf8(tf, f, tfScale, mu, lanes);
+                act &= c.a > f->opacityFloor;
+                if (any(act)) {
+                    // 1 - (1 - alpha)^exponent. The native base-2 pair costs a fraction of
+                    // expm1/log1p (a third of the splat pass with them); their relative error,
+                    // ~1e-7 / alpha from rounding 1 - alpha, is far under what an 8-bit image or
+                    // the 1% slab tolerance resolves.
+                    const float8 ca = select((float8)(1.0f), c.a, act);
+                    const float8 al =
+                        1.0f - native_exp2(exponent * native_log2(1.0f - min(ca, 0.99999994f)));
+                    const float8 q = native_divide(al, ca), wgt = 1.0f - accA;
+                    VsRgba8 sm;
+                    sm.r = c.r * q, sm.g = c.g * q, sm.b = c.b * q, sm.a = al;
 #ifdef VS_RENDER_SHADE
-                VsVec8 ps;
-                const float8 tk = rel * invDm;
-                ps.x = fma(tk, dx, ox), ps.y = fma(tk, dy, oy), ps.z = fma(tk, dz, oz);
-                sm = vs_render_shade8(sm, vs_render_gradient8(data, t, ps), view, f);
+                    VsVec8 ps;
+                    const float8 tk = rel * invDm;
+                    ps.x = fma(tk, dx, ox), ps.y = fma(tk, dy, oy), ps.z = fma(tk, dz, oz);
+                    sm = vs_render_shade8(sm, vs_render_gradient8(data, t, ps, lanes), view, f);
 #endif
-                accR = select(accR, accR + wgt * sm.r, act);
-                accG = select(accG, accG + wgt * sm.g, act);
-                accB = select(accB, accB + wgt * sm.b, act);
-                accA = select(accA, accA + wgt * sm.a, act);
-                splats += vs_count8(act);
-            }
+                    // Under: the sample is behind what is there.
+                    accR = select(accR, accR + wgt * sm.r, act);
+                    accG = select(accG, accG + wgt * sm.g, act);
+                    accB = select(accB, accB + wgt * sm.b, act);
+                    accA = select(accA, accA + wgt * sm.a, act);
+                    splats += vs_count8(act);
+                }
 #ifdef VS_RENDER_ISO
-            if (step > 0) {
-                const float8 wgt = 1.0f - accA;
-                accR += wgt * iso.r, accG += wgt * iso.g, accB += wgt * iso.b, accA += wgt * iso.a;
-            }
+                if (step > 0) {
+                    const float8 wgt = 1.0f - accA;
+                    accR += wgt * iso.r, accG += wgt * iso.g, accB += wgt * iso.b,
+                        accA += wgt * iso.a;
+                }
 #else
-            if (!any(act)) continue;
+                if (!any(act)) continue;
 #endif
-            live &= ~(take & (accA > stop));  // early ray termination, per lane
-            if (!any(live)) break;
+                run &= ~(take & (accA > stop));  // early ray termination, per lane
+                if (!any(run)) break;
+            }
         }
     }
     float rr[8], gg[8], bb[8], aa[8];
     vstore8(accR, 0, rr), vstore8(accG, 0, gg), vstore8(accB, 0, bb), vstore8(accA, 0, aa);
-    const int n = min(8, t->rect[2] - lx0);
+    const int n = min(lanes, t->rect[2] - lx0);
     __global float4* row = out + t->pixelOffset + (uint)(ly * t->rect[2] + lx0);
     for (int i = 0; i < n; ++i) row[i] = (float4)(rr[i], gg[i], bb[i], aa[i]);
     if (splats) atomic_add(splatCount, splats);
 }
+
+__kernel void VS_SPLAT_KERNEL(VS_SPLAT_ARGS) { vs_render_splat_lanes(VS_SPLAT_ARG_NAMES, 1); }
+
+__kernel void VS_SPLAT_X8_KERNEL(VS_SPLAT_ARGS) { vs_render_splat_lanes(VS_SPLAT_ARG_NAMES, 8); }
 
 // --- Compositing ---------------------------------------------------------------------------------
 
@@ -979,22 +717,23 @@ __kernel void vs_render_composite(__global const float4* tilePixels,
     out[y * width + x] = acc + (1.0f - acc.w) * background;
 }
 
-// --- Layout check ----------------------------------------------------------------------------------
+// --- Layout check
+// ----------------------------------------------------------------------------------
 
 // sizeof and the offsets of the shared render structs as this compiler lays them out, for the
 // host to compare with its own (the splat kernel indexes VsRenderTile arrays by its size).
 __kernel void vs_render_layout(__global uint* out) {
     if (get_global_id(0) != 0) return;
     out[0] = (uint)sizeof(VsRenderFrame);
-    out[1] = (uint)__builtin_offsetof(VsRenderFrame, width);
-    out[2] = (uint)__builtin_offsetof(VsRenderFrame, isoValue);
-    out[3] = (uint)__builtin_offsetof(VsRenderFrame, isoColor);
+    out[1] = (uint) __builtin_offsetof(VsRenderFrame, width);
+    out[2] = (uint) __builtin_offsetof(VsRenderFrame, isoValue);
+    out[3] = (uint) __builtin_offsetof(VsRenderFrame, isoColor);
     out[4] = (uint)sizeof(VsRenderTile);
-    out[5] = (uint)__builtin_offsetof(VsRenderTile, boxLo);
-    out[6] = (uint)__builtin_offsetof(VsRenderTile, uniformMu);
-    out[7] = (uint)__builtin_offsetof(VsRenderTile, cellOffset);
-    out[8] = (uint)__builtin_offsetof(VsRenderTile, sheetMask);
-    out[9] = (uint)__builtin_offsetof(VsRenderTile, clipLo);
-    out[10] = (uint)__builtin_offsetof(VsRenderTile, clipHi);
-    out[11] = (uint)__builtin_offsetof(VsRenderFrame, opacityFloor);
+    out[5] = (uint) __builtin_offsetof(VsRenderTile, boxLo);
+    out[6] = (uint) __builtin_offsetof(VsRenderTile, uniformMu);
+    out[7] = (uint) __builtin_offsetof(VsRenderTile, cellOffset);
+    out[8] = (uint) __builtin_offsetof(VsRenderTile, sheetMask);
+    out[9] = (uint) __builtin_offsetof(VsRenderTile, clipLo);
+    out[10] = (uint) __builtin_offsetof(VsRenderTile, clipHi);
+    out[11] = (uint) __builtin_offsetof(VsRenderFrame, opacityFloor);
 }
