@@ -397,8 +397,8 @@ VS_INLINE VsRgba8 vs_render_iso8(__global const VsRenderFrame* f, int8 take, flo
 // alpha' = 1 - (1 - alpha)^(distance / level-0 voxel length). `prior` (VS_RENDER_OCCLUSION) is the
 // image's opacity in front of this tile, per pixel. With VS_TILE_CELLS, `cells` holds one bit per
 // VS_RENDER_CELL^3 cell of the owned voxels (at the tile's cellOffset, x fastest): a sample in a
-// clear cell can show nothing and is not taken, and a slab of cells clear for all lanes is
-// skipped at once. Lanes whose rays run towards opposite ends of the major axis (a perspective
+// clear cell can show nothing and is not taken (one lane: a slab of clear cells is skipped at
+// once). Lanes whose rays run towards opposite ends of the major axis (a perspective
 // eye beside the brick's sheets) cannot share a sheet order: the lanes running towards +k walk
 // first, then the others, each group in lockstep.
 VS_INLINE void vs_render_splat_lanes(VS_SPLAT_ARGS, const int lanes) {
@@ -534,11 +534,13 @@ VS_INLINE void vs_render_splat_lanes(VS_SPLAT_ARGS, const int lanes) {
                 const int bit = k - ownLoK;
                 const int slabStart = step > 0 ? (bit & (VS_RENDER_CELL - 1)) == 0
                                                : (bit & (VS_RENDER_CELL - 1)) == VS_RENDER_CELL - 1;
-                if (useCells && (k == kFirst || slabStart)) {
-                    // A whole slab of cells (VS_RENDER_CELL sheets) first: the cells the rays
-                    // pass in its sheets lie between their cells at the slab's first and last
+                if (lanes == 1 && useCells && (k == kFirst || slabStart)) {
+                    // A whole slab of cells (VS_RENDER_CELL sheets) first: the cells the ray
+                    // passes in its sheets lie between its cells at the slab's first and last
                     // sheet on the walk (a ray's in-plane position is linear in k); when all are
-                    // clear the slab is skipped at once.
+                    // clear the slab is skipped at once. (Written for any lane count, over the
+                    // rectangle of the lanes' cells; for eight lanes that rectangle's test cost
+                    // more than it saved, so they take the per-sheet test below alone.)
                     const int slab = bit >> VS_RENDER_CELL_LOG2;
                     const int kEnd =
                         step > 0 ? min(ownLoK + VS_RENDER_CELL * slab + VS_RENDER_CELL - 1, kLast)
