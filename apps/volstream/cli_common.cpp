@@ -12,7 +12,8 @@ namespace vs::cli {
 void InputFlags::addTo(CLI::App& app) {
     app.add_option("--dims", dims, "raw input: X,Y,Z");
     app.add_option("--type", type, "raw input: sample type (uint8, int16, float32, ...)");
-    app.add_option("--endian", endian, "raw input: little|big")->check(CLI::IsMember({"little", "big"}));
+    app.add_option("--endian", endian, "raw input: little|big")
+        ->check(CLI::IsMember({"little", "big"}));
     app.add_option("--offset", offset, "raw input: header bytes to skip");
     app.add_option("--array", array, "VTI input: point-data array name (default: the first)");
 }
@@ -24,14 +25,16 @@ Result<io::OpenOptions> InputFlags::toOptions() const {
     if (dims.empty() || type.empty())
         return invalidArgument("raw input needs both --dims X,Y,Z and --type T");
     VS_ASSIGN_OR_RETURN(std::vector<double> d, parseNumberList(dims, "--dims"));
-    if (d.size() != 3) return invalidArgument("--dims needs three numbers X,Y,Z, got '" + dims + "'");
+    if (d.size() != 3)
+        return invalidArgument("--dims needs three numbers X,Y,Z, got '" + dims + "'");
     for (double v : d)
         if (v < 1 || v != std::floor(v) || v > 9.0e15)
             return invalidArgument("--dims values must be positive integers, got '" + dims + "'");
     auto t = parseScalarType(type);
     if (!t) return invalidArgument("--type: unknown sample type '" + type + "'");
     o.raw = true;
-    o.rawDims = {static_cast<int64_t>(d[0]), static_cast<int64_t>(d[1]), static_cast<int64_t>(d[2])};
+    o.rawDims = {static_cast<int64_t>(d[0]), static_cast<int64_t>(d[1]),
+                 static_cast<int64_t>(d[2])};
     o.rawType = *t;
     o.rawEndian = endian == "big" ? Endian::kBig : Endian::kLittle;
     o.rawOffset = offset;
@@ -39,8 +42,10 @@ Result<io::OpenOptions> InputFlags::toOptions() const {
 }
 
 Progress::Progress(std::string label)
-    : m_label(std::move(label)), m_tty(::isatty(STDERR_FILENO) != 0),
-      m_start(std::chrono::steady_clock::now()), m_last(m_start) {}
+    : m_label(std::move(label)),
+      m_tty(::isatty(STDERR_FILENO) != 0),
+      m_start(std::chrono::steady_clock::now()),
+      m_last(m_start) {}
 
 Progress::~Progress() { finish(); }
 

@@ -2,7 +2,6 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
-
 #include <chrono>
 #include <cstdint>
 #include <string>
@@ -23,13 +22,13 @@ struct InputFlags {
 
 /// A one-line progress bar on stderr, drawn only when stderr is a terminal.
 class Progress {
-public:
+  public:
     explicit Progress(std::string label);
     ~Progress();
     void update(int64_t done, int64_t total, const std::string& what = "");
     void finish();
 
-private:
+  private:
     std::string m_label;
     bool m_tty;
     bool m_drawn = false;
@@ -41,6 +40,5 @@ Result<std::vector<double>> parseNumberList(const std::string& text, const std::
 
 /// Formats a byte count as "1.5 MiB".
 std::string humanBytes(double bytes);
-
 
 }  // namespace vs::cli

@@ -56,9 +56,11 @@ Status runGenerate(const GenerateArgs& args) {
 
 void addGenerateCommand(CLI::App& app, Action& action) {
     auto args = std::make_shared<GenerateArgs>();
-    CLI::App* gen = app.add_subcommand("generate", "Write a synthetic dataset the project makes itself");
+    CLI::App* gen =
+        app.add_subcommand("generate", "Write a synthetic dataset the project makes itself");
     gen->require_subcommand(1);
-    CLI::App* cmd = gen->add_subcommand("plumes", "A time series of drifting plumes (one NRRD per step)");
+    CLI::App* cmd =
+        gen->add_subcommand("plumes", "A time series of drifting plumes (one NRRD per step)");
     cmd->add_option("-o,--out", args->out, "output directory")->required();
     cmd->add_option("--dims", args->dims, "X,Y,Z")->capture_default_str();
     cmd->add_option("--steps", args->steps, "time steps")->capture_default_str();

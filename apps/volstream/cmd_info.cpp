@@ -1,9 +1,9 @@
-// `volstream info PATH [--json]`: shape, type, spacing, steps, value range, non-finite counts, bytes.
-#include <nlohmann/json.hpp>
-
+// `volstream info PATH [--json]`: shape, type, spacing, steps, value range, non-finite counts,
+// bytes.
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <nlohmann/json.hpp>
 
 #include "cli_common.h"
 #include "commands.h"
@@ -48,8 +48,10 @@ Status runInfo(const InfoArgs& args) {
     progress.finish();
     uint64_t storedTotal = 0;
     // A 4D file holds every step once: count its bytes once.
-    if (steps > 1 && series.stepPath(0) == series.stepPath(steps - 1)) storedTotal = stored[0];
-    else for (uint64_t b : stored) storedTotal += b;
+    if (steps > 1 && series.stepPath(0) == series.stepPath(steps - 1))
+        storedTotal = stored[0];
+    else
+        for (uint64_t b : stored) storedTotal += b;
     const uint64_t rawTotal = info.rawBytes() * static_cast<uint64_t>(steps);
 
     if (args.json) {
@@ -97,8 +99,7 @@ Status runInfo(const InfoArgs& args) {
     std::printf("dims        %lld x %lld x %lld  (%lld voxels per step)\n",
                 static_cast<long long>(info.dims.x), static_cast<long long>(info.dims.y),
                 static_cast<long long>(info.dims.z), static_cast<long long>(info.dims.count()));
-    std::printf("type        %s%s\n", scalarTypeName(info.type),
-                info.hasScaling() ? "" : "");
+    std::printf("type        %s%s\n", scalarTypeName(info.type), info.hasScaling() ? "" : "");
     if (info.hasScaling())
         std::printf("scaling     value = raw * %.9g + %.9g\n", info.scale, info.offset);
     std::printf("spacing     %g %g %g\n", info.spacing[0], info.spacing[1], info.spacing[2]);
@@ -110,16 +111,17 @@ Status runInfo(const InfoArgs& args) {
         std::printf("value range none (no finite samples)\n");
     std::printf("non-finite  %lld NaN, %lld +Inf, %lld -Inf\n", static_cast<long long>(all.nan),
                 static_cast<long long>(all.posInf), static_cast<long long>(all.negInf));
-    std::printf("bytes       %s raw (%llu), %s stored (%llu)\n", humanBytes(double(rawTotal)).c_str(),
-                static_cast<unsigned long long>(rawTotal), humanBytes(double(storedTotal)).c_str(),
+    std::printf("bytes       %s raw (%llu), %s stored (%llu)\n",
+                humanBytes(double(rawTotal)).c_str(), static_cast<unsigned long long>(rawTotal),
+                humanBytes(double(storedTotal)).c_str(),
                 static_cast<unsigned long long>(storedTotal));
     if (steps > 1) {
-        std::printf("\n%5s  %14s  %14s  %14s  %10s  %s\n", "step", "min", "max", "mean", "non-finite",
-                    "file");
+        std::printf("\n%5s  %14s  %14s  %14s  %10s  %s\n", "step", "min", "max", "mean",
+                    "non-finite", "file");
         for (int64_t t = 0; t < steps; ++t) {
             const auto& s = stats[static_cast<size_t>(t)];
-            std::printf("%5lld  %14.7g  %14.7g  %14.7g  %10lld  %s\n", static_cast<long long>(t), s.min,
-                        s.max, s.mean(), static_cast<long long>(s.nonFinite()),
+            std::printf("%5lld  %14.7g  %14.7g  %14.7g  %10lld  %s\n", static_cast<long long>(t),
+                        s.min, s.max, s.mean(), static_cast<long long>(s.nonFinite()),
                         series.stepPath(t).c_str());
         }
     }
@@ -131,7 +133,8 @@ Status runInfo(const InfoArgs& args) {
 void addInfoCommand(CLI::App& app, Action& action) {
     auto args = std::make_shared<InfoArgs>();
     CLI::App* cmd = app.add_subcommand(
-        "info", "Print dimensions, type, spacing, time steps, value range, NaN/Inf counts and bytes");
+        "info",
+        "Print dimensions, type, spacing, time steps, value range, NaN/Inf counts and bytes");
     cmd->add_option("path", args->path,
                     "a volume (.nrrd .nhdr .nii .nii.gz .vti, raw with --dims/--type) or a series "
                     "(4D file, directory, glob, list file)")

@@ -29,8 +29,8 @@ struct RenderArgs {
 /// "out.png" + level 2 -> "out_level2.png".
 std::string levelPath(const std::string& out, uint32_t level) {
     const std::filesystem::path p(out);
-    return (p.parent_path() / (p.stem().string() + "_level" + std::to_string(level) +
-                               p.extension().string()))
+    return (p.parent_path() /
+            (p.stem().string() + "_level" + std::to_string(level) + p.extension().string()))
         .string();
 }
 
@@ -82,10 +82,11 @@ Status runRender(const RenderArgs& a) {
             const std::string path =
                 (p.parent_path() / (p.stem().string() + name + p.extension().string())).string();
             VS_RETURN_IF_ERROR(io::writeRgbaImage(path, w, h, img.data()));
-            std::printf("step %lld: update %.1f ms, frame %.1f ms, %lld tiles rendered, %lld "
-                        "reused -> %s\n",
-                        (long long)t, st.updateMs, st.frameMs, (long long)st.tilesRendered,
-                        (long long)st.tilesReused, path.c_str());
+            std::printf(
+                "step %lld: update %.1f ms, frame %.1f ms, %lld tiles rendered, %lld "
+                "reused -> %s\n",
+                (long long)t, st.updateMs, st.frameMs, (long long)st.tilesRendered,
+                (long long)st.tilesReused, path.c_str());
             if (t == t1) break;
         }
     }
@@ -125,12 +126,13 @@ Status runRender(const RenderArgs& a) {
     }
     if (!a.exr.empty()) VS_RETURN_IF_ERROR(io::writeRgbaImage(a.exr, w, h, img.data()));
     if (!a.stats.empty()) VS_RETURN_IF_ERROR(io::writeTextFile(a.stats, st.toJson()));
-    std::printf("%s: %dx%d, level %u (%s), %.1f ms%s, %lld of %lld bricks drawn (%lld skipped by "
-                "histogram code), %lld splats, %lld tiles reused%s\n",
-                a.out.c_str(), w, h, st.level, st.distribution.c_str(), st.frameMs,
-                a.repeat > 1 ? " median" : "", (long long)st.bricksVisited,
-                (long long)st.bricksTotal, (long long)st.bricksSkipped, (long long)st.splats,
-                (long long)st.tilesReused, compared.c_str());
+    std::printf(
+        "%s: %dx%d, level %u (%s), %.1f ms%s, %lld of %lld bricks drawn (%lld skipped by "
+        "histogram code), %lld splats, %lld tiles reused%s\n",
+        a.out.c_str(), w, h, st.level, st.distribution.c_str(), st.frameMs,
+        a.repeat > 1 ? " median" : "", (long long)st.bricksVisited, (long long)st.bricksTotal,
+        (long long)st.bricksSkipped, (long long)st.splats, (long long)st.tilesReused,
+        compared.c_str());
     return Status::Ok();
 }
 

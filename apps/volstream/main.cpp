@@ -10,10 +10,10 @@ int main(int argc, char** argv) {
     std::signal(SIGXFSZ, SIG_IGN);
     // PoCL's CPU device runs a kernel on one worker thread per core, and leaves the threads
     // unpinned. Between launches the host thread works alone; at the next launch the scheduler
-    // sometimes wakes both workers on one core and leaves them there for tens of milliseconds, so
-    // identical level-0 frames took 39-66 ms unpinned against 39-44 ms pinned (same run,
-    // docs/BENCHMARKS.md). POCL_AFFINITY=1 pins worker i to core i. Set here, before any thread
-    // or OpenCL call exists; a value the user set (POCL_AFFINITY=0 to unpin) wins.
+    // sometimes wakes both workers on one core and leaves them there, so identical frames vary
+    // widely unpinned (docs/BENCHMARKS.md has the spread). POCL_AFFINITY=1 pins worker i to core
+    // i. Set here, before any thread or OpenCL call exists; a value the user set
+    // (POCL_AFFINITY=0 to unpin) wins.
     setenv("POCL_AFFINITY", "1", /*overwrite=*/0);
     CLI::App app{"volstream: out-of-core exploration of large and time-varying volumes"};
     app.require_subcommand(1);

@@ -16,10 +16,10 @@ Result<std::unique_ptr<AtomicFileWriter>> AtomicFileWriter::create(const std::st
     static std::atomic<int> counter{0};
     const std::filesystem::path p(path);
     if (p.filename().empty()) return invalidArgument(path + ": not a file name");
-    const std::string tmp = (p.parent_path() / ("." + p.filename().string() + ".tmp-" +
-                                                std::to_string(::getpid()) + "-" +
-                                                std::to_string(counter++)))
-                                .string();
+    const std::string tmp =
+        (p.parent_path() / ("." + p.filename().string() + ".tmp-" + std::to_string(::getpid()) +
+                            "-" + std::to_string(counter++)))
+            .string();
     const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
     if (fd < 0) return ioError(path + ": cannot create: " + std::strerror(errno));
     return std::unique_ptr<AtomicFileWriter>(new AtomicFileWriter(path, tmp, fd));
@@ -40,8 +40,8 @@ Status AtomicFileWriter::writeAt(uint64_t offset, const void* data, size_t n) {
     if (m_fd < 0) return internalError(m_path + ": write after commit or failure");
     const char* p = static_cast<const char*>(data);
     while (n > 0) {
-        const ssize_t w = ::pwrite(m_fd, p, std::min<size_t>(n, size_t(1) << 30),
-                                   static_cast<off_t>(offset));
+        const ssize_t w =
+            ::pwrite(m_fd, p, std::min<size_t>(n, size_t(1) << 30), static_cast<off_t>(offset));
         if (w < 0) {
             if (errno == EINTR) continue;
             return errnoStatus("write", errno);

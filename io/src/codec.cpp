@@ -12,9 +12,12 @@ namespace vs::io {
 
 const char* codecName(Codec c) {
     switch (c) {
-        case Codec::kNone: return "none";
-        case Codec::kZstd: return "zstd";
-        case Codec::kLz4: return "lz4";
+        case Codec::kNone:
+            return "none";
+        case Codec::kZstd:
+            return "zstd";
+        case Codec::kLz4:
+            return "lz4";
     }
     return "?";
 }
@@ -43,11 +46,12 @@ Status encodePayload(Codec codec, const void* src, size_t n, std::vector<uint8_t
         }
         case Codec::kLz4: {
             if (n > static_cast<size_t>(LZ4_MAX_INPUT_SIZE))
-                return invalidArgument("lz4: payload of " + std::to_string(n) + " bytes is too large");
+                return invalidArgument("lz4: payload of " + std::to_string(n) +
+                                       " bytes is too large");
             out.resize(base + static_cast<size_t>(LZ4_compressBound(static_cast<int>(n))));
-            const int r = LZ4_compress_default(static_cast<const char*>(src),
-                                               reinterpret_cast<char*>(out.data() + base),
-                                               static_cast<int>(n), static_cast<int>(out.size() - base));
+            const int r = LZ4_compress_default(
+                static_cast<const char*>(src), reinterpret_cast<char*>(out.data() + base),
+                static_cast<int>(n), static_cast<int>(out.size() - base));
             if (r <= 0) return internalError("lz4: compression failed");
             out.resize(base + static_cast<size_t>(r));
             return Status::Ok();
@@ -60,7 +64,8 @@ Status decodePayload(Codec codec, const void* src, size_t n, void* dst, size_t d
     switch (codec) {
         case Codec::kNone:
             if (n != dstSize)
-                return corrupt("stored size " + std::to_string(n) + " != expected " + std::to_string(dstSize));
+                return corrupt("stored size " + std::to_string(n) + " != expected " +
+                               std::to_string(dstSize));
             if (n) std::memcpy(dst, src, n);
             return Status::Ok();
         case Codec::kZstd: {
@@ -75,8 +80,9 @@ Status decodePayload(Codec codec, const void* src, size_t n, void* dst, size_t d
             if (n > static_cast<size_t>(std::numeric_limits<int>::max()) ||
                 dstSize > static_cast<size_t>(std::numeric_limits<int>::max()))
                 return corrupt("lz4: payload too large");
-            const int r = LZ4_decompress_safe(static_cast<const char*>(src), static_cast<char*>(dst),
-                                              static_cast<int>(n), static_cast<int>(dstSize));
+            const int r =
+                LZ4_decompress_safe(static_cast<const char*>(src), static_cast<char*>(dst),
+                                    static_cast<int>(n), static_cast<int>(dstSize));
             if (r < 0 || static_cast<size_t>(r) != dstSize)
                 return corrupt("lz4: corrupt payload (decoded " + std::to_string(r) + " of " +
                                std::to_string(dstSize) + " bytes)");

@@ -29,16 +29,26 @@ template <typename Out>
 void convertAny(ScalarType type, const void* in, int64_t count, double scale, double offset,
                 Out* out) {
     switch (type) {
-        case ScalarType::kUInt8: return convertTyped<uint8_t>(in, count, scale, offset, out);
-        case ScalarType::kInt8: return convertTyped<int8_t>(in, count, scale, offset, out);
-        case ScalarType::kUInt16: return convertTyped<uint16_t>(in, count, scale, offset, out);
-        case ScalarType::kInt16: return convertTyped<int16_t>(in, count, scale, offset, out);
-        case ScalarType::kUInt32: return convertTyped<uint32_t>(in, count, scale, offset, out);
-        case ScalarType::kInt32: return convertTyped<int32_t>(in, count, scale, offset, out);
-        case ScalarType::kUInt64: return convertTyped<uint64_t>(in, count, scale, offset, out);
-        case ScalarType::kInt64: return convertTyped<int64_t>(in, count, scale, offset, out);
-        case ScalarType::kFloat32: return convertTyped<float>(in, count, scale, offset, out);
-        case ScalarType::kFloat64: return convertTyped<double>(in, count, scale, offset, out);
+        case ScalarType::kUInt8:
+            return convertTyped<uint8_t>(in, count, scale, offset, out);
+        case ScalarType::kInt8:
+            return convertTyped<int8_t>(in, count, scale, offset, out);
+        case ScalarType::kUInt16:
+            return convertTyped<uint16_t>(in, count, scale, offset, out);
+        case ScalarType::kInt16:
+            return convertTyped<int16_t>(in, count, scale, offset, out);
+        case ScalarType::kUInt32:
+            return convertTyped<uint32_t>(in, count, scale, offset, out);
+        case ScalarType::kInt32:
+            return convertTyped<int32_t>(in, count, scale, offset, out);
+        case ScalarType::kUInt64:
+            return convertTyped<uint64_t>(in, count, scale, offset, out);
+        case ScalarType::kInt64:
+            return convertTyped<int64_t>(in, count, scale, offset, out);
+        case ScalarType::kFloat32:
+            return convertTyped<float>(in, count, scale, offset, out);
+        case ScalarType::kFloat64:
+            return convertTyped<double>(in, count, scale, offset, out);
     }
 }
 
@@ -53,7 +63,8 @@ Status readSlabAs(VolumeSource& src, int64_t z0, int64_t nz, Out* out) {
     if (info.type == ScalarType::kFloat64 && std::is_same_v<Out, double> && !info.hasScaling())
         return src.readSlabNative(z0, nz, out);
     // Read slices in groups of ~8 MiB of native data.
-    const int64_t group = std::max<int64_t>(1, (int64_t(8) << 20) / std::max<int64_t>(1, slice * es));
+    const int64_t group =
+        std::max<int64_t>(1, (int64_t(8) << 20) / std::max<int64_t>(1, slice * es));
     std::vector<unsigned char> native;
     for (int64_t z = z0; z < z0 + nz; z += group) {
         const int64_t n = std::min(group, z0 + nz - z);
@@ -81,7 +92,8 @@ std::string lowerExtension(const std::string& path) {
 }
 
 bool endsWith(const std::string& s, const std::string& suffix) {
-    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+    return s.size() >= suffix.size() &&
+           s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 }  // namespace
@@ -144,8 +156,8 @@ Status checkDims(const std::string& path, const Dims3& dims, const OpenOptions& 
     const int64_t limit = options.maxVoxels;
     // Multiply with an overflow check: a hostile header may claim 2^40 per axis.
     if (dims.x > limit || dims.y > limit / dims.x || dims.z > limit / (dims.x * dims.y))
-        return resourceExhausted(path + ": dimensions " + toString(dims) +
-                                 " exceed the limit of " + std::to_string(limit) + " voxels");
+        return resourceExhausted(path + ": dimensions " + toString(dims) + " exceed the limit of " +
+                                 std::to_string(limit) + " voxels");
     return Status::Ok();
 }
 
@@ -166,16 +178,17 @@ Result<std::unique_ptr<VolumeSource>> openVolume(const std::string& path,
     f.read(magic, sizeof(magic));
     const std::streamsize got = f.gcount();
     if (got >= 4 && std::memcmp(magic, "NRRD", 4) == 0) return openNrrd(path, options);
-    if (got >= 348 && (std::memcmp(magic + 344, "n+1\0", 4) == 0 ||
-                       std::memcmp(magic + 344, "ni1\0", 4) == 0))
+    if (got >= 348 &&
+        (std::memcmp(magic + 344, "n+1\0", 4) == 0 || std::memcmp(magic + 344, "ni1\0", 4) == 0))
         return openNifti(path, options);
     if (got >= 2 && static_cast<unsigned char>(magic[0]) == 0x1f &&
         static_cast<unsigned char>(magic[1]) == 0x8b)
         return openNifti(path, options);  // gzip without .gz: NIfTI is the only gzip container here
     if (std::string(magic, static_cast<size_t>(got)).find("<VTKFile") != std::string::npos)
         return openVti(path, options);
-    return unsupported(path + ": unknown volume format (expected .nrrd, .nhdr, .nii, .nii.gz, "
-                              ".vti, or raw with --dims and --type)");
+    return unsupported(path +
+                       ": unknown volume format (expected .nrrd, .nhdr, .nii, .nii.gz, "
+                       ".vti, or raw with --dims and --type)");
 }
 
 }  // namespace vs::io

@@ -10,7 +10,7 @@
 
 /* Frame flags. */
 #define VS_RENDER_ORTHO 1u
-#define VS_RENDER_GAUSSIAN 2u /* classify through the (mu, sigma) table, else V(mu) */
+#define VS_RENDER_GAUSSIAN 2u  /* classify through the (mu, sigma) table, else V(mu) */
 #define VS_RENDER_OCCLUSION 4u /* rays start from the opacity in front of the tile (prior) */
 
 /* One frame at one level. Rays are in that level's voxel index space (voxel i's centre at i):
@@ -66,7 +66,8 @@ typedef struct VsRenderTile {
     vs_i32 ownHi[4];
     vs_f32 uniformMu, uniformSigma;
     /* With VS_TILE_CELLS: the first word of the tile's cell bits (one per VS_RENDER_CELL^3 cell of
-     * the owned voxels, x fastest; clear = nothing in it can show, so its samples are not taken). */
+     * the owned voxels, x fastest; clear = nothing in it can show, so its samples are not taken).
+     */
     vs_u32 cellOffset;
     vs_u32 reserved;
     /* Bit k: sheet ownLo[major] + k can show something (a visible value or an isovalue in its

@@ -20,7 +20,8 @@ struct RunResult {
 };
 
 /// Runs `volstream ARGS` (through the shell), capturing stdout and stderr; the scratch file for
-/// stderr lives in `dir` and is removed again, so output-folder checks see only what volstream wrote.
+/// stderr lives in `dir` and is removed again, so output-folder checks see only what volstream
+/// wrote.
 inline RunResult runCli(const std::string& args, const TempDir& dir) {
     const std::string errFile = dir.file(".stderr.txt");
     const std::string cmd = std::string(VOLSTREAM_CLI) + " " + args + " 2>" + errFile;

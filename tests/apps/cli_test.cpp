@@ -1,14 +1,13 @@
 // The volstream tool as a user runs it: outputs of info/analyze/generate, and one clear error
 // line plus a non-zero exit for each kind of bad input.
 #include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
-
 #include <sys/wait.h>
 
 #include <array>
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "apps/cli_runner.h"
@@ -24,7 +23,8 @@ using test::expectOneLineError;
 using test::RunResult;
 RunResult run(const std::string& args, const TempDir& dir) { return test::runCli(args, dir); }
 
-std::string writeVolume(const TempDir& dir, const std::string& name, const Dims3& dims, float base) {
+std::string writeVolume(const TempDir& dir, const std::string& name, const Dims3& dims,
+                        float base) {
     std::vector<float> v(static_cast<size_t>(dims.count()));
     for (size_t i = 0; i < v.size(); ++i) v[i] = base + static_cast<float>(i % 17);
     const std::string path = dir.file(name);
@@ -96,7 +96,8 @@ TEST(CliBadInput, MissingFile) {
 TEST(CliBadInput, RawDimsThatDoNotMatchTheFileSize) {
     TempDir dir;
     test::writeFile(dir.file("v.raw"), std::string(1000, '\1'));
-    expectOneLineError(run("info " + dir.file("v.raw") + " --dims 10,10,3 --type uint8", dir), "v.raw");
+    expectOneLineError(run("info " + dir.file("v.raw") + " --dims 10,10,3 --type uint8", dir),
+                       "v.raw");
 }
 
 TEST(CliBadInput, UnknownRawType) {
@@ -118,7 +119,8 @@ TEST(CliBadInput, HeaderThatLiesAboutTheSize) {
     TempDir dir;
     test::writeFile(dir.file("lie.nrrd"),
                     "NRRD0004\ntype: float\ndimension: 3\nsizes: 1000 1000 1000\nencoding: raw\n"
-                    "endian: little\n\n" + std::string(64, '\0'));
+                    "endian: little\n\n" +
+                        std::string(64, '\0'));
     expectOneLineError(run("info " + dir.file("lie.nrrd"), dir), "lie.nrrd");
 }
 
@@ -126,17 +128,17 @@ TEST(CliBadInput, SeriesWhoseStepsDifferInShape) {
     TempDir dir, scratch;
     writeVolume(dir, "a_0.nrrd", {4, 4, 4}, 0);
     writeVolume(dir, "a_1.nrrd", {4, 4, 3}, 0);
-    expectOneLineError(run("analyze " + dir.path().string() + " --csv " + scratch.file("x"), scratch),
-                       "a_1.nrrd");
+    expectOneLineError(
+        run("analyze " + dir.path().string() + " --csv " + scratch.file("x"), scratch), "a_1.nrrd");
     EXPECT_FALSE(std::filesystem::exists(scratch.file("x_coherence.csv")));
 }
 
 TEST(CliBadInput, BadLambdaList) {
     TempDir dir;
     writeVolume(dir, "a_0.nrrd", {2, 2, 2}, 0);
-    expectOneLineError(run("analyze " + dir.file("a_0.nrrd") + " --lambda 0.01,abc --csv " + dir.file("x"),
-                           dir),
-                       "abc");
+    expectOneLineError(
+        run("analyze " + dir.file("a_0.nrrd") + " --lambda 0.01,abc --csv " + dir.file("x"), dir),
+        "abc");
 }
 
 }  // namespace

@@ -1,6 +1,5 @@
 // Codecs, checksums and the atomic writer: round trips, corrupt payloads, and a full disk.
 #include <gtest/gtest.h>
-
 #include <signal.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -53,7 +52,8 @@ TEST(Codec, CorruptOrTruncatedPayloadIsAnErrorNotData) {
         EXPECT_EQ(wrongSize.code(), StatusCode::kCorrupt) << codecName(c);
     }
     std::vector<uint8_t> dec(10);
-    EXPECT_EQ(decodePayload(Codec::kNone, dec.data(), 9, dec.data(), 10).code(), StatusCode::kCorrupt);
+    EXPECT_EQ(decodePayload(Codec::kNone, dec.data(), 9, dec.data(), 10).code(),
+              StatusCode::kCorrupt);
     EXPECT_FALSE(parseCodec("gzip").ok());
     EXPECT_EQ(*parseCodec("lz4"), Codec::kLz4);
 }
@@ -88,7 +88,8 @@ TEST(AtomicFileWriter, NothingUnderTheFinalNameUntilCommit) {
     EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir.path()),
                             std::filesystem::directory_iterator()),
               1);
-    EXPECT_EQ(AtomicFileWriter::create(dir.file("no/such/dir/x")).status().code(), StatusCode::kIoError);
+    EXPECT_EQ(AtomicFileWriter::create(dir.file("no/such/dir/x")).status().code(),
+              StatusCode::kIoError);
 }
 
 TEST(AtomicFileWriter, WriteTextFileReplacesWholeFilesOnly) {

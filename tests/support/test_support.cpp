@@ -1,6 +1,7 @@
 // Scratch directories, data lookup and small compressors for the tests.
 #include "support/test_support.h"
 
+#include <unistd.h>
 #include <zlib.h>
 
 #include <atomic>
@@ -9,7 +10,6 @@
 #include <random>
 #include <sstream>
 #include <stdexcept>
-#include <unistd.h>
 
 namespace vs::test {
 

@@ -13,7 +13,7 @@ namespace vs::test {
 
 /// A fresh directory under the system temp dir, removed with everything in it on destruction.
 class TempDir {
-public:
+  public:
     TempDir();
     ~TempDir();
     TempDir(const TempDir&) = delete;
@@ -21,7 +21,7 @@ public:
     const std::filesystem::path& path() const { return m_path; }
     std::string file(const std::string& name) const { return (m_path / name).string(); }
 
-private:
+  private:
     std::filesystem::path m_path;
 };
 
@@ -41,7 +41,7 @@ std::string zlibBytes(const std::string& bytes);
 }  // namespace vs::test
 
 /// Skips the current test, visibly, when ../shared/data is not there (a user's fresh machine).
-#define VS_REQUIRE_SHARED_DATA(var)                                                       \
-    auto var##_opt = ::vs::test::sharedDataDir();                                         \
+#define VS_REQUIRE_SHARED_DATA(var)                                                      \
+    auto var##_opt = ::vs::test::sharedDataDir();                                        \
     if (!var##_opt) GTEST_SKIP() << "../shared/data not found (set VOLSTREAM_DATA_DIR)"; \
     const std::filesystem::path var = *var##_opt

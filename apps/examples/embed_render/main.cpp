@@ -34,7 +34,8 @@ int main(int argc, char** argv) {
         for (int64_t y = 0; y < dims.y; ++y)
             for (int64_t x = 0; x < dims.x; ++x) {
                 auto blob = [&](double cx, double cy, double cz, double r) {
-                    const double d2 = (x - cx) * (x - cx) + (y - cy) * (y - cy) + (z - cz) * (z - cz);
+                    const double d2 =
+                        (x - cx) * (x - cx) + (y - cy) * (y - cy) + (z - cz) * (z - cz);
                     return std::exp(-d2 / (2 * r * r));
                 };
                 samples[size_t((z * dims.y + y) * dims.x + x)] =
@@ -61,8 +62,9 @@ int main(int argc, char** argv) {
     scene.image.width = 256;
     scene.image.height = 192;
     scene.image.background = {0.05f, 0.05f, 0.08f, 1.0f};
-    auto tf = vs::render::TransferFunction::fromPoints(
-        {{0.05, {0.1f, 0.2f, 1.0f, 0.0f}}, {0.5, {0.2f, 0.9f, 0.4f, 0.03f}}, {1.0, {1.0f, 0.3f, 0.1f, 0.3f}}});
+    auto tf = vs::render::TransferFunction::fromPoints({{0.05, {0.1f, 0.2f, 1.0f, 0.0f}},
+                                                        {0.5, {0.2f, 0.9f, 0.4f, 0.03f}},
+                                                        {1.0, {1.0f, 0.3f, 0.1f, 0.3f}}});
     if (!tf.ok()) return fail(tf.status());
     scene.transferFunction = *tf;
     scene.distribution = vs::render::Distribution::kGaussian;
@@ -71,7 +73,8 @@ int main(int argc, char** argv) {
 
     std::vector<uint8_t> rgba(size_t(scene.image.width) * scene.image.height * 4);
     std::vector<float> linear(rgba.size());
-    const vs::render::Camera home = vs::render::fitCamera(r.dims(), {1, 1, 1}, {0, 0, 0}, 256.0 / 192.0);
+    const vs::render::Camera home =
+        vs::render::fitCamera(r.dims(), {1, 1, 1}, {0, 0, 0}, 256.0 / 192.0);
     for (int frame = 0; frame < 4; ++frame) {
         vs::render::Camera cam = home;
         const double a = frame * 0.4;  // orbit about z
@@ -86,10 +89,11 @@ int main(int argc, char** argv) {
         if (!st.ok()) return fail(st.status());
         std::printf("frame %d: level %u %s, %.1f ms, %lld bricks, %lld splats, %lld tiles reused\n",
                     frame, st->level, st->distribution.c_str(), st->frameMs,
-                    (long long)st->bricksVisited, (long long)st->splats, (long long)st->tilesReused);
+                    (long long)st->bricksVisited, (long long)st->splats,
+                    (long long)st->tilesReused);
         const std::string png = dir + "/embed_frame" + std::to_string(frame) + ".png";
-        if (vs::Status s = vs::io::writeRgbaImage(png, scene.image.width, scene.image.height,
-                                                  linear.data());
+        if (vs::Status s =
+                vs::io::writeRgbaImage(png, scene.image.width, scene.image.height, linear.data());
             !s.ok())
             return fail(s);
     }

@@ -8,17 +8,28 @@ namespace vs {
 
 const char* statusCodeName(StatusCode code) {
     switch (code) {
-        case StatusCode::kOk: return "Ok";
-        case StatusCode::kInvalidArgument: return "InvalidArgument";
-        case StatusCode::kNotFound: return "NotFound";
-        case StatusCode::kIoError: return "IoError";
-        case StatusCode::kCorrupt: return "Corrupt";
-        case StatusCode::kUnsupported: return "Unsupported";
-        case StatusCode::kOutOfRange: return "OutOfRange";
-        case StatusCode::kResourceExhausted: return "ResourceExhausted";
-        case StatusCode::kCancelled: return "Cancelled";
-        case StatusCode::kOpenCL: return "OpenCL";
-        case StatusCode::kInternal: return "Internal";
+        case StatusCode::kOk:
+            return "Ok";
+        case StatusCode::kInvalidArgument:
+            return "InvalidArgument";
+        case StatusCode::kNotFound:
+            return "NotFound";
+        case StatusCode::kIoError:
+            return "IoError";
+        case StatusCode::kCorrupt:
+            return "Corrupt";
+        case StatusCode::kUnsupported:
+            return "Unsupported";
+        case StatusCode::kOutOfRange:
+            return "OutOfRange";
+        case StatusCode::kResourceExhausted:
+            return "ResourceExhausted";
+        case StatusCode::kCancelled:
+            return "Cancelled";
+        case StatusCode::kOpenCL:
+            return "OpenCL";
+        case StatusCode::kInternal:
+            return "Internal";
     }
     return "Unknown";
 }

@@ -6,11 +6,11 @@
 #include <limits>
 #include <string>
 
-#include "volstream/kernels/shared/brick_stats.h"
 #include "volstream/cl/buffer.h"
 #include "volstream/cl/context.h"
 #include "volstream/cl/error.h"
 #include "volstream/cl/launch.h"
+#include "volstream/kernels/shared/brick_stats.h"
 
 namespace vs {
 namespace {

@@ -26,7 +26,7 @@ Status readStep(const io::Series& series, int64_t t, std::vector<double>& out, u
 
 // Writes through a temporary name so a full disk never leaves a truncated CSV under the real name.
 class AtomicTextFile {
-public:
+  public:
     explicit AtomicTextFile(std::string path) : m_path(std::move(path)), m_tmp(m_path + ".tmp") {
         m_f = std::fopen(m_tmp.c_str(), "w");
     }
@@ -37,9 +37,7 @@ public:
         }
     }
     FILE* get() const { return m_f; }
-    Status open() const {
-        return m_f ? Status::Ok() : ioError(m_path + ": cannot create file");
-    }
+    Status open() const { return m_f ? Status::Ok() : ioError(m_path + ": cannot create file"); }
     Status commit() {
         const bool writeOk = std::ferror(m_f) == 0;
         const bool closeOk = std::fclose(m_f) == 0;
@@ -55,7 +53,7 @@ public:
         return Status::Ok();
     }
 
-private:
+  private:
     std::string m_path, m_tmp;
     FILE* m_f = nullptr;
 };
@@ -81,12 +79,15 @@ int EqualBins::binOf(double v) const {
     // numpy: index from the scaled value, then corrected against the edges it reports.
     int k = static_cast<int>((v - m_lo) * m_norm);
     if (k >= m_bins) k = m_bins - 1;
-    if (v < m_edges[static_cast<size_t>(k)]) --k;
-    else if (k != m_bins - 1 && v >= m_edges[static_cast<size_t>(k) + 1]) ++k;
+    if (v < m_edges[static_cast<size_t>(k)])
+        --k;
+    else if (k != m_bins - 1 && v >= m_edges[static_cast<size_t>(k) + 1])
+        ++k;
     return k;
 }
 
-Result<CoherenceReport> analyzeCoherence(const io::Series& series, const CoherenceOptions& options) {
+Result<CoherenceReport> analyzeCoherence(const io::Series& series,
+                                         const CoherenceOptions& options) {
     if (options.bins < 1) return invalidArgument("--bins must be at least 1");
     if (options.lambdas.empty()) return invalidArgument("--lambda needs at least one value");
     for (double l : options.lambdas)
@@ -112,7 +113,8 @@ Result<CoherenceReport> analyzeCoherence(const io::Series& series, const Coheren
         if (options.progress) options.progress("range", t + 1, steps);
     }
     report.rangeSeconds = secondsSince(t0);
-    if (!all.hasFinite()) return invalidArgument(series.stepPath(0) + ": series has no finite samples");
+    if (!all.hasFinite())
+        return invalidArgument(series.stepPath(0) + ": series has no finite samples");
     report.rangeMin = all.min;
     report.rangeMax = all.max;
 
@@ -122,7 +124,8 @@ Result<CoherenceReport> analyzeCoherence(const io::Series& series, const Coheren
     std::vector<double> thresholds;
     for (double l : options.lambdas) thresholds.push_back(l * range);
     const EqualBins binning(report.rangeMin, report.rangeMax, options.bins);
-    report.changed.assign(static_cast<size_t>(std::max<int64_t>(0, steps - 1)) * thresholds.size(), 0);
+    report.changed.assign(static_cast<size_t>(std::max<int64_t>(0, steps - 1)) * thresholds.size(),
+                          0);
     report.histogram.assign(static_cast<size_t>(steps) * static_cast<size_t>(options.bins), 0);
     report.changedInBin.assign(report.changed.size() * static_cast<size_t>(options.bins), 0);
     std::vector<double> prev, cur;
@@ -132,7 +135,8 @@ Result<CoherenceReport> analyzeCoherence(const io::Series& series, const Coheren
         VS_RETURN_IF_ERROR(readStep(series, t, cur, report.bytesDecoded));
         const size_t n = cur.size();
         binOfVoxel.resize(n);
-        int64_t* hist = &report.histogram[static_cast<size_t>(t) * static_cast<size_t>(options.bins)];
+        int64_t* hist =
+            &report.histogram[static_cast<size_t>(t) * static_cast<size_t>(options.bins)];
         for (size_t i = 0; i < n; ++i) {
             const int k = binning.binOf(cur[i]);
             binOfVoxel[i] = k;

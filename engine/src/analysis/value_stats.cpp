@@ -49,7 +49,8 @@ void ValueStats::merge(const ValueStats& o) {
     min = std::min(min, o.min);
     max = std::max(max, o.max);
     const double a = sum, b = o.sum, t = a + b;
-    sumCompensation += o.sumCompensation + ((std::fabs(a) >= std::fabs(b)) ? (a - t) + b : (b - t) + a);
+    sumCompensation +=
+        o.sumCompensation + ((std::fabs(a) >= std::fabs(b)) ? (a - t) + b : (b - t) + a);
     sum = t;
 }
 

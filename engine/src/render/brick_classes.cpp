@@ -164,7 +164,6 @@ Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const CellClasses* classe
     return classes->kept;
 }
 
-
 void CellClassCache::use(uint64_t classifierIdentity) {
     if (classifierIdentity != m_for || m_classes.size() > (size_t(1) << 16)) {
         m_classes.clear();

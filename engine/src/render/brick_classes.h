@@ -9,11 +9,11 @@
 #include <unordered_map>
 #include <vector>
 
+#include "tile_cache.h"
 #include "volstream/core/types.h"
 #include "volstream/kernels/shared/render.h"
 #include "volstream/render/render_source.h"
 #include "volstream/render/table_bound.h"
-#include "tile_cache.h"
 
 namespace vs::render {
 

@@ -13,8 +13,8 @@ Status Renderer::Impl::collectBricks(Frame& fr, FrameStats& st) {
     const auto [vmin, vmax] = fr.range;
     fr.visCode = 0;
     if (fr.vis0 <= fr.vis1)
-        fr.visCode |= io::hybonHistogramCode(std::max(fr.vis0, vmin), std::min(fr.vis1, vmax),
-                                             vmin, vmax);
+        fr.visCode |=
+            io::hybonHistogramCode(std::max(fr.vis0, vmin), std::min(fr.vis1, vmax), vmin, vmax);
     for (const Isosurface& s : scene.isosurfaces)
         fr.visCode |= io::hybonHistogramCode(s.value, s.value, vmin, vmax);
 

@@ -25,8 +25,7 @@ Result<uint64_t> compositeTiles(ClContext& ctx, ClKernel& k,
     uint64_t total = 0;
     for (size_t i = 0; i < tiles.size(); ++i) {
         const TileImage& t = *tiles[i];
-        desc[i].rect[0] = t.x, desc[i].rect[1] = t.y, desc[i].rect[2] = t.w,
-        desc[i].rect[3] = t.h;
+        desc[i].rect[0] = t.x, desc[i].rect[1] = t.y, desc[i].rect[2] = t.w, desc[i].rect[3] = t.h;
         desc[i].pixelOffset = uint32_t(total);
         total += uint64_t(t.w) * uint64_t(t.h);
     }
@@ -71,12 +70,12 @@ Status Renderer::Impl::composite(const Frame& fr, float* rgba, FrameStats& st) {
     std::vector<const TileImage*> sorted;
     sorted.reserve(fr.order.size());
     for (size_t i : fr.order)
-        if (fr.refs[i].tile->w > 0 && fr.refs[i].tile->h > 0) sorted.push_back(fr.refs[i].tile.get());
+        if (fr.refs[i].tile->w > 0 && fr.refs[i].tile->h > 0)
+            sorted.push_back(fr.refs[i].tile.get());
     VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", "vs_render_composite", ""));
     VS_ASSIGN_OR_RETURN(ClBuffer * out, grown(compositeOut, size_t(fr.width) * fr.height * 16));
-    VS_ASSIGN_OR_RETURN(st.tileBytes,
-                        compositeTiles(*ctx, *k, sorted, fr.width, fr.height,
-                                       scene.image.background, stagePix, *out, rgba));
+    VS_ASSIGN_OR_RETURN(st.tileBytes, compositeTiles(*ctx, *k, sorted, fr.width, fr.height,
+                                                     scene.image.background, stagePix, *out, rgba));
     st.passes.push_back("composite");
     st.passMs["composite"] = msSince(t0);
     return Status::Ok();
@@ -117,7 +116,8 @@ Result<std::vector<float>> compositeOnDevice(ClContext& ctx, const std::vector<T
     VS_ASSIGN_OR_RETURN(ClBuffer out, ClBuffer::create(ctx, size_t(width) * height * 16));
     HostBuffer<float> pix;
     std::vector<float> rgba(size_t(width) * height * 4);
-    VS_RETURN_IF_ERROR(compositeTiles(ctx, *k, ptrs, width, height, bg, pix, out, rgba.data()).status());
+    VS_RETURN_IF_ERROR(
+        compositeTiles(ctx, *k, ptrs, width, height, bg, pix, out, rgba.data()).status());
     return rgba;
 }
 

@@ -22,7 +22,8 @@ std::string FrameStats::toJson() const {
     j["distribution"] = distribution;
     j["opacity_floor"] = opacityFloor;
     j["device"] = device;
-    j["pocl_affinity"] = poclAffinity.empty() ? nlohmann::ordered_json() : nlohmann::ordered_json(poclAffinity);
+    j["pocl_affinity"] =
+        poclAffinity.empty() ? nlohmann::ordered_json() : nlohmann::ordered_json(poclAffinity);
     j["passes"] = passes;
     j["pass_ms"] = passMs;
     j["kernels_built"] = kernelsBuilt;

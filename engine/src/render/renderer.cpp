@@ -81,10 +81,10 @@ uint32_t Renderer::Impl::chooseLevel(const View& view) const {
 
 Status Renderer::Impl::setUpView(Frame& fr, FrameStats& st) {
     fr.width = scene.image.width, fr.height = scene.image.height;
-    fr.camera = scene.camera.autoFit ? fitCamera(source->dims(), source->spacing(),
-                                                 source->origin(),
-                                                 double(fr.width) / double(fr.height))
-                                     : scene.camera;
+    fr.camera = scene.camera.autoFit
+                    ? fitCamera(source->dims(), source->spacing(), source->origin(),
+                                double(fr.width) / double(fr.height))
+                    : scene.camera;
     fr.view = makeView(fr.camera, fr.width, fr.height);
     fr.level = chooseLevel(fr.view);
     fr.gaussian = scene.distribution == Distribution::kGaussian && fr.level > 0;
@@ -102,12 +102,12 @@ Status Renderer::Impl::setUpView(Frame& fr, FrameStats& st) {
 
     const auto t0 = Clock::now();
     fr.range = source->valueRange();
-    fr.space = LevelSpace{vec(source->spacing()), vec(source->origin()),
-                          std::ldexp(1.0, int(fr.level))};
+    fr.space =
+        LevelSpace{vec(source->spacing()), vec(source->origin()), std::ldexp(1.0, int(fr.level))};
     fr.levelDims = source->levelDims(fr.level);
-    VS_ASSIGN_OR_RETURN(fr.params, frameParameters(scene, fr.view, fr.space, fr.levelDims,
-                                                   fr.range, fr.gaussian, fr.occlusion,
-                                                   opt.tfSize, opt.muSize, opt.sigmaSize));
+    VS_ASSIGN_OR_RETURN(
+        fr.params, frameParameters(scene, fr.view, fr.space, fr.levelDims, fr.range, fr.gaussian,
+                                   fr.occlusion, opt.tfSize, opt.muSize, opt.sigmaSize));
     fr.viewHash = viewIdentity(scene, fr.params, fr.level, tfUploaded);
     std::tie(fr.vis0, fr.vis1) = scene.transferFunction.visibleRange();
     st.passMs["setup"] = msSince(t0);

@@ -33,12 +33,12 @@ inline double msSince(Clock::time_point t0) {
 
 /// One occlusion batch of the splat pass: its missing tiles, front to back.
 struct Batch {
-    std::vector<size_t> refs;                 // into Frame::refs
-    std::vector<VsRenderTile> descs;          // per ref
-    std::vector<size_t> dataAt;               // per ref: its samples in the staging buffer
+    std::vector<size_t> refs;         // into Frame::refs
+    std::vector<VsRenderTile> descs;  // per ref
+    std::vector<size_t> dataAt;       // per ref: its samples in the staging buffer
     std::vector<std::shared_ptr<const BrickSummary>> summaries;  // per ref (null: uniform)
-    std::vector<VsRenderTile> launchTiles;    // the non-empty tiles
-    std::vector<size_t> launchOf;             // per ref: its launch tile, or SIZE_MAX
+    std::vector<VsRenderTile> launchTiles;                       // the non-empty tiles
+    std::vector<size_t> launchOf;  // per ref: its launch tile, or SIZE_MAX
     std::vector<uint32_t> itemStart, groupTile;
     uint64_t pixels = 0;
 };
@@ -56,11 +56,11 @@ struct Frame {
     Dims3 levelDims;
     VsRenderFrame params{};
     uint64_t viewHash = 0;
-    uint32_t visCode = 0;            // the visualization code: what can show plus the isovalues
-    double vis0 = 0, vis1 = -1;      // the transfer function's visible interval
-    std::vector<BrickRef> refs;      // the level's bricks that are drawn
-    std::vector<size_t> missing;     // refs without a cached tile
-    std::vector<size_t> order;       // refs back to front
+    uint32_t visCode = 0;         // the visualization code: what can show plus the isovalues
+    double vis0 = 0, vis1 = -1;   // the transfer function's visible interval
+    std::vector<BrickRef> refs;   // the level's bricks that are drawn
+    std::vector<size_t> missing;  // refs without a cached tile
+    std::vector<size_t> order;    // refs back to front
     std::vector<std::array<int64_t, 3>> orderKeys;  // per ref; [0] = its occlusion batch
 };
 
@@ -113,19 +113,18 @@ struct Renderer::Impl {
     /// The frame: its phases in order.
     Result<FrameStats> render(float* rgba);
     // Phases.
-    Status setUpView(Frame& fr, FrameStats& st);                    // view.cpp's helpers
+    Status setUpView(Frame& fr, FrameStats& st);                         // view.cpp's helpers
     Status ensureTables(uint32_t level, bool gaussian, FrameStats& st);  // tables.cpp
     uint32_t chooseLevel(const View& view) const;
-    Status collectBricks(Frame& fr, FrameStats& st);                // bricks.cpp
-    void sortBricks(Frame& fr, FrameStats& st);                     // bricks.cpp
-    Status splatPass(Frame& fr, FrameStats& st);                    // splat_pass.cpp
+    Status collectBricks(Frame& fr, FrameStats& st);                 // bricks.cpp
+    void sortBricks(Frame& fr, FrameStats& st);                      // bricks.cpp
+    Status splatPass(Frame& fr, FrameStats& st);                     // splat_pass.cpp
     Status composite(const Frame& fr, float* rgba, FrameStats& st);  // composite.cpp
-    void finishStats(const Frame& fr, FrameStats& st);              // frame_stats.cpp
+    void finishStats(const Frame& fr, FrameStats& st);               // frame_stats.cpp
 
     // Inside the splat pass, one occlusion batch: order[begin, end), in steps.
     Status renderBatch(Frame& fr, size_t begin, size_t end, const std::vector<size_t>& isMissing,
-                       std::vector<float>& prior, double& loadMs, double& splatMs,
-                       FrameStats& st);
+                       std::vector<float>& prior, double& loadMs, double& splatMs, FrameStats& st);
     Status stageBatch(Frame& fr, Batch& batch, FrameStats& st);
     void summarizeBatch(const Frame& fr, Batch& batch);
     Status layOutBatch(Frame& fr, Batch& batch);

@@ -63,8 +63,8 @@ Status Renderer::Impl::splatPass(Frame& fr, FrameStats& st) {
     }
     source->prefetch(fr.level, {});  // nothing left to read
     if (!fr.missing.empty()) {
-        const std::string pass = std::string("splat") + (fr.iso ? "+isosurface" : "") +
-                                 (fr.shade ? "+shading" : "");
+        const std::string pass =
+            std::string("splat") + (fr.iso ? "+isosurface" : "") + (fr.shade ? "+shading" : "");
         st.passes.push_back("load");
         st.passMs["load"] = loadMs;
         st.passes.push_back(pass);
@@ -179,8 +179,8 @@ void Renderer::Impl::summarizeBatch(const Frame& fr, Batch& batch) {
     parallelFor(*workers, fresh.size(), [&](size_t b, size_t e) {
         for (size_t i = b; i < e; ++i) {
             const size_t m = fresh[i];
-            made[i] = summarize(fr.refs[batch.refs[m]], stageData.data() + batch.dataAt[m],
-                                level > 0);
+            made[i] =
+                summarize(fr.refs[batch.refs[m]], stageData.data() + batch.dataAt[m], level > 0);
             made[i]->identity = sids[m];
         }
     });
@@ -208,8 +208,8 @@ Status Renderer::Impl::layOutBatch(Frame& fr, Batch& batch) {
         std::vector<CellClasses> classes(todo.size());
         parallelFor(*workers, todo.size(), [&](size_t b, size_t e) {
             for (size_t i = b; i < e; ++i)
-                classes[i] = classifyCells(fr.refs[batch.refs[todo[i]]],
-                                           *batch.summaries[todo[i]], cls);
+                classes[i] =
+                    classifyCells(fr.refs[batch.refs[todo[i]]], *batch.summaries[todo[i]], cls);
         });
         for (size_t i = 0; i < todo.size(); ++i)
             cellClasses.insert(batch.summaries[todo[i]]->identity, std::move(classes[i]));
@@ -224,9 +224,8 @@ Status Renderer::Impl::layOutBatch(Frame& fr, Batch& batch) {
     for (size_t m = 0; m < batch.refs.size(); ++m) {
         BrickRef& r = fr.refs[batch.refs[m]];
         VsRenderTile& t = batch.descs[m];
-        const CellClasses* classes = (t.flags & VS_TILE_UNIFORM)
-                                         ? nullptr
-                                         : cellClasses.find(batch.summaries[m]->identity);
+        const CellClasses* classes =
+            (t.flags & VS_TILE_UNIFORM) ? nullptr : cellClasses.find(batch.summaries[m]->identity);
         const Box3 kept = classifyBrick(r, t, classes, cls, cellBits);
         const int mj = t.major;
         Vec3 lo, hi;

@@ -74,11 +74,10 @@ bool screenRect(const View& view, const LevelSpace& space, const Vec3& lo, const
     return rx1 > rx0 && ry1 > ry0;
 }
 
-Result<VsRenderFrame> frameParameters(const Scene& scene, const View& view,
-                                      const LevelSpace& space, const Dims3& ld,
-                                      std::pair<double, double> range, bool gaussian,
-                                      bool occlusion, uint32_t tfSize, uint32_t muSize,
-                                      uint32_t sigmaSize) {
+Result<VsRenderFrame> frameParameters(const Scene& scene, const View& view, const LevelSpace& space,
+                                      const Dims3& ld, std::pair<double, double> range,
+                                      bool gaussian, bool occlusion, uint32_t tfSize,
+                                      uint32_t muSize, uint32_t sigmaSize) {
     if (scene.isosurfaces.size() > VS_RENDER_MAX_ISO)
         return invalidArgument("render: at most " + std::to_string(VS_RENDER_MAX_ISO) +
                                " isosurfaces");

@@ -48,11 +48,10 @@ bool screenRect(const View& view, const LevelSpace& space, const Vec3& lo, const
 
 /// What the kernels read of a frame: camera in level voxel space, image, mode, tables, shading
 /// and isosurfaces. `range` is the source's value range.
-Result<VsRenderFrame> frameParameters(const Scene& scene, const View& view,
-                                      const LevelSpace& space, const Dims3& levelDims,
-                                      std::pair<double, double> range, bool gaussian,
-                                      bool occlusion, uint32_t tfSize, uint32_t muSize,
-                                      uint32_t sigmaSize);
+Result<VsRenderFrame> frameParameters(const Scene& scene, const View& view, const LevelSpace& space,
+                                      const Dims3& levelDims, std::pair<double, double> range,
+                                      bool gaussian, bool occlusion, uint32_t tfSize,
+                                      uint32_t muSize, uint32_t sigmaSize);
 
 /// A 64-bit hash of everything a tile depends on besides its own brick.
 uint64_t viewIdentity(const Scene& scene, const VsRenderFrame& f, uint32_t level,

@@ -11,11 +11,11 @@ namespace vs::synth {
 namespace {
 
 struct Plume {
-    double cx, cy, cz;        // path centre, in [0, 1]
-    double ax, ay, az;        // path amplitude
-    double wx, wy, wz;        // path angular speeds (radians per step)
-    double px, py, pz;        // path phases
-    double sigma;             // core radius, fraction of the smallest extent
+    double cx, cy, cz;  // path centre, in [0, 1]
+    double ax, ay, az;  // path amplitude
+    double wx, wy, wz;  // path angular speeds (radians per step)
+    double px, py, pz;  // path phases
+    double sigma;       // core radius, fraction of the smallest extent
     double amp, ampSpeed, ampPhase;
 };
 
@@ -27,12 +27,10 @@ void plumeStep(const PlumeSeriesParams& p, int t, float* out) {
     std::uniform_real_distribution<double> u(0.0, 1.0);
     std::vector<Plume> plumes(static_cast<size_t>(std::max(0, p.plumes)));
     for (Plume& q : plumes) {
-        q = {0.3 + 0.4 * u(rng), 0.3 + 0.4 * u(rng), 0.3 + 0.4 * u(rng),
-             0.1 + 0.15 * u(rng), 0.1 + 0.15 * u(rng), 0.05 + 0.1 * u(rng),
-             0.02 + 0.04 * u(rng), 0.02 + 0.04 * u(rng), 0.01 + 0.03 * u(rng),
-             6.283 * u(rng), 6.283 * u(rng), 6.283 * u(rng),
-             0.05 + 0.07 * u(rng),
-             0.6 + 0.6 * u(rng), 0.03 + 0.05 * u(rng), 6.283 * u(rng)};
+        q = {0.3 + 0.4 * u(rng),   0.3 + 0.4 * u(rng),  0.3 + 0.4 * u(rng),   0.1 + 0.15 * u(rng),
+             0.1 + 0.15 * u(rng),  0.05 + 0.1 * u(rng), 0.02 + 0.04 * u(rng), 0.02 + 0.04 * u(rng),
+             0.01 + 0.03 * u(rng), 6.283 * u(rng),      6.283 * u(rng),       6.283 * u(rng),
+             0.05 + 0.07 * u(rng), 0.6 + 0.6 * u(rng),  0.03 + 0.05 * u(rng), 6.283 * u(rng)};
     }
     const double minExtent = static_cast<double>(std::min({d.x, d.y, d.z}));
     const int64_t slice = d.sliceCount();
@@ -40,11 +38,14 @@ void plumeStep(const PlumeSeriesParams& p, int t, float* out) {
     std::vector<double> bz(static_cast<size_t>(d.z)), rx(static_cast<size_t>(d.x)),
         ry(static_cast<size_t>(d.y));
     for (int64_t z = 0; z < d.z; ++z)
-        bz[static_cast<size_t>(z)] = 0.25 * (1.0 - static_cast<double>(z) / std::max<int64_t>(1, d.z - 1));
+        bz[static_cast<size_t>(z)] =
+            0.25 * (1.0 - static_cast<double>(z) / std::max<int64_t>(1, d.z - 1));
     for (int64_t x = 0; x < d.x; ++x)
-        rx[static_cast<size_t>(x)] = std::sin(6.283 * 3.0 * x / static_cast<double>(d.x) + 0.05 * t);
+        rx[static_cast<size_t>(x)] =
+            std::sin(6.283 * 3.0 * x / static_cast<double>(d.x) + 0.05 * t);
     for (int64_t y = 0; y < d.y; ++y)
-        ry[static_cast<size_t>(y)] = std::sin(6.283 * 2.0 * y / static_cast<double>(d.y) - 0.03 * t);
+        ry[static_cast<size_t>(y)] =
+            std::sin(6.283 * 2.0 * y / static_cast<double>(d.y) - 0.03 * t);
     for (int64_t z = 0; z < d.z; ++z)
         for (int64_t y = 0; y < d.y; ++y) {
             float* row = out + z * slice + y * d.x;

@@ -3,11 +3,11 @@
 #include "volstream/analysis/coherence.h"
 
 #include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <random>
 
 #include "support/test_support.h"
@@ -20,7 +20,8 @@ namespace {
 using test::TempDir;
 
 // Writes steps as NRRD files step_000.nrrd ... into dir.
-void writeSeries(const TempDir& dir, const Dims3& dims, const std::vector<std::vector<float>>& steps) {
+void writeSeries(const TempDir& dir, const Dims3& dims,
+                 const std::vector<std::vector<float>>& steps) {
     for (size_t t = 0; t < steps.size(); ++t) {
         char name[32];
         std::snprintf(name, sizeof name, "step_%03zu.nrrd", t);
@@ -31,9 +32,9 @@ void writeSeries(const TempDir& dir, const Dims3& dims, const std::vector<std::v
 TEST(EqualBins, MatchesNumpyEdgesIncludingTheClosedLastBin) {
     EqualBins b(0.0, 1.0, 10);
     EXPECT_EQ(b.binOf(0.0), 0);
-    EXPECT_EQ(b.binOf(1.0), 9);   // the last bin is closed
-    EXPECT_EQ(b.binOf(0.1), 1);   // 0.1 equals edge 1 exactly (0 + 1 * 0.1)
-    EXPECT_EQ(b.binOf(0.3), 2);   // edge 3 is 3 * 0.1 = 0.30000000000000004 > 0.3, as in numpy
+    EXPECT_EQ(b.binOf(1.0), 9);  // the last bin is closed
+    EXPECT_EQ(b.binOf(0.1), 1);  // 0.1 equals edge 1 exactly (0 + 1 * 0.1)
+    EXPECT_EQ(b.binOf(0.3), 2);  // edge 3 is 3 * 0.1 = 0.30000000000000004 > 0.3, as in numpy
     EXPECT_EQ(b.binOf(std::nextafter(0.1, 0.0)), 0);
     EXPECT_EQ(b.binOf(-1e-12), -1);
     EXPECT_EQ(b.binOf(1.0000001), -1);
@@ -70,7 +71,8 @@ TEST(Coherence, CountsMatchABruteForceCountOnRandomSteps) {
     std::vector<std::vector<float>> steps(6, std::vector<float>(static_cast<size_t>(dims.count())));
     for (auto& v : steps[0]) v = std::uniform_real_distribution<float>(2.f, 9.f)(rng);
     for (size_t t = 1; t < steps.size(); ++t)
-        for (size_t i = 0; i < steps[t].size(); ++i) steps[t][i] = steps[t - 1][i] + step(rng) * 10.f;
+        for (size_t i = 0; i < steps[t].size(); ++i)
+            steps[t][i] = steps[t - 1][i] + step(rng) * 10.f;
     writeSeries(dir, dims, steps);
     auto series = io::Series::open(dir.path().string());
     ASSERT_TRUE(series.ok()) << series.status().toString();
@@ -94,7 +96,8 @@ TEST(Coherence, CountsMatchABruteForceCountOnRandomSteps) {
         for (size_t l = 0; l < opts.lambdas.size(); ++l) {
             int64_t c = 0;
             for (size_t i = 0; i < steps[0].size(); ++i)
-                c += std::fabs(double(steps[t][i]) - double(steps[t - 1][i])) > opts.lambdas[l] * (hi - lo);
+                c += std::fabs(double(steps[t][i]) - double(steps[t - 1][i])) >
+                     opts.lambdas[l] * (hi - lo);
             EXPECT_EQ(r->changedAt(t, l), c) << "t=" << t << " lambda=" << opts.lambdas[l];
         }
     }
@@ -164,7 +167,8 @@ TEST(Coherence, ConstantAndSingleStepSeries) {
 
 TEST(Coherence, AllNonFiniteSeriesIsAClearError) {
     TempDir dir;
-    std::vector<std::vector<float>> steps(2, std::vector<float>(8, std::numeric_limits<float>::quiet_NaN()));
+    std::vector<std::vector<float>> steps(
+        2, std::vector<float>(8, std::numeric_limits<float>::quiet_NaN()));
     writeSeries(dir, {2, 2, 2}, steps);
     auto series = io::Series::open(dir.path().string());
     ASSERT_TRUE(series.ok());

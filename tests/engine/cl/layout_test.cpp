@@ -7,9 +7,9 @@
 #include <vector>
 
 #include "cl_test_env.h"
-#include "volstream/kernels/shared/brick_stats.h"
 #include "volstream/cl/buffer.h"
 #include "volstream/cl/launch.h"
+#include "volstream/kernels/shared/brick_stats.h"
 
 namespace vs {
 namespace {

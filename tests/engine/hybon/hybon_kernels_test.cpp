@@ -11,7 +11,6 @@
 #include <string>
 #include <vector>
 
-#include "volstream/kernels/shared/hybon.h"
 #include "support/shared_context.h"
 #include "support/test_support.h"
 #include "volstream/cl/buffer.h"
@@ -19,6 +18,7 @@
 #include "volstream/cl/launch.h"
 #include "volstream/hybon/reference.h"
 #include "volstream/io/volume_source.h"
+#include "volstream/kernels/shared/hybon.h"
 
 namespace vs::hybon {
 namespace {

@@ -70,11 +70,13 @@ TEST_P(GoldenTest, MatchesTheCommittedImage) {
         test::sourceDir() / "tests/engine/render/golden" / (std::string(g.name) + ".png");
     const char* update = std::getenv("VOLSTREAM_UPDATE_GOLDEN");
     if (update && std::string(update) == "1") {
-        ASSERT_TRUE(io::writeRgbaImage(golden.string(), s.image.width, s.image.height, img.data()).ok());
+        ASSERT_TRUE(
+            io::writeRgbaImage(golden.string(), s.image.width, s.image.height, img.data()).ok());
         GTEST_SKIP() << "wrote " << golden;
     }
     // Through the PNG round trip, as the golden itself went.
-    ASSERT_TRUE(io::writeRgbaImage(dir.file("now.png"), s.image.width, s.image.height, img.data()).ok());
+    ASSERT_TRUE(
+        io::writeRgbaImage(dir.file("now.png"), s.image.width, s.image.height, img.data()).ok());
     auto now = io::readRgbaImage(dir.file("now.png"));
     auto ref = io::readRgbaImage(golden.string());
     ASSERT_TRUE(ref.ok()) << ref.status().toString() << " (VOLSTREAM_UPDATE_GOLDEN=1 makes it)";
@@ -94,7 +96,8 @@ TEST_P(GoldenTest, MatchesTheCommittedImage) {
     EXPECT_LT(double(off) / double(ref->rgba.size()), 0.005) << g.name;
     // Not a black frame that happens to match a black golden.
     double colour = 0;
-    for (size_t p = 0; p < img.size() / 4; ++p) colour += img[4 * p] + img[4 * p + 1] + img[4 * p + 2];
+    for (size_t p = 0; p < img.size() / 4; ++p)
+        colour += img[4 * p] + img[4 * p + 1] + img[4 * p + 2];
     EXPECT_GT(colour / double(img.size() / 4), 0.01);
 }
 

@@ -106,9 +106,8 @@ TEST_P(MemorySourceTest, ImagesEqualAStoreBuiltFromTheSameSamplesBitForBit) {
     ASSERT_TRUE(fromStore->setScene(first).ok());
     ASSERT_EQ(fromMemory->levels(), fromStore->levels());  // down to 1x1x1
     for (uint32_t level = 0; level < fromStore->levels(); ++level)
-        ASSERT_EQ(mem->levelDims(level), hybon::HybonStore::open(dir.file("v.hybon"))
-                                             .value()
-                                             ->levelDims(level));
+        ASSERT_EQ(mem->levelDims(level),
+                  hybon::HybonStore::open(dir.file("v.hybon")).value()->levelDims(level));
     for (uint32_t level = 0; level < fromMemory->levels(); ++level)
         for (Distribution dist : {Distribution::kMean, Distribution::kGaussian})
             for (bool iso : {false, true}) {
@@ -183,7 +182,8 @@ TEST(MemorySource, FollowsTheCallersChangesAfterBumpVersion) {
         MemoryVolume fresh{d, copy.data()};
         auto r2 = makeRenderer();
         ASSERT_TRUE(
-            r2->setSource(MemorySource::create(context(), fresh, {8, io::HybonFilter::kTent}).value())
+            r2->setSource(
+                  MemorySource::create(context(), fresh, {8, io::HybonFilter::kTent}).value())
                 .ok());
         ASSERT_TRUE(r2->setScene(sceneOf(d, level, Distribution::kGaussian, true)).ok());
         const std::vector<float> want = draw(*r2);

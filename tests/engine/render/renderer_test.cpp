@@ -15,7 +15,7 @@
 #include <memory>
 #include <random>
 
-#include "volstream/kernels/shared/render.h"
+#include "references.h"
 #include "support/shared_context.h"
 #include "support/test_support.h"
 #include "volstream/cl/buffer.h"
@@ -23,8 +23,8 @@
 #include "volstream/cl/launch.h"
 #include "volstream/dtht/builder.h"
 #include "volstream/hybon/builder.h"
+#include "volstream/kernels/shared/render.h"
 #include "volstream/render/table_bound.h"
-#include "references.h"
 
 namespace vs::render {
 namespace {

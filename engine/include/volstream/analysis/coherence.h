@@ -14,7 +14,7 @@ namespace vs::analysis {
 
 struct CoherenceOptions {
     std::vector<double> lambdas{0.003, 0.01, 0.03};  ///< thresholds as fractions of the range
-    int bins = 100;                                   ///< equal-width histogram bins
+    int bins = 100;                                  ///< equal-width histogram bins
     /// Called as work progresses: phase is "range" (the min/max scan) or "coherence".
     std::function<void(const char* phase, int64_t step, int64_t steps)> progress;
 };
@@ -41,11 +41,13 @@ struct CoherenceReport {
         return changed[static_cast<size_t>(t - 1) * lambdas.size() + l];
     }
     int64_t changedInBinAt(int64_t t, size_t l, int k) const {
-        return changedInBin[(static_cast<size_t>(t - 1) * lambdas.size() + l) * static_cast<size_t>(bins) +
+        return changedInBin[(static_cast<size_t>(t - 1) * lambdas.size() + l) *
+                                static_cast<size_t>(bins) +
                             static_cast<size_t>(k)];
     }
     int64_t histogramAt(int64_t t, int k) const {
-        return histogram[static_cast<size_t>(t) * static_cast<size_t>(bins) + static_cast<size_t>(k)];
+        return histogram[static_cast<size_t>(t) * static_cast<size_t>(bins) +
+                         static_cast<size_t>(k)];
     }
 };
 
@@ -53,14 +55,14 @@ struct CoherenceReport {
 /// lo + i·(hi − lo)/bins, the last edge exactly hi, the last bin closed), so that counts agree
 /// with an independent numpy count to the voxel.
 class EqualBins {
-public:
+  public:
     EqualBins(double lo, double hi, int bins);
     /// Bin of a finite v in [lo, hi]; -1 for values outside or non-finite.
     int binOf(double v) const;
     double edge(int i) const { return m_edges[static_cast<size_t>(i)]; }
     int bins() const { return m_bins; }
 
-private:
+  private:
     double m_lo, m_hi, m_norm;
     int m_bins;
     std::vector<double> m_edges;

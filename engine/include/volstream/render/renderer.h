@@ -45,31 +45,31 @@ struct RendererOptions {
 
 /// What one frame did. Times in milliseconds.
 struct FrameStats {
-    double frameMs = 0;                       ///< render() call, store already open
+    double frameMs = 0;  ///< render() call, store already open
     uint32_t level = 0;
-    std::string distribution;                 ///< "mean" or "gaussian" (as drawn: level 0 = V(mu))
-    std::vector<std::string> passes;          ///< in the order they ran
-    std::map<std::string, double> passMs;     ///< wall time per pass
-    std::vector<std::string> kernelsBuilt;    ///< kernel variants this renderer built so far
-    int64_t bricksTotal = 0;                  ///< bricks of the level
-    int64_t bricksVisited = 0;                ///< drawn (their tile rendered or reused)
-    int64_t bricksSkipped = 0;                ///< histogram code missed the visualization code
-    int64_t bricksEmpty = 0;                  ///< background / no active voxel
-    int64_t bricksCulled = 0;                 ///< outside the image
+    std::string distribution;               ///< "mean" or "gaussian" (as drawn: level 0 = V(mu))
+    std::vector<std::string> passes;        ///< in the order they ran
+    std::map<std::string, double> passMs;   ///< wall time per pass
+    std::vector<std::string> kernelsBuilt;  ///< kernel variants this renderer built so far
+    int64_t bricksTotal = 0;                ///< bricks of the level
+    int64_t bricksVisited = 0;              ///< drawn (their tile rendered or reused)
+    int64_t bricksSkipped = 0;              ///< histogram code missed the visualization code
+    int64_t bricksEmpty = 0;                ///< background / no active voxel
+    int64_t bricksCulled = 0;               ///< outside the image
     int64_t tilesRendered = 0;
     int64_t tilesReused = 0;
-    int64_t splats = 0;                       ///< sheet samples composited (opacity > floor)
-    uint64_t bytesRead = 0;                   ///< brick payload bytes read from the store
-    uint64_t tileBytes = 0;                   ///< pixels of the frame's tiles, bytes
+    int64_t splats = 0;      ///< sheet samples composited (opacity > floor)
+    uint64_t bytesRead = 0;  ///< brick payload bytes read from the store
+    uint64_t tileBytes = 0;  ///< pixels of the frame's tiles, bytes
     CacheStats cache;
-    Camera camera;                            ///< the camera drawn (autoFit resolved)
-    int64_t time = -1;                        ///< the DTHT step drawn (-1: a HYBON scene)
-    double updateMs = 0;                      ///< DTHT: the active-set update before this frame
-    double opacityFloor = 0;                  ///< the scene's opacity floor drawn with
-    std::string device;                       ///< the OpenCL device that drew the frame
-    std::string poclAffinity;                 ///< POCL_AFFINITY as the process had it ("": unset)
-    double rmseVsReference = -1;              ///< set by callers that compare (render --compare)
-    std::vector<double> frameMsEach;          ///< set by callers that repeat (render --repeat)
+    Camera camera;                    ///< the camera drawn (autoFit resolved)
+    int64_t time = -1;                ///< the DTHT step drawn (-1: a HYBON scene)
+    double updateMs = 0;              ///< DTHT: the active-set update before this frame
+    double opacityFloor = 0;          ///< the scene's opacity floor drawn with
+    std::string device;               ///< the OpenCL device that drew the frame
+    std::string poclAffinity;         ///< POCL_AFFINITY as the process had it ("": unset)
+    double rmseVsReference = -1;      ///< set by callers that compare (render --compare)
+    std::vector<double> frameMsEach;  ///< set by callers that repeat (render --repeat)
 
     /// The --stats JSON object.
     std::string toJson() const;
@@ -98,8 +98,8 @@ class Renderer {
     Status setDistribution(Distribution d);
     Status setLevel(const LevelChoice& level);
     Status setIsosurfaces(const std::vector<Isosurface>& isos);
-    /// Time-varying sources (DTHT scenes): moves to step t (differential update of the active set); bricks it leaves
-    /// untouched keep their tiles.
+    /// Time-varying sources (DTHT scenes): moves to step t (differential update of the active set);
+    /// bricks it leaves untouched keep their tiles.
     Status setTime(int64_t t);
     /// Time-varying sources (DTHT scenes): the value range of the active set.
     Status setRange(double lo, double hi);

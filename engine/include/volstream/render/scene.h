@@ -29,8 +29,8 @@ struct Camera {
     std::array<double, 3> center{0, 0, 0};
     std::array<double, 3> up{0, 1, 0};
     bool orthographic = false;
-    double fovDegrees = 30.0;    ///< vertical field of view (perspective)
-    double orthoHeight = 1.0;    ///< world height of the image (orthographic)
+    double fovDegrees = 30.0;  ///< vertical field of view (perspective)
+    double orthoHeight = 1.0;  ///< world height of the image (orthographic)
     bool autoFit = false;
 };
 

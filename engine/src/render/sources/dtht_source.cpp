@@ -10,9 +10,7 @@ namespace vs::render {
 namespace {
 constexpr uint32_t kDthtStoreId = 1;
 
-uint64_t versionMix(uint64_t h, uint64_t v) {
-    return mixBits64(h ^ (v + 0x9e3779b97f4a7c15ull));
-}
+uint64_t versionMix(uint64_t h, uint64_t v) { return mixBits64(h ^ (v + 0x9e3779b97f4a7c15ull)); }
 }  // namespace
 
 Result<std::shared_ptr<DthtSource>> DthtSource::open(const std::string& path, int64_t time,

@@ -90,13 +90,13 @@ void MemorySource::measure() {
         for (int64_t by = 0; by < g.y; ++by)
             for (int64_t bx = 0; bx < g.x; ++bx) {
                 const Box3 box = io::hybonBrickBox(d, bx, by, bz, B);
-                const Box3 own{box.lo,
-                               {std::min<int64_t>(d.x, (bx + 1) * B),
-                                std::min<int64_t>(d.y, (by + 1) * B),
-                                std::min<int64_t>(d.z, (bz + 1) * B)}};
+                const Box3 own{
+                    box.lo,
+                    {std::min<int64_t>(d.x, (bx + 1) * B), std::min<int64_t>(d.y, (by + 1) * B),
+                     std::min<int64_t>(d.z, (bz + 1) * B)}};
                 uint32_t code = 0;
-                if (brickCode(m_volume.samples, nullptr, d, box, own, m_range.first,
-                              m_range.second, &code))
+                if (brickCode(m_volume.samples, nullptr, d, box, own, m_range.first, m_range.second,
+                              &code))
                     m_level0Codes[size_t((bz * g.y + by) * g.x + bx)] = code;
             }
 }

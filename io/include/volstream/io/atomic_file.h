@@ -12,7 +12,7 @@
 namespace vs::io {
 
 class AtomicFileWriter {
-public:
+  public:
     /// Creates "DIR/.NAME.tmp-PID-N" next to `path`.
     static Result<std::unique_ptr<AtomicFileWriter>> create(const std::string& path);
     /// Removes the temporary file unless commit() succeeded.
@@ -32,7 +32,7 @@ public:
     const std::string& path() const { return m_path; }
     const std::string& tempPath() const { return m_tmp; }
 
-private:
+  private:
     AtomicFileWriter(std::string path, std::string tmp, int fd)
         : m_path(std::move(path)), m_tmp(std::move(tmp)), m_fd(fd) {}
     Status errnoStatus(const char* what, int err) const;

@@ -1,6 +1,7 @@
 // Image files through OpenImageIO: the renderer's PNG / EXR output (written under a temporary name
 // and renamed) and reading images back for golden comparisons. OIIO lives in a module
-// (libvolstream_image) loaded on the first call, so programs that never touch an image never load it.
+// (libvolstream_image) loaded on the first call, so programs that never touch an image never load
+// it.
 #pragma once
 
 #include <string>

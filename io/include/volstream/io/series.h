@@ -12,7 +12,7 @@
 namespace vs::io {
 
 class Series {
-public:
+  public:
     /// Opens SPEC: a 4D NIfTI/NRRD file, a directory (its volume files in natural sort order), a
     /// glob pattern (`dir/*.vti`), a text file listing one path per line (relative to the list's
     /// directory; '#' starts a comment), or a single 3D file (a series of one step).
@@ -26,7 +26,7 @@ public:
     /// Opens a reader for step t (0-based).
     Result<std::unique_ptr<VolumeSource>> openStep(int64_t t) const;
 
-private:
+  private:
     struct Step {
         std::string path;
         int64_t timeStepInFile = 0;

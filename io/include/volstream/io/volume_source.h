@@ -34,7 +34,7 @@ struct OpenOptions {
 
 /// A 3D volume that can be read in z-slabs or boxes. Not thread-safe: one reader per thread.
 class VolumeSource {
-public:
+  public:
     virtual ~VolumeSource() = default;
 
     const VolumeInfo& info() const { return m_info; }
@@ -57,7 +57,7 @@ public:
     Status readBox(const Box3& box, float* out);
     Status readBox(const Box3& box, double* out);
 
-protected:
+  protected:
     VolumeSource(std::string path, VolumeInfo info, int64_t fileTimeSteps = 1)
         : m_path(std::move(path)), m_info(std::move(info)), m_fileTimeSteps(fileTimeSteps) {}
     /// "PATH: " prefix for messages, so every error names the file.

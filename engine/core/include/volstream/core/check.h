@@ -16,16 +16,16 @@ template <typename A, typename B>
 }
 }  // namespace vs::detail
 
-#define VS_CHECK(cond)                                                          \
-    do {                                                                        \
-        if (!(cond)) ::vs::detail::checkFailed(__FILE__, __LINE__, #cond);      \
+#define VS_CHECK(cond)                                                     \
+    do {                                                                   \
+        if (!(cond)) ::vs::detail::checkFailed(__FILE__, __LINE__, #cond); \
     } while (0)
 
-#define VS_CHECK_OP(a, op, b)                                                             \
-    do {                                                                                  \
-        auto&& vs_a_ = (a);                                                               \
-        auto&& vs_b_ = (b);                                                               \
-        if (!(vs_a_ op vs_b_))                                                            \
+#define VS_CHECK_OP(a, op, b)                                                                 \
+    do {                                                                                      \
+        auto&& vs_a_ = (a);                                                                   \
+        auto&& vs_b_ = (b);                                                                   \
+        if (!(vs_a_ op vs_b_))                                                                \
             ::vs::detail::checkOpFailed(__FILE__, __LINE__, #a " " #op " " #b, vs_a_, vs_b_); \
     } while (0)
 

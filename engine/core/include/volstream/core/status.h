@@ -13,23 +13,23 @@ namespace vs {
 /// What kind of failure a Status carries; callers branch on the code, people read the message.
 enum class StatusCode : uint8_t {
     kOk = 0,
-    kInvalidArgument,  ///< the caller asked for something malformed (bad flag, bad dims)
-    kNotFound,         ///< a file or named item does not exist
-    kIoError,          ///< the OS refused a read or write (includes disk full)
-    kCorrupt,          ///< a file's bytes contradict its own header or checksum
-    kUnsupported,      ///< valid input that we do not handle (yet)
-    kOutOfRange,       ///< an index or size past what exists
-    kResourceExhausted,///< a size we refuse to allocate, a full queue, a budget exceeded
-    kCancelled,        ///< nobody wanted the result any more
-    kOpenCL,           ///< an OpenCL call or program build failed
-    kInternal,         ///< a bug; should not happen
+    kInvalidArgument,    ///< the caller asked for something malformed (bad flag, bad dims)
+    kNotFound,           ///< a file or named item does not exist
+    kIoError,            ///< the OS refused a read or write (includes disk full)
+    kCorrupt,            ///< a file's bytes contradict its own header or checksum
+    kUnsupported,        ///< valid input that we do not handle (yet)
+    kOutOfRange,         ///< an index or size past what exists
+    kResourceExhausted,  ///< a size we refuse to allocate, a full queue, a budget exceeded
+    kCancelled,          ///< nobody wanted the result any more
+    kOpenCL,             ///< an OpenCL call or program build failed
+    kInternal,           ///< a bug; should not happen
 };
 
 const char* statusCodeName(StatusCode code);
 
 /// An error code plus a human-readable message; `ok()` when there is no error.
 class [[nodiscard]] Status {
-public:
+  public:
     Status() = default;
     Status(StatusCode code, std::string message) : m_code(code), m_message(std::move(message)) {}
 
@@ -49,12 +49,14 @@ public:
         return a.m_code == b.m_code && a.m_message == b.m_message;
     }
 
-private:
+  private:
     StatusCode m_code = StatusCode::kOk;
     std::string m_message;
 };
 
-inline Status invalidArgument(std::string m) { return {StatusCode::kInvalidArgument, std::move(m)}; }
+inline Status invalidArgument(std::string m) {
+    return {StatusCode::kInvalidArgument, std::move(m)};
+}
 inline Status notFound(std::string m) { return {StatusCode::kNotFound, std::move(m)}; }
 inline Status ioError(std::string m) { return {StatusCode::kIoError, std::move(m)}; }
 inline Status corrupt(std::string m) { return {StatusCode::kCorrupt, std::move(m)}; }
@@ -69,8 +71,9 @@ inline Status internalError(std::string m) { return {StatusCode::kInternal, std:
 /// Either a value or a non-ok Status (TensorStore's Result).
 template <typename T>
 class [[nodiscard]] Result {
-public:
-    Result(T value) : m_v(std::in_place_index<0>, std::move(value)) {}  // NOLINT: implicit on purpose
+  public:
+    Result(T value)
+        : m_v(std::in_place_index<0>, std::move(value)) {}  // NOLINT: implicit on purpose
     Result(Status status) : m_v(std::in_place_index<1>, std::move(status)) {  // NOLINT
         VS_CHECK(!std::get<1>(m_v).ok());
     }
@@ -99,14 +102,16 @@ public:
     T* operator->() { return &value(); }
     const T* operator->() const { return &value(); }
 
-private:
+  private:
     std::variant<T, Status> m_v;
 };
 
 namespace detail {
 inline Status toStatus(const Status& s) { return s; }
 template <typename T>
-Status toStatus(const Result<T>& r) { return r.status(); }
+Status toStatus(const Result<T>& r) {
+    return r.status();
+}
 }  // namespace detail
 
 }  // namespace vs
@@ -115,10 +120,10 @@ Status toStatus(const Result<T>& r) { return r.status(); }
 #define VS_STATUS_CONCAT(a, b) VS_STATUS_CONCAT_INNER(a, b)
 
 /// Returns the Status of `expr` from the enclosing function if it is not ok.
-#define VS_RETURN_IF_ERROR(expr)                                        \
-    do {                                                                \
-        ::vs::Status vs_status_ = ::vs::detail::toStatus(expr);         \
-        if (!vs_status_.ok()) return vs_status_;                        \
+#define VS_RETURN_IF_ERROR(expr)                                \
+    do {                                                        \
+        ::vs::Status vs_status_ = ::vs::detail::toStatus(expr); \
+        if (!vs_status_.ok()) return vs_status_;                \
     } while (0)
 
 #define VS_ASSIGN_OR_RETURN_IMPL(tmp, lhs, expr) \

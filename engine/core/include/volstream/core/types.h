@@ -74,10 +74,10 @@ struct VolumeInfo {
     /// value = raw * scale + offset (NIfTI scl_slope / scl_inter); identity elsewhere.
     double scale = 1.0;
     double offset = 0.0;
-    std::string format;      ///< "nrrd", "nifti", "vti", "raw"
-    std::string encoding;    ///< "raw", "gzip", "zlib", "base64+zlib", ...
-    std::string arrayName;   ///< for multi-array formats (VTI)
-    uint64_t storedBytes = 0;///< bytes of the sample payload on disk (compressed if compressed)
+    std::string format;        ///< "nrrd", "nifti", "vti", "raw"
+    std::string encoding;      ///< "raw", "gzip", "zlib", "base64+zlib", ...
+    std::string arrayName;     ///< for multi-array formats (VTI)
+    uint64_t storedBytes = 0;  ///< bytes of the sample payload on disk (compressed if compressed)
 
     int64_t voxelCount() const { return dims.count(); }
     uint64_t rawBytes() const { return static_cast<uint64_t>(dims.count()) * scalarSize(type); }
