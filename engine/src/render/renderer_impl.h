@@ -112,15 +112,16 @@ struct Renderer::Impl {
 
     /// The frame: its phases in order.
     Result<FrameStats> render(float* rgba);
-    // Phases.
-    Status setUpView(Frame& fr, FrameStats& st);                         // view.cpp's helpers
+    // Phases. setUpView (renderer.cpp) resolves camera and level, builds the tables and the
+    // kernels' frame parameters with view.cpp's helpers.
+    Status setUpView(Frame& fr, FrameStats& st);
     Status ensureTables(uint32_t level, bool gaussian, FrameStats& st);  // tables.cpp
-    uint32_t chooseLevel(const View& view) const;
-    Status collectBricks(Frame& fr, FrameStats& st);                 // bricks.cpp
-    void sortBricks(Frame& fr, FrameStats& st);                      // bricks.cpp
-    Status splatPass(Frame& fr, FrameStats& st);                     // splat_pass.cpp
-    Status composite(const Frame& fr, float* rgba, FrameStats& st);  // composite.cpp
-    void finishStats(const Frame& fr, FrameStats& st);               // frame_stats.cpp
+    uint32_t chooseLevel(const View& view) const;                        // renderer.cpp
+    Status collectBricks(Frame& fr, FrameStats& st);                     // bricks.cpp
+    void sortBricks(Frame& fr, FrameStats& st);                          // bricks.cpp
+    Status splatPass(Frame& fr, FrameStats& st);                         // splat_pass.cpp
+    Status composite(const Frame& fr, float* rgba, FrameStats& st);      // composite.cpp
+    void finishStats(const Frame& fr, FrameStats& st);                   // frame_stats.cpp
 
     // Inside the splat pass, one occlusion batch: order[begin, end), in steps.
     Status renderBatch(Frame& fr, size_t begin, size_t end, const std::vector<size_t>& isMissing,
@@ -130,7 +131,7 @@ struct Renderer::Impl {
     Status layOutBatch(Frame& fr, Batch& batch);
     Status launchBatch(Frame& fr, Batch& batch, std::vector<float>& prior, FrameStats& st);
     void keepTiles(Frame& fr, const Batch& batch);
-    Classifier classifier(const Frame& fr) const;
+    Classifier classifier(const Frame& fr) const;  // splat_pass.cpp
 };
 
 }  // namespace vs::render

@@ -404,8 +404,8 @@ TEST(RendererTest, OcclusionAcrossBricksOnlyDropsWhatIsHidden) {
 // counts equal) and the same pixels, for tile widths that are not multiples of eight, in mean and
 // Gaussian mode at levels 0-2, for an orthographic view, a perspective view from outside and a
 // perspective eye inside the volume (lanes behind the eye, and lanes whose rays run towards
-// opposite ends of a brick's sheets, which fall back to one pixel at a time), nested
-// isosurfaces, and a narrow transfer function (most cells clear).
+// opposite ends of a brick's sheets, which walk as two groups), nested isosurfaces, and a narrow
+// transfer function (most cells clear). Both kernels come from one source (lane count 1 and 8).
 TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
     test::TempDir dir;
     wavyStore(dir);
@@ -468,9 +468,8 @@ TEST(RendererTest, EightLaneSplattingMatchesOnePixelPerWorkItem) {
                 float worst = 0.0f;
                 for (size_t i = 0; i < img[0].size(); ++i)
                     worst = std::max(worst, std::fabs(img[0][i] - img[1][i]));
-                // Same samples, so only rounding differs (the vector builds of native_exp2 and
-                // native_log2 are not the scalar ones bit for bit; 2e-6 measured): far under one
-                // 8-bit step.
+                // Same samples; the bound leaves room for rounding between lane widths (the
+                // compiler may contract or vectorise them differently), far under one 8-bit step.
                 EXPECT_LT(worst, 1e-4f) << what;
             }
         }
