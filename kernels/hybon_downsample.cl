@@ -18,8 +18,6 @@
 // precision.
 #include "shared/hybon.h"
 
-#define VS_INLINE static inline __attribute__((always_inline))
-
 // vs_acc8: the sums' type for eight lanes; vs_mask8 its comparison mask; VS_HYBON_SCALED(x) a
 // value in the sums' scale and VS_HYBON_UNSCALED(x) back.
 #if defined(cl_khr_fp64) && !defined(VS_HYBON_NO_FP64)
@@ -65,7 +63,7 @@ __constant float vs_hybon_w[8] = {1, 27, 121, 235, 235, 121, 27, 1};
 #define VS_HYBON_EDGE_ROW (16 + VS_HYBON_TAPS)
 
 // Not background (NaN) nor +-Inf, by the exponent bits (safe under fast-math options).
-VS_INLINE int8 vs_hybon_valid8(float8 m) {
+inline int8 vs_hybon_valid8(float8 m) {
     return (as_uint8(m) & (uint8)0x7f800000u) != (uint8)0x7f800000u;
 }
 
@@ -82,7 +80,7 @@ typedef struct {
     float8 mn, mx;
 } VsHybonSums8;
 
-VS_INLINE VsHybonSums8 vs_hybon_sums8(void) {
+inline VsHybonSums8 vs_hybon_sums8(void) {
     VsHybonSums8 a;
     a.w = a.s = a.s2 = a.q = (vs_acc8)0;
     a.mn = (float8)INFINITY;
@@ -91,8 +89,7 @@ VS_INLINE VsHybonSums8 vs_hybon_sums8(void) {
 }
 
 // One tap per lane: value m (dropped where background or Inf) of weight wt, about K; σ = sg.
-VS_INLINE void vs_hybon_tap8(VsHybonSums8* a, float8 m, float8 sg, float wt, vs_acc8 K,
-                             int hasSigma) {
+inline void vs_hybon_tap8(VsHybonSums8* a, float8 m, float8 sg, float wt, vs_acc8 K, int hasSigma) {
     const int8 ok = vs_hybon_valid8(m);
     const vs_acc8 w8 = VS_ACC8(select((float8)0.0f, (float8)(wt), ok));
     const vs_acc8 d = select((vs_acc8)0, VS_HYBON_SCALED(VS_ACC8(m)) - K, VS_MASK8(ok));
@@ -109,7 +106,7 @@ VS_INLINE void vs_hybon_tap8(VsHybonSums8* a, float8 m, float8 sg, float wt, vs_
 
 // The mean S / W (sums about 0) clamped to [min, max], min itself where min == max, 0 where
 // W = 0.
-VS_INLINE vs_acc8 vs_hybon_mean8(vs_acc8 w, vs_acc8 s, float8 mn, float8 mx) {
+inline vs_acc8 vs_hybon_mean8(vs_acc8 w, vs_acc8 s, float8 mn, float8 mx) {
     const vs_mask8 has = w > 0;
     const vs_acc8 lo = VS_HYBON_SCALED(VS_ACC8(mn)), hi = VS_HYBON_SCALED(VS_ACC8(mx));
     return select((vs_acc8)0,
@@ -122,7 +119,7 @@ VS_INLINE vs_acc8 vs_hybon_mean8(vs_acc8 w, vs_acc8 s, float8 mn, float8 mx) {
 // M2 = S2 − 2 c S + c² W about it (c = mean − K). In double, d is exact and of the size of the
 // taps' spread, so the subtraction loses at most a factor W / w_K (< 400² even for a corner K) of
 // double's precision, far below float's; a flat partial (min == max) gets M2 = 0 exactly.
-VS_INLINE VsHybonPartial8 vs_hybon_shifted8(VsHybonSums8 a, vs_acc8 K) {
+inline VsHybonPartial8 vs_hybon_shifted8(VsHybonSums8 a, vs_acc8 K) {
     const vs_mask8 has = a.w > 0;
     const vs_acc8 lo = VS_ACC8(a.mn), hi = VS_ACC8(a.mx);
     const vs_mask8 flat = VS_MASK8(a.mn == a.mx);
@@ -146,10 +143,10 @@ VS_INLINE VsHybonPartial8 vs_hybon_shifted8(VsHybonSums8 a, vs_acc8 K) {
 // each tap row is first copied into private memory with NaN (= dropped, weight 0) where it leaves
 // the grid, then read like a row inside it. (The per-column scalar path cost as much as all
 // inner columns together for cubic.)
-VS_INLINE VsHybonPartial8 vs_hybon_partial8(__global const float* restrict mu,
-                                            __global const float* restrict sigma, ulong base,
-                                            int xs, const int* yi, const float* yw, uint fineX,
-                                            int hasSigma, int edge) {
+inline VsHybonPartial8 vs_hybon_partial8(__global const float* restrict mu,
+                                         __global const float* restrict sigma, ulong base, int xs,
+                                         const int* yi, const float* yw, uint fineX, int hasSigma,
+                                         int edge) {
     float rm[VS_HYBON_TAPS][VS_HYBON_EDGE_ROW], rs[VS_HYBON_TAPS][VS_HYBON_EDGE_ROW];
     if (edge) {
         for (int k = 0; k < VS_HYBON_TAPS; ++k) {
@@ -205,10 +202,10 @@ VS_INLINE VsHybonPartial8 vs_hybon_partial8(__global const float* restrict mu,
 // The same partial inside the grid in one pass over the taps, about a shift K taken from the
 // data (the first valid sample of a central tap column). Lanes with no valid central sample (but
 // some valid tap) fall back to the two-pass partial.
-VS_INLINE VsHybonPartial8 vs_hybon_partial8_shifted(__global const float* restrict mu,
-                                                    __global const float* restrict sigma,
-                                                    ulong base, int xs, const int* yi,
-                                                    const float* yw, uint fineX, int hasSigma) {
+inline VsHybonPartial8 vs_hybon_partial8_shifted(__global const float* restrict mu,
+                                                 __global const float* restrict sigma, ulong base,
+                                                 int xs, const int* yi, const float* yw, uint fineX,
+                                                 int hasSigma) {
     vs_acc8 K = 0;
     vs_mask8 haveK = 0;
 #pragma unroll
@@ -239,8 +236,8 @@ VS_INLINE VsHybonPartial8 vs_hybon_partial8_shifted(__global const float* restri
 
 // Stores the first `lanes` of eight coarse (μ, σ): the row's last, partial group stores no lane
 // past the row's end.
-VS_INLINE void vs_hybon_store8(float8 m, float8 sg, __global float* restrict outMu,
-                               __global float* restrict outSigma, int lanes) {
+inline void vs_hybon_store8(float8 m, float8 sg, __global float* restrict outMu,
+                            __global float* restrict outSigma, int lanes) {
     if (lanes == 8) {
         vstore8(m, 0, outMu);
         vstore8(sg, 0, outSigma);
@@ -257,9 +254,9 @@ VS_INLINE void vs_hybon_store8(float8 m, float8 sg, __global float* restrict out
 
 // One coarse slice of eight columns from the partials of its z taps (win[i * stride] for tap i):
 // the mean first, then the parallel-axis sum about it; stored for the first `lanes` columns.
-VS_INLINE void vs_hybon_combine8(const VsHybonPartial8* win, int stride,
-                                 __global float* restrict outMu, __global float* restrict outSigma,
-                                 int lanes) {
+inline void vs_hybon_combine8(const VsHybonPartial8* win, int stride,
+                              __global float* restrict outMu, __global float* restrict outSigma,
+                              int lanes) {
     vs_acc8 w = 0, sm = 0;
     float8 mn = INFINITY, mx = -INFINITY;
 #pragma unroll
@@ -293,10 +290,10 @@ VS_INLINE void vs_hybon_combine8(const VsHybonPartial8* win, int stride,
 }
 
 // Eight columns cx0 .. cx0 + 7 of coarse row cy: the z walk, a window of TAPS partials.
-VS_INLINE void vs_hybon_columns8(__global const float* restrict mu,
-                                 __global const float* restrict sigma, const VsHybonDownParams p,
-                                 __global float* restrict outMu, __global float* restrict outSigma,
-                                 int cx0, int cy, int edge) {
+inline void vs_hybon_columns8(__global const float* restrict mu,
+                              __global const float* restrict sigma, const VsHybonDownParams p,
+                              __global float* restrict outMu, __global float* restrict outSigma,
+                              int cx0, int cy, int edge) {
     const int hasSigma = (int)p.hasSigma;
     const int xs = 2 * cx0 + VS_HYBON_FIRST;
     int yi[VS_HYBON_TAPS];
@@ -359,10 +356,10 @@ VS_INLINE void vs_hybon_columns8(__global const float* restrict mu,
 // lanes past the grid's last coarse column (lane >= lanes) are ignored.
 #define VS_HYBON_FINE_ROWS (2 * VS_HYBON_ROWS + VS_HYBON_TAPS - 2)
 #if VS_HYBON_ONE_PASS && VS_HYBON_ROWS > 1
-VS_INLINE void vs_hybon_partials8_rows(__global const float* restrict mu,
-                                       __global const float* restrict sigma, ulong base, int xs,
-                                       int y0, uint fineX, uint fineY, int hasSigma, int edge,
-                                       int lanes, VsHybonPartial8* out) {
+inline void vs_hybon_partials8_rows(__global const float* restrict mu,
+                                    __global const float* restrict sigma, ulong base, int xs,
+                                    int y0, uint fineX, uint fineY, int hasSigma, int edge,
+                                    int lanes, VsHybonPartial8* out) {
     float rm[VS_HYBON_FINE_ROWS][VS_HYBON_EDGE_ROW], rs[VS_HYBON_FINE_ROWS][VS_HYBON_EDGE_ROW];
     if (edge) {
         for (int f = 0; f < VS_HYBON_FINE_ROWS; ++f) {
@@ -444,10 +441,9 @@ VS_INLINE void vs_hybon_partials8_rows(__global const float* restrict mu,
 
 // VS_HYBON_ROWS coarse rows of eight columns: the z walk of vs_hybon_columns8, with a window of
 // TAPS partials per row.
-VS_INLINE void vs_hybon_rows8(__global const float* restrict mu,
-                              __global const float* restrict sigma, const VsHybonDownParams p,
-                              __global float* restrict outMu, __global float* restrict outSigma,
-                              int cx0, int cy0, int edge) {
+inline void vs_hybon_rows8(__global const float* restrict mu, __global const float* restrict sigma,
+                           const VsHybonDownParams p, __global float* restrict outMu,
+                           __global float* restrict outSigma, int cx0, int cy0, int edge) {
     const int hasSigma = (int)p.hasSigma;
     const int lanes = min(8, (int)p.coarseX - cx0);
     const int xs = 2 * cx0 + VS_HYBON_FIRST, y0 = 2 * cy0 + VS_HYBON_FIRST;
