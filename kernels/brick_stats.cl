@@ -6,9 +6,7 @@
 
 // NaN or +-Inf: the exponent bits are all ones. A bit test, not isfinite(), so that fast-math
 // build options (which let the compiler assume finite values) cannot remove it.
-inline int vs_brick_stats_nonfinite(float v) {
-    return (as_uint(v) & 0x7f800000u) == 0x7f800000u;
-}
+inline int vs_brick_stats_nonfinite(float v) { return (as_uint(v) & 0x7f800000u) == 0x7f800000u; }
 
 // The bin of v in [lo, hi]: a first guess from the scale, then corrected against the host's
 // edges (edges[k] = the smallest float of bin k), so that the result is exactly the reference's
@@ -25,8 +23,8 @@ inline uint vs_brick_stats_bin(float v, float lo, float scale, int bins,
 __kernel void vs_brick_stats(__global const float* restrict slab, const VsBrickStatsParams p,
                              __constant const float* edges,
                              __global VsBrickStatsRecord* restrict records,
-                             __global uint* restrict hist, __local uint* lhist,
-                             __local float* lmin, __local float* lmax, __local uint* lcount) {
+                             __global uint* restrict hist, __local uint* lhist, __local float* lmin,
+                             __local float* lmax, __local uint* lcount) {
     const uint lid = get_local_id(0);
     const uint L = get_local_size(0);
     const uint brick = get_group_id(0);

@@ -43,7 +43,7 @@ inline void vs_hybon_stats_row(__global const float* restrict mu,
             mn8 = select(mn8, fmin(mn8, m), ok);
             mx8 = select(mx8, fmax(mx8, m), ok);
             sum8 += vs_convert_sacc8(select((float8)0.0f, m, ok));  // NaN lanes add 0
-            cnt8 -= ok;  // true is -1
+            cnt8 -= ok;                                             // true is -1
         }
         float mn = fmin(fmin(fmin(mn8.s0, mn8.s1), fmin(mn8.s2, mn8.s3)),
                         fmin(fmin(mn8.s4, mn8.s5), fmin(mn8.s6, mn8.s7)));
@@ -51,8 +51,8 @@ inline void vs_hybon_stats_row(__global const float* restrict mu,
                         fmax(fmax(mx8.s4, mx8.s5), fmax(mx8.s6, mx8.s7)));
         vs_sacc sum = ((sum8.s0 + sum8.s1) + (sum8.s2 + sum8.s3)) +
                       ((sum8.s4 + sum8.s5) + (sum8.s6 + sum8.s7));
-        uint cnt = (uint)(cnt8.s0 + cnt8.s1 + cnt8.s2 + cnt8.s3 + cnt8.s4 + cnt8.s5 + cnt8.s6 +
-                          cnt8.s7);
+        uint cnt =
+            (uint)(cnt8.s0 + cnt8.s1 + cnt8.s2 + cnt8.s3 + cnt8.s4 + cnt8.s5 + cnt8.s6 + cnt8.s7);
         for (; x < x1; ++x) {
             const float m = mu[row + x];
             const int ok = m == m;
@@ -122,8 +122,7 @@ inline float vs_hybon_up(vs_sacc v) {
 // (one work-item per brick read 33 short rows 2 KiB apart and was twice as slow, latency-bound).
 #define VS_HYBON_STATS_BLOCK 16
 __kernel void vs_hybon_plane_stats(__global const float* restrict mu,
-                                   __global const float* restrict sigma,
-                                   const VsHybonStatsParams p,
+                                   __global const float* restrict sigma, const VsHybonStatsParams p,
                                    __global VsHybonPlaneStats* restrict out) {
     const uint by = (uint)get_global_id(0), s = (uint)get_global_id(1);
     if (by >= p.gridY || s >= p.slices) return;
@@ -198,7 +197,7 @@ __kernel void vs_hybon_plane_stats(__global const float* restrict mu,
 }
 
 #ifdef __clang__
-#define VS_HYBON_OFFSETOF(T, m) ((uint)__builtin_offsetof(T, m))
+#define VS_HYBON_OFFSETOF(T, m) ((uint) __builtin_offsetof(T, m))
 #else
 #define VS_HYBON_OFFSETOF(T, m) ((uint)(size_t) & (((T*)0)->m))
 #endif

@@ -3,7 +3,7 @@
 #include "shared/brick_stats.h"
 
 #ifdef __clang__
-#define VS_OFFSETOF(T, m) ((uint)__builtin_offsetof(T, m))
+#define VS_OFFSETOF(T, m) ((uint) __builtin_offsetof(T, m))
 #else
 #define VS_OFFSETOF(T, m) ((uint)(size_t) & (((T*)0)->m))
 #endif
