@@ -10,6 +10,7 @@
 #include <cstring>
 #include <random>
 
+#include "support/hybon_support.h"
 #include "support/shared_context.h"
 #include "support/test_support.h"
 #include "volstream/hybon/builder.h"
@@ -34,16 +35,7 @@ std::vector<float> wavyNoise(const Dims3& d, uint32_t seed) {
     return v;
 }
 
-void buildStore(const std::vector<float>& v, const Dims3& d, const std::string& path,
-                const hybon::BuildOptions& o) {
-    SlabReader read = [&v, d](int64_t z0, int64_t nz, float* out) {
-        std::memcpy(out, v.data() + size_t(z0 * d.sliceCount()),
-                    size_t(nz * d.sliceCount()) * sizeof(float));
-        return Status::Ok();
-    };
-    auto r = hybon::buildHybon(context(), d, read, path, o);
-    ASSERT_TRUE(r.ok()) << r.status().toString();
-}
+using test::buildStore;
 
 Scene sceneOf(const Dims3& d, uint32_t level, Distribution dist, bool iso) {
     Scene s;

@@ -16,6 +16,7 @@
 #include <random>
 
 #include "references.h"
+#include "support/hybon_support.h"
 #include "support/shared_context.h"
 #include "support/test_support.h"
 #include "volstream/cl/buffer.h"
@@ -31,17 +32,7 @@ namespace {
 
 ClContext& context() { return test::sharedContext(); }
 
-/// Builds a store of `v` (dims d) at `path`.
-void buildStore(const std::vector<float>& v, const Dims3& d, const std::string& path,
-                hybon::BuildOptions o = {}) {
-    SlabReader read = [&v, d](int64_t z0, int64_t nz, float* out) {
-        std::memcpy(out, v.data() + size_t(z0 * d.sliceCount()),
-                    size_t(nz * d.sliceCount()) * sizeof(float));
-        return Status::Ok();
-    };
-    auto r = hybon::buildHybon(context(), d, read, path, o);
-    ASSERT_TRUE(r.ok()) << r.status().toString();
-}
+using test::buildStore;
 
 TransferFunction tf(std::vector<TfPoint> p) {
     auto r = TransferFunction::fromPoints(std::move(p));
