@@ -151,7 +151,7 @@ Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const CellClasses* classe
                    const Classifier& cls, std::vector<uint32_t>& cellBits) {
     std::fill(std::begin(t.sheetMask), std::end(t.sheetMask), 0u);
     if (t.flags & VS_TILE_UNIFORM) {
-        if (!cls.visible(r.mu, r.mu, r.sigma)) return Box3{r.own.lo, r.own.lo};
+        if (!cls.visible(r.source.mu, r.source.mu, r.source.sigma)) return Box3{r.own.lo, r.own.lo};
         const int n = int(r.own.hi[t.major] - r.own.lo[t.major]);
         for (int k = 0; k < n; ++k) t.sheetMask[k >> 5] |= 1u << (k & 31);
         return r.own;

@@ -21,11 +21,9 @@ namespace vs::render {
 struct BrickRef {
     int64_t b[3] = {0, 0, 0};
     int64_t linear = 0;
-    Box3 box, own;  // stored (overlap included) and owned voxels
-    bool uniform = false;
-    float mu = 0, sigma = 0;  // uniform
-    SourceBrick source;       // payload key and version
-    uint64_t version = 0;
+    Box3 box, own;       // stored (overlap included) and owned voxels
+    SourceBrick source;  // what the source said of it: uniform value, or payload key; version
+    bool uniform() const { return source.kind == BrickClass::kUniform; }
     int rect[4] = {0, 0, 0, 0};
     uint64_t identity = 0;  // the tile's full cache identity
     std::shared_ptr<const TileImage> tile;

@@ -45,9 +45,6 @@ Status Renderer::Impl::collectBricks(Frame& fr, FrameStats& st) {
                 r.box.lo = r.own.lo;
                 r.box.hi = {std::min(ld.x, r.own.hi.x + 1), std::min(ld.y, r.own.hi.y + 1),
                             std::min(ld.z, r.own.hi.z + 1)};
-                r.uniform = sb.kind == BrickClass::kUniform;
-                r.mu = sb.mu, r.sigma = sb.sigma;
-                r.version = sb.version;
                 r.source = sb;
                 // The screen rectangle of where the brick's samples can lie: a sample at
                 // in-plane u belongs to voxel cell floor(u), so [lo, hi) on the in-plane axes
@@ -60,7 +57,7 @@ Status Renderer::Impl::collectBricks(Frame& fr, FrameStats& st) {
                     continue;
                 }
                 uint64_t id = hashMix(fr.viewHash, uint64_t(r.linear));
-                id = hashMix(id, r.uniform ? r.version : (sb.key.index ^ (r.version << 1)));
+                id = hashMix(id, r.uniform() ? sb.version : (sb.key.index ^ (sb.version << 1)));
                 r.identity = id;
                 fr.refs.push_back(std::move(r));
             }

@@ -29,7 +29,7 @@ Status Renderer::Impl::splatPass(Frame& fr, FrameStats& st) {
         std::vector<BrickKey> keys;
         for (size_t i = fr.order.size(); i-- > 0;) {
             const size_t m = isMissing[fr.order[i]];
-            if (m != SIZE_MAX && !fr.refs[fr.missing[m]].uniform)
+            if (m != SIZE_MAX && !fr.refs[fr.missing[m]].uniform())
                 keys.push_back(fr.refs[fr.missing[m]].source.key);
         }
         source->prefetch(fr.level, keys);
@@ -134,10 +134,10 @@ Status Renderer::Impl::stageBatch(Frame& fr, Batch& batch, FrameStats& st) {
                                        eyeVoxel;
         dir = glm::abs(dir);
         t.major = dir.x >= dir.y && dir.x >= dir.z ? 0 : (dir.y >= dir.z ? 1 : 2);
-        if (r.uniform) {
+        if (r.uniform()) {
             t.flags = VS_TILE_UNIFORM;
-            t.uniformMu = r.mu;
-            t.uniformSigma = r.sigma;
+            t.uniformMu = r.source.mu;
+            t.uniformSigma = r.source.sigma;
             continue;
         }
         const size_t at = data.size();
@@ -167,9 +167,9 @@ void Renderer::Impl::summarizeBatch(const Frame& fr, Batch& batch) {
     };
     for (size_t m = 0; m < n; ++m) {
         const BrickRef& r = fr.refs[batch.refs[m]];
-        if (r.uniform) continue;
+        if (r.uniform()) continue;
         sids[m] = hashMix(hashMix(hashMix(0x5553, level), uint64_t(r.linear)),
-                          r.source.key.index ^ (r.version << 1));
+                          r.source.key.index ^ (r.source.version << 1));
         if (auto hit = pool->find<BrickSummary>(keyOf(sids[m])); hit && hit->identity == sids[m])
             batch.summaries[m] = hit;
         else
