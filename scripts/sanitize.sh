@@ -39,7 +39,12 @@ fi
 cmake --build "$build" ${targets:+--target "${targets[@]}"}
 
 # Reports fail the test (halt_on_error) with stacks; suppressions cover only PoCL/LLVM (see files).
-export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1:detect_stack_use_after_return=0:strict_string_checks=1:check_initialization_order=1"
+# intercept_tls_get_addr=0: GCC 12's runtime (up to GCC 13 / LLVM 16) takes a dynamic TLS block
+# whose start lands 16 bytes past a page boundary for a pre-2.25 glibc header and reads the two
+# words before it as a block address and size; with dlopen'ed PoCL and image-module TLS that
+# happens now and then, and LeakSanitizer's tracer dies at exit ("Tracer caught signal 11",
+# exit 1, no leak reported): CI failed that way once. Static TLS and every stack are still scanned.
+export ASAN_OPTIONS="intercept_tls_get_addr=0:detect_leaks=1:abort_on_error=0:halt_on_error=1:detect_stack_use_after_return=0:strict_string_checks=1:check_initialization_order=1"
 export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="suppressions=$supp/ubsan.supp:halt_on_error=1:print_stacktrace=1:print_summary=1"
 export TSAN_OPTIONS="suppressions=$supp/tsan.supp:halt_on_error=1:second_deadlock_stack=1:history_size=4"
