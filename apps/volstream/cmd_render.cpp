@@ -9,6 +9,7 @@
 
 #include "cli_common.h"
 #include "commands.h"
+#include "volstream/core/byte_size.h"
 #include "volstream/io/atomic_file.h"
 #include "volstream/io/image_io.h"
 #include "volstream/render/renderer.h"
@@ -24,6 +25,7 @@ struct RenderArgs {
     bool cold = false;
     std::string steps;  // DTHT "T0:T1"
     std::string compare;
+    std::string memoryBudget;  // overrides the scene's memory_budget
 };
 
 /// "out.png" + level 2 -> "out_level2.png".
@@ -37,6 +39,9 @@ std::string levelPath(const std::string& out, uint32_t level) {
 Status runRender(const RenderArgs& a) {
     if (a.repeat < 1) return invalidArgument("--repeat must be at least 1");
     VS_ASSIGN_OR_RETURN(render::Scene scene, render::loadScene(a.scene));
+    if (!a.memoryBudget.empty()) {
+        VS_ASSIGN_OR_RETURN(scene.memoryBudget, parseByteSize(a.memoryBudget, "--memory-budget"));
+    }
     VS_ASSIGN_OR_RETURN(std::unique_ptr<render::Renderer> r, render::Renderer::create());
     VS_RETURN_IF_ERROR(r->setScene(scene));
     const int w = scene.image.width, h = scene.image.height;
@@ -149,6 +154,9 @@ void addRenderCommand(CLI::App& app, Action& action) {
     c->add_option("--compare", a->compare,
                   "Reference image: print (and put in the stats) the RGBA RMSE against it");
     c->add_option("--repeat", a->repeat, "Render N times; frame_ms is the median");
+    c->add_option("--memory-budget", a->memoryBudget,
+                  "Everything the renderer keeps (bricks, tiles, caches, staging, a DTHT field) "
+                  "stays within SIZE (e.g. 256M; default: the scene's memory_budget, else 1G)");
     c->add_option("--steps", a->steps,
                   "DTHT scenes: play steps T0:T1 first (differential updates), one image each "
                   "(OUT_tNNNN.png)");

@@ -107,6 +107,37 @@ TEST_F(RenderCli, RendersADthtStep) {
     EXPECT_EQ(j["level"], 0);
 }
 
+// --memory-budget overrides the scene's memory_budget; the stats report the budget and its parts.
+TEST_F(RenderCli, MemoryBudgetFromTheSceneOrTheCommandLine) {
+    TempDir dir;
+    writeFile(dir.file("scene.json"),
+              scene("\"" + s_dir->file("v.hybon") + "\"", R"(, "memory_budget": "3M")"));
+    RunResult r = runCli("render " + dir.file("scene.json") + " -o " + dir.file("a.png") +
+                             " --stats " + dir.file("a.json"),
+                         dir);
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+    auto a = nlohmann::json::parse(readFile(dir.file("a.json")));
+    EXPECT_EQ(a["memory"]["budget"].get<uint64_t>(), uint64_t(3) << 20);
+    r = runCli("render " + dir.file("scene.json") + " -o " + dir.file("b.png") + " --stats " +
+                   dir.file("b.json") + " --memory-budget 1.5M",
+               dir);
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+    auto b = nlohmann::json::parse(readFile(dir.file("b.json")));
+    const auto& m = b["memory"];
+    EXPECT_EQ(m["budget"].get<uint64_t>(), uint64_t(3) << 19);
+    EXPECT_EQ(m["total"].get<uint64_t>(),
+              m["pool"].get<uint64_t>() + m["spare_tiles"].get<uint64_t>() +
+                  m["cell_classes"].get<uint64_t>() + m["staging"].get<uint64_t>() +
+                  m["device"].get<uint64_t>() + m["source"].get<uint64_t>());
+    EXPECT_EQ(b["cache"]["budget_bytes"], m["pool_budget"]);
+    // The same image either way: the budget changes what is kept, not what is drawn.
+    EXPECT_EQ(readFile(dir.file("a.png")), readFile(dir.file("b.png")));
+    expectOneLineError(runCli("render " + dir.file("scene.json") + " -o " + dir.file("c.png") +
+                                  " --memory-budget lots",
+                              dir),
+                       "--memory-budget");
+}
+
 TEST_F(RenderCli, BadScenesAndOutputsAreOneLineErrors) {
     TempDir dir;
     expectOneLineError(runCli("render " + dir.file("none.json") + " -o " + dir.file("x.png"), dir),

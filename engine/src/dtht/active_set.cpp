@@ -100,6 +100,16 @@ std::vector<int64_t> ActiveSet::bricks() const {
     return out;
 }
 
+uint64_t ActiveSet::heldBytes() const {
+    uint64_t bytes = m_map.capacity() * sizeof(m_map[0]) + m_arena.capacity() +
+                     m_undoSets.capacity() * sizeof(UndoSet) +
+                     m_undoValues.capacity() * sizeof(UndoValue) +
+                     m_changedGen.capacity() * sizeof(uint64_t);
+    for (const auto& b : m_map)
+        if (b) bytes += sizeof(ActiveBrick) + b->value.capacity() * sizeof(float);
+    return bytes;
+}
+
 void ActiveSet::materialize(float* out) const {
     const io::DthtHeader& h = header();
     std::fill(out, out + h.dims.count(), std::numeric_limits<float>::quiet_NaN());

@@ -165,8 +165,9 @@ Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const CellClasses* classe
 }
 
 void CellClassCache::use(uint64_t classifierIdentity) {
-    if (classifierIdentity != m_for || m_classes.size() > (size_t(1) << 16)) {
+    if (classifierIdentity != m_for || m_bytes > m_limit) {
         m_classes.clear();
+        m_bytes = 0;
         m_for = classifierIdentity;
     }
 }
@@ -177,7 +178,11 @@ const CellClasses* CellClassCache::find(uint64_t summaryIdentity) const {
 }
 
 const CellClasses& CellClassCache::insert(uint64_t summaryIdentity, CellClasses classes) {
-    return m_classes.insert_or_assign(summaryIdentity, std::move(classes)).first->second;
+    m_bytes += bytesOf(classes);
+    auto [it, added] = m_classes.try_emplace(summaryIdentity);
+    if (!added) m_bytes -= bytesOf(it->second);
+    it->second = std::move(classes);
+    return it->second;
 }
 
 }  // namespace vs::render

@@ -85,14 +85,23 @@ Box3 classifyBrick(const BrickRef& r, VsRenderTile& t, const CellClasses* classe
 /// Cell classes per brick summary, for one classifier at a time.
 class CellClassCache {
   public:
-    /// Forgets everything when the classifier changed (or the cache grew large).
+    /// Forgets everything when the classifier changed (or the cache reached its byte limit).
     void use(uint64_t classifierIdentity);
     const CellClasses* find(uint64_t summaryIdentity) const;
     const CellClasses& insert(uint64_t summaryIdentity, CellClasses classes);
+    /// What the classes hold, counted against the renderer's memory budget.
+    size_t bytes() const { return m_bytes; }
+    /// Past this many bytes the next use() starts afresh (the classes of one frame always stay).
+    void setLimit(size_t bytes) { m_limit = bytes; }
 
   private:
+    static size_t bytesOf(const CellClasses& c) {
+        return sizeof(CellClasses) + c.bits.capacity() * sizeof(uint32_t) + 32;  // + map node
+    }
     std::unordered_map<uint64_t, CellClasses> m_classes;
     uint64_t m_for = 0;
+    size_t m_bytes = 0;
+    size_t m_limit = size_t(64) << 20;
 };
 
 }  // namespace vs::render

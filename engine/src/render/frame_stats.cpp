@@ -9,6 +9,7 @@ namespace vs::render {
 void Renderer::Impl::finishStats(const Frame& fr, FrameStats& st) {
     st.kernelsBuilt.assign(kernelsBuilt.begin(), kernelsBuilt.end());
     st.cache = pool->stats();
+    st.memory = memoryUse();
     st.camera = fr.camera;
     st.time = source->time();
     st.updateMs = source->takeUpdateMs();
@@ -55,6 +56,11 @@ std::string FrameStats::toJson() const {
                   {"evictions", cache.evictions},
                   {"resident_bytes", cache.residentBytes},
                   {"budget_bytes", cache.budgetBytes}};
+    j["memory"] = {{"budget", memory.budget},          {"total", memory.total()},
+                   {"pool_budget", memory.poolBudget}, {"pool", memory.pool},
+                   {"spare_tiles", memory.spareTiles}, {"cell_classes", memory.cellClasses},
+                   {"staging", memory.staging},        {"device", memory.device},
+                   {"source", memory.source}};
     return j.dump(2) + "\n";
 }
 

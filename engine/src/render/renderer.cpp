@@ -119,11 +119,13 @@ Result<FrameStats> Renderer::Impl::render(float* rgba) {
     Frame fr;
     fr.start = Clock::now();
     FrameStats st;
+    balanceMemory();                            // the pool gets what the rest leaves
     VS_RETURN_IF_ERROR(setUpView(fr, st));      // camera, level, tables, kernel parameters
     VS_RETURN_IF_ERROR(collectBricks(fr, st));  // classify, cull, reuse cached tiles
     sortBricks(fr, st);                         // back-to-front order, occlusion batches
     VS_RETURN_IF_ERROR(splatPass(fr, st));      // the missing tiles, front to back
     VS_RETURN_IF_ERROR(composite(fr, rgba, st));
+    balanceMemory();  // staging may have grown: the pool gives it back before the next frame
     finishStats(fr, st);
     return st;
 }
@@ -154,6 +156,8 @@ Result<std::unique_ptr<Renderer>> Renderer::create(ClContext& context,
     Impl& m = *r->m_impl;
     m.opt = options;
     m.ctx = &context;
+    if (options.cacheBytes == 0) return invalidArgument("renderer: the memory budget must be > 0");
+    m.budget = options.cacheBytes;
     m.pool = std::make_shared<CachePool>(options.cacheBytes);
     // Spare tile storage up to 1/16 of the budget: several frames' worth of tiles.
     m.tileCache = std::make_unique<TileCache>(m.pool, size_t(options.cacheBytes / 16));
@@ -164,6 +168,7 @@ Result<std::unique_ptr<Renderer>> Renderer::create(ClContext& context,
 
 Status Renderer::setScene(const Scene& scene) {
     VS_RETURN_IF_ERROR(m_impl->openData(scene.data));
+    if (scene.memoryBudget > 0) VS_RETURN_IF_ERROR(setMemoryBudget(scene.memoryBudget));
     m_impl->scene = scene;
     m_impl->haveScene = true;
     return Status::Ok();
@@ -213,6 +218,14 @@ Status Renderer::setRange(double lo, double hi) {
     m_impl->scene.data.range = std::array<double, 2>{lo, hi};
     return Status::Ok();
 }
+
+Status Renderer::setMemoryBudget(uint64_t bytes) {
+    if (bytes == 0) return invalidArgument("renderer: the memory budget must be > 0");
+    m_impl->budget = bytes;
+    m_impl->balanceMemory();
+    return Status::Ok();
+}
+uint64_t Renderer::memoryBudget() const { return m_impl->budget; }
 
 const Scene& Renderer::scene() const { return m_impl->scene; }
 Dims3 Renderer::dims() const { return m_impl->source ? m_impl->source->dims() : Dims3{}; }

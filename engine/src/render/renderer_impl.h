@@ -1,7 +1,8 @@
 // The renderer's private state and its phases, one method (and file) per phase: view and
 // camera (view.cpp), transfer-function tables (tables.cpp), brick classification and its cache
 // (bricks.cpp, brick_classes.cpp), the tile cache (tile_cache.cpp), the splat pass
-// (splat_pass.cpp), compositing (composite.cpp) and frame statistics (frame_stats.cpp).
+// (splat_pass.cpp), compositing (composite.cpp), frame statistics (frame_stats.cpp) and the
+// memory budget over all of it (memory_budget.cpp).
 #pragma once
 
 #include <array>
@@ -69,6 +70,7 @@ struct Renderer::Impl {
     std::unique_ptr<ClContext> ownContext;
     ClContext* ctx = nullptr;
     std::shared_ptr<CachePool> pool;
+    uint64_t budget = 0;  // the memory budget; the pool gets what the other parts leave
     std::unique_ptr<ThreadPoolExecutor> executor;
     std::unique_ptr<WorkerPool> workers;  // host passes over a frame's bricks
 
@@ -122,6 +124,10 @@ struct Renderer::Impl {
     Status splatPass(Frame& fr, FrameStats& st);                         // splat_pass.cpp
     Status composite(const Frame& fr, float* rgba, FrameStats& st);      // composite.cpp
     void finishStats(const Frame& fr, FrameStats& st);                   // frame_stats.cpp
+    // Around each frame (memory_budget.cpp): the parts held outside the pool, and the pool's
+    // budget set to what they leave.
+    MemoryUse memoryUse() const;
+    void balanceMemory();
 
     // Inside the splat pass, one occlusion batch: order[begin, end), in steps.
     Status renderBatch(Frame& fr, size_t begin, size_t end, const std::vector<size_t>& isMissing,

@@ -18,6 +18,8 @@
 #include <unordered_set>
 #include <utility>
 
+#include "volstream/core/byte_size.h"
+
 namespace vs::render {
 namespace {
 
@@ -629,11 +631,24 @@ Result<Shading> parseShading(const Reader& r, const json& j) {
     return s;
 }
 
+Result<uint64_t> parseMemoryBudget(const Reader& r, const json& j) {
+    if (j.is_string()) {
+        const std::string prefix = "memory_budget: ";
+        Result<uint64_t> b = parseByteSize(j.get<std::string>(), "memory_budget");
+        if (!b.ok()) return r.fail("memory_budget", b.status().message().substr(prefix.size()));
+        return *b;
+    }
+    VS_ASSIGN_OR_RETURN(const double v,
+                        r.number(j, "memory_budget", Range{1.0, 1.8e19, true, false}));
+    return uint64_t(v);
+}
+
 Result<Scene> parseSceneJson(const Reader& r, const json& j) {
     if (!j.is_object()) return invalidArgument(r.what() + ": a scene must be a JSON object");
-    VS_RETURN_IF_ERROR(r.checkKeys(j, "",
-                                   {"data", "camera", "image", "transfer_function", "distribution",
-                                    "opacity_floor", "level", "isosurfaces", "shading"}));
+    VS_RETURN_IF_ERROR(
+        r.checkKeys(j, "",
+                    {"data", "camera", "image", "transfer_function", "distribution",
+                     "opacity_floor", "level", "isosurfaces", "shading", "memory_budget"}));
     Scene s;
     if (!j.contains("data"))
         return r.fail("data", "is required (a .hybon path or {\"dtht\": ...})");
@@ -665,6 +680,9 @@ Result<Scene> parseSceneJson(const Reader& r, const json& j) {
     }
     if (j.contains("shading")) {
         VS_ASSIGN_OR_RETURN(s.shading, parseShading(r, j["shading"]));
+    }
+    if (j.contains("memory_budget")) {
+        VS_ASSIGN_OR_RETURN(s.memoryBudget, parseMemoryBudget(r, j["memory_budget"]));
     }
     return s;
 }

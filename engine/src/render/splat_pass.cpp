@@ -46,7 +46,26 @@ Status Renderer::Impl::splatPass(Frame& fr, FrameStats& st) {
                 --begin;
         else
             begin = 0;
-        VS_RETURN_IF_ERROR(renderBatch(fr, begin, end, isMissing, prior, loadMs, splatMs, st));
+        // Staged in chunks of at most a quarter of the memory budget (at least one brick), so
+        // that the staging buffers stay within it out of core (without occlusion the whole frame
+        // is one batch). Every chunk sees the same opacity in front, so the tiles, and the
+        // image, do not depend on the chunking.
+        const uint64_t chunkBytes = std::max<uint64_t>(budget / 4, 1);
+        for (size_t hi = end; hi > begin;) {
+            size_t lo = hi;
+            uint64_t bytes = 0;
+            while (lo > begin) {
+                const BrickRef& r = fr.refs[fr.order[lo - 1]];
+                const uint64_t b = isMissing[fr.order[lo - 1]] == SIZE_MAX || r.uniform()
+                                       ? 0
+                                       : uint64_t(r.box.count()) * (fr.level > 0 ? 8 : 4);
+                if (lo < hi && bytes + b > chunkBytes) break;
+                bytes += b;
+                --lo;
+            }
+            VS_RETURN_IF_ERROR(renderBatch(fr, lo, hi, isMissing, prior, loadMs, splatMs, st));
+            hi = lo;
+        }
         // The opacity in front of the next batch: this batch's tiles under what was there (the
         // order inside a batch does not matter for alpha alone).
         if (fr.occlusion && begin > 0) {

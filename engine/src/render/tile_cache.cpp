@@ -44,6 +44,22 @@ void TileRecycler::give(std::vector<float>&& v) {
     m_spare.emplace(cap, std::move(v));
 }
 
+size_t TileRecycler::bytes() const {
+    std::lock_guard<std::mutex> lock(m_mutex);
+    return m_bytes;
+}
+
+void TileRecycler::setMaxBytes(size_t maxBytes) {
+    std::multimap<size_t, std::vector<float>> freed;  // released outside the lock
+    std::lock_guard<std::mutex> lock(m_mutex);
+    m_maxBytes = maxBytes;
+    while (m_bytes > m_maxBytes && !m_spare.empty()) {
+        auto it = std::prev(m_spare.end());  // the largest first
+        m_bytes -= it->first * sizeof(float);
+        freed.insert(m_spare.extract(it));
+    }
+}
+
 std::shared_ptr<const TileImage> TileCache::find(uint32_t level, uint64_t identity) const {
     if (auto hit = m_pool->find<CachedTile>(tileKey(level, identity));
         hit && hit->identity == identity)

@@ -38,11 +38,15 @@ class TileRecycler : public std::enable_shared_from_this<TileRecycler> {
     /// A tile image whose rgba vector has room for `floats` floats (empty, so that assign()
     /// fills it without reallocating).
     std::shared_ptr<TileImage> make(size_t floats);
+    /// Spare storage held now (counted against the renderer's memory budget).
+    size_t bytes() const;
+    /// Lowers or raises the bound; spares over a lower one are freed now.
+    void setMaxBytes(size_t maxBytes);
 
   private:
     void give(std::vector<float>&& v);
 
-    const size_t m_maxBytes;
+    size_t m_maxBytes;
     mutable std::mutex m_mutex;
     std::multimap<size_t, std::vector<float>> m_spare;  // by capacity in floats
     size_t m_bytes = 0;
@@ -62,6 +66,9 @@ class TileCache {
     void insert(uint32_t level, uint64_t identity, std::shared_ptr<const TileImage> image);
     /// Forgets every tile this cache inserted (bricks stay).
     void dropAll();
+    /// The recycled pixel storage not in use, and its bound.
+    size_t spareBytes() const { return m_recycler->bytes(); }
+    void setSpareLimit(size_t bytes) { m_recycler->setMaxBytes(bytes); }
 
   private:
     std::shared_ptr<CachePool> m_pool;

@@ -144,6 +144,9 @@ class ActiveSet {
     const std::vector<int64_t>& changedBricks() const { return m_changed; }
     /// The represented field c_t on the active voxels, NaN elsewhere (dims().count() values).
     void materialize(float* out) const;
+    /// Memory held: the active bricks' values, the read arena and the undo records (what a
+    /// renderer counts against its budget).
+    uint64_t heldBytes() const;
 
   private:
     using Map = std::vector<std::unique_ptr<ActiveBrick>>;

@@ -45,6 +45,8 @@ class MemorySource final : public RenderSource {
     uint64_t version() const { return m_version; }
     /// Whether the coarse levels are built for the current version (tests, statistics).
     bool coarseLevelsBuilt() const { return !m_levels.empty(); }
+    /// The coarse levels built so far (the caller's level 0 is not counted: it is theirs).
+    uint64_t heldBytes() const override;
 
     uint32_t levels() const override { return m_levelCount; }
     Dims3 levelDims(uint32_t level) const override;

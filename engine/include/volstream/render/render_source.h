@@ -75,6 +75,11 @@ class RenderSource {
     /// front of it; a source whose bricks change independently (time steps) turns it off.
     virtual bool occlusionAllowed() const { return true; }
 
+    /// Memory the source itself keeps outside the renderer's shared pool (a materialised DTHT
+    /// field, an in-memory source's coarse levels; not the caller's own samples). The renderer
+    /// counts it against its memory budget and gives the pool what is left.
+    virtual uint64_t heldBytes() const { return 0; }
+
     // --- Time-varying sources -------------------------------------------------------------------
     virtual bool timeVarying() const { return false; }
     /// The step drawn, -1 for a static source.

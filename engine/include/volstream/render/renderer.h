@@ -20,7 +20,11 @@
 namespace vs::render {
 
 struct RendererOptions {
-    /// Bricks and image tiles together (DESIGN §5: one budget).
+    /// The memory budget (DESIGN §5: one budget): everything the renderer keeps between frames
+    /// counts against it — bricks and image tiles (the shared pool), spare tile storage, the
+    /// cell-class cache, host staging and device buffers, and what the source holds itself (a
+    /// DTHT field). The pool gets what the others leave. A scene's `memory_budget` and
+    /// Renderer::setMemoryBudget change it.
     uint64_t cacheBytes = uint64_t(1) << 30;
     /// Worker threads reading bricks.
     int ioThreads = 2;
@@ -43,6 +47,19 @@ struct RendererOptions {
     bool floorCells = true;
 };
 
+/// Where the renderer's memory is, after a frame: the parts that count against the budget.
+struct MemoryUse {
+    uint64_t budget = 0;       ///< the memory budget
+    uint64_t poolBudget = 0;   ///< what the shared pool was given: budget minus the rest
+    uint64_t pool = 0;         ///< bricks and tiles resident in the pool
+    uint64_t spareTiles = 0;   ///< recycled tile storage not in use
+    uint64_t cellClasses = 0;  ///< the cell-class cache
+    uint64_t staging = 0;      ///< host staging buffers (capacity)
+    uint64_t device = 0;       ///< device buffers: tables and the splat pass's outputs
+    uint64_t source = 0;       ///< RenderSource::heldBytes()
+    uint64_t total() const { return pool + spareTiles + cellClasses + staging + device + source; }
+};
+
 /// What one frame did. Times in milliseconds.
 struct FrameStats {
     double frameMs = 0;  ///< render() call, store already open
@@ -62,6 +79,7 @@ struct FrameStats {
     uint64_t bytesRead = 0;  ///< brick payload bytes read from the store
     uint64_t tileBytes = 0;  ///< pixels of the frame's tiles, bytes
     CacheStats cache;
+    MemoryUse memory;
     Camera camera;                    ///< the camera drawn (autoFit resolved)
     int64_t time = -1;                ///< the DTHT step drawn (-1: a HYBON scene)
     double updateMs = 0;              ///< DTHT: the active-set update before this frame
@@ -103,6 +121,10 @@ class Renderer {
     Status setTime(int64_t t);
     /// Time-varying sources (DTHT scenes): the value range of the active set.
     Status setRange(double lo, double hi);
+    /// The memory budget (RendererOptions::cacheBytes), from the next frame on; lowering it
+    /// evicts at once what nothing holds. A scene's `memory_budget`, when set, replaces it.
+    Status setMemoryBudget(uint64_t bytes);
+    uint64_t memoryBudget() const;
 
     const Scene& scene() const;
     /// The open data's level-0 extent, levels, and value range.

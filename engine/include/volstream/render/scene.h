@@ -77,6 +77,9 @@ struct Scene {
     LevelChoice level;
     std::vector<Isosurface> isosurfaces;
     Shading shading;
+    /// The renderer's memory budget in bytes (`memory_budget`: a number, or a size such as
+    /// "256M"); 0 = the renderer's own (RendererOptions::cacheBytes).
+    uint64_t memoryBudget = 0;
 };
 
 /// Parses scene JSON. `baseDir` resolves relative paths (data, ParaView preset). Errors are

@@ -49,6 +49,11 @@ Status DthtSource::setRange(double lo, double hi) {
     return Status::Ok();
 }
 
+uint64_t DthtSource::heldBytes() const {
+    return m_field.capacity() * sizeof(float) + m_brickVersion.capacity() * sizeof(uint64_t) +
+           m_active->heldBytes();
+}
+
 double DthtSource::takeUpdateMs() {
     const double ms = m_updateMs;
     m_updateMs = 0;

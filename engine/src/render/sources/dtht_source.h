@@ -33,6 +33,8 @@ class DthtSource final : public RenderSource {
 
     /// A tile must stay valid behind changed bricks for step-to-step reuse.
     bool occlusionAllowed() const override { return false; }
+    /// The materialised field, the brick versions and the active set's own storage.
+    uint64_t heldBytes() const override;
     bool timeVarying() const override { return true; }
     int64_t time() const override { return m_active->time(); }
     Status setTime(int64_t t) override;

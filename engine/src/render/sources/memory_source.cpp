@@ -101,6 +101,13 @@ void MemorySource::measure() {
             }
 }
 
+uint64_t MemorySource::heldBytes() const {
+    uint64_t bytes = m_level0Codes.capacity() * sizeof(uint32_t);
+    for (const hybon::LevelArrays& L : m_levels)
+        bytes += (L.mu.capacity() + L.sigma.capacity()) * sizeof(float);
+    return bytes;
+}
+
 Status MemorySource::ensureLevels() {
     if (!m_levels.empty()) return Status::Ok();
     hybon::BuildOptions bo;

@@ -1,0 +1,190 @@
+// The renderer's one memory budget: a store eight times the budget renders what an in-core
+// renderer renders at every level, with what the renderer keeps (pool, spare tiles, cell classes,
+// staging, device buffers, the source's own memory) within the budget; the scene key, the setter
+// and a DTHT field counted against it.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <memory>
+
+#include "support/hybon_support.h"
+#include "support/shared_context.h"
+#include "support/test_support.h"
+#include "volstream/dtht/builder.h"
+#include "volstream/render/renderer.h"
+
+namespace vs::render {
+namespace {
+
+ClContext& context() { return test::sharedContext(); }
+
+std::unique_ptr<Renderer> makeRenderer(uint64_t budget) {
+    RendererOptions o;
+    o.cacheBytes = budget;
+    auto r = Renderer::create(context(), o);
+    VS_CHECK(r.ok());
+    return std::move(r).value();
+}
+
+TransferFunction ramp() {
+    auto r = TransferFunction::fromPoints(
+        {{0.0, {0, 0, 1, 0}}, {0.5, {0, 1, 0, 0.05f}}, {1.0, {1, 0, 0, 0.3f}}});
+    VS_CHECK(r.ok());
+    return std::move(r).value();
+}
+
+/// A smooth field on [0, 1] with structure at every scale, so that no brick is uniform.
+std::vector<float> field(const Dims3& d) {
+    std::vector<float> v(size_t(d.count()));
+    for (int64_t z = 0; z < d.z; ++z)
+        for (int64_t y = 0; y < d.y; ++y)
+            for (int64_t x = 0; x < d.x; ++x)
+                v[size_t((z * d.y + y) * d.x + x)] =
+                    float(0.5 + 0.25 * std::sin(0.21 * x) * std::cos(0.17 * y) +
+                          0.25 * std::sin(0.13 * z + 0.05 * x));
+    return v;
+}
+
+// A store at least eight times the budget, drawn at every level from three views (the last view
+// again, so tiles and bricks come back after being evicted): the images equal an in-core
+// renderer's bit for bit, the pool stays within what it was given (plus the entry being added),
+// and what the renderer holds stays within the budget whenever a frame's own working set fits.
+TEST(MemoryBudgetTest, AStoreEightTimesTheBudgetRendersAsInCoreAtEveryLevel) {
+    test::TempDir dir;
+    const Dims3 d{176, 144, 112};
+    hybon::BuildOptions bo;
+    bo.brickSize = 16;
+    test::buildStore(field(d), d, dir.file("v.hybon"), bo);
+    const uint64_t storeBytes = std::filesystem::file_size(dir.file("v.hybon"));
+    const uint64_t budget = uint64_t(3) << 19;  // 1.5 MiB: over the device tables
+    ASSERT_GE(storeBytes, 8 * budget) << "the store must be at least 8x the budget";
+
+    Scene s;
+    s.data.path = dir.file("v.hybon");
+    s.camera.autoFit = false;
+    s.camera.center = {87.5, 71.5, 55.5};
+    s.camera.up = {0, 0, 1};
+    s.camera.fovDegrees = 40;
+    s.image.width = 64, s.image.height = 56;
+    s.transferFunction = ramp();
+    auto small = makeRenderer(budget);
+    auto large = makeRenderer(uint64_t(1) << 30);
+    const std::array<std::array<double, 3>, 4> eyes{
+        {{450, -220, 280}, {-300, 380, 170}, {87.5, 71.5, 560}, {450, -220, 280}}};
+    uint64_t read = 0;
+    int within = 0;  // frames whose own working set fitted the budget
+    for (uint32_t level = 0; level < 4; ++level) {
+        s.level.level = level;
+        for (size_t v = 0; v < eyes.size(); ++v) {
+            SCOPED_TRACE("level " + std::to_string(level) + ", view " + std::to_string(v));
+            s.camera.eye = eyes[v];
+            ASSERT_TRUE(small->setScene(s).ok());
+            ASSERT_TRUE(large->setScene(s).ok());
+            const size_t n = size_t(s.image.width) * s.image.height * 4;
+            std::vector<float> got(n), want(n);
+            auto sa = small->render(got.data());
+            auto sb = large->render(want.data());
+            ASSERT_TRUE(sa.ok()) << sa.status().toString();
+            ASSERT_TRUE(sb.ok()) << sb.status().toString();
+            EXPECT_TRUE(got == want) << "the budgeted renderer drew a different image";
+            const MemoryUse& m = sa->memory;
+            EXPECT_EQ(m.budget, budget);
+            // The largest entry the pool takes: a level-0 brick with overlap or a tile.
+            const uint64_t entry =
+                std::max<uint64_t>(17 * 17 * 17 * 4, uint64_t(s.image.width) * s.image.height * 16);
+            EXPECT_LE(m.pool, m.poolBudget + entry);
+            const uint64_t rest = m.total() - m.pool;
+            if (rest < budget) {
+                EXPECT_EQ(m.poolBudget, budget - rest);
+                EXPECT_LE(m.total(), budget + entry);
+                ++within;
+            }
+            EXPECT_LE(sa->cache.peakBytes, budget + entry);
+            read += sa->bytesRead;
+        }
+    }
+    // It ran out of core: bricks were evicted and read again.
+    EXPECT_GT(small->cache().stats().evictions, 0u);
+    EXPECT_GT(read, storeBytes / 2);
+    EXPECT_GT(within, 8) << "most frames' working sets fit the budget";
+}
+
+TEST(MemoryBudgetTest, SceneKeySetterAndStatsAgree) {
+    test::TempDir dir;
+    const Dims3 d{40, 36, 30};
+    test::buildStore(field(d), d, dir.file("v.hybon"));
+    const std::string base = R"({"data": ")" + dir.file("v.hybon") +
+                             R"(", "image": {"width": 48, "height": 40},
+        "transfer_function": {"points": [[0, 0,0,1,0], [1, 1,0,0,0.3]]})";
+    auto scene = parseScene(base + R"(, "memory_budget": "3M"})", dir.path().string());
+    ASSERT_TRUE(scene.ok()) << scene.status().toString();
+    EXPECT_EQ(scene->memoryBudget, uint64_t(3) << 20);
+    auto bytes = parseScene(base + R"(, "memory_budget": 1000000})", dir.path().string());
+    ASSERT_TRUE(bytes.ok()) << bytes.status().toString();
+    EXPECT_EQ(bytes->memoryBudget, 1000000u);
+    for (const char* bad : {R"("0")", R"("-2M")", R"("lots")", "0", "-5", "true", R"("3X")"}) {
+        SCOPED_TRACE(bad);
+        auto r = parseScene(base + R"(, "memory_budget": )" + bad + "}", dir.path().string());
+        ASSERT_FALSE(r.ok());
+        EXPECT_NE(r.status().message().find("key 'memory_budget'"), std::string::npos)
+            << r.status().message();
+    }
+
+    auto r = makeRenderer(uint64_t(1) << 30);
+    ASSERT_TRUE(r->setScene(*scene).ok());
+    EXPECT_EQ(r->memoryBudget(), uint64_t(3) << 20);
+    std::vector<float> img(size_t(scene->image.width) * scene->image.height * 4);
+    auto st = r->render(img.data());
+    ASSERT_TRUE(st.ok()) << st.status().toString();
+    EXPECT_EQ(st->memory.budget, uint64_t(3) << 20);
+    EXPECT_EQ(st->memory.poolBudget + (st->memory.total() - st->memory.pool), uint64_t(3) << 20);
+    EXPECT_EQ(st->cache.budgetBytes, st->memory.poolBudget);
+    EXPECT_GT(st->memory.staging, 0u);
+    EXPECT_GT(st->memory.device, 0u);
+    const std::string json = st->toJson();
+    for (const char* key : {"\"memory\"", "\"pool_budget\"", "\"spare_tiles\"", "\"cell_classes\"",
+                            "\"staging\"", "\"device\"", "\"source\""})
+        EXPECT_NE(json.find(key), std::string::npos) << key;
+
+    ASSERT_TRUE(r->setMemoryBudget(uint64_t(1) << 20).ok());
+    EXPECT_EQ(r->memoryBudget(), uint64_t(1) << 20);
+    EXPECT_LE(r->cache().residentBytes(), r->cache().budget());
+    EXPECT_FALSE(r->setMemoryBudget(0).ok());
+    RendererOptions zero;
+    zero.cacheBytes = 0;
+    EXPECT_FALSE(Renderer::create(context(), zero).ok());
+}
+
+// A DTHT scene's materialised field is memory the source holds: it counts against the budget.
+TEST(MemoryBudgetTest, TheDthtFieldCountsAgainstTheBudget) {
+    test::TempDir dir;
+    const Dims3 d{32, 32, 24};
+    auto src = dtht::functionSource(d, 3, [d](int64_t t, float* out) {
+        for (int64_t i = 0; i < d.count(); ++i) out[i] = float((i % 97) * 0.01 + 0.1 * t);
+        return Status::Ok();
+    });
+    dtht::BuildOptions o;
+    o.brick = 8;
+    o.bins = 8;
+    ASSERT_TRUE(dtht::buildDtht(*src, dir.file("s.dtht"), o).ok());
+    Scene s;
+    s.data.kind = SceneData::Kind::kDtht;
+    s.data.path = dir.file("s.dtht");
+    s.data.time = 1;
+    s.camera.autoFit = true;
+    s.image.width = s.image.height = 32;
+    s.transferFunction = ramp();
+    s.memoryBudget = uint64_t(2) << 20;
+    auto r = makeRenderer(uint64_t(1) << 30);
+    ASSERT_TRUE(r->setScene(s).ok());
+    std::vector<float> img(32 * 32 * 4);
+    auto st = r->render(img.data());
+    ASSERT_TRUE(st.ok()) << st.status().toString();
+    EXPECT_GE(st->memory.source, uint64_t(d.count()) * sizeof(float));
+    EXPECT_EQ(st->memory.poolBudget, (uint64_t(2) << 20) - (st->memory.total() - st->memory.pool));
+}
+
+}  // namespace
+}  // namespace vs::render
