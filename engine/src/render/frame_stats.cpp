@@ -1,4 +1,5 @@
-// Frame statistics: what a frame ran and cost, filled in as its last phase, and the --stats JSON.
+// Frame statistics: what a frame ran and cost, filled in as its last phase (the cache and memory
+// after the frame let go of its tiles: Impl::render), and the --stats JSON.
 #include <cstdlib>
 #include <nlohmann/json.hpp>
 
@@ -8,8 +9,6 @@ namespace vs::render {
 
 void Renderer::Impl::finishStats(const Frame& fr, FrameStats& st) {
     st.kernelsBuilt.assign(kernelsBuilt.begin(), kernelsBuilt.end());
-    st.cache = pool->stats();
-    st.memory = memoryUse();
     st.camera = fr.camera;
     st.time = source->time();
     st.updateMs = source->takeUpdateMs();

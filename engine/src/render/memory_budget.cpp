@@ -36,10 +36,16 @@ void Renderer::Impl::balanceMemory() {
         stageData = {}, stageOut = {}, stagePix = {};
         std::vector<uint32_t>().swap(stageCells);
     }
-    const MemoryUse m = memoryUse();
-    const uint64_t rest = m.total() - m.pool;
-    const uint64_t poolBudget = budget > rest ? budget - rest : 1;
-    if (pool->budget() != poolBudget) pool->setBudget(poolBudget);
+    // Tiles the sweep evicts hand their storage to the spare store, which grows the rest: a
+    // second round gives the pool what is left after that (the spare store is bounded, so two
+    // rounds settle it).
+    for (int round = 0; round < 2; ++round) {
+        const MemoryUse m = memoryUse();
+        const uint64_t rest = m.total() - m.pool;
+        const uint64_t poolBudget = budget > rest ? budget - rest : 1;
+        if (pool->budget() == poolBudget) break;
+        pool->setBudget(poolBudget);
+    }
 }
 
 }  // namespace vs::render

@@ -116,17 +116,23 @@ Status Renderer::Impl::setUpView(Frame& fr, FrameStats& st) {
 
 Result<FrameStats> Renderer::Impl::render(float* rgba) {
     if (!haveScene || !source) return invalidArgument("render: no scene set");
-    Frame fr;
-    fr.start = Clock::now();
     FrameStats st;
-    balanceMemory();                            // the pool gets what the rest leaves
-    VS_RETURN_IF_ERROR(setUpView(fr, st));      // camera, level, tables, kernel parameters
-    VS_RETURN_IF_ERROR(collectBricks(fr, st));  // classify, cull, reuse cached tiles
-    sortBricks(fr, st);                         // back-to-front order, occlusion batches
-    VS_RETURN_IF_ERROR(splatPass(fr, st));      // the missing tiles, front to back
-    VS_RETURN_IF_ERROR(composite(fr, rgba, st));
-    balanceMemory();  // staging may have grown: the pool gives it back before the next frame
-    finishStats(fr, st);
+    {
+        Frame fr;
+        fr.start = Clock::now();
+        balanceMemory();                            // the pool gets what the rest leaves
+        VS_RETURN_IF_ERROR(setUpView(fr, st));      // camera, level, tables, kernel parameters
+        VS_RETURN_IF_ERROR(collectBricks(fr, st));  // classify, cull, reuse cached tiles
+        sortBricks(fr, st);                         // back-to-front order, occlusion batches
+        VS_RETURN_IF_ERROR(splatPass(fr, st));      // the missing tiles, front to back
+        VS_RETURN_IF_ERROR(composite(fr, rgba, st));
+        finishStats(fr, st);
+    }
+    // Once the frame lets go of its tiles: staging may have grown, and the pool gives back what
+    // it holds over the rest before the next frame.
+    balanceMemory();
+    st.cache = pool->stats();
+    st.memory = memoryUse();
     return st;
 }
 

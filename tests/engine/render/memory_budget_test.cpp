@@ -7,7 +7,9 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <memory>
+#include <random>
 
 #include "support/hybon_support.h"
 #include "support/shared_context.h"
@@ -184,6 +186,98 @@ TEST(MemoryBudgetTest, TheDthtFieldCountsAgainstTheBudget) {
     ASSERT_TRUE(st.ok()) << st.status().toString();
     EXPECT_GE(st->memory.source, uint64_t(d.count()) * sizeof(float));
     EXPECT_EQ(st->memory.poolBudget, (uint64_t(2) << 20) - (st->memory.total() - st->memory.pool));
+}
+
+/// The process' resident set in bytes (/proc/self/statm), 0 where unknown.
+uint64_t residentBytes() {
+    std::ifstream f("/proc/self/statm");
+    uint64_t pages = 0, resident = 0;
+    if (!(f >> pages >> resident)) return 0;
+    return resident * 4096;
+}
+
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr int kSoakFrames = 60;  // the sanitizers' quarantine makes the resident set meaningless
+constexpr bool kCheckResident = false;
+#else
+constexpr int kSoakFrames = 400;
+constexpr bool kCheckResident = true;
+#endif
+
+// Long use under a small budget: frames with a random camera, transfer function, level,
+// distribution and DTHT step, alternating between a HYBON and a DTHT renderer. After every frame
+// the pool is within what it was given plus one entry, the whole within the budget plus one entry
+// whenever a frame's working set fits; and the resident set after the first frames stays flat.
+TEST(MemoryBudgetTest, LongUseStaysWithinTheBudgetAndTheResidentSetStaysFlat) {
+    test::TempDir dir;
+    const Dims3 d{64, 48, 40};
+    hybon::BuildOptions bo;
+    bo.brickSize = 16;
+    test::buildStore(field(d), d, dir.file("v.hybon"), bo);
+    auto series = dtht::functionSource(d, 6, [d](int64_t t, float* out) {
+        const std::vector<float> f = field(d);
+        for (int64_t i = 0; i < d.count(); ++i) out[i] = f[size_t(i)] + 0.02f * float(t);
+        return Status::Ok();
+    });
+    dtht::BuildOptions dopt;
+    dopt.brick = 16;
+    dopt.bins = 16;
+    ASSERT_TRUE(dtht::buildDtht(*series, dir.file("s.dtht"), dopt).ok());
+
+    const uint64_t budget = uint64_t(1) << 20;
+    auto hy = makeRenderer(budget);
+    auto dt = makeRenderer(budget);
+    Scene hs;
+    hs.data.path = dir.file("v.hybon");
+    Scene ds = hs;
+    ds.data.path = dir.file("s.dtht");
+    ds.data.kind = SceneData::Kind::kDtht;
+    for (Scene* s : {&hs, &ds}) {
+        s->image.width = s->image.height = 40;
+        s->camera.autoFit = false;
+        s->camera.center = {31.5, 23.5, 19.5};
+        s->camera.up = {0, 0, 1};
+        s->transferFunction = ramp();
+    }
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    std::vector<float> img(40 * 40 * 4);
+    uint64_t residentAfterWarmUp = 0, residentPeak = 0;
+    const uint64_t entry = std::max<uint64_t>(17 * 17 * 17 * 8, 40 * 40 * 16);
+    for (int frame = 0; frame < kSoakFrames; ++frame) {
+        const bool useDtht = frame % 3 == 2;
+        Scene& s = useDtht ? ds : hs;
+        Renderer& r = useDtht ? *dt : *hy;
+        const double a = 6.283 * u(rng), e = 1.2 * (u(rng) - 0.5), dist = 110 + 120 * u(rng);
+        s.camera.eye = {31.5 + dist * std::cos(a) * std::cos(e),
+                        23.5 + dist * std::sin(a) * std::cos(e), 19.5 + dist * std::sin(e)};
+        const double lo = 0.6 * u(rng), hi = lo + 0.1 + 0.3 * u(rng);
+        auto tf = TransferFunction::fromPoints(
+            {{lo, {0, 0, 1, 0}}, {hi, {1, 0.5f, 0, float(0.05 + 0.4 * u(rng))}}});
+        ASSERT_TRUE(tf.ok());
+        s.transferFunction = *tf;
+        if (useDtht) {
+            s.data.time = int64_t(u(rng) * 6);
+        } else {
+            s.level.level = int(u(rng) * 4);
+            s.distribution = u(rng) < 0.5 ? Distribution::kMean : Distribution::kGaussian;
+        }
+        ASSERT_TRUE(r.setScene(s).ok());
+        if (useDtht) ASSERT_TRUE(r.setTime(s.data.time).ok());
+        auto st = r.render(img.data());
+        ASSERT_TRUE(st.ok()) << "frame " << frame << ": " << st.status().toString();
+        const MemoryUse& m = st->memory;
+        ASSERT_LE(m.pool, m.poolBudget + entry) << "frame " << frame;
+        if (m.total() - m.pool < budget) ASSERT_LE(m.total(), budget + entry) << "frame " << frame;
+        if (frame == kSoakFrames / 5) residentAfterWarmUp = residentBytes();
+        if (frame > kSoakFrames / 5) residentPeak = std::max(residentPeak, residentBytes());
+    }
+    if (kCheckResident && residentAfterWarmUp > 0) {
+        // Two budgets of slack for the allocator's own caching; a leak of a tile or a brick per
+        // frame would pass it within the run.
+        EXPECT_LE(residentPeak, residentAfterWarmUp + 2 * budget)
+            << "the resident set grew from " << residentAfterWarmUp << " to " << residentPeak;
+    }
 }
 
 }  // namespace
