@@ -306,4 +306,19 @@ Result<std::unique_ptr<VolumeSource>> openNifti(const std::string& path,
     return openPayload(headerPath, std::move(info), steps, std::move(layout));
 }
 
+const FormatReader& niftiFormat() {
+    static const FormatReader kFormat{
+        "NIfTI-1",
+        {".nii", ".nii.gz"},
+        [](const unsigned char* head, size_t n) {
+            if (n >= 348 && (std::memcmp(head + 344, "n+1\0", 4) == 0 ||
+                             std::memcmp(head + 344, "ni1\0", 4) == 0))
+                return true;
+            // gzip without .gz: NIfTI is the only gzip container here.
+            return n >= 2 && head[0] == 0x1f && head[1] == 0x8b;
+        },
+        openNifti};
+    return kFormat;
+}
+
 }  // namespace vs::io

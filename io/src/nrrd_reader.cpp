@@ -512,4 +512,14 @@ Result<std::unique_ptr<VolumeSource>> openNrrd(const std::string& path,
     return openPayload(path, std::move(info), steps, std::move(layout));
 }
 
+const FormatReader& nrrdFormat() {
+    static const FormatReader kFormat{"NRRD",
+                                      {".nrrd", ".nhdr"},
+                                      [](const unsigned char* head, size_t n) {
+                                          return n >= 4 && std::memcmp(head, "NRRD", 4) == 0;
+                                      },
+                                      openNrrd};
+    return kFormat;
+}
+
 }  // namespace vs::io

@@ -209,7 +209,7 @@ class PayloadSource final : public VolumeSource {
             m_gzip.reset();
             GzipStream::Options o;
             o.start = m_layout.files[fi].start;
-            o.format = DeflateFormat::kGzip;
+            o.format = m_layout.zlib ? DeflateFormat::kZlib : DeflateFormat::kGzip;
             VS_ASSIGN_OR_RETURN(m_gzip, GzipStream::open(m_layout.files[fi].path, o));
             m_gzipIndex = fi;
         }
@@ -290,7 +290,7 @@ Result<std::unique_ptr<VolumeSource>> openPayload(const std::string& path, Volum
         }
         offsets[i] = begin;
     }
-    info.encoding = layout.gzip ? "gzip" : "raw";
+    info.encoding = layout.gzip ? (layout.zlib ? "zlib" : "gzip") : "raw";
     info.storedBytes = info.rawBytes();
     if (layout.gzip) {
         // A compressed file shared by several steps (4D) is charged to each step in proportion to

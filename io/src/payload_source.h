@@ -25,6 +25,8 @@ struct PayloadFile {
 struct PayloadLayout {
     std::vector<PayloadFile> files;
     bool gzip = false;
+    /// With `gzip`: the streams are zlib (RFC 1950, MetaImage CompressedData), not gzip members.
+    bool zlib = false;
     Endian endian = Endian::kLittle;
     /// X-rows each file holds (every file holds the same number).
     int64_t rowsPerFile = 0;

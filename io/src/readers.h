@@ -1,9 +1,49 @@
-// Private: the per-format reader factories openVolume() dispatches to.
+// Private: the table of volume formats openVolume() dispatches to. Each reader file defines its
+// format's entry (name, extensions, magic-byte test, opener); volumeFormats() lists them.
 #pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
 
 #include "volstream/io/volume_source.h"
 
 namespace vs::io {
+
+/// Bytes of a file's start handed to FormatReader::sniff (fewer for a smaller file).
+inline constexpr size_t kSniffBytes = 1024;
+
+/// One volume format: how openVolume() recognises a file as this format and opens it.
+struct FormatReader {
+    /// Shown to users ("NRRD", "MetaImage").
+    const char* name;
+    /// Lower-case file-name endings with the dot (".nii.gz"); a match skips sniffing.
+    std::vector<std::string> extensions;
+    /// True when a file's first bytes (`n` <= kSniffBytes) are this format's; tried in table
+    /// order for files whose name matched no extension.
+    bool (*sniff)(const unsigned char* head, size_t n);
+    Result<std::unique_ptr<VolumeSource>> (*open)(const std::string& path,
+                                                  const OpenOptions& options);
+};
+
+// One entry per reader file. A new format adds its function here and one line to
+// volumeFormats() (volume_source.cpp): a static-library object that registers itself from a
+// global constructor would be dropped by the linker when nothing else references it.
+const FormatReader& nrrdFormat();
+const FormatReader& niftiFormat();
+const FormatReader& vtiFormat();
+const FormatReader& metaImageFormat();
+const FormatReader& legacyVtkFormat();
+const FormatReader& slcFormat();
+const FormatReader& bovFormat();
+
+/// Every format, in the order sniffing tries them.
+const std::vector<const FormatReader*>& volumeFormats();
+
+/// The entry whose extension `path`'s file name ends with (case-insensitive), or null.
+const FormatReader* formatForExtension(const std::string& path);
 
 Result<std::unique_ptr<VolumeSource>> openRaw(const std::string& path, const OpenOptions& options);
 Result<std::unique_ptr<VolumeSource>> openNrrd(const std::string& path, const OpenOptions& options);
@@ -13,5 +53,10 @@ Result<std::unique_ptr<VolumeSource>> openVti(const std::string& path, const Ope
 
 /// Refuses dims that are non-positive, overflow, or exceed options.maxVoxels — before allocating.
 Status checkDims(const std::string& path, const Dims3& dims, const OpenOptions& options);
+
+/// A source over samples already decoded into memory (ASCII encodings, RLE slices read at open).
+/// `native` holds dims.count() samples of info.type in host byte order.
+std::unique_ptr<VolumeSource> makeMemorySource(const std::string& path, VolumeInfo info,
+                                               std::vector<unsigned char> native);
 
 }  // namespace vs::io

@@ -161,6 +161,77 @@ Status checkDims(const std::string& path, const Dims3& dims, const OpenOptions& 
     return Status::Ok();
 }
 
+namespace {
+
+// Samples decoded at open; slabs and boxes are copies.
+class MemorySource final : public VolumeSource {
+  public:
+    MemorySource(std::string path, VolumeInfo info, std::vector<unsigned char> native)
+        : VolumeSource(std::move(path), std::move(info)), m_native(std::move(native)) {}
+
+    Status readSlabNative(int64_t z0, int64_t nz, void* out) override {
+        VS_RETURN_IF_ERROR(checkSlab(z0, nz));
+        const size_t sliceBytes =
+            static_cast<size_t>(m_info.dims.sliceCount()) * scalarSize(m_info.type);
+        std::memcpy(out, m_native.data() + static_cast<size_t>(z0) * sliceBytes,
+                    static_cast<size_t>(nz) * sliceBytes);
+        return Status::Ok();
+    }
+
+    Status readBoxNative(const Box3& box, void* out) override {
+        if (!box.within(m_info.dims))
+            return fail(StatusCode::kOutOfRange, "box outside the volume");
+        const size_t es = scalarSize(m_info.type);
+        const size_t rowBytes = static_cast<size_t>(box.size().x) * es;
+        auto* dst = static_cast<unsigned char*>(out);
+        for (int64_t z = box.lo.z; z < box.hi.z; ++z)
+            for (int64_t y = box.lo.y; y < box.hi.y; ++y, dst += rowBytes) {
+                const size_t at =
+                    static_cast<size_t>((z * m_info.dims.y + y) * m_info.dims.x + box.lo.x) * es;
+                std::memcpy(dst, m_native.data() + at, rowBytes);
+            }
+        return Status::Ok();
+    }
+
+  private:
+    std::vector<unsigned char> m_native;
+};
+
+// "NRRD (.nrrd, .nhdr), NIfTI-1 (.nii, .nii.gz), ..." for the unknown-format message.
+std::string formatList() {
+    std::string out;
+    for (const FormatReader* f : volumeFormats()) {
+        out += std::string(out.empty() ? "" : ", ") + f->name + " (";
+        for (size_t i = 0; i < f->extensions.size(); ++i) out += (i ? ", " : "") + f->extensions[i];
+        out += ")";
+    }
+    return out;
+}
+
+}  // namespace
+
+std::unique_ptr<VolumeSource> makeMemorySource(const std::string& path, VolumeInfo info,
+                                               std::vector<unsigned char> native) {
+    info.storedBytes = info.storedBytes ? info.storedBytes : info.rawBytes();
+    return std::make_unique<MemorySource>(path, std::move(info), std::move(native));
+}
+
+const std::vector<const FormatReader*>& volumeFormats() {
+    // Sniffing order: formats with strong magic first; SLC's bare number and BOV's keywords last.
+    static const std::vector<const FormatReader*> kFormats = {
+        &nrrdFormat(),      &niftiFormat(), &vtiFormat(), &metaImageFormat(),
+        &legacyVtkFormat(), &slcFormat(),   &bovFormat()};
+    return kFormats;
+}
+
+const FormatReader* formatForExtension(const std::string& path) {
+    const std::string name = lowerExtension(path);
+    for (const FormatReader* f : volumeFormats())
+        for (const std::string& ext : f->extensions)
+            if (endsWith(name, ext)) return f;
+    return nullptr;
+}
+
 Result<std::unique_ptr<VolumeSource>> openVolume(const std::string& path,
                                                  const OpenOptions& options) {
     std::error_code ec;
@@ -168,27 +239,16 @@ Result<std::unique_ptr<VolumeSource>> openVolume(const std::string& path,
     if (std::filesystem::is_directory(path, ec))
         return invalidArgument(path + ": is a directory, not a volume (open it as a series)");
     if (options.raw) return openRaw(path, options);
-    const std::string name = lowerExtension(path);
-    if (endsWith(name, ".nrrd") || endsWith(name, ".nhdr")) return openNrrd(path, options);
-    if (endsWith(name, ".nii") || endsWith(name, ".nii.gz")) return openNifti(path, options);
-    if (endsWith(name, ".vti")) return openVti(path, options);
-    // Unknown extension: sniff the magic bytes.
-    std::ifstream f(path, std::ios::binary);
-    char magic[352] = {};
-    f.read(magic, sizeof(magic));
-    const std::streamsize got = f.gcount();
-    if (got >= 4 && std::memcmp(magic, "NRRD", 4) == 0) return openNrrd(path, options);
-    if (got >= 348 &&
-        (std::memcmp(magic + 344, "n+1\0", 4) == 0 || std::memcmp(magic + 344, "ni1\0", 4) == 0))
-        return openNifti(path, options);
-    if (got >= 2 && static_cast<unsigned char>(magic[0]) == 0x1f &&
-        static_cast<unsigned char>(magic[1]) == 0x8b)
-        return openNifti(path, options);  // gzip without .gz: NIfTI is the only gzip container here
-    if (std::string(magic, static_cast<size_t>(got)).find("<VTKFile") != std::string::npos)
-        return openVti(path, options);
-    return unsupported(path +
-                       ": unknown volume format (expected .nrrd, .nhdr, .nii, .nii.gz, "
-                       ".vti, or raw with --dims and --type)");
+    if (const FormatReader* f = formatForExtension(path)) return f->open(path, options);
+    // Unknown extension: each format looks at the first bytes.
+    std::ifstream in(path, std::ios::binary);
+    unsigned char head[kSniffBytes] = {};
+    in.read(reinterpret_cast<char*>(head), sizeof(head));
+    const size_t got = static_cast<size_t>(std::max<std::streamsize>(0, in.gcount()));
+    for (const FormatReader* f : volumeFormats())
+        if (f->sniff && f->sniff(head, got)) return f->open(path, options);
+    return unsupported(path + ": unknown volume format (expected " + formatList() +
+                       ", or raw with --dims and --type)");
 }
 
 }  // namespace vs::io

@@ -15,6 +15,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "base64.h"
@@ -822,6 +823,21 @@ Result<std::unique_ptr<VolumeSource>> openVti(const std::string& path, const Ope
             src->init(true, h.zlib, h.headerBytes, h.endian, 0, 0, std::move(compact)));
     }
     return std::unique_ptr<VolumeSource>(std::move(src));
+}
+
+const FormatReader& vtiFormat() {
+    static const FormatReader kFormat{"VTK XML image",
+                                      {".vti"},
+                                      [](const unsigned char* head, size_t n) {
+                                          // The root element sits in the first few hundred bytes
+                                          // (after an XML declaration).
+                                          const std::string_view text(
+                                              reinterpret_cast<const char*>(head),
+                                              std::min<size_t>(n, 352));
+                                          return text.find("<VTKFile") != std::string_view::npos;
+                                      },
+                                      openVti};
+    return kFormat;
 }
 
 }  // namespace vs::io

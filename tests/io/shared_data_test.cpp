@@ -63,7 +63,8 @@ bool endsWith(const std::string& s, const std::string& suffix) {
 
 bool isReadableVolume(const std::string& name) {
     const std::string n = lower(name);
-    for (const char* ext : {".nrrd", ".nhdr", ".nii", ".nii.gz", ".vti"})
+    for (const char* ext :
+         {".nrrd", ".nhdr", ".nii", ".nii.gz", ".vti", ".mha", ".mhd", ".vtk", ".slc"})
         if (endsWith(n, ext)) return true;
     return false;
 }
@@ -71,9 +72,6 @@ bool isReadableVolume(const std::string& name) {
 /// Formats seen in the data folder that no reader handles yet, by extension.
 const char* unsupportedFormat(const std::string& name) {
     const std::string n = lower(name);
-    if (endsWith(n, ".slc")) return "VolVis SLC";
-    if (endsWith(n, ".vtk")) return "legacy VTK";
-    if (endsWith(n, ".mhd") || endsWith(n, ".mha")) return "MetaImage";
     if (endsWith(n, ".nc")) return "NetCDF";
     return nullptr;
 }
