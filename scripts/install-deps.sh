@@ -9,6 +9,7 @@ packages=(
   libglm-dev libopenimageio-dev fonts-dejavu-core
   nlohmann-json3-dev libcli11-dev zlib1g-dev libzstd-dev liblz4-dev libxxhash-dev
   libgtest-dev libgmock-dev libbenchmark-dev clang-format-14
+  python3-vtk9 python3-numpy  # independent writers of the MetaImage and legacy VTK test fixtures
 )
 if [[ "${1:-}" == "--bench" ]]; then
   packages+=(python3-numpy python3-matplotlib)

@@ -180,8 +180,17 @@ class LegacyParser {
                     return corrupt(m_path + ": bad TEXTURE_COORDINATES dimension");
                 a.components = c[0];
                 VS_RETURN_IF_ERROR(addArray(std::move(a), pointData));
+            } else if (key == "METADATA") {
+                // VTK 5.1 writes component names and information keys after an array, ended
+                // by a blank line.
+                std::string rest;
+                VS_ASSIGN_OR_RETURN(got, m_scan.line(rest));
+                while (got) {
+                    VS_ASSIGN_OR_RETURN(got, m_scan.line(rest));
+                    if (trimCopy(rest).empty()) break;
+                }
             } else {
-                // COLOR_SCALARS, LOOKUP_TABLE data, METADATA and newer sections: stop here.
+                // LOOKUP_TABLE data and newer sections: stop here, keeping the arrays found.
                 break;
             }
         }

@@ -111,6 +111,13 @@ Result<MetaHeader> readMetaHeader(const std::string& path, const RandomAccessFil
         } else if (key == "elementbyteordermsb" || key == "binarydatabyteordermsb") {
             h.msb = parseBool(value);
             if (!h.msb) return bad(lineNo, "bad byte order '" + value + "' (True or False)");
+        } else if (key == "binarydata") {
+            auto b = parseBool(value);
+            if (!b) return bad(lineNo, "bad BinaryData '" + value + "' (True or False)");
+            if (!*b)
+                return unsupported(path +
+                                   ": MetaImage BinaryData = False (samples as text) is not "
+                                   "supported");
         } else if (key == "compresseddata") {
             auto b = parseBool(value);
             if (!b) return bad(lineNo, "bad CompressedData '" + value + "' (True or False)");

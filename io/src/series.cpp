@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "file_util.h"
+#include "readers.h"
 
 namespace vs::io {
 
@@ -28,9 +29,8 @@ bool endsWith(const std::string& s, const std::string& suffix) {
 // Volume files a directory or glob may hold; data files of detached headers (quarter.1) and
 // ANALYZE .img halves are left out, so they do not become steps of their own.
 bool isVolumeName(const std::string& lower) {
-    static const char* kExtensions[] = {".nrrd", ".nhdr", ".nii",   ".nii.gz",
-                                        ".vti",  ".hdr",  ".hdr.gz"};
-    for (const char* e : kExtensions)
+    if (formatForExtension(lower)) return true;
+    for (const char* e : {".hdr", ".hdr.gz"})  // NIfTI pairs, found by their magic
         if (endsWith(lower, e)) return true;
     return false;
 }
@@ -71,10 +71,12 @@ Result<std::vector<std::string>> listDirectory(const std::string& dir) {
         if (isVolumeName(lowerName(e.path()))) out.push_back(e.path().string());
     }
     if (ec) return ioError(dir + ": cannot list directory: " + ec.message());
-    if (out.empty())
-        return notFound(dir +
-                        ": directory holds no volume files (.nrrd, .nhdr, .nii, .nii.gz, "
-                        ".vti, .hdr)");
+    if (out.empty()) {
+        std::string exts;
+        for (const FormatReader* f : volumeFormats())
+            for (const std::string& e : f->extensions) exts += e + ", ";
+        return notFound(dir + ": directory holds no volume files (" + exts + ".hdr)");
+    }
     sortNatural(out);
     return out;
 }

@@ -13,7 +13,8 @@ if [[ -z "$cli" ]]; then
   for c in "$root"/build*/apps/volstream; do [[ -x "$c" ]] && cli="$c" && break; done
 fi
 [[ -d "$data" ]] || { echo "make_corpus: no data dir $data (set VOLSTREAM_DATA_DIR)" >&2; exit 1; }
-mkdir -p "$out"/{fuzz_nrrd,fuzz_nifti,fuzz_vti,fuzz_raw,fuzz_hybon,fuzz_dtht,fuzz_scene}
+mkdir -p "$out"/{fuzz_nrrd,fuzz_nifti,fuzz_vti,fuzz_raw,fuzz_metaimage,fuzz_legacy_vtk,fuzz_slc,fuzz_bov}
+mkdir -p "$out"/{fuzz_hybon,fuzz_dtht,fuzz_scene}
 scratch="$(mktemp -d)"
 trap 'rm -rf "$scratch"' EXIT
 
@@ -84,6 +85,71 @@ raw_seed("head_48x62x2_u8", (48, 62, 2), 0, 0, 0, head[:48 * 62 * 2])
 raw_seed("head_24x31x2_u16_big_off16", (24, 31, 2), 2, 1, 16, head[:16 + 24 * 31 * 2 * 2])
 raw_seed("head_12x31x2_f32", (12, 31, 2), 8, 0, 0, head[:12 * 31 * 2 * 4])
 raw_seed("head_huge_dims", (1 << 40, 1 << 40, 1), 9, 0, 0, head[:64])
+PY
+
+# MetaImage, legacy VTK, SLC, BOV: the real headers of vtk_head_mr, iron_protein, neghip and
+# chi_field_chunk around a few of their real samples, in each encoding the readers know.
+python3 - "$data" "$out" <<'PY'
+import os, struct, sys, zlib
+data, out = sys.argv[1], sys.argv[2]
+def put(target, name, b):
+    with open(os.path.join(out, target, name), "wb") as f: f.write(b)
+head = open(os.path.join(data, "vtk_head_mr/HeadMRVolume.raw"), "rb").read()
+mhd = open(os.path.join(data, "vtk_head_mr/HeadMRVolume.mhd"), "rb").read()
+small = mhd.replace(b"DimSize = 48 62 42", b"DimSize = 16 12 5").replace(
+    b"ElementDataFile = HeadMRVolume.raw", b"ElementDataFile = LOCAL")
+vox = head[:16 * 12 * 5]
+put("fuzz_metaimage", "head_16x12x5.mha", small + vox)
+put("fuzz_metaimage", "head_16x12x5_zlib.mha",
+    small.replace(b"ElementType", b"CompressedData = True\nElementType") + zlib.compress(vox))
+put("fuzz_metaimage", "head_8x6x5_short_msb.mha",
+    small.replace(b"DimSize = 16 12 5", b"DimSize = 8 6 5").replace(b"MET_UCHAR", b"MET_SHORT")
+    .replace(b"ElementByteOrderMSB = False", b"ElementByteOrderMSB = True")
+    + b"".join(struct.pack(">h", v * 9 - 400) for v in vox[:240]))
+put("fuzz_metaimage", "head_headersize.mha",
+    small.replace(b"ElementType", b"HeaderSize = 7\nElementType") + b"skipped" + vox)
+
+iron = open(os.path.join(data, "iron_protein/ironProt.vtk"), "rb").read()
+at = iron.index(b"LOOKUP_TABLE default\n") + len(b"LOOKUP_TABLE default\n")
+put("fuzz_legacy_vtk", "iron_head_4k.vtk", iron[:at + 4096])
+hdr = (iron[:at].replace(b"DIMENSIONS 68 68 68", b"DIMENSIONS 16 12 5")
+       .replace(b"POINT_DATA 314432", b"POINT_DATA 960"))
+ivox = iron[at + 68 * 68 * 30:at + 68 * 68 * 30 + 960]
+put("fuzz_legacy_vtk", "iron_16x12x5_binary.vtk", hdr + ivox + b"\n")
+put("fuzz_legacy_vtk", "iron_16x12x5_ascii.vtk",
+    hdr.replace(b"BINARY", b"ASCII") + b" ".join(b"%d" % v for v in ivox) + b"\n")
+put("fuzz_legacy_vtk", "iron_8x6x5_two_arrays.vtk",
+    hdr.replace(b"16 12 5", b"8 6 5").replace(b"960", b"240").replace(b"unsigned_char", b"short")
+    + b"".join(struct.pack(">h", v - 100) for v in ivox[:240]) + b"\nFIELD FieldData 1\nf 1 240 float\n"
+    + b"".join(struct.pack(">f", v / 7.0) for v in ivox[:240]) + b"\n")
+
+slc = open(os.path.join(data, "neghip/neghip.slc"), "rb").read()
+put("fuzz_slc", "neghip.slc", slc)
+put("fuzz_slc", "neghip_head_8k.slc", slc[:8192])
+def rle(p):
+    o, i = bytearray(), 0
+    while i < len(p):
+        r = 1
+        while i + r < len(p) and r < 127 and p[i + r] == p[i]: r += 1
+        if r >= 3: o += bytes([r, p[i]]); i += r; continue
+        n = min(127, len(p) - i); o += bytes([0x80 | n]) + p[i:i + n]; i += n
+    return bytes(o + b"\0")
+shdr = b"11111\n16 12 5 8\n1.000000 1.000000 2.000000\n1 6 0 %d\n2 2 X" + bytes(12)
+put("fuzz_slc", "head_16x12x5_raw.slc", shdr % 0 + vox)
+put("fuzz_slc", "head_16x12x5_rle.slc",
+    shdr % 1 + b"".join(b"\n%d X" % len(rle(vox[z * 192:(z + 1) * 192])) + rle(vox[z * 192:(z + 1) * 192])
+                        for z in range(5)))
+
+chi = open(os.path.join(data, "chi_field_chunk/chi_chunk_0_700_0_50x50x50.bov"), "rb").read()
+bov = (b"TIME: 0.0\nDATA_FILE: fuzz.dat\nDATA_SIZE: 10 8 5\nDATA_FORMAT: FLOAT\nVARIABLE: chi\n"
+       b"DATA_ENDIAN: LITTLE\nCENTERING: zonal\nBRICK_ORIGIN: 0 700 0\nBRICK_SIZE: 10 8 5\n"
+       b"DATA_COMPONENTS: 1\n")
+put("fuzz_bov", "chi_10x8x5.bov", bov + b"\0" + chi[:10 * 8 * 5 * 4])
+put("fuzz_bov", "chi_offset_big.bov",
+    bov.replace(b"LITTLE", b"BIG").replace(b"DATA_COMPONENTS", b"BYTE_OFFSET: 16\nDATA_COMPONENTS")
+    + b"\0" + bytes(16) + b"".join(struct.pack(">f", struct.unpack("<f", chi[i:i + 4])[0])
+                                   for i in range(0, 1600, 4)))
+put("fuzz_bov", "chi_raw_data_only.bov", chi[:4096])
 PY
 
 # Scenes (docs/SCENE.md): every key in its forms, and scene + NUL + ParaView preset pairs (the

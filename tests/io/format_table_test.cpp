@@ -4,6 +4,7 @@
 
 #include "io/format_test_util.h"
 #include "support/test_support.h"
+#include "volstream/io/series.h"
 
 namespace vs::io {
 namespace {
@@ -44,6 +45,26 @@ TEST(FormatTable, UnknownFormatListsTheFormats) {
     for (const char* name : {"NRRD", "NIfTI-1", ".nii.gz", ".vti", "MetaImage (.mha, .mhd)",
                              "legacy VTK (.vtk)", "SLC (.slc)", "BOV (.bov)", "--dims"})
         EXPECT_TRUE(test::contains(src.status().message(), name)) << src.status().message();
+}
+
+TEST(FormatTable, AFolderOfNewFormatFilesIsASeries) {
+    test::TempDir dir;
+    std::vector<test::RefVolume> steps;
+    for (int t = 0; t < 3; ++t) {
+        steps.push_back(test::randomVolume({4, 3, 2}, ScalarType::kInt16, 2210 + t));
+        test::writeFile(dir.file("step_" + std::to_string(t) + ".mha"),
+                        "NDims = 3\nDimSize = 4 3 2\nElementType = MET_SHORT\n"
+                        "ElementDataFile = LOCAL\n" +
+                            steps.back().bytes(Endian::kLittle));
+    }
+    auto series = Series::open(dir.path().string());
+    ASSERT_TRUE(series.ok()) << series.status().toString();
+    ASSERT_EQ(series->steps(), 3);
+    for (int t = 0; t < 3; ++t) {
+        auto src = series->openStep(t);
+        ASSERT_TRUE(src.ok()) << src.status().toString();
+        test::expectSourceMatches(**src, steps[static_cast<size_t>(t)], 2220 + t);
+    }
 }
 
 }  // namespace

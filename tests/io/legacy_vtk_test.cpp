@@ -147,6 +147,16 @@ TEST(LegacyVtkReader, SeveralArraysAreChosenByName) {
     // Cell data is not a volume of points.
     expectError(test::openNamed(p, "cells"), StatusCode::kNotFound, p, "cells");
 
+    // VTK 5.1 METADATA blocks after an array are skipped.
+    const std::string meta = dir.file("meta.vtk");
+    test::writeFile(meta, head(a.dims, true) + scalars("first", a.type) + a.bytes(Endian::kBig) +
+                              "\nMETADATA\nINFORMATION 1\nNAME L2_NORM_RANGE LOCATION "
+                              "vtkDataArray\nDATA 2 0 1\n\n" +
+                              scalars("second", b.type) + b.bytes(Endian::kBig) + "\n");
+    src = test::openNamed(meta, "second");
+    ASSERT_TRUE(src.ok()) << src.status().toString();
+    test::expectSourceMatches(**src, b, 1836);
+
     // One SCALARS plus FIELD arrays: the SCALARS attribute is the file's active scalars.
     const std::string one = dir.file("one.vtk");
     test::writeFile(one, head(a.dims, true) + scalars("only", a.type) + a.bytes(Endian::kBig) +

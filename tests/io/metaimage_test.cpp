@@ -193,6 +193,10 @@ TEST(MetaImageReader, BadHeadersNameTheFileAndTheProblem) {
     check("dimcount.mha",
           "NDims = 3\nDimSize = 4 4\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n",
           StatusCode::kCorrupt, "DimSize");
+    check("ascii.mha",
+          "NDims = 3\nBinaryData = False\nDimSize = 4 4 4\nElementType = MET_UCHAR\n"
+          "ElementDataFile = LOCAL\n1 2 3\n",
+          StatusCode::kUnsupported, "BinaryData = False");
     check("object.mha", "ObjectType = Mesh\nNDims = 3\n", StatusCode::kUnsupported, "Mesh");
     check("garbage.mha", std::string("\x01\x02\x03\x04garbage\n", 12), StatusCode::kCorrupt,
           "not text");
