@@ -113,10 +113,14 @@ void checkAll(const std::string& suffix, int expectAtLeast) {
     EXPECT_GE(checked, expectAtLeast);
 }
 
-TEST(VtkWriterFixtures, MetaImageMhaRawAndCompressed) { checkAll(".mha", 10); }
-TEST(VtkWriterFixtures, MetaImageMhdWithDataFile) { checkAll(".mhd", 10); }
-TEST(VtkWriterFixtures, LegacyVtkBinary) { checkAll("_bin.vtk", 14); }
-TEST(VtkWriterFixtures, LegacyVtkAscii) { checkAll("_asc.vtk", 14); }
+// One test for every writer's files: ctest runs each test in its own process, and each process
+// pays for importing VTK once.
+TEST(VtkWriterFixtures, MetaImageAndLegacyVtkReadBackVoxelByVoxel) {
+    checkAll(".mha", 10);  // LOCAL, raw and zlib
+    checkAll(".mhd", 10);  // separate data file, raw and zlib
+    checkAll("_bin.vtk", 14);
+    checkAll("_asc.vtk", 14);
+}
 
 TEST(VtkWriterFixtures, NeghipMatchesVtkSlcReader) {
     VS_REQUIRE_VTK_FIXTURES(f);
