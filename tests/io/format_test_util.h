@@ -54,7 +54,4 @@ void expectError(const R& r, StatusCode code, const std::string& path, const std
     EXPECT_EQ(m.find('\n'), std::string::npos) << "message is not one line: " << m;
 }
 
-/// Writes `samples` in byte order `endian` (the file layout) from a reference volume.
-inline std::string samplesOf(const RefVolume& ref, Endian endian) { return ref.bytes(endian); }
-
 }  // namespace vs::test
