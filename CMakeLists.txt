@@ -72,6 +72,29 @@ if(VOLSTREAM_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
 
+# --- Python module: against Debian's interpreter (the python3 first on PATH may be another) -----
+# Off by default under sanitizers: a plain interpreter cannot load a sanitized extension.
+if(EXISTS /usr/bin/python3 AND NOT DEFINED Python3_EXECUTABLE)
+  set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The Python the volstream module is built for")
+endif()
+find_package(Python3 QUIET COMPONENTS Interpreter Development.Module)
+if(Python3_FOUND)
+  find_package(pybind11 CONFIG QUIET)
+endif()
+if(Python3_FOUND AND pybind11_FOUND AND NOT VOLSTREAM_SANITIZE)
+  set(volstream_python_default ON)
+else()
+  set(volstream_python_default OFF)
+endif()
+option(VOLSTREAM_PYTHON "Build the volstream Python module (pybind11, Debian python3)"
+       ${volstream_python_default})
+if(VOLSTREAM_PYTHON)
+  if(NOT Python3_FOUND OR NOT pybind11_FOUND)
+    message(FATAL_ERROR "VOLSTREAM_PYTHON needs python3-dev and pybind11-dev (scripts/install-deps.sh)")
+  endif()
+  add_subdirectory(python)
+endif()
+
 # --- Install and the exported package (find_package(volstream)) ---------------------------------
 install(DIRECTORY engine/core/include/ engine/include/ io/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS volstream_core volstream_kernels volstream_io volstream_engine

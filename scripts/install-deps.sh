@@ -9,6 +9,7 @@ packages=(
   libglm-dev libopenimageio-dev fonts-dejavu-core
   nlohmann-json3-dev libcli11-dev zlib1g-dev libzstd-dev liblz4-dev libxxhash-dev
   libgtest-dev libgmock-dev libbenchmark-dev clang-format-14
+  pybind11-dev python3-dev python3-numpy python3-pytest python3-matplotlib python3-nibabel
 )
 if [[ "${1:-}" == "--bench" ]]; then
   packages+=(python3-numpy python3-matplotlib)

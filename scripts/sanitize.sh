@@ -53,4 +53,8 @@ cd "$build"
 # install_consumer links the installed (sanitized) static libraries into an unsanitized
 # consumer, which cannot work: it is covered by the normal build. Under tsan only the named
 # binaries are built, so the placeholders ctest adds for the others are excluded.
-ctest --output-on-failure -j2 --timeout 1800 -LE install -E '_NOT_BUILT$' "$@"
+# The Python tests (label python) need a plain interpreter to load the extension, and a plain
+# interpreter cannot load a sanitized module (the runtime must come first): the normal build
+# runs them.
+echo "sanitize.sh: python tests skipped under sanitizers (a plain interpreter cannot load sanitized modules)"
+ctest --output-on-failure -j2 --timeout 1800 -LE 'install|python' -E '_NOT_BUILT$' "$@"

@@ -1,0 +1,58 @@
+# The `volstream` Python package: a pybind11 extension over the engine, assembled as an importable
+# package in build/python/volstream/ and installed where /usr/bin/python3 imports it.
+# NO_EXTRAS: no LTO over a thin binding (slow links on small machines); visibility set below.
+pybind11_add_module(volstream_python MODULE NO_EXTRAS
+  src/module.cpp
+  src/volume.cpp
+  src/hybon.cpp
+  src/dtht.cpp
+  src/renderer.cpp)
+set_target_properties(volstream_python PROPERTIES
+  OUTPUT_NAME _volstream
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/volstream
+  CXX_VISIBILITY_PRESET hidden)
+target_link_libraries(volstream_python PRIVATE volstream::engine volstream::io
+                                               nlohmann_json::nlohmann_json)
+volstream_target_defaults(volstream_python)
+
+# The pure-Python half sits beside the extension so that PYTHONPATH=build/python imports it.
+set(volstream_python_sources __init__.py hybon.py dtht.py)
+foreach(f IN LISTS volstream_python_sources)
+  configure_file(volstream/${f} ${CMAKE_CURRENT_BINARY_DIR}/volstream/${f} COPYONLY)
+endforeach()
+
+# Installed under the prefix where its Python looks: Debian's python3 imports from
+# PREFIX/lib/python3.X/dist-packages for PREFIX /usr/local (its posix_local scheme), which is
+# CMake's default prefix; Python3_SITEARCH (/usr/lib/python3/dist-packages) belongs to Debian's
+# own packages. Relative, so `cmake --install --prefix P` keeps it under P.
+if(NOT DEFINED VOLSTREAM_PYTHON_INSTALL_DIR)
+  execute_process(
+    COMMAND ${Python3_EXECUTABLE} -c
+      "import os, sys, sysconfig; s = sysconfig.get_default_scheme(); base = '/usr/local' if s == 'posix_local' else sys.prefix; print(os.path.relpath(sysconfig.get_paths()['purelib'], base))"
+    OUTPUT_VARIABLE purelib OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE purelib_rc)
+  if(NOT purelib_rc EQUAL 0 OR purelib STREQUAL "")
+    set(purelib ${Python3_SITEARCH})
+  endif()
+  set(VOLSTREAM_PYTHON_INSTALL_DIR ${purelib} CACHE PATH
+      "Where cmake --install puts the volstream Python package (relative: under the prefix)")
+endif()
+install(TARGETS volstream_python LIBRARY DESTINATION ${VOLSTREAM_PYTHON_INSTALL_DIR}/volstream)
+foreach(f IN LISTS volstream_python_sources)
+  install(FILES volstream/${f} DESTINATION ${VOLSTREAM_PYTHON_INSTALL_DIR}/volstream)
+endforeach()
+
+if(VOLSTREAM_BUILD_TESTS)
+  # One ctest entry per test file keeps failures readable; all share the build-tree package.
+  file(GLOB volstream_python_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_*.py)
+  foreach(t IN LISTS volstream_python_tests)
+    get_filename_component(stem ${t} NAME_WE)
+    add_test(NAME python.${stem}
+             COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${t})
+    # The CLI comparisons skip visibly when the tool is not built (VOLSTREAM_BUILD_APPS=OFF).
+    set(env "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR}" "VOLSTREAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+    if(TARGET volstream_cli)
+      list(APPEND env "VOLSTREAM_CLI=$<TARGET_FILE:volstream_cli>")
+    endif()
+    set_tests_properties(python.${stem} PROPERTIES LABELS python ENVIRONMENT "${env}")
+  endforeach()
+endif()

@@ -1,0 +1,162 @@
+"""volstream.hybon: builds from arrays and files, levels against numpy and the CLI, cancellation."""
+import os
+import signal
+
+import numpy as np
+import pytest
+
+import volstream
+from conftest import blobs, no_files, write_nrrd
+
+SUMMARY_KEYS = {"path", "levels", "bricks", "payload_bricks", "uniform_leaves",
+                "background_leaves", "store_bytes", "input_voxels", "non_finite_samples",
+                "background_samples", "planned_memory", "compacted", "value_range", "seconds",
+                "voxels_per_second"}
+
+
+def blocks(a):
+    """(z, y, x) -> the 2x2x2 blocks as the last axis (even dims)."""
+    z, y, x = a.shape
+    return a.reshape(z // 2, 2, y // 2, 2, x // 2, 2).transpose(0, 2, 4, 1, 3, 5).reshape(
+        z // 2, y // 2, x // 2, 8)
+
+
+def test_box_levels_are_block_means_and_stds(tmp_path, volume):
+    s = volstream.hybon.build(volume, tmp_path / "v.hybon", brick=8)
+    assert set(s) >= SUMMARY_KEYS
+    assert s["input_voxels"] == volume.size
+    assert s["value_range"] == pytest.approx((volume.min(), volume.max()))
+    h = volstream.hybon.open(tmp_path / "v.hybon")
+    assert h.levels == s["levels"] and h.dims == (32, 24, 16) and h.brick == 8
+    assert h.level_dims(1) == (16, 12, 8)
+    assert h.level_dims(h.levels - 1) == (1, 1, 1)
+    assert h.value_range == pytest.approx(s["value_range"])
+    mu0, sigma0 = h.level(0)
+    assert mu0.dtype == np.float32 and mu0.shape == volume.shape
+    np.testing.assert_array_equal(mu0, volume)
+    np.testing.assert_array_equal(sigma0, 0)
+    mu1, sigma1 = h.level(1)
+    b = blocks(volume.astype(np.float64))
+    np.testing.assert_allclose(mu1, b.mean(-1), rtol=0, atol=1e-6)
+    # Coarse sigma is stored in a narrower type (DESIGN §3): a few parts in a thousand.
+    np.testing.assert_allclose(sigma1, b.std(-1), rtol=5e-3, atol=1e-4)
+    mu2, _ = h.level(2)
+    np.testing.assert_allclose(mu2, blocks(b.mean(-1)).mean(-1), rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.int8, np.uint16, np.int16, np.uint32, np.int32,
+                                   np.uint64, np.int64, np.float32, np.float64])
+def test_every_sample_type_builds_the_float32_samples(tmp_path, dtype):
+    a = blobs((8, 8, 8), dtype=dtype)
+    volstream.hybon.build(a, tmp_path / "t.hybon", brick=8)
+    mu0, _ = volstream.hybon.open(tmp_path / "t.hybon").level(0)
+    np.testing.assert_array_equal(mu0, a.astype(np.float32))
+
+
+def test_file_source_equals_array_source_and_the_cli(tmp_path, volume, cli):
+    src = write_nrrd(tmp_path / "v.nrrd", volume, spacing=(0.5, 1.0, 2.0))
+    volstream.hybon.build(src, tmp_path / "f.hybon", brick=8, codec="zstd")
+    volstream.hybon.build(volume, tmp_path / "a.hybon", brick=8, spacing=(0.5, 1.0, 2.0))
+    f = volstream.hybon.open(str(tmp_path / "f.hybon"))
+    a = volstream.hybon.open(str(tmp_path / "a.hybon"))
+    assert f.spacing == a.spacing == (0.5, 1.0, 2.0)
+    assert f.codec == "zstd" and a.codec == "none"
+    cli("hybon", "build", src, "-o", tmp_path / "c.hybon", "--brick", 8)
+    for level in range(f.levels):
+        fm, fs = f.level(level)
+        am, as_ = a.level(level)
+        np.testing.assert_array_equal(fm, am)
+        np.testing.assert_array_equal(fs, as_)
+        cli("hybon", "extract", tmp_path / "c.hybon", "--level", level, "-o", tmp_path / "x")
+        np.testing.assert_array_equal(volstream.open(tmp_path / "x_mu.nrrd").read(), fm)
+        np.testing.assert_array_equal(volstream.open(tmp_path / "x_sigma.nrrd").read(), fs)
+
+
+def test_background_is_nan(tmp_path):
+    a = blobs((8, 8, 8))
+    a[:4] = -1.0
+    volstream.hybon.build(a, tmp_path / "b.hybon", brick=8, background=-1.0)
+    mu, sigma = volstream.hybon.open(tmp_path / "b.hybon").level(0)
+    assert np.isnan(mu[:4]).all() and np.isnan(sigma[:4]).all()
+    np.testing.assert_array_equal(mu[4:], a[4:])
+
+
+def test_progress_reports_fractions_and_false_cancels(tmp_path, volume):
+    seen = []
+    volstream.hybon.build(volume, tmp_path / "ok.hybon", brick=8, progress=seen.append)
+    assert seen and seen[-1] == pytest.approx(1.0) and all(0 <= f <= 1 for f in seen)
+    out = tmp_path / "out"
+    out.mkdir()
+    with pytest.raises(volstream.Cancelled):
+        volstream.hybon.build(volume, out / "c.hybon", brick=8, progress=lambda f: False)
+    assert no_files(out)
+    # Cancelled after the last slab, when the store is already complete: removed as well.
+    with pytest.raises(volstream.Cancelled):
+        volstream.hybon.build(volume, out / "d.hybon", brick=8, progress=lambda f: f < 1.0)
+    assert no_files(out)
+
+
+def test_an_exception_in_progress_propagates_and_cleans_up(tmp_path, volume):
+    def boom(f):
+        raise ValueError("from the callback")
+
+    with pytest.raises(ValueError, match="from the callback"):
+        volstream.hybon.build(volume, tmp_path / "e.hybon", brick=8, progress=boom)
+    assert no_files(tmp_path)
+
+
+def test_ctrl_c_cancels_the_build(tmp_path, volume):
+    def interrupt(f):
+        os.kill(os.getpid(), signal.SIGINT)
+        return True
+
+    with pytest.raises(KeyboardInterrupt):
+        volstream.hybon.build(volume, tmp_path / "i.hybon", brick=8, progress=interrupt)
+    assert no_files(tmp_path)
+
+
+def test_bad_input_raises_error(tmp_path, volume):
+    out = tmp_path / "x.hybon"
+    bad = [
+        (volume[0], "2D"),
+        (volume[:, :, ::2], "C-contiguous"),
+        (volume.astype(np.complex64), "complex64"),
+        (volume > 0.5, "bool"),
+        (volume.astype(np.float16), "float16"),
+        (volume.astype(">f4"), "byte order"),
+        (np.zeros((0, 4, 4), np.float32), "empty"),
+        ("nonsense", "nonsense"),
+    ]
+    for source, what in bad:
+        with pytest.raises(volstream.Error, match=what):
+            volstream.hybon.build(source, out)
+    with pytest.raises(volstream.Error):
+        volstream.hybon.build(object(), out)
+    with pytest.raises(volstream.Error, match="brick"):
+        volstream.hybon.build(volume, out, brick=12)
+    with pytest.raises(volstream.Error):
+        volstream.hybon.build(volume, out, filter="median")
+    with pytest.raises(volstream.Error):
+        volstream.hybon.build(volume, out, codec="zip")
+    with pytest.raises(volstream.Error, match="spacing"):
+        volstream.hybon.build(volume, out, spacing=(1, 0, 1))
+    with pytest.raises(volstream.Error, match="spacing"):
+        volstream.hybon.build(volume, out, spacing=(1, 1))
+    with pytest.raises(volstream.Error):
+        volstream.hybon.build(volume, tmp_path / "no" / "such" / "dir.hybon")
+    assert not out.exists()
+    with pytest.raises(volstream.Error, match="missing.hybon"):
+        volstream.hybon.open(tmp_path / "missing.hybon")
+    (tmp_path / "junk.hybon").write_bytes(b"\0" * 1000)
+    with pytest.raises(volstream.Error, match="junk.hybon"):
+        volstream.hybon.open(tmp_path / "junk.hybon")
+    volstream.hybon.build(volume, out, brick=8)
+    h = volstream.hybon.open(out)
+    with pytest.raises(volstream.Error, match="level"):
+        h.level(h.levels)
+    with pytest.raises(volstream.Error):
+        h.level_dims(-1)
+    data = out.read_bytes()
+    out.write_bytes(data[: len(data) // 2])
+    with pytest.raises(volstream.Error):
+        volstream.hybon.open(out).level(0)
