@@ -3,9 +3,10 @@
 `render --repeat --stats`, whose frame_ms is the median of Renderer::render), in one run.
 
 Usage: PYTHONPATH=build/python /usr/bin/python3 bench/python_render_overhead.py
-           [--cli build/apps/volstream] [--size 128] [--image 384] [--repeat 15] [--out DIR]
-Prints one line per case: C++ median ms, Python median wall ms (render(out=...) as called),
-Python's own frame_ms median (inside the engine), and the overhead in percent.
+           [--cli build/apps/volstream] [--size 128] [--image 384] [--repeat 15] [--rounds 3] [--out DIR]
+Prints one line per case: C++ median ms, Python median wall ms (render(out=...) as called,
+straight alpha or premultiplied), Python's own frame_ms median (inside the engine), and the
+overhead in percent; each the best of --rounds alternating runs.
 """
 import argparse
 import json
@@ -38,16 +39,16 @@ def cli_frame_ms(cli, scene_path, repeat, cold, work):
         return json.load(f)["frame_ms"]
 
 
-def python_frame_ms(scene, repeat, cold):
+def python_frame_ms(scene, repeat, cold, premultiplied):
     r = volstream.Renderer(scene)
     out = np.empty(r.image_shape, np.float32)
-    r.render(out=out)  # opens and warms like the CLI's first frame
+    r.render(out=out)  # the first frame, as the CLI's untimed open
     wall, inner = [], []
     for _ in range(repeat):
         if cold:
             r.drop_tiles()
         t0 = time.perf_counter()
-        r.render(out=out)
+        r.render(out=out, premultiplied=premultiplied)
         wall.append(1000 * (time.perf_counter() - t0))
         inner.append(r.stats["frame_ms"])
     return statistics.median(wall), statistics.median(inner)
@@ -60,6 +61,7 @@ def main():
     p.add_argument("--size", type=int, default=128)
     p.add_argument("--image", type=int, default=384)
     p.add_argument("--repeat", type=int, default=15)
+    p.add_argument("--rounds", type=int, default=3)
     p.add_argument("--out", default=None)
     a = p.parse_args()
     if os.path.isdir(a.cli):
@@ -75,19 +77,25 @@ def main():
              "distribution": "gaussian"}
     print(f"volume {a.size}^3, image {a.image}^2, {a.repeat} frames per case, "
           f"POCL_AFFINITY={os.environ.get('POCL_AFFINITY')}")
-    print(f"{'case':<14} {'C++ ms':>9} {'Python wall ms':>15} {'Python inner ms':>16} "
+    print(f"{'case':<22} {'C++ ms':>9} {'Python wall ms':>15} {'Python inner ms':>16} "
           f"{'overhead':>9}")
+    # The machine may be shared: C++ and Python alternate, and each keeps its best median.
     for level in (0, 1):
         for cold in (True, False):
-            s = dict(scene, level=level)
-            path = os.path.join(work, f"scene{level}.json")
-            with open(path, "w") as f:
-                json.dump(s, f)
-            cpp = cli_frame_ms(a.cli, path, a.repeat, cold, work)
-            wall, inner = python_frame_ms(s, a.repeat, cold)
-            case = f"L{level} {'cold' if cold else 'warm'}"
-            print(f"{case:<14} {cpp:9.2f} {wall:15.2f} {inner:16.2f} "
-                  f"{100 * (wall - cpp) / cpp:8.1f}%")
+            for pre in (False, True):
+                s = dict(scene, level=level)
+                path = os.path.join(work, f"scene{level}.json")
+                with open(path, "w") as f:
+                    json.dump(s, f)
+                cpp, wall, inner = [], [], []
+                for _ in range(a.rounds):
+                    cpp.append(cli_frame_ms(a.cli, path, a.repeat, cold, work))
+                    w, i = python_frame_ms(s, a.repeat, cold, pre)
+                    wall.append(w)
+                    inner.append(i)
+                c, w, i = min(cpp), min(wall), min(inner)
+                case = f"L{level} {'cold' if cold else 'warm'} {'premult' if pre else 'straight'}"
+                print(f"{case:<22} {c:9.2f} {w:15.2f} {i:16.2f} {100 * (w - c) / c:8.1f}%")
     return 0
 
 

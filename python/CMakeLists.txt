@@ -47,9 +47,10 @@ if(VOLSTREAM_BUILD_TESTS)
   foreach(t IN LISTS volstream_python_tests)
     get_filename_component(stem ${t} NAME_WE)
     add_test(NAME python.${stem}
-             COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${t})
+             COMMAND ${Python3_EXECUTABLE} -m pytest -q -rs -p no:cacheprovider ${t})
     # The CLI comparisons skip visibly when the tool is not built (VOLSTREAM_BUILD_APPS=OFF).
-    set(env "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR}" "VOLSTREAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+    set(env "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR}" "VOLSTREAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+            "PYTHONDONTWRITEBYTECODE=1")
     if(TARGET volstream_cli)
       list(APPEND env "VOLSTREAM_CLI=$<TARGET_FILE:volstream_cli>")
     endif()

@@ -160,3 +160,27 @@ def test_bad_input_raises_error(tmp_path, volume):
     out.write_bytes(data[: len(data) // 2])
     with pytest.raises(volstream.Error):
         volstream.hybon.open(out).level(0)
+
+
+
+def test_builds_in_two_threads(tmp_path):
+    import threading
+
+    arrays = [blobs((8, 16, 16), seed=s) for s in range(2)]
+    errors = []
+
+    def work(i):
+        try:
+            volstream.hybon.build(arrays[i], tmp_path / f"t{i}.hybon", brick=8)
+        except Exception as e:  # reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    for i in range(2):
+        mu, _ = volstream.hybon.open(tmp_path / f"t{i}.hybon").level(0)
+        np.testing.assert_array_equal(mu, arrays[i])

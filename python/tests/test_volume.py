@@ -102,3 +102,27 @@ def test_bad_files_raise_error_naming_the_file(tmp_path):
         volstream.open(h).read()
     with pytest.raises(volstream.Error):
         volstream.open(12)
+
+
+def test_vti_array_picks_the_point_data_array(tmp_path):
+    vtk = pytest.importorskip("vtkmodules.all", reason="python3-vtk9 not installed")
+    from vtkmodules.util import numpy_support
+
+    a, b = blobs((3, 4, 5), seed=1), blobs((3, 4, 5), seed=2) * 10
+    img = vtk.vtkImageData()
+    img.SetDimensions(5, 4, 3)
+    img.SetSpacing(0.5, 1.0, 1.5)
+    for name, arr in (("first", a), ("second", b)):
+        v = numpy_support.numpy_to_vtk(arr.ravel(), deep=True)
+        v.SetName(name)
+        img.GetPointData().AddArray(v)
+    w = vtk.vtkXMLImageDataWriter()
+    w.SetFileName(str(tmp_path / "two.vti"))
+    w.SetInputData(img)
+    assert w.Write() == 1
+    np.testing.assert_array_equal(volstream.open(tmp_path / "two.vti", array="second").read(), b)
+    v = volstream.open(tmp_path / "two.vti", array="first")
+    assert v.spacing == (0.5, 1.0, 1.5)
+    np.testing.assert_array_equal(v.read(), a)
+    with pytest.raises(volstream.Error, match="third"):
+        volstream.open(tmp_path / "two.vti", array="third").read()
