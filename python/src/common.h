@@ -78,7 +78,8 @@ std::optional<std::string> pathOf(const py::handle& obj);
 /// a callback raised. report() runs on the building thread with the GIL released around it.
 class BuildControl {
   public:
-    explicit BuildControl(py::object progress) : m_progress(std::move(progress)) {}
+    /// Refuses a `progress` that is neither None nor callable.
+    explicit BuildControl(py::object progress);
     ~BuildControl();
 
     /// Calls progress(fraction) under the GIL; false when the build must stop (the callback

@@ -44,19 +44,22 @@ py::dict summaryDict(const hybon::BuildSummary& s, const std::string& out) {
 }
 
 py::dict build(const py::object& source, const py::object& outArg, const std::string& filter,
-               uint32_t brick, const py::object& codec, const py::object& progress,
+               int64_t brick, const py::object& codec, const py::object& progress,
                const py::object& spacing, const py::object& origin, double epsilon,
-               const py::object& background, uint64_t memoryBudget, int threads, bool normals) {
+               const py::object& background, int64_t memoryBudget, int threads, bool normals) {
     const auto out = pathOf(outArg);
     if (!out) raise(invalidArgument("hybon.build: out must be a str or os.PathLike"));
     hybon::BuildOptions o;
     o.filter = unwrap(io::parseHybonFilter(filter));
     if (!codec.is_none()) o.codec = unwrap(io::parseCodec(py::str(codec).cast<std::string>()));
-    o.brickSize = brick;
+    if (brick < 1 || brick > 1024)
+        raise(invalidArgument("hybon.build: brick " + std::to_string(brick) +
+                              " must be a power of two, 8 to 128"));
+    o.brickSize = uint32_t(brick);
     o.epsilon = epsilon;
     if (!background.is_none()) o.background = background.cast<double>();
-    if (memoryBudget == 0) raise(invalidArgument("hybon.build: memory_budget must be positive"));
-    o.memoryBudget = memoryBudget;
+    if (memoryBudget <= 0) raise(invalidArgument("hybon.build: memory_budget must be positive"));
+    o.memoryBudget = uint64_t(memoryBudget);
     o.threads = threads;
     o.normals = normals;
 
@@ -215,7 +218,7 @@ void registerHybon(py::module_& m) {
     h.def("build", &build, py::arg("source"), py::arg("out"), py::arg("filter") = "box",
           py::arg("brick") = 32, py::arg("codec") = py::none(), py::arg("progress") = py::none(),
           py::arg("spacing") = py::none(), py::arg("origin") = py::none(), py::arg("epsilon") = 0.0,
-          py::arg("background") = py::none(), py::arg("memory_budget") = uint64_t(1) << 30,
+          py::arg("background") = py::none(), py::arg("memory_budget") = int64_t(1) << 30,
           py::arg("threads") = 0, py::arg("normals") = false,
           "build(source, out, filter='box', brick=32, codec=None, progress=None, spacing=None, "
           "origin=None, epsilon=0.0, background=None, memory_budget=2**30, threads=0, "

@@ -177,6 +177,11 @@ std::optional<std::string> pathOf(const py::handle& obj) {
     return std::nullopt;
 }
 
+BuildControl::BuildControl(py::object progress) : m_progress(std::move(progress)) {
+    if (!m_progress.is_none() && !PyCallable_Check(m_progress.ptr()))
+        raise(invalidArgument("progress must be a callable progress(fraction) or None"));
+}
+
 BuildControl::~BuildControl() {
     if (m_error) {
         py::gil_scoped_acquire gil;

@@ -50,8 +50,12 @@ render::Scene parseWith(const std::string& key, const py::handle& value) {
 
 class PyRenderer {
   public:
-    PyRenderer(const py::object& sceneArg, uint32_t brick, const std::string& filter,
-               uint64_t cacheBytes) {
+    PyRenderer(const py::object& sceneArg, int64_t brick, const std::string& filter,
+               int64_t cacheBytes) {
+        if (brick < 1 || brick > 1024)
+            raise(invalidArgument("Renderer: brick " + std::to_string(brick) +
+                                  " must be a power of two, 8 to 128"));
+        if (cacheBytes <= 0) raise(invalidArgument("Renderer: cache_bytes must be positive"));
         if (!py::isinstance<py::dict>(sceneArg))
             raise(invalidArgument("scene: must be a dict with the scene JSON's keys"));
         py::dict scene = sceneArg.attr("copy")();
@@ -72,7 +76,7 @@ class PyRenderer {
         render::Scene parsed =
             unwrap(render::parseScene(toJson(scene, "scene"), currentDir(), "scene"));
         render::MemorySourceOptions mo;
-        mo.brickSize = brick;
+        mo.brickSize = uint32_t(brick);
         mo.filter = unwrap(io::parseHybonFilter(filter));
         if (spacing) {
             for (double v : *spacing)
@@ -82,7 +86,7 @@ class PyRenderer {
         }
         if (origin) m_origin = *origin;
         render::RendererOptions ro;
-        ro.cacheBytes = cacheBytes;
+        ro.cacheBytes = uint64_t(cacheBytes);
         if (arrayData) {
             m_array = m_view.array;
             if (m_view.type != ScalarType::kFloat32) {
@@ -386,9 +390,9 @@ void registerRenderer(py::module_& m) {
         "are against the current directory. A Renderer is used from one thread at a time (calls "
         "from several threads are serialized); several renderers may run in parallel threads, "
         "each on its own OpenCL context.")
-        .def(py::init<const py::object&, uint32_t, const std::string&, uint64_t>(),
-             py::arg("scene"), py::arg("brick") = 32, py::arg("filter") = "box",
-             py::arg("cache_bytes") = uint64_t(1) << 30)
+        .def(py::init<const py::object&, int64_t, const std::string&, int64_t>(), py::arg("scene"),
+             py::arg("brick") = 32, py::arg("filter") = "box",
+             py::arg("cache_bytes") = int64_t(1) << 30)
         .def("render", &PyRenderer::render, py::arg("out") = py::none(),
              py::arg("premultiplied") = false,
              "render(out=None, premultiplied=False) -> (height, width, 4) float32 RGBA\n\n"

@@ -117,6 +117,8 @@ def test_bad_input_raises_error(tmp_path):
         volstream.dtht.build(s, out, keyframes="sometimes")
     with pytest.raises(volstream.Error):
         volstream.dtht.build(s, out, bins=0)
+    with pytest.raises(volstream.Error, match="progress"):
+        volstream.dtht.build(s, out, progress="yes")
     with pytest.raises(volstream.Error):
         volstream.dtht.build(s, out, codec="rar")
     with pytest.raises(volstream.Error):

@@ -132,8 +132,13 @@ def test_bad_input_raises_error(tmp_path, volume):
             volstream.hybon.build(source, out)
     with pytest.raises(volstream.Error):
         volstream.hybon.build(object(), out)
-    with pytest.raises(volstream.Error, match="brick"):
-        volstream.hybon.build(volume, out, brick=12)
+    for brick in (12, -8, 0):
+        with pytest.raises(volstream.Error, match="brick"):
+            volstream.hybon.build(volume, out, brick=brick)
+    with pytest.raises(volstream.Error, match="progress"):
+        volstream.hybon.build(volume, out, progress=5)
+    with pytest.raises(volstream.Error, match="memory_budget"):
+        volstream.hybon.build(volume, out, memory_budget=-1)
     with pytest.raises(volstream.Error):
         volstream.hybon.build(volume, out, filter="median")
     with pytest.raises(volstream.Error):

@@ -195,6 +195,11 @@ def test_bad_scenes_raise_error(tmp_path, vol):
     for s in bad:
         with pytest.raises(volstream.Error):
             volstream.Renderer(s)
+    for brick in (12, -1):
+        with pytest.raises(volstream.Error):
+            volstream.Renderer(scene(vol), brick=brick)
+    with pytest.raises(volstream.Error):
+        volstream.Renderer(scene(vol), filter="median")
     r = volstream.Renderer(scene(vol))
     with pytest.raises(volstream.Error):
         r.set_level(r.levels)
