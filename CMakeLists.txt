@@ -73,7 +73,8 @@ if(VOLSTREAM_BUILD_BENCH)
 endif()
 
 # --- Python module: against Debian's interpreter (the python3 first on PATH may be another) -----
-# Off by default under sanitizers: a plain interpreter cannot load a sanitized extension.
+# Off by default under sanitizers and fuzzing: a plain interpreter cannot load an instrumented
+# extension.
 if(EXISTS /usr/bin/python3 AND NOT DEFINED Python3_EXECUTABLE)
   set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The Python the volstream module is built for")
 endif()
@@ -81,7 +82,7 @@ find_package(Python3 QUIET COMPONENTS Interpreter Development.Module)
 if(Python3_FOUND)
   find_package(pybind11 CONFIG QUIET)
 endif()
-if(Python3_FOUND AND pybind11_FOUND AND NOT VOLSTREAM_SANITIZE)
+if(Python3_FOUND AND pybind11_FOUND AND NOT VOLSTREAM_SANITIZE AND NOT VOLSTREAM_BUILD_FUZZ)
   set(volstream_python_default ON)
 else()
   set(volstream_python_default OFF)

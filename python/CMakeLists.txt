@@ -42,18 +42,23 @@ foreach(f IN LISTS volstream_python_sources)
 endforeach()
 
 if(VOLSTREAM_BUILD_TESTS)
+  # The CLI comparisons skip visibly when the tool is not built (VOLSTREAM_BUILD_APPS=OFF).
+  set(env "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR}" "VOLSTREAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+          "PYTHONDONTWRITEBYTECODE=1")
+  if(TARGET volstream_cli)
+    list(APPEND env "VOLSTREAM_CLI=$<TARGET_FILE:volstream_cli>")
+  endif()
   # One ctest entry per test file keeps failures readable; all share the build-tree package.
   file(GLOB volstream_python_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_*.py)
   foreach(t IN LISTS volstream_python_tests)
     get_filename_component(stem ${t} NAME_WE)
     add_test(NAME python.${stem}
              COMMAND ${Python3_EXECUTABLE} -m pytest -q -rs -p no:cacheprovider ${t})
-    # The CLI comparisons skip visibly when the tool is not built (VOLSTREAM_BUILD_APPS=OFF).
-    set(env "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR}" "VOLSTREAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
-            "PYTHONDONTWRITEBYTECODE=1")
-    if(TARGET volstream_cli)
-      list(APPEND env "VOLSTREAM_CLI=$<TARGET_FILE:volstream_cli>")
-    endif()
     set_tests_properties(python.${stem} PROPERTIES LABELS python ENVIRONMENT "${env}")
   endforeach()
+  # The example stays runnable: it runs as a test (its figures land in the build tree).
+  add_test(NAME python.notebook_example
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/apps/examples/notebook.py
+                   ${CMAKE_CURRENT_BINARY_DIR}/notebook-out)
+  set_tests_properties(python.notebook_example PROPERTIES LABELS python ENVIRONMENT "${env}")
 endif()
