@@ -10,6 +10,7 @@ packages=(
   nlohmann-json3-dev libcli11-dev zlib1g-dev libzstd-dev liblz4-dev libxxhash-dev
   libgtest-dev libgmock-dev libbenchmark-dev clang-format-14
   python3-vtk9 python3-numpy  # independent writers of the MetaImage and legacy VTK test fixtures
+  pybind11-dev python3-dev python3-pytest python3-matplotlib python3-nibabel  # the Python module and its tests
 )
 if [[ "${1:-}" == "--bench" ]]; then
   packages+=(python3-numpy python3-matplotlib)
