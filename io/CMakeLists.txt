@@ -10,6 +10,15 @@ target_include_directories(volstream_io PUBLIC
 target_link_libraries(volstream_io PUBLIC volstream_core
   PRIVATE ZLIB::ZLIB PkgConfig::ZSTD PkgConfig::LZ4 PkgConfig::XXHASH ${CMAKE_DL_LIBS})
 volstream_target_defaults(volstream_io)
+# The blosc and zfp codecs (src/codec.cpp): Debian's libblosc-dev has a pkg-config file and zfp a
+# CMake package, but plain paths keep the installed volstreamConfig.cmake free of new lookups.
+find_path(VOLSTREAM_BLOSC_INCLUDE blosc.h REQUIRED)
+find_library(VOLSTREAM_BLOSC_LIBRARY blosc REQUIRED)
+find_path(VOLSTREAM_ZFP_INCLUDE zfp.h REQUIRED)
+find_library(VOLSTREAM_ZFP_LIBRARY zfp REQUIRED)
+target_include_directories(volstream_io SYSTEM PRIVATE ${VOLSTREAM_BLOSC_INCLUDE}
+                                                       ${VOLSTREAM_ZFP_INCLUDE})
+target_link_libraries(volstream_io PRIVATE ${VOLSTREAM_BLOSC_LIBRARY} ${VOLSTREAM_ZFP_LIBRARY})
 
 # OpenImageIO and its tree of some 250 shared libraries live in this module, which io dlopen()s on
 # the first image call (src/image_module.cpp), so a program that never reads or writes an image

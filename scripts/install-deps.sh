@@ -8,6 +8,7 @@ packages=(
   pocl-opencl-icd ocl-icd-opencl-dev opencl-c-headers opencl-clhpp-headers clinfo
   libglm-dev libopenimageio-dev fonts-dejavu-core
   nlohmann-json3-dev libcli11-dev zlib1g-dev libzstd-dev liblz4-dev libxxhash-dev
+  libblosc-dev libzfp-dev
   libgtest-dev libgmock-dev libbenchmark-dev clang-format-14
 )
 if [[ "${1:-}" == "--bench" ]]; then

@@ -85,6 +85,10 @@ Status runBuild(const BuildArgs& args) {
     opt.listThreshold = args.listThreshold;
     VS_ASSIGN_OR_RETURN(opt.keyframeInterval, parseKeyframes(args.keyframes));
     VS_ASSIGN_OR_RETURN(opt.codec, io::parseCodec(args.codec));
+    if (io::codecIsLossy(opt.codec))
+        return invalidArgument("dtht build: --codec " + args.codec +
+                               " is not supported for DTHT stores yet (none, zstd, lz4, "
+                               "blosc-lz4, blosc-zstd)");
     Progress progress("dtht build");
     opt.progress = [&](const char* phase, int64_t step, int64_t steps) {
         progress.update(step, steps, std::string(phase) + " pass, steps");
@@ -245,6 +249,7 @@ Status printDthtInfo(const std::string& path, bool json) {
     VS_ASSIGN_OR_RETURN(std::shared_ptr<io::DthtReader> r, io::DthtReader::open(path));
     const io::DthtHeader& h = r->header();
     std::array<uint64_t, io::kDthtSetKinds> bytes{}, voxels{}, sets{};
+    std::vector<uint64_t> stepBytes(static_cast<size_t>(h.steps), 0);
     for (int kind = 0; kind < io::kDthtSetKinds; ++kind)
         for (int64_t t = 0; t < h.steps; ++t)
             for (int k = 0; k < h.bins; ++k) {
@@ -252,6 +257,7 @@ Status printDthtInfo(const std::string& path, bool json) {
                 if (!r->validSet(kd, t, k)) continue;
                 const auto& e = r->entry(kd, t, k);
                 bytes[static_cast<size_t>(kind)] += e.bytes;
+                stepBytes[static_cast<size_t>(t)] += e.bytes;
                 voxels[static_cast<size_t>(kind)] += e.voxels;
                 sets[static_cast<size_t>(kind)] += e.bytes > 0;
             }
@@ -270,7 +276,11 @@ Status printDthtInfo(const std::string& path, bool json) {
         j["lambda"] = h.lambda;
         j["value_range"] = {h.rangeMin, h.rangeMax};
         j["keyframes"] = kf;
+        j["version"] = io::kDthtVersion;
         j["codec"] = io::codecName(h.codec);
+        j["lossy"] = io::codecIsLossy(h.codec);
+        j["tolerance"] = nullptr;  // lossless leaves: the only error is the temporal λ
+        j["sample_types"] = {{"values", "float32"}, {"index", "uint16 | uint32 | bitmask"}};
         j["spacing"] = h.spacing;
         j["origin"] = h.origin;
         j["non_finite"] = h.nonFinite;
@@ -278,7 +288,8 @@ Status printDthtInfo(const std::string& path, bool json) {
                       {"raw_float32", raw},
                       {"active_sets", bytes[0]},
                       {"forward_arrows", bytes[1]},
-                      {"reverse_arrows", bytes[2]}};
+                      {"reverse_arrows", bytes[2]},
+                      {"per_step", stepBytes}};
         j["voxels"] = {{"active_sets", voxels[0]},
                        {"forward_arrows", voxels[1]},
                        {"reverse_arrows", voxels[2]}};
@@ -320,7 +331,9 @@ void addDthtCommand(CLI::App& app, Action& action) {
         ->add_option("--keyframes", b->keyframes,
                      "active sets stored at: first | all | every K steps")
         ->capture_default_str();
-    build->add_option("--codec", b->codec, "leaf codec: none | zstd | lz4")->capture_default_str();
+    build
+        ->add_option("--codec", b->codec, "leaf codec: none | zstd | lz4 | blosc-lz4 | blosc-zstd")
+        ->capture_default_str();
     build
         ->add_option("--list-threshold", b->listThreshold,
                      "leaves with more than this fraction active are arrays")

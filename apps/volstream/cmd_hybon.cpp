@@ -1,9 +1,13 @@
 // `volstream hybon build | extract`: the HYBON store (DESIGN §3) — build from a volume, export a
 // level as μ/σ NRRDs or its full histograms; plus printHybonInfo for `volstream info X.hybon`.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <optional>
+#include <vector>
 
 #include "cli_common.h"
 #include "commands.h"
@@ -12,13 +16,15 @@
 #include "volstream/hybon/reference.h"
 #include "volstream/hybon/store.h"
 #include "volstream/io/hybon_format.h"
+#include "volstream/io/tolerance.h"
 #include "volstream/io/volume_writer.h"
 
 namespace vs::cli {
 namespace {
 
 struct BuildArgs {
-    std::string input, out, filter = "box", codec = "none", budget = "1GiB";
+    std::string input, out, filter = "box", codec = io::codecName(io::kDefaultLosslessCodec),
+                            budget = "1GiB", tolerance;
     uint32_t brick = 32;
     double epsilon = 0.0;
     std::optional<double> background;
@@ -58,10 +64,40 @@ Result<uint64_t> parseSize(const std::string& text) {
     return static_cast<uint64_t>(v * mul);
 }
 
+/// The range the store records (finite samples that are not background), for an N% tolerance.
+Result<std::pair<double, double>> valueRange(io::VolumeSource& source,
+                                             const std::optional<double>& background) {
+    const Dims3 d = source.info().dims;
+    const int64_t slices = std::max<int64_t>(1, (int64_t(16) << 20) / (4 * d.sliceCount()));
+    std::vector<float> slab;
+    double lo = INFINITY, hi = -INFINITY;
+    for (int64_t z = 0; z < d.z; z += slices) {
+        const int64_t nz = std::min(slices, d.z - z);
+        slab.resize(static_cast<size_t>(nz * d.sliceCount()));
+        VS_RETURN_IF_ERROR(source.readSlab(z, nz, slab.data()));
+        for (float v : slab)
+            if (std::isfinite(v) && !(background && double(v) == *background)) {
+                lo = std::min(lo, double(v));
+                hi = std::max(hi, double(v));
+            }
+    }
+    return std::make_pair(lo, hi);
+}
+
 Status runBuild(const BuildArgs& a) {
     hybon::BuildOptions o;
     VS_ASSIGN_OR_RETURN(o.filter, io::parseHybonFilter(a.filter));
     VS_ASSIGN_OR_RETURN(o.codec, io::parseCodec(a.codec));
+    std::optional<io::Tolerance> tolerance;
+    if (!a.tolerance.empty()) {
+        VS_ASSIGN_OR_RETURN(tolerance, io::parseTolerance(a.tolerance));
+        if (!io::codecIsLossy(o.codec))
+            return invalidArgument("hybon build: --tolerance needs a lossy codec (--codec zfp); " +
+                                   a.codec + " is lossless");
+    } else if (io::codecIsLossy(o.codec)) {
+        return invalidArgument("hybon build: --codec " + a.codec +
+                               " needs --tolerance T (data units) or N% (of the value range)");
+    }
     VS_ASSIGN_OR_RETURN(o.memoryBudget, parseSize(a.budget));
     o.brickSize = a.brick;
     o.epsilon = a.epsilon;
@@ -70,6 +106,16 @@ Status runBuild(const BuildArgs& a) {
     o.normals = a.normals;
     VS_ASSIGN_OR_RETURN(io::OpenOptions options, a.flags.toOptions());
     VS_ASSIGN_OR_RETURN(auto source, io::openVolume(a.input, options));
+    if (tolerance && tolerance->percent) {
+        // A share of the range needs the range before the first brick is coded: one more pass.
+        VS_ASSIGN_OR_RETURN(auto range, valueRange(*source, o.background));
+        // A constant or empty volume has no range to take a share of: keep it (almost) exactly.
+        o.tolerance = range.second > range.first ? tolerance->resolve(range.first, range.second)
+                                                 : double(std::numeric_limits<float>::min());
+        VS_ASSIGN_OR_RETURN(source, io::openVolume(a.input, options));
+    } else if (tolerance) {
+        o.tolerance = tolerance->value;
+    }
     VS_RETURN_IF_ERROR(hybon::validateBuildOptions(source->info().dims, o));
     VS_ASSIGN_OR_RETURN(auto ctx, ClContext::create());
     Progress progress("hybon build");
@@ -82,6 +128,9 @@ Status runBuild(const BuildArgs& a) {
                 static_cast<unsigned long long>(s.inputVoxels));
     std::printf("levels      %u (filter %s, brick %u, codec %s, epsilon %g)\n", s.levels,
                 a.filter.c_str(), a.brick, a.codec.c_str(), a.epsilon);
+    if (tolerance)
+        std::printf("tolerance   %.9g (%s), bricks it cannot bound kept with %s\n", o.tolerance,
+                    tolerance->toString().c_str(), io::codecName(o.losslessCodec));
     std::printf(
         "bricks      %llu in the index: %llu with payload, %llu uniform leaves, %llu "
         "background leaves\n",
@@ -133,35 +182,109 @@ Status runExtract(const ExtractArgs& a) {
 
 }  // namespace
 
-Status printHybonInfo(const std::string& path) {
+Status printHybonInfo(const std::string& path, bool json) {
     VS_ASSIGN_OR_RETURN(auto file, io::HybonFile::open(path));
     const io::HybonHeader& h = file->header();
+    struct LevelBytes {
+        uint64_t records = 0, uniform = 0, background = 0, payloads = 0, bytes = 0, raw = 0,
+                 lossless = 0, decoded = 0;
+    };
+    std::vector<LevelBytes> per(h.levels);
+    uint64_t payloadTotal = 0;
+    for (const io::HybonRecord& r : file->records()) {
+        LevelBytes& l = per[r.level];
+        ++l.records;
+        l.uniform += (r.flags & io::kHybonUniform) ? 1 : 0;
+        l.background += (r.flags & io::kHybonBackground) ? 1 : 0;
+        if (!r.hasPayload()) continue;
+        int64_t bx = 0, by = 0, bz = 0;
+        io::hybonNodeCoords(r.nodeIndex, r.level, file->rootLevel(), &bx, &by, &bz);
+        ++l.payloads;
+        l.bytes += r.storedBytes;
+        l.raw += (r.flags & io::kHybonRawPayload) ? 1 : 0;
+        l.lossless += (r.flags & io::kHybonLosslessPayload) ? 1 : 0;
+        l.decoded += io::hybonPayloadBytes(
+            io::hybonBrickBox(io::hybonLevelDims(h.dims, r.level), bx, by, bz, h.brickSize),
+            r.level, h.hasNormals());
+        payloadTotal += r.storedBytes;
+    }
+    const double inputF32 = 4.0 * double(h.dims.count());
+    const bool lossy = io::codecIsLossy(h.codec);
+    if (json) {
+        nlohmann::json j;
+        j["path"] = path;
+        j["format"] = "hybon";
+        j["version"] = h.version;
+        j["dims"] = {h.dims.x, h.dims.y, h.dims.z};
+        j["levels"] = h.levels;
+        j["brick"] = h.brickSize;
+        j["root_level"] = file->rootLevel();
+        j["filter"] = io::hybonFilterName(h.filter);
+        j["codec"] = io::codecName(h.codec);
+        j["lossy"] = lossy;
+        j["tolerance"] = lossy ? nlohmann::json(h.tolerance) : nlohmann::json(nullptr);
+        j["lossless_codec"] =
+            lossy ? nlohmann::json(io::codecName(h.losslessCodec)) : nlohmann::json(nullptr);
+        nlohmann::json types = {{"mu", "float32"}, {"sigma", "float32"}};
+        if (h.hasNormals()) types["normals"] = "uint16";
+        j["sample_types"] = types;
+        j["epsilon"] = h.epsilon;
+        j["value_range"] = {h.valueMin, h.valueMax};
+        j["background"] = (h.flags & io::kHybonHasBackground) ? nlohmann::json(h.background)
+                                                              : nlohmann::json(nullptr);
+        j["non_finite"] = h.nonFiniteSamples;
+        j["background_samples"] = h.backgroundSamples;
+        j["spacing"] = h.spacing;
+        j["origin"] = h.origin;
+        nlohmann::json levels = nlohmann::json::array();
+        for (uint32_t l = 0; l < h.levels; ++l) {
+            const Dims3 d = io::hybonLevelDims(h.dims, l);
+            const LevelBytes& b = per[l];
+            levels.push_back({{"level", l},
+                              {"dims", {d.x, d.y, d.z}},
+                              {"grid", io::hybonBrickGrid(h.dims, l, h.brickSize).count()},
+                              {"records", b.records},
+                              {"payload_bricks", b.payloads},
+                              {"uniform_leaves", b.uniform},
+                              {"background_leaves", b.background},
+                              {"raw_bricks", b.raw},
+                              {"lossless_bricks", b.lossless},
+                              {"bytes", b.bytes},
+                              {"decoded_bytes", b.decoded}});
+        }
+        j["per_level"] = levels;
+        j["bytes"] = {{"file", file->fileBytes()},
+                      {"payload", payloadTotal},
+                      {"index", h.recordCount * io::kHybonRecordBytes},
+                      {"input_float32", inputF32}};
+        std::printf("%s\n", j.dump(2).c_str());
+        return Status::Ok();
+    }
     std::printf("path        %s\n", path.c_str());
-    std::printf("format      hybon v%u, %s\n", h.version,
-                humanBytes(double(file->fileBytes())).c_str());
+    std::printf("format      hybon v%u, %s (%.1f%% of the float32 input)\n", h.version,
+                humanBytes(double(file->fileBytes())).c_str(),
+                100.0 * double(file->fileBytes()) / inputF32);
     std::printf("dims        %s, %u levels, brick %u, root level %u\n", toString(h.dims).c_str(),
                 h.levels, h.brickSize, file->rootLevel());
     std::printf("filter      %s, codec %s, epsilon %g%s\n", io::hybonFilterName(h.filter),
                 io::codecName(h.codec), h.epsilon, h.hasNormals() ? ", normals" : "");
+    if (lossy)
+        std::printf("tolerance   %.9g on every mu and sigma; unbounded bricks kept with %s\n",
+                    h.tolerance, io::codecName(h.losslessCodec));
     std::printf("range       [%.9g, %.9g]; %llu non-finite, %llu background samples\n", h.valueMin,
                 h.valueMax, static_cast<unsigned long long>(h.nonFiniteSamples),
                 static_cast<unsigned long long>(h.backgroundSamples));
-    std::printf("\n%5s %-16s %9s %9s %8s %8s %12s\n", "level", "dims", "grid", "records", "uniform",
-                "backgr.", "payload");
+    std::printf("\n%5s %-16s %9s %9s %8s %8s %12s %8s\n", "level", "dims", "grid", "records",
+                "uniform", "backgr.", "payload", "ratio");
     for (uint32_t l = 0; l < h.levels; ++l) {
-        uint64_t recs = 0, uni = 0, bg = 0, bytes = 0;
-        for (const io::HybonRecord& r : file->records()) {
-            if (r.level != l) continue;
-            ++recs;
-            uni += (r.flags & io::kHybonUniform) ? 1 : 0;
-            bg += (r.flags & io::kHybonBackground) ? 1 : 0;
-            bytes += r.hasPayload() ? r.storedBytes : 0;
-        }
-        std::printf("%5u %-16s %9lld %9llu %8llu %8llu %12s\n", l,
+        const LevelBytes& b = per[l];
+        std::printf("%5u %-16s %9lld %9llu %8llu %8llu %12s %7.1f%%\n", l,
                     toString(io::hybonLevelDims(h.dims, l)).c_str(),
                     static_cast<long long>(io::hybonBrickGrid(h.dims, l, h.brickSize).count()),
-                    static_cast<unsigned long long>(recs), static_cast<unsigned long long>(uni),
-                    static_cast<unsigned long long>(bg), humanBytes(double(bytes)).c_str());
+                    static_cast<unsigned long long>(b.records),
+                    static_cast<unsigned long long>(b.uniform),
+                    static_cast<unsigned long long>(b.background), humanBytes(double(b.bytes)).c_str(),
+                    b.decoded ? 100.0 * double(b.bytes) / double(b.decoded) : 0.0);
     }
     return Status::Ok();
 }
@@ -185,7 +308,13 @@ void addHybonCommand(CLI::App& app, Action& action) {
     build->add_option("--threads", b->threads, "compression threads (0 = all cores)");
     build->add_flag("--normals", b->normals,
                     "store quantized normals per voxel (8-bit polar angles)");
-    build->add_option("--codec", b->codec, "none, zstd or lz4")->capture_default_str();
+    build
+        ->add_option("--codec", b->codec,
+                     "none, zstd, lz4, blosc-lz4, blosc-zstd (lossless) or zfp (lossy, with "
+                     "--tolerance)")
+        ->capture_default_str();
+    build->add_option("--tolerance", b->tolerance,
+                      "zfp: bound on every decoded mu and sigma, in data units or N% of the range");
     b->flags.addTo(*build);
     build->callback([b, &action] { action = [b] { return runBuild(*b); }; });
 

@@ -1,5 +1,5 @@
 // `volstream info PATH [--json]`: shape, type, spacing, steps, value range, non-finite counts,
-// bytes.
+// bytes; for a HYBON or DTHT store, its structure, codec and bytes.
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -8,6 +8,8 @@
 #include "cli_common.h"
 #include "commands.h"
 #include "volstream/analysis/value_stats.h"
+#include "volstream/io/dtht_format.h"
+#include "volstream/io/hybon_format.h"
 #include "volstream/io/series.h"
 
 namespace vs::cli {
@@ -20,13 +22,28 @@ struct InfoArgs {
     InputFlags input;
 };
 
+/// The first 8 bytes of a file as a little-endian u64; 0 when it has fewer or cannot be read.
+uint64_t fileMagic(const std::string& path) {
+    uint64_t magic = 0;
+    if (FILE* f = std::fopen(path.c_str(), "rb")) {
+        if (std::fread(&magic, sizeof magic, 1, f) != 1) magic = 0;
+        std::fclose(f);
+    }
+    return magic;
+}
+
 nlohmann::json numberOrNull(double v) {
     return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
 }
 
 Status runInfo(const InfoArgs& args) {
-    if (args.path.size() > 6 && args.path.ends_with(".hybon")) return printHybonInfo(args.path);
-    if (args.path.ends_with(".dtht")) return printDthtInfo(args.path, args.json);
+    // Stores are told by their magic (any name), then by their extension (for the error of a
+    // store too short to hold one).
+    const uint64_t magic = fileMagic(args.path);
+    if (magic == io::kHybonMagic || (args.path.size() > 6 && args.path.ends_with(".hybon")))
+        return printHybonInfo(args.path, args.json);
+    if (magic == io::kDthtMagic || args.path.ends_with(".dtht"))
+        return printDthtInfo(args.path, args.json);
     VS_ASSIGN_OR_RETURN(io::OpenOptions options, args.input.toOptions());
     VS_ASSIGN_OR_RETURN(io::Series series, io::Series::open(args.path, options));
     const VolumeInfo& info = series.info();
@@ -136,8 +153,8 @@ void addInfoCommand(CLI::App& app, Action& action) {
         "info",
         "Print dimensions, type, spacing, time steps, value range, NaN/Inf counts and bytes");
     cmd->add_option("path", args->path,
-                    "a volume (.nrrd .nhdr .nii .nii.gz .vti, raw with --dims/--type) or a series "
-                    "(4D file, directory, glob, list file)")
+                    "a volume (.nrrd .nhdr .nii .nii.gz .vti, raw with --dims/--type), a series "
+                    "(4D file, directory, glob, list file) or a store (.hybon, .dtht)")
         ->required();
     cmd->add_flag("--json", args->json, "print JSON instead of text");
     args->input.addTo(*cmd);

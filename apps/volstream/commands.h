@@ -14,8 +14,9 @@ void addInfoCommand(CLI::App& app, Action& action);
 void addAnalyzeCommand(CLI::App& app, Action& action);
 void addGenerateCommand(CLI::App& app, Action& action);
 void addHybonCommand(CLI::App& app, Action& action);
-/// `volstream info STORE.hybon`: the store's structure and sizes (cmd_hybon.cpp).
-Status printHybonInfo(const std::string& path);
+/// `volstream info STORE.hybon [--json]`: the store's structure, codec and sizes per level
+/// (cmd_hybon.cpp).
+Status printHybonInfo(const std::string& path, bool json);
 void addDthtCommand(CLI::App& app, Action& action);
 void addRenderCommand(CLI::App& app, Action& action);
 /// `volstream bench`: the accuracy-versus-cost study (cmd_bench.cpp).

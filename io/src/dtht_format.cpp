@@ -288,7 +288,11 @@ Status validateHeader(const DthtHeader& h) {
     if (!(h.lambda >= 0.0 && h.lambda <= 1.0)) return corrupt("header: bad lambda");
     if (!std::isfinite(h.rangeMin) || !std::isfinite(h.rangeMax) || h.rangeMax < h.rangeMin)
         return corrupt("header: bad value range");
-    if (static_cast<uint8_t>(h.codec) > 2) return corrupt("header: unknown codec");
+    // The lossless codecs only: zfp needs the bound split of DESIGN §4, not taken yet.
+    if (static_cast<uint8_t>(h.codec) > kMaxCodec) return corrupt("header: unknown codec");
+    if (codecIsLossy(h.codec))
+        return corrupt(std::string("header: codec ") + codecName(h.codec) +
+                       " is not supported by DTHT stores (lossless codecs only)");
     if (h.keyframeInterval < 0) return corrupt("header: bad keyframe interval");
     return Status::Ok();
 }

@@ -36,6 +36,7 @@ enum : size_t {
     kOffBrick = 44,
     kOffFilter = 48,
     kOffCodec = 49,
+    kOffLosslessCodec = 50,  // version 2
     kOffFlags = 52,
     kOffMin = 56,
     kOffMax = 64,
@@ -50,6 +51,7 @@ enum : size_t {
     kOffBackgroundCount = 128,
     kOffSpacing = 136,  // 3 x f64
     kOffOrigin = 160,   // 3 x f64
+    kOffTolerance = 184,  // f64, version 2
     kOffChecksum = kHybonHeaderBytes - 8,
 };
 
@@ -165,6 +167,8 @@ std::vector<uint8_t> encodeHybonHeader(const HybonHeader& h) {
     put<uint32_t>(b, kOffBrick, h.brickSize);
     put<uint8_t>(b, kOffFilter, static_cast<uint8_t>(h.filter));
     put<uint8_t>(b, kOffCodec, static_cast<uint8_t>(h.codec));
+    put<uint8_t>(b, kOffLosslessCodec, static_cast<uint8_t>(h.losslessCodec));
+    put<double>(b, kOffTolerance, h.tolerance);
     put<uint32_t>(b, kOffFlags, h.flags);
     put<double>(b, kOffMin, h.valueMin);
     put<double>(b, kOffMax, h.valueMax);
@@ -192,9 +196,11 @@ Result<HybonHeader> decodeHybonHeader(const uint8_t* b, size_t n, const std::str
         return corrupt(what + ": not a HYBON store (bad magic)");
     HybonHeader h;
     h.version = get<uint32_t>(b, kOffVersion);
-    if (h.version != kHybonVersion)
-        return unsupported(what + ": HYBON version " + std::to_string(h.version) +
-                           " (this build reads version " + std::to_string(kHybonVersion) + ")");
+    if (h.version < kHybonOldestReadVersion || h.version > kHybonVersion)
+        return unsupported(what + ": HYBON store version " + std::to_string(h.version) +
+                           ", this build reads versions " +
+                           std::to_string(kHybonOldestReadVersion) + " to " +
+                           std::to_string(kHybonVersion) + " (rebuild it with volstream hybon build)");
     if (get<uint64_t>(b, kOffChecksum) != checksum64(b, kOffChecksum))
         return corrupt(what + ": HYBON header checksum mismatch");
     if (get<uint32_t>(b, kOffHeaderBytes) != kHybonHeaderBytes ||
@@ -205,6 +211,8 @@ Result<HybonHeader> decodeHybonHeader(const uint8_t* b, size_t n, const std::str
     h.levels = get<uint32_t>(b, kOffLevels);
     h.brickSize = get<uint32_t>(b, kOffBrick);
     const uint8_t filter = get<uint8_t>(b, kOffFilter), codec = get<uint8_t>(b, kOffCodec);
+    const uint8_t lossless = h.version >= 2 ? get<uint8_t>(b, kOffLosslessCodec) : 0;
+    h.tolerance = h.version >= 2 ? get<double>(b, kOffTolerance) : 0.0;
     h.flags = get<uint32_t>(b, kOffFlags);
     h.valueMin = get<double>(b, kOffMin);
     h.valueMax = get<double>(b, kOffMax);
@@ -230,15 +238,146 @@ Result<HybonHeader> decodeHybonHeader(const uint8_t* b, size_t n, const std::str
         return corrupt(what + ": level count " + std::to_string(h.levels) +
                        " does not match dims " + toString(h.dims));
     if (filter > 2) return corrupt(what + ": unknown filter " + std::to_string(filter));
-    if (codec > 2) return corrupt(what + ": unknown codec " + std::to_string(codec));
+    if (codec > (h.version >= 2 ? kMaxCodec : 2))
+        return corrupt(what + ": unknown codec " + std::to_string(codec));
+    if (lossless > kMaxCodec || codecIsLossy(static_cast<Codec>(lossless)))
+        return corrupt(what + ": bad lossless codec " + std::to_string(lossless));
     h.filter = static_cast<HybonFilter>(filter);
     h.codec = static_cast<Codec>(codec);
+    h.losslessCodec = static_cast<Codec>(lossless);
+    if (codecIsLossy(h.codec) ? !(h.tolerance > 0) || !std::isfinite(h.tolerance)
+                              : h.tolerance != 0.0)
+        return corrupt(what + ": tolerance " + std::to_string(h.tolerance) + " does not fit codec " +
+                       codecName(h.codec));
     return h;
 }
 
 uint64_t hybonPayloadBytes(const Box3& box, uint32_t level, bool normals) {
     const uint64_t n = static_cast<uint64_t>(box.count());
     return n * (level == 0 ? 4u : 8u) + (normals ? n * 2u : 0u);
+}
+
+namespace {
+
+// The sections of a zfp payload: μ, σ above level 0, normals when the store has them.
+void appendU32(std::vector<uint8_t>& out, uint32_t v) {
+    const size_t at = out.size();
+    out.resize(at + 4);
+    std::memcpy(out.data() + at, &v, 4);
+}
+
+}  // namespace
+
+Result<bool> encodeHybonZfpPayload(const uint8_t* raw, const Dims3& shape, uint32_t level,
+                                   bool normals, double tolerance, std::vector<uint8_t>& out) {
+    const size_t plane = static_cast<size_t>(shape.x * shape.y);
+    const size_t n = static_cast<size_t>(shape.count());
+    const int fields = level > 0 ? 2 : 1;
+    // De-interleave the planes into whole fields (zfp codes 4^3 blocks across planes).
+    std::vector<float> f(n * static_cast<size_t>(fields));
+    std::vector<uint16_t> nrm(normals ? n : 0);
+    const uint8_t* src = raw;
+    for (int64_t z = 0; z < shape.z; ++z) {
+        for (int k = 0; k < fields; ++k) {
+            std::memcpy(f.data() + size_t(k) * n + size_t(z) * plane, src, plane * 4);
+            src += plane * 4;
+        }
+        if (normals) {
+            std::memcpy(nrm.data() + size_t(z) * plane, src, plane * 2);
+            src += plane * 2;
+        }
+    }
+    for (float v : f)
+        if (!std::isfinite(v)) return false;
+    const size_t base = out.size();
+    std::vector<uint8_t> section;
+    for (int k = 0; k < fields; ++k) {
+        section.clear();
+        VS_RETURN_IF_ERROR(encodeZfpField(f.data() + size_t(k) * n, shape, tolerance, section));
+        appendU32(out, static_cast<uint32_t>(section.size()));
+        out.insert(out.end(), section.begin(), section.end());
+    }
+    if (normals) {
+        section.clear();
+        VS_RETURN_IF_ERROR(encodePayload(Codec::kZstd, nrm.data(), n * 2, section, 2));
+        appendU32(out, static_cast<uint32_t>(section.size()));
+        out.insert(out.end(), section.begin(), section.end());
+    }
+    // The bound is checked on what a reader will get: the same decoder, voxel by voxel.
+    const size_t rawBytes = static_cast<size_t>(hybonPayloadBytes(
+        Box3{{0, 0, 0}, {shape.x, shape.y, shape.z}}, level, normals));
+    std::vector<uint8_t> back(rawBytes);
+    VS_RETURN_IF_ERROR(decodeHybonZfpPayload(out.data() + base, out.size() - base, shape, level,
+                                             normals, tolerance, back.data(), back.size()));
+    bool ok = true;
+    const uint8_t* pa = raw;
+    const uint8_t* pb = back.data();
+    for (int64_t z = 0; z < shape.z; ++z) {
+        for (int k = 0; k < fields; ++k, pa += plane * 4, pb += plane * 4)
+            for (size_t i = 0; i < plane; ++i) {
+                float va, vb;
+                std::memcpy(&va, pa + 4 * i, 4);
+                std::memcpy(&vb, pb + 4 * i, 4);
+                if (!(std::fabs(double(vb) - double(va)) <= tolerance)) ok = false;
+            }
+        if (normals) {
+            pa += plane * 2;
+            pb += plane * 2;
+        }
+    }
+    if (!ok) out.resize(base);
+    return ok;
+}
+
+Status decodeHybonZfpPayload(const uint8_t* src, size_t n, const Dims3& shape, uint32_t level,
+                             bool normals, double tolerance, uint8_t* out, size_t outBytes) {
+    const size_t plane = static_cast<size_t>(shape.x * shape.y);
+    const size_t count = static_cast<size_t>(shape.count());
+    const int fields = level > 0 ? 2 : 1;
+    if (outBytes != count * (size_t(fields) * 4 + (normals ? 2 : 0)))
+        return corrupt("zfp payload: the brick's size disagrees with its shape");
+    std::vector<float> f(count * static_cast<size_t>(fields));
+    std::vector<uint16_t> nrm(normals ? count : 0);
+    size_t at = 0;
+    auto section = [&](const uint8_t** p, size_t* len) -> Status {
+        uint32_t bytes = 0;
+        if (n - at < 4) return corrupt("zfp payload: truncated");
+        std::memcpy(&bytes, src + at, 4);
+        at += 4;
+        if (bytes > n - at) return corrupt("zfp payload: truncated section");
+        *p = src + at;
+        *len = bytes;
+        at += bytes;
+        return Status::Ok();
+    };
+    for (int k = 0; k < fields; ++k) {
+        const uint8_t* p = nullptr;
+        size_t len = 0;
+        VS_RETURN_IF_ERROR(section(&p, &len));
+        VS_RETURN_IF_ERROR(decodeZfpField(p, len, shape, tolerance, f.data() + size_t(k) * count));
+    }
+    if (normals) {
+        const uint8_t* p = nullptr;
+        size_t len = 0;
+        VS_RETURN_IF_ERROR(section(&p, &len));
+        VS_RETURN_IF_ERROR(decodePayload(Codec::kZstd, p, len, nrm.data(), count * 2));
+    }
+    if (at != n) return corrupt("zfp payload: trailing bytes");
+    // σ is never negative; clamping moves a decoded σ towards the exact one.
+    if (fields == 2)
+        for (size_t i = count; i < 2 * count; ++i) f[i] = std::max(f[i], 0.0f);
+    uint8_t* dst = out;
+    for (int64_t z = 0; z < shape.z; ++z) {
+        for (int k = 0; k < fields; ++k) {
+            std::memcpy(dst, f.data() + size_t(k) * count + size_t(z) * plane, plane * 4);
+            dst += plane * 4;
+        }
+        if (normals) {
+            std::memcpy(dst, nrm.data() + size_t(z) * plane, plane * 2);
+            dst += plane * 2;
+        }
+    }
+    return Status::Ok();
 }
 
 uint16_t hybonEncodeNormal(double nx, double ny, double nz) {
@@ -358,8 +497,24 @@ Status HybonFile::readPayload(size_t i, void* out, uint64_t outBytes) const {
     }
     if (checksum64(stored.data(), stored.size()) != r.checksum)
         return corrupt(name + ": checksum mismatch (the payload is damaged)");
-    const Codec codec = (r.flags & kHybonRawPayload) ? Codec::kNone : m_header.codec;
-    Status s = decodePayload(codec, stored.data(), stored.size(), out, outBytes);
+    const Codec codec = (r.flags & kHybonRawPayload)        ? Codec::kNone
+                        : (r.flags & kHybonLosslessPayload) ? m_header.losslessCodec
+                                                            : m_header.codec;
+    Status s;
+    if (codecIsLossy(codec)) {
+        int64_t bx = 0, by = 0, bz = 0;
+        hybonNodeCoords(r.nodeIndex, r.level, m_rootLevel, &bx, &by, &bz);
+        const Box3 box = hybonBrickBox(hybonLevelDims(m_header.dims, r.level), bx, by, bz,
+                                       m_header.brickSize);
+        if (outBytes != hybonPayloadBytes(box, r.level, m_header.hasNormals()))
+            return invalidArgument(name + ": asked for " + std::to_string(outBytes) +
+                                   " bytes of a lossy payload of another size");
+        s = decodeHybonZfpPayload(stored.data(), stored.size(), box.size(), r.level,
+                                  m_header.hasNormals(), m_header.tolerance,
+                                  static_cast<uint8_t*>(out), outBytes);
+    } else {
+        s = decodePayload(codec, stored.data(), stored.size(), out, outBytes);
+    }
     if (!s.ok()) return corrupt(name + ": " + s.message());
     return Status::Ok();
 }

@@ -163,6 +163,15 @@ TEST_F(DthtCli, BuildPrintsASummaryAndInfoJsonDescribesTheStore) {
     EXPECT_EQ(j["lambda"], kLambda);
     EXPECT_EQ(j["keyframes"], "3");
     EXPECT_EQ(j["codec"], "none");
+    EXPECT_EQ(j["lossy"], false);
+    EXPECT_TRUE(j["tolerance"].is_null());
+    EXPECT_EQ(j["sample_types"]["values"], "float32");
+    ASSERT_EQ(j["bytes"]["per_step"].size(), size_t(kSteps));
+    uint64_t perStep = 0;
+    for (const auto& b : j["bytes"]["per_step"]) perStep += b.get<uint64_t>();
+    EXPECT_EQ(perStep, j["bytes"]["active_sets"].get<uint64_t>() +
+                           j["bytes"]["forward_arrows"].get<uint64_t>() +
+                           j["bytes"]["reverse_arrows"].get<uint64_t>());
     EXPECT_EQ(j["bytes"]["file"], fs::file_size(s_store));
     EXPECT_EQ(j["bytes"]["raw_float32"], double(kDims.count()) * 4 * kSteps);
     // Active sets at keyframes 0, 3, 6 hold every voxel once.

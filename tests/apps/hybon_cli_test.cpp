@@ -5,10 +5,14 @@
 
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <limits>
 #include <random>
 #include <string>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "cli_runner.h"
 #include "volstream/core/types.h"
@@ -190,6 +194,88 @@ TEST(HybonCli, ExtractHistogramRefusesLargeVolumesAndMissingLevels) {
         "hybon extract " + dir.file("s.hybon") + " --level 99 -o " + dir.file("h") + " --histogram",
         dir);
     expectOneLineError(m, "level 99");
+}
+
+TEST(HybonCli, CodecsToleranceAndInfoJson) {
+    TempDir dir;
+    const Dims3 d{21, 18, 17};
+    std::vector<float> v(size_t(d.count()));
+    for (size_t i = 0; i < v.size(); ++i) v[i] = float(std::sin(0.01 * double(i)) * 200.0);
+    ASSERT_TRUE(io::writeNrrd(dir.file("v.nrrd"), d, v.data()).ok());
+    const std::string in = "hybon build " + dir.file("v.nrrd") + " --brick 8 -o ";
+    expectOneLineError(runCli(in + dir.file("a.hybon") + " --codec zfp", dir), "--tolerance");
+    expectOneLineError(runCli(in + dir.file("a.hybon") + " --codec zstd --tolerance 1", dir),
+                       "lossless");
+    expectOneLineError(runCli(in + dir.file("a.hybon") + " --codec zfp --tolerance -1", dir),
+                       "positive");
+    expectOneLineError(runCli(in + dir.file("a.hybon") + " --codec zfp --tolerance nan", dir),
+                       "--tolerance");
+    expectOneLineError(runCli(in + dir.file("a.hybon") + " --codec zfp --tolerance 1x", dir),
+                       "not a tolerance");
+    EXPECT_FALSE(std::filesystem::exists(dir.file("a.hybon")));
+
+    // The default codec, then zfp at 0.5% of the range.
+    RunResult plain = runCli(in + dir.file("d.hybon"), dir);
+    ASSERT_EQ(plain.exitCode, 0) << plain.err;
+    RunResult lossy = runCli(in + dir.file("z.hybon") + " --codec zfp --tolerance 0.5%", dir);
+    ASSERT_EQ(lossy.exitCode, 0) << lossy.err;
+    EXPECT_NE(lossy.out.find("tolerance"), std::string::npos) << lossy.out;
+
+    RunResult di = runCli("info " + dir.file("d.hybon") + " --json", dir);
+    ASSERT_EQ(di.exitCode, 0) << di.err;
+    const auto dj = nlohmann::json::parse(di.out);
+    EXPECT_EQ(dj["format"], "hybon");
+    EXPECT_EQ(dj["version"], 2);
+    EXPECT_EQ(dj["codec"], "blosc-lz4");
+    EXPECT_EQ(dj["lossy"], false);
+    EXPECT_TRUE(dj["tolerance"].is_null());
+    EXPECT_EQ(dj["dims"], nlohmann::json({21, 18, 17}));
+    EXPECT_EQ(dj["brick"], 8);
+    EXPECT_EQ(dj["sample_types"]["mu"], "float32");
+    EXPECT_EQ(dj["bytes"]["file"], std::filesystem::file_size(dir.file("d.hybon")));
+    ASSERT_EQ(dj["per_level"].size(), dj["levels"].get<size_t>());
+    uint64_t sum = 0;
+    for (const auto& l : dj["per_level"]) sum += l["bytes"].get<uint64_t>();
+    EXPECT_EQ(sum, dj["bytes"]["payload"].get<uint64_t>());
+
+    RunResult zi = runCli("info " + dir.file("z.hybon") + " --json", dir);
+    ASSERT_EQ(zi.exitCode, 0) << zi.err;
+    const auto zj = nlohmann::json::parse(zi.out);
+    EXPECT_EQ(zj["codec"], "zfp");
+    EXPECT_EQ(zj["lossy"], true);
+    EXPECT_EQ(zj["lossless_codec"], "blosc-lz4");
+    const double range =
+        zj["value_range"][1].get<double>() - zj["value_range"][0].get<double>();
+    EXPECT_NEAR(zj["tolerance"].get<double>(), 0.005 * range, 1e-9 * range);
+    EXPECT_LT(zj["bytes"]["file"].get<uint64_t>(), dj["bytes"]["file"].get<uint64_t>());
+
+    // The text form names the codec and tolerance too; a store under any name is told by its
+    // magic.
+    std::filesystem::copy_file(dir.file("z.hybon"), dir.file("z.bin"));
+    RunResult zt = runCli("info " + dir.file("z.bin"), dir);
+    ASSERT_EQ(zt.exitCode, 0) << zt.err;
+    EXPECT_NE(zt.out.find("codec zfp"), std::string::npos) << zt.out;
+    EXPECT_NE(zt.out.find("tolerance"), std::string::npos) << zt.out;
+}
+
+TEST(HybonCli, AStoreOfAnotherVersionIsOneClearLine) {
+    TempDir dir;
+    const Dims3 d{9, 8, 7};
+    std::vector<float> v(size_t(d.count()), 2.0f);
+    ASSERT_TRUE(io::writeNrrd(dir.file("s.nrrd"), d, v.data()).ok());
+    ASSERT_EQ(runCli("hybon build " + dir.file("s.nrrd") + " -o " + dir.file("s.hybon"), dir)
+                  .exitCode,
+              0);
+    std::string bytes = readFile(dir.file("s.hybon"));
+    const uint32_t future = 3;
+    std::memcpy(&bytes[8], &future, 4);  // the version field (docs/FORMATS.md)
+    {
+        std::ofstream f(dir.file("f.hybon"), std::ios::binary);
+        f.write(bytes.data(), std::streamsize(bytes.size()));
+    }
+    RunResult r = runCli("info " + dir.file("f.hybon"), dir);
+    expectOneLineError(r, "version 3");
+    EXPECT_NE(r.err.find("versions 1 to 2"), std::string::npos) << r.err;
 }
 
 }  // namespace

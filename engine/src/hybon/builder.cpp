@@ -33,7 +33,12 @@ Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const SlabRea
     const auto t0 = std::chrono::steady_clock::now();
     VS_RETURN_IF_ERROR(validateBuildOptions(dims, options));
     VS_ASSIGN_OR_RETURN(auto file, io::HybonWriter::create(outPath));
-    detail::PayloadWriter writer(*file, options.codec);
+    detail::PayloadCoding coding;
+    coding.codec = options.codec;
+    coding.tolerance = options.tolerance;
+    coding.losslessCodec = options.losslessCodec;
+    coding.normals = options.normals;
+    detail::PayloadWriter writer(*file, coding);
     detail::Builder b(ctx, dims, options, &writer, nullptr);
     VS_RETURN_IF_ERROR(b.init());
     VS_RETURN_IF_ERROR(pushSlabs(b, dims, read, options));
@@ -61,6 +66,7 @@ Result<std::vector<LevelArrays>> buildLevelsInMemory(ClContext& ctx, const Dims3
     o.normals = false;
     o.planeByPlane = true;
     o.codec = io::Codec::kNone;
+    o.tolerance = 0.0;
     VS_RETURN_IF_ERROR(validateBuildOptions(dims, o));
     std::vector<LevelArrays> levels;
     detail::Builder b(ctx, dims, o, nullptr, &levels);

@@ -90,7 +90,9 @@ void Builder::collapse(std::vector<io::HybonRecord>& records, BuildSummary& s) {
             r.offset = info.payload.offset;
             r.storedBytes = info.payload.stored;
             r.checksum = info.payload.checksum;
-            r.flags = info.payload.raw ? io::kHybonRawPayload : 0;
+            r.flags = info.payload.raw        ? io::kHybonRawPayload
+                      : info.payload.lossless ? io::kHybonLosslessPayload
+                                              : 0;
             r.min = info.mn;
             r.max = info.mx;
             r.code = io::hybonHistogramCode(std::max(info.spanLo, m_min),
@@ -115,6 +117,10 @@ io::HybonHeader Builder::header() const {
     h.brickSize = m_opt.brickSize;
     h.filter = m_opt.filter;
     h.codec = m_opt.codec;
+    if (io::codecIsLossy(m_opt.codec)) {
+        h.losslessCodec = m_opt.losslessCodec;
+        h.tolerance = m_opt.tolerance;
+    }
     h.flags = (m_opt.background ? uint32_t(io::kHybonHasBackground) : 0u) |
               (m_opt.normals ? uint32_t(io::kHybonHasNormals) : 0u);
     h.valueMin = m_min;

@@ -67,11 +67,12 @@ Status Builder::cutLayer(Level& L, int64_t layer) {
         for (; i < n; ++i) {
             if (infos[i].ownedValid == 0) continue;  // a background leaf: nothing to store
             const int64_t bx = int64_t(i) % L.grid.x, by = int64_t(i) / L.grid.x;
-            const size_t b = static_cast<size_t>(io::hybonPayloadBytes(
-                io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize), L.index, m_opt.normals));
+            const Box3 box = io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize);
+            const size_t b =
+                static_cast<size_t>(io::hybonPayloadBytes(box, L.index, m_opt.normals));
             if (!idx.empty() && m_chunk.totalBytes() + b > chunkCap) break;
             idx.push_back(i);
-            m_chunk.add(b);
+            m_chunk.add(b, {box.size(), L.index});
         }
         if (idx.empty()) break;
         m_writer->start(m_chunk);
@@ -149,7 +150,7 @@ void Builder::openLayer(Level& L, int64_t layer) {
             if (stream)
                 L.acc[static_cast<size_t>(by * L.grid.x + bx)].stream = m_writer->openStream(bytes);
             else
-                L.staging.add(static_cast<size_t>(bytes));
+                L.staging.add(static_cast<size_t>(bytes), {box.size(), L.index});
         }
     if (!stream) m_writer->start(L.staging);
 }

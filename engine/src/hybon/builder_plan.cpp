@@ -88,6 +88,14 @@ Status validateBuildOptions(const Dims3& dims, const BuildOptions& o) {
                                std::to_string(o.brickSize));
     if (!(o.epsilon >= 0) || !std::isfinite(o.epsilon))
         return invalidArgument("hybon build: --epsilon must be a finite number >= 0");
+    if (io::codecIsLossy(o.codec) && (!(o.tolerance > 0) || !std::isfinite(o.tolerance)))
+        return invalidArgument(std::string("hybon build: codec ") + io::codecName(o.codec) +
+                               " needs a positive --tolerance (data units or N% of the range)");
+    if (!io::codecIsLossy(o.codec) && o.tolerance != 0)
+        return invalidArgument(std::string("hybon build: --tolerance needs a lossy codec (zfp); ") +
+                               io::codecName(o.codec) + " is lossless");
+    if (io::codecIsLossy(o.losslessCodec))
+        return invalidArgument("hybon build: the fallback codec must be lossless");
     if (o.background && !std::isfinite(*o.background))
         return invalidArgument(
             "hybon build: --background must be finite (NaN/Inf are always "

@@ -7,12 +7,14 @@ namespace vs::hybon::detail {
 
 void PayloadBatch::clear() {
     m_at.assign(1, 0);
+    m_shapes.clear();
     m_data = nullptr;
 }
 
-size_t PayloadBatch::add(size_t bytes) {
+size_t PayloadBatch::add(size_t bytes, const PayloadShape& shape) {
     VS_DCHECK(m_data == nullptr);
     m_at.push_back(m_at.back() + bytes);
+    m_shapes.push_back(shape);
     return count() - 1;
 }
 
@@ -45,11 +47,28 @@ void PayloadWriter::seal(PayloadBatch& b, size_t j) {
     }
     std::vector<uint8_t>& enc = b.m_encoded[j];
     enc.clear();
-    b.m_status[j] = io::encodePayload(m_codec, raw, rawBytes, enc);
-    if (!b.m_status[j].ok()) return;
+    bool coded = false;
+    if (io::codecIsLossy(m_codec)) {
+        const PayloadShape& shape = b.m_shapes[j];
+        Result<bool> lossy = io::encodeHybonZfpPayload(raw, shape.dims, shape.level,
+                                                       m_coding.normals, m_coding.tolerance, enc);
+        if (!lossy.ok()) {
+            b.m_status[j] = lossy.status();
+            return;
+        }
+        coded = *lossy;
+        // The tolerance could not be kept (or background is in the brick): store it exactly.
+        ref.lossless = !coded;
+    }
+    if (!coded) {
+        const io::Codec codec = ref.lossless ? m_coding.losslessCodec : m_codec;
+        b.m_status[j] = io::encodePayload(codec, raw, rawBytes, enc);
+        if (!b.m_status[j].ok()) return;
+    }
     if (enc.size() >= rawBytes) {
         enc.assign(raw, raw + rawBytes);
         ref.raw = true;
+        ref.lossless = false;
     }
     ref.stored = enc.size();
     ref.checksum = io::checksum64(enc.data(), enc.size());

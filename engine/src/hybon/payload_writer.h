@@ -16,7 +16,14 @@ namespace vs::hybon::detail {
 /// Where one payload went: what its index record needs.
 struct PayloadRef {
     uint64_t offset = 0, stored = 0, checksum = 0;
-    bool raw = false;  ///< kept uncompressed although the store has a codec
+    bool raw = false;       ///< kept uncompressed although the store has a codec
+    bool lossless = false;  ///< a lossy store's brick kept with its lossless codec
+};
+
+/// What a lossy codec needs to know of a payload: its brick's extent and level.
+struct PayloadShape {
+    Dims3 dims;
+    uint32_t level = 0;
 };
 
 /// Payloads laid back to back in one buffer: the caller gathers them, PayloadWriter seals them
@@ -24,8 +31,9 @@ struct PayloadRef {
 class PayloadBatch {
   public:
     void clear();
-    /// Adds a payload of `bytes` (before PayloadWriter::start); returns its index.
-    size_t add(size_t bytes);
+    /// Adds a payload of `bytes` (before PayloadWriter::start) of a brick of `shape`; returns
+    /// its index.
+    size_t add(size_t bytes, const PayloadShape& shape);
     size_t count() const { return m_at.size() - 1; }
     size_t totalBytes() const { return m_at.back(); }
     size_t bytes(size_t j) const { return m_at[j + 1] - m_at[j]; }
@@ -37,6 +45,7 @@ class PayloadBatch {
   private:
     friend class PayloadWriter;
     std::vector<size_t> m_at{0};    // payload j is [m_at[j], m_at[j + 1])
+    std::vector<PayloadShape> m_shapes;
     uint8_t* m_data = nullptr;      // m_queued's or m_raw's bytes
     std::vector<uint8_t> m_queued;  // codec none: handed to the writer thread whole
     HostBuffer<uint8_t> m_raw;      // a codec: the raw payloads, encoded into m_encoded
@@ -46,10 +55,20 @@ class PayloadBatch {
     std::vector<PayloadRef> m_refs;
 };
 
+/// How payloads are coded: the store's codec and, for a lossy one, its tolerance and the
+/// lossless codec of the bricks it cannot bound.
+struct PayloadCoding {
+    io::Codec codec = io::Codec::kNone;
+    double tolerance = 0.0;
+    io::Codec losslessCodec = io::Codec::kNone;
+    bool normals = false;
+};
+
 /// Stores payloads through an io::HybonWriter with one codec.
 class PayloadWriter {
   public:
-    PayloadWriter(io::HybonWriter& file, io::Codec codec) : m_file(file), m_codec(codec) {}
+    PayloadWriter(io::HybonWriter& file, const PayloadCoding& coding)
+        : m_file(file), m_coding(coding), m_codec(coding.codec) {}
 
     io::Codec codec() const { return m_codec; }
     /// Gives `batch` its buffer for the payloads added so far (contents uninitialised).
@@ -76,6 +95,7 @@ class PayloadWriter {
 
   private:
     io::HybonWriter& m_file;
+    const PayloadCoding m_coding;
     const io::Codec m_codec;
 };
 

@@ -18,7 +18,10 @@ namespace vs::io {
 
 /// "VSHYBON1" read as a little-endian u64.
 inline constexpr uint64_t kHybonMagic = 0x314e4f4259485356ull;
-inline constexpr uint32_t kHybonVersion = 1;
+/// Version 2 adds the blosc and zfp codecs, the tolerance and the lossless codec of a lossy
+/// store. Version 1 stores have the same layout with those fields zero, and are still read.
+inline constexpr uint32_t kHybonVersion = 2;
+inline constexpr uint32_t kHybonOldestReadVersion = 1;
 inline constexpr uint32_t kHybonHeaderBytes = 256;
 inline constexpr uint32_t kHybonRecordBytes = 64;
 /// The coarse-level histogram code covers [μ − kσ, μ + kσ] with this k.
@@ -40,6 +43,9 @@ enum : uint16_t {
     kHybonUniform = 1u << 0,     ///< a uniform leaf: no payload, (mu, sigma) cover its subtree
     kHybonBackground = 1u << 1,  ///< every voxel of its subtree is background: no payload
     kHybonRawPayload = 1u << 2,  ///< stored uncompressed (compression did not pay)
+    /// A lossy store's brick kept with the header's losslessCodec: it holds NaN (background) or
+    /// the lossy codec missed the tolerance on one of its voxels.
+    kHybonLosslessPayload = 1u << 3,
 };
 
 /// The fixed-size header at offset 0 (kHybonHeaderBytes on disk, little endian).
@@ -50,6 +56,8 @@ struct HybonHeader {
     uint32_t brickSize = 32;  ///< B
     HybonFilter filter = HybonFilter::kBox;
     Codec codec = Codec::kNone;
+    /// Of a lossy store (codec zfp): the codec of bricks flagged kHybonLosslessPayload.
+    Codec losslessCodec = Codec::kNone;
     uint32_t flags = 0;
     double valueMin = 0.0;  ///< global range of the finite, non-background samples
     double valueMax = 0.0;
@@ -63,6 +71,9 @@ struct HybonHeader {
     uint64_t backgroundSamples = 0;
     std::array<double, 3> spacing{1.0, 1.0, 1.0};
     std::array<double, 3> origin{0.0, 0.0, 0.0};
+    /// Of a lossy store: every decoded μ and σ lies within this of the exact value (data units);
+    /// 0 for a lossless store.
+    double tolerance = 0.0;
 
     bool hasNormals() const { return (flags & kHybonHasNormals) != 0; }
 };
@@ -121,9 +132,21 @@ std::vector<uint8_t> encodeHybonHeader(const HybonHeader& h);
 /// Parses and validates (magic, version, checksum, sizes); `what` names the file in errors.
 Result<HybonHeader> decodeHybonHeader(const uint8_t* bytes, size_t n, const std::string& what);
 
-/// Payload layout of one brick: μ (float32, x fastest) for every stored voxel, then σ (not at
-/// level 0), then normals (uint16 per voxel) when the store has them.
+/// Payload layout of one brick, z-plane by z-plane: μ (float32, x fastest) of the plane, then its
+/// σ (not at level 0), then its normals (uint16 per voxel) when the store has them.
 uint64_t hybonPayloadBytes(const Box3& box, uint32_t level, bool normals);
+
+/// The zfp form of a raw payload of a brick of `shape` (hybonPayloadBytes layout): μ, then σ
+/// (above level 0), each as one zfp field at absolute `tolerance`, then the normals (zstd), each
+/// section preceded by its u32 byte count. Returns false (and leaves `out` as it was) when the
+/// brick cannot be coded within the tolerance: it holds a non-finite μ or σ (background), or a
+/// decoded voxel misses the bound (checked with decodeHybonZfpPayload itself).
+Result<bool> encodeHybonZfpPayload(const uint8_t* raw, const Dims3& shape, uint32_t level,
+                                   bool normals, double tolerance, std::vector<uint8_t>& out);
+/// The inverse into the raw layout (`outBytes` = its size); σ is clamped at 0. kCorrupt on any
+/// inconsistency.
+Status decodeHybonZfpPayload(const uint8_t* src, size_t n, const Dims3& shape, uint32_t level,
+                             bool normals, double tolerance, uint8_t* out, size_t outBytes);
 
 /// Quantized normals (u16 per voxel, with header flag kHybonHasNormals): the unit gradient of μ
 /// as round(θ / π · 254) << 8 | round((φ + π) / 2π · 256) mod 256, θ = acos(n.z), φ = atan2(n.y,
