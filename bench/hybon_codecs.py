@@ -5,7 +5,9 @@ time and level-0 extraction time for none / lz4 / zstd / blosc-lz4 / blosc-zstd 
 codec-none store. Prints markdown tables (docs/BENCHMARKS.md "Codecs (issue 16)").
 
 usage: hybon_codecs.py VOLSTREAM_BINARY [DATA_DIR] [--runs 3] [--brick 32] [--tolerance 0.5%]
-                       [--tmp DIR]
+                       [--tmp DIR] [--timed NAME,NAME,...]
+Sizes are measured on every dataset; build and extraction times (median of --runs) only on the
+datasets named by --timed (all when it is absent). Rows are printed as they complete.
 Static volumes volstream reads, plus one step of each float series (viscous fingers step 50,
 Isabel step 30) and chi_field_chunk as raw float32.
 """
@@ -77,7 +79,9 @@ def main():
     ap.add_argument("--brick", default="32")
     ap.add_argument("--tolerance", default="0.5%")
     ap.add_argument("--tmp", default=tempfile.gettempdir())
+    ap.add_argument("--timed", default="")
     a = ap.parse_args()
+    timed_names = set(a.timed.split(",")) if a.timed else None
     vs = a.volstream
     store = os.path.join(a.tmp, f"codecs_{os.getpid()}.hybon")
     ref = os.path.join(a.tmp, f"codecs_{os.getpid()}_ref.hybon")
@@ -92,13 +96,15 @@ def main():
         inb = info["voxels_per_step"] * TYPE_BYTES.get(info["type"], 4)
         row = {"name": name, "dims": "x".join(map(str, info["dims"])), "type": info["type"],
                "input": inb}
+        runs = a.runs if timed_names is None or name in timed_names else 1
+        row["timed"] = runs > 1 or a.runs == 1
         for codec in LOSSLESS:
             build = [vs, "hybon", "build", path, "-o", store, "--codec", codec, "--brick",
                      a.brick] + flags
-            tb = statistics.median(timed(build) for _ in range(a.runs))
+            tb = statistics.median(timed(build) for _ in range(runs))
             size = os.path.getsize(store)
             ex = [vs, "hybon", "extract", store, "--level", "0", "-o", pre]
-            te = statistics.median(timed(ex) for _ in range(a.runs))
+            te = statistics.median(timed(ex) for _ in range(runs)) if row["timed"] else 0.0
             row[codec] = (size, tb, te)
             if codec == "none":
                 os.replace(store, ref)
@@ -118,7 +124,7 @@ def main():
                     worst = max(worst, float(np.max(np.abs(x[m] - y[m]))))
         row["zfp"] = (os.path.getsize(store), tol, worst)
         rows.append(row)
-        print(name, file=sys.stderr)
+        print(name, json.dumps(row), file=sys.stderr, flush=True)
     for f in (store, ref, pre + "_mu.nrrd", pre + "_sigma.nrrd", pre + "r_mu.nrrd",
               pre + "r_sigma.nrrd", pre + "z_mu.nrrd", pre + "z_sigma.nrrd"):
         if os.path.exists(f):
@@ -140,6 +146,8 @@ def main():
           " | ".join(f"{c} extract s" for c in LOSSLESS) + " |")
     print("|---|" + "---|" * (2 * len(LOSSLESS)))
     for r in rows:
+        if not r["timed"]:
+            continue
         print(f"| {r['name']} | " + " | ".join(f"{r[c][1]:.3f}" for c in LOSSLESS) + " | " +
               " | ".join(f"{r[c][2]:.3f}" for c in LOSSLESS) + " |")
     print()
@@ -152,8 +160,8 @@ def main():
     for c in LOSSLESS:
         si = [r[c][0] / r["input"] for r in ints]
         sf = [r[c][0] / r["input"] for r in flts]
-        tb = [r[c][1] / r["none"][1] for r in rows]
-        te = [r[c][2] / r["none"][2] for r in rows]
+        tb = [r[c][1] / r["none"][1] for r in rows if r["timed"]]
+        te = [r[c][2] / r["none"][2] for r in rows if r["timed"]]
         print(f"| {c} | {100 * statistics.median(si):.0f}% | {100 * max(si):.0f}% | "
               f"{100 * statistics.median(sf):.0f}% | {statistics.median(tb):.2f} | "
               f"{statistics.median(te):.2f} |")

@@ -284,12 +284,9 @@ Status printDthtInfo(const std::string& path, bool json) {
         j["spacing"] = h.spacing;
         j["origin"] = h.origin;
         j["non_finite"] = h.nonFinite;
-        j["bytes"] = {{"file", r->fileBytes()},
-                      {"raw_float32", raw},
-                      {"active_sets", bytes[0]},
-                      {"forward_arrows", bytes[1]},
-                      {"reverse_arrows", bytes[2]},
-                      {"per_step", stepBytes}};
+        j["bytes"] = {{"file", r->fileBytes()},     {"raw_float32", raw},
+                      {"active_sets", bytes[0]},    {"forward_arrows", bytes[1]},
+                      {"reverse_arrows", bytes[2]}, {"per_step", stepBytes}};
         j["voxels"] = {{"active_sets", voxels[0]},
                        {"forward_arrows", voxels[1]},
                        {"reverse_arrows", voxels[2]}};
@@ -331,8 +328,7 @@ void addDthtCommand(CLI::App& app, Action& action) {
         ->add_option("--keyframes", b->keyframes,
                      "active sets stored at: first | all | every K steps")
         ->capture_default_str();
-    build
-        ->add_option("--codec", b->codec, "leaf codec: none | zstd | lz4 | blosc-lz4 | blosc-zstd")
+    build->add_option("--codec", b->codec, "leaf codec: none | zstd | lz4 | blosc-lz4 | blosc-zstd")
         ->capture_default_str();
     build
         ->add_option("--list-threshold", b->listThreshold,

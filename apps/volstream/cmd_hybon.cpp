@@ -23,7 +23,7 @@ namespace vs::cli {
 namespace {
 
 struct BuildArgs {
-    std::string input, out, filter = "box", codec = io::codecName(io::kDefaultLosslessCodec),
+    std::string input, out, filter = "box", codec = io::codecName(io::defaultLosslessCodec()),
                             budget = "1GiB", tolerance;
     uint32_t brick = 32;
     double epsilon = 0.0;
@@ -278,13 +278,13 @@ Status printHybonInfo(const std::string& path, bool json) {
                 "uniform", "backgr.", "payload", "ratio");
     for (uint32_t l = 0; l < h.levels; ++l) {
         const LevelBytes& b = per[l];
-        std::printf("%5u %-16s %9lld %9llu %8llu %8llu %12s %7.1f%%\n", l,
-                    toString(io::hybonLevelDims(h.dims, l)).c_str(),
-                    static_cast<long long>(io::hybonBrickGrid(h.dims, l, h.brickSize).count()),
-                    static_cast<unsigned long long>(b.records),
-                    static_cast<unsigned long long>(b.uniform),
-                    static_cast<unsigned long long>(b.background), humanBytes(double(b.bytes)).c_str(),
-                    b.decoded ? 100.0 * double(b.bytes) / double(b.decoded) : 0.0);
+        std::printf(
+            "%5u %-16s %9lld %9llu %8llu %8llu %12s %7.1f%%\n", l,
+            toString(io::hybonLevelDims(h.dims, l)).c_str(),
+            static_cast<long long>(io::hybonBrickGrid(h.dims, l, h.brickSize).count()),
+            static_cast<unsigned long long>(b.records), static_cast<unsigned long long>(b.uniform),
+            static_cast<unsigned long long>(b.background), humanBytes(double(b.bytes)).c_str(),
+            b.decoded ? 100.0 * double(b.bytes) / double(b.decoded) : 0.0);
     }
     return Status::Ok();
 }

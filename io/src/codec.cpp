@@ -97,6 +97,8 @@ Result<Codec> parseCodec(const std::string& name) {
 
 bool codecIsLossy(Codec c) { return c == Codec::kZfp; }
 
+Codec defaultLosslessCodec() { return Codec::kBloscZstd; }
+
 Status encodePayload(Codec codec, const void* src, size_t n, std::vector<uint8_t>& out,
                      size_t typeSize) {
     const size_t base = out.size();

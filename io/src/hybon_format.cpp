@@ -49,8 +49,8 @@ enum : size_t {
     kOffIndexChecksum = 112,
     kOffNonFinite = 120,
     kOffBackgroundCount = 128,
-    kOffSpacing = 136,  // 3 x f64
-    kOffOrigin = 160,   // 3 x f64
+    kOffSpacing = 136,    // 3 x f64
+    kOffOrigin = 160,     // 3 x f64
     kOffTolerance = 184,  // f64, version 2
     kOffChecksum = kHybonHeaderBytes - 8,
 };
@@ -197,10 +197,10 @@ Result<HybonHeader> decodeHybonHeader(const uint8_t* b, size_t n, const std::str
     HybonHeader h;
     h.version = get<uint32_t>(b, kOffVersion);
     if (h.version < kHybonOldestReadVersion || h.version > kHybonVersion)
-        return unsupported(what + ": HYBON store version " + std::to_string(h.version) +
-                           ", this build reads versions " +
-                           std::to_string(kHybonOldestReadVersion) + " to " +
-                           std::to_string(kHybonVersion) + " (rebuild it with volstream hybon build)");
+        return unsupported(
+            what + ": HYBON store version " + std::to_string(h.version) +
+            ", this build reads versions " + std::to_string(kHybonOldestReadVersion) + " to " +
+            std::to_string(kHybonVersion) + " (rebuild it with volstream hybon build)");
     if (get<uint64_t>(b, kOffChecksum) != checksum64(b, kOffChecksum))
         return corrupt(what + ": HYBON header checksum mismatch");
     if (get<uint32_t>(b, kOffHeaderBytes) != kHybonHeaderBytes ||
@@ -247,8 +247,8 @@ Result<HybonHeader> decodeHybonHeader(const uint8_t* b, size_t n, const std::str
     h.losslessCodec = static_cast<Codec>(lossless);
     if (codecIsLossy(h.codec) ? !(h.tolerance > 0) || !std::isfinite(h.tolerance)
                               : h.tolerance != 0.0)
-        return corrupt(what + ": tolerance " + std::to_string(h.tolerance) + " does not fit codec " +
-                       codecName(h.codec));
+        return corrupt(what + ": tolerance " + std::to_string(h.tolerance) +
+                       " does not fit codec " + codecName(h.codec));
     return h;
 }
 
@@ -304,8 +304,8 @@ Result<bool> encodeHybonZfpPayload(const uint8_t* raw, const Dims3& shape, uint3
         out.insert(out.end(), section.begin(), section.end());
     }
     // The bound is checked on what a reader will get: the same decoder, voxel by voxel.
-    const size_t rawBytes = static_cast<size_t>(hybonPayloadBytes(
-        Box3{{0, 0, 0}, {shape.x, shape.y, shape.z}}, level, normals));
+    const size_t rawBytes = static_cast<size_t>(
+        hybonPayloadBytes(Box3{{0, 0, 0}, {shape.x, shape.y, shape.z}}, level, normals));
     std::vector<uint8_t> back(rawBytes);
     VS_RETURN_IF_ERROR(decodeHybonZfpPayload(out.data() + base, out.size() - base, shape, level,
                                              normals, tolerance, back.data(), back.size()));
@@ -504,8 +504,8 @@ Status HybonFile::readPayload(size_t i, void* out, uint64_t outBytes) const {
     if (codecIsLossy(codec)) {
         int64_t bx = 0, by = 0, bz = 0;
         hybonNodeCoords(r.nodeIndex, r.level, m_rootLevel, &bx, &by, &bz);
-        const Box3 box = hybonBrickBox(hybonLevelDims(m_header.dims, r.level), bx, by, bz,
-                                       m_header.brickSize);
+        const Box3 box =
+            hybonBrickBox(hybonLevelDims(m_header.dims, r.level), bx, by, bz, m_header.brickSize);
         if (outBytes != hybonPayloadBytes(box, r.level, m_header.hasNormals()))
             return invalidArgument(name + ": asked for " + std::to_string(outBytes) +
                                    " bytes of a lossy payload of another size");

@@ -8,14 +8,14 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "cli_runner.h"
 #include "volstream/core/types.h"
+#include "volstream/io/codec.h"
 #include "volstream/io/volume_source.h"
 #include "volstream/io/volume_writer.h"
 
@@ -226,7 +226,7 @@ TEST(HybonCli, CodecsToleranceAndInfoJson) {
     const auto dj = nlohmann::json::parse(di.out);
     EXPECT_EQ(dj["format"], "hybon");
     EXPECT_EQ(dj["version"], 2);
-    EXPECT_EQ(dj["codec"], "blosc-lz4");
+    EXPECT_EQ(dj["codec"], io::codecName(io::defaultLosslessCodec()));
     EXPECT_EQ(dj["lossy"], false);
     EXPECT_TRUE(dj["tolerance"].is_null());
     EXPECT_EQ(dj["dims"], nlohmann::json({21, 18, 17}));
@@ -243,9 +243,8 @@ TEST(HybonCli, CodecsToleranceAndInfoJson) {
     const auto zj = nlohmann::json::parse(zi.out);
     EXPECT_EQ(zj["codec"], "zfp");
     EXPECT_EQ(zj["lossy"], true);
-    EXPECT_EQ(zj["lossless_codec"], "blosc-lz4");
-    const double range =
-        zj["value_range"][1].get<double>() - zj["value_range"][0].get<double>();
+    EXPECT_EQ(zj["lossless_codec"], io::codecName(io::defaultLosslessCodec()));
+    const double range = zj["value_range"][1].get<double>() - zj["value_range"][0].get<double>();
     EXPECT_NEAR(zj["tolerance"].get<double>(), 0.005 * range, 1e-9 * range);
     EXPECT_LT(zj["bytes"]["file"].get<uint64_t>(), dj["bytes"]["file"].get<uint64_t>());
 
@@ -263,9 +262,9 @@ TEST(HybonCli, AStoreOfAnotherVersionIsOneClearLine) {
     const Dims3 d{9, 8, 7};
     std::vector<float> v(size_t(d.count()), 2.0f);
     ASSERT_TRUE(io::writeNrrd(dir.file("s.nrrd"), d, v.data()).ok());
-    ASSERT_EQ(runCli("hybon build " + dir.file("s.nrrd") + " -o " + dir.file("s.hybon"), dir)
-                  .exitCode,
-              0);
+    ASSERT_EQ(
+        runCli("hybon build " + dir.file("s.nrrd") + " -o " + dir.file("s.hybon"), dir).exitCode,
+        0);
     std::string bytes = readFile(dir.file("s.hybon"));
     const uint32_t future = 3;
     std::memcpy(&bytes[8], &future, 4);  // the version field (docs/FORMATS.md)

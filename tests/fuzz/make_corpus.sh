@@ -130,12 +130,14 @@ PY
 if [[ -n "$cli" && -x "$cli" ]]; then
   "$cli" generate plumes -o "$scratch/plumes" --dims 20,17,11 --steps 4 --seed 7 > /dev/null
   first="$(ls "$scratch"/plumes/*.nrrd | head -1)"
-  for codec in none zstd lz4; do
+  for codec in none zstd lz4 blosc-lz4 blosc-zstd; do
     "$cli" hybon build "$first" -o "$out/fuzz_hybon/plume_b8_$codec.hybon" --brick 8 \
       --codec "$codec" > /dev/null
     "$cli" dtht build "$scratch/plumes" -o "$out/fuzz_dtht/plume_b8_$codec.dtht" --brick 8 \
       --bins 6 --codec "$codec" > /dev/null
   done
+  "$cli" hybon build "$first" -o "$out/fuzz_hybon/plume_b8_zfp.hybon" --brick 8 --codec zfp \
+    --tolerance 1% > /dev/null
   "$cli" hybon build "$first" -o "$out/fuzz_hybon/plume_tent_eps.hybon" --brick 8 --filter tent \
     --epsilon 0.05 > /dev/null
   "$cli" dtht build "$scratch/plumes" -o "$out/fuzz_dtht/plume_keyall.dtht" --brick 8 --bins 4 \

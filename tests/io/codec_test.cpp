@@ -1,5 +1,7 @@
 // Payload codecs (codec.h), the zfp brick payload and header version of the HYBON format, and the
 // tolerance grammar: round trips, bounds, and truncated or corrupt input refused.
+#include "volstream/io/codec.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,7 +11,6 @@
 #include <string>
 #include <vector>
 
-#include "volstream/io/codec.h"
 #include "volstream/io/hybon_format.h"
 #include "volstream/io/tolerance.h"
 
@@ -45,7 +46,7 @@ TEST(Codec, NamesRoundTrip) {
     }
     EXPECT_FALSE(parseCodec("brotli").ok());
     EXPECT_TRUE(codecIsLossy(Codec::kZfp));
-    EXPECT_FALSE(codecIsLossy(kDefaultLosslessCodec));
+    EXPECT_FALSE(codecIsLossy(defaultLosslessCodec()));
 }
 
 TEST(Codec, LosslessCodecsRoundTripEveryKindOfPayload) {
@@ -55,7 +56,8 @@ TEST(Codec, LosslessCodecsRoundTripEveryKindOfPayload) {
     for (float& f : random) f = std::uniform_real_distribution<float>(-1e6f, 1e6f)(rng);
     payloads.push_back(bytesOf(random));
     std::vector<float> withNaN = smoothField({17, 9, 5}, 1);
-    for (size_t i = 0; i < withNaN.size(); i += 7) withNaN[i] = std::numeric_limits<float>::quiet_NaN();
+    for (size_t i = 0; i < withNaN.size(); i += 7)
+        withNaN[i] = std::numeric_limits<float>::quiet_NaN();
     payloads.push_back(bytesOf(withNaN));
     payloads.push_back(bytesOf(std::vector<float>(33 * 33 * 33, 42.5f)));  // a constant brick
     payloads.push_back(std::vector<uint8_t>(1001, 0));                     // odd size, zeros
@@ -66,7 +68,8 @@ TEST(Codec, LosslessCodecsRoundTripEveryKindOfPayload) {
             ASSERT_TRUE(encodePayload(c, p.data(), p.size(), enc).ok()) << codecName(c);
             EXPECT_EQ(enc[0], 0xAB);
             std::vector<uint8_t> dec(p.size());
-            ASSERT_TRUE(decodePayload(c, enc.data() + 1, enc.size() - 1, dec.data(), dec.size()).ok())
+            ASSERT_TRUE(
+                decodePayload(c, enc.data() + 1, enc.size() - 1, dec.data(), dec.size()).ok())
                 << codecName(c) << " " << p.size();
             EXPECT_EQ(dec, p) << codecName(c);
         }
@@ -245,8 +248,8 @@ TEST(Tolerance, Grammar) {
     EXPECT_DOUBLE_EQ(pct->resolve(-100, 100), 1.0);
     EXPECT_EQ(pct->toString(), "0.5%");
     ASSERT_TRUE(parseTolerance("2e-3").ok());
-    for (const char* bad : {"", "%", "-1", "-0.5%", "0", "0%", "nan", "NaN%", "inf", "1e999",
-                            " 1", "1 ", "1%%", "abc", "0x10", "150%", "1,5"}) {
+    for (const char* bad : {"", "%", "-1", "-0.5%", "0", "0%", "nan", "NaN%", "inf", "1e999", " 1",
+                            "1 ", "1%%", "abc", "0x10", "150%", "1,5"}) {
         auto r = parseTolerance(bad, "--tolerance");
         ASSERT_FALSE(r.ok()) << "'" << bad << "'";
         EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
@@ -289,7 +292,7 @@ TEST(HybonHeader, OtherVersionsGiveOneLineNamingBoth) {
         auto r = decodeHybonHeader(bv.data(), bv.size(), "new.hybon");
         ASSERT_FALSE(r.ok());
         EXPECT_EQ(r.status().code(), StatusCode::kUnsupported);
-        const std::string& m = r.status().message();
+        const std::string m = r.status().message();
         EXPECT_NE(m.find("new.hybon"), std::string::npos) << m;
         EXPECT_NE(m.find("version " + std::to_string(v)), std::string::npos) << m;
         EXPECT_NE(m.find(std::to_string(kHybonVersion)), std::string::npos) << m;

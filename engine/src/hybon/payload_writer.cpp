@@ -29,6 +29,7 @@ void PayloadWriter::start(PayloadBatch& b) {
         b.m_raw.resize(bytes);
         b.m_data = b.m_raw.data();
         b.m_encoded.resize(n);
+        if (io::codecIsLossy(m_codec)) b.m_scratch.resize(n);
     }
     b.m_status.assign(n, Status::Ok());
     b.m_sealed.assign(n, 0);
@@ -59,6 +60,18 @@ void PayloadWriter::seal(PayloadBatch& b, size_t j) {
         coded = *lossy;
         // The tolerance could not be kept (or background is in the brick): store it exactly.
         ref.lossless = !coded;
+        if (coded) {
+            // Flat bricks (zeros around a scan) code smaller losslessly than zfp's bit planes:
+            // keep whichever is smaller, the exact one on a tie.
+            std::vector<uint8_t>& exact = b.m_scratch[j];
+            exact.clear();
+            b.m_status[j] = io::encodePayload(m_coding.losslessCodec, raw, rawBytes, exact);
+            if (!b.m_status[j].ok()) return;
+            if (exact.size() <= enc.size()) {
+                enc.swap(exact);
+                ref.lossless = true;
+            }
+        }
     }
     if (!coded) {
         const io::Codec codec = ref.lossless ? m_coding.losslessCodec : m_codec;

@@ -44,12 +44,13 @@ class PayloadBatch {
 
   private:
     friend class PayloadWriter;
-    std::vector<size_t> m_at{0};    // payload j is [m_at[j], m_at[j + 1])
+    std::vector<size_t> m_at{0};  // payload j is [m_at[j], m_at[j + 1])
     std::vector<PayloadShape> m_shapes;
     uint8_t* m_data = nullptr;      // m_queued's or m_raw's bytes
     std::vector<uint8_t> m_queued;  // codec none: handed to the writer thread whole
     HostBuffer<uint8_t> m_raw;      // a codec: the raw payloads, encoded into m_encoded
     std::vector<std::vector<uint8_t>> m_encoded;
+    std::vector<std::vector<uint8_t>> m_scratch;  // a lossy codec: the lossless alternative
     std::vector<Status> m_status;
     std::vector<uint8_t> m_sealed;  // not vector<bool>: seal() writes entries from many threads
     std::vector<PayloadRef> m_refs;

@@ -141,9 +141,24 @@ TEST(DthtFormat, BranchOnNeedOrderAndMasksRoundTrip) {
     EXPECT_FALSE(io::bonDecodeMasks({2, 2, 2}, std::span<const uint8_t>(&zero, 1)).ok());
 }
 
+TEST(DthtFormat, LossyCodecsAreRefused) {
+    test::TempDir dir;
+    io::DthtHeader h;
+    h.dims = {8, 8, 8};
+    h.brick = 8;
+    h.bins = 2;
+    h.steps = 1;
+    h.rangeMax = 1;
+    h.codec = io::Codec::kZfp;
+    auto w = io::DthtWriter::create(dir.file("z.dtht"), h);
+    ASSERT_FALSE(w.ok());
+    EXPECT_NE(w.status().message().find("zfp"), std::string::npos) << w.status().message();
+}
+
 TEST(DthtFormat, LeafEncodingsRoundTripWithEveryCodec) {
     test::TempDir dir;
-    for (io::Codec codec : {io::Codec::kNone, io::Codec::kZstd, io::Codec::kLz4}) {
+    for (io::Codec codec : {io::Codec::kNone, io::Codec::kZstd, io::Codec::kLz4,
+                            io::Codec::kBloscLz4, io::Codec::kBloscZstd}) {
         io::DthtHeader h;
         h.dims = {20, 17, 9};  // edge bricks of odd sizes
         h.brick = 16;

@@ -55,7 +55,10 @@ double expectWithin(const std::string& exact, const std::string& lossy, double t
         if (!ea.ok() || !eb.ok()) return INFINITY;
         EXPECT_EQ(ea->mu.size(), eb->mu.size());
         for (size_t i = 0; i < ea->mu.size(); ++i) {
-            ASSERT_EQ(std::isnan(ea->mu[i]), std::isnan(eb->mu[i])) << "level " << l << " " << i;
+            if (std::isnan(ea->mu[i]) != std::isnan(eb->mu[i])) {
+                ADD_FAILURE() << "background differs at level " << l << " voxel " << i;
+                return INFINITY;
+            }
             if (std::isnan(ea->mu[i])) continue;
             const double em = std::fabs(double(ea->mu[i]) - double(eb->mu[i]));
             const double es = std::fabs(double(ea->sigma[i]) - double(eb->sigma[i]));
@@ -132,9 +135,9 @@ TEST(HybonCodecs, ZfpKeepsTheToleranceAtEveryLevel) {
         ASSERT_TRUE(s);
         EXPECT_EQ(s->header().codec, io::Codec::kZfp);
         EXPECT_EQ(s->header().tolerance, 0.05);
-        EXPECT_EQ(s->header().losslessCodec, io::kDefaultLosslessCodec);
+        EXPECT_EQ(s->header().losslessCodec, io::defaultLosslessCodec());
         const double worst = expectWithin(dir.file("exact.hybon"), p, 0.05);
-        EXPECT_GT(worst, 0.0);  // it is lossy
+        EXPECT_GT(worst, 0.0);                                   // it is lossy
         EXPECT_GT(countFlag(p, io::kHybonLosslessPayload), 0u);  // the NaN corner's bricks
     }
     // Normals are kept exactly beside lossy μ and σ.

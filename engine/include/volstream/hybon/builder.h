@@ -33,12 +33,12 @@ struct BuildOptions {
     uint64_t memoryBudget = uint64_t(1) << 30;
     int threads = 0;  ///< compression workers; 0 = hardware threads
     /// The payload codec. The library's default stores bricks as they are; `volstream hybon
-    /// build` defaults to io::kDefaultLosslessCodec.
+    /// build` defaults to io::defaultLosslessCodec().
     io::Codec codec = io::Codec::kNone;
     /// A lossy codec's absolute bound on every decoded μ and σ (data units; > 0 with zfp, 0 with
     /// a lossless codec). Bricks the codec cannot bound are kept with `losslessCodec`.
     double tolerance = 0.0;
-    io::Codec losslessCodec = io::kDefaultLosslessCodec;
+    io::Codec losslessCodec = io::defaultLosslessCodec();
     std::array<double, 3> spacing{1.0, 1.0, 1.0};
     std::array<double, 3> origin{0.0, 0.0, 0.0};
     /// Quantized normals per voxel at every level (io::hybonEncodeNormal), computed on the device;

@@ -27,8 +27,9 @@ enum class Codec : uint8_t {
 inline constexpr uint8_t kMaxCodec = 5;
 
 /// The lossless codec `volstream hybon build` uses unless told otherwise, and the one a lossy
-/// store keeps the bricks in that the lossy codec cannot bound (docs/BENCHMARKS.md "Codecs").
-inline constexpr Codec kDefaultLosslessCodec = Codec::kBloscLz4;
+/// store keeps the bricks in that the lossy codec cannot bound: the one that won on size and
+/// speed over the real data (docs/BENCHMARKS.md "Codecs (issue 16)").
+Codec defaultLosslessCodec();
 
 const char* codecName(Codec c);
 /// "none", "zstd", "lz4", "blosc-lz4", "blosc-zstd", "zfp".

@@ -23,7 +23,6 @@ struct Tolerance {
 
 /// Parses "T" (a finite number > 0, e.g. "0.01", "2e-3") or "N%" (0 < N <= 100). Anything else
 /// (negative, zero, NaN, Inf, trailing text) is an invalid-argument error naming `flag`.
-Result<Tolerance> parseTolerance(const std::string& text,
-                                 const std::string& flag = "--tolerance");
+Result<Tolerance> parseTolerance(const std::string& text, const std::string& flag = "--tolerance");
 
 }  // namespace vs::io
