@@ -204,8 +204,9 @@ TEST(HybonZfpPayload, EveryVoxelWithinTheToleranceAtEveryLevel) {
                         ASSERT_GE(vb, 0.0f);  // σ stays non-negative
                     }
                 }
-                if (normals)  // normals are kept exactly
+                if (normals) {  // normals are kept exactly
                     EXPECT_EQ(std::memcmp(a + floats * 4, b + floats * 4, plane * 2), 0);
+                }
             }
             // Truncated or extended: corrupt.
             EXPECT_EQ(decodeHybonZfpPayload(enc.data(), enc.size() - 1, s, level, normals, tol,
