@@ -8,6 +8,7 @@ packages=(
   pocl-opencl-icd ocl-icd-opencl-dev opencl-c-headers opencl-clhpp-headers clinfo
   libglm-dev libopenimageio-dev fonts-dejavu-core
   nlohmann-json3-dev libcli11-dev zlib1g-dev libzstd-dev liblz4-dev libxxhash-dev
+  libblosc-dev libzfp-dev
   libgtest-dev libgmock-dev libbenchmark-dev clang-format-14
   python3-vtk9 python3-numpy  # independent writers of the MetaImage and legacy VTK test fixtures
   pybind11-dev python3-dev python3-pytest python3-matplotlib python3-nibabel  # the Python module and its tests
