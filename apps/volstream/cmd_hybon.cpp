@@ -12,6 +12,7 @@
 #include "cli_common.h"
 #include "commands.h"
 #include "volstream/cl/context.h"
+#include "volstream/core/byte_size.h"
 #include "volstream/hybon/builder.h"
 #include "volstream/hybon/reference.h"
 #include "volstream/hybon/store.h"
@@ -39,30 +40,6 @@ struct ExtractArgs {
     bool histogram = false;
     int threads = 2;
 };
-
-Result<uint64_t> parseSize(const std::string& text) {
-    size_t used = 0;
-    double v = 0;
-    try {
-        v = std::stod(text, &used);
-    } catch (...) {
-        return invalidArgument("--memory-budget: not a size: '" + text + "'");
-    }
-    std::string unit = text.substr(used);
-    double mul = 1;
-    if (unit == "" || unit == "B")
-        mul = 1;
-    else if (unit == "K" || unit == "KiB" || unit == "k")
-        mul = 1024.0;
-    else if (unit == "M" || unit == "MiB")
-        mul = 1024.0 * 1024;
-    else if (unit == "G" || unit == "GiB")
-        mul = 1024.0 * 1024 * 1024;
-    else
-        return invalidArgument("--memory-budget: unknown unit in '" + text + "' (use K, M, G)");
-    if (!(v > 0)) return invalidArgument("--memory-budget must be positive");
-    return static_cast<uint64_t>(v * mul);
-}
 
 /// The range the store records (finite samples that are not background), for an N% tolerance.
 Result<std::pair<double, double>> valueRange(io::VolumeSource& source,
@@ -98,7 +75,7 @@ Status runBuild(const BuildArgs& a) {
         return invalidArgument("hybon build: --codec " + a.codec +
                                " needs --tolerance T (data units) or N% (of the value range)");
     }
-    VS_ASSIGN_OR_RETURN(o.memoryBudget, parseSize(a.budget));
+    VS_ASSIGN_OR_RETURN(o.memoryBudget, parseByteSize(a.budget, "--memory-budget"));
     o.brickSize = a.brick;
     o.epsilon = a.epsilon;
     o.background = a.background;

@@ -51,7 +51,13 @@ py::dict build(const py::object& source, const py::object& outArg, const std::st
     if (!out) raise(invalidArgument("hybon.build: out must be a str or os.PathLike"));
     hybon::BuildOptions o;
     o.filter = unwrap(io::parseHybonFilter(filter));
-    if (!codec.is_none()) o.codec = unwrap(io::parseCodec(py::str(codec).cast<std::string>()));
+    // None: the default lossless codec, as `volstream hybon build` without --codec.
+    o.codec = codec.is_none() ? io::defaultLosslessCodec()
+                              : unwrap(io::parseCodec(py::str(codec).cast<std::string>()));
+    if (io::codecIsLossy(o.codec))
+        raise(invalidArgument("hybon.build: lossy codec '" + std::string(io::codecName(o.codec)) +
+                              "' is not offered here yet (volstream hybon build --codec zfp "
+                              "--tolerance T)"));
     if (brick < 1 || brick > 1024)
         raise(invalidArgument("hybon.build: brick " + std::to_string(brick) +
                               " must be a power of two, 8 to 128"));
@@ -191,7 +197,7 @@ void registerHybon(py::module_& m) {
             "'box', 'tent' or 'cubic'.")
         .def_property_readonly(
             "codec", [](const Store& s) { return std::string(io::codecName(s.header().codec)); },
-            "Payload codec: 'none', 'zstd' or 'lz4'.")
+            "Payload codec: 'none', 'zstd', 'lz4', 'blosc-lz4', 'blosc-zstd' or 'zfp'.")
         .def_property_readonly(
             "value_range",
             [](const Store& s) { return py::make_tuple(s.header().valueMin, s.header().valueMax); },
@@ -225,8 +231,9 @@ void registerHybon(py::module_& m) {
           "normals=False) -> dict\n\n"
           "Builds the .hybon store `out` from `source`: a volume path, or a C-contiguous 3D "
           "numpy array (z, y, x) of any engine sample type (read in place, converted slab by "
-          "slab). filter 'box', 'tent' or 'cubic'; brick a power of two 8..128; codec None (none), "
-          "'none', 'zstd' or 'lz4'; spacing/origin (x, y, z) override the file's. "
+          "slab). filter 'box', 'tent' or 'cubic'; brick a power of two 8..128; codec None (the "
+          "default lossless codec, as the CLI), 'none', 'zstd', 'lz4', 'blosc-lz4' or "
+          "'blosc-zstd'; spacing/origin (x, y, z) override the file's. "
           "progress(fraction) is called as slabs complete; returning False cancels the build, "
           "which then raises volstream.Cancelled and leaves nothing under `out` (Ctrl-C does "
           "the same, raising volstream.Interrupted). Returns the build summary. The GIL is "

@@ -60,7 +60,7 @@ def test_file_source_equals_array_source_and_the_cli(tmp_path, volume, cli):
     f = volstream.hybon.open(str(tmp_path / "f.hybon"))
     a = volstream.hybon.open(str(tmp_path / "a.hybon"))
     assert f.spacing == a.spacing == (0.5, 1.0, 2.0)
-    assert f.codec == "zstd" and a.codec == "none"
+    assert f.codec == "zstd" and a.codec == "blosc-zstd"  # None: the CLI's default
     cli("hybon", "build", src, "-o", tmp_path / "c.hybon", "--brick", 8)
     for level in range(f.levels):
         fm, fs = f.level(level)
