@@ -704,7 +704,7 @@ __kernel void vs_render_composite(__global const float4* tilePixels,
                                   __global const VsRenderTile* tiles,
                                   __global const uint* blockStart, __global const uint* blockTiles,
                                   uint blocksX, uint width, uint height, float4 background,
-                                  __global float4* out) {
+                                  uint straight, __global float4* out) {
     const uint x = get_global_id(0), y = get_global_id(1);
     if (x >= width || y >= height) return;
     const uint block = (y / 16) * blocksX + x / 16;
@@ -716,7 +716,11 @@ __kernel void vs_render_composite(__global const float4* tilePixels,
         const float4 c = tilePixels[t->pixelOffset + (uint)(ly * t->rect[2] + lx)];
         acc += (1.0f - acc.w) * c;
     }
-    out[y * width + x] = acc + (1.0f - acc.w) * background;
+    const float4 px = acc + (1.0f - acc.w) * background;
+    // Straight alpha for callers that want it (PNG, numpy): divided here, while the pixel is in
+    // a register, instead of in a second pass over the image on the host.
+    out[y * width + x] =
+        straight ? (px.w > 0.0f ? (float4)(px.xyz / px.w, px.w) : (float4)(0.0f)) : px;
 }
 
 // --- Layout check

@@ -130,12 +130,14 @@ class PyRenderer {
         {
             py::gil_scoped_release nogil;
             std::lock_guard<std::mutex> lock(m_mutex);
-            Result<render::FrameStats> st = m_renderer->render(px);
+            // Straight alpha comes out of the compositing kernel: no second pass here. The stats
+            // JSON is made when asked for (`stats`), not every frame.
+            Result<render::FrameStats> st =
+                m_renderer->render(px, premultiplied ? render::Renderer::Alpha::kPremultiplied
+                                                     : render::Renderer::Alpha::kStraight);
             if (st.ok()) {
                 m_last = *st;
-                m_statsJson = st->toJson();
                 m_haveFrame = true;
-                if (!premultiplied) unpremultiply(px, size_t(w) * size_t(h));
             } else {
                 s = st.status();
             }
@@ -148,7 +150,7 @@ class PyRenderer {
         std::string j;
         {
             std::lock_guard<std::mutex> lock(m_mutex);
-            j = m_statsJson;
+            if (m_haveFrame) j = m_last.toJson();
         }
         if (j.empty()) return py::dict();
         return py::module_::import("json").attr("loads")(j);
@@ -346,20 +348,6 @@ class PyRenderer {
                            m_converted.data());
     }
 
-    static void unpremultiply(float* px, size_t n) {
-        for (size_t i = 0; i < n; ++i, px += 4) {
-            const float a = px[3];
-            if (a > 0.0f) {
-                const float inv = 1.0f / a;
-                px[0] *= inv;
-                px[1] *= inv;
-                px[2] *= inv;
-            } else {
-                px[0] = px[1] = px[2] = 0.0f;
-            }
-        }
-    }
-
     // Declaration order is destruction order reversed: the renderer goes before the source it
     // draws, the source before the context and the samples it reads.
     py::object m_array;
@@ -372,7 +360,6 @@ class PyRenderer {
     std::unique_ptr<render::Renderer> m_renderer;
     std::mutex m_mutex;
     render::FrameStats m_last;
-    std::string m_statsJson;
     bool m_haveFrame = false;
 };
 

@@ -19,8 +19,8 @@ constexpr int kBlock = 16;  // compositor screen blocks (kernel constant)
 /// staging. Returns the bytes of tile pixels composited.
 Result<uint64_t> compositeTiles(ClContext& ctx, ClKernel& k,
                                 const std::vector<const TileImage*>& tiles, int W, int H,
-                                const std::array<float, 4>& bg, HostBuffer<float>& pix,
-                                ClBuffer& out, float* rgba) {
+                                const std::array<float, 4>& bg, bool straight,
+                                HostBuffer<float>& pix, ClBuffer& out, float* rgba) {
     std::vector<VsRenderTile> desc(tiles.size());
     uint64_t total = 0;
     for (size_t i = 0; i < tiles.size(); ++i) {
@@ -58,7 +58,8 @@ Result<uint64_t> compositeTiles(ClContext& ctx, ClKernel& k,
     const cl_float4 bgp = {{bg[0] * bg[3], bg[1] * bg[3], bg[2] * bg[3], bg[3]}};
     VS_RETURN_IF_ERROR(launch(ctx, k, NDRange(size_t(bx) * kBlock, size_t(by) * kBlock),
                               NDRange(kBlock, kBlock), pixBuf, descBuf, startBuf, listBuf,
-                              cl_uint(bx), cl_uint(W), cl_uint(H), bgp, out));
+                              cl_uint(bx), cl_uint(W), cl_uint(H), bgp, cl_uint(straight ? 1 : 0),
+                              out));
     VS_RETURN_IF_ERROR(out.download(rgba, size_t(W) * H * 16));
     return total * 16;
 }
@@ -74,8 +75,9 @@ Status Renderer::Impl::composite(const Frame& fr, float* rgba, FrameStats& st) {
             sorted.push_back(fr.refs[i].tile.get());
     VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", "vs_render_composite", ""));
     VS_ASSIGN_OR_RETURN(ClBuffer * out, grown(compositeOut, size_t(fr.width) * fr.height * 16));
-    VS_ASSIGN_OR_RETURN(st.tileBytes, compositeTiles(*ctx, *k, sorted, fr.width, fr.height,
-                                                     scene.image.background, stagePix, *out, rgba));
+    VS_ASSIGN_OR_RETURN(
+        st.tileBytes, compositeTiles(*ctx, *k, sorted, fr.width, fr.height, scene.image.background,
+                                     fr.straightAlpha, stagePix, *out, rgba));
     st.passes.push_back("composite");
     st.passMs["composite"] = msSince(t0);
     return Status::Ok();
@@ -117,7 +119,7 @@ Result<std::vector<float>> compositeOnDevice(ClContext& ctx, const std::vector<T
     HostBuffer<float> pix;
     std::vector<float> rgba(size_t(width) * height * 4);
     VS_RETURN_IF_ERROR(
-        compositeTiles(ctx, *k, ptrs, width, height, bg, pix, out, rgba.data()).status());
+        compositeTiles(ctx, *k, ptrs, width, height, bg, false, pix, out, rgba.data()).status());
     return rgba;
 }
 

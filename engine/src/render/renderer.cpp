@@ -114,12 +114,13 @@ Status Renderer::Impl::setUpView(Frame& fr, FrameStats& st) {
     return Status::Ok();
 }
 
-Result<FrameStats> Renderer::Impl::render(float* rgba) {
+Result<FrameStats> Renderer::Impl::render(float* rgba, Alpha alpha) {
     if (!haveScene || !source) return invalidArgument("render: no scene set");
     FrameStats st;
     {
         Frame fr;
         fr.start = Clock::now();
+        fr.straightAlpha = alpha == Alpha::kStraight;
         balanceMemory();                            // the pool gets what the rest leaves
         VS_RETURN_IF_ERROR(setUpView(fr, st));      // camera, level, tables, kernel parameters
         VS_RETURN_IF_ERROR(collectBricks(fr, st));  // classify, cull, reuse cached tiles
@@ -243,16 +244,18 @@ void Renderer::dropTiles() { m_impl->tileCache->dropAll(); }
 ClContext& Renderer::context() { return *m_impl->ctx; }
 CachePool& Renderer::cache() { return *m_impl->pool; }
 
-Result<FrameStats> Renderer::render(float* rgba) { return m_impl->render(rgba); }
+Result<FrameStats> Renderer::render(float* rgba, Alpha alpha) {
+    return m_impl->render(rgba, alpha);
+}
 
 Result<FrameStats> Renderer::renderRgba8(uint8_t* rgba) {
     const size_t n = size_t(m_impl->scene.image.width) * size_t(m_impl->scene.image.height);
     std::vector<float> f(n * 4);
-    VS_ASSIGN_OR_RETURN(FrameStats st, render(f.data()));
+    VS_ASSIGN_OR_RETURN(FrameStats st, render(f.data(), Alpha::kStraight));
     for (size_t i = 0; i < n; ++i) {
         const float a = f[4 * i + 3];
         for (int c = 0; c < 3; ++c) {
-            const float v = a > 0.0f ? f[4 * i + c] / a : 0.0f;
+            const float v = f[4 * i + c];
             rgba[4 * i + c] = uint8_t(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f));
         }
         rgba[4 * i + 3] = uint8_t(std::lround(std::clamp(a, 0.0f, 1.0f) * 255.0f));

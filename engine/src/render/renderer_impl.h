@@ -52,6 +52,7 @@ struct Frame {
     View view;
     uint32_t level = 0;
     bool gaussian = false, iso = false, shade = false, occlusion = false;
+    bool straightAlpha = false;  // the caller's pixels: straight instead of premultiplied
     std::pair<double, double> range{0, 1};
     LevelSpace space;
     Dims3 levelDims;
@@ -113,7 +114,7 @@ struct Renderer::Impl {
     void useSource(std::shared_ptr<RenderSource> s);
 
     /// The frame: its phases in order.
-    Result<FrameStats> render(float* rgba);
+    Result<FrameStats> render(float* rgba, Alpha alpha);
     // Phases. setUpView (renderer.cpp) resolves camera and level, builds the tables and the
     // kernels' frame parameters with view.cpp's helpers.
     Status setUpView(Frame& fr, FrameStats& st);

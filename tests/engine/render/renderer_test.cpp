@@ -1076,5 +1076,31 @@ TEST(RendererTest, BadInputGivesClearErrors) {
     EXPECT_FALSE(r->setTime(3).ok());  // not a DTHT scene
 }
 
+// Straight alpha comes out of the compositing kernel: the premultiplied image divided by its
+// alpha (colour 0 where alpha is 0), background included.
+TEST(RendererTest, StraightAlphaIsThePremultipliedImageDividedByAlpha) {
+    test::TempDir dir;
+    wavyStore(dir);
+    Scene s = wavyScene(dir.file("w.hybon"));
+    s.image.background = {0.2f, 0.4f, 0.6f, 0.5f};
+    auto r = makeRenderer();
+    ASSERT_TRUE(r->setScene(s).ok());
+    const size_t n = size_t(s.image.width) * s.image.height * 4;
+    std::vector<float> pre(n), straight(n);
+    ASSERT_TRUE(r->render(pre.data()).ok());
+    ASSERT_TRUE(r->render(straight.data(), Renderer::Alpha::kStraight).ok());
+    int translucent = 0;
+    for (size_t i = 0; i < n; i += 4) {
+        const float a = pre[i + 3];
+        ASSERT_EQ(straight[i + 3], a) << "pixel " << i / 4;
+        for (int c = 0; c < 3; ++c) {
+            const float want = a > 0.0f ? pre[i + c] / a : 0.0f;
+            ASSERT_NEAR(straight[i + c], want, 1e-6f * std::max(1.0f, want)) << "pixel " << i / 4;
+        }
+        if (a > 0.0f && a < 1.0f) ++translucent;
+    }
+    EXPECT_GT(translucent, 0);
+}
+
 }  // namespace
 }  // namespace vs::render

@@ -132,9 +132,12 @@ class Renderer {
     uint32_t levels() const;
     std::pair<double, double> valueRange() const;
 
-    /// Renders the scene into `rgba` (width * height * 4 floats, premultiplied alpha, rows top
-    /// to bottom).
-    Result<FrameStats> render(float* rgba);
+    /// How render() hands over its pixels.
+    enum class Alpha { kPremultiplied, kStraight };
+    /// Renders the scene into `rgba` (width * height * 4 floats, rows top to bottom), with
+    /// premultiplied alpha (as EXR stores it) or straight alpha (as PNG and numpy users expect;
+    /// colour 0 where alpha is 0), the conversion done while compositing.
+    Result<FrameStats> render(float* rgba, Alpha alpha = Alpha::kPremultiplied);
     /// The same, converted to 8-bit straight-alpha RGBA.
     Result<FrameStats> renderRgba8(uint8_t* rgba);
 
