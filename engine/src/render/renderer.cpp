@@ -85,6 +85,14 @@ Status Renderer::Impl::setUpView(Frame& fr, FrameStats& st) {
                     ? fitCamera(source->dims(), source->spacing(), source->origin(),
                                 double(fr.width) / double(fr.height))
                     : scene.camera;
+    {  // A camera without a view direction, or whose up lies along it, has no image plane.
+        const Vec3 fwd = vec(fr.camera.center) - vec(fr.camera.eye);
+        const double len = glm::length(fwd);
+        if (!(len > 0.0)) return invalidArgument("render: camera eye and center coincide");
+        if (!(glm::length(glm::cross(fwd / len, vec(fr.camera.up))) >
+              1e-9 * glm::length(vec(fr.camera.up))))
+            return invalidArgument("render: camera up is parallel to the view direction");
+    }
     fr.view = makeView(fr.camera, fr.width, fr.height);
     fr.level = chooseLevel(fr.view);
     fr.gaussian = scene.distribution == Distribution::kGaussian && fr.level > 0;

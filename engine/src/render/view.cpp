@@ -64,10 +64,13 @@ bool screenRect(const View& view, const LevelSpace& space, const Vec3& lo, const
     const int W = view.width, H = view.height;
     int rx0 = 0, ry0 = 0, rx1 = W, ry1 = H;
     if (!behind) {
-        rx0 = std::max(0, int(std::floor(x0)) - 1);
-        ry0 = std::max(0, int(std::floor(y0)) - 1);
-        rx1 = std::min(W, int(std::ceil(x1)) + 2);
-        ry1 = std::min(H, int(std::ceil(y1)) + 2);
+        // Corners just in front of the eye project far outside the image: clamp before the
+        // conversion to int, which would overflow.
+        const auto px = [](double v, int size) { return std::clamp(v, -4.0, double(size) + 4.0); };
+        rx0 = std::max(0, int(std::floor(px(x0, W))) - 1);
+        ry0 = std::max(0, int(std::floor(px(y0, H))) - 1);
+        rx1 = std::min(W, int(std::ceil(px(x1, W))) + 2);
+        ry1 = std::min(H, int(std::ceil(px(y1, H))) + 2);
     }
     rect[0] = rx0, rect[1] = ry0, rect[2] = std::max(0, rx1 - rx0),
     rect[3] = std::max(0, ry1 - ry0);

@@ -71,10 +71,20 @@ TEST(MemoryBudgetTest, AStoreEightTimesTheBudgetRendersAsInCoreAtEveryLevel) {
     s.camera.fovDegrees = 40;
     s.image.width = 64, s.image.height = 56;
     s.transferFunction = ramp();
+    {  // Straight down with up along the view: no image plane, refused (not drawn as noise).
+        auto r = makeRenderer(budget);
+        Scene down = s;
+        down.camera.eye = {87.5, 71.5, 560};
+        ASSERT_TRUE(r->setScene(down).ok());
+        std::vector<float> img(size_t(s.image.width) * s.image.height * 4);
+        auto st = r->render(img.data());
+        ASSERT_FALSE(st.ok());
+        EXPECT_NE(st.status().message().find("parallel"), std::string::npos);
+    }
     auto small = makeRenderer(budget);
     auto large = makeRenderer(uint64_t(1) << 30);
     const std::array<std::array<double, 3>, 4> eyes{
-        {{450, -220, 280}, {-300, 380, 170}, {87.5, 71.5, 560}, {450, -220, 280}}};
+        {{450, -220, 280}, {-300, 380, 170}, {87.5, 80, 560}, {450, -220, 280}}};
     uint64_t read = 0;
     int within = 0;  // frames whose own working set fitted the budget
     for (uint32_t level = 0; level < 4; ++level) {
