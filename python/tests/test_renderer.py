@@ -146,8 +146,8 @@ def test_dtht_scene_set_time(tmp_path):
 
 
 def test_two_renderers_in_two_threads(vol):
-    views = [dict(eye=(16, 12, 120), center=(16, 12, 8)), dict(eye=(120, 12, 8),
-                                                               center=(16, 12, 8))]
+    views = [dict(eye=(16, 12, 120), center=(16, 12, 8), up=(0, 1, 0)),
+             dict(eye=(120, 12, 8), center=(16, 12, 8))]
     refs = []
     for v in views:
         r = volstream.Renderer(scene(vol))
