@@ -1,6 +1,7 @@
 #!/usr/bin/python3
 """What a frame costs through Python against the same frame through the C++ API (the CLI's
-`render --repeat --stats`, whose frame_ms is the median of Renderer::render), in one run.
+`render --repeat --stats --alpha A`, whose frame_ms is the median of Renderer::render in the same
+alpha mode), in one run.
 
 Usage: PYTHONPATH=build/python /usr/bin/python3 bench/python_render_overhead.py
            [--cli build/apps/volstream] [--size 128] [--image 384] [--repeat 15] [--rounds 3] [--out DIR]
@@ -28,10 +29,11 @@ def volume(n):
     return np.ascontiguousarray(f.astype(np.float32))
 
 
-def cli_frame_ms(cli, scene_path, repeat, cold, work):
+def cli_frame_ms(cli, scene_path, repeat, cold, premultiplied, work):
     stats = os.path.join(work, "stats.json")
     args = [cli, "render", scene_path, "-o", os.path.join(work, "cli.png"), "--repeat",
-            str(repeat), "--stats", stats]
+            str(repeat), "--stats", stats, "--alpha",
+            "premultiplied" if premultiplied else "straight"]
     if cold:
         args.append("--cold")
     subprocess.run(args, check=True, capture_output=True)
@@ -89,7 +91,7 @@ def main():
                     json.dump(s, f)
                 cpp, wall, inner = [], [], []
                 for _ in range(a.rounds):
-                    cpp.append(cli_frame_ms(a.cli, path, a.repeat, cold, work))
+                    cpp.append(cli_frame_ms(a.cli, path, a.repeat, cold, pre, work))
                     w, i = python_frame_ms(s, a.repeat, cold, pre)
                     wall.append(w)
                     inner.append(i)

@@ -3,10 +3,10 @@
 and transfer function as a volstream scene: the peer of bench/render_bench.sh.
 
 Usage: xvfb-run -a /usr/bin/python3 bench/vtk_raycast.py SCENE.json VOLUME.nrrd
-           [--origin X Y Z] [--threads 2] [--repeat 5] [--png OUT.png]
+           [--origin X Y Z] [--threads 2] [--repeat 5] [--png OUT.png] [--shade]
 Prints one CSV line: vtk_ms_median,vtk_ms_min,width,height,threads.
-The camera is the scene's (eye, center, up, fov) or, with --camera-from, the one a volstream
-render drew with (autoFit resolved). Opacity per unit distance in VTK
+The camera is the scene's (eye, center, up, and fov or ortho_height for an orthographic view) or,
+with --camera-from, the one a volstream render drew with (autoFit resolved). Opacity per unit distance in VTK
 (ScalarOpacityUnitDistance = the smallest spacing) matches volstream's per level-0 voxel length.
 """
 import argparse
@@ -51,6 +51,8 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--png", default=None)
+    ap.add_argument("--shade", action="store_true",
+                    help="VTK's gradient shading (the peer of a shaded isosurface)")
     ap.add_argument("--camera-from", default=None,
                     help="a `volstream render --stats` JSON: use the camera it drew with")
     a = ap.parse_args()
@@ -73,7 +75,10 @@ def main():
     prop.SetScalarOpacity(opacity)
     prop.SetScalarOpacityUnitDistance(spacing)
     prop.SetInterpolationTypeToLinear()
-    prop.ShadeOff()
+    if a.shade:
+        prop.ShadeOn()
+    else:
+        prop.ShadeOff()
 
     mapper = vtk.vtkFixedPointVolumeRayCastMapper()
     mapper.SetInputData(image)
@@ -97,7 +102,11 @@ def main():
     c.SetPosition(*cam["eye"])
     c.SetFocalPoint(*cam["center"])
     c.SetViewUp(*cam["up"])
-    c.SetViewAngle(cam.get("fov", 30))
+    if "ortho_height" in cam:  # volstream's orthographic camera: the image spans h vertically
+        c.ParallelProjectionOn()
+        c.SetParallelScale(cam["ortho_height"] / 2.0)
+    else:
+        c.SetViewAngle(cam.get("fov", 30))
     ren.ResetCameraClippingRange()
 
     win.Render()  # first frame: setup, not timed

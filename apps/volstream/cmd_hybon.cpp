@@ -41,26 +41,6 @@ struct ExtractArgs {
     int threads = 2;
 };
 
-/// The range the store records (finite samples that are not background), for an N% tolerance.
-Result<std::pair<double, double>> valueRange(io::VolumeSource& source,
-                                             const std::optional<double>& background) {
-    const Dims3 d = source.info().dims;
-    const int64_t slices = std::max<int64_t>(1, (int64_t(16) << 20) / (4 * d.sliceCount()));
-    std::vector<float> slab;
-    double lo = INFINITY, hi = -INFINITY;
-    for (int64_t z = 0; z < d.z; z += slices) {
-        const int64_t nz = std::min(slices, d.z - z);
-        slab.resize(static_cast<size_t>(nz * d.sliceCount()));
-        VS_RETURN_IF_ERROR(source.readSlab(z, nz, slab.data()));
-        for (float v : slab)
-            if (std::isfinite(v) && !(background && double(v) == *background)) {
-                lo = std::min(lo, double(v));
-                hi = std::max(hi, double(v));
-            }
-    }
-    return std::make_pair(lo, hi);
-}
-
 Status runBuild(const BuildArgs& a) {
     hybon::BuildOptions o;
     VS_ASSIGN_OR_RETURN(o.filter, io::parseHybonFilter(a.filter));
@@ -83,15 +63,17 @@ Status runBuild(const BuildArgs& a) {
     o.normals = a.normals;
     VS_ASSIGN_OR_RETURN(io::OpenOptions options, a.flags.toOptions());
     VS_ASSIGN_OR_RETURN(auto source, io::openVolume(a.input, options));
-    if (tolerance && tolerance->percent) {
-        // A share of the range needs the range before the first brick is coded: one more pass.
-        VS_ASSIGN_OR_RETURN(auto range, valueRange(*source, o.background));
-        // A constant or empty volume has no range to take a share of: keep it (almost) exactly.
-        o.tolerance = range.second > range.first ? tolerance->resolve(range.first, range.second)
-                                                 : double(std::numeric_limits<float>::min());
-        VS_ASSIGN_OR_RETURN(source, io::openVolume(a.input, options));
-    } else if (tolerance) {
-        o.tolerance = tolerance->value;
+    if (tolerance) {
+        const auto readSlab = [&](int64_t z0, int64_t nz, float* dst) {
+            return source->readSlab(z0, nz, dst);
+        };
+        VS_ASSIGN_OR_RETURN(
+            o.tolerance,
+            hybon::resolveBuildTolerance(*tolerance, source->info().dims, readSlab, o.background));
+        // The range pass read the source to its end; a streamed (gzip) file starts over.
+        if (tolerance->percent) {
+            VS_ASSIGN_OR_RETURN(source, io::openVolume(a.input, options));
+        }
     }
     VS_RETURN_IF_ERROR(hybon::validateBuildOptions(source->info().dims, o));
     VS_ASSIGN_OR_RETURN(auto ctx, ClContext::create());

@@ -20,6 +20,7 @@ namespace {
 
 struct RenderArgs {
     std::string scene, out, exr, stats;
+    std::string alpha = "premultiplied";
     int repeat = 1;
     bool progressive = false;
     bool cold = false;
@@ -38,6 +39,9 @@ std::string levelPath(const std::string& out, uint32_t level) {
 
 Status runRender(const RenderArgs& a) {
     if (a.repeat < 1) return invalidArgument("--repeat must be at least 1");
+    if (a.alpha != "premultiplied" && a.alpha != "straight")
+        return invalidArgument("--alpha: expected premultiplied or straight, got '" + a.alpha +
+                               "'");
     VS_ASSIGN_OR_RETURN(render::Scene scene, render::loadScene(a.scene));
     if (!a.memoryBudget.empty()) {
         VS_ASSIGN_OR_RETURN(scene.memoryBudget, parseByteSize(a.memoryBudget, "--memory-budget"));
@@ -98,11 +102,16 @@ Status runRender(const RenderArgs& a) {
 
     std::vector<double> times;
     render::FrameStats st;
+    const bool straight = a.alpha == "straight";
+    const auto mode =
+        straight ? render::Renderer::Alpha::kStraight : render::Renderer::Alpha::kPremultiplied;
     for (int i = 0; i < a.repeat; ++i) {
         if (a.cold && i > 0) r->dropTiles();
-        VS_ASSIGN_OR_RETURN(st, r->render(img.data()));
+        VS_ASSIGN_OR_RETURN(st, r->render(img.data(), mode));
         times.push_back(st.frameMs);
     }
+    // The files take premultiplied pixels: one more (untimed, cached) frame in that form.
+    if (straight) VS_RETURN_IF_ERROR(r->render(img.data()).status());
     if (times.size() > 1) st.frameMsEach = times;  // in order, before the median is taken
     std::sort(times.begin(), times.end());
     st.frameMs = times[times.size() / 2];
@@ -154,6 +163,9 @@ void addRenderCommand(CLI::App& app, Action& action) {
     c->add_option("--compare", a->compare,
                   "Reference image: print (and put in the stats) the RGBA RMSE against it");
     c->add_option("--repeat", a->repeat, "Render N times; frame_ms is the median");
+    c->add_option("--alpha", a->alpha,
+                  "Alpha of the timed frames: premultiplied (default) or straight, as "
+                  "Python's render() returns; the images written are the same");
     c->add_option("--memory-budget", a->memoryBudget,
                   "Everything the renderer keeps (bricks, tiles, caches, staging, a DTHT field) "
                   "stays within SIZE (e.g. 256M; default: the scene's memory_budget, else 1G)");

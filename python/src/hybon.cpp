@@ -46,7 +46,8 @@ py::dict summaryDict(const hybon::BuildSummary& s, const std::string& out) {
 py::dict build(const py::object& source, const py::object& outArg, const std::string& filter,
                int64_t brick, const py::object& codec, const py::object& progress,
                const py::object& spacing, const py::object& origin, double epsilon,
-               const py::object& background, int64_t memoryBudget, int threads, bool normals) {
+               const py::object& background, int64_t memoryBudget, int threads, bool normals,
+               const py::object& toleranceArg) {
     const auto out = pathOf(outArg);
     if (!out) raise(invalidArgument("hybon.build: out must be a str or os.PathLike"));
     hybon::BuildOptions o;
@@ -54,10 +55,20 @@ py::dict build(const py::object& source, const py::object& outArg, const std::st
     // None: the default lossless codec, as `volstream hybon build` without --codec.
     o.codec = codec.is_none() ? io::defaultLosslessCodec()
                               : unwrap(io::parseCodec(py::str(codec).cast<std::string>()));
-    if (io::codecIsLossy(o.codec))
-        raise(invalidArgument("hybon.build: lossy codec '" + std::string(io::codecName(o.codec)) +
-                              "' is not offered here yet (volstream hybon build --codec zfp "
-                              "--tolerance T)"));
+    // The CLI's --tolerance grammar: data units (a number, or its text) or "N%" of the range.
+    std::optional<io::Tolerance> tolerance;
+    if (!toleranceArg.is_none()) {
+        const std::string text = py::isinstance<py::str>(toleranceArg)
+                                     ? toleranceArg.cast<std::string>()
+                                     : py::str(py::float_(toleranceArg)).cast<std::string>();
+        tolerance = unwrap(io::parseTolerance(text, "hybon.build: tolerance"));
+        if (!io::codecIsLossy(o.codec))
+            raise(invalidArgument("hybon.build: tolerance needs a lossy codec (codec='zfp'); " +
+                                  std::string(io::codecName(o.codec)) + " is lossless"));
+    } else if (io::codecIsLossy(o.codec)) {
+        raise(invalidArgument("hybon.build: codec '" + std::string(io::codecName(o.codec)) +
+                              "' needs tolerance=T (data units) or 'N%' (of the value range)"));
+    }
     if (brick < 1 || brick > 1024)
         raise(invalidArgument("hybon.build: brick " + std::to_string(brick) +
                               " must be a power of two, 8 to 128"));
@@ -73,7 +84,8 @@ py::dict build(const py::object& source, const py::object& outArg, const std::st
     std::unique_ptr<io::VolumeSource> file;
     ArrayView view;
     Dims3 dims;
-    if (const auto path = pathOf(source)) {
+    const std::optional<std::string> sourcePath = pathOf(source);
+    if (const auto& path = sourcePath) {
         Result<std::unique_ptr<io::VolumeSource>> opened = [&] {
             py::gil_scoped_release nogil;
             return io::openVolume(*path);
@@ -91,6 +103,8 @@ py::dict build(const py::object& source, const py::object& outArg, const std::st
     for (double v : o.spacing)
         if (!(v > 0) || !std::isfinite(v))
             raise(invalidArgument("hybon.build: spacing must be positive and finite"));
+    // Until the range is known, the parsed value stands in for an N% bound: both are > 0.
+    if (tolerance) o.tolerance = tolerance->value;
     check(hybon::validateBuildOptions(dims, o));
 
     BuildControl control(progress);
@@ -118,8 +132,23 @@ py::dict build(const py::object& source, const py::object& outArg, const std::st
                 return e.status;
             }
         }();
+        Result<double> bound = o.tolerance;
+        if (tolerance) {
+            bound = hybon::resolveBuildTolerance(*tolerance, dims, read, o.background);
+            // The range pass read a file to its end; a streamed (gzip) one starts over.
+            if (bound.ok() && file && tolerance->percent) {
+                Result<std::unique_ptr<io::VolumeSource>> again = io::openVolume(*sourcePath);
+                if (again.ok())
+                    file = std::move(again).value();
+                else
+                    bound = again.status();
+            }
+            if (bound.ok()) o.tolerance = *bound;
+        }
         if (!ctx.ok()) {
             summary = ctx.status();
+        } else if (!bound.ok()) {
+            summary = bound.status();
         } else {
             control.report(0.0);
             summary = hybon::buildHybon(**ctx, dims, read, *out, o);
@@ -208,6 +237,14 @@ void registerHybon(py::module_& m) {
         .def_property_readonly(
             "origin", [](const Store& s) { return tripleTuple(s.header().origin); },
             "(x, y, z) origin.")
+        .def_property_readonly(
+            "tolerance",
+            [](const Store& s) -> py::object {
+                if (!io::codecIsLossy(s.header().codec)) return py::none();
+                return py::float_(s.header().tolerance);
+            },
+            "The lossy codec's bound on every decoded mu and sigma (data units), None when "
+            "the store is lossless.")
         .def("level_dims", &Store::levelDims, py::arg("level"),
              "level_dims(l) -> (x, y, z) extent of level l.")
         .def("level", &Store::level, py::arg("level"), py::arg("threads") = 2,
@@ -225,15 +262,18 @@ void registerHybon(py::module_& m) {
           py::arg("brick") = 32, py::arg("codec") = py::none(), py::arg("progress") = py::none(),
           py::arg("spacing") = py::none(), py::arg("origin") = py::none(), py::arg("epsilon") = 0.0,
           py::arg("background") = py::none(), py::arg("memory_budget") = int64_t(1) << 30,
-          py::arg("threads") = 0, py::arg("normals") = false,
+          py::arg("threads") = 0, py::arg("normals") = false, py::arg("tolerance") = py::none(),
           "build(source, out, filter='box', brick=32, codec=None, progress=None, spacing=None, "
           "origin=None, epsilon=0.0, background=None, memory_budget=2**30, threads=0, "
-          "normals=False) -> dict\n\n"
+          "normals=False, tolerance=None) -> dict\n\n"
           "Builds the .hybon store `out` from `source`: a volume path, or a C-contiguous 3D "
           "numpy array (z, y, x) of any engine sample type (read in place, converted slab by "
           "slab). filter 'box', 'tent' or 'cubic'; brick a power of two 8..128; codec None (the "
-          "default lossless codec, as the CLI), 'none', 'zstd', 'lz4', 'blosc-lz4' or "
-          "'blosc-zstd'; spacing/origin (x, y, z) override the file's. "
+          "default lossless codec, as the CLI), 'none', 'zstd', 'lz4', 'blosc-lz4', "
+          "'blosc-zstd' or the lossy 'zfp', which needs tolerance: a bound on every decoded "
+          "mu and sigma in data units (a number) or 'N%' of the value range, as the CLI's "
+          "--tolerance; bricks zfp cannot bound are kept losslessly. spacing/origin (x, y, z) "
+          "override the file's. "
           "progress(fraction) is called as slabs complete; returning False cancels the build, "
           "which then raises volstream.Cancelled and leaves nothing under `out` (Ctrl-C does "
           "the same, raising volstream.Interrupted). Returns the build summary. The GIL is "

@@ -115,6 +115,76 @@ def test_ctrl_c_cancels_the_build(tmp_path, volume):
     assert no_files(tmp_path)
 
 
+def test_zfp_tolerance_bounds_every_level(tmp_path, volume):
+    volstream.hybon.build(volume, tmp_path / "x.hybon", brick=8, codec="none")
+    exact = volstream.hybon.open(tmp_path / "x.hybon")
+    assert exact.tolerance is None
+    lo, hi = float(volume.min()), float(volume.max())
+    path = tmp_path / "v.nrrd"
+    write_nrrd(path, volume)
+    # "N%" of the range from an array and from a file (which is read twice), and data units.
+    for source, tol, bound in ((volume, "1%", 0.01 * (hi - lo)), (path, "0.5%", 0.005 * (hi - lo)),
+                               (volume, 1e-3, 1e-3)):
+        out = tmp_path / "z.hybon"
+        volstream.hybon.build(source, out, brick=8, codec="zfp", tolerance=tol)
+        h = volstream.hybon.open(out)
+        assert h.codec == "zfp" and h.tolerance == pytest.approx(bound, rel=1e-6)
+        for level in range(h.levels):
+            for got, want in zip(h.level(level), exact.level(level)):
+                assert np.array_equal(np.isnan(got), np.isnan(want))
+                assert np.nanmax(np.abs(got.astype(np.float64) - want)) <= bound
+        os.remove(out)
+
+
+def test_tolerance_errors_name_the_problem(tmp_path, volume):
+    out = tmp_path / "t.hybon"
+    cases = [(dict(codec="zfp"), "needs tolerance"),
+             (dict(codec="blosc-zstd", tolerance="1%"), "lossless"),
+             (dict(tolerance="1%"), "lossless"),
+             (dict(codec="zfp", tolerance=-1.0), "tolerance"),
+             (dict(codec="zfp", tolerance=float("nan")), "tolerance"),
+             (dict(codec="zfp", tolerance="150%"), "tolerance"),
+             (dict(codec="zfp", tolerance="tiny"), "tolerance")]
+    for kwargs, what in cases:
+        with pytest.raises(volstream.Error, match=what):
+            volstream.hybon.build(volume, out, brick=8, **kwargs)
+    assert no_files(tmp_path)
+
+
+def test_sigint_from_outside_interrupts_a_running_build(tmp_path):
+    """Ctrl-C as a terminal sends it: SIGINT from another process while the C++ build runs
+    (GIL released, no progress callback of the caller's)."""
+    import subprocess
+    import sys
+    # The child says when its build has passed the first slab (its kernels compiled: a signal
+    # inside PoCL's compiler fails the build as an error instead); the callback only prints.
+    script = (
+        "import sys, numpy as np, volstream\n"
+        "a = np.random.default_rng(1).random((256, 160, 160), dtype=np.float32)\n"
+        "said = []\n"
+        "def tell(f):\n"
+        "    if f > 0 and not said:\n"
+        "        said.append(f)\n"
+        "        print('building', flush=True)\n"
+        "try:\n"
+        "    volstream.hybon.build(a, sys.argv[1], brick=8, codec='zstd', progress=tell)\n"
+        "except volstream.Interrupted as e:\n"
+        "    print('interrupted:', e, flush=True)\n"
+        "    sys.exit(3)\n"
+        "print('finished', flush=True)\n")
+    out = tmp_path / "big.hybon"
+    p = subprocess.Popen([sys.executable, "-c", script, str(out)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, env=os.environ.copy())
+    assert p.stdout.readline().strip() == "building"
+    p.send_signal(signal.SIGINT)
+    stdout, stderr = p.communicate(timeout=120)
+    if "finished" in stdout:
+        pytest.skip("the build finished before SIGINT arrived (a very fast machine)")
+    assert p.returncode == 3, stdout + stderr
+    assert "interrupted" in stdout and "Ctrl-C" in stdout
+    assert no_files(tmp_path)
+
+
 def test_bad_input_raises_error(tmp_path, volume):
     out = tmp_path / "x.hybon"
     bad = [

@@ -138,6 +138,19 @@ TEST_F(RenderCli, MemoryBudgetFromTheSceneOrTheCommandLine) {
                        "--memory-budget");
 }
 
+TEST_F(RenderCli, StraightAlphaFramesWriteTheSameImages) {
+    TempDir dir;
+    writeFile(dir.file("scene.json"), scene("\"" + s_dir->file("v.hybon") + "\""));
+    const std::string base = "render " + dir.file("scene.json") + " --repeat 2 --cold";
+    RunResult r = runCli(base + " -o " + dir.file("p.png"), dir);
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+    r = runCli(base + " -o " + dir.file("s.png") + " --alpha straight", dir);
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+    // Only the timed frames change form; the file holds the same image either way.
+    EXPECT_EQ(readFile(dir.file("p.png")), readFile(dir.file("s.png")));
+    expectOneLineError(runCli(base + " -o " + dir.file("x.png") + " --alpha pre", dir), "--alpha");
+}
+
 TEST_F(RenderCli, BadScenesAndOutputsAreOneLineErrors) {
     TempDir dir;
     expectOneLineError(runCli("render " + dir.file("none.json") + " -o " + dir.file("x.png"), dir),

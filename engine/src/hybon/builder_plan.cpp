@@ -2,7 +2,9 @@
 // the option checks that refuse a build before any work.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
+#include <vector>
 
 #include "builder_impl.h"
 
@@ -78,6 +80,28 @@ bool layerModeFits(const Dims3& dims, const BuildOptions& o) {
 
 uint64_t plannedBuildMemory(const Dims3& dims, const BuildOptions& o) {
     return detail::planMemory(dims, o, detail::layerModeFits(dims, o));
+}
+
+Result<double> resolveBuildTolerance(const io::Tolerance& tolerance, const Dims3& dims,
+                                     const SlabReader& read,
+                                     const std::optional<double>& background) {
+    if (!tolerance.percent) return tolerance.value;
+    // A share of the range needs the range before the first brick is coded: one more pass.
+    const int64_t slices =
+        std::max<int64_t>(1, (int64_t(16) << 20) / (4 * std::max<int64_t>(1, dims.sliceCount())));
+    std::vector<float> slab;
+    double lo = INFINITY, hi = -INFINITY;
+    for (int64_t z = 0; z < dims.z; z += slices) {
+        const int64_t nz = std::min(slices, dims.z - z);
+        slab.resize(static_cast<size_t>(nz * dims.sliceCount()));
+        VS_RETURN_IF_ERROR(read(z, nz, slab.data()));
+        for (float v : slab)
+            if (std::isfinite(v) && !(background && double(v) == *background)) {
+                lo = std::min(lo, double(v));
+                hi = std::max(hi, double(v));
+            }
+    }
+    return hi > lo ? tolerance.resolve(lo, hi) : double(std::numeric_limits<float>::min());
 }
 
 Status validateBuildOptions(const Dims3& dims, const BuildOptions& o) {

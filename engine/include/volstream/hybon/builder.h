@@ -15,6 +15,7 @@
 #include "volstream/core/types.h"
 #include "volstream/io/codec.h"
 #include "volstream/io/hybon_format.h"
+#include "volstream/io/tolerance.h"
 #include "volstream/io/volume_source.h"
 
 namespace vs {
@@ -77,6 +78,14 @@ struct LevelArrays {
 
 /// Validates options against dims (brick size, ε, budget) before any work.
 Status validateBuildOptions(const Dims3& dims, const BuildOptions& options);
+
+/// The absolute bound BuildOptions::tolerance takes for `tolerance`: its value, or for "N%" that
+/// share of the range of the finite, non-background samples `read` delivers (one pass over them,
+/// so a streamed source must be opened again before the build). A volume with no range (constant
+/// or all background) is kept almost exactly: the smallest normal float.
+Result<double> resolveBuildTolerance(const io::Tolerance& tolerance, const Dims3& dims,
+                                     const SlabReader& read,
+                                     const std::optional<double>& background);
 
 /// The bytes the builder will hold at once for `dims` (input slab, device rings, brick staging).
 uint64_t plannedBuildMemory(const Dims3& dims, const BuildOptions& options);
