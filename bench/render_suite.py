@@ -21,10 +21,12 @@ images (over an opaque black background), in [0, 1] units, against VTK's level-0
 
 Per scene it reports level 0 against VTK (the ratio target), levels 1-2 in mean and Gaussian mode
 (exact Gaussian, and the opacity floor 0.002 that trades its accuracy for time) against VTK's
-level-0 time and image, an automatic level against its budget (share of frames within 1.25x), and
+level-0 time and image, an automatic level against its budget over an orbit (share of frames
+within 1.25x) and its refinement once the orbit stops, and
 per volume a translucent shaded isosurface beside VTK's shaded volume with a transfer-function
 spike at the isovalue (outside the ratio target). Writes DIR/suite.csv, DIR/suite.md and a
-side-by-side PNG per level-0 scene (volstream left, VTK right).
+side-by-side PNG per level-0 scene (volstream left, VTK right). The automatic level is driven through the Python
+module (build/python) so that the camera moves every frame; without the module it is skipped.
 """
 import argparse
 import csv
@@ -46,6 +48,13 @@ import nrrd_raw  # noqa: E402  (bench/nrrd_raw.py)
 SHARED = os.path.join(HERE, "..", "..", "shared", "data")
 OPACITY_FLOOR = 0.002
 AUTO_BUDGET_MS = 100.0
+AUTO_FRAMES = 24
+
+try:  # the engine's Python module (build/python), for the automatic level's orbit
+    sys.path.insert(0, os.path.join(HERE, "..", "build", "python"))
+    import volstream
+except ImportError:
+    volstream = None
 
 
 def run(args, **kw):
@@ -154,6 +163,44 @@ def vtk_frame(scene, volume, png, repeat, shade=False):
     return float(run(args).strip().splitlines()[-1].split(",")[0])
 
 
+def auto_orbit(name, tfn, vn, store, cam, tf, vtk_ms):
+    """The automatic level while the camera orbits (2 degrees a frame about the view's up axis
+    through the center, every frame a new view), then four frames of the view standing still
+    (the level sharpens one step a frame)."""
+    scene = {"data": store, "image": {"width": 512, "height": 512, "background": [0, 0, 0, 1]},
+             "transfer_function": {"points": tf}, "distribution": "gaussian",
+             "level": {"auto": True, "budget_ms": AUTO_BUDGET_MS}, "camera": cam}
+    r = volstream.Renderer(scene)
+    out = np.empty(r.image_shape, np.float32)
+    c = np.array(cam["center"])
+    up = np.array(cam["up"], float)
+    up /= np.linalg.norm(up)
+    offset = np.array(cam["eye"]) - c
+    proj = {k: cam[k] for k in ("fov", "ortho_height") if k in cam}
+    times, levels = [], []
+    for i in range(AUTO_FRAMES + 1):
+        th = math.radians(2.0 * i)  # Rodrigues' rotation of the eye about `up`
+        e = (offset * math.cos(th) + np.cross(up, offset) * math.sin(th)
+             + up * np.dot(up, offset) * (1 - math.cos(th)))
+        r.set_camera(eye=list(c + e), center=list(c), up=list(up), **proj)
+        r.render(out=out)
+        if i > 0:  # the first frame compiles kernels and reads every brick
+            times.append(r.stats["frame_ms"])
+            levels.append(r.stats["level"])
+    refine = []
+    for _ in range(4):
+        r.render(out=out)
+        refine.append(f"{r.stats['level']}:{r.stats['frame_ms']:.0f}ms")
+    within = sum(1 for t in times if t <= 1.25 * AUTO_BUDGET_MS) / len(times)
+    return {"volume": name, "tf": tfn, "view": vn, "level": "auto", "distribution": "gaussian",
+            "opacity_floor": 0.0, "volstream_ms": round(statistics.median(times), 2),
+            "vtk_l0_ms": round(vtk_ms, 2),
+            "ratio_vs_vtk": round(vtk_ms / statistics.median(times), 3), "rmse_vs_vtk_l0": "",
+            "splats": "", "bricks_visited": "", "method": r.stats.get("method", "splat"),
+            "auto_levels": "/".join(str(l) for l in sorted(set(levels))),
+            "auto_within_1.25x": round(within, 3), "auto_refine": " ".join(refine)}
+
+
 def rgb(png):
     a = mpimg.imread(png).astype(np.float64)
     return a[..., :3]
@@ -221,28 +268,12 @@ def main():
                         side_by_side(png, vtk_png, os.path.join(vdir, f"{tag}_side.png"))
                     rows.append(row)
                     print(", ".join(f"{k} {v}" for k, v in row.items()), flush=True)
-                if not a.quick:
-                    # The automatic level under a budget: the share of frames within 1.25x.
-                    write_scene(scene, store, cam, tf,
-                                {"auto": True, "budget_ms": AUTO_BUDGET_MS}, "gaussian")
-                    png = os.path.join(vdir, f"{tag}_auto.png")
-                    st = volstream_frame(a.cli, scene, png, os.path.join(vdir, "st.json"),
-                                         max(10, a.repeat))
-                    each = st.get("frame_ms_each", [st["frame_ms"]])
-                    within = sum(1 for t in each if t <= 1.25 * AUTO_BUDGET_MS) / len(each)
-                    rows.append({"volume": name, "tf": tfn, "view": vn, "level": "auto",
-                                 "distribution": "gaussian", "opacity_floor": 0.0,
-                                 "volstream_ms": round(st["frame_ms"], 2),
-                                 "vtk_l0_ms": round(vtk_ms, 2),
-                                 "ratio_vs_vtk": round(vtk_ms / st["frame_ms"], 3),
-                                 "rmse_vs_vtk_l0": round(rmse(png, vtk_png), 4),
-                                 "splats": st.get("splats"),
-                                 "bricks_visited": st.get("bricks_visited"),
-                                 "method": st.get("method", "splat"),
-                                 "auto_level": st.get("level"),
-                                 "auto_within_1.25x": round(within, 3)})
-                    print(f"auto: level {st.get('level')}, {100 * within:.0f}% of "
-                          f"{len(each)} frames within 1.25x {AUTO_BUDGET_MS} ms", flush=True)
+                if not a.quick and volstream is not None:
+                    rows.append(auto_orbit(name, tfn, vn, store, cam, tf, vtk_ms))
+                    r = rows[-1]
+                    print(f"auto: levels {r['auto_levels']}, {100 * r['auto_within_1.25x']:.0f}% "
+                          f"of {AUTO_FRAMES} orbit frames within 1.25x {AUTO_BUDGET_MS} ms; "
+                          f"still: {r['auto_refine']}", flush=True)
         # A translucent isosurface with shading, beside VTK's shaded volume whose function is a
         # spike at the isovalue (outside the ratio target: not the same picture by design).
         iso = lo + 0.35 * (hi - lo)
@@ -290,8 +321,10 @@ def main():
                      f"median {statistics.median(ratios):.2f}x, max {max(ratios):.2f}x.")
     autos = [r for r in rows if r["level"] == "auto"]
     if autos:
-        lines.append(f"Automatic level ({AUTO_BUDGET_MS:.0f} ms budget): frames within 1.25x "
-                     f"the budget, worst scene {min(r['auto_within_1.25x'] for r in autos):.0%}.")
+        allf = sum(r["auto_within_1.25x"] for r in autos) / len(autos)
+        lines.append(f"Automatic level ({AUTO_BUDGET_MS:.0f} ms budget, {AUTO_FRAMES}-frame "
+                     f"orbits): frames within 1.25x the budget {allf:.0%} over all scenes, worst "
+                     f"scene {min(r['auto_within_1.25x'] for r in autos):.0%}.")
     lines.append(f"Load after: {open('/proc/loadavg').read()[:14]}")
     with open(os.path.join(a.out, "suite.md"), "w") as f:
         f.write("\n".join(lines) + "\n")

@@ -156,6 +156,7 @@ def test_sigint_from_outside_interrupts_a_running_build(tmp_path):
     (GIL released, no progress callback of the caller's)."""
     import subprocess
     import sys
+    import time
     # The child says when its build has passed the first slab (its kernels compiled: a signal
     # inside PoCL's compiler fails the build as an error instead); the callback only prints.
     script = (
@@ -176,6 +177,7 @@ def test_sigint_from_outside_interrupts_a_running_build(tmp_path):
     p = subprocess.Popen([sys.executable, "-c", script, str(out)], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, env=os.environ.copy())
     assert p.stdout.readline().strip() == "building"
+    time.sleep(0.3)  # out of the callback (a signal inside it raises there) and back in C++
     p.send_signal(signal.SIGINT)
     stdout, stderr = p.communicate(timeout=120)
     if "finished" in stdout:

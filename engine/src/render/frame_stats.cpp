@@ -19,6 +19,7 @@ std::string FrameStats::toJson() const {
     nlohmann::ordered_json j;
     j["frame_ms"] = frameMs;
     j["level"] = level;
+    j["level_choice"] = levelChoice;
     j["distribution"] = distribution;
     j["opacity_floor"] = opacityFloor;
     j["device"] = device;

@@ -64,19 +64,70 @@ Status Renderer::Impl::openData(const SceneData& d) {
     return Status::Ok();
 }
 
-// The finest level whose sample count, at the cost per sample the last frames measured, fits
-// the budget: samples ~ pixels the volume covers x sheets along a ray.
-uint32_t Renderer::Impl::chooseLevel(const View& view) const {
+// What a frame shows apart from its level: when it equals the last frame's, the camera has
+// stopped and nothing else changed.
+uint64_t Renderer::Impl::stillKey() const {
+    const Camera& c = scene.camera;
+    uint64_t h = hashMix(0x511, uint64_t(c.autoFit) << 1 | uint64_t(c.orthographic));
+    for (const auto* v : {&c.eye, &c.center, &c.up})
+        for (double x : *v) h = hashDouble(h, x);
+    h = hashDouble(hashDouble(h, c.fovDegrees), c.orthoHeight);
+    h = hashMix(h, uint64_t(scene.image.width) << 32 | uint64_t(scene.image.height));
+    h = hashMix(hashMix(h, scene.transferFunction.hash()), uint64_t(scene.distribution));
+    h = hashDouble(hashDouble(h, scene.opacityFloor), scene.level.budgetMs);
+    for (const Isosurface& s : scene.isosurfaces) h = hashDouble(h, s.value);
+    h = hashMix(hashMix(h, uint64_t(scene.shading.enabled)), uint64_t(source->time() + 1));
+    return h;
+}
+
+// Fixed: the scene's level. Automatic: while the view changes, the finest level the cost model
+// fits in the budget; once it stops, one level finer per frame down to level 0, so a still view
+// sharpens to full resolution (each such frame may exceed the budget).
+uint32_t Renderer::Impl::chooseLevel(const View& view, std::string& why) {
     const uint32_t n = source->levels();
-    if (!scene.level.automatic) return std::min<uint32_t>(uint32_t(scene.level.level), n - 1);
+    if (!scene.level.automatic) {
+        why = "fixed";
+        return std::min<uint32_t>(uint32_t(scene.level.level), n - 1);
+    }
+    const uint64_t key = stillKey();
+    const bool still = haveLast && key == lastStillKey;
+    lastStillKey = key;
+    if (still) {
+        why = "refine";
+        return lastLevel > 0 ? lastLevel - 1 : 0;
+    }
+    why = "budget";
     const Dims3 d = source->dims();
     for (uint32_t l = 0; l + 1 < n; ++l) {
-        const double s = std::ldexp(1.0, -int(l));
-        const double depth = std::max({d.x, d.y, d.z}) * s;
-        const double samples = double(view.width) * view.height * depth;
-        if (samples * nsPerSample * 1e-6 <= scene.level.budgetMs) return l;
+        double ms;
+        if (lastMeasured >= 0) {
+            ms = levelCost[size_t(lastMeasured)].ms * std::pow(stepFactor, lastMeasured - int(l));
+        } else {  // nothing measured yet: samples ~ pixels the volume covers x sheets along a ray
+            const double depth = std::max({d.x, d.y, d.z}) * std::ldexp(1.0, -int(l));
+            ms = double(view.width) * view.height * depth * nsPerSample * 1e-6;
+        }
+        if (ms <= scene.level.budgetMs) return l;
     }
     return n - 1;
+}
+
+// A frame drawn in full at `level` took `ms`: the model's reference, and with a recent full
+// frame at an adjacent level, the cost of one level step.
+void Renderer::Impl::learnLevelCost(uint32_t level, double ms) {
+    if (level >= levelCost.size() || !(ms > 0)) return;
+    ++frameCount;
+    levelCost[level] = {ms, frameCount};
+    const auto recent = [&](uint32_t l) {
+        return l < levelCost.size() && levelCost[l].frame > 0 &&
+               frameCount - levelCost[l].frame <= 4;
+    };
+    double f = 0;
+    if (recent(level + 1))
+        f = ms / levelCost[level + 1].ms;
+    else if (level > 0 && recent(level - 1))
+        f = levelCost[level - 1].ms / ms;
+    if (f > 0) stepFactor = std::clamp(0.5 * stepFactor + 0.5 * f, 1.5, 8.0);
+    lastMeasured = int(level);
 }
 
 Status Renderer::Impl::setUpView(Frame& fr, FrameStats& st) {
@@ -94,7 +145,7 @@ Status Renderer::Impl::setUpView(Frame& fr, FrameStats& st) {
             return invalidArgument("render: camera up is parallel to the view direction");
     }
     fr.view = makeView(fr.camera, fr.width, fr.height);
-    fr.level = chooseLevel(fr.view);
+    fr.level = chooseLevel(fr.view, st.levelChoice);
     fr.gaussian = scene.distribution == Distribution::kGaussian && fr.level > 0;
     fr.iso = !scene.isosurfaces.empty();
     fr.shade = scene.shading.enabled;
@@ -136,6 +187,12 @@ Result<FrameStats> Renderer::Impl::render(float* rgba, Alpha alpha) {
         VS_RETURN_IF_ERROR(splatPass(fr, st));      // the missing tiles, front to back
         VS_RETURN_IF_ERROR(composite(fr, rgba, st));
         finishStats(fr, st);
+        if (scene.level.automatic) {
+            // Only frames drawn in full measure a level's cost (reused tiles cost nothing).
+            if (st.tilesReused == 0) learnLevelCost(fr.level, st.frameMs);
+            lastLevel = fr.level;
+            haveLast = true;
+        }
     }
     // Once the frame lets go of its tiles: staging may have grown, and the pool gives back what
     // it holds over the rest before the next frame.

@@ -105,7 +105,22 @@ struct Renderer::Impl {
     std::vector<float> stagePrior;
     // Device outputs kept across frames too, grown when a frame needs more.
     ClBuffer splatOut, priorDev, compositeOut;
-    double nsPerSample = 20.0;  // automatic level's cost model, refined by each frame
+    // The automatic level's cost model. Before any measurement: samples ~ pixels x depth at
+    // nsPerSample. After: the last frame drawn in full (no tile reused) at its level, scaled by
+    // stepFactor per level (learned from full frames at adjacent levels; 8 = one level's voxels).
+    double nsPerSample = 20.0;
+    struct LevelCost {
+        double ms = 0;
+        uint64_t frame = 0;  // frameCount when measured; 0 = never
+    };
+    std::array<LevelCost, 64> levelCost{};
+    uint64_t frameCount = 0;
+    int lastMeasured = -1;
+    double stepFactor = 8.0;
+    // Stillness: what the last frame showed (camera, image, content, level choice) and its level.
+    uint64_t lastStillKey = 0;
+    uint32_t lastLevel = 0;
+    bool haveLast = false;
 
     Result<ClBuffer*> grown(ClBuffer& b, size_t bytes);
     Result<ClKernel*> kernel(std::string_view program, std::string_view name,
@@ -119,7 +134,9 @@ struct Renderer::Impl {
     // kernels' frame parameters with view.cpp's helpers.
     Status setUpView(Frame& fr, FrameStats& st);
     Status ensureTables(uint32_t level, bool gaussian, FrameStats& st);  // tables.cpp
-    uint32_t chooseLevel(const View& view) const;                        // renderer.cpp
+    uint32_t chooseLevel(const View& view, std::string& why);            // renderer.cpp
+    uint64_t stillKey() const;                                           // renderer.cpp
+    void learnLevelCost(uint32_t level, double ms);                      // renderer.cpp
     Status collectBricks(Frame& fr, FrameStats& st);                     // bricks.cpp
     void sortBricks(Frame& fr, FrameStats& st);                          // bricks.cpp
     Status splatPass(Frame& fr, FrameStats& st);                         // splat_pass.cpp

@@ -257,6 +257,55 @@ TEST(RendererTest, AutomaticLevelFollowsTheBudget) {
     EXPECT_EQ(st.level, r->levels() - 1);
 }
 
+// An automatic level sharpens while the view stands still: one level finer per unchanged frame
+// down to 0; a camera move, a new function or a new budget goes back to the budget's choice.
+TEST(RendererTest, AutomaticLevelRefinesWhenTheCameraStops) {
+    test::TempDir dir;
+    const Dims3 d{40, 40, 40};
+    buildStore(wavyVolume(d), d, dir.file("w.hybon"));
+    Scene s = wavyScene(dir.file("w.hybon"));
+    s.level.automatic = true;
+    s.level.budgetMs = 1e-9;  // no level fits: the budget's choice is always the coarsest
+    auto r = makeRenderer();
+    ASSERT_TRUE(r->setScene(s).ok());
+    const uint32_t coarsest = r->levels() - 1;
+    FrameStats st;
+    renderFrame(*r, &st);
+    EXPECT_EQ(st.level, coarsest);
+    EXPECT_EQ(st.levelChoice, "budget");
+    for (uint32_t want = coarsest; want-- > 0;) {
+        renderFrame(*r, &st);
+        EXPECT_EQ(st.level, want);
+        EXPECT_EQ(st.levelChoice, "refine");
+    }
+    renderFrame(*r, &st);  // at level 0 it stays there
+    EXPECT_EQ(st.level, 0u);
+    EXPECT_EQ(st.levelChoice, "refine");
+    // The same image as a fixed level 0 draws: refinement ends at the full-resolution frame.
+    const std::vector<float> refined = renderFrame(*r, &st);
+    Camera moved = s.camera;
+    moved.eye[0] += 1.0;
+    ASSERT_TRUE(r->setCamera(moved).ok());
+    renderFrame(*r, &st);
+    EXPECT_EQ(st.level, coarsest);
+    EXPECT_EQ(st.levelChoice, "budget");
+    renderFrame(*r, &st);
+    EXPECT_EQ(st.levelChoice, "refine");
+    LevelChoice generous;
+    generous.automatic = true;
+    generous.budgetMs = 1e9;
+    ASSERT_TRUE(r->setLevel(generous).ok());
+    renderFrame(*r, &st);
+    EXPECT_EQ(st.level, 0u);
+    EXPECT_EQ(st.levelChoice, "budget");
+    ASSERT_TRUE(r->setCamera(s.camera).ok());
+    LevelChoice fixed;
+    fixed.level = 0;
+    ASSERT_TRUE(r->setLevel(fixed).ok());
+    EXPECT_EQ(renderFrame(*r, &st), refined);
+    EXPECT_EQ(st.levelChoice, "fixed");
+}
+
 // Shading draws (a lit variant of the kernel, built only now) and changes the image; it needs no
 // stored normals (gradients come from mu).
 TEST(RendererTest, ShadingBuildsTheLitVariantOnlyWhenAsked) {

@@ -64,6 +64,10 @@ struct MemoryUse {
 struct FrameStats {
     double frameMs = 0;  ///< render() call, store already open
     uint32_t level = 0;
+    /// How the level was chosen: "fixed" (the scene's), "budget" (an automatic level's finest
+    /// that the cost model fits in budget_ms), "refine" (automatic, nothing changed since the
+    /// last frame: one level finer than it, down to 0).
+    std::string levelChoice = "fixed";
     std::string distribution;               ///< "mean" or "gaussian" (as drawn: level 0 = V(mu))
     std::vector<std::string> passes;        ///< in the order they ran
     std::map<std::string, double> passMs;   ///< wall time per pass
