@@ -107,7 +107,8 @@ struct Renderer::Impl {
     ClBuffer splatOut, priorDev, compositeOut;
     // The automatic level's cost model. Before any measurement: samples ~ pixels x depth at
     // nsPerSample. After: the last frame drawn in full (no tile reused) at its level, scaled by
-    // stepFactor per level (learned from full frames at adjacent levels; 8 = one level's voxels).
+    // stepFactor per level (learned from full frames at adjacent levels; until then 4, between
+    // the footprint pixels (2x a level) and the voxels (8x) one level finer composites).
     double nsPerSample = 20.0;
     struct LevelCost {
         double ms = 0;
@@ -116,7 +117,7 @@ struct Renderer::Impl {
     std::array<LevelCost, 64> levelCost{};
     uint64_t frameCount = 0;
     int lastMeasured = -1;
-    double stepFactor = 8.0;
+    double stepFactor = 4.0;
     // Stillness: what the last frame showed (camera, image, content, level choice) and its level.
     uint64_t lastStillKey = 0;
     uint32_t lastLevel = 0;
