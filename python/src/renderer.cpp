@@ -51,14 +51,21 @@ render::Scene parseWith(const std::string& key, const py::handle& value) {
 class PyRenderer {
   public:
     PyRenderer(const py::object& sceneArg, int64_t brick, const std::string& filter,
-               int64_t cacheBytes) {
+               const py::object& memoryBudget) {
         if (brick < 1 || brick > 1024)
             raise(invalidArgument("Renderer: brick " + std::to_string(brick) +
                                   " must be a power of two, 8 to 128"));
-        if (cacheBytes <= 0) raise(invalidArgument("Renderer: cache_bytes must be positive"));
         if (!py::isinstance<py::dict>(sceneArg))
             raise(invalidArgument("scene: must be a dict with the scene JSON's keys"));
         py::dict scene = sceneArg.attr("copy")();
+        if (!memoryBudget.is_none()) {
+            // One budget, one grammar: the argument is the scene's memory_budget key.
+            if (scene.contains("memory_budget"))
+                raise(
+                    invalidArgument("Renderer: memory_budget given both in the scene and as an "
+                                    "argument"));
+            scene["memory_budget"] = memoryBudget;
+        }
         py::object data = scene.contains("data") ? py::object(scene["data"]) : py::none();
         const bool arrayData = !data.is_none() && !py::isinstance<py::str>(data) &&
                                !py::isinstance<py::dict>(data) && !py::hasattr(data, "__fspath__");
@@ -86,7 +93,6 @@ class PyRenderer {
         }
         if (origin) m_origin = *origin;
         render::RendererOptions ro;
-        ro.cacheBytes = uint64_t(cacheBytes);
         if (arrayData) {
             m_array = m_view.array;
             if (m_view.type != ScalarType::kFloat32) {
@@ -368,7 +374,7 @@ class PyRenderer {
 void registerRenderer(py::module_& m) {
     py::class_<PyRenderer>(
         m, "Renderer",
-        "Renderer(scene, brick=32, filter='box', cache_bytes=2**30)\n\n"
+        "Renderer(scene, brick=32, filter='box', memory_budget=None)\n\n"
         "Renders a scene: a dict with the keys of the scene JSON (docs/SCENE.md). `data` is a "
         ".hybon path, {'dtht': path, 'time': t, 'range': [lo, hi]}, or a C-contiguous 3D numpy "
         "array (z, y, x) of any engine sample type drawn in place (float32) or through one "
@@ -376,10 +382,12 @@ void registerRenderer(py::module_& m) {
         "it; `brick` and `filter` set how an array's coarse levels are built. Relative paths "
         "are against the current directory. A Renderer is used from one thread at a time (calls "
         "from several threads are serialized); several renderers may run in parallel threads, "
-        "each on its own OpenCL context.")
-        .def(py::init<const py::object&, int64_t, const std::string&, int64_t>(), py::arg("scene"),
-             py::arg("brick") = 32, py::arg("filter") = "box",
-             py::arg("cache_bytes") = int64_t(1) << 30)
+        "each on its own OpenCL context. memory_budget bounds everything the renderer keeps "
+        "(bytes, or text such as '256M'): the scene's memory_budget key, given here instead; "
+        "without either, 1 GiB.")
+        .def(py::init<const py::object&, int64_t, const std::string&, const py::object&>(),
+             py::arg("scene"), py::arg("brick") = 32, py::arg("filter") = "box",
+             py::arg("memory_budget") = py::none())
         .def("render", &PyRenderer::render, py::arg("out") = py::none(),
              py::arg("premultiplied") = false,
              "render(out=None, premultiplied=False) -> (height, width, 4) float32 RGBA\n\n"

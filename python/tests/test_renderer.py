@@ -175,6 +175,21 @@ def test_two_renderers_in_two_threads(vol):
         np.testing.assert_array_equal(results[i], refs[i])
 
 
+def test_memory_budget_argument_is_the_scene_key(vol):
+    img = volstream.Renderer(scene(vol)).render()
+    for budget, want in ((3 << 20, 3 << 20), ("2M", 2 << 20)):
+        r = volstream.Renderer(scene(vol), memory_budget=budget)
+        # The budget changes what is kept, not what is drawn.
+        np.testing.assert_array_equal(r.render(), img)
+        assert r.stats["memory"]["budget"] == want
+        assert r.stats["memory"]["total"] <= want
+    with pytest.raises(volstream.Error, match="both"):
+        volstream.Renderer(scene(vol, memory_budget="4M"), memory_budget="2M")
+    for bad in ("lots", -1, 0):
+        with pytest.raises(volstream.Error, match="memory_budget"):
+            volstream.Renderer(scene(vol), memory_budget=bad)
+
+
 def test_bad_scenes_raise_error(tmp_path, vol):
     bad = [
         "not a dict",

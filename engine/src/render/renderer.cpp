@@ -228,11 +228,11 @@ Result<std::unique_ptr<Renderer>> Renderer::create(ClContext& context,
     Impl& m = *r->m_impl;
     m.opt = options;
     m.ctx = &context;
-    if (options.cacheBytes == 0) return invalidArgument("renderer: the memory budget must be > 0");
-    m.budget = options.cacheBytes;
-    m.pool = std::make_shared<CachePool>(options.cacheBytes);
+    if (options.memoryBudget == 0) return invalidArgument("renderer: the memory budget must be > 0");
+    m.budget = options.memoryBudget;
+    m.pool = std::make_shared<CachePool>(options.memoryBudget);
     // Spare tile storage up to 1/16 of the budget: several frames' worth of tiles.
-    m.tileCache = std::make_unique<TileCache>(m.pool, size_t(options.cacheBytes / 16));
+    m.tileCache = std::make_unique<TileCache>(m.pool, size_t(options.memoryBudget / 16));
     m.executor = std::make_unique<ThreadPoolExecutor>(size_t(std::max(1, options.ioThreads)));
     m.workers = std::make_unique<WorkerPool>(std::max(1u, std::thread::hardware_concurrency()));
     return r;

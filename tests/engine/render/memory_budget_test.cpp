@@ -24,7 +24,7 @@ ClContext& context() { return test::sharedContext(); }
 
 std::unique_ptr<Renderer> makeRenderer(uint64_t budget) {
     RendererOptions o;
-    o.cacheBytes = budget;
+    o.memoryBudget = budget;
     auto r = Renderer::create(context(), o);
     VS_CHECK(r.ok());
     return std::move(r).value();
@@ -165,7 +165,7 @@ TEST(MemoryBudgetTest, SceneKeySetterAndStatsAgree) {
     EXPECT_LE(r->cache().residentBytes(), r->cache().budget());
     EXPECT_FALSE(r->setMemoryBudget(0).ok());
     RendererOptions zero;
-    zero.cacheBytes = 0;
+    zero.memoryBudget = 0;
     EXPECT_FALSE(Renderer::create(context(), zero).ok());
 }
 

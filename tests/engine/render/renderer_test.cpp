@@ -654,7 +654,7 @@ TEST(RendererTest, DropTilesReachesEveryLiveTileAfterManyViews) {
     // 1 GiB: every tile fits. 1 MiB: the bricks (about 0.3 MB) and a few hundred tiles.
     for (uint64_t budget : {uint64_t(1) << 30, uint64_t(1) << 20}) {
         RendererOptions opt;
-        opt.cacheBytes = budget;
+        opt.memoryBudget = budget;
         std::unique_ptr<Renderer> r = makeRenderer(opt);
         auto view = [&](int i) {
             const double a = 0.02 * i;
@@ -692,7 +692,7 @@ TEST(RendererTest, ReusedTileStorageDrawsWhatFreshTilesDraw) {
     s.camera.center = {22, 19, 14}, s.camera.up = {0, 0, 1};
     for (uint64_t budget : {uint64_t(1) << 30, uint64_t(1) << 17}) {
         RendererOptions opt;
-        opt.cacheBytes = budget;
+        opt.memoryBudget = budget;
         std::unique_ptr<Renderer> kept = makeRenderer(opt);
         for (double dist : {160.0, 90.0, 60.0, 120.0, 75.0}) {
             s.camera.eye = {22 + dist * 0.8, 19 - dist * 0.45, 14 + dist * 0.4};
@@ -734,7 +734,7 @@ TEST(RendererTest, TilesRenderedBehindReusedTilesMatchTheFirstFrame) {
     int64_t mixed = 0;
     for (int eighths = 2; eighths <= 7; ++eighths) {
         RendererOptions opt;
-        opt.cacheBytes = (full.tileBytes + full.bytesRead) * uint64_t(eighths) / 8;
+        opt.memoryBudget = (full.tileBytes + full.bytesRead) * uint64_t(eighths) / 8;
         auto r = Renderer::create(context(), opt);
         ASSERT_TRUE(r.ok());
         ASSERT_TRUE(r.value()->setScene(s).ok());

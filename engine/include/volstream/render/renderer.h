@@ -25,7 +25,7 @@ struct RendererOptions {
     /// cell-class cache, host staging and device buffers, and what the source holds itself (a
     /// DTHT field). The pool gets what the others leave. A scene's `memory_budget` and
     /// Renderer::setMemoryBudget change it.
-    uint64_t cacheBytes = uint64_t(1) << 30;
+    uint64_t memoryBudget = uint64_t(1) << 30;
     /// Worker threads reading bricks.
     int ioThreads = 2;
     /// Used when no context is passed to create().
@@ -125,7 +125,7 @@ class Renderer {
     Status setTime(int64_t t);
     /// Time-varying sources (DTHT scenes): the value range of the active set.
     Status setRange(double lo, double hi);
-    /// The memory budget (RendererOptions::cacheBytes), from the next frame on; lowering it
+    /// The memory budget (RendererOptions::memoryBudget), from the next frame on; lowering it
     /// evicts at once what nothing holds. A scene's `memory_budget`, when set, replaces it.
     Status setMemoryBudget(uint64_t bytes);
     uint64_t memoryBudget() const;

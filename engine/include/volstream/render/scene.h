@@ -78,7 +78,7 @@ struct Scene {
     std::vector<Isosurface> isosurfaces;
     Shading shading;
     /// The renderer's memory budget in bytes (`memory_budget`: a number, or a size such as
-    /// "256M"); 0 = the renderer's own (RendererOptions::cacheBytes).
+    /// "256M"); 0 = the renderer's own (RendererOptions::memoryBudget).
     uint64_t memoryBudget = 0;
 };
 
