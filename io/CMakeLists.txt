@@ -10,6 +10,8 @@ target_include_directories(volstream_io PUBLIC
 target_link_libraries(volstream_io PUBLIC volstream_core
   PRIVATE ZLIB::ZLIB PkgConfig::ZSTD PkgConfig::LZ4 PkgConfig::XXHASH ${CMAKE_DL_LIBS})
 volstream_target_defaults(volstream_io)
+# Zarr metadata is JSON (src/zarr_meta.cpp); header-only, so the installed package needs no lookup.
+target_link_libraries(volstream_io PRIVATE $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 # The blosc and zfp codecs (src/codec.cpp): Debian's libblosc-dev has a pkg-config file and zfp a
 # CMake package, but plain paths keep the installed volstreamConfig.cmake free of new lookups.
 find_path(VOLSTREAM_BLOSC_INCLUDE blosc.h REQUIRED)

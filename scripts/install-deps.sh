@@ -11,6 +11,7 @@ packages=(
   libblosc-dev libzfp-dev
   libgtest-dev libgmock-dev libbenchmark-dev clang-format-14
   python3-vtk9 python3-numpy  # independent writers of the MetaImage and legacy VTK test fixtures
+  python3-zarr python3-numcodecs python3-tifffile  # independent Zarr / TIFF writers and readers
   pybind11-dev python3-dev python3-pytest python3-matplotlib python3-nibabel  # the Python module and its tests
 )
 if [[ "${1:-}" == "--bench" ]]; then

@@ -21,6 +21,8 @@ void addDthtCommand(CLI::App& app, Action& action);
 void addRenderCommand(CLI::App& app, Action& action);
 /// `volstream bench`: the accuracy-versus-cost study (cmd_bench.cpp).
 void addBenchCommand(CLI::App& app, Action& action);
+/// `volstream export STORE.hybon -o OUT.zarr`: OME-Zarr export (cmd_export.cpp).
+void addExportCommand(CLI::App& app, Action& action);
 /// `volstream info STORE.dtht [--json]`: the store's parameters and sizes (cmd_dtht.cpp).
 Status printDthtInfo(const std::string& path, bool json);
 

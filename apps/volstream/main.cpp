@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
     vs::cli::addDthtCommand(app, action);
     vs::cli::addRenderCommand(app, action);
     vs::cli::addBenchCommand(app, action);
+    vs::cli::addExportCommand(app, action);
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

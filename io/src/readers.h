@@ -26,6 +26,8 @@ struct FormatReader {
     bool (*sniff)(const unsigned char* head, size_t n);
     Result<std::unique_ptr<VolumeSource>> (*open)(const std::string& path,
                                                   const OpenOptions& options);
+    /// For formats stored as a directory (Zarr): true when the directory at `path` is one.
+    bool (*isDirectoryVolume)(const std::string& path) = nullptr;
 };
 
 // One entry per reader file. A new format adds its function here and one line to
@@ -38,9 +40,13 @@ const FormatReader& metaImageFormat();
 const FormatReader& legacyVtkFormat();
 const FormatReader& slcFormat();
 const FormatReader& bovFormat();
+const FormatReader& zarrFormat();
 
 /// Every format, in the order sniffing tries them.
 const std::vector<const FormatReader*>& volumeFormats();
+
+/// The entry whose isDirectoryVolume accepts the directory `path`, or null.
+const FormatReader* formatForDirectory(const std::string& path);
 
 /// The entry whose extension `path`'s file name ends with (case-insensitive), or null.
 const FormatReader* formatForExtension(const std::string& path);

@@ -67,6 +67,10 @@ Result<std::vector<std::string>> listDirectory(const std::string& dir) {
     std::vector<std::string> out;
     std::error_code ec;
     for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+        if (e.is_directory(ec) && formatForDirectory(e.path().string())) {
+            out.push_back(e.path().string());  // one step per directory store
+            continue;
+        }
         if (!e.is_regular_file(ec)) continue;
         if (isVolumeName(lowerName(e.path()))) out.push_back(e.path().string());
     }
@@ -196,7 +200,9 @@ bool naturalLess(const std::string& a, const std::string& b) {
 Result<Series> Series::open(const std::string& spec, const OpenOptions& options) {
     std::error_code ec;
     std::vector<std::string> files;
-    if (fs::is_directory(spec, ec)) {
+    if (fs::is_directory(spec, ec) && formatForDirectory(spec)) {
+        files = {spec};  // a directory store (Zarr) is one file, 4D or not
+    } else if (fs::is_directory(spec, ec)) {
         VS_ASSIGN_OR_RETURN(files, listDirectory(spec));
     } else if (fs::exists(spec, ec)) {
         std::optional<std::vector<std::string>> list;

@@ -220,8 +220,14 @@ const std::vector<const FormatReader*>& volumeFormats() {
     // Sniffing order: formats with strong magic first; SLC's bare number and BOV's keywords last.
     static const std::vector<const FormatReader*> kFormats = {
         &nrrdFormat(),      &niftiFormat(), &vtiFormat(), &metaImageFormat(),
-        &legacyVtkFormat(), &slcFormat(),   &bovFormat()};
+        &legacyVtkFormat(), &slcFormat(),   &bovFormat(), &zarrFormat()};
     return kFormats;
+}
+
+const FormatReader* formatForDirectory(const std::string& path) {
+    for (const FormatReader* f : volumeFormats())
+        if (f->isDirectoryVolume && f->isDirectoryVolume(path)) return f;
+    return nullptr;
 }
 
 const FormatReader* formatForExtension(const std::string& path) {
@@ -236,8 +242,10 @@ Result<std::unique_ptr<VolumeSource>> openVolume(const std::string& path,
                                                  const OpenOptions& options) {
     std::error_code ec;
     if (!std::filesystem::exists(path, ec)) return notFound(path + ": no such file");
-    if (std::filesystem::is_directory(path, ec))
+    if (std::filesystem::is_directory(path, ec)) {
+        if (const FormatReader* f = formatForDirectory(path)) return f->open(path, options);
         return invalidArgument(path + ": is a directory, not a volume (open it as a series)");
+    }
     if (options.raw) return openRaw(path, options);
     if (const FormatReader* f = formatForExtension(path)) return f->open(path, options);
     // Unknown extension: each format looks at the first bytes.

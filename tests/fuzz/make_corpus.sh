@@ -14,7 +14,7 @@ if [[ -z "$cli" ]]; then
 fi
 [[ -d "$data" ]] || { echo "make_corpus: no data dir $data (set VOLSTREAM_DATA_DIR)" >&2; exit 1; }
 mkdir -p "$out"/{fuzz_nrrd,fuzz_nifti,fuzz_vti,fuzz_raw,fuzz_metaimage,fuzz_legacy_vtk,fuzz_slc,fuzz_bov}
-mkdir -p "$out"/{fuzz_hybon,fuzz_dtht,fuzz_scene}
+mkdir -p "$out"/{fuzz_hybon,fuzz_dtht,fuzz_scene,fuzz_zarr}
 scratch="$(mktemp -d)"
 trap 'rm -rf "$scratch"' EXIT
 
@@ -150,6 +150,26 @@ put("fuzz_bov", "chi_offset_big.bov",
     + b"\0" + bytes(16) + b"".join(struct.pack(">f", struct.unpack("<f", chi[i:i + 4])[0])
                                    for i in range(0, 1600, 4)))
 put("fuzz_bov", "chi_raw_data_only.bov", chi[:4096])
+PY
+
+# Zarr: .zarray, NUL, chunk 0 — tooth.nrrd's first samples as one 16x12x5 chunk, coded by
+# numcodecs with each compressor (skipped where Debian's python3-numcodecs is missing).
+/usr/bin/python3 - "$data" "$out" <<'PY' || echo "make_corpus: no numcodecs, fuzz_zarr gets no seeds" >&2
+import json, os, sys
+import numcodecs
+data, out = sys.argv[1], sys.argv[2]
+tooth = open(os.path.join(data, "tooth_ct/tooth.nrrd"), "rb").read()
+vox = tooth[tooth.index(b"\n\n") + 2:][:16 * 12 * 5 * 2]
+codecs = {"none": None, "blosc": numcodecs.Blosc(cname="lz4", shuffle=1), "zlib": numcodecs.Zlib(),
+          "gzip": numcodecs.GZip(), "zstd": numcodecs.Zstd(), "lz4": numcodecs.LZ4()}
+for name, c in codecs.items():
+    for sep in ".", "/":
+        meta = {"zarr_format": 2, "shape": [5, 12, 16], "chunks": [5, 12, 16], "dtype": "<u2",
+                "compressor": c.get_config() if c else None, "fill_value": 0, "order": "C",
+                "filters": None, "dimension_separator": sep}
+        body = c.encode(vox) if c else vox
+        with open(os.path.join(out, "fuzz_zarr", "tooth_%s_%s" % (name, "dot" if sep == "." else "slash")), "wb") as f:
+            f.write(json.dumps(meta).encode() + b"\0" + bytes(body))
 PY
 
 # Scenes (docs/SCENE.md): every key in its forms, and scene + NUL + ParaView preset pairs (the

@@ -1,0 +1,62 @@
+// `volstream export STORE.hybon -o OUT.zarr`: every level of a HYBON store's μ and σ as an
+// OME-Zarr (NGFF 0.4) multiscale image, for viewers and tools that read Zarr.
+#include <cstdio>
+#include <memory>
+
+#include "cli_common.h"
+#include "commands.h"
+#include "volstream/hybon/store.h"
+#include "volstream/io/ome_zarr.h"
+
+namespace vs::cli {
+namespace {
+
+struct ExportArgs {
+    std::string store, out;
+    int threads = 0;
+};
+
+Status runExport(const ExportArgs& a) {
+    VS_ASSIGN_OR_RETURN(auto store, hybon::HybonStore::open(a.store));
+    const io::HybonHeader& h = store->header();
+    io::OmeZarrOptions o;
+    o.spacing = h.spacing;
+    o.origin = h.origin;
+    o.chunk = h.brickSize;
+    o.threads = a.threads;
+    o.name = a.store;
+    uint64_t bricks = 0, bytes = 0;
+    Progress progress("export");
+    VS_RETURN_IF_ERROR(io::writeOmeZarr(
+        a.out, h.levels,
+        [&](uint32_t level) -> Result<io::OmeZarrLevel> {
+            progress.update(level, h.levels, "levels");
+            VS_ASSIGN_OR_RETURN(hybon::ExtractedLevel l,
+                                hybon::extractLevel(store, level, a.threads > 0 ? a.threads : 2));
+            bricks += l.bricksRead;
+            bytes += l.bytesRead;
+            return io::OmeZarrLevel{l.dims, std::move(l.mu), std::move(l.sigma)};
+        },
+        o));
+    progress.finish();
+    std::printf(
+        "wrote %s (OME-Zarr 0.4: %u levels of mu, and sigma/; %s level 0, chunks %u^3; "
+        "%llu bricks, %s read)\n",
+        a.out.c_str(), h.levels, toString(h.dims).c_str(), h.brickSize,
+        static_cast<unsigned long long>(bricks), humanBytes(double(bytes)).c_str());
+    return Status::Ok();
+}
+
+}  // namespace
+
+void addExportCommand(CLI::App& app, Action& action) {
+    auto a = std::make_shared<ExportArgs>();
+    CLI::App* ex = app.add_subcommand(
+        "export", "Write a HYBON store's levels (mu, and sigma/) as an OME-Zarr multiscale image");
+    ex->add_option("store", a->store, "a .hybon store")->required();
+    ex->add_option("-o,--out", a->out, "the OME-Zarr directory to write (OUT.zarr)")->required();
+    ex->add_option("--threads", a->threads, "reader and encoder threads (0 = all cores)");
+    ex->callback([a, &action] { action = [a] { return runExport(*a); }; });
+}
+
+}  // namespace vs::cli

@@ -1,0 +1,44 @@
+// OME-Zarr (NGFF 0.4 on Zarr v2) export of a multi-resolution μ/σ pyramid: the tree is written
+// under a temporary name and renamed into place once complete (docs/FORMATS.md shows it).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "volstream/core/status.h"
+#include "volstream/core/types.h"
+
+namespace vs::io {
+
+/// One level of the pyramid: μ and σ, x fastest, background NaN.
+struct OmeZarrLevel {
+    Dims3 dims;
+    std::vector<float> mu, sigma;
+};
+
+struct OmeZarrOptions {
+    /// Level 0's voxel spacing and first voxel's position, x first. Level l gets a scale of
+    /// spacing × 2^l and a translation of origin + 0.5·(2^l − 1)·spacing.
+    std::array<double, 3> spacing{1.0, 1.0, 1.0};
+    std::array<double, 3> origin{0.0, 0.0, 0.0};
+    /// Chunk edge (the store's brick size).
+    uint32_t chunk = 32;
+    /// Encoding threads (0 = the hardware's).
+    int threads = 0;
+    /// The multiscales "name".
+    std::string name = "volstream";
+};
+
+/// Writes `out` as an NGFF 0.4 multiscale group: arrays "0" .. "levels-1" of μ (float32, blosc
+/// lz4 + shuffle, `/` separator, fill_value NaN; chunks wholly NaN are not written), axes z, y,
+/// x, and a sibling group "sigma/" of the same layout with σ. `level(l)` is called once per
+/// level, in order. An existing `out` is replaced only if it is a Zarr store; anything else is
+/// refused. On failure nothing is left under `out` or beside it.
+Status writeOmeZarr(const std::string& out, uint32_t levels,
+                    const std::function<Result<OmeZarrLevel>(uint32_t)>& level,
+                    const OmeZarrOptions& options);
+
+}  // namespace vs::io
