@@ -16,9 +16,10 @@ if [[ ! -f "$store/.zarray" ]]; then
     "$py" - "$store" <<'PY'
 import sys, numpy as np, numcodecs, zarr
 n = 512
-z, y, x = np.meshgrid(*(np.linspace(0, 6, n, dtype=np.float32),) * 3, indexing="ij")
+t = np.linspace(0, 6, n, dtype=np.float32)
 rng = np.random.default_rng(1)
-v = (np.sin(x) * np.cos(y) + 0.25 * z + rng.normal(0, 0.01, (n, n, n))).astype("<f4")
+v = np.sin(t)[None, None, :] * np.cos(t)[None, :, None] + 0.25 * t[:, None, None]
+v = (v + 0.01 * rng.standard_normal((n, n, n), dtype=np.float32)).astype("<f4")
 a = zarr.open_array(sys.argv[1], mode="w", shape=v.shape, chunks=(64, 64, 64), dtype="<f4",
                     compressor=numcodecs.Blosc(cname="lz4", clevel=5, shuffle=1))
 a[...] = v

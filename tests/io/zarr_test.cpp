@@ -286,6 +286,25 @@ TEST(ZarrReader, CorruptOrTruncatedChunksNameTheChunk) {
     test::expectError(Result<int>(s), StatusCode::kCorrupt, store + "/0.0.0", "lz4");
 }
 
+TEST(ZarrReader, AFolderOfStoresIsASeries) {
+    test::TempDir dir;
+    for (int t = 0; t < 2; ++t) {
+        const std::string store = makeStore(dir, "step" + std::to_string(t) + ".zarr",
+                                            zarray("[2, 3, 4]", "[2, 3, 4]"));
+        std::vector<float> v(24, float(t));
+        test::writeFile(store + "/0.0.0", v.data(), v.size() * 4);
+    }
+    auto s = Series::open(dir.path().string());
+    ASSERT_TRUE(s.ok()) << s.status().message();
+    ASSERT_EQ(s->steps(), 2);
+    auto step = s->openStep(1);
+    ASSERT_TRUE(step.ok()) << step.status().message();
+    EXPECT_EQ((*step)->info().dims, (Dims3{4, 3, 2}));
+    std::vector<float> v(24);
+    ASSERT_TRUE((*step)->readSlab(0, 2, v.data()).ok());
+    EXPECT_EQ(v[23], 1.0f);
+}
+
 TEST(ZarrReader, PlainDirectoryIsStillNotAVolume) {
     test::TempDir dir;
     auto r = openVolume(dir.path().string());
