@@ -93,6 +93,11 @@ TEST(ExportCli, OmeZarrMatchesHybonExtractAtEveryLevel) {
     ASSERT_TRUE(mu1.ok()) << mu1.status().message();
     EXPECT_EQ((*mu1)->info().dims, (Dims3{10, 7, 5}));
 
+    // And every command that takes a volume: info reads the export's sigma level 0.
+    RunResult info = runCli("info " + out + " --array sigma --json", dir);
+    ASSERT_EQ(info.exitCode, 0) << info.err;
+    EXPECT_NE(info.out.find("zarr"), std::string::npos) << info.out;
+
     if (!fs::exists(kPython)) GTEST_SKIP() << kPython << " not found";
     const fs::path script = sourceDir() / "tests" / "apps" / "read_zarr_export.py";
     const std::string cmd = std::string(kPython) + " '" + script.string() + "' '" + out + "' '" +
@@ -103,7 +108,7 @@ TEST(ExportCli, OmeZarrMatchesHybonExtractAtEveryLevel) {
     ASSERT_EQ(status, 0) << readFile(dir.file("py.txt"));
     const nlohmann::json s = nlohmann::json::parse(readFile(dir.file("summary.json")));
     const size_t levels = s["mu"]["levels"].size();
-    EXPECT_EQ(levels, 5u);  // 19 -> 10 -> 5 -> 3 -> 2 -> 1 ... until every axis is 1
+    EXPECT_EQ(levels, 6u);  // x: 19, 10, 5, 3, 2, 1 (until every axis is 1)
     for (const char* group : {"mu", "sigma"}) {
         EXPECT_EQ(s[group]["version"], "0.4");
         ASSERT_EQ(s[group]["axes"].size(), 3u);
