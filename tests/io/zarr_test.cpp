@@ -289,8 +289,8 @@ TEST(ZarrReader, CorruptOrTruncatedChunksNameTheChunk) {
 TEST(ZarrReader, AFolderOfStoresIsASeries) {
     test::TempDir dir;
     for (int t = 0; t < 2; ++t) {
-        const std::string store = makeStore(dir, "step" + std::to_string(t) + ".zarr",
-                                            zarray("[2, 3, 4]", "[2, 3, 4]"));
+        const std::string store =
+            makeStore(dir, "step" + std::to_string(t) + ".zarr", zarray("[2, 3, 4]", "[2, 3, 4]"));
         std::vector<float> v(24, float(t));
         test::writeFile(store + "/0.0.0", v.data(), v.size() * 4);
     }
