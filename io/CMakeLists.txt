@@ -19,6 +19,14 @@ find_library(VOLSTREAM_ZFP_LIBRARY zfp REQUIRED)
 target_include_directories(volstream_io SYSTEM PRIVATE ${VOLSTREAM_BLOSC_INCLUDE}
                                                        ${VOLSTREAM_ZFP_INCLUDE})
 target_link_libraries(volstream_io PRIVATE ${VOLSTREAM_BLOSC_LIBRARY} ${VOLSTREAM_ZFP_LIBRARY})
+# The HDF5 and NetCDF readers (Debian libhdf5-dev, libnetcdf-dev): pkg-config finds them, and full
+# library paths (not imported targets) keep volstreamConfig.cmake free of new lookups, as above.
+pkg_check_modules(VOLSTREAM_HDF5 REQUIRED hdf5)
+pkg_check_modules(VOLSTREAM_NETCDF REQUIRED netcdf)
+target_include_directories(volstream_io SYSTEM PRIVATE ${VOLSTREAM_HDF5_INCLUDE_DIRS}
+                                                       ${VOLSTREAM_NETCDF_INCLUDE_DIRS})
+target_link_libraries(volstream_io PRIVATE ${VOLSTREAM_HDF5_LINK_LIBRARIES}
+                                           ${VOLSTREAM_NETCDF_LINK_LIBRARIES})
 
 # OpenImageIO and its tree of some 250 shared libraries live in this module, which io dlopen()s on
 # the first image call (src/image_module.cpp), so a program that never reads or writes an image

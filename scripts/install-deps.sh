@@ -8,9 +8,10 @@ packages=(
   pocl-opencl-icd ocl-icd-opencl-dev opencl-c-headers opencl-clhpp-headers clinfo
   libglm-dev libopenimageio-dev fonts-dejavu-core
   nlohmann-json3-dev libcli11-dev zlib1g-dev libzstd-dev liblz4-dev libxxhash-dev
-  libblosc-dev libzfp-dev
+  libblosc-dev libzfp-dev libhdf5-dev libnetcdf-dev  # codecs; the HDF5 and NetCDF readers
   libgtest-dev libgmock-dev libbenchmark-dev clang-format-14
   python3-vtk9 python3-numpy  # independent writers of the MetaImage and legacy VTK test fixtures
+  python3-h5py python3-netcdf4  # independent writers of the HDF5 and NetCDF test fixtures
   pybind11-dev python3-dev python3-pytest python3-matplotlib python3-nibabel  # the Python module and its tests
 )
 if [[ "${1:-}" == "--bench" ]]; then

@@ -15,12 +15,18 @@ void InputFlags::addTo(CLI::App& app) {
     app.add_option("--endian", endian, "raw input: little|big")
         ->check(CLI::IsMember({"little", "big"}));
     app.add_option("--offset", offset, "raw input: header bytes to skip");
-    app.add_option("--array", array, "VTI input: point-data array name (default: the first)");
+    app.add_option("--array", array,
+                   "multi-array input: VTI/VTK point-data array, HDF5 dataset path or NetCDF "
+                   "variable (default: VTI the first; HDF5/NetCDF the only 3D or 4D array)");
+    app.add_option("--time-axis", timeAxis,
+                   "HDF5/NetCDF input: the time axis, by dimension name or 0-based index, or "
+                   "'none' (default: a leading 4th axis; NetCDF's unlimited or time dimension)");
 }
 
 Result<io::OpenOptions> InputFlags::toOptions() const {
     io::OpenOptions o;
     o.arrayName = array;
+    o.timeAxis = timeAxis;
     if (dims.empty() && type.empty()) return o;
     if (dims.empty() || type.empty())
         return invalidArgument("raw input needs both --dims X,Y,Z and --type T");

@@ -1,4 +1,4 @@
-// Pieces every subcommand shares: input options (raw dims, VTI array), a terminal progress bar.
+// Pieces every subcommand shares: input options (raw, array, time axis), a progress bar.
 #pragma once
 
 #include <CLI/CLI.hpp>
@@ -11,9 +11,10 @@
 
 namespace vs::cli {
 
-/// Flags that say how to read an input: --dims/--type/--endian/--offset for raw, --array for VTI.
+/// Flags that say how to read an input: --dims/--type/--endian/--offset for raw, --array for
+/// multi-array formats (VTI, VTK, HDF5, NetCDF), --time-axis for HDF5 and NetCDF.
 struct InputFlags {
-    std::string dims, type, endian = "little", array;
+    std::string dims, type, endian = "little", array, timeAxis;
     uint64_t offset = 0;
 
     void addTo(CLI::App& app);

@@ -38,6 +38,8 @@ const FormatReader& metaImageFormat();
 const FormatReader& legacyVtkFormat();
 const FormatReader& slcFormat();
 const FormatReader& bovFormat();
+const FormatReader& hdf5Format();
+const FormatReader& netcdfFormat();
 
 /// Every format, in the order sniffing tries them.
 const std::vector<const FormatReader*>& volumeFormats();
@@ -50,6 +52,9 @@ Result<std::unique_ptr<VolumeSource>> openNrrd(const std::string& path, const Op
 Result<std::unique_ptr<VolumeSource>> openNifti(const std::string& path,
                                                 const OpenOptions& options);
 Result<std::unique_ptr<VolumeSource>> openVti(const std::string& path, const OpenOptions& options);
+/// NetCDF (classic, 64-bit offset, CDF5, NetCDF-4); the HDF5 reader hands NetCDF-4 files over.
+Result<std::unique_ptr<VolumeSource>> openNetcdf(const std::string& path,
+                                                 const OpenOptions& options);
 
 /// Refuses dims that are non-positive, overflow, or exceed options.maxVoxels — before allocating.
 Status checkDims(const std::string& path, const Dims3& dims, const OpenOptions& options);

@@ -219,8 +219,8 @@ std::unique_ptr<VolumeSource> makeMemorySource(const std::string& path, VolumeIn
 const std::vector<const FormatReader*>& volumeFormats() {
     // Sniffing order: formats with strong magic first; SLC's bare number and BOV's keywords last.
     static const std::vector<const FormatReader*> kFormats = {
-        &nrrdFormat(),      &niftiFormat(), &vtiFormat(), &metaImageFormat(),
-        &legacyVtkFormat(), &slcFormat(),   &bovFormat()};
+        &nrrdFormat(), &niftiFormat(),  &vtiFormat(), &metaImageFormat(), &legacyVtkFormat(),
+        &hdf5Format(), &netcdfFormat(), &slcFormat(), &bovFormat()};
     return kFormats;
 }
 

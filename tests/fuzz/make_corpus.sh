@@ -152,6 +152,39 @@ put("fuzz_bov", "chi_offset_big.bov",
 put("fuzz_bov", "chi_raw_data_only.bov", chi[:4096])
 PY
 
+# HDF5 and NetCDF: small files written by h5py and netCDF4 (Debian's python3 has them) in each
+# layout and filter the readers take, and the first 64 KiB of the real WRF file.
+mkdir -p "$out"/{fuzz_hdf5,fuzz_netcdf}
+if /usr/bin/python3 -c "import h5py, netCDF4" 2>/dev/null; then
+  /usr/bin/python3 - "$data" "$out" <<'PY'
+import os, sys
+import numpy as np, h5py, netCDF4
+data, out = sys.argv[1], sys.argv[2]
+v = (np.arange(6 * 5 * 4, dtype="f4").reshape(4, 5, 6) * 0.5).astype("f4")
+for name, kw in [("contiguous", {}), ("chunked_gzip", dict(chunks=(2, 3, 3), compression="gzip")),
+                 ("shuffle_fletcher", dict(chunks=(4, 5, 6), shuffle=True, fletcher32=True)),
+                 ("scaleoffset", dict(chunks=(1, 5, 6), scaleoffset=2))]:
+    with h5py.File(os.path.join(out, "fuzz_hdf5", name + ".h5"), "w") as f:
+        f.create_dataset("data", data=v, **kw)
+with h5py.File(os.path.join(out, "fuzz_hdf5", "series_4d.h5"), "w") as f:
+    f.create_dataset("g/data", data=np.stack([v, v + 1]).astype(">i2"), chunks=(1, 2, 5, 6))
+for fmt in ["NETCDF3_CLASSIC", "NETCDF3_64BIT_OFFSET", "NETCDF4"]:
+    d = netCDF4.Dataset(os.path.join(out, "fuzz_netcdf", fmt.lower() + ".nc"), "w", format=fmt)
+    for n, k in [("time", None), ("z", 4), ("y", 5), ("x", 6)]:
+        d.createDimension(n, k)
+    d.createVariable("x", "f8", ("x",))[:] = np.arange(6) * 0.5
+    p = d.createVariable("t", "i2", ("time", "z", "y", "x"), fill_value=-1)
+    p.scale_factor, p.add_offset = 0.1, 5.0
+    p[:] = np.stack([v, v + 1])
+    d.close()
+wrf = os.path.join(data, "wrf_ci_test", "ci_test_file.nc")
+if os.path.exists(wrf):
+    open(os.path.join(out, "fuzz_netcdf", "wrf_head_64k.nc"), "wb").write(open(wrf, "rb").read()[:65536])
+PY
+else
+  echo "make_corpus: h5py/netCDF4 not importable by /usr/bin/python3: HDF5 and NetCDF corpora empty" >&2
+fi
+
 # Scenes (docs/SCENE.md): every key in its forms, and scene + NUL + ParaView preset pairs (the
 # harness writes the part after the NUL as preset.json beside the scene).
 python3 - "$out/fuzz_scene" <<'PY'

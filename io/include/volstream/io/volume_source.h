@@ -23,9 +23,15 @@ struct OpenOptions {
     Endian rawEndian = Endian::kLittle;
     uint64_t rawOffset = 0;
 
-    /// VTI: the point-data array to read; empty = the first (or the one named by Scalars=).
+    /// Multi-array formats: the array to read (VTI and legacy VTK point data, an HDF5 dataset
+    /// path, a NetCDF variable). Empty: the format's default (VTI: the first or Scalars=; HDF5 and
+    /// NetCDF: the only 3D or 4D array, an error listing them when there are several).
     std::string arrayName;
-    /// 4D files (NIfTI dim[4], NRRD 4th axis): which time step this source reads.
+    /// HDF5 / NetCDF: which axis of the array is time, by dimension name or 0-based index in the
+    /// file's axis order, or "none"; empty: the format's rule (a leading 4th axis; NetCDF's
+    /// unlimited dimension or one named time).
+    std::string timeAxis;
+    /// 4D files (NIfTI dim[4], NRRD 4th axis, HDF5, NetCDF): which time step this source reads.
     int64_t timeStep = 0;
 
     /// Hostile-header guard: refuse volumes with more voxels than this before any allocation.
@@ -72,7 +78,7 @@ class VolumeSource {
 };
 
 /// Opens any supported volume, choosing the reader by options, extension and magic bytes:
-/// .nrrd/.nhdr, .nii/.nii.gz, .vti, raw (options.raw).
+/// .nrrd/.nhdr, .nii/.nii.gz, .vti, .h5, .nc, ..., raw (options.raw).
 Result<std::unique_ptr<VolumeSource>> openVolume(const std::string& path,
                                                  const OpenOptions& options = {});
 

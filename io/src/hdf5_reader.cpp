@@ -1,0 +1,346 @@
+// HDF5 reader (libhdf5): one numeric dataset of any integer or float type, contiguous, compact or
+// chunked with the library's own filters, read by hyperslab; a 4D dataset is a series (time first).
+#include <hdf5.h>
+
+#include <algorithm>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "array_axes.h"
+#include "hdf_library.h"
+#include "payload_source.h"
+#include "readers.h"
+
+namespace vs::io {
+
+namespace {
+
+// Owns one HDF5 identifier of any kind; closing drops the library's reference.
+class Hid {
+  public:
+    Hid() = default;
+    explicit Hid(hid_t id) : m_id(id) {}
+    Hid(Hid&& o) noexcept : m_id(o.m_id) { o.m_id = H5I_INVALID_HID; }
+    Hid& operator=(Hid&& o) noexcept {
+        std::swap(m_id, o.m_id);
+        return *this;
+    }
+    Hid(const Hid&) = delete;
+    Hid& operator=(const Hid&) = delete;
+    ~Hid() {
+        if (m_id >= 0) H5Idec_ref(m_id);
+    }
+    hid_t get() const { return m_id; }
+    bool ok() const { return m_id >= 0; }
+
+  private:
+    hid_t m_id = H5I_INVALID_HID;
+};
+
+constexpr uint64_t kMaxChunkCacheBytes = uint64_t(1) << 30;
+
+// The filters HDF5 applies itself; anything else (lzf, blosc, szip without libaec) is refused.
+bool builtinFilter(H5Z_filter_t id) {
+    return id == H5Z_FILTER_DEFLATE || id == H5Z_FILTER_SHUFFLE || id == H5Z_FILTER_FLETCHER32 ||
+           id == H5Z_FILTER_SCALEOFFSET || id == H5Z_FILTER_NBIT;
+}
+
+std::string filterName(H5Z_filter_t id, const char* stored) {
+    if (stored && *stored) return stored;
+    switch (id) {
+        case H5Z_FILTER_SZIP:
+            return "szip";
+        case 32000:
+            return "lzf";
+        case 32001:
+            return "blosc";
+        case 307:
+            return "bzip2";
+        case 32004:
+            return "lz4";
+        case 32015:
+            return "zstd";
+        default:
+            return "unknown";
+    }
+}
+
+struct SampleType {
+    ScalarType type = ScalarType::kUInt8;
+    hid_t memType = H5I_INVALID_HID;  // a library-owned native type: never closed
+};
+
+// The engine type a dataset's samples are read as; HDF5 converts byte order and float widths.
+Result<SampleType> sampleType(const std::string& what, hid_t ftype) {
+    const H5T_class_t cls = H5Tget_class(ftype);
+    const size_t size = H5Tget_size(ftype);
+    if (cls == H5T_INTEGER) {
+        const bool sign = H5Tget_sign(ftype) == H5T_SGN_2;
+        switch (size) {
+            case 1:
+                return sign ? SampleType{ScalarType::kInt8, H5T_NATIVE_INT8}
+                            : SampleType{ScalarType::kUInt8, H5T_NATIVE_UINT8};
+            case 2:
+                return sign ? SampleType{ScalarType::kInt16, H5T_NATIVE_INT16}
+                            : SampleType{ScalarType::kUInt16, H5T_NATIVE_UINT16};
+            case 4:
+                return sign ? SampleType{ScalarType::kInt32, H5T_NATIVE_INT32}
+                            : SampleType{ScalarType::kUInt32, H5T_NATIVE_UINT32};
+            case 8:
+                return sign ? SampleType{ScalarType::kInt64, H5T_NATIVE_INT64}
+                            : SampleType{ScalarType::kUInt64, H5T_NATIVE_UINT64};
+            default:
+                return unsupported(what + ": " + std::to_string(size) +
+                                   "-byte integers are not supported (1, 2, 4 or 8 bytes)");
+        }
+    }
+    if (cls == H5T_FLOAT) {
+        // float16 and other narrow floats widen to float32, long double narrows to float64.
+        if (size <= 4) return SampleType{ScalarType::kFloat32, H5T_NATIVE_FLOAT};
+        return SampleType{ScalarType::kFloat64, H5T_NATIVE_DOUBLE};
+    }
+    static const std::pair<H5T_class_t, const char*> kNames[] = {
+        {H5T_TIME, "time"},     {H5T_STRING, "string"},        {H5T_BITFIELD, "bitfield"},
+        {H5T_OPAQUE, "opaque"}, {H5T_COMPOUND, "compound"},    {H5T_REFERENCE, "reference"},
+        {H5T_ENUM, "enum"},     {H5T_VLEN, "variable-length"}, {H5T_ARRAY, "array"}};
+    std::string name = "unknown";
+    for (const auto& [c, n] : kNames)
+        if (c == cls) name = n;
+    return unsupported(what + ": samples of HDF5 type class " + name +
+                       " are not supported (integers or floats)");
+}
+
+// Every dataset in the file, by its path from the root.
+struct Visit {
+    std::vector<ArrayDesc> arrays;
+};
+
+herr_t visitLink(hid_t group, const char* name, const H5L_info_t* linfo, void* data) {
+    if (linfo->type != H5L_TYPE_HARD) return 0;
+    Hid obj(H5Oopen(group, name, H5P_DEFAULT));
+    if (!obj.ok() || H5Iget_type(obj.get()) != H5I_DATASET) return 0;
+    Hid space(H5Dget_space(obj.get()));
+    Hid type(H5Dget_type(obj.get()));
+    if (!space.ok() || !type.ok()) return 0;
+    const int rank = H5Sget_simple_extent_ndims(space.get());
+    if (rank < 0 || rank > 32) return 0;
+    ArrayDesc a;
+    a.name = std::string("/") + name;
+    std::vector<hsize_t> dims(static_cast<size_t>(rank));
+    H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr);
+    for (hsize_t d : dims) a.shape.push_back(static_cast<int64_t>(std::min<hsize_t>(d, INT64_MAX)));
+    a.axisNames.assign(a.shape.size(), "");
+    a.defaultTime = rank == 4 ? 0 : -1;
+    const H5T_class_t cls = H5Tget_class(type.get());
+    a.numeric = cls == H5T_INTEGER || cls == H5T_FLOAT;
+    static_cast<Visit*>(data)->arrays.push_back(std::move(a));
+    return 0;
+}
+
+// h5py's `dims[i].label` (the DIMENSION_LABELS attribute), so --time-axis can name an axis.
+std::vector<std::string> dimensionLabels(hid_t ds, size_t rank) {
+    std::vector<std::string> out(rank);
+    if (H5Aexists(ds, "DIMENSION_LABELS") <= 0) return out;
+    Hid attr(H5Aopen(ds, "DIMENSION_LABELS", H5P_DEFAULT));
+    Hid space(attr.ok() ? H5Aget_space(attr.get()) : H5I_INVALID_HID);
+    Hid ftype(attr.ok() ? H5Aget_type(attr.get()) : H5I_INVALID_HID);
+    if (!space.ok() || !ftype.ok() || H5Tget_class(ftype.get()) != H5T_STRING ||
+        H5Tis_variable_str(ftype.get()) <= 0 ||
+        H5Sget_simple_extent_npoints(space.get()) != static_cast<hssize_t>(rank))
+        return out;
+    Hid mtype(H5Tcopy(H5T_C_S1));
+    H5Tset_size(mtype.get(), H5T_VARIABLE);
+    std::vector<char*> labels(rank, nullptr);
+    if (H5Aread(attr.get(), mtype.get(), labels.data()) >= 0)
+        for (size_t i = 0; i < rank; ++i)
+            if (labels[i]) {
+                out[i] = labels[i];
+                H5free_memory(labels[i]);
+            }
+    return out;
+}
+
+class Hdf5Source final : public VolumeSource {
+  public:
+    Hdf5Source(std::string path, VolumeInfo info, int64_t steps, Hid file, Hid dataset,
+               hid_t memType, ArrayAxes axes, int64_t timeStep)
+        : VolumeSource(std::move(path), std::move(info), steps),
+          m_file(std::move(file)),
+          m_dataset(std::move(dataset)),
+          m_memType(memType),
+          m_axes(std::move(axes)),
+          m_timeStep(timeStep) {}
+
+    ~Hdf5Source() override {
+        std::lock_guard<std::mutex> lock(hdfLibraryMutex());
+        m_dataset = Hid();
+        m_file = Hid();
+    }
+
+    Status readSlabNative(int64_t z0, int64_t nz, void* out) override {
+        VS_RETURN_IF_ERROR(checkSlab(z0, nz));
+        Box3 box;
+        box.lo = {0, 0, z0};
+        box.hi = {m_info.dims.x, m_info.dims.y, z0 + nz};
+        return read(box, out);
+    }
+
+    Status readBoxNative(const Box3& box, void* out) override {
+        if (!box.within(m_info.dims))
+            return fail(StatusCode::kOutOfRange, "box outside the volume");
+        return read(box, out);
+    }
+
+  private:
+    Status read(const Box3& box, void* out) {
+        if (box.empty()) return Status::Ok();
+        std::vector<uint64_t> start, count;
+        m_axes.hyperslab(m_timeStep, box, start, count);
+        std::vector<hsize_t> hs(start.begin(), start.end()), hc(count.begin(), count.end());
+        std::lock_guard<std::mutex> lock(hdfLibraryMutex());
+        quietHdf5();
+        Hid fspace(H5Dget_space(m_dataset.get()));
+        const hsize_t n = static_cast<hsize_t>(box.count());
+        Hid mspace(H5Screate_simple(1, &n, nullptr));
+        if (!fspace.ok() || !mspace.ok() ||
+            H5Sselect_hyperslab(fspace.get(), H5S_SELECT_SET, hs.data(), nullptr, hc.data(),
+                                nullptr) < 0 ||
+            H5Dread(m_dataset.get(), m_memType, mspace.get(), fspace.get(), H5P_DEFAULT, out) < 0)
+            return fail(StatusCode::kCorrupt,
+                        "reading dataset " + m_info.arrayName + ": " + hdf5ErrorText());
+        return Status::Ok();
+    }
+
+    Hid m_file, m_dataset;
+    hid_t m_memType;
+    ArrayAxes m_axes;
+    int64_t m_timeStep;
+};
+
+bool hasHdf5Extension(const std::string& path) {
+    std::string name = std::filesystem::path(path).filename().string();
+    for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    for (const char* e : {".h5", ".hdf5", ".he5", ".hdf"})
+        if (name.size() >= std::strlen(e) &&
+            name.compare(name.size() - std::strlen(e), std::strlen(e), e) == 0)
+            return true;
+    return false;
+}
+
+Result<std::unique_ptr<VolumeSource>> openHdf5(const std::string& path,
+                                               const OpenOptions& options) {
+    std::unique_lock<std::mutex> lock(hdfLibraryMutex());
+    quietHdf5();
+    Hid file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT));
+    if (!file.ok()) return corrupt(path + ": cannot open as HDF5: " + hdf5ErrorText());
+    // A NetCDF-4 file under a name that is not HDF5's: NetCDF's conventions (fill values,
+    // scale_factor, coordinates) apply.
+    if (!hasHdf5Extension(path) && H5Aexists(file.get(), "_NCProperties") > 0) {
+        file = Hid();
+        lock.unlock();
+        return openNetcdf(path, options);
+    }
+
+    Visit visit;
+    if (H5Lvisit(file.get(), H5_INDEX_NAME, H5_ITER_INC, visitLink, &visit) < 0)
+        return corrupt(path + ": cannot list the datasets: " + hdf5ErrorText());
+    VS_ASSIGN_OR_RETURN(const ArrayDesc* chosen,
+                        chooseArray(path, visit.arrays, options, "dataset"));
+    ArrayDesc desc = *chosen;
+    const std::string what = path + ": dataset " + desc.name;
+
+    Hid dataset(H5Dopen2(file.get(), desc.name.c_str(), H5P_DEFAULT));
+    if (!dataset.ok()) return corrupt(what + ": cannot open: " + hdf5ErrorText());
+    Hid dcpl(H5Dget_create_plist(dataset.get()));
+    Hid ftype(H5Dget_type(dataset.get()));
+    if (!ftype.ok() || !dcpl.ok())
+        return corrupt(what + ": cannot read its header: " + hdf5ErrorText());
+    VS_ASSIGN_OR_RETURN(const SampleType st, sampleType(what, ftype.get()));
+    desc.axisNames = dimensionLabels(dataset.get(), desc.shape.size());
+    VS_ASSIGN_OR_RETURN(ArrayAxes axes, mapAxes(path, desc, options));
+
+    // Filters: only those HDF5 itself applies and has compiled in.
+    const H5D_layout_t layout = H5Pget_layout(dcpl.get());
+    std::string encoding = layout == H5D_CHUNKED   ? "chunked"
+                           : layout == H5D_COMPACT ? "compact"
+                                                   : "contiguous";
+    const int nfilters = H5Pget_nfilters(dcpl.get());
+    for (int i = 0; i < nfilters; ++i) {
+        unsigned flags = 0, config = 0;
+        size_t nelems = 0;
+        char name[256] = {};
+        const H5Z_filter_t id = H5Pget_filter2(dcpl.get(), static_cast<unsigned>(i), &flags,
+                                               &nelems, nullptr, sizeof name, name, &config);
+        const std::string fname = filterName(id, name);
+        if (id < 0 || !builtinFilter(id) || H5Zfilter_avail(id) <= 0)
+            return unsupported(what + " is compressed with HDF5 filter " + fname + " (id " +
+                               std::to_string(id) +
+                               "), which is not supported (deflate, shuffle, fletcher32, "
+                               "scale-offset, nbit)");
+        encoding += "+" + std::string(id == H5Z_FILTER_DEFLATE       ? "deflate"
+                                      : id == H5Z_FILTER_SHUFFLE     ? "shuffle"
+                                      : id == H5Z_FILTER_FLETCHER32  ? "fletcher32"
+                                      : id == H5Z_FILTER_SCALEOFFSET ? "scaleoffset"
+                                                                     : "nbit");
+    }
+
+    if (layout == H5D_CHUNKED) {
+        // A chunk cache that holds one layer of chunks across x and y, so z-slabs thinner than
+        // a chunk decode each chunk once instead of once per slab.
+        const int rank = static_cast<int>(desc.shape.size());
+        std::vector<hsize_t> chunk(static_cast<size_t>(rank), 1);
+        if (H5Pget_chunk(dcpl.get(), rank, chunk.data()) != rank)
+            return corrupt(what + ": cannot read its chunk shape: " + hdf5ErrorText());
+        uint64_t bytes = scalarSize(st.type), chunks = 1;
+        bool fits = true;
+        for (int i = 0; i < rank; ++i) {
+            const uint64_t c = std::max<hsize_t>(1, chunk[static_cast<size_t>(i)]);
+            fits = fits && checkedMul(bytes, c, &bytes);
+            if (i == axes.x || i == axes.y) {
+                const uint64_t len = static_cast<uint64_t>(desc.shape[static_cast<size_t>(i)]);
+                fits = fits && checkedMul(chunks, len / c + (len % c ? 1 : 0), &chunks);
+            }
+        }
+        uint64_t layer = 0;
+        fits = fits && checkedMul(bytes, chunks, &layer);
+        const uint64_t cache = fits ? std::min(layer, kMaxChunkCacheBytes) : kMaxChunkCacheBytes;
+        if (cache > (uint64_t(1) << 20)) {
+            Hid dapl(H5Pcreate(H5P_DATASET_ACCESS));
+            const size_t slots = static_cast<size_t>(std::min<uint64_t>(chunks * 10 + 1, 1000003));
+            H5Pset_chunk_cache(dapl.get(), slots, cache, 1.0);
+            dataset = Hid(H5Dopen2(file.get(), desc.name.c_str(), dapl.get()));
+            if (!dataset.ok()) return corrupt(what + ": cannot open: " + hdf5ErrorText());
+        }
+    }
+
+    VolumeInfo info;
+    info.dims = axes.dims;
+    info.type = st.type;
+    info.format = "hdf5";
+    info.encoding = encoding;
+    info.arrayName = desc.name;
+    info.storedBytes = H5Dget_storage_size(dataset.get());
+    return std::unique_ptr<VolumeSource>(
+        new Hdf5Source(path, std::move(info), axes.steps, std::move(file), std::move(dataset),
+                       st.memType, std::move(axes), options.timeStep));
+}
+
+bool sniffHdf5(const unsigned char* head, size_t n) {
+    static const unsigned char kMagic[8] = {0x89, 'H', 'D', 'F', '\r', '\n', 0x1a, '\n'};
+    // The superblock may follow a user block of 512, 1024, 2048, ... bytes; the sniff sees 1 KiB.
+    for (size_t at = 0; at + 8 <= n; at = at ? at * 2 : 512)
+        if (std::memcmp(head + at, kMagic, 8) == 0) return true;
+    return false;
+}
+
+}  // namespace
+
+const FormatReader& hdf5Format() {
+    static const FormatReader kFormat{
+        "HDF5", {".h5", ".hdf5", ".he5", ".hdf"}, sniffHdf5, openHdf5};
+    return kFormat;
+}
+
+}  // namespace vs::io
