@@ -1,10 +1,15 @@
 // HDF5 reader (libhdf5): one numeric dataset of any integer or float type, contiguous, compact or
 // chunked with the library's own filters, read by hyperslab; a 4D dataset is a series (time first).
 #include <hdf5.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <cstring>
+#include <deque>
 #include <filesystem>
+#include <map>
+#include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -12,6 +17,7 @@
 #include "hdf_library.h"
 #include "payload_source.h"
 #include "readers.h"
+#include "volstream/core/parallel_for.h"
 
 namespace vs::io {
 
@@ -112,6 +118,97 @@ Result<SampleType> sampleType(const std::string& what, hid_t ftype) {
                        " are not supported (integers or floats)");
 }
 
+// What reading chunks ourselves needs: the library hands over raw chunks (H5Dread_chunk) under
+// the lock, and worker threads inflate and unshuffle them in parallel. Only for pipelines of
+// deflate and shuffle over plain IEEE floats or full-width integers; everything else (fletcher32,
+// scale-offset, n-bit, float16) goes through H5Dread.
+struct ChunkPlan {
+    std::vector<hsize_t> chunk;         // chunk shape, slowest axis first
+    std::vector<H5Z_filter_t> filters;  // in the order they were applied on write
+    size_t elementSize = 0;
+    uint64_t chunkBytes = 0;
+    bool swap = false;                // file byte order differs from the host's
+    std::vector<unsigned char> fill;  // one element: what unallocated chunks read as
+    uint64_t cacheBytes = 0;          // decoded chunks kept for the next reads
+};
+
+// Decoded chunks by origin, oldest dropped first past the byte limit: z-slabs thinner than a
+// chunk then decode each chunk once.
+class DecodedChunks {
+  public:
+    using Chunk = std::shared_ptr<const std::vector<unsigned char>>;
+    explicit DecodedChunks(uint64_t limit) : m_limit(limit) {}
+    Chunk find(const std::vector<hsize_t>& origin) {
+        std::lock_guard<std::mutex> lock(m_mutex);
+        const auto it = m_chunks.find(origin);
+        return it == m_chunks.end() ? nullptr : it->second;
+    }
+    void add(const std::vector<hsize_t>& origin, Chunk chunk) {
+        std::lock_guard<std::mutex> lock(m_mutex);
+        if (chunk->size() > m_limit || m_chunks.count(origin)) return;
+        m_bytes += chunk->size();
+        m_chunks.emplace(origin, std::move(chunk));
+        m_order.push_back(origin);
+        while (m_bytes > m_limit && !m_order.empty()) {
+            const auto it = m_chunks.find(m_order.front());
+            m_bytes -= it->second->size();
+            m_chunks.erase(it);
+            m_order.pop_front();
+        }
+    }
+
+  private:
+    std::mutex m_mutex;
+    std::map<std::vector<hsize_t>, Chunk> m_chunks;
+    std::deque<std::vector<hsize_t>> m_order;
+    uint64_t m_bytes = 0;
+    const uint64_t m_limit;
+};
+
+bool plainNumber(hid_t ftype, size_t size) {
+    if (H5Tget_class(ftype) == H5T_FLOAT)
+        return (size == 4 &&
+                (H5Tequal(ftype, H5T_IEEE_F32LE) > 0 || H5Tequal(ftype, H5T_IEEE_F32BE) > 0)) ||
+               (size == 8 &&
+                (H5Tequal(ftype, H5T_IEEE_F64LE) > 0 || H5Tequal(ftype, H5T_IEEE_F64BE) > 0));
+    return H5Tget_class(ftype) == H5T_INTEGER && H5Tget_precision(ftype) == size * 8 &&
+           H5Tget_offset(ftype) == 0;
+}
+
+/// Inverts the filters of one chunk (the mask's bit k set: filter k was skipped for it).
+Status decodeChunk(const ChunkPlan& plan, uint32_t mask, std::vector<unsigned char>& data,
+                   std::vector<unsigned char>& scratch) {
+    for (size_t k = plan.filters.size(); k-- > 0;) {
+        if (mask & (1u << k)) continue;
+        scratch.resize(static_cast<size_t>(plan.chunkBytes));
+        if (plan.filters[k] == H5Z_FILTER_DEFLATE) {
+            uLongf n = static_cast<uLongf>(plan.chunkBytes);
+            if (uncompress(scratch.data(), &n, data.data(), static_cast<uLong>(data.size())) !=
+                    Z_OK ||
+                n != plan.chunkBytes)
+                return corrupt("a deflate chunk does not inflate to " +
+                               std::to_string(plan.chunkBytes) + " bytes");
+        } else {
+            // HDF5's shuffle stores byte j of every element together: plane j holds n bytes.
+            if (data.size() != plan.chunkBytes)
+                return corrupt("a shuffled chunk holds " + std::to_string(data.size()) +
+                               " bytes, expected " + std::to_string(plan.chunkBytes));
+            const size_t es = plan.elementSize, n = data.size() / es;
+            for (size_t j = 0; j < es; ++j) {
+                const unsigned char* src = data.data() + j * n;
+                for (size_t i = 0; i < n; ++i) scratch[i * es + j] = src[i];
+            }
+            std::copy(data.begin() + static_cast<std::ptrdiff_t>(n * es), data.end(),
+                      scratch.begin() + static_cast<std::ptrdiff_t>(n * es));
+        }
+        data.swap(scratch);
+    }
+    if (data.size() != plan.chunkBytes)
+        return corrupt("a chunk holds " + std::to_string(data.size()) + " bytes, expected " +
+                       std::to_string(plan.chunkBytes));
+    return Status::Ok();
+}
+
 // Every dataset in the file, by its path from the root.
 struct Visit {
     std::vector<ArrayDesc> arrays;
@@ -165,13 +262,15 @@ std::vector<std::string> dimensionLabels(hid_t ds, size_t rank) {
 class Hdf5Source final : public VolumeSource {
   public:
     Hdf5Source(std::string path, VolumeInfo info, int64_t steps, Hid file, Hid dataset,
-               hid_t memType, ArrayAxes axes, int64_t timeStep)
+               hid_t memType, ArrayAxes axes, int64_t timeStep, std::optional<ChunkPlan> plan)
         : VolumeSource(std::move(path), std::move(info), steps),
           m_file(std::move(file)),
           m_dataset(std::move(dataset)),
           m_memType(memType),
           m_axes(std::move(axes)),
-          m_timeStep(timeStep) {}
+          m_timeStep(timeStep),
+          m_plan(std::move(plan)),
+          m_decoded(m_plan ? m_plan->cacheBytes : 0) {}
 
     ~Hdf5Source() override {
         std::lock_guard<std::mutex> lock(hdfLibraryMutex());
@@ -199,6 +298,12 @@ class Hdf5Source final : public VolumeSource {
         std::vector<uint64_t> start, count;
         m_axes.hyperslab(m_timeStep, box, start, count);
         std::vector<hsize_t> hs(start.begin(), start.end()), hc(count.begin(), count.end());
+        if (m_plan) {
+            uint64_t chunks = 1;
+            for (size_t a = 0; a < hs.size(); ++a)
+                chunks *= (hs[a] + hc[a] - 1) / m_plan->chunk[a] - hs[a] / m_plan->chunk[a] + 1;
+            if (chunks >= 2) return readChunks(hs, hc, out);
+        }
         std::lock_guard<std::mutex> lock(hdfLibraryMutex());
         quietHdf5();
         Hid fspace(H5Dget_space(m_dataset.get()));
@@ -213,10 +318,126 @@ class Hdf5Source final : public VolumeSource {
         return Status::Ok();
     }
 
+    // Every chunk the hyperslab touches, fetched raw under the lock and decoded and copied into
+    // `out` (the hyperslab in C order) on the pool's threads.
+    Status readChunks(const std::vector<hsize_t>& start, const std::vector<hsize_t>& count,
+                      void* out) {
+        const ChunkPlan& plan = *m_plan;
+        const size_t rank = start.size(), es = plan.elementSize;
+        std::vector<hsize_t> first(rank), last(rank);
+        for (size_t a = 0; a < rank; ++a) {
+            first[a] = start[a] / plan.chunk[a];
+            last[a] = (start[a] + count[a] - 1) / plan.chunk[a];
+        }
+        std::vector<std::vector<hsize_t>> origins;
+        std::vector<hsize_t> at = first;
+        for (;;) {
+            std::vector<hsize_t> o(rank);
+            for (size_t a = 0; a < rank; ++a) o[a] = at[a] * plan.chunk[a];
+            origins.push_back(std::move(o));
+            size_t a = rank;
+            while (a-- > 0 && ++at[a] > last[a]) at[a] = first[a];
+            if (a == SIZE_MAX) break;
+        }
+        if (!m_pool) m_pool = std::make_unique<WorkerPool>(std::min(8u, workerCount(0)));
+        std::mutex errorMutex;
+        Status error;
+        auto* dst = static_cast<unsigned char*>(out);
+        parallelFor(*m_pool, origins.size(), [&](size_t begin, size_t end) {
+            std::vector<unsigned char> data, scratch;
+            std::vector<hsize_t> idx(rank);
+            for (size_t c = begin; c < end; ++c) {
+                const std::vector<hsize_t>& o = origins[c];
+                if (const DecodedChunks::Chunk hit = m_decoded.find(o)) {
+                    copyChunk(o, hit->data(), start, count, dst, idx);
+                    continue;
+                }
+                hsize_t bytes = 0;
+                uint32_t mask = 0;
+                Status s;
+                {
+                    std::lock_guard<std::mutex> lock(hdfLibraryMutex());
+                    quietHdf5();
+                    if (H5Dget_chunk_storage_size(m_dataset.get(), o.data(), &bytes) < 0) {
+                        H5Eclear2(H5E_DEFAULT);
+                        bytes = 0;  // a chunk never written
+                    }
+                    if (bytes > plan.chunkBytes * 2 + 4096) {
+                        s = corrupt("a chunk claims " + std::to_string(bytes) + " bytes");
+                    } else if (bytes > 0) {
+                        data.resize(static_cast<size_t>(bytes));
+                        if (H5Dread_chunk(m_dataset.get(), H5P_DEFAULT, o.data(), &mask,
+                                          data.data()) < 0)
+                            s = corrupt(hdf5ErrorText());
+                    }
+                }
+                if (s.ok() && bytes > 0) s = decodeChunk(plan, mask, data, scratch);
+                if (s.ok() && bytes == 0) {
+                    data.resize(static_cast<size_t>(plan.chunkBytes));
+                    for (size_t i = 0; i < data.size(); i += es)
+                        std::memcpy(data.data() + i, plan.fill.data(), es);
+                }
+                if (!s.ok()) {
+                    std::vector<int64_t> at(o.begin(), o.end());
+                    s = corrupt("chunk at " + shapeString(at) + ": " + s.message());
+                    std::lock_guard<std::mutex> lock(errorMutex);
+                    if (error.ok()) error = s;
+                    continue;
+                }
+                if (plan.swap) byteSwap(data.data(), es, static_cast<int64_t>(data.size() / es));
+                copyChunk(o, data.data(), start, count, dst, idx);
+                if (!fullyInside(o, start, count))
+                    m_decoded.add(o, std::make_shared<const std::vector<unsigned char>>(data));
+            }
+        });
+        if (!error.ok())
+            return fail(StatusCode::kCorrupt,
+                        "reading dataset " + m_info.arrayName + ": " + error.message());
+        return Status::Ok();
+    }
+
+    // A chunk the hyperslab holds whole is not kept: slabs along z do not come back to it.
+    bool fullyInside(const std::vector<hsize_t>& o, const std::vector<hsize_t>& start,
+                     const std::vector<hsize_t>& count) const {
+        for (size_t a = 0; a < o.size(); ++a)
+            if (o[a] < start[a] || o[a] + m_plan->chunk[a] > start[a] + count[a]) return false;
+        return true;
+    }
+
+    // Copies the part of one decoded chunk inside the hyperslab, a run along the last axis at a
+    // time.
+    void copyChunk(const std::vector<hsize_t>& o, const unsigned char* chunk,
+                   const std::vector<hsize_t>& start, const std::vector<hsize_t>& count,
+                   unsigned char* dst, std::vector<hsize_t>& idx) const {
+        const std::vector<hsize_t>& cs = m_plan->chunk;
+        const size_t rank = o.size(), es = m_plan->elementSize;
+        std::vector<hsize_t> lo(rank), hi(rank);
+        for (size_t a = 0; a < rank; ++a) {
+            lo[a] = std::max(o[a], start[a]);
+            hi[a] = std::min(o[a] + cs[a], start[a] + count[a]);
+        }
+        idx = lo;
+        const size_t run = static_cast<size_t>(hi[rank - 1] - lo[rank - 1]) * es;
+        for (;;) {
+            size_t src = 0, out = 0;
+            for (size_t a = 0; a < rank; ++a) {
+                src = src * cs[a] + (idx[a] - o[a]);
+                out = out * count[a] + (idx[a] - start[a]);
+            }
+            std::memcpy(dst + out * es, chunk + src * es, run);
+            size_t a = rank - 1;
+            while (a-- > 0 && ++idx[a] >= hi[a]) idx[a] = lo[a];
+            if (a == SIZE_MAX) break;
+        }
+    }
+
     Hid m_file, m_dataset;
     hid_t m_memType;
     ArrayAxes m_axes;
     int64_t m_timeStep;
+    std::optional<ChunkPlan> m_plan;
+    DecodedChunks m_decoded;
+    std::unique_ptr<WorkerPool> m_pool;
 };
 
 bool hasHdf5Extension(const std::string& path) {
@@ -286,6 +507,37 @@ Result<std::unique_ptr<VolumeSource>> openHdf5(const std::string& path,
                                                                      : "nbit");
     }
 
+    std::optional<ChunkPlan> plan;
+    if (layout == H5D_CHUNKED && plainNumber(ftype.get(), scalarSize(st.type))) {
+        ChunkPlan p;
+        p.elementSize = scalarSize(st.type);
+        p.chunk.assign(desc.shape.size(), 1);
+        const int rank = static_cast<int>(desc.shape.size());
+        bool ok = H5Pget_chunk(dcpl.get(), rank, p.chunk.data()) == rank;
+        uint64_t bytes = p.elementSize;
+        for (hsize_t c : p.chunk) ok = ok && c > 0 && checkedMul(bytes, c, &bytes);
+        p.chunkBytes = bytes;
+        ok = ok && bytes <= (uint64_t(1) << 31);
+        for (int i = 0; i < nfilters && ok; ++i) {
+            unsigned flags = 0, config = 0;
+            size_t nelems = 0;
+            const H5Z_filter_t id = H5Pget_filter2(dcpl.get(), static_cast<unsigned>(i), &flags,
+                                                   &nelems, nullptr, 0, nullptr, &config);
+            ok = id == H5Z_FILTER_DEFLATE || id == H5Z_FILTER_SHUFFLE;
+            p.filters.push_back(id);
+        }
+        const H5T_order_t order = H5Tget_order(ftype.get());
+        ok = ok && (order == H5T_ORDER_LE || order == H5T_ORDER_BE || p.elementSize == 1);
+        p.swap = p.elementSize > 1 && (order == H5T_ORDER_BE) != (kHostEndian == Endian::kBig);
+        p.fill.assign(p.elementSize, 0);
+        H5D_fill_value_t defined = H5D_FILL_VALUE_UNDEFINED;
+        if (ok && H5Pfill_value_defined(dcpl.get(), &defined) >= 0 &&
+            defined != H5D_FILL_VALUE_UNDEFINED)
+            ok = H5Pget_fill_value(dcpl.get(), st.memType, p.fill.data()) >= 0;
+        H5Eclear2(H5E_DEFAULT);
+        if (ok) plan = std::move(p);
+    }
+
     if (layout == H5D_CHUNKED) {
         // A chunk cache that holds one layer of chunks across x and y, so z-slabs thinner than
         // a chunk decode each chunk once instead of once per slab.
@@ -306,6 +558,7 @@ Result<std::unique_ptr<VolumeSource>> openHdf5(const std::string& path,
         uint64_t layer = 0;
         fits = fits && checkedMul(bytes, chunks, &layer);
         const uint64_t cache = fits ? std::min(layer, kMaxChunkCacheBytes) : kMaxChunkCacheBytes;
+        if (plan) plan->cacheBytes = cache;
         if (cache > (uint64_t(1) << 20)) {
             Hid dapl(H5Pcreate(H5P_DATASET_ACCESS));
             const size_t slots = static_cast<size_t>(std::min<uint64_t>(chunks * 10 + 1, 1000003));
@@ -324,7 +577,7 @@ Result<std::unique_ptr<VolumeSource>> openHdf5(const std::string& path,
     info.storedBytes = H5Dget_storage_size(dataset.get());
     return std::unique_ptr<VolumeSource>(
         new Hdf5Source(path, std::move(info), axes.steps, std::move(file), std::move(dataset),
-                       st.memType, std::move(axes), options.timeStep));
+                       st.memType, std::move(axes), options.timeStep, std::move(plan)));
 }
 
 bool sniffHdf5(const unsigned char* head, size_t n) {

@@ -299,6 +299,21 @@ TEST(ArrayFormats, HostileFilesGiveOneLineNamingTheFile) {
     }
 }
 
+TEST(ArrayFormats, CorruptChunkIsOneLineNamingTheFile) {
+    VS_REQUIRE_ARRAY_FIXTURES(f);
+    const std::string p = f.file("h5_corrupt_chunk.h5");
+    auto src = openVolume(p);
+    ASSERT_TRUE(src.ok()) << src.status().toString();
+    const Dims3 d = (*src)->info().dims;
+    std::vector<float> v(static_cast<size_t>(d.count()));
+    const Status s = (*src)->readSlab(0, d.z, v.data());
+    ASSERT_FALSE(s.ok()) << "the damaged chunk read without error";
+    EXPECT_EQ(s.code(), StatusCode::kCorrupt) << s.message();
+    EXPECT_TRUE(test::contains(s.message(), p)) << s.message();
+    EXPECT_TRUE(test::contains(s.message(), "/data")) << s.message();
+    EXPECT_EQ(s.message().find('\n'), std::string::npos) << s.message();
+}
+
 TEST(ArrayFormats, Netcdf4AndHdf5AreFoundByMagicUnderAnyName) {
     VS_REQUIRE_ARRAY_FIXTURES(f);
     for (const auto& [from, to, format] : {std::tuple{"nc_packed4.nc", "copy_of_nc4", "netcdf"},

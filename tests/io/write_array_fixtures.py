@@ -89,6 +89,17 @@ for i in range(18):
         back = back.astype("f4")
     record(fname, path if i % 2 else None, None, back)
 
+# Chunks never written read as the fill value; big-endian samples through shuffle and gzip.
+with h5py.File(os.path.join(out, "h5_sparse.h5"), "w") as f:
+    ds = f.create_dataset("data", shape=(9, 10, 11), dtype="<i4", chunks=(4, 3, 5),
+                          compression="gzip", fillvalue=-7)
+    ds[1:3, 2:8, :] = random_values("i4", (2, 6, 11))
+    f.create_dataset("be", data=random_values("f8", (7, 9, 13)).astype(">f8"), chunks=(3, 4, 5),
+                     shuffle=True, compression="gzip")
+with h5py.File(os.path.join(out, "h5_sparse.h5"), "r") as f:
+    record("h5_sparse.h5", "data", None, f["data"][...])
+    record("h5_sparse.h5", "be", None, f["be"][...])
+
 # Time on axis 1, named by h5py's dimension labels.
 with h5py.File(os.path.join(out, "h5_labels.h5"), "w") as f:
     d = random_values("i2", (4, 3, 5, 6))  # (z, time, y, x)
@@ -116,6 +127,12 @@ with h5py.File(os.path.join(out, "h5_huge.h5"), "w") as f:
     f.create_dataset("data", shape=(1 << 20, 1 << 20, 1 << 20), dtype="f4", chunks=(64, 64, 64))
 with h5py.File(os.path.join(out, "h5_big_for_truncation.h5"), "w") as f:
     f.create_dataset("data", data=random_values("f4", (16, 32, 32)))
+with h5py.File(os.path.join(out, "h5_corrupt_chunk.h5"), "w") as f:
+    f.create_dataset("data", data=random_values("f4", (16, 32, 32)), chunks=(4, 8, 8),
+                     compression="gzip")
+blob = bytearray(open(os.path.join(out, "h5_corrupt_chunk.h5"), "rb").read())
+blob[len(blob) * 3 // 5:len(blob) * 3 // 5 + 64] = bytes(range(64))
+open(os.path.join(out, "h5_corrupt_chunk.h5"), "wb").write(blob)
 blob = open(os.path.join(out, "h5_big_for_truncation.h5"), "rb").read()
 open(os.path.join(out, "h5_truncated.h5"), "wb").write(blob[: len(blob) // 2])
 
