@@ -28,8 +28,6 @@ ap.add_argument("--level", type=int, default=4)
 ap.add_argument("--dir", default=os.path.join(os.environ.get("TMPDIR", "/tmp"),
                                               "volstream-array-bench"))
 args = ap.parse_args()
-sys.path.insert(0, os.path.join(args.build, "python"))
-import volstream  # noqa: E402
 
 n, c = args.size, args.chunk
 os.makedirs(args.dir, exist_ok=True)
@@ -62,6 +60,9 @@ if not (os.path.exists(h5) and os.path.exists(nc)):
     d.close()
     os.replace(nc + ".tmp", nc)
     del v
+
+sys.path.insert(0, os.path.join(args.build, "python"))
+import volstream  # noqa: E402
 
 for p in (h5, nc):
     with open(p, "rb") as f:

@@ -378,8 +378,8 @@ class Hdf5Source final : public VolumeSource {
                         std::memcpy(data.data() + i, plan.fill.data(), es);
                 }
                 if (!s.ok()) {
-                    std::vector<int64_t> at(o.begin(), o.end());
-                    s = corrupt("chunk at " + shapeString(at) + ": " + s.message());
+                    const std::vector<int64_t> origin(o.begin(), o.end());
+                    s = corrupt("chunk at " + shapeString(origin) + ": " + s.message());
                     std::lock_guard<std::mutex> lock(errorMutex);
                     if (error.ok()) error = s;
                     continue;
@@ -450,15 +450,15 @@ bool hasHdf5Extension(const std::string& path) {
     return false;
 }
 
-Result<std::unique_ptr<VolumeSource>> openHdf5(const std::string& path,
-                                               const OpenOptions& options) {
+Result<std::unique_ptr<VolumeSource>> openHdf5Impl(const std::string& path,
+                                                   const OpenOptions& options, bool mayBeNetcdf) {
     std::unique_lock<std::mutex> lock(hdfLibraryMutex());
     quietHdf5();
     Hid file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT));
     if (!file.ok()) return corrupt(path + ": cannot open as HDF5: " + hdf5ErrorText());
     // A NetCDF-4 file under a name that is not HDF5's: NetCDF's conventions (fill values,
     // scale_factor, coordinates) apply.
-    if (!hasHdf5Extension(path) && H5Aexists(file.get(), "_NCProperties") > 0) {
+    if (mayBeNetcdf && !hasHdf5Extension(path) && H5Aexists(file.get(), "_NCProperties") > 0) {
         file = Hid();
         lock.unlock();
         return openNetcdf(path, options);
@@ -580,6 +580,11 @@ Result<std::unique_ptr<VolumeSource>> openHdf5(const std::string& path,
                        st.memType, std::move(axes), options.timeStep, std::move(plan)));
 }
 
+Result<std::unique_ptr<VolumeSource>> openHdf5(const std::string& path,
+                                               const OpenOptions& options) {
+    return openHdf5Impl(path, options, true);
+}
+
 bool sniffHdf5(const unsigned char* head, size_t n) {
     static const unsigned char kMagic[8] = {0x89, 'H', 'D', 'F', '\r', '\n', 0x1a, '\n'};
     // The superblock may follow a user block of 512, 1024, 2048, ... bytes; the sniff sees 1 KiB.
@@ -589,6 +594,11 @@ bool sniffHdf5(const unsigned char* head, size_t n) {
 }
 
 }  // namespace
+
+Result<std::unique_ptr<VolumeSource>> openHdf5Dataset(const std::string& path,
+                                                      const OpenOptions& options) {
+    return openHdf5Impl(path, options, false);
+}
 
 const FormatReader& hdf5Format() {
     static const FormatReader kFormat{

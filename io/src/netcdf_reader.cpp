@@ -233,6 +233,9 @@ class NetcdfSource final : public VolumeSource {
           m_axes(std::move(axes)),
           m_timeStep(timeStep) {}
 
+    /// Raw samples from now on come from `raw`: the same variable opened as its HDF5 dataset.
+    void readThrough(std::unique_ptr<VolumeSource> raw) { m_raw = std::move(raw); }
+
     ~NetcdfSource() override {
         std::lock_guard<std::mutex> lock(hdfLibraryMutex());
         quietHdf5();
@@ -265,7 +268,9 @@ class NetcdfSource final : public VolumeSource {
             m_scratch.resize(static_cast<size_t>(n) * scalarSize(m_fileType));
             dst = m_scratch.data();
         }
-        {
+        if (m_raw) {
+            VS_RETURN_IF_ERROR(m_raw->readBoxNative(box, dst));
+        } else {
             std::lock_guard<std::mutex> lock(hdfLibraryMutex());
             quietHdf5();
             if (int st = nc_get_vara(m_var.group, m_var.varid, s.data(), c.data(), dst);
@@ -290,6 +295,7 @@ class NetcdfSource final : public VolumeSource {
     ArrayAxes m_axes;
     int64_t m_timeStep;
     std::vector<unsigned char> m_scratch;
+    std::unique_ptr<VolumeSource> m_raw;
 };
 
 // Closes the file on every early return of the opener.
@@ -358,7 +364,7 @@ Status checkClassicSize(const std::string& path, int ncid, const Listing& l) {
 
 Result<std::unique_ptr<VolumeSource>> openNetcdf(const std::string& path,
                                                  const OpenOptions& options) {
-    std::lock_guard<std::mutex> lock(hdfLibraryMutex());
+    std::unique_lock<std::mutex> lock(hdfLibraryMutex());
     quietHdf5();
     NcFile file;
     if (int s = nc_open(path.c_str(), NC_NOWRITE, &file.id); s != NC_NOERR) {
@@ -395,6 +401,7 @@ Result<std::unique_ptr<VolumeSource>> openNetcdf(const std::string& path,
     VS_ASSIGN_OR_RETURN(ArrayAxes axes, mapAxes(path, desc, options));
 
     std::string encoding = formatName(fmt);
+    bool chunked = false;
     if (nc4) {
         size_t nfilters = 0;
         if (nc_inq_var_filter_ids(var.group, var.varid, &nfilters, nullptr) == NC_NOERR &&
@@ -426,6 +433,7 @@ Result<std::unique_ptr<VolumeSource>> openNetcdf(const std::string& path,
         if (!desc.shape.empty() &&
             nc_inq_var_chunking(var.group, var.varid, &storage, chunk.data()) == NC_NOERR &&
             storage == NC_CHUNKED) {
+            chunked = true;
             // One layer of chunks across x and y in the cache: thin z-slabs decode each chunk once.
             uint64_t bytes = scalarSize(*fileType), chunks = 1;
             bool fits = true;
@@ -504,9 +512,26 @@ Result<std::unique_ptr<VolumeSource>> openNetcdf(const std::string& path,
 
     const int ncid = file.id;
     file.id = -1;
-    return std::unique_ptr<VolumeSource>(new NetcdfSource(path, std::move(info), axes.steps, ncid,
-                                                          var, *fileType, std::move(packing),
-                                                          std::move(axes), options.timeStep));
+    const int time = axes.time;
+    const Dims3 dims = axes.dims;
+    const int64_t steps = axes.steps;
+    auto source =
+        std::make_unique<NetcdfSource>(path, std::move(info), steps, ncid, var, *fileType,
+                                       std::move(packing), std::move(axes), options.timeStep);
+    lock.unlock();
+    if (chunked) {
+        // A chunked NetCDF-4 variable is an HDF5 dataset of the same path: read its chunks
+        // through the HDF5 reader, which decodes them in parallel. Any mismatch keeps netCDF.
+        OpenOptions o = options;
+        o.arrayName = desc.name[0] == '/' ? desc.name : "/" + desc.name;
+        o.timeAxis = time >= 0 ? std::to_string(time) : "none";
+        Result<std::unique_ptr<VolumeSource>> raw = openHdf5Dataset(path, o);
+        if (raw.ok() && (*raw)->info().dims == dims && (*raw)->fileTimeSteps() == steps &&
+            scalarSize((*raw)->info().type) == scalarSize(*fileType) &&
+            isFloatingPoint((*raw)->info().type) == isFloatingPoint(*fileType))
+            source->readThrough(std::move(*raw));
+    }
+    return std::unique_ptr<VolumeSource>(std::move(source));
 }
 
 namespace {

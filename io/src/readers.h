@@ -55,6 +55,10 @@ Result<std::unique_ptr<VolumeSource>> openVti(const std::string& path, const Ope
 /// NetCDF (classic, 64-bit offset, CDF5, NetCDF-4); the HDF5 reader hands NetCDF-4 files over.
 Result<std::unique_ptr<VolumeSource>> openNetcdf(const std::string& path,
                                                  const OpenOptions& options);
+/// An HDF5 dataset, never handed to the NetCDF reader: the NetCDF reader reads the chunks of a
+/// NetCDF-4 variable through it, so they decode in parallel.
+Result<std::unique_ptr<VolumeSource>> openHdf5Dataset(const std::string& path,
+                                                      const OpenOptions& options);
 
 /// Refuses dims that are non-positive, overflow, or exceed options.maxVoxels — before allocating.
 Status checkDims(const std::string& path, const Dims3& dims, const OpenOptions& options);
