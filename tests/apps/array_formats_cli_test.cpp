@@ -16,10 +16,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
-#define VS_REQUIRE_WRF(path)                                        \
+#define VS_REQUIRE_WRF(file)                                        \
     VS_REQUIRE_SHARED_DATA(root);                                   \
-    const fs::path path = root / "wrf_ci_test" / "ci_test_file.nc"; \
-    if (!fs::exists(path)) GTEST_SKIP() << path << " not found in ../shared/data"
+    const fs::path file = root / "wrf_ci_test" / "ci_test_file.nc"; \
+    if (!fs::exists(file)) GTEST_SKIP() << file << " not found in ../shared/data"
 
 TEST(ArrayFormatsCli, InfoOnWrfVariables) {
     VS_REQUIRE_WRF(wrf);
