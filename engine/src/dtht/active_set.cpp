@@ -70,7 +70,9 @@ uint64_t DthtSetStore::byteSizeHint(const BrickKey& key) const {
 // ------------------------------------------------------------------------- ActiveSet
 
 ActiveSet::ActiveSet(std::shared_ptr<const io::DthtReader> store, ActiveSetOptions options)
-    : m_reader(std::move(store)), m_options(std::move(options)) {
+    : m_reader(std::move(store)),
+      m_options(std::move(options)),
+      m_binning(m_reader->header().rangeMin, m_reader->header().rangeMax, m_reader->header().bins) {
     const int64_t n = m_reader->header().brickCount();
     m_map.resize(static_cast<size_t>(n));
     m_saved.resize(static_cast<size_t>(n));
@@ -106,8 +108,49 @@ uint64_t ActiveSet::heldBytes() const {
                      m_undoValues.capacity() * sizeof(UndoValue) +
                      m_changedGen.capacity() * sizeof(uint64_t);
     for (const auto& b : m_map)
-        if (b) bytes += sizeof(ActiveBrick) + b->value.capacity() * sizeof(float);
+        if (b)
+            bytes += sizeof(ActiveBrick) + b->value.capacity() * sizeof(float) +
+                     b->bins.capacity() * sizeof(BrickBinCount);
     return bytes;
+}
+
+Status ActiveSet::checkBinRecord() const {
+    int64_t total = 0;
+    std::vector<BrickBinCount> want;
+    for (size_t b = 0; b < m_map.size(); ++b) {
+        const ActiveBrick* ab = m_map[b].get();
+        if (!ab) continue;
+        const std::string name = m_reader->path() + ": brick " + std::to_string(b) + ": ";
+        want.clear();
+        int64_t n = 0;
+        for (float v : ab->value) {
+            if (std::isnan(v)) continue;
+            ++n;
+            const int k = m_binning.binOf(v);
+            auto it = std::lower_bound(want.begin(), want.end(), k,
+                                       [](const BrickBinCount& c, int bin) { return c.bin < bin; });
+            if (it == want.end() || it->bin != k) it = want.insert(it, {k, 0});
+            ++it->count;
+        }
+        if (n != ab->count)
+            return internalError(name + "count " + std::to_string(ab->count) + ", voxels " +
+                                 std::to_string(n));
+        if (n == 0) return internalError(name + "allocated without an active voxel");
+        if (want.size() != ab->bins.size())
+            return internalError(name + "record names " + std::to_string(ab->bins.size()) +
+                                 " bins, voxels are in " + std::to_string(want.size()));
+        for (size_t i = 0; i < want.size(); ++i)
+            if (want[i].bin != ab->bins[i].bin || want[i].count != ab->bins[i].count)
+                return internalError(name + "record says bin " + std::to_string(ab->bins[i].bin) +
+                                     " holds " + std::to_string(ab->bins[i].count) +
+                                     ", voxels say bin " + std::to_string(want[i].bin) + " holds " +
+                                     std::to_string(want[i].count));
+        total += n;
+    }
+    if (total != m_count)
+        return internalError(m_reader->path() + ": voxelCount " + std::to_string(m_count) +
+                             ", bricks hold " + std::to_string(total));
+    return Status::Ok();
 }
 
 void ActiveSet::materialize(float* out) const {
@@ -155,9 +198,40 @@ template <typename Records>
     out.push_back({brick, index, old});
 }
 
-/// Adjusts `count` for `v` becoming `next` (NaN = absent).
-inline void setVoxel(float& v, float next, int64_t& count) {
-    count += static_cast<int64_t>(std::isnan(v)) - static_cast<int64_t>(std::isnan(next));
+/// Adds `n` (possibly negative) voxels of `bin` to a brick's bin record, which stays ascending
+/// and holds no zero counts. A brick's voxels span few bins, so a linear search is enough.
+void addToBin(std::vector<BrickBinCount>& record, int bin, int64_t n) {
+    if (n == 0) return;
+    auto it = record.begin();
+    while (it != record.end() && it->bin < bin) ++it;
+    if (it == record.end() || it->bin != bin) {
+        VS_DCHECK(n > 0);
+        record.insert(it, {bin, static_cast<uint32_t>(n)});
+        return;
+    }
+    VS_DCHECK(n > 0 || static_cast<int64_t>(it->count) >= -n);
+    it->count = static_cast<uint32_t>(static_cast<int64_t>(it->count) + n);
+    if (it->count == 0) record.erase(it);
+}
+
+/// Takes a present voxel whose bin the caller could not vouch for out of the record: out of
+/// line, like keepOld(), since a consistent store never calls it.
+[[gnu::noinline, gnu::cold]] void dropFromRecord(std::vector<BrickBinCount>& record,
+                                                 const analysis::EqualBins& bins, float old) {
+    addToBin(record, bins.binOf(old), -1);
+}
+
+/// Sets a voxel to `next` (NaN = absent), adjusting the brick's count and bin record.
+void setVoxel(ActiveBrick& ab, uint32_t index, float next, const analysis::EqualBins& bins) {
+    float& v = ab.value[index];
+    if (!std::isnan(v)) {
+        --ab.count;
+        addToBin(ab.bins, bins.binOf(v), -1);
+    }
+    if (!std::isnan(next)) {
+        ++ab.count;
+        addToBin(ab.bins, bins.binOf(next), 1);
+    }
     v = next;
 }
 
@@ -181,12 +255,11 @@ void ActiveSet::rollback() {
                     ActiveBrick& ab = *m_map[static_cast<size_t>(leaf.brick)];
                     const float absent = std::numeric_limits<float>::quiet_NaN();
                     for (size_t i = 0; i < leaf.index.size(); ++i)
-                        setVoxel(ab.value[leaf.index[i]], u.add ? absent : leaf.value[i], ab.count);
+                        setVoxel(ab, leaf.index[i], u.add ? absent : leaf.value[i], m_binning);
                 });
             for (size_t i = u.valuesBegin; i < end; ++i) {
                 const UndoValue& r = m_undoValues[i];
-                ActiveBrick& ab = *m_map[static_cast<size_t>(r.brick)];
-                setVoxel(ab.value[r.index], r.value, ab.count);
+                setVoxel(*m_map[static_cast<size_t>(r.brick)], r.index, r.value, m_binning);
             }
             end = u.valuesBegin;
         }
@@ -346,7 +419,29 @@ Status ActiveSet::apply(Map& map, DthtSetKind kind, int64_t t, int bin, bool add
     if (undo) m_undoSets.push_back({kind, t, bin, add, 0, m_undoValues.size(), bytes});
     const float absent = std::numeric_limits<float>::quiet_NaN();
     int64_t delta = 0;
+    Status bad;  // a leaf this set must not apply: it and the leaves after it are skipped
     Status s = m_reader->decodeSet(kind, t, bin, view(bytes), [&](const io::DthtLeaf& leaf) {
+        if (!bad.ok()) return;
+        // Plain pointers: the rare keepOld() call must not make the compiler reload them.
+        const uint32_t* idx = leaf.index.data();
+        const float* src = leaf.value.data();
+        const size_t m = leaf.index.size();
+        // The set's values all lie in `bin` for every store the builder writes; binOf is
+        // monotonic, so the extremes tell. Otherwise each voxel's bin is worked out on its own.
+        float lo = src[0], hi = src[0];
+        bool nan = false;
+        for (size_t i = 0; i < m; ++i) {
+            lo = std::min(lo, src[i]);
+            hi = std::max(hi, src[i]);
+            nan |= std::isnan(src[i]);
+        }
+        if (nan) [[unlikely]] {
+            // NaN marks an absent voxel: a set that names one as present contradicts itself.
+            bad = corrupt(m_reader->path() + ": " + m_reader->setName(kind, t, bin) + ": brick " +
+                          std::to_string(leaf.brick) + ": a value is NaN");
+            return;
+        }
+        const bool inBin = m_binning.binOf(lo) == bin && m_binning.binOf(hi) == bin;
         auto& slot = map[static_cast<size_t>(leaf.brick)];
         if (!slot) {
             // Removing from a brick with no active voxel only happens with sets that
@@ -357,30 +452,44 @@ Status ActiveSet::apply(Map& map, DthtSetKind kind, int64_t t, int bin, bool add
             if (live) markChanged(leaf.brick);
         }
         ActiveBrick& ab = *slot;
-        // Plain pointers: the rare keepOld() call must not make the compiler reload them.
-        const uint32_t* idx = leaf.index.data();
-        const float* src = leaf.value.data();
-        const size_t m = leaf.index.size();
+        std::vector<BrickBinCount>& record = ab.bins;
         float* dst = ab.value.data();
         int64_t n = 0;
+        // Present voxels taken out of the record one by one (their bin is not vouched for).
+        int64_t odd = 0;
         if (add && !undo) {
             for (size_t i = 0; i < m; ++i) {
-                n += std::isnan(dst[idx[i]]);
+                const float old = dst[idx[i]];
+                if (std::isnan(old)) [[likely]]
+                    ++n;
+                else
+                    dropFromRecord(record, m_binning, old);
                 dst[idx[i]] = src[i];
             }
         } else if (add) {
             // The inverse (remove) restores absent voxels; a present one is kept explicitly.
             for (size_t i = 0; i < m; ++i) {
                 const float old = dst[idx[i]];
-                if (std::isnan(old)) [[likely]]
+                if (std::isnan(old)) [[likely]] {
                     ++n;
-                else
+                } else {
                     keepOld(m_undoValues, leaf.brick, idx[i], old);
+                    dropFromRecord(record, m_binning, old);
+                }
                 dst[idx[i]] = src[i];
             }
         } else if (!undo) {
+            // A voxel equal to the set's own value is in `bin` when the set is.
             for (size_t i = 0; i < m; ++i) {
-                n += !std::isnan(dst[idx[i]]);
+                const float old = dst[idx[i]];
+                if (!std::isnan(old)) {
+                    ++n;
+                    if (!inBin || std::bit_cast<uint32_t>(old) != std::bit_cast<uint32_t>(src[i]))
+                        [[unlikely]] {
+                        dropFromRecord(record, m_binning, old);
+                        ++odd;
+                    }
+                }
                 dst[idx[i]] = absent;
             }
         } else {
@@ -389,16 +498,31 @@ Status ActiveSet::apply(Map& map, DthtSetKind kind, int64_t t, int bin, bool add
             for (size_t i = 0; i < m; ++i) {
                 const float old = dst[idx[i]];
                 n += !std::isnan(old);
-                if (std::bit_cast<uint32_t>(old) != std::bit_cast<uint32_t>(src[i])) [[unlikely]]
+                if (std::bit_cast<uint32_t>(old) != std::bit_cast<uint32_t>(src[i])) [[unlikely]] {
                     keepOld(m_undoValues, leaf.brick, idx[i], old);
+                    if (!std::isnan(old)) {
+                        dropFromRecord(record, m_binning, old);
+                        ++odd;
+                    }
+                } else if (!inBin) [[unlikely]] {
+                    dropFromRecord(record, m_binning, old);
+                    ++odd;
+                }
                 dst[idx[i]] = absent;
             }
         }
         if (add) {
+            // Every voxel of the leaf now holds its value (n of them were absent).
+            if (inBin) {
+                addToBin(record, bin, static_cast<int64_t>(m));
+            } else {
+                for (size_t i = 0; i < m; ++i) addToBin(record, m_binning.binOf(src[i]), 1);
+            }
             ab.count += n;
             q.added += n;
             delta += n;
         } else {
+            addToBin(record, bin, -(n - odd));
             ab.count -= n;
             q.removed += n;
             delta -= n;
@@ -407,6 +531,7 @@ Status ActiveSet::apply(Map& map, DthtSetKind kind, int64_t t, int bin, bool add
         if (undo) ++m_undoSets[undoIndex].leaves;
         if (ab.count == 0 && !undo) slot.reset();
     });
+    if (s.ok()) s = bad;
     // Counted even when decoding stopped halfway: the leaves before the error were applied (and
     // are undone together with the count).
     if (live) m_count += delta;
@@ -567,7 +692,8 @@ Status ActiveSet::rangeBody(int a, int b, QueryStats& q) {
         }
     }
 
-    // Drop bins that left: no reads, one pass over the resident voxels.
+    // Drop bins that left: no reads. The bricks' bin records name the bricks that hold one;
+    // a brick holding nothing else is freed whole, only a mixed one has its voxels scanned.
     if (a >= b) {
         for (size_t i = 0; i < m_map.size(); ++i) {
             if (!m_map[i]) continue;
@@ -577,20 +703,26 @@ Status ActiveSet::rangeBody(int a, int b, QueryStats& q) {
         }
         m_count = 0;
     } else if (m_k0 < m_k1 && (m_k0 < a || m_k1 > b)) {
-        const analysis::EqualBins eb(h.rangeMin, h.rangeMax, h.bins);
+        auto leaves = [a, b](const BrickBinCount& c) { return c.bin < a || c.bin >= b; };
         for (size_t i = 0; i < m_map.size(); ++i) {
             ActiveBrick* ab = m_map[i].get();
             if (!ab) continue;
             int64_t n = 0;
-            for (float& v : ab->value) {
-                if (std::isnan(v)) continue;
-                const int k = eb.binOf(v);
-                if (k < a || k >= b) {
-                    v = std::numeric_limits<float>::quiet_NaN();
-                    ++n;
-                }
-            }
+            for (const BrickBinCount& c : ab->bins) n += leaves(c) ? c.count : 0;
             if (n == 0) continue;
+            if (n < ab->count) {
+                [[maybe_unused]] int64_t dropped = 0;
+                for (float& v : ab->value) {
+                    if (std::isnan(v)) continue;
+                    const int k = m_binning.binOf(v);
+                    if (k < a || k >= b) {
+                        v = std::numeric_limits<float>::quiet_NaN();
+                        ++dropped;
+                    }
+                }
+                VS_DCHECK(dropped == n);
+                std::erase_if(ab->bins, leaves);
+            }
             ab->count -= n;
             m_count -= n;
             q.removed += n;
@@ -615,6 +747,7 @@ Status ActiveSet::rangeBody(int a, int b, QueryStats& q) {
                     VS_DCHECK(std::isnan(slot->value[j]));
                     slot->value[j] = src.value[j];
                 }
+                for (const BrickBinCount& c : src.bins) addToBin(slot->bins, c.bin, c.count);
                 slot->count += src.count;
                 m_count += src.count;
                 q.added += src.count;

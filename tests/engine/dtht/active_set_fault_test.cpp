@@ -158,6 +158,9 @@ State stateOf(const ActiveSet& s) {
         total += n;
     }
     EXPECT_EQ(total, st.count);
+    // The bricks' bin records follow their voxels through every query and every undo.
+    const Status record = s.checkBinRecord();
+    EXPECT_TRUE(record.ok()) << record.toString();
     return st;
 }
 
@@ -615,6 +618,105 @@ TEST(DthtFaultDirect, SetsThatDisagreeWithEachOtherAreStillUndoneExactly) {
     test::writeFile(path, original);
     ASSERT_TRUE(set.setTime(1).ok());
     EXPECT_EQ(set.voxelCount(), 25 - 3 + 4);
+}
+
+/// Writes a one-step store of two 8³ bricks, bins [0, 1) and [1, 2], with the given leaves.
+struct OddStore {
+    test::TempDir dir;
+    std::string path = dir.file("odd_bins.dtht");
+    io::DthtHeader h;
+    OddStore(const std::function<void(io::DthtWriter&)>& leaves) {
+        h.dims = {16, 8, 8};
+        h.brick = 8;
+        h.bins = 2;
+        h.steps = 2;
+        h.rangeMin = 0;
+        h.rangeMax = 2;
+        h.keyframeInterval = 0;
+        h.listThreshold = 1.0 / 16;
+        auto w = io::DthtWriter::create(path, h);
+        EXPECT_TRUE(w.ok()) << w.status().toString();
+        if (!w.ok()) return;
+        leaves(**w);
+        EXPECT_TRUE((*w)->commit().ok());
+    }
+};
+
+TEST(DthtBinRecord, SetValuesOutsideTheirBinAreRecordedByTheirOwnValue) {
+    // Bin 0's active set holds values of bin 1 and one above the range: the record (and a drop)
+    // goes by each voxel's value, as a scan of the values would.
+    OddStore store([](io::DthtWriter& w) {
+        auto leaf = [&](DthtSetKind kind, int bin, int64_t brick, std::vector<uint32_t> idx,
+                        std::vector<float> val) {
+            ASSERT_TRUE(w.addLeaf(kind, 0, bin, brick, idx, val).ok());
+        };
+        leaf(DthtSetKind::kActive, 0, 0, {0, 1, 2, 3}, {0.5f, 1.5f, 5.0f, 0.25f});
+        leaf(DthtSetKind::kActive, 0, 1, {7}, {1.75f});
+        leaf(DthtSetKind::kActive, 1, 1, {8, 9}, {1.25f, 1.5f});
+        // The step's arrows move voxel 0 of brick 0 into bin 1 and add an out-of-range one.
+        leaf(DthtSetKind::kReverse, 0, 0, {0}, {0.5f});
+        leaf(DthtSetKind::kForward, 1, 0, {0, 4}, {1.5f, -1.0f});
+    });
+    auto opened = io::DthtReader::open(store.path);
+    ASSERT_TRUE(opened.ok()) << opened.status().toString();
+    ActiveSet set(*opened);
+    ASSERT_TRUE(set.reset(0, 0, 2).ok());
+    stateOf(set);  // checks the record
+    ASSERT_EQ(set.voxelCount(), 7);
+    const ActiveBrick* b0 = set.brick(0);
+    ASSERT_NE(b0, nullptr);
+    ASSERT_EQ(b0->bins.size(), 3u);
+    EXPECT_EQ(b0->bins[0].bin, -1);  // 5.0, above the range
+    EXPECT_EQ(b0->bins[0].count, 1u);
+    EXPECT_EQ(b0->bins[1].bin, 0);
+    EXPECT_EQ(b0->bins[1].count, 2u);
+    EXPECT_EQ(b0->bins[2].bin, 1);
+    EXPECT_EQ(b0->bins[2].count, 1u);
+
+    // Keeping bin 0 drops 1.5 and 5.0 from brick 0 and all of brick 1.
+    auto q = set.setRange(0, 0.9);
+    ASSERT_TRUE(q.ok()) << q.status().toString();
+    EXPECT_EQ(q->removed, 2 + 3);
+    EXPECT_EQ(set.voxelCount(), 2);
+    EXPECT_EQ(set.brick(1), nullptr);
+    EXPECT_EQ(set.changedBricks(), (std::vector<int64_t>{0, 1}));
+    stateOf(set);
+
+    // Back to everything (bin 1 enters through its own active set only, so the two odd voxels
+    // of bin 0's set stay out), then the odd step forward and back: the record stays exact.
+    ASSERT_TRUE(set.setRange(0, 2).ok());
+    EXPECT_EQ(set.voxelCount(), 4);
+    ASSERT_TRUE(set.setTime(1).ok());
+    stateOf(set);
+    ASSERT_TRUE(set.setTime(0).ok());
+    stateOf(set);
+    ASSERT_TRUE(set.setRange(1, 2).ok());
+    stateOf(set);
+}
+
+TEST(DthtBinRecord, ANaNValueInASetIsCorruptAndChangesNothing) {
+    OddStore store([](io::DthtWriter& w) {
+        auto leaf = [&](DthtSetKind kind, int bin, int64_t brick, std::vector<uint32_t> idx,
+                        std::vector<float> val) {
+            ASSERT_TRUE(w.addLeaf(kind, 0, bin, brick, idx, val).ok());
+        };
+        leaf(DthtSetKind::kActive, 0, 0, {0, 1}, {0.5f, 0.25f});
+        leaf(DthtSetKind::kActive, 1, 0, {2}, {1.5f});
+        leaf(DthtSetKind::kForward, 1, 0, {3}, {1.5f});
+        leaf(DthtSetKind::kForward, 1, 1, {3}, {NAN});
+    });
+    auto opened = io::DthtReader::open(store.path);
+    ASSERT_TRUE(opened.ok()) << opened.status().toString();
+    ActiveSet set(*opened);
+    ASSERT_TRUE(set.reset(0, 0, 2).ok());
+    const State before = stateOf(set);
+    auto q = set.setTime(1);
+    ASSERT_FALSE(q.ok());
+    EXPECT_EQ(q.status().code(), StatusCode::kCorrupt);
+    EXPECT_NE(q.status().message().find("brick 1"), std::string::npos) << q.status().message();
+    EXPECT_NE(q.status().message().find("NaN"), std::string::npos) << q.status().message();
+    EXPECT_NE(q.status().message().find(store.path), std::string::npos) << q.status().message();
+    expectSameState(before, stateOf(set));
 }
 
 }  // namespace

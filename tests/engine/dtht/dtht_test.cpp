@@ -436,6 +436,219 @@ TEST(DthtQuery, RandomSequencesMatchFromScratch) {
     }
 }
 
+/// Voxels a query moving the active set from `a` to `b` counts as added and removed when it goes
+/// through one arrow: a voxel whose value changes counts in both.
+std::pair<int64_t, int64_t> arrowDelta(const std::vector<float>& a, const std::vector<float>& b) {
+    int64_t added = 0, removed = 0;
+    for (size_t i = 0; i < a.size(); ++i) {
+        const bool same = !std::isnan(a[i]) && !std::isnan(b[i]) && a[i] == b[i];
+        removed += !std::isnan(a[i]) && !same;
+        added += !std::isnan(b[i]) && !same;
+    }
+    return {added, removed};
+}
+
+int64_t presentCount(const std::vector<float>& a) {
+    int64_t n = 0;
+    for (float v : a) n += !std::isnan(v);
+    return n;
+}
+
+TEST(DthtQuery, BinRecordsFollowRandomQueriesAndStatsCountWhatMoved) {
+    // Hundreds of random queries, weighted towards range changes that drop bins at either end
+    // (the path the bricks' bin records serve), each checked against the from-scratch field, the
+    // record against the voxels, and every count against one computed from the reference
+    // fields alone.
+    test::TempDir dir;
+    DriftField field{{19, 17, 11}, 24, 5, 0.05};
+    auto src = field.source();
+    BuildOptions opt;
+    opt.lambda = 0.01;
+    opt.bins = 12;
+    opt.brick = 8;
+    opt.keyframeInterval = 5;
+    const std::string path = dir.file("rec.dtht");
+    ASSERT_TRUE(buildDtht(*src, path, opt).ok());
+    double lo, hi;
+    const auto c = referenceFields(*src, opt.lambda, &lo, &hi);
+    auto r = openStore(path);
+    const io::DthtHeader& h = r->header();
+    const int bins = h.bins;
+    auto centre = [&](int k) { return h.rangeMin + (k + 0.5) * (h.rangeMax - h.rangeMin) / bins; };
+    auto fieldAt = [&](int64_t t, int k0, int k1) {
+        return expectedSet(c[static_cast<size_t>(t)], h, k0, k1);
+    };
+    // Bytes and sets a query reads to bring bins [k0, k1) in at step t from the keyframe.
+    auto rollCost = [&](int64_t t, int k0, int k1, uint64_t* bytes, int64_t* sets) {
+        const int64_t kf = h.keyframeAtOrBefore(t);
+        auto add = [&](DthtSetKind kind, int64_t s, int k) {
+            const uint64_t b = r->entry(kind, s, k).bytes;
+            *bytes += b;
+            *sets += b > 0;
+        };
+        for (int k = k0; k < k1; ++k) {
+            add(DthtSetKind::kActive, kf, k);
+            for (int64_t s = kf; s < t; ++s) {
+                add(DthtSetKind::kForward, s, k);
+                add(DthtSetKind::kReverse, s, k);
+            }
+        }
+    };
+
+    ActiveSet set(r);
+    std::mt19937 rng(2024);
+    std::vector<float> got(static_cast<size_t>(field.dims.count()));
+    std::vector<float> before = fieldAt(0, 0, 0);
+    ASSERT_TRUE(set.reset(0, 1, 0).ok());
+    int drops = 0, wholeBrickDrops = 0;
+    for (int op = 0; op < 320; ++op) {
+        const int64_t t0 = set.time();
+        const int k0 = set.binFirst(), k1 = set.binLast();
+        const int pick = static_cast<int>(rng() % 20);
+        int64_t t = t0;
+        int n0 = k0, n1 = k1;
+        Result<QueryStats> q = QueryStats{};
+        enum { kTime, kRange, kLoad } what;
+        if (pick < 5) {
+            what = kTime;
+            t = std::clamp<int64_t>(t0 + (rng() % 2 ? 1 : -1), 0, field.steps - 1);
+        } else if (pick < 7) {
+            what = kTime;
+            t = static_cast<int64_t>(rng() % static_cast<uint32_t>(field.steps));
+        } else if (pick < 17) {
+            what = kRange;
+            const int mode = static_cast<int>(rng() % 4);
+            if (mode == 0 && k0 < k1) {  // narrow at the bottom by 1-3 bins
+                n0 = std::min(k1, k0 + 1 + static_cast<int>(rng() % 3));
+            } else if (mode == 1 && k0 < k1) {  // narrow at the top
+                n1 = std::max(k0, k1 - 1 - static_cast<int>(rng() % 3));
+            } else if (mode == 2) {  // everything
+                n0 = 0, n1 = bins;
+            } else {  // a random window, sometimes empty
+                n0 = static_cast<int>(rng() % static_cast<uint32_t>(bins));
+                n1 = rng() % 10 == 0
+                         ? n0
+                         : n0 + 1 + static_cast<int>(rng() % static_cast<uint32_t>(bins - n0));
+            }
+            if (n0 >= n1) n0 = n1 = 0;
+        } else {
+            what = kLoad;
+            t = static_cast<int64_t>(rng() % static_cast<uint32_t>(field.steps));
+            n0 = static_cast<int>(rng() % static_cast<uint32_t>(bins));
+            n1 = std::min(bins, n0 + 1 + static_cast<int>(rng() % 6));
+        }
+        // Bricks wholly inside the bins about to leave (freed without a scan).
+        if (what == kRange && n0 < n1 && k0 < k1 && (n0 > k0 || n1 < k1)) {
+            ++drops;
+            for (int64_t b : set.bricks()) {
+                bool all = true;
+                for (const BrickBinCount& bc : set.brick(b)->bins)
+                    all = all && (bc.bin < n0 || bc.bin >= n1);
+                wholeBrickDrops += all;
+            }
+        }
+        if (what == kTime) {
+            q = set.setTime(t);
+        } else if (what == kRange) {
+            q = n0 < n1 ? set.setRange(centre(n0), centre(n1 - 1)) : set.setRange(1, 0);
+        } else {
+            q = set.reset(t, centre(n0), centre(n1 - 1));
+        }
+        ASSERT_TRUE(q.ok()) << q.status().toString();
+        ASSERT_EQ(set.time(), t);
+        ASSERT_EQ(set.binFirst(), n0);
+        ASSERT_EQ(set.binLast(), n1);
+        set.materialize(got.data());
+        const std::vector<float> want = fieldAt(t, n0, n1);
+        ASSERT_EQ(mismatches(got, want), 0) << "op " << op << " kind " << q->kind;
+        ASSERT_EQ(set.voxelCount(), presentCount(want));
+        const Status record = set.checkBinRecord();
+        ASSERT_TRUE(record.ok()) << "op " << op << ": " << record.toString();
+        uint64_t recordBytes = 0, valueBytes = 0;
+        for (int64_t b : set.bricks()) {
+            recordBytes += set.brick(b)->bins.capacity() * sizeof(BrickBinCount);
+            valueBytes += set.brick(b)->value.capacity() * sizeof(float);
+        }
+        ASSERT_GE(set.heldBytes(), recordBytes + valueBytes);
+
+        // The counts, from the reference fields alone.
+        int64_t added = 0, removed = 0;
+        uint64_t bytes = 0;
+        int64_t sets = 0;
+        if (what == kRange) {
+            const auto [a, d] = arrowDelta(before, want);
+            added = a, removed = d;
+            // Entering bins come from the stored active sets at a keyframe, else rolled.
+            std::vector<std::pair<int, int>> entering;
+            if (n0 < n1) {
+                if (k0 >= k1 || n1 <= k0 || n0 >= k1) {
+                    entering.push_back({n0, n1});
+                } else {
+                    if (n0 < k0) entering.push_back({n0, k0});
+                    if (n1 > k1) entering.push_back({k1, n1});
+                }
+            }
+            for (const auto& [e0, e1] : entering) rollCost(t, e0, e1, &bytes, &sets);
+            // Exactly the bricks whose voxels differ are reported, and counted.
+            std::vector<int64_t> differing;
+            for (int64_t b = 0; b < h.brickCount(); ++b) {
+                const Box3 box = h.brickBox(b);
+                bool differs = false;
+                for (int64_t z = box.lo.z; z < box.hi.z; ++z)
+                    for (int64_t y = box.lo.y; y < box.hi.y; ++y)
+                        for (int64_t x = box.lo.x; x < box.hi.x; ++x) {
+                            const size_t i =
+                                static_cast<size_t>((z * field.dims.y + y) * field.dims.x + x);
+                            differs = differs || std::isnan(before[i]) != std::isnan(want[i]);
+                        }
+                if (differs) differing.push_back(b);
+            }
+            ASSERT_EQ(set.changedBricks(), differing) << "op " << op;
+            ASSERT_EQ(q->bricksTouched, static_cast<int64_t>(differing.size()));
+        } else if (what == kTime && (t == t0 || k0 >= k1)) {
+            // Nothing to do or nothing active: nothing read, no voxel moves.
+        } else {
+            // A time change steps from the current step when that is one step or fewer steps
+            // than the keyframe's; otherwise it (and every reset) loads the keyframe and rolls.
+            const int64_t kf = h.keyframeAtOrBefore(t);
+            const bool stepping = what == kTime && (std::abs(t - t0) == 1 ||
+                                                    (t != kf && std::abs(t - t0) < (t - kf) + 1));
+            const int64_t from = stepping ? t0 : kf;
+            std::vector<float> at = stepping ? before : fieldAt(kf, n0, n1);
+            if (stepping) {
+                for (int64_t s = t0; s != t; s += t > t0 ? 1 : -1) {
+                    const int64_t arrow = std::min(s, s + (t > t0 ? 1 : -1));
+                    for (int k = n0; k < n1; ++k)
+                        for (DthtSetKind kind : {DthtSetKind::kForward, DthtSetKind::kReverse}) {
+                            const uint64_t b = r->entry(kind, arrow, k).bytes;
+                            bytes += b;
+                            sets += b > 0;
+                        }
+                }
+            } else {
+                removed = presentCount(before);
+                added = presentCount(at);
+                rollCost(t, n0, n1, &bytes, &sets);
+            }
+            const int way = t > from ? 1 : -1;
+            for (int64_t s = from; s != t; s += way) {
+                const std::vector<float> next = fieldAt(s + way, n0, n1);
+                const auto [a, d] = arrowDelta(at, next);
+                added += a, removed += d;
+                at = next;
+            }
+        }
+        ASSERT_EQ(q->added, added) << "op " << op << " kind " << q->kind;
+        ASSERT_EQ(q->removed, removed) << "op " << op << " kind " << q->kind;
+        ASSERT_EQ(q->bytesRead, bytes) << "op " << op << " kind " << q->kind;
+        ASSERT_EQ(q->setsRead, sets) << "op " << op << " kind " << q->kind;
+        before = want;
+    }
+    // The sequence did exercise both kinds of drop.
+    EXPECT_GT(drops, 40);
+    EXPECT_GT(wholeBrickDrops, 10);
+}
+
 TEST(DthtQuery, GradualStepReadsOnlyTheArrowsOfActiveBins) {
     test::TempDir dir;
     DriftField field{{16, 16, 16}, 10, 4};

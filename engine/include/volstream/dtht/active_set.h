@@ -12,6 +12,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "volstream/analysis/coherence.h"
 #include "volstream/async/brick_loader.h"
 #include "volstream/async/brick_store.h"
 #include "volstream/core/status.h"
@@ -33,10 +34,20 @@ struct QueryStats {
     QueryStats& operator+=(const QueryStats& o);
 };
 
+/// How many of a brick's active voxels lie in one bin.
+struct BrickBinCount {
+    int32_t bin = 0;  ///< the bin of the voxel's value; -1 for a value outside the store's range
+    uint32_t count = 0;
+};
+
 /// The voxels of one leaf brick in the current active set: value per local voxel, NaN = absent.
 struct ActiveBrick {
     std::vector<float> value;
     int64_t count = 0;
+    /// The bins its active voxels are in, ascending, each with a count > 0; the counts sum to
+    /// `count`. Kept up to date by every change, so that a bin leaving the range visits only the
+    /// bricks that hold it.
+    std::vector<BrickBinCount> bins;
 };
 
 /// Names a stored set as a loader/cache key: level = set kind, index = t × bins + bin.
@@ -97,7 +108,9 @@ struct PrefetchStats {
 /// - setTime(t ± 1): reads the two arrows of each active bin (gradual).
 /// - setTime(t) otherwise: at a keyframe the stored active sets; else whichever is fewer steps of
 ///   (gradual steps from the current t) or (the keyframe at or before t plus the arrows up to t).
-/// - setRange: bins that left are dropped from memory without reading; bins that entered are read
+/// - setRange: bins that left are dropped from memory without reading, visiting only the bricks
+///   whose bin record holds one of them (a brick holding nothing else is freed without a scan);
+///   bins that entered are read
 ///   as active sets when t is a keyframe, otherwise rolled from the keyframe at or before t
 ///   (one active set plus 2·(t − keyframe) arrows per entering bin).
 /// - With a loader, every set goes through it: the sets of one step (and of the next, when a
@@ -144,9 +157,13 @@ class ActiveSet {
     const std::vector<int64_t>& changedBricks() const { return m_changed; }
     /// The represented field c_t on the active voxels, NaN elsewhere (dims().count() values).
     void materialize(float* out) const;
-    /// Memory held: the active bricks' values, the read arena and the undo records (what a
-    /// renderer counts against its budget).
+    /// Memory held: the active bricks' values and bin records, the read arena and the undo
+    /// records (what a renderer counts against its budget).
     uint64_t heldBytes() const;
+    /// Debug check of every resident brick against its voxels: the count, and the bin record
+    /// (each bin's count equals the voxels whose value falls in it). kInternal naming the first
+    /// brick that disagrees. A pass over every resident voxel: for tests, not for queries.
+    Status checkBinRecord() const;
 
   private:
     using Map = std::vector<std::unique_ptr<ActiveBrick>>;
@@ -219,6 +236,7 @@ class ActiveSet {
 
     std::shared_ptr<const io::DthtReader> m_reader;
     ActiveSetOptions m_options;
+    analysis::EqualBins m_binning;  ///< the store's bins, for the bricks' bin records
     Map m_map;
     int64_t m_t = 0;
     int m_k0 = 0, m_k1 = 0;
