@@ -221,6 +221,30 @@ void addToBin(std::vector<BrickBinCount>& record, int bin, int64_t n) {
     addToBin(record, bins.binOf(old), -1);
 }
 
+/// The least float at or above the start of bin k (k == bins: above the range). binOf is
+/// monotonic in v, so the floats whose bin is in [a, b) are exactly those in
+/// [startOfBin(a), startOfBin(b)): a brick is filtered by two comparisons per voxel.
+float startOfBin(const analysis::EqualBins& bins, int k) {
+    const double lo = bins.edge(0), hi = bins.edge(bins.bins());
+    auto atOrAbove = [&](float v) { return v > hi || (v >= lo && bins.binOf(v) >= k); };
+    // Floats in order as integers: negative ones have their magnitude bits flipped.
+    auto key = [](float v) {
+        const auto i = std::bit_cast<int32_t>(v);
+        return i < 0 ? i ^ 0x7fffffff : i;
+    };
+    auto value = [](int64_t o) {
+        const auto i = static_cast<int32_t>(o);
+        return std::bit_cast<float>(i < 0 ? i ^ 0x7fffffff : i);
+    };
+    int64_t below = key(-std::numeric_limits<float>::infinity());  // never at or above
+    int64_t above = key(std::numeric_limits<float>::infinity());   // always
+    while (above - below > 1) {
+        const int64_t mid = below + (above - below) / 2;
+        (atOrAbove(value(mid)) ? above : below) = mid;
+    }
+    return value(above);
+}
+
 /// Sets a voxel to `next` (NaN = absent), adjusting the brick's count and bin record.
 void setVoxel(ActiveBrick& ab, uint32_t index, float next, const analysis::EqualBins& bins) {
     float& v = ab.value[index];
@@ -704,6 +728,7 @@ Status ActiveSet::rangeBody(int a, int b, QueryStats& q) {
         m_count = 0;
     } else if (m_k0 < m_k1 && (m_k0 < a || m_k1 > b)) {
         auto leaves = [a, b](const BrickBinCount& c) { return c.bin < a || c.bin >= b; };
+        const float keepLo = startOfBin(m_binning, a), keepHi = startOfBin(m_binning, b);
         for (size_t i = 0; i < m_map.size(); ++i) {
             ActiveBrick* ab = m_map[i].get();
             if (!ab) continue;
@@ -711,16 +736,9 @@ Status ActiveSet::rangeBody(int a, int b, QueryStats& q) {
             for (const BrickBinCount& c : ab->bins) n += leaves(c) ? c.count : 0;
             if (n == 0) continue;
             if (n < ab->count) {
-                [[maybe_unused]] int64_t dropped = 0;
-                for (float& v : ab->value) {
-                    if (std::isnan(v)) continue;
-                    const int k = m_binning.binOf(v);
-                    if (k < a || k >= b) {
-                        v = std::numeric_limits<float>::quiet_NaN();
-                        ++dropped;
-                    }
-                }
-                VS_DCHECK(dropped == n);
+                // Absent voxels (NaN) fail both comparisons and stay absent.
+                const float absent = std::numeric_limits<float>::quiet_NaN();
+                for (float& v : ab->value) v = v >= keepLo && v < keepHi ? v : absent;
                 std::erase_if(ab->bins, leaves);
             }
             ab->count -= n;

@@ -3,6 +3,7 @@
 // fresh load of that step.
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -17,6 +18,7 @@
 #include <vector>
 
 #include "support/test_support.h"
+#include "volstream/analysis/coherence.h"
 #include "volstream/async/brick_loader.h"
 #include "volstream/async/cache_pool.h"
 #include "volstream/async/executor.h"
@@ -692,6 +694,69 @@ TEST(DthtBinRecord, SetValuesOutsideTheirBinAreRecordedByTheirOwnValue) {
     stateOf(set);
     ASSERT_TRUE(set.setRange(1, 2).ok());
     stateOf(set);
+}
+
+TEST(DthtBinRecord, DropsSplitAtTheBinEdgesExactlyAsBinOfDoes) {
+    // Values on, just below and just above every bin edge (edges a float cannot hold exactly),
+    // and outside the range, in one brick: each drop keeps exactly the voxels whose binOf is
+    // still in range.
+    test::TempDir dir;
+    const std::string path = dir.file("edges.dtht");
+    io::DthtHeader h;
+    h.dims = {8, 8, 8};
+    h.brick = 8;
+    h.bins = 10;
+    h.steps = 1;
+    h.rangeMin = -0.3;
+    h.rangeMax = 0.7;
+    h.listThreshold = 1.0 / 16;
+    std::vector<float> values;
+    const analysis::EqualBins eb(h.rangeMin, h.rangeMax, h.bins);
+    for (int i = 0; i <= h.bins; ++i) {
+        const auto e = static_cast<float>(eb.edge(i));
+        for (float v : {std::nextafter(e, -1.f), e, std::nextafter(e, 1.f)}) values.push_back(v);
+    }
+    for (float v : {-0.0f, 0.0f, -5.0f, 5.0f}) values.push_back(v);
+    {
+        auto w = io::DthtWriter::create(path, h);
+        ASSERT_TRUE(w.ok()) << w.status().toString();
+        std::vector<uint32_t> idx(values.size());
+        for (uint32_t i = 0; i < idx.size(); ++i) idx[i] = 3 * i;
+        ASSERT_TRUE((*w)->addLeaf(DthtSetKind::kActive, 0, 0, 0, idx, values).ok());
+        ASSERT_TRUE((*w)->commit().ok());
+    }
+    auto opened = io::DthtReader::open(path);
+    ASSERT_TRUE(opened.ok()) << opened.status().toString();
+    auto centre = [&](int k) {
+        return h.rangeMin + (k + 0.5) * (h.rangeMax - h.rangeMin) / h.bins;
+    };
+    for (int a = 0; a < h.bins; ++a)
+        for (int b = a + 1; b <= h.bins; ++b) {
+            if (a == 0 && b == h.bins) continue;  // nothing leaves
+            ActiveSet set(*opened);
+            ASSERT_TRUE(set.reset(0, h.rangeMin, h.rangeMax).ok());
+            ASSERT_EQ(set.voxelCount(), static_cast<int64_t>(values.size()));
+            auto q = set.setRange(centre(a), centre(b - 1));
+            ASSERT_TRUE(q.ok()) << q.status().toString();
+            int64_t kept = 0;
+            const ActiveBrick* ab = set.brick(0);
+            for (size_t i = 0; i < values.size(); ++i) {
+                const int k = eb.binOf(values[i]);
+                const bool in = k >= a && k < b;
+                kept += in;
+                const float got = ab ? ab->value[3 * i] : NAN;
+                if (in) {
+                    EXPECT_EQ(std::bit_cast<uint32_t>(got), std::bit_cast<uint32_t>(values[i]))
+                        << "bins " << a << ".." << b << " value " << values[i];
+                } else {
+                    EXPECT_TRUE(std::isnan(got))
+                        << "bins " << a << ".." << b << " value " << values[i];
+                }
+            }
+            EXPECT_EQ(set.voxelCount(), kept);
+            EXPECT_EQ(q->removed, static_cast<int64_t>(values.size()) - kept);
+            stateOf(set);
+        }
 }
 
 TEST(DthtBinRecord, ANaNValueInASetIsCorruptAndChangesNothing) {
