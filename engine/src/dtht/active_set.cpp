@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "volstream/analysis/coherence.h"
@@ -243,6 +244,26 @@ float startOfBin(const analysis::EqualBins& bins, int k) {
         (atOrAbove(value(mid)) ? above : below) = mid;
     }
     return value(above);
+}
+
+/// Keeps the values in [lo, hi) and makes the others absent; absent ones (NaN) fail both
+/// comparisons and stay absent. Four lanes at a time: the build's -O2 leaves the plain loop
+/// scalar, and its unpredictable branch is what a mixed brick costs.
+void keepWithin(float* v, size_t n, float lo, float hi) {
+    using Lanes = float __attribute__((vector_size(16)));
+    using Mask = int32_t __attribute__((vector_size(16)));
+    const Lanes vlo = {lo, lo, lo, lo}, vhi = {hi, hi, hi, hi};
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    const Mask absent = std::bit_cast<Mask>(Lanes{nan, nan, nan, nan});
+    size_t i = 0;
+    for (; i + 4 <= n; i += 4) {
+        Lanes x;
+        std::memcpy(&x, v + i, sizeof x);
+        const Mask keep = (x >= vlo) & (x < vhi);
+        const Mask out = (std::bit_cast<Mask>(x) & keep) | (absent & ~keep);
+        std::memcpy(v + i, &out, sizeof out);
+    }
+    for (; i < n; ++i) v[i] = v[i] >= lo && v[i] < hi ? v[i] : nan;
 }
 
 /// Sets a voxel to `next` (NaN = absent), adjusting the brick's count and bin record.
@@ -736,9 +757,7 @@ Status ActiveSet::rangeBody(int a, int b, QueryStats& q) {
             for (const BrickBinCount& c : ab->bins) n += leaves(c) ? c.count : 0;
             if (n == 0) continue;
             if (n < ab->count) {
-                // Absent voxels (NaN) fail both comparisons and stay absent.
-                const float absent = std::numeric_limits<float>::quiet_NaN();
-                for (float& v : ab->value) v = v >= keepLo && v < keepHi ? v : absent;
+                keepWithin(ab->value.data(), ab->value.size(), keepLo, keepHi);
                 std::erase_if(ab->bins, leaves);
             }
             ab->count -= n;
