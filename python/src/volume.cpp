@@ -54,11 +54,13 @@ class Volume {
 
 std::unique_ptr<Volume> openVolume(const py::object& pathArg, const py::object& array,
                                    const py::object& dims, const py::object& dtype,
-                                   const std::string& endian, uint64_t offset) {
+                                   const std::string& endian, uint64_t offset,
+                                   const py::object& timeAxis) {
     const auto path = pathOf(pathArg);
     if (!path) raise(invalidArgument("open: path must be a str or os.PathLike"));
     io::OpenOptions o;
     if (!array.is_none()) o.arrayName = py::str(array).cast<std::string>();
+    if (!timeAxis.is_none()) o.timeAxis = py::str(timeAxis).cast<std::string>();
     if (!dims.is_none() || !dtype.is_none()) {
         // Headerless raw samples, as `--dims X,Y,Z --type T` on the command line.
         if (dims.is_none() || dtype.is_none())
@@ -137,10 +139,15 @@ void registerVolume(py::module_& m) {
 
     m.def("open", &openVolume, py::arg("path"), py::arg("array") = py::none(),
           py::arg("dims") = py::none(), py::arg("dtype") = py::none(), py::arg("endian") = "little",
-          py::arg("offset") = 0,
-          "open(path, array=None, dims=None, dtype=None, endian='little', offset=0) -> Volume\n\n"
-          "Opens a volume by extension and magic bytes (.nrrd/.nhdr, .nii/.nii.gz, .vti), or a "
-          "series (4D file, folder, glob, list file). `array` names the VTI point-data array. "
+          py::arg("offset") = 0, py::arg("time_axis") = py::none(),
+          "open(path, array=None, dims=None, dtype=None, endian='little', offset=0, "
+          "time_axis=None) -> Volume\n\n"
+          "Opens a volume by extension and magic bytes (NRRD, NIfTI-1, VTI, MetaImage, legacy "
+          "VTK, SLC, BOV, HDF5, NetCDF, Zarr v2 / OME-Zarr; docs/FORMATS.md), or a series (4D "
+          "file, folder, glob, list file). `array` names the array of a file that holds several "
+          "(VTI/VTK point data, an HDF5 dataset path, a NetCDF variable, a Zarr array in a "
+          "group), as --array; `time_axis` overrides which axis of a 4D array is time (a "
+          "dimension name, a 0-based index, or 'none'), as --time-axis. "
           "Headerless raw files need dims=(x, y, z) and dtype (and optionally endian and a byte "
           "offset). Raises volstream.Error naming the file when it is missing or malformed.");
 }

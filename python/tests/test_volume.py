@@ -126,3 +126,25 @@ def test_vti_array_picks_the_point_data_array(tmp_path):
     np.testing.assert_array_equal(v.read(), a)
     with pytest.raises(volstream.Error, match="third"):
         volstream.open(tmp_path / "two.vti", array="third").read()
+
+
+def test_hdf5_array_and_time_axis(tmp_path):
+    h5py = pytest.importorskip("h5py", reason="Debian's python3-h5py writes the fixture")
+    rng = np.random.default_rng(3)
+    a = rng.random((3, 4, 5, 6), dtype=np.float32)  # (t, z, y, x)
+    b = rng.integers(0, 100, (4, 5, 6), dtype=np.int16)
+    p = tmp_path / "f.h5"
+    with h5py.File(p, "w") as f:
+        f.create_dataset("series", data=a, chunks=(1, 2, 5, 6), compression="gzip")
+        f.create_dataset("g/volume", data=b)
+    with pytest.raises(volstream.Error, match="array"):
+        volstream.open(p)  # two candidates: the error lists them
+    v = volstream.open(p, array="series")
+    assert v.steps == 3 and v.dims == (6, 5, 4)
+    np.testing.assert_array_equal(v.read(step=2), a[2])
+    w = volstream.open(p, array="g/volume")
+    assert w.steps == 1 and w.dtype == np.int16
+    np.testing.assert_array_equal(w.read(), b)
+    # No time axis: the 4D array is not a series, and a 4D volume is refused by name.
+    with pytest.raises(volstream.Error):
+        volstream.open(p, array="series", time_axis="none").read()
