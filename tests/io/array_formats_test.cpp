@@ -22,45 +22,18 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr const char* kPython = "/usr/bin/python3";
-
-struct Fixtures {
-    std::unique_ptr<test::TempDir> dir;
-    std::string skipReason;
-    std::string error;
+struct Fixtures : test::PythonFixtures {
     std::string file(const std::string& name) const { return dir->file(name); }
 };
 
 // The writer runs once per test binary; its imports dominate the cost.
 const Fixtures& fixtures() {
-    static const Fixtures f = [] {
-        Fixtures out;
-        if (!fs::exists(kPython)) {
-            out.skipReason = std::string(kPython) + " not found";
-            return out;
-        }
-        out.dir = std::make_unique<test::TempDir>();
-        const fs::path script = test::sourceDir() / "tests" / "io" / "write_array_fixtures.py";
-        const std::string cmd = std::string(kPython) + " '" + script.string() + "' '" +
-                                out.dir->path().string() + "' 1717 > '" + out.dir->file("log.txt") +
-                                "' 2>&1";
-        const int rc = std::system(cmd.c_str());
-        const int status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-        if (status == 3)
-            out.skipReason =
-                "python3-h5py, python3-netcdf4 or numpy not importable by " + std::string(kPython);
-        else if (status != 0)
-            out.error = cmd + " failed (" + std::to_string(status) +
-                        "): " + test::readFile(out.dir->file("log.txt"));
-        return out;
-    }();
+    static const Fixtures f{test::writePythonFixtures("write_array_fixtures.py", "1717",
+                                                      "python3-h5py, python3-netcdf4 or numpy")};
     return f;
 }
 
-#define VS_REQUIRE_ARRAY_FIXTURES(f)                         \
-    const Fixtures& f = fixtures();                          \
-    if (!f.skipReason.empty()) GTEST_SKIP() << f.skipReason; \
-    ASSERT_TRUE(f.error.empty()) << f.error
+#define VS_REQUIRE_ARRAY_FIXTURES(f) VS_REQUIRE_PYTHON_FIXTURES(f, fixtures())
 
 struct Entry {
     std::string file, array, timeAxis, type, truth;

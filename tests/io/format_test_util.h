@@ -1,18 +1,60 @@
-// Helpers for the tests of the text-headed readers (MetaImage, legacy VTK, SLC, BOV): opening with
-// an array name, whole-volume statistics, and the check that an error names the file.
+// Helpers for the reader tests: opening with an array name, whole-volume statistics, the check
+// that an error names the file, and fixtures that independent Python writers make at test time.
 #pragma once
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "io/reader_test_util.h"
+#include "support/test_support.h"
 #include "volstream/io/volume_source.h"
 
 namespace vs::test {
+
+/// Files an independent library wrote at test time into `dir`.
+struct PythonFixtures {
+    std::unique_ptr<TempDir> dir;
+    std::string skipReason;  ///< non-empty: the writer is not installed here
+    std::string error;       ///< non-empty: the writer failed
+};
+
+/// Runs tests/io/`script` with Debian's python3 as `script DIR ARGS...` into a fresh directory.
+/// The script exits 3 when a module it writes with is missing: a visible skip naming `modules`.
+inline PythonFixtures writePythonFixtures(const std::string& script, const std::string& args,
+                                          const std::string& modules) {
+    constexpr const char* kPython = "/usr/bin/python3";
+    PythonFixtures out;
+    if (!std::filesystem::exists(kPython)) {
+        out.skipReason = std::string(kPython) + " not found";
+        return out;
+    }
+    out.dir = std::make_unique<TempDir>();
+    const std::string cmd =
+        std::string(kPython) + " '" + (sourceDir() / "tests" / "io" / script).string() + "' '" +
+        out.dir->path().string() + "' " + args + " > '" + out.dir->file("log.txt") + "' 2>&1";
+    const int rc = std::system(cmd.c_str());
+    const int status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+    if (status == 3)
+        out.skipReason = modules + " not importable by " + kPython;
+    else if (status != 0)
+        out.error =
+            cmd + " failed (" + std::to_string(status) + "): " + readFile(out.dir->file("log.txt"));
+    return out;
+}
+
+/// Binds `f` to `fixtures` (a PythonFixtures), skipping visibly without the writer.
+#define VS_REQUIRE_PYTHON_FIXTURES(f, fixtures)              \
+    const auto& f = (fixtures);                              \
+    if (!f.skipReason.empty()) GTEST_SKIP() << f.skipReason; \
+    ASSERT_TRUE(f.error.empty()) << f.error
 
 inline Result<std::unique_ptr<io::VolumeSource>> openNamed(const std::string& path,
                                                            const std::string& array = "") {

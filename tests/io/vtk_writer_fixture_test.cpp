@@ -18,49 +18,26 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr const char* kPython = "/usr/bin/python3";
-
-struct Fixtures {
-    std::unique_ptr<test::TempDir> dir;
-    std::string skipReason;  // non-empty: no writer here
-    std::string error;       // non-empty: the writer failed
-    bool slcTruth = false;
+struct Fixtures : test::PythonFixtures {
+    bool slcTruth = false;  // neghip.slc read by VTK's reader (when ../shared/data is here)
 };
 
 // Runs the writer once per test binary: importing VTK dominates the cost.
 const Fixtures& fixtures() {
     static const Fixtures f = [] {
-        Fixtures out;
-        if (!fs::exists(kPython)) {
-            out.skipReason = std::string(kPython) + " not found";
-            return out;
-        }
-        out.dir = std::make_unique<test::TempDir>();
-        const fs::path script = test::sourceDir() / "tests" / "io" / "write_vtk_fixtures.py";
-        std::string cmd = std::string(kPython) + " '" + script.string() + "' '" +
-                          out.dir->path().string() + "' 20260";
         const auto data = test::sharedDataDir();
         const fs::path slc = data ? *data / "neghip" / "neghip.slc" : fs::path();
-        if (data && fs::exists(slc)) cmd += " '" + slc.string() + "'";
-        cmd += " > '" + out.dir->file("log.txt") + "' 2>&1";
-        const int rc = std::system(cmd.c_str());
-        const int status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-        if (status == 3) {
-            out.skipReason = "python3-vtk9 (vtk, numpy) not importable by " + std::string(kPython);
-        } else if (status != 0) {
-            out.error = cmd + " failed (" + std::to_string(status) +
-                        "): " + test::readFile(out.dir->file("log.txt"));
-        }
-        out.slcTruth = fs::exists(out.dir->file("slc_truth.bin"));
+        Fixtures out{test::writePythonFixtures(
+            "write_vtk_fixtures.py",
+            "20260" + (data && fs::exists(slc) ? " '" + slc.string() + "'" : std::string()),
+            "python3-vtk9 (vtk, numpy)")};
+        out.slcTruth = out.dir && fs::exists(out.dir->file("slc_truth.bin"));
         return out;
     }();
     return f;
 }
 
-#define VS_REQUIRE_VTK_FIXTURES(f)                           \
-    const Fixtures& f = fixtures();                          \
-    if (!f.skipReason.empty()) GTEST_SKIP() << f.skipReason; \
-    ASSERT_TRUE(f.error.empty()) << f.error
+#define VS_REQUIRE_VTK_FIXTURES(f) VS_REQUIRE_PYTHON_FIXTURES(f, fixtures())
 
 struct Entry {
     std::string file, truth, type, array;

@@ -20,43 +20,16 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr const char* kPython = "/usr/bin/python3";
-
-struct Fixtures {
-    std::unique_ptr<test::TempDir> dir;
-    std::string skipReason, error;
-};
+using Fixtures = test::PythonFixtures;
 
 // Runs the writer once per test binary: importing zarr dominates the cost.
 const Fixtures& fixtures() {
-    static const Fixtures f = [] {
-        Fixtures out;
-        if (!fs::exists(kPython)) {
-            out.skipReason = std::string(kPython) + " not found";
-            return out;
-        }
-        out.dir = std::make_unique<test::TempDir>();
-        const fs::path script = test::sourceDir() / "tests" / "io" / "write_zarr_fixtures.py";
-        const std::string cmd = std::string(kPython) + " '" + script.string() + "' '" +
-                                out.dir->path().string() + "' 17017 > '" +
-                                out.dir->file("log.txt") + "' 2>&1";
-        const int rc = std::system(cmd.c_str());
-        const int status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-        if (status == 3)
-            out.skipReason =
-                "python3-zarr / python3-numcodecs not importable by " + std::string(kPython);
-        else if (status != 0)
-            out.error = cmd + " failed (" + std::to_string(status) +
-                        "): " + test::readFile(out.dir->file("log.txt"));
-        return out;
-    }();
+    static const Fixtures f = test::writePythonFixtures("write_zarr_fixtures.py", "17017",
+                                                        "python3-zarr / python3-numcodecs");
     return f;
 }
 
-#define VS_REQUIRE_ZARR_FIXTURES(f)                          \
-    const Fixtures& f = fixtures();                          \
-    if (!f.skipReason.empty()) GTEST_SKIP() << f.skipReason; \
-    ASSERT_TRUE(f.error.empty()) << f.error
+#define VS_REQUIRE_ZARR_FIXTURES(f) VS_REQUIRE_PYTHON_FIXTURES(f, fixtures())
 
 struct Entry {
     std::string store, array, truth, type;
