@@ -228,7 +228,8 @@ Result<std::unique_ptr<Renderer>> Renderer::create(ClContext& context,
     Impl& m = *r->m_impl;
     m.opt = options;
     m.ctx = &context;
-    if (options.memoryBudget == 0) return invalidArgument("renderer: the memory budget must be > 0");
+    if (options.memoryBudget == 0)
+        return invalidArgument("renderer: the memory budget must be > 0");
     m.budget = options.memoryBudget;
     m.pool = std::make_shared<CachePool>(options.memoryBudget);
     // Spare tile storage up to 1/16 of the budget: several frames' worth of tiles.
