@@ -11,7 +11,7 @@ packages=(
   libblosc-dev libzfp-dev libhdf5-dev libnetcdf-dev  # codecs; the HDF5 and NetCDF readers
   libgtest-dev libgmock-dev libbenchmark-dev clang-format-14
   python3-vtk9 python3-numpy  # independent writers of the MetaImage and legacy VTK test fixtures
-  python3-zarr python3-numcodecs python3-tifffile  # independent Zarr / TIFF writers and readers
+  python3-zarr python3-numcodecs python3-tifffile python3-pil  # independent Zarr / TIFF / PNG writers and readers
   python3-h5py python3-netcdf4  # independent writers of the HDF5 and NetCDF test fixtures
   pybind11-dev python3-dev python3-pytest python3-matplotlib python3-nibabel  # the Python module and its tests
 )

@@ -4,11 +4,19 @@
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
 
+#include <cstdio>
 #include <filesystem>
+#include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "image_module_abi.h"
+
+struct VsImageFile {
+    std::unique_ptr<OIIO::ImageInput> in;
+    VsImageFileInfo info;
+};
 
 struct VsImageCanvas {
     OIIO::ImageBuf buf;
@@ -70,6 +78,120 @@ int read(const char* path, int64_t maxPixels, VsImageAllocFn alloc, VsImageError
         return VS_IMAGE_CORRUPT;
     }
     return VS_IMAGE_OK;
+}
+
+int sampleTypeOf(OIIO::TypeDesc t) {
+    if (t == OIIO::TypeDesc::UINT8) return VS_IMAGE_SAMPLE_UINT8;
+    if (t == OIIO::TypeDesc::INT8) return VS_IMAGE_SAMPLE_INT8;
+    if (t == OIIO::TypeDesc::UINT16) return VS_IMAGE_SAMPLE_UINT16;
+    if (t == OIIO::TypeDesc::INT16) return VS_IMAGE_SAMPLE_INT16;
+    if (t == OIIO::TypeDesc::UINT32) return VS_IMAGE_SAMPLE_UINT32;
+    if (t == OIIO::TypeDesc::INT32) return VS_IMAGE_SAMPLE_INT32;
+    if (t == OIIO::TypeDesc::UINT64) return VS_IMAGE_SAMPLE_UINT64;
+    if (t == OIIO::TypeDesc::INT64) return VS_IMAGE_SAMPLE_INT64;
+    if (t == OIIO::TypeDesc::HALF || t == OIIO::TypeDesc::FLOAT) return VS_IMAGE_SAMPLE_FLOAT32;
+    if (t == OIIO::TypeDesc::DOUBLE) return VS_IMAGE_SAMPLE_FLOAT64;
+    return VS_IMAGE_SAMPLE_UNSUPPORTED;
+}
+
+OIIO::TypeDesc typeDescOf(int sampleType) {
+    switch (sampleType) {
+        case VS_IMAGE_SAMPLE_UINT8:
+            return OIIO::TypeDesc::UINT8;
+        case VS_IMAGE_SAMPLE_INT8:
+            return OIIO::TypeDesc::INT8;
+        case VS_IMAGE_SAMPLE_UINT16:
+            return OIIO::TypeDesc::UINT16;
+        case VS_IMAGE_SAMPLE_INT16:
+            return OIIO::TypeDesc::INT16;
+        case VS_IMAGE_SAMPLE_UINT32:
+            return OIIO::TypeDesc::UINT32;
+        case VS_IMAGE_SAMPLE_INT32:
+            return OIIO::TypeDesc::INT32;
+        case VS_IMAGE_SAMPLE_UINT64:
+            return OIIO::TypeDesc::UINT64;
+        case VS_IMAGE_SAMPLE_INT64:
+            return OIIO::TypeDesc::INT64;
+        case VS_IMAGE_SAMPLE_FLOAT32:
+            return OIIO::TypeDesc::FLOAT;
+        case VS_IMAGE_SAMPLE_FLOAT64:
+            return OIIO::TypeDesc::DOUBLE;
+        default:
+            return OIIO::TypeDesc::UNKNOWN;
+    }
+}
+
+std::string shapeOf(const OIIO::ImageSpec& s) {
+    return std::to_string(s.width) + "x" + std::to_string(s.height) +
+           (s.depth > 1 ? "x" + std::to_string(s.depth) : "") + ", " + std::to_string(s.nchannels) +
+           " channel(s) of " + s.format.c_str();
+}
+
+// Every page's spec is read here (one directory parse each, no pixels), so a page that differs
+// from the first is refused at open rather than in the middle of a read.
+VsImageFile* fileOpen(const char* path, VsImageFileInfo* info, VsImageErrorFn error, void* user) {
+    auto in = OIIO::ImageInput::open(path);
+    if (!in) {
+        report(error, user, "cannot read image: " + OIIO::geterror());
+        return nullptr;
+    }
+    const OIIO::ImageSpec first = in->spec();
+    if (first.width <= 0 || first.height <= 0 || first.depth <= 0 || first.nchannels < 1) {
+        report(error, user, "not an image (size " + shapeOf(first) + ")");
+        return nullptr;
+    }
+    const int type = sampleTypeOf(first.format);
+    if (type == VS_IMAGE_SAMPLE_UNSUPPORTED) {
+        report(error, user, std::string("unsupported sample type ") + first.format.c_str());
+        return nullptr;
+    }
+    int pages = 1;
+    while (pages < std::numeric_limits<int>::max() && in->seek_subimage(pages, 0)) {
+        const OIIO::ImageSpec& s = in->spec();
+        if (s.width != first.width || s.height != first.height || s.depth != first.depth ||
+            s.nchannels != first.nchannels || s.format != first.format) {
+            report(error, user,
+                   "page " + std::to_string(pages) + " is " + shapeOf(s) + ", unlike page 0 (" +
+                       shapeOf(first) + ")");
+            return nullptr;
+        }
+        ++pages;
+    }
+    in->seek_subimage(0, 0);
+    auto* f = new VsImageFile{std::move(in), {}};
+    f->info.width = first.width;
+    f->info.height = first.height;
+    f->info.depth = first.depth;
+    f->info.pages = pages;
+    f->info.channels = first.nchannels;
+    f->info.sampleType = type;
+    std::snprintf(f->info.format, sizeof(f->info.format), "%s", f->in->format_name());
+    *info = f->info;
+    return f;
+}
+
+int fileReadPage(VsImageFile* f, int page, int channel, void* out, VsImageErrorFn error,
+                 void* user) {
+    if (page < 0 || page >= f->info.pages || channel < 0 || channel >= f->info.channels) {
+        report(error, user,
+               "page " + std::to_string(page) + " channel " + std::to_string(channel) +
+                   " outside the file");
+        return VS_IMAGE_INVALID;
+    }
+    // read_image takes a whole subimage; native byte order is the host's after OIIO.
+    if (!f->in->read_image(page, 0, channel, channel + 1, typeDescOf(f->info.sampleType), out)) {
+        std::string e = f->in->geterror();
+        report(error, user,
+               "cannot decode page " + std::to_string(page) + ": " +
+                   (e.empty() ? OIIO::geterror() : e));
+        return VS_IMAGE_CORRUPT;
+    }
+    return VS_IMAGE_OK;
+}
+
+void fileClose(VsImageFile* f) {
+    if (f && f->in) f->in->close();
+    delete f;
 }
 
 // The Debian font every machine with fontconfig has (fonts-dejavu-core); OIIO searches too.
@@ -134,9 +256,10 @@ int canvasWrite(const VsImageCanvas* c, const char* path, VsImageErrorFn error, 
     return VS_IMAGE_OK;
 }
 
-const VsImageModule kModule = {VS_IMAGE_MODULE_ABI, writeRgba,    read,       canvasCreate,
-                               canvasDestroy,       canvasLine,   canvasBox,  canvasText,
-                               canvasTextVertical,  canvasPixels, canvasWrite};
+const VsImageModule kModule = {VS_IMAGE_MODULE_ABI, writeRgba,  read,         fileOpen,
+                               fileReadPage,        fileClose,  canvasCreate, canvasDestroy,
+                               canvasLine,          canvasBox,  canvasText,   canvasTextVertical,
+                               canvasPixels,        canvasWrite};
 
 }  // namespace
 

@@ -9,7 +9,7 @@ extern "C" {
 #endif
 
 /// Bumped whenever a member of VsImageModule changes; io refuses a module of another version.
-#define VS_IMAGE_MODULE_ABI 1
+#define VS_IMAGE_MODULE_ABI 2
 /// The one symbol the module exports: returns its table for `abi`, or NULL for another version.
 #define VS_IMAGE_MODULE_ENTRY "vs_image_module"
 
@@ -28,6 +28,33 @@ typedef void (*VsImageErrorFn)(void* user, const char* message);
 typedef float* (*VsImageAllocFn)(void* user, int width, int height, int channels);
 
 typedef struct VsImageCanvas VsImageCanvas;
+typedef struct VsImageFile VsImageFile;
+
+/// Sample types a page is delivered in (half floats arrive as float32).
+enum VsImageSampleType {
+    VS_IMAGE_SAMPLE_UNSUPPORTED = 0,
+    VS_IMAGE_SAMPLE_UINT8 = 1,
+    VS_IMAGE_SAMPLE_INT8 = 2,
+    VS_IMAGE_SAMPLE_UINT16 = 3,
+    VS_IMAGE_SAMPLE_INT16 = 4,
+    VS_IMAGE_SAMPLE_UINT32 = 5,
+    VS_IMAGE_SAMPLE_INT32 = 6,
+    VS_IMAGE_SAMPLE_UINT64 = 7,
+    VS_IMAGE_SAMPLE_INT64 = 8,
+    VS_IMAGE_SAMPLE_FLOAT32 = 9,
+    VS_IMAGE_SAMPLE_FLOAT64 = 10
+};
+
+/// The shape of an image file opened by fileOpen: every page (subimage) has the first one's.
+typedef struct VsImageFileInfo {
+    int width, height;
+    int depth;  ///< > 1 only for a volumetric page (TIFF ImageDepth)
+    int pages;
+    int channels;
+    int sampleType;  ///< a VsImageSampleType
+    /// The reader's format name ("tiff", "png"), NUL-terminated.
+    char format[16];
+} VsImageFileInfo;
 
 typedef struct VsImageModule {
     uint32_t abi;
@@ -39,6 +66,16 @@ typedef struct VsImageModule {
     /// refuses images of more than `maxPixels` pixels before allocating.
     int (*read)(const char* path, int64_t maxPixels, VsImageAllocFn alloc, VsImageErrorFn error,
                 void* user);
+
+    /// Opens an image file for page reads and fills `info`; refuses a file whose pages differ
+    /// in size, channel count or sample type (naming the first odd page). NULL on error.
+    VsImageFile* (*fileOpen)(const char* path, VsImageFileInfo* info, VsImageErrorFn error,
+                             void* user);
+    /// Reads page `page` (0-based) of one channel as samples of info.sampleType in host byte
+    /// order into `out` (width * height * depth samples).
+    int (*fileReadPage)(VsImageFile* file, int page, int channel, void* out, VsImageErrorFn error,
+                        void* user);
+    void (*fileClose)(VsImageFile* file);
 
     /// An RGB float canvas filled with `background`; NULL when it cannot be made.
     VsImageCanvas* (*canvasCreate)(int width, int height, const float* background);

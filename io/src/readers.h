@@ -43,6 +43,7 @@ const FormatReader& bovFormat();
 const FormatReader& zarrFormat();
 const FormatReader& hdf5Format();
 const FormatReader& netcdfFormat();
+const FormatReader& tiffStackFormat();
 
 /// Every format, in the order sniffing tries them.
 const std::vector<const FormatReader*>& volumeFormats();

@@ -219,8 +219,9 @@ std::unique_ptr<VolumeSource> makeMemorySource(const std::string& path, VolumeIn
 const std::vector<const FormatReader*>& volumeFormats() {
     // Sniffing order: formats with strong magic first; SLC's bare number and BOV's keywords last.
     static const std::vector<const FormatReader*> kFormats = {
-        &nrrdFormat(), &niftiFormat(),  &vtiFormat(), &metaImageFormat(), &legacyVtkFormat(),
-        &hdf5Format(), &netcdfFormat(), &slcFormat(), &bovFormat(),       &zarrFormat()};
+        &nrrdFormat(),      &niftiFormat(), &vtiFormat(),    &metaImageFormat(),
+        &legacyVtkFormat(), &hdf5Format(),  &netcdfFormat(), &tiffStackFormat(),
+        &slcFormat(),       &bovFormat(),   &zarrFormat()};
     return kFormats;
 }
 
