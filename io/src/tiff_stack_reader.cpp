@@ -102,6 +102,108 @@ std::string shapeOf(const VsImageFileInfo& i, ScalarType t) {
            std::to_string(i.pages) + " page(s) of " + scalarTypeName(t);
 }
 
+uint64_t readUnsigned(const unsigned char* p, int n, bool big) {
+    uint64_t v = 0;
+    for (int k = 0; k < n; ++k) v |= uint64_t(p[big ? n - 1 - k : k]) << (8 * k);
+    return v;
+}
+
+// What the TIFF directories say, walked without OpenImageIO: libtiff (under OIIO) stops at a
+// directory past the end of a file and decodes strips cut short without complaint, so a
+// truncated file would read as fewer pages or as zeros; this walk refuses it instead.
+struct TiffLayout {
+    int64_t pages = 0;
+    int64_t depth = 1;  ///< of the first page (SGI ImageDepth)
+};
+
+Result<TiffLayout> walkTiff(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::error_code ec;
+    const uint64_t size = fs::file_size(path, ec);
+    if (!in || ec) return ioError(path + ": cannot open");
+    auto readAt = [&](uint64_t at, void* out, uint64_t n) {
+        if (at > size || n > size - at) return false;
+        in.clear();
+        in.seekg(static_cast<std::streamoff>(at));
+        return static_cast<bool>(in.read(static_cast<char*>(out), static_cast<std::streamsize>(n)));
+    };
+    unsigned char h[16] = {};
+    if (!readAt(0, h, 8)) return corrupt(path + ": truncated TIFF header");
+    const bool big = h[0] == 'M';
+    if (!((h[0] == 'I' && h[1] == 'I') || (h[0] == 'M' && h[1] == 'M')))
+        return corrupt(path + ": not a TIFF file (no II or MM byte-order mark)");
+    const uint64_t version = readUnsigned(h + 2, 2, big);
+    const bool bigTiff = version == 43;
+    if (version != 42 && !bigTiff)
+        return corrupt(path + ": not a TIFF file (version " + std::to_string(version) + ")");
+    if (bigTiff && !readAt(0, h, 16)) return corrupt(path + ": truncated BigTIFF header");
+    const int countBytes = bigTiff ? 8 : 2, entryBytes = bigTiff ? 20 : 12,
+              valueBytes = bigTiff ? 8 : 4;
+    uint64_t ifd = bigTiff ? readUnsigned(h + 8, 8, big) : readUnsigned(h + 4, 4, big);
+    TiffLayout out;
+    std::vector<unsigned char> entries, values;
+    while (ifd != 0) {
+        const std::string page = "page " + std::to_string(out.pages);
+        if (ifd < 8 || ifd >= size)
+            return corrupt(path + ": truncated TIFF: the directory of " + page + " at byte " +
+                           std::to_string(ifd) + " is past the end of the file (" +
+                           std::to_string(size) + " bytes)");
+        unsigned char c[8] = {};
+        if (!readAt(ifd, c, countBytes)) return corrupt(path + ": truncated TIFF in " + page);
+        const uint64_t count = readUnsigned(c, countBytes, big);
+        if (count == 0 || count > 4096)
+            return corrupt(path + ": TIFF directory of " + page + " has " + std::to_string(count) +
+                           " entries");
+        entries.resize(static_cast<size_t>(count) * entryBytes + valueBytes);
+        if (!readAt(ifd + countBytes, entries.data(), entries.size()))
+            return corrupt(path + ": truncated TIFF: the directory of " + page +
+                           " runs past the end of the file");
+        // Offsets and byte counts of the strips or tiles, each either inline or an array.
+        std::vector<uint64_t> arrays[2];
+        for (uint64_t k = 0; k < count; ++k) {
+            const unsigned char* e = entries.data() + k * entryBytes;
+            const uint64_t tag = readUnsigned(e, 2, big), type = readUnsigned(e + 2, 2, big);
+            const uint64_t n = readUnsigned(e + 4, bigTiff ? 8 : 4, big);
+            const unsigned char* v = e + (bigTiff ? 12 : 8);
+            const int es = type == 3 ? 2 : type == 4 ? 4 : type == 16 ? 8 : 0;
+            if (tag == 32997 && out.pages == 0 && es && n == 1)
+                out.depth = static_cast<int64_t>(readUnsigned(v, es, big));
+            const int which = tag == 273 || tag == 324 ? 0 : tag == 279 || tag == 325 ? 1 : -1;
+            if (which < 0) continue;
+            if (!es || n == 0 || n > size) return corrupt(path + ": bad strip table in " + page);
+            const unsigned char* src = v;
+            if (n * es > static_cast<uint64_t>(valueBytes)) {
+                values.resize(static_cast<size_t>(n * es));
+                if (!readAt(readUnsigned(v, valueBytes, big), values.data(), values.size()))
+                    return corrupt(path + ": truncated TIFF: the strip table of " + page +
+                                   " is past the end of the file");
+                src = values.data();
+            }
+            for (uint64_t i = 0; i < n; ++i)
+                arrays[which].push_back(readUnsigned(src + i * es, es, big));
+        }
+        if (arrays[0].size() != arrays[1].size())
+            return corrupt(path + ": TIFF " + page + " has " + std::to_string(arrays[0].size()) +
+                           " strip offsets but " + std::to_string(arrays[1].size()) +
+                           " byte counts");
+        for (size_t i = 0; i < arrays[0].size(); ++i)
+            if (arrays[0][i] > size || arrays[1][i] > size - arrays[0][i])
+                return corrupt(path + ": truncated TIFF: strip " + std::to_string(i) + " of " +
+                               page + " needs bytes up to " +
+                               std::to_string(arrays[0][i] + arrays[1][i]) + ", file has " +
+                               std::to_string(size));
+        ++out.pages;
+        const uint64_t next = readUnsigned(entries.data() + count * entryBytes, valueBytes, big);
+        // Every writer we know puts directories in increasing order; a pointer backwards is
+        // taken as a loop.
+        if (next != 0 && next <= ifd)
+            return corrupt(path + ": TIFF directory of page " + std::to_string(out.pages) +
+                           " points backwards (a loop)");
+        ifd = next;
+    }
+    return out;
+}
+
 // A multi-page TIFF: page z is slice z, read only when a slab covers it.
 class TiffPagesSource final : public VolumeSource {
   public:
@@ -159,8 +261,12 @@ Result<std::unique_ptr<VolumeSource>> openTiffFile(const std::string& path,
     if (options.timeStep != 0)
         return outOfRange(path + ": time step " + std::to_string(options.timeStep) +
                           " requested, but a TIFF stack holds one volume");
+    VS_ASSIGN_OR_RETURN(const TiffLayout layout, walkTiff(path));
     VS_ASSIGN_OR_RETURN(auto file, ImageFile::open(path));
     const VsImageFileInfo& i = file->info();
+    if (layout.pages != i.pages)
+        return corrupt(path + ": " + std::to_string(layout.pages) + " TIFF directories, but " +
+                       std::to_string(i.pages) + " pages decode");
     VS_ASSIGN_OR_RETURN(const ScalarType type, scalarTypeOf(i.sampleType));
     if (i.depth > 1)
         return unsupported(path + ": volumetric TIFF pages (ImageDepth " + std::to_string(i.depth) +
@@ -200,52 +306,13 @@ std::vector<std::string> sliceFiles(const std::string& dir) {
     return out;
 }
 
-uint64_t readUnsigned(const unsigned char* p, int n, bool big) {
-    uint64_t v = 0;
-    for (int k = 0; k < n; ++k) v |= uint64_t(p[big ? n - 1 - k : k]) << (8 * k);
-    return v;
-}
-
-// True when the TIFF file at `path` has a single directory without ImageDepth > 1: one 2D page.
-// Parsed here rather than through the module, so listing a directory never loads OpenImageIO.
-bool isSinglePageTiff(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    unsigned char h[16] = {};
-    if (!in.read(reinterpret_cast<char*>(h), 16) && in.gcount() < 8) return false;
-    const bool big = h[0] == 'M';
-    if (!((h[0] == 'I' && h[1] == 'I') || (h[0] == 'M' && h[1] == 'M'))) return false;
-    const uint64_t version = readUnsigned(h + 2, 2, big);
-    const bool bigTiff = version == 43;
-    if (version != 42 && !bigTiff) return false;
-    const uint64_t ifd = bigTiff ? readUnsigned(h + 8, 8, big) : readUnsigned(h + 4, 4, big);
-    in.clear();
-    in.seekg(static_cast<std::streamoff>(ifd));
-    unsigned char c[8] = {};
-    const int countBytes = bigTiff ? 8 : 2, entryBytes = bigTiff ? 20 : 12,
-              offBytes = bigTiff ? 8 : 4;
-    if (!in.read(reinterpret_cast<char*>(c), countBytes)) return false;
-    const uint64_t count = readUnsigned(c, countBytes, big);
-    if (count == 0 || count > 4096) return false;
-    std::vector<unsigned char> entries(static_cast<size_t>(count) * entryBytes + offBytes);
-    if (!in.read(reinterpret_cast<char*>(entries.data()),
-                 static_cast<std::streamsize>(entries.size())))
-        return false;
-    for (uint64_t k = 0; k < count; ++k) {
-        const unsigned char* e = entries.data() + k * entryBytes;
-        if (readUnsigned(e, 2, big) == 32997) {  // ImageDepth (SGI)
-            const int type = static_cast<int>(readUnsigned(e + 2, 2, big));
-            const uint64_t v = readUnsigned(e + (bigTiff ? 12 : 8), type == 3 ? 2 : 4, big);
-            if (v > 1) return false;
-        }
-    }
-    return readUnsigned(entries.data() + count * entryBytes, offBytes, big) == 0;
-}
-
 bool isSliceDirectory(const std::string& dir) {
     const std::vector<std::string> files = sliceFiles(dir);
     if (files.empty()) return false;
     const std::string first = lowerName(files.front());
-    return !isTiffName(first) || isSinglePageTiff(files.front());
+    if (!isTiffName(first)) return true;
+    auto layout = walkTiff(files.front());
+    return !layout.ok() || (layout->pages == 1 && layout->depth <= 1);
 }
 
 Result<std::unique_ptr<VolumeSource>> openSliceDirectory(const std::string& dir,
@@ -259,6 +326,11 @@ Result<std::unique_ptr<VolumeSource>> openSliceDirectory(const std::string& dir,
     ScalarType type = ScalarType::kUInt8;
     // Every slice is checked at open (headers only), so a bad one fails here, by name.
     for (size_t k = 0; k < files.size(); ++k) {
+        if (isTiffName(lowerName(files[k]))) {
+            auto layout = walkTiff(files[k]);
+            if (!layout.ok())
+                return Status(layout.status().code(), dir + ": " + layout.status().message());
+        }
         auto file = ImageFile::open(files[k]);
         if (!file.ok()) return Status(file.status().code(), dir + ": " + file.status().message());
         const VsImageFileInfo i = (*file)->info();

@@ -133,28 +133,18 @@ TEST(TiffStack, RgbIsRefusedByName) {
     test::expectError(openVolume(path), StatusCode::kUnsupported, path, "has 3 channels");
 }
 
-TEST(TiffStack, TruncatedTiffFailsWithOneLine) {
+TEST(TiffStack, TruncatedTiffIsRefusedAtOpen) {
     VS_REQUIRE_TIFF_FIXTURES(f);
+    // libtiff alone would read these as fewer pages or as zeros.
     const std::string whole = test::readFile(f.dir->file("u16.tiff"));
     test::TempDir tmp;
-    // Cut inside the pixel data of the last pages, then inside the first directory.
-    for (size_t keep : {whole.size() * 2 / 3, size_t(12)}) {
+    // Cut before a later page's directory, inside the last directory, inside the first page's
+    // samples (tifffile writes them after the first directory), inside the first directory.
+    for (size_t keep : {whole.size() * 2 / 3, whole.size() - 1, size_t(300), size_t(12)}) {
         SCOPED_TRACE(keep);
-        const std::string path = tmp.file("cut.tif");
+        const std::string path = tmp.file("cut" + std::to_string(keep) + ".tif");
         test::writeFile(path, whole.substr(0, keep));
-        auto src = openVolume(path);
-        if (src.ok()) {
-            const Dims3 d = (*src)->info().dims;
-            std::vector<uint16_t> all(static_cast<size_t>(d.count()));
-            const Status s = (*src)->readSlabNative(0, d.z, all.data());
-            ASSERT_FALSE(s.ok()) << "truncated file read without error";
-            EXPECT_TRUE(test::contains(s.message(), path)) << s.message();
-            EXPECT_EQ(s.message().find('\n'), std::string::npos) << s.message();
-        } else {
-            EXPECT_TRUE(test::contains(src.status().message(), path)) << src.status().message();
-            EXPECT_EQ(src.status().message().find('\n'), std::string::npos)
-                << src.status().message();
-        }
+        test::expectError(openVolume(path), StatusCode::kCorrupt, path, "truncated TIFF");
     }
 }
 
