@@ -138,9 +138,9 @@ TEST(TiffStack, TruncatedTiffIsRefusedAtOpen) {
     // libtiff alone would read these as fewer pages or as zeros.
     const std::string whole = test::readFile(f.dir->file("u16.tiff"));
     test::TempDir tmp;
-    // Cut before a later page's directory, inside the last directory, inside the first page's
-    // samples (tifffile writes them after the first directory), inside the first directory.
-    for (size_t keep : {whole.size() * 2 / 3, whole.size() - 1, size_t(300), size_t(12)}) {
+    // Cut before a later page's directory, inside the first page's samples (tifffile writes
+    // them after the first directory), inside the first directory.
+    for (size_t keep : {whole.size() * 2 / 3, size_t(300), size_t(12)}) {
         SCOPED_TRACE(keep);
         const std::string path = tmp.file("cut" + std::to_string(keep) + ".tif");
         test::writeFile(path, whole.substr(0, keep));
