@@ -14,7 +14,9 @@
 namespace {
 
 std::string scratchDir() {
-    static const std::string dir = [] {
+    // Never destroyed: the atexit cleanup below runs after function-local statics are destroyed
+    // (it is registered inside this initializer, before the static's own destructor).
+    static const std::string* const dir = new std::string([] {
         const char* tmp = std::getenv("TMPDIR");
         std::string d = std::string(tmp && *tmp ? tmp : "/tmp") + "/volstream-fuzz-bov-" +
                         std::to_string(::getpid());
@@ -26,8 +28,8 @@ std::string scratchDir() {
             ::rmdir(base.c_str());
         });
         return d;
-    }();
-    return dir;
+    }());
+    return *dir;
 }
 
 void put(const std::string& path, const uint8_t* data, size_t size) {
