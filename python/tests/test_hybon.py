@@ -157,11 +157,14 @@ def test_sigint_from_outside_interrupts_a_running_build(tmp_path):
     import subprocess
     import sys
     import time
-    # The child says when its build has passed the first slab (its kernels compiled: a signal
-    # inside PoCL's compiler fails the build as an error instead); the callback only prints.
+    # The child compiles its kernels in a small build first (a signal inside PoCL's compiler
+    # fails that build as an error instead), then says when the big build has passed its first
+    # slab; the callback only prints.
     script = (
         "import sys, numpy as np, volstream\n"
         "a = np.random.default_rng(1).random((256, 160, 160), dtype=np.float32)\n"
+        "volstream.hybon.build(a[:16, :16, :16].copy(), sys.argv[2], brick=8,\n"
+        "                      codec='zstd')  # every kernel compiled before the signal can come\n"
         "said = []\n"
         "def tell(f):\n"
         "    if f > 0 and not said:\n"
@@ -173,9 +176,11 @@ def test_sigint_from_outside_interrupts_a_running_build(tmp_path):
         "    print('interrupted:', e, flush=True)\n"
         "    sys.exit(3)\n"
         "print('finished', flush=True)\n")
-    out = tmp_path / "big.hybon"
-    p = subprocess.Popen([sys.executable, "-c", script, str(out)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, env=os.environ.copy())
+    (tmp_path / "out").mkdir()
+    out = tmp_path / "out" / "big.hybon"
+    p = subprocess.Popen([sys.executable, "-c", script, str(out), str(tmp_path / "warm.hybon")],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=os.environ.copy())
     assert p.stdout.readline().strip() == "building"
     time.sleep(0.3)  # out of the callback (a signal inside it raises there) and back in C++
     p.send_signal(signal.SIGINT)
@@ -184,7 +189,7 @@ def test_sigint_from_outside_interrupts_a_running_build(tmp_path):
         pytest.skip("the build finished before SIGINT arrived (a very fast machine)")
     assert p.returncode == 3, stdout + stderr
     assert "interrupted" in stdout and "Ctrl-C" in stdout
-    assert no_files(tmp_path)
+    assert no_files(out.parent)
 
 
 def test_bad_input_raises_error(tmp_path, volume):
