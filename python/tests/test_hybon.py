@@ -158,20 +158,17 @@ def test_sigint_from_outside_interrupts_a_running_build(tmp_path):
     import sys
     import time
     # The child compiles its kernels in a small build first (a signal inside PoCL's compiler
-    # fails that build as an error instead), then says when the big build has passed its first
-    # slab; the callback only prints.
+    # fails that build as an error instead), says it is about to build, and builds without a
+    # progress callback: a second later it is inside the C++ build with the GIL released, where
+    # only the engine's own check of Python's signal flag can stop it.
     script = (
         "import sys, numpy as np, volstream\n"
-        "a = np.random.default_rng(1).random((256, 160, 160), dtype=np.float32)\n"
+        "a = np.random.default_rng(1).random((384, 192, 192), dtype=np.float32)\n"
         "volstream.hybon.build(a[:16, :16, :16].copy(), sys.argv[2], brick=8,\n"
         "                      codec='zstd')  # every kernel compiled before the signal can come\n"
-        "said = []\n"
-        "def tell(f):\n"
-        "    if f > 0 and not said:\n"
-        "        said.append(f)\n"
-        "        print('building', flush=True)\n"
+        "print('building', flush=True)\n"
         "try:\n"
-        "    volstream.hybon.build(a, sys.argv[1], brick=8, codec='zstd', progress=tell)\n"
+        "    volstream.hybon.build(a, sys.argv[1], brick=8, codec='zstd')\n"
         "except volstream.Interrupted as e:\n"
         "    print('interrupted:', e, flush=True)\n"
         "    sys.exit(3)\n"
@@ -182,7 +179,7 @@ def test_sigint_from_outside_interrupts_a_running_build(tmp_path):
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          env=os.environ.copy())
     assert p.stdout.readline().strip() == "building"
-    time.sleep(0.3)  # out of the callback (a signal inside it raises there) and back in C++
+    time.sleep(1.0)
     p.send_signal(signal.SIGINT)
     stdout, stderr = p.communicate(timeout=120)
     if "finished" in stdout:
