@@ -159,11 +159,11 @@ def test_sigint_from_outside_interrupts_a_running_build(tmp_path):
     import time
     # The child compiles its kernels in a small build first (a signal inside PoCL's compiler
     # fails that build as an error instead), says it is about to build, and builds without a
-    # progress callback: a second later it is inside the C++ build with the GIL released, where
-    # only the engine's own check of Python's signal flag can stop it.
+    # progress callback: half a second later it is inside the C++ build with the GIL released,
+    # where only the engine's own check of Python's signal flag can stop it.
     script = (
         "import sys, numpy as np, volstream\n"
-        "a = np.random.default_rng(1).random((384, 192, 192), dtype=np.float32)\n"
+        "a = np.random.default_rng(1).random((768, 256, 256), dtype=np.float32)\n"
         "volstream.hybon.build(a[:16, :16, :16].copy(), sys.argv[2], brick=8,\n"
         "                      codec='zstd')  # every kernel compiled before the signal can come\n"
         "print('building', flush=True)\n"
@@ -179,7 +179,7 @@ def test_sigint_from_outside_interrupts_a_running_build(tmp_path):
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          env=os.environ.copy())
     assert p.stdout.readline().strip() == "building"
-    time.sleep(1.0)
+    time.sleep(0.5)
     p.send_signal(signal.SIGINT)
     stdout, stderr = p.communicate(timeout=120)
     if "finished" in stdout:
