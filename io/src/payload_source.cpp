@@ -290,6 +290,29 @@ Result<std::unique_ptr<VolumeSource>> openPayload(const std::string& path, Volum
         }
         offsets[i] = begin;
     }
+    if (layout.gzip) {
+        // Deflate codes at most 258 bytes in 2 bits (1032:1), so a header that claims more
+        // samples than its compressed bytes can hold is refused here, before a reader sizes a
+        // slice buffer from it.
+        constexpr uint64_t kMaxDeflateRatio = 1032;
+        const int64_t rpf = layout.rowsPerFile;
+        for (int64_t row = layout.firstRow; row < layout.firstRow + rowsNeeded;) {
+            const size_t fi = static_cast<size_t>(row / rpf);
+            const int64_t last = std::min(rpf, layout.firstRow + rowsNeeded - int64_t(fi) * rpf);
+            const PayloadFile& pf = layout.files[fi];
+            uint64_t needed = 0, limit = 0;
+            const bool fits = checkedMul(static_cast<uint64_t>(last), rowBytes, &needed) &&
+                              checkedAdd(needed, static_cast<uint64_t>(pf.byteSkip), &needed);
+            const bool bounded = checkedMul(compressed[fi], kMaxDeflateRatio, &limit);
+            if (!fits || (bounded && needed > limit + 1024))
+                return corrupt(pf.path + ": " + what + " needs " + std::to_string(needed) +
+                               " decoded bytes, but " + std::to_string(compressed[fi]) +
+                               " bytes of compressed data decode to at most " +
+                               std::to_string(limit) +
+                               " (deflate's 1032:1 limit): wrong dimensions or a truncated file");
+            row = int64_t(fi + 1) * rpf;
+        }
+    }
     info.encoding = layout.gzip ? (layout.zlib ? "zlib" : "gzip") : "raw";
     info.storedBytes = info.rawBytes();
     if (layout.gzip) {

@@ -173,5 +173,33 @@ TEST(FuzzRegressionTest, VtiExtentOutsideInt64IsRefused) {
     }
 }
 
+// fuzz_metaimage oom: "DimSize = 16 13333333332 5" with a few bytes of zlib data passed the voxel
+// limit (1.07e12) and sized a 213 GB slice buffer on the first read. Deflate cannot expand more
+// than 1032:1, so such a header is refused at open, for every reader of compressed payloads.
+TEST(FuzzRegressionTest, CompressedPayloadTooSmallForItsHeaderIsRefusedAtOpen) {
+    test::TempDir dir;
+    const std::string z = test::zlibBytes(std::string(64, '\0'));
+    const std::string mha = dir.file("oom.mha");
+    test::writeFile(mha,
+                    "NDims = 3\nDimSize = 16 13333333332 5\nElementType = MET_UCHAR\n"
+                    "CompressedData = True\nElementDataFile = LOCAL\n" +
+                        z);
+    auto src = openVolume(mha);
+    ASSERT_FALSE(src.ok());
+    EXPECT_EQ(src.status().code(), StatusCode::kCorrupt) << src.status().toString();
+    EXPECT_NE(src.status().message().find("oom.mha"), std::string::npos);
+    EXPECT_NE(src.status().message().find("1032:1"), std::string::npos) << src.status().message();
+
+    // The same for a gzip NRRD; a payload that does fit its header still opens.
+    const std::string nrrd = dir.file("oom.nrrd");
+    const std::string head = "NRRD0004\ntype: uint8\ndimension: 3\nencoding: gzip\nsizes: ";
+    test::writeFile(nrrd, head + "4096 4096 4096\n\n" + test::gzipBytes(std::string(64, '\0')));
+    src = openVolume(nrrd);
+    ASSERT_FALSE(src.ok());
+    EXPECT_NE(src.status().message().find("1032:1"), std::string::npos) << src.status().message();
+    test::writeFile(nrrd, head + "4 4 4\n\n" + test::gzipBytes(std::string(64, '\0')));
+    EXPECT_TRUE(openVolume(nrrd).ok());
+}
+
 }  // namespace
 }  // namespace vs::io
