@@ -259,6 +259,80 @@ std::vector<std::string> dimensionLabels(hid_t ds, size_t rank) {
     return out;
 }
 
+// The first dimension scale attached to each axis (HDF5's DIMENSION_LIST: per axis a variable
+// length list of object references), read through the core library so that the high-level one
+// is not needed. Axes without a scale get an invalid id.
+std::vector<Hid> dimensionScales(hid_t ds, size_t rank) {
+    std::vector<Hid> out(rank);
+    if (H5Aexists(ds, "DIMENSION_LIST") <= 0) return out;
+    Hid attr(H5Aopen(ds, "DIMENSION_LIST", H5P_DEFAULT));
+    Hid space(attr.ok() ? H5Aget_space(attr.get()) : H5I_INVALID_HID);
+    Hid ftype(attr.ok() ? H5Aget_type(attr.get()) : H5I_INVALID_HID);
+    if (!space.ok() || !ftype.ok() || H5Tget_class(ftype.get()) != H5T_VLEN ||
+        H5Sget_simple_extent_npoints(space.get()) != static_cast<hssize_t>(rank))
+        return out;
+    Hid mtype(H5Tvlen_create(H5T_STD_REF_OBJ));
+    std::vector<hvl_t> lists(rank, hvl_t{0, nullptr});
+    if (H5Aread(attr.get(), mtype.get(), lists.data()) < 0) {
+        H5Eclear2(H5E_DEFAULT);
+        return out;
+    }
+    for (size_t i = 0; i < rank; ++i) {
+        if (lists[i].len == 0 || !lists[i].p) continue;
+        hobj_ref_t ref = static_cast<const hobj_ref_t*>(lists[i].p)[0];
+        Hid scale(H5Rdereference2(ds, H5P_DEFAULT, H5R_OBJECT, &ref));
+        if (scale.ok() && H5Iget_type(scale.get()) == H5I_DATASET) out[i] = std::move(scale);
+    }
+    H5Dvlen_reclaim(mtype.get(), space.get(), H5P_DEFAULT, lists.data());
+    H5Eclear2(H5E_DEFAULT);
+    return out;
+}
+
+// A scale's name: its NAME attribute (what h5py's make_scale(name) writes, and what NetCDF-4
+// dimensions carry), else the last part of its path.
+std::string scaleName(hid_t scale) {
+    if (H5Aexists(scale, "NAME") > 0) {
+        Hid attr(H5Aopen(scale, "NAME", H5P_DEFAULT));
+        Hid ftype(attr.ok() ? H5Aget_type(attr.get()) : H5I_INVALID_HID);
+        if (ftype.ok() && H5Tget_class(ftype.get()) == H5T_STRING &&
+            H5Tis_variable_str(ftype.get()) == 0) {
+            std::string name(H5Tget_size(ftype.get()), '\0');
+            if (!name.empty() && H5Aread(attr.get(), ftype.get(), name.data()) >= 0) {
+                name.resize(std::strlen(name.c_str()));
+                // NetCDF-4's scales of dimensions without a variable say so in NAME.
+                if (!name.empty() && name.find("This is a netCDF dimension") == std::string::npos)
+                    return name;
+            }
+        }
+        H5Eclear2(H5E_DEFAULT);
+    }
+    char path[1024] = {};
+    if (H5Iget_name(scale, path, sizeof path) <= 0) return {};
+    const std::string full(path);
+    return full.substr(full.find_last_of('/') + 1);
+}
+
+// The values of a 1D numeric scale of `len` entries, or nothing (other shapes, types or
+// lengths carry no geometry).
+std::vector<double> scaleValues(hid_t scale, int64_t len) {
+    constexpr int64_t kMaxCoordinateLength = int64_t(1) << 24;
+    std::vector<double> v;
+    Hid space(H5Dget_space(scale));
+    Hid ftype(H5Dget_type(scale));
+    if (!space.ok() || !ftype.ok() || len <= 0 || len > kMaxCoordinateLength ||
+        H5Sget_simple_extent_ndims(space.get()) != 1 ||
+        H5Sget_simple_extent_npoints(space.get()) != len)
+        return v;
+    const H5T_class_t c = H5Tget_class(ftype.get());
+    if (c != H5T_INTEGER && c != H5T_FLOAT) return v;
+    v.resize(static_cast<size_t>(len));
+    if (H5Dread(scale, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) < 0) {
+        H5Eclear2(H5E_DEFAULT);
+        v.clear();
+    }
+    return v;
+}
+
 class Hdf5Source final : public VolumeSource {
   public:
     Hdf5Source(std::string path, VolumeInfo info, int64_t steps, Hid file, Hid dataset,
@@ -480,6 +554,10 @@ Result<std::unique_ptr<VolumeSource>> openHdf5Impl(const std::string& path,
         return corrupt(what + ": cannot read its header: " + hdf5ErrorText());
     VS_ASSIGN_OR_RETURN(const SampleType st, sampleType(what, ftype.get()));
     desc.axisNames = dimensionLabels(dataset.get(), desc.shape.size());
+    const std::vector<Hid> scales = dimensionScales(dataset.get(), desc.shape.size());
+    for (size_t i = 0; i < scales.size(); ++i)
+        if (desc.axisNames[i].empty() && scales[i].ok())
+            desc.axisNames[i] = scaleName(scales[i].get());
     VS_ASSIGN_OR_RETURN(ArrayAxes axes, mapAxes(path, desc, options));
 
     // Filters: only those HDF5 itself applies and has compiled in.
@@ -575,6 +653,13 @@ Result<std::unique_ptr<VolumeSource>> openHdf5Impl(const std::string& path,
     info.encoding = encoding;
     info.arrayName = desc.name;
     info.storedBytes = H5Dget_storage_size(dataset.get());
+    // Dimension scales are HDF5's coordinate variables: uniform ones give spacing and origin.
+    std::vector<double> coords[3];
+    const int axisOf[3] = {axes.x, axes.y, axes.z};
+    for (int i = 0; i < 3; ++i)
+        if (axisOf[i] >= 0 && scales[size_t(axisOf[i])].ok())
+            coords[i] = scaleValues(scales[size_t(axisOf[i])].get(), desc.shape[size_t(axisOf[i])]);
+    applyCoordinates(coords, info);
     return std::unique_ptr<VolumeSource>(
         new Hdf5Source(path, std::move(info), axes.steps, std::move(file), std::move(dataset),
                        st.memType, std::move(axes), options.timeStep, std::move(plan)));

@@ -133,7 +133,7 @@ void checkEntries(const std::string& suffix, int expectAtLeast) {
     EXPECT_GE(checked, expectAtLeast);
 }
 
-TEST(ArrayFormats, Hdf5FromH5pyReadsBackVoxelByVoxel) { checkEntries(".h5", 21); }
+TEST(ArrayFormats, Hdf5FromH5pyReadsBackVoxelByVoxel) { checkEntries(".h5", 22); }
 
 TEST(ArrayFormats, NetcdfFromNetcdf4ReadsBackVoxelByVoxel) { checkEntries(".nc", 16); }
 

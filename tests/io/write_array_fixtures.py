@@ -108,6 +108,23 @@ with h5py.File(os.path.join(out, "h5_labels.h5"), "w") as f:
         ds.dims[k].label = label
 record("h5_labels.h5", None, "time", np.transpose(d, (1, 0, 2, 3)))
 
+# Dimension scales (HDF5's coordinate variables): time on axis 1 found by its scale's name, z
+# uniform ascending, y uniform descending (a flip), x not uniform (ignored).
+with h5py.File(os.path.join(out, "h5_scales.h5"), "w") as f:
+    d = random_values("f4", (4, 3, 5, 6))  # (z, time, y, x)
+    ds = f.create_dataset("data", data=d, chunks=(2, 1, 5, 3), compression="gzip")
+    scales = {"t": np.arange(3.0), "depth": 10 + 0.5 * np.arange(4),
+              "northing": (7 - 2 * np.arange(5)).astype("f4"),
+              "easting": np.cumsum(np.arange(1, 7) ** 2).astype("f8")}
+    for k, (name, values) in enumerate(zip(["depth", "t", "northing", "easting"],
+                                           [scales["depth"], scales["t"], scales["northing"],
+                                            scales["easting"]])):
+        f.create_dataset(name, data=values)
+        f[name].make_scale("time" if name == "t" else name)
+        ds.dims[k].attach_scale(f[name])
+record("h5_scales.h5", "data", "time", np.transpose(d, (1, 0, 2, 3)), spacing=(1, 2, 0.5),
+       origin=(0, 7, 10), flips=(0, 1, 0))
+
 # Several candidates: --array chooses, none given is an error listing them.
 with h5py.File(os.path.join(out, "h5_multi.h5"), "w") as f:
     a = random_values("f4", (3, 4, 5))
