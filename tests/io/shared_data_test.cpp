@@ -69,10 +69,12 @@ bool isReadableVolume(const std::string& name) {
     return false;
 }
 
-/// Formats seen in the data folder that no reader handles yet, by extension.
-const char* unsupportedFormat(const std::string& name) {
+/// Files of several variables, which a walk that takes "the only 3D array" cannot check: each
+/// has a test of its own, named here for the summary line.
+const char* checkedElsewhere(const std::string& name) {
     const std::string n = lower(name);
-    if (endsWith(n, ".nc")) return "NetCDF";
+    if (endsWith(n, ".nc"))
+        return "NetCDF, every variable in ArrayFormats.WrfFileMatchesItsSidecar";
     return nullptr;
 }
 
@@ -99,7 +101,7 @@ struct Walk {
     int series = 0;
     int64_t steps = 0;
     int rangesChecked = 0;
-    std::vector<std::string> skipped;
+    std::vector<std::string> elsewhere;
     std::map<std::string, int64_t> seriesSteps;  // dataset/member -> steps checked
 };
 
@@ -176,8 +178,8 @@ void checkEntry(const fs::path& root, const fs::path& dir, const json& meta,
         const std::string name = fs::path(f).filename().string();
         if (isReadableVolume(name)) {
             volumes.push_back((root / f).string());
-        } else if (const char* fmt = unsupportedFormat(name)) {
-            walk.skipped.push_back(what + " (" + fmt + ")");
+        } else if (const char* test = checkedElsewhere(name)) {
+            walk.elsewhere.push_back(what + " (" + test + ")");
         } else if (format.rfind("raw", 0) == 0 && endsWith(lower(name), ".bov")) {
             raws.push_back((root / f).string());  // headerless raw despite the .bov name
         }
@@ -279,14 +281,14 @@ TEST(SharedData, EveryDatasetMatchesItsJson) {
         }
     }
 
-    std::string skipped;
-    for (const std::string& s : walk.skipped) skipped += (skipped.empty() ? "" : ", ") + s;
+    std::string elsewhere;
+    for (const std::string& s : walk.elsewhere) elsewhere += (elsewhere.empty() ? "" : ", ") + s;
     std::cout << "[shared data] " << walk.datasets << " datasets: " << walk.volumes
               << " volumes and " << walk.series << " series (" << walk.steps
               << " steps) checked against dataset.json, " << walk.rangesChecked
-              << " value ranges; skipped (no reader yet): " << (skipped.empty() ? "none" : skipped)
-              << std::endl;
-    RecordProperty("skipped_unsupported", skipped);
+              << " value ranges; checked by other tests: "
+              << (elsewhere.empty() ? "none" : elsewhere) << std::endl;
+    RecordProperty("checked_elsewhere", elsewhere);
 }
 
 }  // namespace
