@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <mutex>
 #include <optional>
@@ -360,12 +361,132 @@ Status checkClassicSize(const std::string& path, int ncid, const Listing& l) {
     return Status::Ok();
 }
 
+// Walks a classic (CDF-1/2/5) header far enough to check every count in it against the bytes
+// the file has: libnetcdf allocates its dimension, attribute and variable tables from those
+// counts before reading them, so a few bytes claiming 2^31 variables would allocate gigabytes.
+// Only counts are checked here; everything else is left to the library.
+class ClassicHeaderCheck {
+  public:
+    ClassicHeaderCheck(std::string path, std::string head, uint64_t fileBytes)
+        : m_path(std::move(path)), m_head(std::move(head)), m_file(fileBytes) {}
+
+    Status run() {
+        if (m_head.size() < 4 || m_head.compare(0, 3, "CDF") != 0) return Status::Ok();
+        m_wide = m_head[3] == 5;  // CDF-5: 64-bit counts
+        m_at = 4;
+        uint64_t numrecs = 0;
+        if (!count(&numrecs)) return Status::Ok();
+        // Dimensions: a name and a length each.
+        VS_RETURN_IF_ERROR(
+            list("dimensions", 2 * step() + 4, [&]() { return name() && skip(step()); }));
+        VS_RETURN_IF_ERROR(
+            list("global attributes", 2 * step() + 8, [&]() { return attribute(); }));
+        return list("variables", 4 * step() + 16, [&]() {
+            uint64_t ndims = 0;
+            if (!name() || !count(&ndims)) return false;
+            if (ndims > remaining() / step()) {
+                m_error = "a variable with " + std::to_string(ndims) + " dimensions";
+                return false;
+            }
+            if (!skip(ndims * step())) return false;
+            return listOf([&]() { return attribute(); }) && skip(4 + step()) &&
+                   skip(m_head[3] == 1 ? 4 : 8);
+        });
+    }
+
+  private:
+    uint64_t step() const { return m_wide ? 8 : 4; }
+    uint64_t remaining() const { return m_file > m_at ? m_file - m_at : 0; }
+    // False once the walk leaves the bytes read (a header larger than the read: not checked).
+    bool count(uint64_t* v) {
+        if (m_at + step() > m_head.size()) return false;
+        uint64_t x = 0;
+        for (uint64_t i = 0; i < step(); ++i)
+            x = (x << 8) | static_cast<unsigned char>(m_head[size_t(m_at + i)]);
+        m_at += step();
+        *v = x;
+        return true;
+    }
+    bool word(uint64_t* v) {  // tags and types are 32 bits in every version
+        if (m_at + 4 > m_head.size()) return false;
+        uint64_t x = 0;
+        for (int i = 0; i < 4; ++i) x = (x << 8) | static_cast<unsigned char>(m_head[m_at++]);
+        *v = x;
+        return true;
+    }
+    bool skip(uint64_t n) {
+        if (n > m_head.size() - std::min<uint64_t>(m_at, m_head.size())) return false;
+        m_at += n;
+        return true;
+    }
+    bool name() {
+        uint64_t n = 0;
+        return count(&n) && skip((n + 3) / 4 * 4);
+    }
+    bool attribute() {
+        uint64_t type = 0, n = 0;
+        if (!name() || !word(&type) || !count(&n)) return false;
+        static const uint64_t kSize[] = {0, 1, 1, 2, 4, 4, 8, 1, 2, 4, 8, 8};
+        const uint64_t es = type < 12 ? kSize[type] : 1;
+        if (n > remaining() / std::max<uint64_t>(es, 1)) {
+            m_error = "an attribute of " + std::to_string(n) + " values";
+            return false;
+        }
+        return skip((n * es + 3) / 4 * 4);
+    }
+    // A tag (or ABSENT) and a count, then `each` per element; `minBytes` is what one element
+    // takes at least, so a count the file cannot hold is refused without walking it.
+    template <typename Each>
+    Status list(const char* what, uint64_t minBytes, Each each) {
+        uint64_t tag = 0, n = 0;
+        if (!word(&tag) || !count(&n)) return Status::Ok();
+        if (n > remaining() / minBytes)
+            return corrupt(m_path + ": NetCDF header claims " + std::to_string(n) + " " + what +
+                           ", more than its " + std::to_string(m_file) + " bytes can hold");
+        for (uint64_t i = 0; i < n; ++i)
+            if (!each()) break;
+        if (!m_error.empty())
+            return corrupt(m_path + ": NetCDF header claims " + m_error + ", more than its " +
+                           std::to_string(m_file) + " bytes can hold");
+        return Status::Ok();
+    }
+    template <typename Each>
+    bool listOf(Each each) {
+        uint64_t tag = 0, n = 0;
+        if (!word(&tag) || !count(&n)) return false;
+        if (n > remaining() / (2 * step() + 8)) {
+            m_error = std::to_string(n) + " variable attributes";
+            return false;
+        }
+        for (uint64_t i = 0; i < n; ++i)
+            if (!each()) return false;
+        return true;
+    }
+
+    std::string m_path, m_head;
+    uint64_t m_file = 0, m_at = 0;
+    bool m_wide = false;
+    std::string m_error;
+};
+
+Status checkClassicCounts(const std::string& path) {
+    std::error_code ec;
+    const uint64_t size = std::filesystem::file_size(path, ec);
+    if (ec) return Status::Ok();  // nc_open says what is wrong with the path
+    std::ifstream in(path, std::ios::binary);
+    std::string head(static_cast<size_t>(std::min<uint64_t>(size, uint64_t(1) << 24)), '\0');
+    in.read(head.data(), static_cast<std::streamsize>(head.size()));
+    head.resize(static_cast<size_t>(in.gcount()));
+    return ClassicHeaderCheck(path, std::move(head), size).run();
+}
+
 }  // namespace
 
 Result<std::unique_ptr<VolumeSource>> openNetcdf(const std::string& path,
                                                  const OpenOptions& options) {
     std::unique_lock<std::mutex> lock(hdfLibraryMutex());
     quietHdf5();
+    VS_RETURN_IF_ERROR(checkClassicCounts(path));
     NcFile file;
     if (int s = nc_open(path.c_str(), NC_NOWRITE, &file.id); s != NC_NOERR) {
         file.id = -1;

@@ -201,5 +201,42 @@ TEST(FuzzRegressionTest, CompressedPayloadTooSmallForItsHeaderIsRefusedAtOpen) {
     EXPECT_TRUE(openVolume(nrrd).ok());
 }
 
+// fuzz_netcdf oom-888782dd: a classic NetCDF header whose variable claims 83 886 080 dimensions
+// made libnetcdf allocate 335 MB inside nc_open. Counts in a classic header are now checked
+// against the file's bytes before the library sees it.
+TEST(FuzzRegressionTest, NetcdfClassicCountsBeyondTheFileAreRefused) {
+    auto be32 = [](uint32_t v) {
+        std::string b(4, '\0');
+        for (int i = 0; i < 4; ++i) b[size_t(i)] = char((v >> (24 - 8 * i)) & 0xff);
+        return b;
+    };
+    auto name = [&](const std::string& n) {
+        return be32(uint32_t(n.size())) + n + std::string((4 - n.size() % 4) % 4, '\0');
+    };
+    const std::string dims = be32(0x0a) + be32(1) + name("x") + be32(4);
+    const std::string absent = be32(0) + be32(0);
+    const std::string goodVar =
+        name("v") + be32(1) + be32(0) + absent + be32(5) + be32(16) + be32(0);
+    test::TempDir dir;
+    const std::string path = dir.file("counts.nc");
+    auto refused = [&](const std::string& header, const std::string& what) {
+        SCOPED_TRACE(what);
+        test::writeFile(path, header + std::string(64, '\0'));
+        auto src = openVolume(path);
+        ASSERT_FALSE(src.ok());
+        EXPECT_EQ(src.status().code(), StatusCode::kCorrupt) << src.status().toString();
+        EXPECT_NE(src.status().message().find(what), std::string::npos) << src.status().message();
+        EXPECT_NE(src.status().message().find("counts.nc"), std::string::npos);
+    };
+    const std::string cdf1 = std::string("CDF\x01", 4) + be32(0);
+    refused(cdf1 + be32(0x0a) + be32(0x7fffffff), "2147483647 dimensions");
+    refused(cdf1 + dims + be32(0x0c) + be32(0x10000000), "268435456 global attributes");
+    refused(cdf1 + dims + absent + be32(0x0b) + be32(1) + name("v") + be32(0x05000000),
+            "83886080 dimensions");
+    refused(cdf1 + dims + be32(0x0c) + be32(1) + name("a") + be32(4) + be32(0x20000000),
+            "an attribute of 536870912 values");
+    refused(cdf1 + dims + absent + be32(0x0b) + be32(40000000) + goodVar, "40000000 variables");
+}
+
 }  // namespace
 }  // namespace vs::io
