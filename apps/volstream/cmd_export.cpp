@@ -27,15 +27,22 @@ Status runExport(const ExportArgs& a) {
     o.name = a.store;
     uint64_t bricks = 0, bytes = 0;
     Progress progress("export");
+    std::vector<Dims3> dims;
+    int64_t layers = 0, done = 0;
+    for (uint32_t l = 0; l < h.levels; ++l) {
+        dims.push_back(store->levelDims(l));
+        layers += (dims.back().z + h.brickSize - 1) / h.brickSize;
+    }
     VS_RETURN_IF_ERROR(io::writeOmeZarr(
-        a.out, h.levels,
-        [&](uint32_t level) -> Result<io::OmeZarrLevel> {
-            progress.update(level, h.levels, "levels");
-            VS_ASSIGN_OR_RETURN(hybon::ExtractedLevel l,
-                                hybon::extractLevel(store, level, a.threads > 0 ? a.threads : 2));
+        a.out, dims,
+        [&](uint32_t level, int64_t z0, int64_t nz) -> Result<io::OmeZarrSlab> {
+            progress.update(done++, layers, "brick layers");
+            VS_ASSIGN_OR_RETURN(
+                hybon::ExtractedLevel l,
+                hybon::extractSlab(store, level, z0, nz, a.threads > 0 ? a.threads : 2));
             bricks += l.bricksRead;
             bytes += l.bytesRead;
-            return io::OmeZarrLevel{l.dims, std::move(l.mu), std::move(l.sigma)};
+            return io::OmeZarrSlab{std::move(l.mu), std::move(l.sigma)};
         },
         o));
     progress.finish();

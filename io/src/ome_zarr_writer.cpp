@@ -1,5 +1,6 @@
 // OME-Zarr export: NGFF 0.4 multiscale μ and σ groups on Zarr v2, chunks encoded in parallel, the
 // whole tree renamed into place at the end.
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -63,36 +64,42 @@ json multiscales(uint32_t levels, const OmeZarrOptions& o, const std::string& wh
                          {"metadata", {{"method", "volstream hybon pyramid"}, {"field", what}}}}});
 }
 
-// One level array: .zarray and every chunk that is not wholly NaN.
-Status writeArray(const fs::path& dir, const Dims3& d, const float* samples, uint32_t chunk,
-                  WorkerPool& pool) {
-    fs::create_directories(dir);
+// One level array's .zarray and its chunk directories.
+Status startArray(const fs::path& dir, const Dims3& d, uint32_t chunk) {
+    std::error_code ec;
+    fs::create_directories(dir, ec);
+    if (ec) return ioError(dir.string() + ": cannot create: " + ec.message());
     const int64_t c = chunk;
     VS_RETURN_IF_ERROR(writeText(dir / ".zarray", float32ZarrayText({d.z, d.y, d.x}, {c, c, c})));
-    const int64_t n[3] = {(d.x + c - 1) / c, (d.y + c - 1) / c, (d.z + c - 1) / c};
-    std::error_code ec;
-    for (int64_t cz = 0; cz < n[2]; ++cz)
-        for (int64_t cy = 0; cy < n[1]; ++cy) {
+    for (int64_t cz = 0; cz < (d.z + c - 1) / c; ++cz)
+        for (int64_t cy = 0; cy < (d.y + c - 1) / c; ++cy) {
             fs::create_directories(dir / std::to_string(cz) / std::to_string(cy), ec);
             if (ec) return ioError((dir / std::to_string(cz)).string() + ": " + ec.message());
         }
-    const size_t count = static_cast<size_t>(n[0] * n[1] * n[2]);
+    return Status::Ok();
+}
+
+// The chunks of layer `cz` (samples: its slices, x fastest) that are not wholly NaN.
+Status writeLayer(const fs::path& dir, const Dims3& d, int64_t cz, const float* samples,
+                  uint32_t chunk, WorkerPool& pool) {
+    const int64_t c = chunk;
+    const int64_t n[2] = {(d.x + c - 1) / c, (d.y + c - 1) / c};
+    const int64_t nz = std::min(c, d.z - cz * c);
     std::mutex m;
     Status first;
     std::atomic<bool> failed{false};
-    parallelFor(pool, count, [&](size_t begin, size_t end) {
+    parallelFor(pool, static_cast<size_t>(n[0] * n[1]), [&](size_t begin, size_t end) {
         std::vector<float> buf(static_cast<size_t>(c * c * c));
         std::vector<uint8_t> coded;
         for (size_t k = begin; k < end && !failed.load(); ++k) {
             const int64_t cx = static_cast<int64_t>(k % size_t(n[0]));
-            const int64_t cy = static_cast<int64_t>((k / size_t(n[0])) % size_t(n[1]));
-            const int64_t cz = static_cast<int64_t>(k / size_t(n[0] * n[1]));
+            const int64_t cy = static_cast<int64_t>(k / size_t(n[0]));
             bool any = false;
             std::fill(buf.begin(), buf.end(), std::numeric_limits<float>::quiet_NaN());
-            for (int64_t z = 0; z < c && cz * c + z < d.z; ++z)
+            for (int64_t z = 0; z < nz; ++z)
                 for (int64_t y = 0; y < c && cy * c + y < d.y; ++y) {
                     const int64_t x0 = cx * c, nx = std::min(c, d.x - x0);
-                    const float* src = samples + ((cz * c + z) * d.y + cy * c + y) * d.x + x0;
+                    const float* src = samples + (z * d.y + cy * c + y) * d.x + x0;
                     float* dst = buf.data() + (z * c + y) * c;
                     for (int64_t x = 0; x < nx; ++x) {
                         dst[x] = src[x];
@@ -111,6 +118,29 @@ Status writeArray(const fs::path& dir, const Dims3& d, const float* samples, uin
         }
     });
     return first;
+}
+
+// Flushes the file system holding `dir`: one call for the thousands of chunk files of an
+// export, instead of an fsync each.
+Status flushTree(const fs::path& dir) {
+    const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+    if (fd < 0) return ioError(dir.string() + ": cannot open: " + std::strerror(errno));
+    const int rc = ::syncfs(fd);
+    const int err = errno;
+    ::close(fd);
+    if (rc != 0) return ioError(dir.string() + ": cannot flush to disk: " + std::strerror(err));
+    return Status::Ok();
+}
+
+// Makes a rename in `dir` durable.
+Status syncDirectory(const fs::path& dir) {
+    const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+    if (fd < 0) return ioError(dir.string() + ": cannot open: " + std::strerror(errno));
+    const int rc = ::fsync(fd);
+    const int err = errno;
+    ::close(fd);
+    if (rc != 0) return ioError(dir.string() + ": cannot sync: " + std::strerror(err));
+    return Status::Ok();
 }
 
 bool isZarrStore(const fs::path& p) {
@@ -138,15 +168,20 @@ struct TreeGuard {
 
 }  // namespace
 
-Status writeOmeZarr(const std::string& outPath, uint32_t levels,
-                    const std::function<Result<OmeZarrLevel>(uint32_t)>& level,
-                    const OmeZarrOptions& o) {
+Status writeOmeZarr(
+    const std::string& outPath, const std::vector<Dims3>& levelDims,
+    const std::function<Result<OmeZarrSlab>(uint32_t level, int64_t z0, int64_t nz)>& slab,
+    const OmeZarrOptions& o) {
     fs::path out = fs::path(outPath).lexically_normal();
     if (out.filename().empty()) out = out.parent_path();
+    const uint32_t levels = static_cast<uint32_t>(levelDims.size());
     if (levels == 0) return invalidArgument(outPath + ": nothing to export (no levels)");
     if (o.chunk == 0 || o.chunk > 1024)
         return invalidArgument(outPath + ": chunk edge " + std::to_string(o.chunk) +
                                " outside 1..1024");
+    for (uint32_t l = 0; l < levels; ++l)
+        if (levelDims[l].empty())
+            return invalidArgument(outPath + ": level " + std::to_string(l) + " has no voxels");
     std::error_code ec;
     if (fs::exists(out, ec) && !isZarrStore(out))
         return invalidArgument(outPath + ": exists and is not a Zarr store; not replacing it");
@@ -164,17 +199,26 @@ Status writeOmeZarr(const std::string& outPath, uint32_t levels,
     VS_RETURN_IF_ERROR(writeText(tmp.path / "sigma" / ".zattrs",
                                  json{{"multiscales", multiscales(levels, o, "sigma")}}.dump(4)));
     WorkerPool pool(workerCount(o.threads));
+    const int64_t c = o.chunk;
     for (uint32_t l = 0; l < levels; ++l) {
-        VS_ASSIGN_OR_RETURN(const OmeZarrLevel lv, level(l));
-        const size_t n = static_cast<size_t>(lv.dims.count());
-        if (lv.dims.empty() || lv.mu.size() != n || lv.sigma.size() != n)
-            return internalError(outPath + ": level " + std::to_string(l) +
-                                 " has no samples of its dims " + toString(lv.dims));
-        const std::string name = std::to_string(l);
-        VS_RETURN_IF_ERROR(writeArray(tmp.path / name, lv.dims, lv.mu.data(), o.chunk, pool));
-        VS_RETURN_IF_ERROR(
-            writeArray(tmp.path / "sigma" / name, lv.dims, lv.sigma.data(), o.chunk, pool));
+        const Dims3 d = levelDims[l];
+        const fs::path mu = tmp.path / std::to_string(l),
+                       sigma = tmp.path / "sigma" / mu.filename();
+        VS_RETURN_IF_ERROR(startArray(mu, d, o.chunk));
+        VS_RETURN_IF_ERROR(startArray(sigma, d, o.chunk));
+        for (int64_t cz = 0; cz * c < d.z; ++cz) {
+            const int64_t nz = std::min(c, d.z - cz * c);
+            VS_ASSIGN_OR_RETURN(const OmeZarrSlab s, slab(l, cz * c, nz));
+            const size_t n = static_cast<size_t>(d.x * d.y * nz);
+            if (s.mu.size() != n || s.sigma.size() != n)
+                return internalError(
+                    outPath + ": level " + std::to_string(l) + " slab z=" + std::to_string(cz * c) +
+                    " has " + std::to_string(s.mu.size()) + " samples, not " + std::to_string(n));
+            VS_RETURN_IF_ERROR(writeLayer(mu, d, cz, s.mu.data(), o.chunk, pool));
+            VS_RETURN_IF_ERROR(writeLayer(sigma, d, cz, s.sigma.data(), o.chunk, pool));
+        }
     }
+    VS_RETURN_IF_ERROR(flushTree(tmp.path));
     // Into place: a directory cannot be renamed over a non-empty one, so an old export moves
     // aside first and goes once the new one is in.
     TreeGuard old{tempName(out, ".old-")};
@@ -192,7 +236,7 @@ Status writeOmeZarr(const std::string& outPath, uint32_t levels,
         return ioError(outPath + ": cannot rename the export into place: " + ec.message());
     }
     tmp.keep = true;
-    return Status::Ok();
+    return syncDirectory(parent);
 }
 
 }  // namespace vs::io

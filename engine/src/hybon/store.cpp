@@ -144,32 +144,34 @@ Result<HybonBrick> HybonStore::readBrick(size_t i) const {
     return out;
 }
 
-Result<ExtractedLevel> extractLevel(std::shared_ptr<HybonStore> store, uint32_t level, int threads,
-                                    int64_t maxVoxels) {
+Result<ExtractedLevel> extractSlab(std::shared_ptr<HybonStore> store, uint32_t level, int64_t z0,
+                                   int64_t nz, int threads, int64_t maxVoxels) {
     const io::HybonHeader& h = store->header();
     if (level >= h.levels)
         return outOfRange(store->file().path() + ": level " + std::to_string(level) +
                           " does not exist (the store has levels 0.." +
                           std::to_string(h.levels - 1) + ")");
+    const Dims3 d = store->levelDims(level), g = store->brickGrid(level);
+    if (z0 < 0 || nz <= 0 || z0 > d.z - nz)
+        return outOfRange(store->file().path() + ": slab z=[" + std::to_string(z0) + ", " +
+                          std::to_string(z0 + nz) + ") outside level " + std::to_string(level) +
+                          "'s 0.." + std::to_string(d.z));
     ExtractedLevel out;
-    out.dims = store->levelDims(level);
+    out.dims = {d.x, d.y, nz};
     if (out.dims.count() > maxVoxels)
-        return resourceExhausted("level " + std::to_string(level) + " has " + toString(out.dims) +
-                                 " voxels, more than the extraction limit");
+        return resourceExhausted("level " + std::to_string(level) + " slab of " +
+                                 toString(out.dims) + " voxels is more than the extraction limit");
     const size_t n = static_cast<size_t>(out.dims.count());
     out.mu.assign(n, kNaNf);
     out.sigma.assign(n, kNaNf);
-    const Dims3 d = out.dims, g = store->brickGrid(level);
-    const int64_t B = h.brickSize;
-    auto fillOwned = [&](int64_t bx, int64_t by, int64_t bz, float mu, float sigma) {
-        for (int64_t z = bz * B; z < std::min(d.z, (bz + 1) * B); ++z)
-            for (int64_t y = by * B; y < std::min(d.y, (by + 1) * B); ++y) {
-                const size_t row = static_cast<size_t>((z * d.y + y) * d.x);
-                for (int64_t x = bx * B; x < std::min(d.x, (bx + 1) * B); ++x) {
-                    out.mu[row + size_t(x)] = mu;
-                    out.sigma[row + size_t(x)] = sigma;
-                }
-            }
+    const int64_t B = h.brickSize, z1 = z0 + nz;
+    // The owned voxels of brick (bx, by, bz) that fall in [z0, z1), as output rows.
+    auto forOwnedRows = [&](int64_t bx, int64_t by, int64_t bz, auto&& row) {
+        const int64_t x0 = bx * B, w = std::min(d.x, x0 + B) - x0;
+        for (int64_t z = std::max(z0, bz * B); z < std::min(z1, (bz + 1) * B); ++z)
+            for (int64_t y = by * B; y < std::min(d.y, (by + 1) * B); ++y)
+                row(z - bz * B, y - by * B, static_cast<size_t>(((z - z0) * d.y + y) * d.x + x0),
+                    static_cast<size_t>(w));
     };
     auto cache = std::make_shared<CachePool>(uint64_t(256) << 20);
     ThreadPoolExecutor pool(static_cast<size_t>(std::max(1, threads)));
@@ -192,22 +194,18 @@ Result<ExtractedLevel> extractLevel(std::shared_ptr<HybonStore> store, uint32_t 
                 VS_RETURN_IF_ERROR(HybonStore::unpack(*r, h, hb));
                 const Dims3 s = hb.box.size();
                 // Owned voxels only: the overlap belongs to the neighbour (and is equal there).
-                for (int64_t z = 0; z < std::min(s.z, B); ++z)
-                    for (int64_t y = 0; y < std::min(s.y, B); ++y) {
-                        const size_t src = static_cast<size_t>((z * s.y + y) * s.x);
-                        const size_t dst = static_cast<size_t>(
-                            ((hb.box.lo.z + z) * d.y + hb.box.lo.y + y) * d.x + hb.box.lo.x);
-                        const size_t w = static_cast<size_t>(std::min(s.x, B));
-                        std::memcpy(out.mu.data() + dst, hb.mu.data() + src, w * 4);
-                        std::memcpy(out.sigma.data() + dst, hb.sigma.data() + src, w * 4);
-                    }
+                forOwnedRows(p.bx, p.by, p.bz, [&](int64_t z, int64_t y, size_t dst, size_t w) {
+                    const size_t src = static_cast<size_t>((z * s.y + y) * s.x);
+                    std::memcpy(out.mu.data() + dst, hb.mu.data() + src, w * 4);
+                    std::memcpy(out.sigma.data() + dst, hb.sigma.data() + src, w * 4);
+                });
                 ++out.bricksRead;
                 out.bytesRead += r->size();
             }
             pending.clear();
             return Status::Ok();
         };
-        for (int64_t bz = 0; bz < g.z && failure.ok(); ++bz)
+        for (int64_t bz = z0 / B; bz <= (z1 - 1) / B && bz < g.z && failure.ok(); ++bz)
             for (int64_t by = 0; by < g.y && failure.ok(); ++by)
                 for (int64_t bx = 0; bx < g.x; ++bx) {
                     const BrickLookup lk = store->lookup(level, bx, by, bz);
@@ -221,7 +219,10 @@ Result<ExtractedLevel> extractLevel(std::shared_ptr<HybonStore> store, uint32_t 
                     const io::HybonRecord& rec = store->file().records()[size_t(lk.record)];
                     if (rec.flags & io::kHybonBackground) continue;  // stays NaN
                     if (rec.flags & io::kHybonUniform) {
-                        fillOwned(bx, by, bz, rec.mu, rec.sigma);
+                        forOwnedRows(bx, by, bz, [&](int64_t, int64_t, size_t dst, size_t w) {
+                            std::fill_n(out.mu.data() + dst, w, rec.mu);
+                            std::fill_n(out.sigma.data() + dst, w, rec.sigma);
+                        });
                         continue;
                     }
                     pending.push_back({bx, by, bz, loader.request(store->key(level, bx, by, bz))});
@@ -234,6 +235,16 @@ Result<ExtractedLevel> extractLevel(std::shared_ptr<HybonStore> store, uint32_t 
     }
     VS_RETURN_IF_ERROR(failure);
     return out;
+}
+
+Result<ExtractedLevel> extractLevel(std::shared_ptr<HybonStore> store, uint32_t level, int threads,
+                                    int64_t maxVoxels) {
+    if (level < store->header().levels && store->levelDims(level).count() > maxVoxels)
+        return resourceExhausted("level " + std::to_string(level) + " has " +
+                                 toString(store->levelDims(level)) +
+                                 " voxels, more than the extraction limit");
+    const int64_t nz = level < store->header().levels ? store->levelDims(level).z : 1;
+    return extractSlab(std::move(store), level, 0, nz, threads, maxVoxels);
 }
 
 }  // namespace vs::hybon

@@ -76,5 +76,10 @@ struct ExtractedLevel {
 /// Refuses levels over `maxVoxels` before allocating.
 Result<ExtractedLevel> extractLevel(std::shared_ptr<HybonStore> store, uint32_t level,
                                     int threads = 2, int64_t maxVoxels = int64_t(1) << 32);
+/// Slices [z0, z0 + nz) of one level (dims {x, y, nz}), reading only the brick layers they
+/// touch: how exports stream a level larger than memory.
+Result<ExtractedLevel> extractSlab(std::shared_ptr<HybonStore> store, uint32_t level, int64_t z0,
+                                   int64_t nz, int threads = 2,
+                                   int64_t maxVoxels = int64_t(1) << 32);
 
 }  // namespace vs::hybon

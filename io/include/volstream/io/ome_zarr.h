@@ -13,9 +13,8 @@
 
 namespace vs::io {
 
-/// One level of the pyramid: μ and σ, x fastest, background NaN.
-struct OmeZarrLevel {
-    Dims3 dims;
+/// Slices [z0, z0 + nz) of one level of the pyramid: μ and σ, x fastest, background NaN.
+struct OmeZarrSlab {
     std::vector<float> mu, sigma;
 };
 
@@ -34,11 +33,14 @@ struct OmeZarrOptions {
 
 /// Writes `out` as an NGFF 0.4 multiscale group: arrays "0" .. "levels-1" of μ (float32, blosc
 /// lz4 + shuffle, `/` separator, fill_value NaN; chunks wholly NaN are not written), axes z, y,
-/// x, and a sibling group "sigma/" of the same layout with σ. `level(l)` is called once per
-/// level, in order. An existing `out` is replaced only if it is a Zarr store; anything else is
-/// refused. On failure nothing is left under `out` or beside it.
-Status writeOmeZarr(const std::string& out, uint32_t levels,
-                    const std::function<Result<OmeZarrLevel>(uint32_t)>& level,
-                    const OmeZarrOptions& options);
+/// x, and a sibling group "sigma/" of the same layout with σ. `slab(l, z0, nz)` is called for
+/// one layer of chunks at a time, levels and layers in order, so memory holds one layer.
+/// Everything is flushed to disk (syncfs) before the tree is renamed into place. An existing
+/// `out` is replaced only if it is a Zarr store; anything else is refused. On failure nothing
+/// is left under `out` or beside it.
+Status writeOmeZarr(
+    const std::string& out, const std::vector<Dims3>& levelDims,
+    const std::function<Result<OmeZarrSlab>(uint32_t level, int64_t z0, int64_t nz)>& slab,
+    const OmeZarrOptions& options);
 
 }  // namespace vs::io
