@@ -37,7 +37,35 @@ Result<std::vector<int64_t>> sizeList(const std::string& what, const json& j, co
     return out;
 }
 
-Result<std::pair<ScalarType, bool>> parseDtype(const std::string& what, const json& j) {
+// IEEE binary16 to binary32, exactly (subnormals, infinities and NaN included).
+float halfToFloat(uint16_t h) {
+    const uint32_t sign = uint32_t(h & 0x8000) << 16;
+    uint32_t exp = (h >> 10) & 0x1f, man = h & 0x3ff, bits;
+    if (exp == 0x1f) {
+        bits = sign | 0x7f800000u | (man << 13);
+    } else if (exp != 0) {
+        bits = sign | ((exp + 112) << 23) | (man << 13);
+    } else if (man == 0) {
+        bits = sign;
+    } else {  // subnormal: normalise
+        exp = 113;
+        while (!(man & 0x400)) {
+            man <<= 1;
+            --exp;
+        }
+        bits = sign | (exp << 23) | ((man & 0x3ff) << 13);
+    }
+    float f;
+    std::memcpy(&f, &bits, 4);
+    return f;
+}
+
+struct Dtype {
+    ScalarType type;
+    bool bigEndian, half;
+};
+
+Result<Dtype> parseDtype(const std::string& what, const json& j) {
     if (!j.contains("dtype")) return bad(what, "missing field \"dtype\"");
     if (!j["dtype"].is_string())
         return unsupported(what + ": structured dtype " + j["dtype"].dump().substr(0, 80) +
@@ -45,7 +73,7 @@ Result<std::pair<ScalarType, bool>> parseDtype(const std::string& what, const js
     const std::string d = j["dtype"].get<std::string>();
     auto refuse = [&] {
         return unsupported(what + ": dtype \"" + d.substr(0, 40) +
-                           "\" is not supported (integers i1..u8, floats f4 and f8)");
+                           "\" is not supported (integers i1..u8, floats f2, f4 and f8)");
     };
     if (d.size() != 3 || (d[0] != '<' && d[0] != '>' && d[0] != '|')) return refuse();
     static const struct {
@@ -56,10 +84,12 @@ Result<std::pair<ScalarType, bool>> parseDtype(const std::string& what, const js
                   {"i4", ScalarType::kInt32},   {"u4", ScalarType::kUInt32},
                   {"i8", ScalarType::kInt64},   {"u8", ScalarType::kUInt64},
                   {"f4", ScalarType::kFloat32}, {"f8", ScalarType::kFloat64}};
+    if (d.compare(1, 2, "f2") == 0 && d[0] != '|')
+        return Dtype{ScalarType::kFloat32, d[0] == '>', true};
     for (const auto& t : kTypes)
         if (d.compare(1, 2, t.code) == 0) {
             if (d[0] == '|' && scalarSize(t.type) != 1) return refuse();
-            return std::make_pair(t.type, d[0] == '>' && scalarSize(t.type) > 1);
+            return Dtype{t.type, d[0] == '>' && scalarSize(t.type) > 1, false};
         }
     return refuse();
 }
@@ -249,8 +279,9 @@ Result<ZarrArrayMeta> parseZarray(const std::string& what, const std::string& te
     for (int64_t c : m.chunks)
         if (c <= 0) return bad(what, "chunks holds a size that is not positive");
     VS_ASSIGN_OR_RETURN(auto dtype, parseDtype(what, j));
-    m.type = dtype.first;
-    m.bigEndian = dtype.second;
+    m.type = dtype.type;
+    m.bigEndian = dtype.bigEndian;
+    m.half = dtype.half;
     uint64_t bytes = scalarSize(m.type);
     for (int64_t c : m.chunks) {
         if (static_cast<uint64_t>(c) > kMaxZarrChunkBytes / bytes)
@@ -290,6 +321,22 @@ Result<ZarrArrayMeta> parseZarray(const std::string& what, const std::string& te
 
 Status decodeZarrChunk(const ZarrArrayMeta& meta, const std::string& what,
                        const unsigned char* data, size_t n, unsigned char* out) {
+    if (meta.half) {
+        // Decompressed and byte-swapped as 16-bit words, then widened into `out`.
+        const size_t count = static_cast<size_t>(meta.chunkBytes() / 4);
+        std::vector<unsigned char> halves(count * 2);
+        ZarrArrayMeta m16 = meta;
+        m16.half = false;
+        m16.type = ScalarType::kUInt16;  // same size: decode and byte-swap as 16-bit words
+        VS_RETURN_IF_ERROR(decodeZarrChunk(m16, what, data, n, halves.data()));
+        for (size_t i = 0; i < count; ++i) {
+            uint16_t h;
+            std::memcpy(&h, halves.data() + 2 * i, 2);
+            const float f = halfToFloat(h);
+            std::memcpy(out + 4 * i, &f, 4);
+        }
+        return Status::Ok();
+    }
     const size_t want = static_cast<size_t>(meta.chunkBytes());
     Status s;
     switch (meta.compressor) {

@@ -26,6 +26,9 @@ struct ZarrArrayMeta {
     std::vector<int64_t> shape, chunks;
     ScalarType type = ScalarType::kFloat32;
     bool bigEndian = false;
+    /// Stored as float16 ("<f2"): chunks decode to float32 (`type`), which holds every half
+    /// exactly.
+    bool half = false;
     ZarrCompressor compressor = ZarrCompressor::kNone;
     std::string compressorName;  ///< "blosc-lz4", "zlib", "none", ... for VolumeInfo::encoding
     char separator = '.';
@@ -33,8 +36,10 @@ struct ZarrArrayMeta {
     double fill = 0.0;
     std::vector<unsigned char> fillBytes;
 
-    /// Bytes of one decoded chunk (product of chunks × item size); checked at parse.
+    /// Bytes of one decoded chunk (product of chunks × item size of `type`); checked at parse.
     uint64_t chunkBytes() const;
+    /// Bytes of one chunk as its compressor decodes it (half floats: half of chunkBytes()).
+    uint64_t storedChunkBytes() const { return half ? chunkBytes() / 2 : chunkBytes(); }
 };
 
 /// Parses the text of a .zarray (`what` names it in messages). Every failure is one line naming

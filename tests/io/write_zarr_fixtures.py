@@ -87,6 +87,20 @@ for i in range(14):
     truth = zarr.open_array(path, mode="r")[...]
     record(name, None, name + ".truth", truth, code)
 
+# float16, both byte orders, with NaN, infinities and subnormals: read as float32 (exact).
+for k, order in enumerate("<>"):
+    name = "half%d.zarr" % k
+    path = os.path.join(out, name)
+    shape = tuple(int(v) for v in rng.integers(2, 12, size=3))
+    data = rng.normal(0.0, 2000.0, size=shape).astype("<f2")
+    flat = data.reshape(-1)
+    flat[:4] = [np.nan, np.inf, -np.inf, np.float16(3e-7)]
+    arr = zarr.open_array(path, mode="w", shape=shape, chunks=tuple(max(1, s // 2) for s in shape),
+                          dtype=order + "f2", compressor=comps[k], fill_value=float("nan"))
+    arr[...] = data
+    truth = zarr.open_array(path, mode="r")[...].astype("<f4")
+    record(name, None, name + ".truth", truth, "f4")
+
 # 4D, time first: each step is a volume.
 path = os.path.join(out, "t4.zarr")
 arr = zarr.open_array(path, mode="w", shape=(3, 5, 6, 7), chunks=(2, 3, 4, 5), dtype="<f4",

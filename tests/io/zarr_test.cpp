@@ -64,7 +64,7 @@ int64_t stepOf(const Entry& e) {
 TEST(ZarrReader, ReadsZarrPythonStoresVoxelByVoxel) {
     VS_REQUIRE_ZARR_FIXTURES(f);
     const std::vector<Entry> entries = manifest(f);
-    ASSERT_GE(entries.size(), 18u);
+    ASSERT_GE(entries.size(), 20u);
     std::mt19937 rng(7);
     for (const Entry& e : entries) {
         SCOPED_TRACE(e.store + " " + e.array + " " + e.truth);
@@ -192,7 +192,8 @@ TEST(ZarrReader, HostileMetadataIsRefusedByName) {
          StatusCode::kResourceExhausted, "exceed the limit"},
         {zarray("[4, 4, 4]", "[2, 2, 2]", "", "<f4", "{\"id\": \"bz2\", \"level\": 1}"),
          StatusCode::kUnsupported, "compressor \"bz2\""},
-        {zarray("[4, 4, 4]", "[2, 2, 2]", "", "<f2"), StatusCode::kUnsupported, "dtype \"<f2\""},
+        {zarray("[4, 4, 4]", "[2, 2, 2]", "", "<c8"), StatusCode::kUnsupported, "dtype \"<c8\""},
+        {zarray("[4, 4, 4]", "[2, 2, 2]", "", "|f2"), StatusCode::kUnsupported, "dtype \"|f2\""},
         {zarray("[4, 4, 4]", "[2, 2]"), StatusCode::kCorrupt, "shape has 3 axes but chunks 2"},
         {zarray("[4, 4, 4]", "[2, 0, 2]"), StatusCode::kCorrupt, "not positive"},
         {zarray("[4, 4]", "[2, 2]"), StatusCode::kUnsupported, "not a volume"},
