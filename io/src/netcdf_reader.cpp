@@ -421,7 +421,12 @@ class ClassicHeaderCheck {
     }
     bool name() {
         uint64_t n = 0;
-        return count(&n) && skip((n + 3) / 4 * 4);
+        if (!count(&n)) return false;
+        if (n > remaining()) {
+            m_error = "a name of " + std::to_string(n) + " bytes";
+            return false;
+        }
+        return skip((n + 3) / 4 * 4);
     }
     bool attribute() {
         uint64_t type = 0, n = 0;

@@ -236,6 +236,8 @@ TEST(FuzzRegressionTest, NetcdfClassicCountsBeyondTheFileAreRefused) {
     refused(cdf1 + dims + be32(0x0c) + be32(1) + name("a") + be32(4) + be32(0x20000000),
             "an attribute of 536870912 values");
     refused(cdf1 + dims + absent + be32(0x0b) + be32(40000000) + goodVar, "40000000 variables");
+    // fuzz_netcdf oom-e0aa7c4a: a name of 1.1 GB.
+    refused(cdf1 + be32(0x0a) + be32(1) + be32(0x44494d45), "a name of 1145654597 bytes");
 }
 
 }  // namespace
