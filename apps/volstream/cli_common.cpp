@@ -16,11 +16,13 @@ void InputFlags::addTo(CLI::App& app) {
         ->check(CLI::IsMember({"little", "big"}));
     app.add_option("--offset", offset, "raw input: header bytes to skip");
     app.add_option("--array", array,
-                   "multi-array input: VTI/VTK point-data array, HDF5 dataset path or NetCDF "
-                   "variable (default: VTI the first; HDF5/NetCDF the only 3D or 4D array)");
+                   "multi-array input: VTI/VTK point-data array, HDF5 dataset path, NetCDF "
+                   "variable or Zarr array path (default: VTI the first; HDF5/NetCDF/Zarr the "
+                   "only 3D or 4D array)");
     app.add_option("--time-axis", timeAxis,
-                   "HDF5/NetCDF input: the time axis, by dimension name or 0-based index, or "
-                   "'none' (default: a leading 4th axis; NetCDF's unlimited or time dimension)");
+                   "HDF5/NetCDF/Zarr input: the time axis, by dimension name or 0-based index, "
+                   "or 'none' (default: a leading 4th axis; NetCDF's unlimited or time "
+                   "dimension)");
 }
 
 Result<io::OpenOptions> InputFlags::toOptions() const {

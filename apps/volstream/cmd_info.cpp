@@ -153,7 +153,8 @@ void addInfoCommand(CLI::App& app, Action& action) {
         "info",
         "Print dimensions, type, spacing, time steps, value range, NaN/Inf counts and bytes");
     cmd->add_option("path", args->path,
-                    "a volume (.nrrd .nhdr .nii .nii.gz .vti, raw with --dims/--type), a series "
+                    "a volume (.nrrd .nhdr .nii .nii.gz .vti .mha .mhd .vtk .slc .bov .h5 .nc "
+                    ".zarr .tif, a folder of 2D slices, raw with --dims/--type), a series "
                     "(4D file, directory, glob, list file) or a store (.hybon, .dtht)")
         ->required();
     cmd->add_flag("--json", args->json, "print JSON instead of text");

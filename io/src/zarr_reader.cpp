@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
+#include "array_axes.h"
 #include "file_util.h"
 #include "readers.h"
 #include "volstream/core/parallel_for.h"
@@ -107,6 +108,10 @@ struct Located {
     fs::path arrayDir;
     std::string name;  ///< relative to the store ("0", "sigma/0", "temperature"); "" for the root
     std::optional<Placement> placement;
+    /// A multiscales group's axes (NGFF 0.4 objects or 0.3 names), and which one has type
+    /// "time" (-1: none).
+    std::vector<std::string> axisNames;
+    int timeAxis = -1;
 };
 
 // The full-resolution array of a multiscales group: datasets[0] with its transforms.
@@ -136,6 +141,15 @@ Result<std::optional<Located>> multiscaleArray(const fs::path& group, const std:
     if (m.contains("coordinateTransformations"))
         VS_RETURN_IF_ERROR(applyTransforms(what, m["coordinateTransformations"], p));
     l.placement = p;
+    if (m.contains("axes") && m["axes"].is_array())
+        for (const json& a : m["axes"]) {
+            if (a.is_object() && a.contains("type") && a["type"] == "time")
+                l.timeAxis = static_cast<int>(l.axisNames.size());
+            l.axisNames.push_back(a.is_string() ? a.get<std::string>()
+                                  : a.is_object() && a.contains("name") && a["name"].is_string()
+                                      ? a["name"].get<std::string>()
+                                      : std::string());
+        }
     if (!isFile(l.arrayDir / ".zarray"))
         return notFound(what + ": multiscales dataset \"" + path + "\" has no .zarray");
     return std::optional<Located>(std::move(l));
@@ -178,7 +192,7 @@ std::string joinNames(const std::vector<std::string>& names) {
 
 Result<Located> locateArray(const std::string& root, const std::string& arrayName) {
     const fs::path start = arrayName.empty() ? fs::path(root) : fs::path(root) / arrayName;
-    if (isFile(start / ".zarray")) return Located{start, arrayName, std::nullopt};
+    if (isFile(start / ".zarray")) return Located{start, arrayName, std::nullopt, {}, -1};
     if (isFile(start / ".zgroup")) {
         VS_ASSIGN_OR_RETURN(std::optional<Located> ms, multiscaleArray(start, arrayName));
         if (ms) return std::move(*ms);
@@ -214,31 +228,35 @@ uint64_t storedBytesOf(const fs::path& arrayDir) {
     return total;
 }
 
+// Which axes of the stored array are x, y, z and time (-1: none), as the reader maps them.
+struct ZarrAxes {
+    int x = -1, y = -1, z = -1, time = -1;
+};
+
 class ZarrSource final : public VolumeSource {
   public:
     ZarrSource(std::string path, VolumeInfo info, int64_t steps, ZarrArrayMeta meta,
-               fs::path arrayDir, int64_t timeStep)
+               fs::path arrayDir, ZarrAxes axes, int64_t timeStep)
         : VolumeSource(std::move(path), std::move(info), steps),
           m_meta(std::move(meta)),
           m_arrayDir(std::move(arrayDir)),
+          m_axes(axes),
           m_timeStep(timeStep) {
         const size_t r = m_meta.shape.size();
-        for (int i = 0; i < 3; ++i) m_chunk[i] = m_meta.chunks[r - 1 - static_cast<size_t>(i)];
+        // Strides inside a chunk (C order over every stored axis), in samples.
+        std::vector<int64_t> stride(r, 1);
+        for (size_t a = r - 1; a-- > 0;) stride[a] = stride[a + 1] * m_meta.chunks[a + 1];
+        const int spatial[3] = {axes.x, axes.y, axes.z};
+        for (int i = 0; i < 3; ++i) {
+            m_chunk[i] = spatial[i] >= 0 ? m_meta.chunks[size_t(spatial[i])] : 1;
+            m_stride[i] = spatial[i] >= 0 ? stride[size_t(spatial[i])] : 0;
+        }
+        if (axes.time >= 0)
+            m_stepOffset =
+                (m_timeStep % m_meta.chunks[size_t(axes.time)]) * stride[size_t(axes.time)];
         m_elem = scalarSize(m_meta.type);
         m_fillZero = std::all_of(m_meta.fillBytes.begin(), m_meta.fillBytes.end(),
                                  [](unsigned char c) { return c == 0; });
-        // The leading chunk indices and the offset of this time step inside its chunk.
-        const size_t lead = r - 3;
-        const size_t ones = leadingOnes(m_meta.shape);
-        const int64_t inner = m_chunk[0] * m_chunk[1] * m_chunk[2];
-        for (size_t a = 0; a < lead; ++a) {
-            int64_t index = 0;
-            if (a >= ones) {  // the time axis
-                index = m_timeStep / m_meta.chunks[a];
-                m_stepOffset = (m_timeStep % m_meta.chunks[a]) * inner;
-            }
-            m_keyPrefix += std::to_string(index) + m_meta.separator;
-        }
     }
 
     Status readSlabNative(int64_t z0, int64_t nz, void* out) override {
@@ -284,8 +302,16 @@ class ZarrSource final : public VolumeSource {
 
   private:
     std::string chunkKey(const int64_t c[3]) const {
-        return m_keyPrefix + std::to_string(c[2]) + m_meta.separator + std::to_string(c[1]) +
-               m_meta.separator + std::to_string(c[0]);
+        std::string key;
+        for (int a = 0; a < static_cast<int>(m_meta.shape.size()); ++a) {
+            const int64_t index = a == m_axes.x      ? c[0]
+                                  : a == m_axes.y    ? c[1]
+                                  : a == m_axes.z    ? c[2]
+                                  : a == m_axes.time ? m_timeStep / m_meta.chunks[size_t(a)]
+                                                     : 0;
+            key += (a ? std::string(1, m_meta.separator) : std::string()) + std::to_string(index);
+        }
+        return key;
     }
 
     // Decodes chunk c (x, y, z chunk indices) and copies its part of `box` into `out`.
@@ -336,22 +362,31 @@ class ZarrSource final : public VolumeSource {
         const unsigned char* base = chunk.get() + static_cast<size_t>(m_stepOffset) * m_elem;
         for (int64_t z = a[2]; z < b[2]; ++z)
             for (int64_t y = a[1]; y < b[1]; ++y) {
-                const int64_t at =
-                    ((z - c[2] * m_chunk[2]) * m_chunk[1] + (y - c[1] * m_chunk[1])) * m_chunk[0] +
-                    (a[0] - c[0] * m_chunk[0]);
-                std::memcpy(dst(y, z), base + static_cast<size_t>(at) * m_elem, rowBytes);
+                const int64_t at = (z - c[2] * m_chunk[2]) * m_stride[2] +
+                                   (y - c[1] * m_chunk[1]) * m_stride[1] +
+                                   (a[0] - c[0] * m_chunk[0]) * m_stride[0];
+                const unsigned char* src = base + static_cast<size_t>(at) * m_elem;
+                if (m_stride[0] == 1) {
+                    std::memcpy(dst(y, z), src, rowBytes);
+                } else {  // time after x: samples of a row are strided
+                    unsigned char* d = dst(y, z);
+                    const size_t step = static_cast<size_t>(m_stride[0]) * m_elem;
+                    for (int64_t x = a[0]; x < b[0]; ++x, d += m_elem, src += step)
+                        std::memcpy(d, src, m_elem);
+                }
             }
         return Status::Ok();
     }
 
     ZarrArrayMeta m_meta;
     fs::path m_arrayDir;
+    ZarrAxes m_axes;
     int64_t m_timeStep = 0;
-    int64_t m_chunk[3] = {1, 1, 1};  // x, y, z
+    int64_t m_chunk[3] = {1, 1, 1};   // x, y, z
+    int64_t m_stride[3] = {0, 0, 0};  // x, y, z, inside a chunk
     size_t m_elem = 1;
     bool m_fillZero = true;
-    int64_t m_stepOffset = 0;
-    std::string m_keyPrefix;
+    int64_t m_stepOffset = 0;  // this time step's offset inside its chunk
     std::unique_ptr<WorkerPool> m_pool;
 };
 
@@ -363,22 +398,58 @@ Result<std::unique_ptr<VolumeSource>> openZarr(const std::string& path,
     const fs::path zarray = loc.arrayDir / ".zarray";
     VS_ASSIGN_OR_RETURN(const std::string text, readMetaFile(zarray));
     VS_ASSIGN_OR_RETURN(ZarrArrayMeta meta, parseZarray(zarray.string(), text));
-    const int rank = effectiveRank(meta.shape);
-    if (rank != 3 && rank != 4) {
-        std::string shape;
-        for (int64_t s : meta.shape) shape += (shape.empty() ? "" : ", ") + std::to_string(s);
-        return unsupported(zarray.string() + ": array of shape (" + shape +
-                           ") is not a volume (3 axes z, y, x, or 4 with time first)");
-    }
     const size_t r = meta.shape.size();
+    // Axis names: a multiscales group's axes, else xarray's _ARRAY_DIMENSIONS.
+    std::vector<std::string> names = loc.axisNames;
+    int omeTime = loc.axisNames.size() == r ? loc.timeAxis : -1;
+    if (names.size() != r) {
+        names.assign(r, std::string());
+        VS_ASSIGN_OR_RETURN(const json attrs, readAttrs(loc.arrayDir));
+        const json dims = attrs.value("_ARRAY_DIMENSIONS", json());
+        if (dims.is_array() && dims.size() == r)
+            for (size_t a = 0; a < r; ++a)
+                if (dims[a].is_string()) names[a] = dims[a].get<std::string>();
+    }
+    // The axis --time-axis asks for, in the stored order (-1: none or not found here; the
+    // mapping below gives the error).
+    int requested = -1;
+    if (!options.timeAxis.empty()) {
+        char* end = nullptr;
+        const long i = std::strtol(options.timeAxis.c_str(), &end, 10);
+        if (*end == '\0' && i >= 0 && size_t(i) < r) requested = static_cast<int>(i);
+        for (size_t a = 0; a < r && requested < 0; ++a)
+            if (names[a] == options.timeAxis) requested = static_cast<int>(a);
+    }
+    // Leading axes of size 1 (OME's t and c) drop out, unless asked for as time: a
+    // (1, 1, z, y, x) array is a volume.
+    std::vector<int> kept;
+    for (size_t a = 0; a < r; ++a)
+        if (a + 3 >= r || meta.shape[a] != 1 || int(a) == requested) kept.push_back(int(a));
+    ArrayDesc desc;
+    desc.name = loc.name.empty() ? std::string("/") : loc.name;
+    for (int a : kept) {
+        desc.shape.push_back(meta.shape[size_t(a)]);
+        desc.axisNames.push_back(names[size_t(a)]);
+    }
+    const auto at = [&](int a) {
+        return static_cast<int>(std::find(kept.begin(), kept.end(), a) - kept.begin());
+    };
+    desc.defaultTime = kept.size() == 4 ? (omeTime >= 0 && at(omeTime) < 4 ? at(omeTime) : 0) : -1;
+    OpenOptions mapped = options;
+    if (requested >= 0) mapped.timeAxis = std::to_string(at(requested));
+    if (r < 3)
+        return unsupported(zarray.string() + ": array of shape " + shapeString(meta.shape) +
+                           " is not a volume (3 axes z, y, x, or 4 with time first)");
+    VS_ASSIGN_OR_RETURN(const ArrayAxes ax, mapAxes(zarray.string(), desc, mapped));
+    ZarrAxes axes;
+    const auto stored = [&](int i) { return i < 0 ? -1 : kept[size_t(i)]; };
+    axes.x = stored(ax.x);
+    axes.y = stored(ax.y);
+    axes.z = stored(ax.z);
+    axes.time = stored(ax.time);
     VolumeInfo info;
-    info.dims = {meta.shape[r - 1], meta.shape[r - 2], meta.shape[r - 3]};
-    VS_RETURN_IF_ERROR(checkDims(zarray.string(), info.dims, options));
-    const int64_t steps = rank == 4 ? meta.shape[r - 4] : 1;
-    if (steps <= 0) return invalidArgument(zarray.string() + ": the time axis has no steps");
-    if (options.timeStep < 0 || options.timeStep >= steps)
-        return outOfRange(path + ": time step " + std::to_string(options.timeStep) +
-                          " outside 0.." + std::to_string(steps - 1));
+    info.dims = ax.dims;
+    const int64_t steps = ax.steps;
     info.type = meta.type;
     info.format = "zarr";
     info.encoding = meta.compressorName;
@@ -390,7 +461,7 @@ Result<std::unique_ptr<VolumeSource>> openZarr(const std::string& path,
     info.storedBytes = storedBytesOf(loc.arrayDir);
     if (info.storedBytes == 0) info.storedBytes = info.rawBytes();
     return std::unique_ptr<VolumeSource>(std::make_unique<ZarrSource>(
-        path, std::move(info), steps, std::move(meta), loc.arrayDir, options.timeStep));
+        path, std::move(info), steps, std::move(meta), loc.arrayDir, axes, options.timeStep));
 }
 
 }  // namespace

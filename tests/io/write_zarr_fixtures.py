@@ -56,11 +56,12 @@ def chunk_files(path):
     return sorted(files)
 
 
-def record(store, array, truth_name, truth, code, steps=1, spacing=(1, 1, 1), origin=(0, 0, 0)):
+def record(store, array, truth_name, truth, code, steps=1, spacing=(1, 1, 1), origin=(0, 0, 0),
+           time_axis=None):
     z, y, x = truth.shape[-3:]
     truth.astype("<" + code).tofile(os.path.join(out, truth_name))
     manifest.append(" ".join(str(v) for v in [store, array or "-", truth_name, x, y, z, steps,
-                                              NAMES[code], *spacing, *origin]))
+                                              NAMES[code], *spacing, *origin, time_axis or "-"]))
 
 
 # Random single arrays: every compressor and dtype, both separators, some chunks deleted.
@@ -109,6 +110,24 @@ data4 = random_data((3, 5, 6, 7), "f4")
 arr[...] = data4
 for t in range(3):
     record("t4.zarr", None, "t4_%d.truth" % t, data4[t], "f4", steps=3)
+
+# Time in the middle, named by xarray's _ARRAY_DIMENSIONS, and time last (x strided in a chunk),
+# by index: --time-axis picks them.
+path = os.path.join(out, "tmid.zarr")
+arr = zarr.open_array(path, mode="w", shape=(5, 3, 6, 7), chunks=(2, 2, 4, 5), dtype="<i2",
+                      compressor=numcodecs.Zstd(), fill_value=0)
+data = random_data((5, 3, 6, 7), "i2")
+arr[...] = data
+arr.attrs["_ARRAY_DIMENSIONS"] = ["depth", "time", "lat", "lon"]
+for t in range(3):
+    record("tmid.zarr", None, "tmid_%d.truth" % t, data[:, t], "i2", steps=3, time_axis="time")
+path = os.path.join(out, "tlast.zarr")
+arr = zarr.open_array(path, mode="w", shape=(4, 5, 6, 3), chunks=(3, 2, 4, 2), dtype=">f8",
+                      compressor=numcodecs.Blosc(cname="zstd"), dimension_separator="/")
+data = random_data((4, 5, 6, 3), "f8")
+arr[...] = data
+for t in range(3):
+    record("tlast.zarr", None, "tlast_%d.truth" % t, data[..., t], "f8", steps=3, time_axis="3")
 
 # A group with two 3D arrays (and a 2D one, no candidate).
 path = os.path.join(out, "group.zarr")

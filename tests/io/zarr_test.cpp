@@ -36,6 +36,7 @@ struct Entry {
     Dims3 dims;
     int64_t steps = 1;
     std::array<double, 3> spacing{}, origin{};
+    std::string timeAxis;  ///< --time-axis, or empty
 };
 
 std::vector<Entry> manifest(const Fixtures& f) {
@@ -49,7 +50,9 @@ std::vector<Entry> manifest(const Fixtures& f) {
         s >> e.store >> e.array >> e.truth >> e.dims.x >> e.dims.y >> e.dims.z >> e.steps >> e.type;
         for (double& v : e.spacing) s >> v;
         for (double& v : e.origin) s >> v;
+        s >> e.timeAxis;
         if (e.array == "-") e.array.clear();
+        if (e.timeAxis == "-") e.timeAxis.clear();
         out.push_back(e);
     }
     return out;
@@ -64,12 +67,13 @@ int64_t stepOf(const Entry& e) {
 TEST(ZarrReader, ReadsZarrPythonStoresVoxelByVoxel) {
     VS_REQUIRE_ZARR_FIXTURES(f);
     const std::vector<Entry> entries = manifest(f);
-    ASSERT_GE(entries.size(), 20u);
+    ASSERT_GE(entries.size(), 26u);
     std::mt19937 rng(7);
     for (const Entry& e : entries) {
         SCOPED_TRACE(e.store + " " + e.array + " " + e.truth);
         OpenOptions o;
         o.arrayName = e.array;
+        o.timeAxis = e.timeAxis;
         o.timeStep = stepOf(e);
         auto src = openVolume(f.dir->file(e.store), o);
         ASSERT_TRUE(src.ok()) << src.status().message();
