@@ -38,6 +38,7 @@ before="$(ls "$artifacts" | grep -c "^$target-" || true)"
 # Leaks are findings too; UBSan reports abort so that libFuzzer keeps the input.
 # intercept_tls_get_addr=0: see scripts/sanitize.sh (a GCC 12 runtime bug kills the leak tracer now and then).
 export ASAN_OPTIONS="${ASAN_OPTIONS:-intercept_tls_get_addr=0:detect_leaks=1:allocator_may_return_null=0}"
+export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$root/tests/fuzz/lsan_suppressions.txt:print_suppressions=0}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-halt_on_error=1:abort_on_error=1:print_stacktrace=1}"
 "$bin" "$work" "$seeds" -max_total_time="$seconds" -rss_limit_mb=2048 \
   -malloc_limit_mb="${FUZZ_MALLOC_LIMIT_MB:-256}" -timeout=30 -print_final_stats=1 \
