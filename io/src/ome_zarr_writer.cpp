@@ -120,26 +120,16 @@ Status writeLayer(const fs::path& dir, const Dims3& d, int64_t cz, const float* 
     return first;
 }
 
-// Flushes the file system holding `dir`: one call for the thousands of chunk files of an
-// export, instead of an fsync each.
-Status flushTree(const fs::path& dir) {
+// fsync of directory `dir` (a rename in it becomes durable), or with `wholeFileSystem`
+// syncfs of the file system holding it: one call for the thousands of chunk files of an export
+// instead of an fsync each.
+Status syncDirectory(const fs::path& dir, bool wholeFileSystem) {
     const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
     if (fd < 0) return ioError(dir.string() + ": cannot open: " + std::strerror(errno));
-    const int rc = ::syncfs(fd);
+    const int rc = wholeFileSystem ? ::syncfs(fd) : ::fsync(fd);
     const int err = errno;
     ::close(fd);
     if (rc != 0) return ioError(dir.string() + ": cannot flush to disk: " + std::strerror(err));
-    return Status::Ok();
-}
-
-// Makes a rename in `dir` durable.
-Status syncDirectory(const fs::path& dir) {
-    const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
-    if (fd < 0) return ioError(dir.string() + ": cannot open: " + std::strerror(errno));
-    const int rc = ::fsync(fd);
-    const int err = errno;
-    ::close(fd);
-    if (rc != 0) return ioError(dir.string() + ": cannot sync: " + std::strerror(err));
     return Status::Ok();
 }
 
@@ -218,7 +208,7 @@ Status writeOmeZarr(
             VS_RETURN_IF_ERROR(writeLayer(sigma, d, cz, s.sigma.data(), o.chunk, pool));
         }
     }
-    VS_RETURN_IF_ERROR(flushTree(tmp.path));
+    VS_RETURN_IF_ERROR(syncDirectory(tmp.path, true));
     // Into place: a directory cannot be renamed over a non-empty one, so an old export moves
     // aside first and goes once the new one is in.
     TreeGuard old{tempName(out, ".old-")};
@@ -236,7 +226,7 @@ Status writeOmeZarr(
         return ioError(outPath + ": cannot rename the export into place: " + ec.message());
     }
     tmp.keep = true;
-    return syncDirectory(parent);
+    return syncDirectory(parent, false);
 }
 
 }  // namespace vs::io

@@ -102,32 +102,29 @@ for k, order in enumerate("<>"):
     truth = zarr.open_array(path, mode="r")[...].astype("<f4")
     record(name, None, name + ".truth", truth, "f4")
 
-# 4D, time first: each step is a volume.
-path = os.path.join(out, "t4.zarr")
-arr = zarr.open_array(path, mode="w", shape=(3, 5, 6, 7), chunks=(2, 3, 4, 5), dtype="<f4",
-                      compressor=numcodecs.Blosc(cname="lz4"), dimension_separator="/")
-data4 = random_data((3, 5, 6, 7), "f4")
-arr[...] = data4
-for t in range(3):
-    record("t4.zarr", None, "t4_%d.truth" % t, data4[t], "f4", steps=3)
+def series(name, shape, chunks, dtype, compressor, axis, time_axis=None, dims=None, **kw):
+    """A 4D array with time on `axis`, recorded once per step."""
+    arr = zarr.open_array(os.path.join(out, name), mode="w", shape=shape, chunks=chunks,
+                          dtype=dtype, compressor=compressor, **kw)
+    data = random_data(shape, dtype[1:])
+    arr[...] = data
+    if dims:
+        arr.attrs["_ARRAY_DIMENSIONS"] = dims
+    stem = name.split(".")[0]
+    for t in range(shape[axis]):
+        record(name, None, "%s_%d.truth" % (stem, t), np.take(data, t, axis=axis), dtype[1:],
+               steps=shape[axis], time_axis=time_axis)
 
+
+# 4D, time first: each step is a volume.
+series("t4.zarr", (3, 5, 6, 7), (2, 3, 4, 5), "<f4", numcodecs.Blosc(cname="lz4"), 0,
+       dimension_separator="/")
 # Time in the middle, named by xarray's _ARRAY_DIMENSIONS, and time last (x strided in a chunk),
 # by index: --time-axis picks them.
-path = os.path.join(out, "tmid.zarr")
-arr = zarr.open_array(path, mode="w", shape=(5, 3, 6, 7), chunks=(2, 2, 4, 5), dtype="<i2",
-                      compressor=numcodecs.Zstd(), fill_value=0)
-data = random_data((5, 3, 6, 7), "i2")
-arr[...] = data
-arr.attrs["_ARRAY_DIMENSIONS"] = ["depth", "time", "lat", "lon"]
-for t in range(3):
-    record("tmid.zarr", None, "tmid_%d.truth" % t, data[:, t], "i2", steps=3, time_axis="time")
-path = os.path.join(out, "tlast.zarr")
-arr = zarr.open_array(path, mode="w", shape=(4, 5, 6, 3), chunks=(3, 2, 4, 2), dtype=">f8",
-                      compressor=numcodecs.Blosc(cname="zstd"), dimension_separator="/")
-data = random_data((4, 5, 6, 3), "f8")
-arr[...] = data
-for t in range(3):
-    record("tlast.zarr", None, "tlast_%d.truth" % t, data[..., t], "f8", steps=3, time_axis="3")
+series("tmid.zarr", (5, 3, 6, 7), (2, 2, 4, 5), "<i2", numcodecs.Zstd(), 1, time_axis="time",
+       dims=["depth", "time", "lat", "lon"], fill_value=0)
+series("tlast.zarr", (4, 5, 6, 3), (3, 2, 4, 2), ">f8", numcodecs.Blosc(cname="zstd"), 3,
+       time_axis="3", dimension_separator="/")
 
 # A group with two 3D arrays (and a 2D one, no candidate).
 path = os.path.join(out, "group.zarr")
