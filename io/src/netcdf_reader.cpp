@@ -372,6 +372,17 @@ class ClassicHeaderCheck {
 
     Status run() {
         if (m_head.size() < 4 || m_head.compare(0, 3, "CDF") != 0) return Status::Ok();
+        VS_RETURN_IF_ERROR(walk());
+        // A header that runs past the end of a file read whole is truncated: libnetcdf would
+        // go on parsing whatever it reads there.
+        if (m_short && m_head.size() >= m_file)
+            return corrupt(m_path + ": NetCDF header is truncated (the file ends after " +
+                           std::to_string(m_file) + " bytes, inside the header)");
+        return Status::Ok();
+    }
+
+  private:
+    Status walk() {
         m_wide = m_head[3] == 5;  // CDF-5: 64-bit counts
         m_at = 4;
         uint64_t numrecs = 0;
@@ -394,12 +405,11 @@ class ClassicHeaderCheck {
         });
     }
 
-  private:
     uint64_t step() const { return m_wide ? 8 : 4; }
     uint64_t remaining() const { return m_file > m_at ? m_file - m_at : 0; }
     // False once the walk leaves the bytes read (a header larger than the read: not checked).
     bool count(uint64_t* v) {
-        if (m_at + step() > m_head.size()) return false;
+        if (m_at + step() > m_head.size()) return ranShort();
         uint64_t x = 0;
         for (uint64_t i = 0; i < step(); ++i)
             x = (x << 8) | static_cast<unsigned char>(m_head[size_t(m_at + i)]);
@@ -408,14 +418,18 @@ class ClassicHeaderCheck {
         return true;
     }
     bool word(uint64_t* v) {  // tags and types are 32 bits in every version
-        if (m_at + 4 > m_head.size()) return false;
+        if (m_at + 4 > m_head.size()) return ranShort();
         uint64_t x = 0;
         for (int i = 0; i < 4; ++i) x = (x << 8) | static_cast<unsigned char>(m_head[m_at++]);
         *v = x;
         return true;
     }
+    bool ranShort() {
+        m_short = true;
+        return false;
+    }
     bool skip(uint64_t n) {
-        if (n > m_head.size() - std::min<uint64_t>(m_at, m_head.size())) return false;
+        if (n > m_head.size() - std::min<uint64_t>(m_at, m_head.size())) return ranShort();
         m_at += n;
         return true;
     }
@@ -471,6 +485,7 @@ class ClassicHeaderCheck {
     std::string m_path, m_head;
     uint64_t m_file = 0, m_at = 0;
     bool m_wide = false;
+    bool m_short = false;  ///< the walk needed bytes past those read
     std::string m_error;
 };
 

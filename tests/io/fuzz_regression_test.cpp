@@ -219,9 +219,9 @@ TEST(FuzzRegressionTest, NetcdfClassicCountsBeyondTheFileAreRefused) {
         name("v") + be32(1) + be32(0) + absent + be32(5) + be32(16) + be32(0);
     test::TempDir dir;
     const std::string path = dir.file("counts.nc");
-    auto refused = [&](const std::string& header, const std::string& what) {
+    auto refused = [&](const std::string& header, const std::string& what, size_t pad = 64) {
         SCOPED_TRACE(what);
-        test::writeFile(path, header + std::string(64, '\0'));
+        test::writeFile(path, header + std::string(pad, '\0'));
         auto src = openVolume(path);
         ASSERT_FALSE(src.ok());
         EXPECT_EQ(src.status().code(), StatusCode::kCorrupt) << src.status().toString();
@@ -236,6 +236,9 @@ TEST(FuzzRegressionTest, NetcdfClassicCountsBeyondTheFileAreRefused) {
     refused(cdf1 + dims + be32(0x0c) + be32(1) + name("a") + be32(4) + be32(0x20000000),
             "an attribute of 536870912 values");
     refused(cdf1 + dims + absent + be32(0x0b) + be32(40000000) + goodVar, "40000000 variables");
+    // fuzz_netcdf oom-514deaaa: a header that ends inside its dimension list (libnetcdf went on
+    // and read a 721 MB name from past the end).
+    refused(cdf1 + be32(0x0a) + be32(1) + name("abcdefgh"), "header is truncated", 0);
     // fuzz_netcdf oom-e0aa7c4a: a name of 1.1 GB.
     refused(cdf1 + be32(0x0a) + be32(1) + be32(0x44494d45), "a name of 1145654597 bytes");
 }
