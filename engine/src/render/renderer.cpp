@@ -77,7 +77,7 @@ uint64_t Renderer::Impl::stillKey() const {
     h = hashDouble(hashDouble(h, scene.opacityFloor), scene.level.budgetMs);
     for (const Isosurface& s : scene.isosurfaces) h = hashDouble(h, s.value);
     h = hashMix(hashMix(h, uint64_t(scene.shading.enabled)), uint64_t(source->time() + 1));
-    return h;
+    return hashMix(h, source->contentVersion());
 }
 
 // Fixed: the scene's level. Automatic: while the view changes, the finest level the cost model

@@ -145,6 +145,30 @@ TEST(MemorySource, BuildsCoarseLevelsOnFirstUseOnly) {
     EXPECT_TRUE(mem->coarseLevelsBuilt());
 }
 
+// A still view refines one level per frame; the caller's bumpVersion() is a change like a camera
+// move: the next frame goes back to the budget's level.
+TEST(MemorySource, BumpVersionRestartsRefinement) {
+    const Dims3 d{40, 24, 20};
+    const std::vector<float> v = wavyNoise(d, 9);
+    MemoryVolume mv{d, v.data()};
+    auto mem = MemorySource::create(context(), mv, {8, io::HybonFilter::kBox}).value();
+    auto r = makeRenderer();
+    ASSERT_TRUE(r->setSource(mem).ok());
+    ASSERT_TRUE(r->setScene(sceneOf(d, 0, Distribution::kMean, false)).ok());
+    ASSERT_TRUE(r->setLevel(LevelChoice{true, 0, 1e-9}).ok());  // the budget fits no level
+    FrameStats st;
+    draw(*r, &st);
+    EXPECT_EQ(st.levelChoice, "budget");
+    const uint32_t coarsest = st.level;
+    draw(*r, &st);
+    EXPECT_EQ(st.levelChoice, "refine");
+    EXPECT_EQ(st.level, coarsest - 1);
+    mem->bumpVersion();
+    draw(*r, &st);
+    EXPECT_EQ(st.levelChoice, "budget");
+    EXPECT_EQ(st.level, coarsest);
+}
+
 // After the caller changes its samples and bumps the version, frames show the new samples (equal
 // to a fresh source on them), with no tile of the old samples reused.
 TEST(MemorySource, FollowsTheCallersChangesAfterBumpVersion) {

@@ -43,6 +43,7 @@ class MemorySource final : public RenderSource {
     void bumpVersion();
     /// Starts at 1; bumpVersion() adds one.
     uint64_t version() const { return m_version; }
+    uint64_t contentVersion() const override { return m_version; }
     /// Whether the coarse levels are built for the current version (tests, statistics).
     bool coarseLevelsBuilt() const { return !m_levels.empty(); }
     /// The coarse levels built so far (the caller's level 0 is not counted: it is theirs).

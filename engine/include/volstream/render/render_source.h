@@ -79,6 +79,9 @@ class RenderSource {
     /// field, an in-memory source's coarse levels; not the caller's own samples). The renderer
     /// counts it against its memory budget and gives the pool what is left.
     virtual uint64_t heldBytes() const { return 0; }
+    /// Changes whenever the samples drawn change other than by setTime (a caller's
+    /// MemorySource::bumpVersion): a still view refines again from the budget's level.
+    virtual uint64_t contentVersion() const { return 0; }
 
     // --- Time-varying sources -------------------------------------------------------------------
     virtual bool timeVarying() const { return false; }
