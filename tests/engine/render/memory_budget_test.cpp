@@ -210,7 +210,7 @@ uint64_t residentBytes() {
 constexpr int kSoakFrames = 60;  // the sanitizers' quarantine makes the resident set meaningless
 constexpr bool kCheckResident = false;
 #else
-constexpr int kSoakFrames = 400;
+constexpr int kSoakFrames = 2000;
 constexpr bool kCheckResident = true;
 #endif
 
@@ -235,6 +235,7 @@ TEST(MemoryBudgetTest, LongUseStaysWithinTheBudgetAndTheResidentSetStaysFlat) {
     ASSERT_TRUE(dtht::buildDtht(*series, dir.file("s.dtht"), dopt).ok());
 
     const uint64_t budget = uint64_t(1) << 20;
+    constexpr int kSide = 64;  // 64x64 frames
     auto hy = makeRenderer(budget);
     auto dt = makeRenderer(budget);
     Scene hs;
@@ -243,7 +244,7 @@ TEST(MemoryBudgetTest, LongUseStaysWithinTheBudgetAndTheResidentSetStaysFlat) {
     ds.data.path = dir.file("s.dtht");
     ds.data.kind = SceneData::Kind::kDtht;
     for (Scene* s : {&hs, &ds}) {
-        s->image.width = s->image.height = 40;
+        s->image.width = s->image.height = kSide;
         s->camera.autoFit = false;
         s->camera.center = {31.5, 23.5, 19.5};
         s->camera.up = {0, 0, 1};
@@ -251,9 +252,9 @@ TEST(MemoryBudgetTest, LongUseStaysWithinTheBudgetAndTheResidentSetStaysFlat) {
     }
     std::mt19937 rng(7);
     std::uniform_real_distribution<double> u(0.0, 1.0);
-    std::vector<float> img(40 * 40 * 4);
+    std::vector<float> img(kSide * kSide * 4);
     uint64_t residentAfterWarmUp = 0, residentPeak = 0;
-    const uint64_t entry = std::max<uint64_t>(17 * 17 * 17 * 8, 40 * 40 * 16);
+    const uint64_t entry = std::max<uint64_t>(17 * 17 * 17 * 8, kSide * kSide * 16);
     for (int frame = 0; frame < kSoakFrames; ++frame) {
         const bool useDtht = frame % 3 == 2;
         Scene& s = useDtht ? ds : hs;
