@@ -2,7 +2,7 @@
 # Out-of-core check (issue 3, not for CI): `hybon build` of a generated 2048x2048x512 float32 input
 # (8 GiB) under --memory-budget 1G; prints wall time, input voxels/s and peak RSS (/usr/bin/time -v).
 # Needs ~8 GiB for the input and ~11.5 GiB for the store under DIR.
-# Usage: bench/hybon_big_rss.sh [BUILD_DIR] [DIR] [X,Y,Z] [BUDGET]
+# Usage: bench/hybon_big_rss.sh [BUILD_DIR] [DIR] [X,Y,Z] [BUDGET]   (KEEP_STORE=1 keeps the store)
 #        (defaults: build, /tmp, 2048,2048,512, 1G)
 set -euo pipefail
 build=${1:-build}
@@ -40,4 +40,4 @@ echo "load average after: $(cut -d' ' -f1-3 /proc/loadavg)"
 grep -E "Maximum resident set size|Elapsed \(wall clock\)" "$dir/hybon_big.time"
 rss_kb=$(sed -nE 's/.*Maximum resident set size \(kbytes\): ([0-9]+)/\1/p' "$dir/hybon_big.time")
 echo "peak RSS $((rss_kb / 1024)) MiB against a budget of $budget (input $((bytes >> 20)) MiB)"
-rm -f "$out"
+[ "${KEEP_STORE:-0}" = 1 ] || rm -f "$out"  # render_out_of_core.sh keeps it
