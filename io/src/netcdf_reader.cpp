@@ -1,5 +1,6 @@
 // NetCDF reader (libnetcdf): classic, 64-bit offset, CDF5 and NetCDF-4 files; one variable read by
 // hyperslab, its unlimited or time-named dimension as the series axis; _FillValue/missing_value
+// (and values outside valid_min/valid_max/valid_range)
 // become NaN and scale_factor/add_offset are applied (float32); coordinates give the geometry.
 #include <hdf5.h>
 #include <netcdf.h>
@@ -177,6 +178,10 @@ struct Packing {
     bool packed = false;     // output float32 through fill, missing and scale/offset
     bool maskFloat = false;  // float variable without _FillValue: NaN for the default fill
     std::vector<double> missing;
+    // valid_min / valid_max / valid_range, in stored units: values outside are missing (CF, and
+    // what netCDF4-python masks).
+    double validMin = -std::numeric_limits<double>::infinity();
+    double validMax = std::numeric_limits<double>::infinity();
     double scale = 1.0, offset = 0.0;
 };
 
@@ -184,7 +189,7 @@ template <typename T>
 void unpack(const T* in, int64_t n, const Packing& p, float* out) {
     for (int64_t i = 0; i < n; ++i) {
         const double raw = static_cast<double>(in[i]);
-        bool miss = false;
+        bool miss = raw < p.validMin || raw > p.validMax;
         for (double m : p.missing) miss = miss || raw == m;
         out[i] = miss ? std::numeric_limits<float>::quiet_NaN()
                       : static_cast<float>(raw * p.scale + p.offset);
@@ -607,7 +612,17 @@ Result<std::unique_ptr<VolumeSource>> openNetcdf(const std::string& path,
     if (hasScale) packing.scale = v[0];
     const bool hasOffset = attDoubles(var.group, var.varid, "add_offset", v);
     if (hasOffset) packing.offset = v[0];
-    packing.packed = !packing.missing.empty() || hasScale || hasOffset;
+    bool hasValid = false;
+    if (attDoubles(var.group, var.varid, "valid_range", v) && v.size() >= 2) {
+        packing.validMin = v[0];
+        packing.validMax = v[1];
+        hasValid = true;
+    } else {
+        if (attDoubles(var.group, var.varid, "valid_min", v)) packing.validMin = v[0];
+        if (attDoubles(var.group, var.varid, "valid_max", v)) packing.validMax = v[0];
+        hasValid = std::isfinite(packing.validMin) || std::isfinite(packing.validMax);
+    }
+    packing.packed = !packing.missing.empty() || hasScale || hasOffset || hasValid;
     if (!packing.packed &&
         (*fileType == ScalarType::kFloat32 || *fileType == ScalarType::kFloat64)) {
         int noFill = 0;

@@ -224,13 +224,27 @@ for fmt, fname in [("NETCDF4", "nc_packed4.nc"), ("NETCDF3_64BIT_OFFSET", "nc_pa
     s = random_values("f4", (2, 6, 7))
     s[0, 1, :3] = -999
     m[:] = s
+    # valid_range on int16, valid_max on a double: values outside are missing, as netCDF4 masks.
+    r = d.createVariable("ranged", "i2", ("time", "lev", "lat", "lon"), fill_value=False)
+    r.valid_range = np.array([-100, 100], "i2")
+    r.set_auto_maskandscale(False)
+    r[:] = rng.integers(-150, 150, size=(2, 5, 6, 7), dtype="i2")
+    c = d.createVariable("capped", "f8", ("time", "lev", "lat", "lon"), fill_value=False)
+    c.valid_max = np.float64(500.0)
+    c.set_auto_maskandscale(False)
+    c[:] = random_values("f8", (2, 5, 6, 7))
     d.close()
     d = netCDF4.Dataset(os.path.join(out, fname))
     back = np.ma.filled(d["packed"][:].astype("f8"), np.nan).astype("f4")
     back2 = np.ma.filled(d["surface"][:].astype("f4"), np.nan)
+    back3 = np.ma.filled(d["ranged"][:].astype("f4"), np.nan)
+    back4 = np.ma.filled(d["capped"][:].astype("f4"), np.nan)
+    assert np.isnan(back3).any() and np.isnan(back4).any()
     d.close()
     record(fname, "packed", None, back)
     record(fname, "surface", None, back2[:, np.newaxis])
+    record(fname, "ranged", None, back3)
+    record(fname, "capped", None, back4)
 
 # A series of NetCDF files, one step each, in their own folder.
 os.makedirs(os.path.join(out, "nc_series"), exist_ok=True)
