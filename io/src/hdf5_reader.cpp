@@ -333,11 +333,11 @@ std::vector<double> scaleValues(hid_t scale, int64_t len) {
     return v;
 }
 
-class Hdf5Source final : public VolumeSource {
+class Hdf5Source final : public BoxReadSource {
   public:
     Hdf5Source(std::string path, VolumeInfo info, int64_t steps, Hid file, Hid dataset,
                hid_t memType, ArrayAxes axes, int64_t timeStep, std::optional<ChunkPlan> plan)
-        : VolumeSource(std::move(path), std::move(info), steps),
+        : BoxReadSource(std::move(path), std::move(info), steps),
           m_file(std::move(file)),
           m_dataset(std::move(dataset)),
           m_memType(memType),
@@ -352,23 +352,8 @@ class Hdf5Source final : public VolumeSource {
         m_file = Hid();
     }
 
-    Status readSlabNative(int64_t z0, int64_t nz, void* out) override {
-        VS_RETURN_IF_ERROR(checkSlab(z0, nz));
-        Box3 box;
-        box.lo = {0, 0, z0};
-        box.hi = {m_info.dims.x, m_info.dims.y, z0 + nz};
-        return read(box, out);
-    }
-
-    Status readBoxNative(const Box3& box, void* out) override {
-        if (!box.within(m_info.dims))
-            return fail(StatusCode::kOutOfRange, "box outside the volume");
-        return read(box, out);
-    }
-
   private:
-    Status read(const Box3& box, void* out) {
-        if (box.empty()) return Status::Ok();
+    Status readInside(const Box3& box, void* out) override {
         std::vector<uint64_t> start, count;
         m_axes.hyperslab(m_timeStep, box, start, count);
         std::vector<hsize_t> hs(start.begin(), start.end()), hc(count.begin(), count.end());

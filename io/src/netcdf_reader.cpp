@@ -227,11 +227,11 @@ void maskInPlace(T* v, int64_t n, T fill) {
         if (v[i] == fill) v[i] = std::numeric_limits<T>::quiet_NaN();
 }
 
-class NetcdfSource final : public VolumeSource {
+class NetcdfSource final : public BoxReadSource {
   public:
     NetcdfSource(std::string path, VolumeInfo info, int64_t steps, int ncid, NcVar var,
                  ScalarType fileType, Packing packing, ArrayAxes axes, int64_t timeStep)
-        : VolumeSource(std::move(path), std::move(info), steps),
+        : BoxReadSource(std::move(path), std::move(info), steps),
           m_ncid(ncid),
           m_var(std::move(var)),
           m_fileType(fileType),
@@ -248,23 +248,8 @@ class NetcdfSource final : public VolumeSource {
         nc_close(m_ncid);
     }
 
-    Status readSlabNative(int64_t z0, int64_t nz, void* out) override {
-        VS_RETURN_IF_ERROR(checkSlab(z0, nz));
-        Box3 box;
-        box.lo = {0, 0, z0};
-        box.hi = {m_info.dims.x, m_info.dims.y, z0 + nz};
-        return read(box, out);
-    }
-
-    Status readBoxNative(const Box3& box, void* out) override {
-        if (!box.within(m_info.dims))
-            return fail(StatusCode::kOutOfRange, "box outside the volume");
-        return read(box, out);
-    }
-
   private:
-    Status read(const Box3& box, void* out) {
-        if (box.empty()) return Status::Ok();
+    Status readInside(const Box3& box, void* out) override {
         std::vector<uint64_t> start, count;
         m_axes.hyperslab(m_timeStep, box, start, count);
         std::vector<size_t> s(start.begin(), start.end()), c(count.begin(), count.end());

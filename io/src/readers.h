@@ -70,6 +70,27 @@ Result<std::unique_ptr<VolumeSource>> openHdf5Dataset(const std::string& path,
 /// Refuses dims that are non-positive, overflow, or exceed options.maxVoxels — before allocating.
 Status checkDims(const std::string& path, const Dims3& dims, const OpenOptions& options);
 
+/// A source whose slabs are boxes of whole slices (the array formats read both by hyperslab or
+/// by chunk): subclasses implement one read of a box already checked to lie inside the volume
+/// and to be non-empty.
+class BoxReadSource : public VolumeSource {
+  public:
+    Status readSlabNative(int64_t z0, int64_t nz, void* out) final {
+        VS_RETURN_IF_ERROR(checkSlab(z0, nz));
+        return readBoxNative(Box3{{0, 0, z0}, {m_info.dims.x, m_info.dims.y, z0 + nz}}, out);
+    }
+    Status readBoxNative(const Box3& box, void* out) final {
+        if (!box.within(m_info.dims))
+            return fail(StatusCode::kOutOfRange, "box outside the volume");
+        if (box.empty()) return Status::Ok();
+        return readInside(box, out);
+    }
+
+  protected:
+    using VolumeSource::VolumeSource;
+    virtual Status readInside(const Box3& box, void* out) = 0;
+};
+
 /// A source over samples already decoded into memory (ASCII encodings, RLE slices read at open).
 /// `native` holds dims.count() samples of info.type in host byte order.
 std::unique_ptr<VolumeSource> makeMemorySource(const std::string& path, VolumeInfo info,

@@ -233,11 +233,11 @@ struct ZarrAxes {
     int x = -1, y = -1, z = -1, time = -1;
 };
 
-class ZarrSource final : public VolumeSource {
+class ZarrSource final : public BoxReadSource {
   public:
     ZarrSource(std::string path, VolumeInfo info, int64_t steps, ZarrArrayMeta meta,
                fs::path arrayDir, ZarrAxes axes, int64_t timeStep)
-        : VolumeSource(std::move(path), std::move(info), steps),
+        : BoxReadSource(std::move(path), std::move(info), steps),
           m_meta(std::move(meta)),
           m_arrayDir(std::move(arrayDir)),
           m_axes(axes),
@@ -259,16 +259,7 @@ class ZarrSource final : public VolumeSource {
                                  [](unsigned char c) { return c == 0; });
     }
 
-    Status readSlabNative(int64_t z0, int64_t nz, void* out) override {
-        VS_RETURN_IF_ERROR(checkSlab(z0, nz));
-        const Dims3& d = m_info.dims;
-        return readBoxNative(Box3{{0, 0, z0}, {d.x, d.y, z0 + nz}}, out);
-    }
-
-    Status readBoxNative(const Box3& box, void* out) override {
-        if (!box.within(m_info.dims))
-            return fail(StatusCode::kOutOfRange, "box outside the volume");
-        if (box.empty()) return Status::Ok();
+    Status readInside(const Box3& box, void* out) override {
         int64_t lo[3], hi[3], n[3];
         for (int i = 0; i < 3; ++i) {
             lo[i] = box.lo[i] / m_chunk[i];
