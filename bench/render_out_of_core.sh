@@ -22,7 +22,7 @@ vs="$build/apps/volstream"
 [ -x /usr/bin/time ] || { echo "render_out_of_core: needs /usr/bin/time" >&2; exit 1; }
 store="$dir/hybon_big.hybon"
 if [ ! -f "$store" ] || [ "$(cat "$dir/hybon_big.dims" 2>/dev/null)" != "$dims" ]; then
-  KEEP_STORE=1 bash "$here/hybon_big_rss.sh" "$build" "$dir" "$dims" 1G >&2
+  KEEP_STORE=1 bash "$here/hybon_big_rss.sh" "$build" "$dir" "$dims" 3G >&2  # blosc staging needs ~2.1 GiB
   echo "$dims" > "$dir/hybon_big.dims"
 fi
 evict() {
