@@ -214,9 +214,13 @@ struct Visit {
     std::vector<ArrayDesc> arrays;
 };
 
-herr_t visitLink(hid_t group, const char* name, const H5L_info_t* linfo, void* data) {
-    if (linfo->type != H5L_TYPE_HARD) return 0;
-    Hid obj(H5Oopen(group, name, H5P_DEFAULT));
+// Objects, not links, are visited, with every field of their info read (as h5py's visit does):
+// H5Lvisit of 1.10.8, and H5Ovisit with basic info only, follow a damaged symbol table into a
+// null read and crash (fuzz_hdf5 crash-5f6c2232, tests/fuzz/regressions), where reading all of
+// an object's info first fails with an error. A dataset linked under two names is listed once.
+herr_t visitObject(hid_t root, const char* name, const H5O_info_t* info, void* data) {
+    if (info->type != H5O_TYPE_DATASET) return 0;
+    Hid obj(H5Oopen(root, name, H5P_DEFAULT));
     if (!obj.ok() || H5Iget_type(obj.get()) != H5I_DATASET) return 0;
     Hid space(H5Dget_space(obj.get()));
     Hid type(H5Dget_type(obj.get()));
@@ -524,7 +528,7 @@ Result<std::unique_ptr<VolumeSource>> openHdf5Impl(const std::string& path,
     }
 
     Visit visit;
-    if (H5Lvisit(file.get(), H5_INDEX_NAME, H5_ITER_INC, visitLink, &visit) < 0)
+    if (H5Ovisit2(file.get(), H5_INDEX_NAME, H5_ITER_INC, visitObject, &visit, H5O_INFO_ALL) < 0)
         return corrupt(path + ": cannot list the datasets: " + hdf5ErrorText());
     VS_ASSIGN_OR_RETURN(const ArrayDesc* chosen,
                         chooseArray(path, visit.arrays, options, "dataset"));

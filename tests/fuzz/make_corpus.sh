@@ -264,4 +264,9 @@ if [[ -n "$cli" && -x "$cli" ]]; then
 else
   echo "make_corpus: no volstream binary (set VOLSTREAM_CLI): store corpora left empty" >&2
 fi
+# What earlier runs found (kept as regression inputs) seeds the targets that found them.
+for f in "$(dirname "${BASH_SOURCE[0]}")"/regressions/*; do
+  t="fuzz_${f##*/}"; t="${t%%-*}"
+  [[ -d "$out/$t" ]] && cp "$f" "$out/$t/"
+done
 for d in "$out"/*/; do echo "$(basename "$d"): $(ls "$d" | wc -l) seeds, $(du -sk "$d" | cut -f1) KiB"; done

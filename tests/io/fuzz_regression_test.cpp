@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <filesystem>
 #include <limits>
 
 #include "support/test_support.h"
@@ -241,6 +242,26 @@ TEST(FuzzRegressionTest, NetcdfClassicCountsBeyondTheFileAreRefused) {
     refused(cdf1 + be32(0x0a) + be32(1) + name("abcdefgh"), "header is truncated", 0);
     // fuzz_netcdf oom-e0aa7c4a: a name of 1.1 GB.
     refused(cdf1 + be32(0x0a) + be32(1) + be32(0x44494d45), "a name of 1145654597 bytes");
+}
+
+// The inputs the fuzz targets found that crashed a library or sized a huge allocation inside
+// one, kept as files (tests/fuzz/regressions, named by target, kind and hash): each must be
+// refused at open with one line naming it. The HDF5 one crashed libhdf5 1.10.8 inside
+// H5Lvisit and H5Ovisit with H5O_INFO_BASIC; visiting with H5O_INFO_ALL makes the library
+// check the objects first and fail cleanly.
+TEST(FuzzRegressionTest, FoundInputsAreRefusedAtOpen) {
+    const std::filesystem::path dir = test::sourceDir() / "tests" / "fuzz" / "regressions";
+    int seen = 0;
+    for (const auto& e : std::filesystem::directory_iterator(dir)) {
+        SCOPED_TRACE(e.path().string());
+        ++seen;
+        auto src = openVolume(e.path().string());
+        ASSERT_FALSE(src.ok());
+        EXPECT_NE(src.status().message().find(e.path().filename().string()), std::string::npos)
+            << src.status().message();
+        EXPECT_EQ(src.status().message().find('\n'), std::string::npos) << src.status().message();
+    }
+    EXPECT_GE(seen, 4);
 }
 
 }  // namespace
