@@ -370,6 +370,8 @@ class ClassicHeaderCheck {
                            std::to_string(m_file) + " bytes, inside the header)");
         return Status::Ok();
     }
+    /// The header went on past the bytes given (checked only up to them).
+    bool ranShortOfBytes() const { return m_short; }
 
   private:
     Status walk() {
@@ -448,7 +450,8 @@ class ClassicHeaderCheck {
     template <typename Each>
     Status list(const char* what, uint64_t minBytes, Each each) {
         uint64_t tag = 0, n = 0;
-        if (!word(&tag) || !count(&n)) return Status::Ok();
+        // Past the bytes read, the walk has lost its place: nothing after it is checked.
+        if (m_short || !word(&tag) || !count(&n)) return Status::Ok();
         if (n > remaining() / minBytes)
             return corrupt(m_path + ": NetCDF header claims " + std::to_string(n) + " " + what +
                            ", more than its " + std::to_string(m_file) + " bytes can hold");
@@ -479,15 +482,22 @@ class ClassicHeaderCheck {
     std::string m_error;
 };
 
+// Headers are usually a few KiB: the check reads 64 KiB, and more (up to 16 MiB) only while
+// the header runs past what it has read.
 Status checkClassicCounts(const std::string& path) {
     std::error_code ec;
     const uint64_t size = std::filesystem::file_size(path, ec);
     if (ec) return Status::Ok();  // nc_open says what is wrong with the path
-    std::ifstream in(path, std::ios::binary);
-    std::string head(static_cast<size_t>(std::min<uint64_t>(size, uint64_t(1) << 24)), '\0');
-    in.read(head.data(), static_cast<std::streamsize>(head.size()));
-    head.resize(static_cast<size_t>(in.gcount()));
-    return ClassicHeaderCheck(path, std::move(head), size).run();
+    for (uint64_t cap = uint64_t(1) << 16;; cap *= 8) {
+        std::ifstream in(path, std::ios::binary);
+        std::string head(static_cast<size_t>(std::min(size, cap)), '\0');
+        in.read(head.data(), static_cast<std::streamsize>(head.size()));
+        head.resize(static_cast<size_t>(in.gcount()));
+        const bool whole = head.size() >= size;
+        ClassicHeaderCheck check(path, std::move(head), size);
+        VS_RETURN_IF_ERROR(check.run());
+        if (whole || !check.ranShortOfBytes() || cap >= (uint64_t(1) << 24)) return Status::Ok();
+    }
 }
 
 }  // namespace
