@@ -246,6 +246,18 @@ for fmt, fname in [("NETCDF4", "nc_packed4.nc"), ("NETCDF3_64BIT_OFFSET", "nc_pa
     record(fname, "ranged", None, back3)
     record(fname, "capped", None, back4)
 
+# A classic header larger than the reader's first 64 KiB (a 300 KB history attribute).
+d = netCDF4.Dataset(os.path.join(out, "nc_bigheader.nc"), "w", format="NETCDF3_CLASSIC")
+d.history = "x" * 300000
+for n, k in (("z", 3), ("y", 4), ("x", 5)):
+    d.createDimension(n, k)
+v = d.createVariable("v", "f4", ("z", "y", "x"), fill_value=False)
+v.set_auto_maskandscale(False)
+big = random_values("f4", (3, 4, 5))
+v[:] = big
+d.close()
+record("nc_bigheader.nc", None, None, big)
+
 # A series of NetCDF files, one step each, in their own folder.
 os.makedirs(os.path.join(out, "nc_series"), exist_ok=True)
 steps = [random_values("f4", (3, 4, 5)) for _ in range(3)]
