@@ -1,13 +1,20 @@
-// TIFF stacks through the image module (OpenImageIO): a multi-page TIFF is a volume of one page per
-// z, and a directory of 2D TIFF or PNG slices of one size and type is a volume of one file per z.
+// TIFF stacks: a multi-page TIFF is a volume of one page per z, and a directory of 2D TIFF or PNG
+// slices of one size and type is a volume of one file per z; strips in the layouts of
+// tiff_directory.h are decoded here, everything else through the image module (OpenImageIO).
 #include <algorithm>
+#include <atomic>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
+#include <functional>
+#include <limits>
 #include <mutex>
 
+#include "file_util.h"
 #include "image_module.h"
 #include "readers.h"
+#include "tiff_directory.h"
+#include "volstream/core/parallel_for.h"
 #include "volstream/io/series.h"
 
 namespace vs::io {
@@ -102,135 +109,125 @@ std::string shapeOf(const VsImageFileInfo& i, ScalarType t) {
            std::to_string(i.pages) + " page(s) of " + scalarTypeName(t);
 }
 
-uint64_t readUnsigned(const unsigned char* p, int n, bool big) {
-    uint64_t v = 0;
-    for (int k = 0; k < n; ++k) v |= uint64_t(p[big ? n - 1 - k : k]) << (8 * k);
-    return v;
+// The sample type a direct layout delivers.
+Result<int> sampleTypeOf(const tiff::PageShape& s) {
+    const uint64_t b = s.bitsPerSample;
+    if (s.sampleFormat == 3) return b == 32 ? VS_IMAGE_SAMPLE_FLOAT32 : VS_IMAGE_SAMPLE_FLOAT64;
+    const bool sign = s.sampleFormat == 2;
+    switch (b) {
+        case 8:
+            return sign ? VS_IMAGE_SAMPLE_INT8 : VS_IMAGE_SAMPLE_UINT8;
+        case 16:
+            return sign ? VS_IMAGE_SAMPLE_INT16 : VS_IMAGE_SAMPLE_UINT16;
+        case 32:
+            return sign ? VS_IMAGE_SAMPLE_INT32 : VS_IMAGE_SAMPLE_UINT32;
+        case 64:
+            return sign ? VS_IMAGE_SAMPLE_INT64 : VS_IMAGE_SAMPLE_UINT64;
+        default:
+            return unsupported("unsupported sample type");
+    }
 }
 
-// What the TIFF directories say, walked without OpenImageIO: libtiff (under OIIO) stops at a
-// directory past the end of a file and decodes strips cut short without complaint, so a
-// truncated file would read as fewer pages or as zeros; this walk refuses it instead.
-struct TiffLayout {
-    int64_t pages = 0;
-    int64_t depth = 1;  ///< of the first page (SGI ImageDepth)
+// What OpenImageIO would report for a direct layout, so both paths share their checks.
+VsImageFileInfo infoOf(const tiff::Layout& l) {
+    VsImageFileInfo i{};
+    i.width = static_cast<int>(l.first.width);
+    i.height = static_cast<int>(l.first.height);
+    i.depth = 1;
+    i.pages = static_cast<int>(std::min<int64_t>(l.pages, std::numeric_limits<int>::max()));
+    i.channels = 1;
+    auto t = sampleTypeOf(l.first);
+    i.sampleType = t.ok() ? *t : VS_IMAGE_SAMPLE_UNSUPPORTED;
+    std::snprintf(i.format, sizeof(i.format), "tiff");
+    return i;
+}
+
+// Threads that decode strips; a few are enough to keep up with the page cache.
+constexpr unsigned kMaxDecodeThreads = 8;
+
+// The pool of a source, started on its first read.
+class DecodePool {
+  public:
+    WorkerPool& get() {
+        std::call_once(m_once, [this] {
+            m_pool = std::make_unique<WorkerPool>(std::min(kMaxDecodeThreads, workerCount(0)));
+        });
+        return *m_pool;
+    }
+
+  private:
+    std::once_flag m_once;
+    std::unique_ptr<WorkerPool> m_pool;
 };
 
-Result<TiffLayout> walkTiff(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::error_code ec;
-    const uint64_t size = fs::file_size(path, ec);
-    if (!in || ec) return ioError(path + ": cannot open");
-    auto readAt = [&](uint64_t at, void* out, uint64_t n) {
-        if (at > size || n > size - at) return false;
-        in.clear();
-        in.seekg(static_cast<std::streamoff>(at));
-        return static_cast<bool>(in.read(static_cast<char*>(out), static_cast<std::streamsize>(n)));
-    };
-    unsigned char h[16] = {};
-    if (!readAt(0, h, 8)) return corrupt(path + ": truncated TIFF header");
-    const bool big = h[0] == 'M';
-    if (!((h[0] == 'I' && h[1] == 'I') || (h[0] == 'M' && h[1] == 'M')))
-        return corrupt(path + ": not a TIFF file (no II or MM byte-order mark)");
-    const uint64_t version = readUnsigned(h + 2, 2, big);
-    const bool bigTiff = version == 43;
-    if (version != 42 && !bigTiff)
-        return corrupt(path + ": not a TIFF file (version " + std::to_string(version) + ")");
-    if (bigTiff && !readAt(0, h, 16)) return corrupt(path + ": truncated BigTIFF header");
-    const int countBytes = bigTiff ? 8 : 2, entryBytes = bigTiff ? 20 : 12,
-              valueBytes = bigTiff ? 8 : 4;
-    uint64_t ifd = bigTiff ? readUnsigned(h + 8, 8, big) : readUnsigned(h + 4, 4, big);
-    TiffLayout out;
-    std::vector<unsigned char> entries, values;
-    while (ifd != 0) {
-        const std::string page = "page " + std::to_string(out.pages);
-        if (ifd < 8 || ifd >= size)
-            return corrupt(path + ": truncated TIFF: the directory of " + page + " at byte " +
-                           std::to_string(ifd) + " is past the end of the file (" +
-                           std::to_string(size) + " bytes)");
-        unsigned char c[8] = {};
-        if (!readAt(ifd, c, countBytes)) return corrupt(path + ": truncated TIFF in " + page);
-        const uint64_t count = readUnsigned(c, countBytes, big);
-        if (count == 0 || count > 4096)
-            return corrupt(path + ": TIFF directory of " + page + " has " + std::to_string(count) +
-                           " entries");
-        entries.resize(static_cast<size_t>(count) * entryBytes + valueBytes);
-        if (!readAt(ifd + countBytes, entries.data(), entries.size()))
-            return corrupt(path + ": truncated TIFF: the directory of " + page +
-                           " runs past the end of the file");
-        // Offsets and byte counts of the strips or tiles, each either inline or an array.
-        std::vector<uint64_t> arrays[2];
-        for (uint64_t k = 0; k < count; ++k) {
-            const unsigned char* e = entries.data() + k * entryBytes;
-            const uint64_t tag = readUnsigned(e, 2, big), type = readUnsigned(e + 2, 2, big);
-            const uint64_t n = readUnsigned(e + 4, bigTiff ? 8 : 4, big);
-            const unsigned char* v = e + (bigTiff ? 12 : 8);
-            const int es = type == 3 ? 2 : type == 4 ? 4 : type == 16 ? 8 : 0;
-            if (tag == 32997 && out.pages == 0 && es && n == 1)
-                out.depth = static_cast<int64_t>(readUnsigned(v, es, big));
-            const int which = tag == 273 || tag == 324 ? 0 : tag == 279 || tag == 325 ? 1 : -1;
-            if (which < 0) continue;
-            if (!es || n == 0 || n > size) return corrupt(path + ": bad strip table in " + page);
-            const unsigned char* src = v;
-            if (n * es > static_cast<uint64_t>(valueBytes)) {
-                values.resize(static_cast<size_t>(n * es));
-                if (!readAt(readUnsigned(v, valueBytes, big), values.data(), values.size()))
-                    return corrupt(path + ": truncated TIFF: the strip table of " + page +
-                                   " is past the end of the file");
-                src = values.data();
+// Runs item(k, scratch) for k in [0, n) on the pool, each thread with its own scratch buffer,
+// and returns the first error.
+Status forEachItem(DecodePool& pool, size_t n,
+                   const std::function<Status(size_t, std::vector<unsigned char>&)>& item) {
+    std::mutex errorMutex;
+    Status firstError;
+    std::atomic<bool> failed{false};
+    parallelFor(pool.get(), n, [&](size_t begin, size_t end) {
+        std::vector<unsigned char> scratch;
+        for (size_t k = begin; k < end && !failed.load(); ++k) {
+            Status s = item(k, scratch);
+            if (!s.ok()) {
+                std::lock_guard<std::mutex> lock(errorMutex);
+                if (!failed.exchange(true)) firstError = s;
             }
-            for (uint64_t i = 0; i < n; ++i)
-                arrays[which].push_back(readUnsigned(src + i * es, es, big));
         }
-        if (arrays[0].size() != arrays[1].size())
-            return corrupt(path + ": TIFF " + page + " has " + std::to_string(arrays[0].size()) +
-                           " strip offsets but " + std::to_string(arrays[1].size()) +
-                           " byte counts");
-        for (size_t i = 0; i < arrays[0].size(); ++i)
-            if (arrays[0][i] > size || arrays[1][i] > size - arrays[0][i])
-                return corrupt(path + ": truncated TIFF: strip " + std::to_string(i) + " of " +
-                               page + " needs bytes up to " +
-                               std::to_string(arrays[0][i] + arrays[1][i]) + ", file has " +
-                               std::to_string(size));
-        ++out.pages;
-        const uint64_t next = readUnsigned(entries.data() + count * entryBytes, valueBytes, big);
-        // Every writer we know puts directories in increasing order; a pointer backwards is
-        // taken as a loop.
-        if (next != 0 && next <= ifd)
-            return corrupt(path + ": TIFF directory of page " + std::to_string(out.pages) +
-                           " points backwards (a loop)");
-        ifd = next;
-    }
-    return out;
+    });
+    return firstError;
 }
 
-// A multi-page TIFF: page z is slice z, read only when a slab covers it.
+// A multi-page TIFF: page z is slice z, read only when a slab covers it. Pages of a direct
+// layout decode strip by strip in parallel; others go through OpenImageIO one page at a time.
 class TiffPagesSource final : public VolumeSource {
   public:
     TiffPagesSource(std::string path, VolumeInfo info, std::unique_ptr<ImageFile> file)
         : VolumeSource(std::move(path), std::move(info)), m_file(std::move(file)) {}
+    TiffPagesSource(std::string path, VolumeInfo info, RandomAccessFile file, tiff::Layout layout)
+        : VolumeSource(std::move(path), std::move(info)),
+          m_direct(std::move(file)),
+          m_layout(std::move(layout)) {}
 
     Status readSlabNative(int64_t z0, int64_t nz, void* out) override {
         VS_RETURN_IF_ERROR(checkSlab(z0, nz));
         const size_t sliceBytes =
             static_cast<size_t>(m_info.dims.sliceCount()) * scalarSize(m_info.type);
         auto* dst = static_cast<unsigned char*>(out);
+        if (!m_file) {
+            const uint64_t strips = m_layout.stripsOf(0);
+            const uint64_t stripBytes = m_layout.rowsPerStrip() * m_layout.rowBytes();
+            return forEachItem(m_pool, static_cast<size_t>(uint64_t(nz) * strips),
+                               [&](size_t k, std::vector<unsigned char>& scratch) {
+                                   const int64_t z = static_cast<int64_t>(k / strips);
+                                   const uint64_t strip = k % strips;
+                                   return tiff::decodeStrip(
+                                       m_direct, m_layout, z0 + z, strip,
+                                       dst + size_t(z) * sliceBytes + strip * stripBytes, scratch);
+                               });
+        }
         for (int64_t z = z0; z < z0 + nz; ++z, dst += sliceBytes)
             VS_RETURN_IF_ERROR(m_file->readPage(m_path, static_cast<int>(z), dst));
         return Status::Ok();
     }
 
   private:
-    std::unique_ptr<ImageFile> m_file;
+    std::unique_ptr<ImageFile> m_file;  // null for a direct layout
+    RandomAccessFile m_direct;
+    tiff::Layout m_layout;
+    DecodePool m_pool;
 };
 
-// A directory of 2D slices: each slab opens only the files it covers.
+// A directory of 2D slices: each slab opens only the files it covers, several at a time.
 class SliceFolderSource final : public VolumeSource {
   public:
     SliceFolderSource(std::string path, VolumeInfo info, std::vector<std::string> files,
-                      int sampleType)
+                      std::vector<char> direct, int sampleType)
         : VolumeSource(std::move(path), std::move(info)),
           m_files(std::move(files)),
+          m_direct(std::move(direct)),
           m_sampleType(sampleType) {}
 
     Status readSlabNative(int64_t z0, int64_t nz, void* out) override {
@@ -238,22 +235,44 @@ class SliceFolderSource final : public VolumeSource {
         const size_t sliceBytes =
             static_cast<size_t>(m_info.dims.sliceCount()) * scalarSize(m_info.type);
         auto* dst = static_cast<unsigned char*>(out);
-        for (int64_t z = z0; z < z0 + nz; ++z, dst += sliceBytes) {
-            const std::string& f = m_files[static_cast<size_t>(z)];
-            VS_ASSIGN_OR_RETURN(auto file, ImageFile::open(f));
-            const VsImageFileInfo& i = file->info();
-            // The file may have changed since open; never write past the slice.
-            if (i.width != m_info.dims.x || i.height != m_info.dims.y || i.depth != 1 ||
-                i.pages != 1 || i.sampleType != m_sampleType)
-                return fail(StatusCode::kCorrupt, f + " changed since the directory was opened");
-            VS_RETURN_IF_ERROR(file->readPage(f, 0, dst));
-        }
-        return Status::Ok();
+        return forEachItem(m_pool, static_cast<size_t>(nz),
+                           [&](size_t k, std::vector<unsigned char>& scratch) {
+                               const size_t z = static_cast<size_t>(z0) + k;
+                               return readSlice(z, dst + k * sliceBytes, scratch);
+                           });
     }
 
   private:
+    Status readSlice(size_t z, unsigned char* dst, std::vector<unsigned char>& scratch) const {
+        const std::string& f = m_files[z];
+        if (m_direct[z]) {
+            VS_ASSIGN_OR_RETURN(const tiff::Layout layout, tiff::walk(f));
+            VS_RETURN_IF_ERROR(
+                checkUnchanged(f, layout.direct ? infoOf(layout) : VsImageFileInfo{}));
+            VS_ASSIGN_OR_RETURN(RandomAccessFile file, RandomAccessFile::open(f));
+            const uint64_t stripBytes = layout.rowsPerStrip() * layout.rowBytes();
+            for (uint64_t s = 0; s < layout.stripsOf(0); ++s)
+                VS_RETURN_IF_ERROR(
+                    tiff::decodeStrip(file, layout, 0, s, dst + s * stripBytes, scratch));
+            return Status::Ok();
+        }
+        VS_ASSIGN_OR_RETURN(auto file, ImageFile::open(f));
+        VS_RETURN_IF_ERROR(checkUnchanged(f, file->info()));
+        return file->readPage(f, 0, dst);
+    }
+
+    // The file may have changed since open; never write past the slice.
+    Status checkUnchanged(const std::string& f, const VsImageFileInfo& i) const {
+        if (i.width != m_info.dims.x || i.height != m_info.dims.y || i.depth != 1 || i.pages != 1 ||
+            i.sampleType != m_sampleType)
+            return fail(StatusCode::kCorrupt, f + " changed since the directory was opened");
+        return Status::Ok();
+    }
+
     std::vector<std::string> m_files;
+    std::vector<char> m_direct;  // per file: read without OpenImageIO
     int m_sampleType;
+    mutable DecodePool m_pool;
 };
 
 Result<std::unique_ptr<VolumeSource>> openTiffFile(const std::string& path,
@@ -261,18 +280,22 @@ Result<std::unique_ptr<VolumeSource>> openTiffFile(const std::string& path,
     if (options.timeStep != 0)
         return outOfRange(path + ": time step " + std::to_string(options.timeStep) +
                           " requested, but a TIFF stack holds one volume");
-    VS_ASSIGN_OR_RETURN(const TiffLayout layout, walkTiff(path));
-    VS_ASSIGN_OR_RETURN(auto file, ImageFile::open(path));
-    const VsImageFileInfo& i = file->info();
-    if (layout.pages != i.pages)
-        return corrupt(path + ": " + std::to_string(layout.pages) + " TIFF directories, but " +
-                       std::to_string(i.pages) + " pages decode");
+    VS_ASSIGN_OR_RETURN(tiff::Layout layout, tiff::walk(path));
+    std::unique_ptr<ImageFile> file;
+    VsImageFileInfo i = infoOf(layout);
+    if (!layout.direct) {
+        VS_ASSIGN_OR_RETURN(file, ImageFile::open(path));
+        i = file->info();
+        if (layout.pages != i.pages)
+            return corrupt(path + ": " + std::to_string(layout.pages) + " TIFF directories, but " +
+                           std::to_string(i.pages) + " pages decode");
+    }
     VS_ASSIGN_OR_RETURN(const ScalarType type, scalarTypeOf(i.sampleType));
     if (i.depth > 1)
         return unsupported(path + ": volumetric TIFF pages (ImageDepth " + std::to_string(i.depth) +
                            ") are not supported; write one page per z");
     VolumeInfo info;
-    info.dims = Dims3{i.width, i.height, i.pages};
+    info.dims = Dims3{i.width, i.height, layout.pages};
     VS_RETURN_IF_ERROR(checkDims(path, info.dims, options));
     info.type = type;
     info.format = i.format;
@@ -280,8 +303,12 @@ Result<std::unique_ptr<VolumeSource>> openTiffFile(const std::string& path,
     std::error_code ec;
     info.storedBytes = fs::file_size(path, ec);
     if (ec) info.storedBytes = 0;
+    if (file)
+        return std::unique_ptr<VolumeSource>(
+            new TiffPagesSource(path, std::move(info), std::move(file)));
+    VS_ASSIGN_OR_RETURN(RandomAccessFile direct, RandomAccessFile::open(path));
     return std::unique_ptr<VolumeSource>(
-        new TiffPagesSource(path, std::move(info), std::move(file)));
+        new TiffPagesSource(path, std::move(info), std::move(direct), std::move(layout)));
 }
 
 // The image files of a directory (hidden ones left out), in natural name order; empty when the
@@ -311,7 +338,7 @@ bool isSliceDirectory(const std::string& dir) {
     if (files.empty()) return false;
     const std::string first = lowerName(files.front());
     if (!isTiffName(first)) return true;
-    auto layout = walkTiff(files.front());
+    auto layout = tiff::walk(files.front());
     return !layout.ok() || (layout->pages == 1 && layout->depth <= 1);
 }
 
@@ -324,16 +351,23 @@ Result<std::unique_ptr<VolumeSource>> openSliceDirectory(const std::string& dir,
     if (files.empty()) return notFound(dir + ": directory holds no .tif, .tiff or .png slices");
     VsImageFileInfo first{};
     ScalarType type = ScalarType::kUInt8;
+    std::vector<char> direct(files.size(), 0);
     // Every slice is checked at open (headers only), so a bad one fails here, by name.
     for (size_t k = 0; k < files.size(); ++k) {
+        VsImageFileInfo i{};
         if (isTiffName(lowerName(files[k]))) {
-            auto layout = walkTiff(files[k]);
+            auto layout = tiff::walk(files[k]);
             if (!layout.ok())
                 return Status(layout.status().code(), dir + ": " + layout.status().message());
+            direct[k] = layout->direct;
+            if (layout->direct) i = infoOf(*layout);
         }
-        auto file = ImageFile::open(files[k]);
-        if (!file.ok()) return Status(file.status().code(), dir + ": " + file.status().message());
-        const VsImageFileInfo i = (*file)->info();
+        if (!direct[k]) {
+            auto file = ImageFile::open(files[k]);
+            if (!file.ok())
+                return Status(file.status().code(), dir + ": " + file.status().message());
+            i = (*file)->info();
+        }
         VS_ASSIGN_OR_RETURN(const ScalarType t, scalarTypeOf(i.sampleType));
         if (k == 0) {
             first = i;
@@ -357,8 +391,8 @@ Result<std::unique_ptr<VolumeSource>> openSliceDirectory(const std::string& dir,
     info.encoding = first.format;
     std::error_code ec;
     for (const std::string& f : files) info.storedBytes += fs::file_size(f, ec);
-    return std::unique_ptr<VolumeSource>(
-        new SliceFolderSource(dir, std::move(info), std::move(files), first.sampleType));
+    return std::unique_ptr<VolumeSource>(new SliceFolderSource(
+        dir, std::move(info), std::move(files), std::move(direct), first.sampleType));
 }
 
 Result<std::unique_ptr<VolumeSource>> openTiffStack(const std::string& path,

@@ -37,6 +37,15 @@ for name, dtype, shape, kw in [
     ("f32.tif", np.float32, (3, 5, 8), {}),
     ("i16_zlib.tif", np.int16, (6, 4, 5), {"compression": "zlib"}),
     ("be_u16.tif", np.uint16, (4, 6, 7), {"byteorder": ">"}),
+    # Layouts the reader decodes itself: predictor, strips of a few rows, big-endian deflate.
+    ("u16_predictor.tif", np.uint16, (5, 13, 9), {"compression": "zlib", "predictor": True}),
+    ("be_i32_predictor.tif", np.int32, (3, 7, 10),
+     {"compression": "zlib", "predictor": True, "byteorder": ">"}),
+    ("f64_strips.tif", np.float64, (4, 11, 6), {"rowsperstrip": 3}),
+    ("i8_zlib_strips.tif", np.int8, (3, 10, 5), {"compression": "zlib", "rowsperstrip": 4}),
+    ("u64.tif", np.uint64, (2, 3, 4), {}),
+    # And one left to OpenImageIO: tiles.
+    ("u16_tiled.tif", np.uint16, (3, 32, 48), {"tile": (16, 16)}),
 ]:
     a = rand(dtype, shape)
     tifffile.imwrite(os.path.join(out, name), a, photometric="minisblack", **kw)
