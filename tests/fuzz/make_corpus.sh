@@ -204,6 +204,26 @@ else
   echo "make_corpus: h5py/netCDF4 not importable by /usr/bin/python3: HDF5 and NetCDF corpora empty" >&2
 fi
 
+# TIFF: small multi-page files written by tifffile from tooth.nrrd's first samples, in the
+# layouts the reader decodes itself (plain, deflate, horizontal predictor, big-endian, strips of a
+# few rows) and one it leaves to OpenImageIO (tiled).
+mkdir -p "$out/fuzz_tiff"
+/usr/bin/python3 - "$data" "$out/fuzz_tiff" <<'PY' || echo "make_corpus: no tifffile, fuzz_tiff gets no seeds" >&2
+import os, sys
+import numpy as np, tifffile
+data, out = sys.argv[1], sys.argv[2]
+tooth = open(os.path.join(data, "tooth_ct/tooth.nrrd"), "rb").read()
+body = tooth[tooth.index(b"\n\n") + 2:]
+a = np.frombuffer(body[:16 * 12 * 5], np.uint8).reshape(5, 12, 16)
+w = lambda name, v, **kw: tifffile.imwrite(os.path.join(out, name), v, **kw)
+w("tooth_u8.tif", a)
+w("tooth_u16_deflate.tif", a.astype(np.uint16) * 200, compression="zlib")
+w("tooth_i16_predictor.tif", a.astype(np.int16) - 100, compression="zlib", predictor=True)
+w("tooth_f32_be.tif", a.astype(">f4") / 7, byteorder=">")
+w("tooth_u16_strips.tif", a.astype(np.uint16), rowsperstrip=5)
+w("tooth_u8_tiled.tif", np.pad(a, ((0, 0), (0, 4), (0, 0))), tile=(16, 16))
+PY
+
 # Scenes (docs/SCENE.md): every key in its forms, and scene + NUL + ParaView preset pairs (the
 # harness writes the part after the NUL as preset.json beside the scene).
 python3 - "$out/fuzz_scene" <<'PY'

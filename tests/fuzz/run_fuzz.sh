@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs one libFuzzer target for a given time on its seed corpus and prints executions and findings.
 # Usage: tests/fuzz/run_fuzz.sh TARGET SECONDS [libFuzzer args...]
-#   TARGET: fuzz_nrrd fuzz_nifti fuzz_vti fuzz_raw fuzz_metaimage fuzz_legacy_vtk fuzz_slc fuzz_bov fuzz_hdf5 fuzz_netcdf fuzz_zarr fuzz_hybon fuzz_dtht fuzz_scene (or "all": each in turn)
+#   TARGET: fuzz_nrrd fuzz_nifti fuzz_vti fuzz_raw fuzz_metaimage fuzz_legacy_vtk fuzz_slc fuzz_bov fuzz_hdf5 fuzz_netcdf fuzz_tiff fuzz_zarr fuzz_hybon fuzz_dtht fuzz_scene (or "all": each in turn)
 # Env: VOLSTREAM_FUZZ_BUILD (default build-fuzz), VOLSTREAM_FUZZ_CORPUS (seeds from
 # make_corpus.sh; new inputs go to its work/ subdirectory), VOLSTREAM_FUZZ_ARTIFACTS (crashes),
 # FUZZ_MALLOC_LIMIT_MB (default 256: any single allocation above it is a finding — a hostile
@@ -18,7 +18,7 @@ fi
 shift 2
 if [[ "$target" == all ]]; then
   rc=0
-  for t in fuzz_nrrd fuzz_nifti fuzz_vti fuzz_raw fuzz_metaimage fuzz_legacy_vtk fuzz_slc fuzz_bov fuzz_hdf5 fuzz_netcdf fuzz_zarr fuzz_hybon fuzz_dtht fuzz_scene; do
+  for t in fuzz_nrrd fuzz_nifti fuzz_vti fuzz_raw fuzz_metaimage fuzz_legacy_vtk fuzz_slc fuzz_bov fuzz_hdf5 fuzz_netcdf fuzz_tiff fuzz_zarr fuzz_hybon fuzz_dtht fuzz_scene; do
     "$0" "$t" "$seconds" "$@" || rc=1
   done
   exit $rc
