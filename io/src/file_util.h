@@ -1,9 +1,11 @@
-// Private: a pread-based random-access file (thread-safe reads, clear errors) and file-size
-// helpers.
+// Private: a pread-based random-access file (thread-safe reads, clear errors), file-size
+// helpers and the file-name tests the readers share.
 #pragma once
 
+#include <cctype>
 #include <cstddef>
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -51,5 +53,21 @@ Result<uint64_t> fileSize(const std::string& path);
 
 /// Reads at most `maxBytes` from the start of PATH (all of a smaller file).
 Result<std::string> readFilePrefix(const std::string& path, size_t maxBytes);
+
+namespace detail {
+
+/// The file name of `p` (no directory) in lower case, for extension tests.
+inline std::string lowerName(const std::filesystem::path& p) {
+    std::string s = p.filename().string();
+    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return s;
+}
+
+inline bool endsWith(const std::string& s, const std::string& suffix) {
+    return s.size() >= suffix.size() &&
+           s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+}  // namespace detail
 
 }  // namespace vs::io

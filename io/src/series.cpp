@@ -15,16 +15,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string lowerName(const fs::path& p) {
-    std::string s = p.filename().string();
-    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    return s;
-}
-
-bool endsWith(const std::string& s, const std::string& suffix) {
-    return s.size() >= suffix.size() &&
-           s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
+using detail::endsWith;
+using detail::lowerName;
 
 // Volume files a directory or glob may hold; data files of detached headers (quarter.1) and
 // ANALYZE .img halves are left out, so they do not become steps of their own.

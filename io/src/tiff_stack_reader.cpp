@@ -23,16 +23,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string lowerName(const fs::path& p) {
-    std::string s = p.filename().string();
-    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    return s;
-}
-
-bool endsWith(const std::string& s, const std::string& suffix) {
-    return s.size() >= suffix.size() &&
-           s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
+using detail::endsWith;
+using detail::lowerName;
 
 bool isTiffName(const std::string& lower) {
     return endsWith(lower, ".tif") || endsWith(lower, ".tiff");

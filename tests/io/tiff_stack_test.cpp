@@ -2,10 +2,8 @@
 // (tests/io/write_tiff_fixtures.py) read back voxel by voxel (skipped visibly without the writer),
 // and bad input (truncated file, a slice of another size, an RGB file) refused with one line.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include <algorithm>
-#include <cstdlib>
 #include <fstream>
 #include <sstream>
 
@@ -18,49 +16,21 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr const char* kPython = "/usr/bin/python3";
-
-struct Fixtures {
-    std::unique_ptr<test::TempDir> dir;
-    std::string skipReason, error;
-};
-
 // Runs the writer once per test binary: importing numpy and tifffile dominates the cost.
-const Fixtures& fixtures() {
-    static const Fixtures f = [] {
-        Fixtures out;
-        if (!fs::exists(kPython)) {
-            out.skipReason = std::string(kPython) + " not found";
-            return out;
-        }
-        out.dir = std::make_unique<test::TempDir>();
-        const fs::path script = test::sourceDir() / "tests" / "io" / "write_tiff_fixtures.py";
-        const std::string cmd = std::string(kPython) + " '" + script.string() + "' '" +
-                                out.dir->path().string() + "' 1717 > '" + out.dir->file("log.txt") +
-                                "' 2>&1";
-        const int rc = std::system(cmd.c_str());
-        const int status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-        if (status == 3)
-            out.skipReason = "python3-tifffile / numpy not importable by " + std::string(kPython);
-        else if (status != 0)
-            out.error = cmd + " failed (" + std::to_string(status) +
-                        "): " + test::readFile(out.dir->file("log.txt"));
-        return out;
-    }();
+const test::PythonFixtures& fixtures() {
+    static const test::PythonFixtures f =
+        test::writePythonFixtures("write_tiff_fixtures.py", "1717", "python3-tifffile / numpy");
     return f;
 }
 
-#define VS_REQUIRE_TIFF_FIXTURES(f)                          \
-    const Fixtures& f = fixtures();                          \
-    if (!f.skipReason.empty()) GTEST_SKIP() << f.skipReason; \
-    ASSERT_TRUE(f.error.empty()) << f.error
+#define VS_REQUIRE_TIFF_FIXTURES(f) VS_REQUIRE_PYTHON_FIXTURES(f, fixtures())
 
 struct Entry {
     std::string name, truth, type;
     Dims3 dims;
 };
 
-std::vector<Entry> manifest(const Fixtures& f) {
+std::vector<Entry> manifest(const test::PythonFixtures& f) {
     std::ifstream in(f.dir->file("manifest.txt"));
     std::vector<Entry> out;
     std::string line;
