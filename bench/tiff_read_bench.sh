@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # volstream's TIFF stack reader against tifffile on the same page-cached files: a 256³ uint16
 # multi-page TIFF (uncompressed and deflate) and a folder of its 256 slices, all written by
-# tifffile. Times `volstream info` (opens, reads every voxel, min/max/mean) against a python3
-# process that does the same with tifffile + numpy, best of REPS, both in the same run, and
+# tifffile, and (with Pillow) an LZW copy that only volstream is timed on. Times `volstream
+# info` (opens, reads every voxel, min/max/mean) against a python3 process that does the same
+# with tifffile + numpy, best of REPS, both in the same run, and
 # prints tifffile / volstream (above 1: volstream is faster). Then, where the Python module is
 # built (target volstream_python), the reads alone in one process: tifffile.imread against
 # volstream.open(path).read(), best of REPS, checking that both read the same values.
@@ -31,6 +32,13 @@ tifffile.imwrite(os.path.join(out, "plain.tif"), v, photometric="minisblack")
 tifffile.imwrite(os.path.join(out, "deflate.tif"), v, photometric="minisblack", compression="zlib")
 for k in range(n):
     tifffile.imwrite(os.path.join(out, "slices", "s%04d.tif" % k), v[k], photometric="minisblack")
+try:  # LZW through Pillow's libtiff (tifffile writes and reads LZW only with imagecodecs)
+    from PIL import Image
+    pages = [Image.fromarray(p) for p in v]
+    pages[0].save(os.path.join(out, "lzw.tif"), compression="tiff_lzw", save_all=True,
+                  append_images=pages[1:])
+except ImportError:
+    pass
 PY
     touch "$dir/done"
 fi
@@ -59,6 +67,9 @@ for f in plain.tif deflate.tif slices; do
     t=$(best "$py" -c "$tifffile_read" "$dir/$f")
     printf "%-12s %12.3f %12.3f %10.2f\n" "$f" "$v" "$t" "$(echo "$t / $v" | bc -l)"
 done
+if [[ -f "$dir/lzw.tif" ]] && ! "$py" -c "import imagecodecs" 2> /dev/null; then
+    printf "%-12s %12.3f %12s\n" lzw.tif "$(best "$cli" info "$dir/lzw.tif")" "(no imagecodecs)"
+fi
 if ls "$build"/python/volstream/_volstream*.so > /dev/null 2>&1; then
     "$py" - "$build/python" "$reps" "$dir" <<'PY'
 import glob, sys, time

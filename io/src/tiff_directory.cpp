@@ -46,7 +46,8 @@ bool decodable(const PageShape& s) {
     // converts them.
     return !s.tiled && !s.oddTag && s.samplesPerPixel == 1 && s.depth == 1 && s.photometric == 1 &&
            s.fillOrder == 1 && (intType || floatType) &&
-           (s.compression == 1 || s.compression == 8 || s.compression == 32946) &&
+           (s.compression == 1 || s.compression == 5 || s.compression == 8 ||
+            s.compression == 32946) &&
            (s.predictor == 1 || (s.predictor == 2 && intType)) && s.width > 0 && s.height > 0 &&
            s.width <= uint64_t(std::numeric_limits<int32_t>::max()) &&
            s.height <= uint64_t(std::numeric_limits<int32_t>::max()) && s.rowsPerStrip > 0;
@@ -96,6 +97,65 @@ bool inflateExact(const unsigned char* in, size_t inBytes, unsigned char* out, s
     }
     inflateEnd(&zs);
     return produced == outBytes;
+}
+
+// Decodes TIFF LZW (MSB-first codes of 9 to 12 bits, the code width growing one code early, as
+// libtiff writes it) into exactly `outBytes`; false when the data holds fewer or is malformed.
+bool lzwDecode(const unsigned char* in, size_t inBytes, unsigned char* out, size_t outBytes) {
+    constexpr int kClear = 256, kEnd = 257, kFirst = 258, kTable = 4096;
+    std::vector<uint16_t> prefix(kTable), length(kTable);
+    std::vector<unsigned char> suffix(kTable), first(kTable);
+    for (int i = 0; i < 256; ++i) {
+        length[i] = 1;
+        suffix[i] = first[i] = static_cast<unsigned char>(i);
+    }
+    // The old-style (LSB-first) variant starts with these bits; walk() leaves it to libtiff.
+    if (inBytes >= 2 && in[0] == 0 && (in[1] & 1)) return false;
+    uint64_t acc = 0;
+    int bits = 0, width = 9, next = kFirst, prev = -1;
+    size_t pos = 0, o = 0;
+    // Writes the string of `code` at o, as much of it as fits.
+    auto emit = [&](int code) {
+        const size_t n = length[code];
+        for (size_t k = n; k-- > 0; code = prefix[code])
+            if (o + k < outBytes) out[o + k] = suffix[code];
+        o += n;
+    };
+    while (o < outBytes) {
+        while (bits < width && pos < inBytes) {
+            acc = (acc << 8) | in[pos++];
+            bits += 8;
+        }
+        if (bits < width) break;
+        const int code = static_cast<int>((acc >> (bits - width)) & ((1u << width) - 1));
+        bits -= width;
+        if (code == kEnd) break;
+        if (code == kClear) {
+            width = 9;
+            next = kFirst;
+            prev = -1;
+            continue;
+        }
+        if (prev < 0) {
+            if (code > 255) return false;
+            emit(code);
+            prev = code;
+            continue;
+        }
+        if (code > next || (code == next && next >= kTable)) return false;
+        if (next < kTable) {
+            // code == next is the string being defined: prev's string plus its own first byte.
+            prefix[next] = static_cast<uint16_t>(prev);
+            suffix[next] = first[code == next ? prev : code];
+            first[next] = first[prev];
+            length[next] = static_cast<uint16_t>(length[prev] + 1);
+            ++next;
+        }
+        emit(code);
+        prev = code;
+        if (next >= (1 << width) - 1 && width < 12) ++width;
+    }
+    return o >= outBytes;
 }
 
 }  // namespace
@@ -232,6 +292,11 @@ Result<Layout> walk(const std::string& path) {
                                page + " needs bytes up to " +
                                std::to_string(arrays[0][i] + arrays[1][i]) + ", file has " +
                                std::to_string(size));
+        // Old-style LZW (LSB-first, before TIFF 6) is told by its first bytes; libtiff reads it.
+        if (out.direct && shape.compression == 5 && !arrays[0].empty() && arrays[1][0] >= 2) {
+            unsigned char lzw[2] = {};
+            if (readAt(arrays[0][0], lzw, 2) && lzw[0] == 0 && (lzw[1] & 1)) shape.compression = 0;
+        }
         if (out.direct) {
             const uint64_t rps = std::min(shape.rowsPerStrip, std::max<uint64_t>(shape.height, 1));
             const bool fits = decodable(shape) && shape.sameAs(out.first) &&
@@ -283,9 +348,14 @@ Status decodeStrip(const RandomAccessFile& file, const Layout& layout, int64_t p
     } else {
         scratch.resize(static_cast<size_t>(stored));
         VS_RETURN_IF_ERROR(file.readAt(at, scratch.data(), scratch.size()));
-        if (!inflateExact(scratch.data(), scratch.size(), out, static_cast<size_t>(want)))
+        if (s.compression == 5) {
+            if (!lzwDecode(scratch.data(), scratch.size(), out, static_cast<size_t>(want)))
+                return corrupt(file.path() + ": TIFF " + where +
+                               " does not decode to its rows (LZW data cut short or corrupt)");
+        } else if (!inflateExact(scratch.data(), scratch.size(), out, static_cast<size_t>(want))) {
             return corrupt(file.path() + ": TIFF " + where +
                            " does not inflate to its rows (deflate data cut short or corrupt)");
+        }
     }
     const size_t es = static_cast<size_t>(layout.bytesPerSample());
     if (layout.bigEndian && es > 1) byteSwap(out, static_cast<size_t>(want), es);

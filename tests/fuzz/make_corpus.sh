@@ -206,7 +206,7 @@ fi
 
 # TIFF: small multi-page files written by tifffile from tooth.nrrd's first samples, in the
 # layouts the reader decodes itself (plain, deflate, horizontal predictor, big-endian, strips of a
-# few rows) and one it leaves to OpenImageIO (tiled).
+# few rows, LZW by Pillow) and one it leaves to OpenImageIO (tiled).
 mkdir -p "$out/fuzz_tiff"
 /usr/bin/python3 - "$data" "$out/fuzz_tiff" <<'PY' || echo "make_corpus: no tifffile, fuzz_tiff gets no seeds" >&2
 import os, sys
@@ -222,6 +222,13 @@ w("tooth_i16_predictor.tif", a.astype(np.int16) - 100, compression="zlib", predi
 w("tooth_f32_be.tif", a.astype(">f4") / 7, byteorder=">")
 w("tooth_u16_strips.tif", a.astype(np.uint16), rowsperstrip=5)
 w("tooth_u8_tiled.tif", np.pad(a, ((0, 0), (0, 4), (0, 0))), tile=(16, 16))
+try:  # LZW, through Pillow's libtiff
+    from PIL import Image
+    pages = [Image.fromarray(p) for p in a.astype(np.uint16) * 50]
+    pages[0].save(os.path.join(out, "tooth_u16_lzw.tif"), compression="tiff_lzw", save_all=True,
+                  append_images=pages[1:])
+except ImportError:
+    pass
 PY
 
 # Scenes (docs/SCENE.md): every key in its forms, and scene + NUL + ParaView preset pairs (the

@@ -221,6 +221,18 @@ TEST(TiffStack, StripPastTheEndOrShortOfItsRowsIsNamed) {
     auto deflated = openVolume(cut);
     ASSERT_TRUE(deflated.ok()) << deflated.status().message();
     test::expectError(readFirst(**deflated, 1, got), StatusCode::kCorrupt, cut, "does not inflate");
+    // LZW data that ends after the clear code and one sample, and a code not yet in the table.
+    tags[3].second = 5;
+    for (const std::string& lzw :
+         {std::string("\x80\x00\x20", 3), std::string("\x80\x00\x25\x80", 4)}) {
+        const std::string bad = tmp.file("bad_lzw" + std::to_string(lzw.size()) + ".tif");
+        tags[7].second = static_cast<uint32_t>(lzw.size());  // StripByteCounts
+        test::writeFile(bad, handMadeTiff(1, tags, lzw));
+        auto src2 = openVolume(bad);
+        ASSERT_TRUE(src2.ok()) << src2.status().message();
+        test::expectError(readFirst(**src2, 1, got), StatusCode::kCorrupt, bad,
+                          "does not decode to its rows (LZW");
+    }
 }
 
 TEST(TiffStack, DirectoryLoopAndBadStripTableAreNamed) {

@@ -1,7 +1,8 @@
 # Writes TIFF-stack fixtures with tifffile (and PNG slices with Pillow) for tiff_stack_test.cpp:
 # each volume's truth as raw little-endian samples, listed in manifest.txt as
 #   NAME TRUTH TYPE X Y Z
-# Exit 3: tifffile not importable. PNG slices are skipped (no manifest line) without Pillow.
+# Exit 3: tifffile not importable. PNG slices and LZW files (written by Pillow's libtiff) are
+# skipped (no manifest line) without Pillow.
 import os
 import sys
 
@@ -81,6 +82,16 @@ try:
     for z in range(a.shape[0]):
         Image.fromarray(a[z], mode="L").save(os.path.join(out, "slices_png", f"img_{z}.png"))
     truth("slices_png", a, True)
+
+    # LZW, written by libtiff under Pillow: random bytes (the code table fills and is cleared)
+    # and smooth 16-bit pages (long strings).
+    z, y, x = np.mgrid[0:4, 0:60, 0:70]
+    for name, a in [("lzw_u8.tif", rand(np.uint8, (3, 150, 200))),
+                    ("lzw_u16.tif", ((x * 37 + y * 11 + z * 5) % 4000).astype(np.uint16))]:
+        pages = [Image.fromarray(p) for p in a]
+        pages[0].save(os.path.join(out, name), compression="tiff_lzw", save_all=True,
+                      append_images=pages[1:])
+        truth(name, a, True)
 except ImportError:
     pass
 
