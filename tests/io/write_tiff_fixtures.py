@@ -1,7 +1,8 @@
 # Writes TIFF-stack fixtures with tifffile (and PNG slices with Pillow) for tiff_stack_test.cpp:
 # each volume's truth as raw little-endian samples, listed in manifest.txt as
 #   NAME TRUTH TYPE X Y Z
-# Exit 3: tifffile not importable. PNG slices are skipped (no manifest line) without Pillow.
+# Exit 3: tifffile not importable. PNG slices and LZW files (written by Pillow's libtiff) are
+# skipped (no manifest line) without Pillow.
 import os
 import sys
 
@@ -37,6 +38,15 @@ for name, dtype, shape, kw in [
     ("f32.tif", np.float32, (3, 5, 8), {}),
     ("i16_zlib.tif", np.int16, (6, 4, 5), {"compression": "zlib"}),
     ("be_u16.tif", np.uint16, (4, 6, 7), {"byteorder": ">"}),
+    # Layouts the reader decodes itself: predictor, strips of a few rows, big-endian deflate.
+    ("u16_predictor.tif", np.uint16, (5, 13, 9), {"compression": "zlib", "predictor": True}),
+    ("be_i32_predictor.tif", np.int32, (3, 7, 10),
+     {"compression": "zlib", "predictor": True, "byteorder": ">"}),
+    ("f64_strips.tif", np.float64, (4, 11, 6), {"rowsperstrip": 3}),
+    ("i8_zlib_strips.tif", np.int8, (3, 10, 5), {"compression": "zlib", "rowsperstrip": 4}),
+    ("u64.tif", np.uint64, (2, 3, 4), {}),
+    # And one left to OpenImageIO: tiles.
+    ("u16_tiled.tif", np.uint16, (3, 32, 48), {"tile": (16, 16)}),
 ]:
     a = rand(dtype, shape)
     tifffile.imwrite(os.path.join(out, name), a, photometric="minisblack", **kw)
@@ -72,6 +82,16 @@ try:
     for z in range(a.shape[0]):
         Image.fromarray(a[z], mode="L").save(os.path.join(out, "slices_png", f"img_{z}.png"))
     truth("slices_png", a, True)
+
+    # LZW, written by libtiff under Pillow: random bytes (the code table fills and is cleared)
+    # and smooth 16-bit pages (long strings).
+    z, y, x = np.mgrid[0:4, 0:60, 0:70]
+    for name, a in [("lzw_u8.tif", rand(np.uint8, (3, 150, 200))),
+                    ("lzw_u16.tif", ((x * 37 + y * 11 + z * 5) % 4000).astype(np.uint16))]:
+        pages = [Image.fromarray(p) for p in a]
+        pages[0].save(os.path.join(out, name), compression="tiff_lzw", save_all=True,
+                      append_images=pages[1:])
+        truth(name, a, True)
 except ImportError:
     pass
 
