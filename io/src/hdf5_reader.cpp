@@ -103,6 +103,15 @@ Result<SampleType> sampleType(const std::string& what, hid_t ftype) {
         }
     }
     if (cls == H5T_FLOAT) {
+        // A float wider than a quad, or whose bits do not fit its bytes, is a damaged header:
+        // libhdf5 1.10.8's conversion reads past its buffers on one (fuzz_hdf5 crash-dda5586f).
+        const size_t precision = H5Tget_precision(ftype);
+        const int offset = H5Tget_offset(ftype);
+        if (size == 0 || size > 16 || precision == 0 || offset < 0 ||
+            precision + size_t(offset) > 8 * size)
+            return corrupt(what + ": float type of " + std::to_string(size) + " bytes and " +
+                           std::to_string(precision) + " bits at bit " + std::to_string(offset) +
+                           " is not a valid float");
         // float16 and other narrow floats widen to float32, long double narrows to float64.
         if (size <= 4) return SampleType{ScalarType::kFloat32, H5T_NATIVE_FLOAT};
         return SampleType{ScalarType::kFloat64, H5T_NATIVE_DOUBLE};
