@@ -6,6 +6,7 @@ option(VOLSTREAM_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(VOLSTREAM_BUILD_BENCH "Build the benchmarks" ON)
 option(VOLSTREAM_BUILD_APPS "Build the volstream command-line tool" ON)
 option(VOLSTREAM_BUILD_FUZZ "Build the libFuzzer targets in tests/fuzz (clang only)" OFF)
+option(VOLSTREAM_MPI "Distributed rendering over MPI, composited with IceT (scripts/install-deps.sh --mpi)" OFF)
 set(VOLSTREAM_SANITIZE "" CACHE STRING "Sanitizers for every target: '', 'address,undefined' or 'thread'")
 
 set(CMAKE_CXX_STANDARD 20)
@@ -32,6 +33,30 @@ pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
+if(VOLSTREAM_MPI)
+  find_package(MPI REQUIRED COMPONENTS C CXX)
+  # IceT from Debian's paraview-dev. Its package config (paraview-config.cmake) fails to
+  # configure without ParaView's Python and Qt parts, so find the headers and libraries directly,
+  # under the include folder ParaView ships them in (vtkicet/src/include).
+  # Under any include root CMake searches (CMAKE_PREFIX_PATH, the system's); ICET_INCLUDE_DIR
+  # and the ICET_*_LIBRARY cache variables point elsewhere.
+  set(volstream_icet_suffixes)
+  foreach(v 5.13 5.12 5.11 5.10)
+    list(APPEND volstream_icet_suffixes paraview-${v}/vtkicet/src/include)
+  endforeach()
+  find_path(ICET_INCLUDE_DIR IceT.h PATH_SUFFIXES ${volstream_icet_suffixes} vtkicet/src/include)
+  find_path(ICET_MPI_INCLUDE_DIR IceTMPI.h HINTS ${ICET_INCLUDE_DIR})
+  find_library(ICET_CORE_LIBRARY NAMES vtkIceTCore-pv5.11 vtkIceTCore-pv5.12 vtkIceTCore IceTCore)
+  find_library(ICET_MPI_LIBRARY NAMES vtkIceTMPI-pv5.11 vtkIceTMPI-pv5.12 vtkIceTMPI IceTMPI)
+  if(NOT ICET_INCLUDE_DIR OR NOT ICET_MPI_INCLUDE_DIR OR NOT ICET_CORE_LIBRARY OR NOT ICET_MPI_LIBRARY)
+    message(FATAL_ERROR "VOLSTREAM_MPI needs IceT (paraview-dev) and Open MPI "
+                        "(libopenmpi-dev): scripts/install-deps.sh --mpi")
+  endif()
+  add_library(volstream_icet INTERFACE)
+  target_include_directories(volstream_icet SYSTEM INTERFACE ${ICET_INCLUDE_DIR} ${ICET_MPI_INCLUDE_DIR})
+  target_link_libraries(volstream_icet INTERFACE ${ICET_MPI_LIBRARY} ${ICET_CORE_LIBRARY} MPI::MPI_C)
+  message(STATUS "volstream: MPI ${MPI_CXX_VERSION}, IceT ${ICET_CORE_LIBRARY}")
+endif()
 
 # --- Build flags live on INTERFACE targets so consumers of the installed package never see them ---
 add_library(volstream_warnings INTERFACE)
@@ -61,6 +86,9 @@ add_subdirectory(kernels)
 add_subdirectory(engine/core)
 add_subdirectory(io)
 add_subdirectory(engine)
+if(VOLSTREAM_MPI)
+  add_subdirectory(engine/src/distributed)
+endif()
 if(VOLSTREAM_BUILD_APPS)
   add_subdirectory(apps)
 endif()

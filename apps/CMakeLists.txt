@@ -12,6 +12,10 @@ set_target_properties(volstream_cli PROPERTIES OUTPUT_NAME volstream)
 target_link_libraries(volstream_cli PRIVATE volstream_engine volstream_io volstream_plot
                                             nlohmann_json::nlohmann_json)
 volstream_target_defaults(volstream_cli)
+if(VOLSTREAM_MPI)
+  target_link_libraries(volstream_cli PRIVATE volstream_distributed)
+  target_compile_definitions(volstream_cli PRIVATE VOLSTREAM_MPI=1)
+endif()
 # An install moved away from its prefix still finds the image module beside its lib/.
 set_target_properties(volstream_cli PROPERTIES INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 install(TARGETS volstream_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

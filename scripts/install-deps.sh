@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages volstream builds and runs with, when any of them is missing.
-# Usage: scripts/install-deps.sh [--bench]   (--bench adds what the Python comparison scripts use)
+# Usage: scripts/install-deps.sh [--bench] [--mpi]   (--bench adds what the Python comparison scripts
+# use; --mpi adds Open MPI and IceT (from ParaView, about 565 MB) for -DVOLSTREAM_MPI=ON)
 set -euo pipefail
 
 packages=(
@@ -15,9 +16,13 @@ packages=(
   python3-h5py python3-netcdf4  # independent writers of the HDF5 and NetCDF test fixtures
   pybind11-dev python3-dev python3-pytest python3-matplotlib python3-nibabel  # the Python module and its tests
 )
-if [[ "${1:-}" == "--bench" ]]; then
-  packages+=(python3-numpy python3-matplotlib)
-fi
+for arg in "$@"; do
+  case "$arg" in
+    --bench) packages+=(python3-numpy python3-matplotlib) ;;
+    --mpi) packages+=(libopenmpi-dev openmpi-bin paraview-dev) ;;
+    *) ;;  # other arguments are ignored, as before
+  esac
+done
 
 missing=()
 for p in "${packages[@]}"; do

@@ -52,6 +52,9 @@ if(VOLSTREAM_BUILD_APPS)
     add_dependencies(app_tests volstream_cli)
   endif()
 endif()
+if(VOLSTREAM_MPI AND TARGET volstream_cli)
+  add_subdirectory(mpi)
+endif()
 
 # The installed package works for a consumer project: install into a scratch prefix, then
 # configure and build tests/consumer against it with find_package(volstream).

@@ -14,6 +14,9 @@
 #include "volstream/io/image_io.h"
 #include "volstream/render/renderer.h"
 #include "volstream/render/scene.h"
+#if VOLSTREAM_MPI
+#include "volstream/distributed/mpi.h"
+#endif
 
 namespace vs::cli {
 namespace {
@@ -39,6 +42,16 @@ std::string levelPath(const std::string& out, uint32_t level) {
 
 Status runRender(const RenderArgs& a) {
     if (a.repeat < 1) return invalidArgument("--repeat must be at least 1");
+#if VOLSTREAM_MPI
+    if (dist::active()) {
+        if (a.progressive || !a.steps.empty() || !a.compare.empty() || a.cold ||
+            a.alpha != "premultiplied")
+            return unsupported(
+                "under mpirun, render takes --exr, --stats, --repeat and --memory-budget only "
+                "(not yet --progressive, --steps, --compare, --cold or --alpha)");
+        return runRenderMpi({a.scene, a.out, a.exr, a.stats, a.memoryBudget, a.repeat});
+    }
+#endif
     if (a.alpha != "premultiplied" && a.alpha != "straight")
         return invalidArgument("--alpha: expected premultiplied or straight, got '" + a.alpha +
                                "'");

@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <string>
 
 #include "volstream/core/status.h"
 
@@ -19,6 +20,15 @@ void addHybonCommand(CLI::App& app, Action& action);
 Status printHybonInfo(const std::string& path, bool json);
 void addDthtCommand(CLI::App& app, Action& action);
 void addRenderCommand(CLI::App& app, Action& action);
+/// What `render` passes on to the distributed render (cmd_render_mpi.cpp, VOLSTREAM_MPI builds
+/// started by mpirun).
+struct MpiRenderArgs {
+    std::string scene, out, exr, stats, memoryBudget;
+    int repeat = 1;
+};
+/// `mpirun -n N volstream render SCENE.json -o OUT.png`: each rank draws its slab of bricks,
+/// IceT blends the images in view order, rank 0 writes. Collective: every rank calls it.
+Status runRenderMpi(const MpiRenderArgs& a);
 /// `volstream bench`: the accuracy-versus-cost study (cmd_bench.cpp).
 void addBenchCommand(CLI::App& app, Action& action);
 /// `volstream export STORE.hybon -o OUT.zarr`: OME-Zarr export (cmd_export.cpp).

@@ -4,8 +4,35 @@
 #include <cstdlib>
 
 #include "commands.h"
+#if VOLSTREAM_MPI
+#include "volstream/distributed/mpi.h"
+#endif
+
+namespace {
+int run(int argc, char** argv);
+}  // namespace
 
 int main(int argc, char** argv) {
+#if VOLSTREAM_MPI
+    // Under mpirun only (a singleton MPI_Init costs time and needs the launcher's daemon); the
+    // cores are shared out before PoCL or any thread exists.
+    if (vs::dist::startedByMpirun()) {
+        vs::dist::shareCoresForPocl();
+        if (const vs::Status s = vs::dist::start(&argc, &argv); !s.ok()) {
+            std::fprintf(stderr, "volstream: error: %s\n", s.message().c_str());
+            return 1;
+        }
+    }
+    const int rc = run(argc, argv);
+    vs::dist::stop();
+    return rc;
+#else
+    return run(argc, argv);
+#endif
+}
+
+namespace {
+int run(int argc, char** argv) {
     // A file-size limit must surface as an EFBIG write error with a message, not a kill.
     std::signal(SIGXFSZ, SIG_IGN);
     // PoCL's CPU device runs a kernel on one worker thread per core, and leaves the threads
@@ -39,3 +66,4 @@ int main(int argc, char** argv) {
     }
     return 0;
 }
+}  // namespace

@@ -22,9 +22,18 @@ Status Renderer::Impl::collectBricks(Frame& fr, FrameStats& st) {
     const Dims3 ld = fr.levelDims;
     const Dims3 grid{(ld.x + B - 1) / B, (ld.y + B - 1) / B, (ld.z + B - 1) / B};
     st.bricksTotal = grid.count();
-    for (int64_t bz = 0; bz < grid.z; ++bz)
-        for (int64_t by = 0; by < grid.y; ++by)
-            for (int64_t bx = 0; bx < grid.x; ++bx) {
+    // A region (distributed rendering) bounds the loops, so the others' bricks are not even
+    // classified.
+    std::array<int64_t, 3> lo{0, 0, 0}, hi{grid.x, grid.y, grid.z};
+    if (region)
+        for (int a = 0; a < 3; ++a) {
+            lo[size_t(a)] = std::clamp<int64_t>(region->lo[size_t(a)], 0, hi[size_t(a)]);
+            hi[size_t(a)] =
+                std::clamp<int64_t>(region->hi[size_t(a)], lo[size_t(a)], hi[size_t(a)]);
+        }
+    for (int64_t bz = lo[2]; bz < hi[2]; ++bz)
+        for (int64_t by = lo[1]; by < hi[1]; ++by)
+            for (int64_t bx = lo[0]; bx < hi[0]; ++bx) {
                 VS_ASSIGN_OR_RETURN(SourceBrick sb,
                                     source->classify(fr.level, bx, by, bz, fr.visCode));
                 if (sb.kind == BrickClass::kEmpty) {

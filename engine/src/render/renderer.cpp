@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <numeric>
 
 #include "renderer_impl.h"
 
@@ -180,8 +181,9 @@ Result<FrameStats> Renderer::Impl::render(float* rgba, Alpha alpha) {
         Frame fr;
         fr.start = Clock::now();
         fr.straightAlpha = alpha == Alpha::kStraight;
-        balanceMemory();                            // the pool gets what the rest leaves
-        VS_RETURN_IF_ERROR(setUpView(fr, st));      // camera, level, tables, kernel parameters
+        balanceMemory();                        // the pool gets what the rest leaves
+        VS_RETURN_IF_ERROR(setUpView(fr, st));  // camera, level, tables, kernel parameters
+        lastView = fr.view, lastSpace = fr.space, lastViewLevel = fr.level, haveView = true;
         VS_RETURN_IF_ERROR(collectBricks(fr, st));  // classify, cull, reuse cached tiles
         sortBricks(fr, st);                         // back-to-front order, occlusion batches
         VS_RETURN_IF_ERROR(splatPass(fr, st));      // the missing tiles, front to back
@@ -307,6 +309,46 @@ std::pair<double, double> Renderer::valueRange() const {
     return m_impl->source ? m_impl->source->valueRange() : std::pair<double, double>{0, 1};
 }
 void Renderer::dropTiles() { m_impl->tileCache->dropAll(); }
+
+void Renderer::setBrickRegion(const std::optional<BrickRegion>& region) { m_impl->region = region; }
+
+Result<Dims3> Renderer::brickGrid(uint32_t level) const {
+    if (!m_impl->source) return invalidArgument("renderer: no scene set");
+    if (level >= m_impl->source->levels())
+        return invalidArgument("renderer: level " + std::to_string(level) + " of " +
+                               std::to_string(m_impl->source->levels()));
+    const int64_t B = m_impl->source->brickSize();
+    const Dims3 d = m_impl->source->levelDims(level);
+    return Dims3{(d.x + B - 1) / B, (d.y + B - 1) / B, (d.z + B - 1) / B};
+}
+
+Result<std::vector<size_t>> Renderer::slabsFrontToBack(const std::vector<BrickRegion>& slabs,
+                                                       int axis) const {
+    const Impl& m = *m_impl;
+    if (!m.haveView || !m.source) return invalidArgument("renderer: no frame rendered yet");
+    if (axis < 0 || axis > 2) return invalidArgument("renderer: axis must be 0, 1 or 2");
+    // The eye (or, orthographic, the side the view comes from) in the last frame's level voxel
+    // space; a ray moves monotonically along the axis, so slabs nearer the eye along it lie in
+    // front, and slabs on opposite sides of the eye never share a ray (any order between them).
+    const double B = double(m.source->brickSize());
+    const double eye = m.lastSpace.toVoxel(m.lastView.eye)[axis];
+    const double fwd = m.lastSpace.dirToVoxel(m.lastView.fwd)[axis];
+    std::vector<double> dist(slabs.size());
+    for (size_t i = 0; i < slabs.size(); ++i) {
+        // A brick owns cells [lo B - 0.5, hi B - 0.5) of sample positions along the axis.
+        const double lo = double(slabs[i].lo[size_t(axis)]) * B - 0.5;
+        const double hi = double(slabs[i].hi[size_t(axis)]) * B - 0.5;
+        if (m.lastView.ortho)
+            dist[i] = fwd > 0 ? lo : -hi;
+        else
+            dist[i] = eye < lo ? lo - eye : (eye > hi ? eye - hi : 0.0);
+    }
+    std::vector<size_t> order(slabs.size());
+    std::iota(order.begin(), order.end(), size_t(0));
+    std::stable_sort(order.begin(), order.end(),
+                     [&](size_t a, size_t b) { return dist[a] < dist[b]; });
+    return order;
+}
 ClContext& Renderer::context() { return *m_impl->ctx; }
 CachePool& Renderer::cache() { return *m_impl->pool; }
 

@@ -8,6 +8,7 @@
 #include <array>
 #include <chrono>
 #include <memory>
+#include <optional>
 #include <set>
 #include <string>
 #include <vector>
@@ -122,6 +123,13 @@ struct Renderer::Impl {
     uint64_t lastStillKey = 0;
     uint32_t lastLevel = 0;
     bool haveLast = false;
+    // Distributed rendering: the bricks this renderer draws (all when unset), and the last
+    // frame's view and voxel space, which order the ranks' regions for compositing.
+    std::optional<BrickRegion> region;
+    View lastView;
+    LevelSpace lastSpace;
+    uint32_t lastViewLevel = 0;
+    bool haveView = false;
 
     Result<ClBuffer*> grown(ClBuffer& b, size_t bytes);
     Result<ClKernel*> kernel(std::string_view program, std::string_view name,

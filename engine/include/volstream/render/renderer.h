@@ -97,6 +97,11 @@ struct FrameStats {
     std::string toJson() const;
 };
 
+/// A box of brick coordinates of the drawn level, [lo, hi) per axis (x, y, z).
+struct BrickRegion {
+    std::array<int64_t, 3> lo{0, 0, 0}, hi{0, 0, 0};
+};
+
 /// Not thread-safe: one thread drives a renderer (brick reads run on its own workers).
 class Renderer {
   public:
@@ -144,6 +149,16 @@ class Renderer {
     Result<FrameStats> render(float* rgba, Alpha alpha = Alpha::kPremultiplied);
     /// The same, converted to 8-bit straight-alpha RGBA.
     Result<FrameStats> renderRgba8(uint8_t* rgba);
+
+    /// Distributed rendering: from the next frame on, only the bricks inside `region` are
+    /// classified and drawn (each rank its own); std::nullopt draws every brick again.
+    void setBrickRegion(const std::optional<BrickRegion>& region);
+    /// The brick grid of `level` of the open data (bricks per axis).
+    Result<Dims3> brickGrid(uint32_t level) const;
+    /// Slabs of the brick grid along `axis` (regions that differ only along it, disjoint), in
+    /// front-to-back order for the last frame's camera: the order their images blend in.
+    Result<std::vector<size_t>> slabsFrontToBack(const std::vector<BrickRegion>& slabs,
+                                                 int axis) const;
 
     /// Forgets every cached tile (bricks stay): the next frame renders all of its tiles again.
     void dropTiles();

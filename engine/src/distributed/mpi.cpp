@@ -1,0 +1,154 @@
+// MPI start-up, agreement between ranks and IceT compositing for distributed runs (issue 19).
+#include "volstream/distributed/mpi.h"
+
+#include <IceT.h>
+#include <IceTMPI.h>
+#include <mpi.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <thread>
+
+namespace vs::dist {
+namespace {
+
+bool g_active = false;
+int g_rank = 0, g_size = 1;
+
+int envInt(const char* name, int fallback) {
+    const char* v = std::getenv(name);
+    if (!v || !*v) return fallback;
+    char* end = nullptr;
+    const long x = std::strtol(v, &end, 10);
+    return end && *end == '\0' && x > 0 && x < (1 << 20) ? int(x) : fallback;
+}
+
+}  // namespace
+
+bool startedByMpirun() {
+    // Open MPI's launcher sets OMPI_COMM_WORLD_SIZE; PMIx launchers (Open MPI 5, srun --mpi=pmix)
+    // set PMIX_RANK; MPICH's hydra sets PMI_RANK.
+    for (const char* v : {"OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_RANK"})
+        if (std::getenv(v)) return true;
+    return false;
+}
+
+void shareCoresForPocl() {
+    const int local = envInt("OMPI_COMM_WORLD_LOCAL_SIZE", envInt("MPI_LOCALNRANKS", 1));
+    const int cores = int(std::max(1u, std::thread::hardware_concurrency()));
+    const std::string share = std::to_string(std::max(1, cores / local));
+    setenv("POCL_CPU_MAX_CU_COUNT", share.c_str(), /*overwrite=*/0);
+    setenv("POCL_MAX_PTHREAD_COUNT", share.c_str(), /*overwrite=*/0);
+    setenv("POCL_AFFINITY", "0", /*overwrite=*/0);
+}
+
+Status start(int* argc, char*** argv) {
+    int provided = 0;
+    if (MPI_Init_thread(argc, argv, MPI_THREAD_FUNNELED, &provided) != MPI_SUCCESS)
+        return internalError("MPI_Init_thread failed");
+    MPI_Comm_rank(MPI_COMM_WORLD, &g_rank);
+    MPI_Comm_size(MPI_COMM_WORLD, &g_size);
+    g_active = true;
+    return Status::Ok();
+}
+
+void stop() {
+    if (!g_active) return;
+    g_active = false;
+    MPI_Finalize();
+}
+
+bool active() { return g_active; }
+int rank() { return g_rank; }
+int size() { return g_size; }
+
+Status agree(const Status& local) {
+    int failed = local.ok() ? g_size : g_rank;  // the lowest failed rank, g_size when none
+    int first = g_size;
+    MPI_Allreduce(&failed, &first, 1, MPI_INT, MPI_MIN, MPI_COMM_WORLD);
+    if (first == g_size) return Status::Ok();
+    constexpr int kLen = 1024;
+    char msg[kLen] = {};
+    if (g_rank == first) std::strncpy(msg, local.message().c_str(), kLen - 1);
+    MPI_Bcast(msg, kLen, MPI_CHAR, first, MPI_COMM_WORLD);
+    const std::string text = "rank " + std::to_string(first) + ": " + msg;
+    // The failed rank keeps its own code; the others stop because of it.
+    if (g_rank == first) return Status(local.code(), text);
+    return cancelled(text);
+}
+
+std::vector<uint64_t> allGather(uint64_t value) {
+    std::vector<uint64_t> all(static_cast<size_t>(g_size));
+    MPI_Allgather(&value, 1, MPI_UINT64_T, all.data(), 1, MPI_UINT64_T, MPI_COMM_WORLD);
+    return all;
+}
+
+std::vector<double> allGather(double value) {
+    std::vector<double> all(static_cast<size_t>(g_size));
+    MPI_Allgather(&value, 1, MPI_DOUBLE, all.data(), 1, MPI_DOUBLE, MPI_COMM_WORLD);
+    return all;
+}
+
+uint64_t hashBytes(const std::string& bytes, uint64_t seed) {
+    uint64_t h = seed;
+    for (unsigned char c : bytes) {
+        h ^= c;
+        h *= 0x100000001b3ull;
+    }
+    return h;
+}
+
+Status compositeBlend(const float* rgba, int width, int height, const std::vector<int>& frontToBack,
+                      std::vector<float>& out, CompositeStats& stats) {
+    if (int(frontToBack.size()) != g_size)
+        return invalidArgument("composite: the order names " + std::to_string(frontToBack.size()) +
+                               " ranks, not " + std::to_string(g_size));
+    IceTCommunicator comm = icetCreateMPICommunicator(MPI_COMM_WORLD);
+    IceTContext context = icetCreateContext(comm);
+    icetDiagnostics(ICET_DIAG_OFF);
+    icetResetTiles();
+    icetAddTile(0, 0, width, height, 0);  // one tile, shown on rank 0
+    icetPhysicalRenderSize(width, height);
+    icetSetColorFormat(ICET_IMAGE_COLOR_RGBA_FLOAT);
+    icetSetDepthFormat(ICET_IMAGE_DEPTH_NONE);
+    icetCompositeMode(ICET_COMPOSITE_MODE_BLEND);
+    icetStrategy(ICET_STRATEGY_REDUCE);
+    icetSingleImageStrategy(ICET_SINGLE_IMAGE_STRATEGY_AUTOMATIC);
+    icetEnable(ICET_ORDERED_COMPOSITE);
+    // Transparent: the scene's background goes under the blended image once, on rank 0.
+    icetDisable(ICET_CORRECT_COLORED_BACKGROUND);
+    std::vector<IceTInt> order(frontToBack.begin(), frontToBack.end());
+    icetCompositeOrder(order.data());
+    // No bounds given: every rank's image may cover the whole tile. The matrices only place
+    // bounds, so identities do.
+    const IceTDouble identity[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+    const IceTFloat background[4] = {0, 0, 0, 0};
+    const auto t0 = std::chrono::steady_clock::now();
+    IceTImage image = icetCompositeImage(rgba, nullptr, nullptr, identity, identity, background);
+    stats.ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    stats.strategy = std::string(icetGetStrategyName()) + "/" + icetGetSingleImageStrategyName();
+    Status st = Status::Ok();
+    if (const IceTEnum err = icetGetError(); err != ICET_NO_ERROR) {
+        char b[64];
+        std::snprintf(b, sizeof b, "IceT compositing failed (error 0x%x)", unsigned(err));
+        st = internalError(b);
+    } else if (g_rank == 0) {
+        if (icetImageIsNull(image) || icetImageGetWidth(image) != width ||
+            icetImageGetHeight(image) != height) {
+            st = internalError("IceT returned no image of " + std::to_string(width) + "x" +
+                               std::to_string(height) + " on rank 0");
+        } else {
+            out.resize(size_t(width) * size_t(height) * 4);
+            icetImageCopyColorf(image, out.data(), ICET_IMAGE_COLOR_RGBA_FLOAT);
+        }
+    }
+    icetDestroyContext(context);
+    icetDestroyMPICommunicator(comm);
+    return st;
+}
+
+}  // namespace vs::dist
