@@ -7,6 +7,7 @@ target_compile_definitions(mpi_tests PRIVATE VOLSTREAM_CLI="$<TARGET_FILE:volstr
                                              VOLSTREAM_MPIEXEC="${MPIEXEC_EXECUTABLE}")
 add_dependencies(mpi_tests volstream_cli)
 volstream_target_defaults(mpi_tests)
-gtest_discover_tests(mpi_tests DISCOVERY_TIMEOUT 60
-                     PROPERTIES LABELS mpi TIMEOUT 300
-                                ENVIRONMENT "VOLSTREAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+# One ctest test for the binary: the suite's store is generated once, not once per test.
+add_test(NAME mpi_render COMMAND mpi_tests)
+set_tests_properties(mpi_render PROPERTIES LABELS mpi TIMEOUT 300
+                     ENVIRONMENT "VOLSTREAM_SOURCE_DIR=${PROJECT_SOURCE_DIR}")

@@ -18,14 +18,14 @@
 namespace vs::test {
 namespace {
 
-struct Run {
+struct Outcome {
     int exitCode = -1;
     std::string out, err;
 };
 
-Run shell(const std::string& cmd, const TempDir& dir) {
+Outcome shell(const std::string& cmd, const TempDir& dir) {
     const std::string errFile = dir.file(".stderr.txt");
-    Run r;
+    Outcome r;
     FILE* p = ::popen((cmd + " 2>" + errFile).c_str(), "r");
     if (!p) return r;
     std::array<char, 4096> buf{};
@@ -58,13 +58,13 @@ class RenderMpi : public ::testing::Test {
   protected:
     static void SetUpTestSuite() {
         s_dir = new TempDir();
-        Run g =
+        Outcome g =
             shell(cli() + " generate plumes -o " + s_dir->file("p") + " --dims 64,64,64 --steps 1",
                   *s_dir);
         ASSERT_EQ(g.exitCode, 0) << g.err;
-        Run h = shell(cli() + " hybon build " + s_dir->file("p") + "/plume_000.nrrd -o " +
-                          s_dir->file("v.hybon") + " --brick 16",
-                      *s_dir);
+        Outcome h = shell(cli() + " hybon build " + s_dir->file("p") + "/plume_000.nrrd -o " +
+                              s_dir->file("v.hybon") + " --brick 16",
+                          *s_dir);
         ASSERT_EQ(h.exitCode, 0) << h.err;
     }
     static void TearDownTestSuite() {
@@ -86,7 +86,7 @@ class RenderMpi : public ::testing::Test {
         TempDir dir;
         const std::string s = dir.file(name + ".json");
         writeFile(s, scene(extra, "", background));
-        Run one = shell(
+        Outcome one = shell(
             cli() + " render " + s + " -o " + dir.file("one.png") + " --exr " + dir.file("one.exr"),
             dir);
         ASSERT_EQ(one.exitCode, 0) << one.err;
@@ -98,9 +98,9 @@ class RenderMpi : public ::testing::Test {
         EXPECT_GT(maxAlpha, 0.2) << name << ": the reference draws next to nothing";
         for (int k : ranks) {
             const std::string out = dir.file("k" + std::to_string(k));
-            Run m = shell(mpirun(k) + cli() + " render " + s + " -o " + out + ".png --exr " + out +
-                              ".exr --stats " + out + ".json",
-                          dir);
+            Outcome m = shell(mpirun(k) + cli() + " render " + s + " -o " + out + ".png --exr " +
+                                  out + ".exr --stats " + out + ".json",
+                              dir);
             ASSERT_EQ(m.exitCode, 0) << name << " at " << k << " ranks: " << m.err;
             auto img = io::readRgbaImage(out + ".exr");
             ASSERT_TRUE(img.ok()) << img.status().message();
@@ -121,18 +121,18 @@ class RenderMpi : public ::testing::Test {
 };
 TempDir* RenderMpi::s_dir = nullptr;
 
-// The split axis is x (4 brick layers at level 0, 2 at level 1, so some ranks draw nothing at 3
-// and 4 ranks).
+// The split axis is x (4 brick layers at level 0, 2 at level 1, so at level 1 some ranks draw
+// nothing at 3 and 4 ranks). Each rank count runs where it tests something new: mpirun's start
+// and PoCL's per rank dominate the test's time.
 TEST_F(RenderMpi, FrontViewAlongTheSplitAxisMeanMode) {
     expectSame("front", R"(, "camera": {"eye": [-150, 31.5, 31.5], "center": [31.5, 31.5, 31.5],
                                          "up": [0, 0, 1], "fov": 40})",
-               {2, 3, 4});
+               {2, 4});
 }
 
 TEST_F(RenderMpi, ObliqueViewGaussianModeOverABackground) {
     // The default camera looks from +x: the ranks blend in reverse order.
-    expectSame("oblique", R"(, "level": 1, "distribution": "gaussian")", {2, 3, 4},
-               "[0.1, 0.2, 0.3, 1]");
+    expectSame("oblique", R"(, "level": 1, "distribution": "gaussian")", {3}, "[0.1, 0.2, 0.3, 1]");
 }
 
 TEST_F(RenderMpi, OrthographicTopViewWithAnIsosurface) {
@@ -140,7 +140,7 @@ TEST_F(RenderMpi, OrthographicTopViewWithAnIsosurface) {
     expectSame("iso", R"(, "camera": {"eye": [31.5, 20, 200], "center": [31.5, 31.5, 31.5],
                                        "up": [0, 1, 0], "ortho_height": 80},
                          "isosurfaces": [{"value": 0.5, "color": [1, 1, 1, 0.5]}])",
-               {2, 4});
+               {2});
 }
 
 TEST_F(RenderMpi, PerspectiveEyeInsideTheSplitRangeGaussianIsosurface) {
@@ -148,7 +148,7 @@ TEST_F(RenderMpi, PerspectiveEyeInsideTheSplitRangeGaussianIsosurface) {
                                           "up": [0, 0, 1], "fov": 35},
                             "level": 1, "distribution": "gaussian",
                             "isosurfaces": [{"value": 0.4, "color": [1, 0.8, 0.6, 0.4]}])",
-               {3});
+               {4});
 }
 
 TEST_F(RenderMpi, AFailingRankStopsEveryRankAndNamesIt) {
@@ -160,7 +160,7 @@ TEST_F(RenderMpi, AFailingRankStopsEveryRankAndNamesIt) {
          {std::array<std::string, 3>{"good.json", "bad.json", "rank 1"},
           std::array<std::string, 3>{"bad.json", "good.json", "rank 0"}}) {
         const std::string png = dir.file("out.png");
-        Run r =
+        Outcome r =
             shell(std::string(VOLSTREAM_MPIEXEC) + " --allow-run-as-root --oversubscribe -n 1 " +
                       cli() + " render " + dir.file(first) + " -o " + png + " : -n 1 " + cli() +
                       " render " + dir.file(second) + " -o " + png,
@@ -177,10 +177,11 @@ TEST_F(RenderMpi, RanksWithDifferentScenesRefuse) {
     writeFile(dir.file("a.json"), scene(""));
     writeFile(dir.file("b.json"), scene(R"(, "level": 1)"));
     const std::string png = dir.file("out.png");
-    Run r = shell(std::string(VOLSTREAM_MPIEXEC) + " --allow-run-as-root --oversubscribe -n 1 " +
-                      cli() + " render " + dir.file("a.json") + " -o " + png + " : -n 1 " + cli() +
-                      " render " + dir.file("b.json") + " -o " + png,
-                  dir);
+    Outcome r =
+        shell(std::string(VOLSTREAM_MPIEXEC) + " --allow-run-as-root --oversubscribe -n 1 " +
+                  cli() + " render " + dir.file("a.json") + " -o " + png + " : -n 1 " + cli() +
+                  " render " + dir.file("b.json") + " -o " + png,
+              dir);
     EXPECT_NE(r.exitCode, 0) << r.err;
     EXPECT_NE(r.err.find("rank 1 has another scene file than rank 0"), std::string::npos) << r.err;
     EXPECT_FALSE(std::filesystem::exists(png));
@@ -189,9 +190,9 @@ TEST_F(RenderMpi, RanksWithDifferentScenesRefuse) {
 TEST_F(RenderMpi, OptionsNotYetDistributedAreRefused) {
     TempDir dir;
     writeFile(dir.file("s.json"), scene(""));
-    Run r = shell(mpirun(2) + cli() + " render " + dir.file("s.json") + " -o " +
-                      dir.file("out.png") + " --progressive",
-                  dir);
+    Outcome r = shell(mpirun(2) + cli() + " render " + dir.file("s.json") + " -o " +
+                          dir.file("out.png") + " --progressive",
+                      dir);
     EXPECT_NE(r.exitCode, 0);
     EXPECT_NE(r.err.find("under mpirun"), std::string::npos) << r.err;
     EXPECT_FALSE(std::filesystem::exists(dir.file("out.png")));
