@@ -44,12 +44,11 @@ Status runRender(const RenderArgs& a) {
     if (a.repeat < 1) return invalidArgument("--repeat must be at least 1");
 #if VOLSTREAM_MPI
     if (dist::active()) {
-        if (a.progressive || !a.steps.empty() || !a.compare.empty() || a.cold ||
-            a.alpha != "premultiplied")
+        if (a.progressive || !a.steps.empty() || !a.compare.empty() || a.alpha != "premultiplied")
             return unsupported(
-                "under mpirun, render takes --exr, --stats, --repeat and --memory-budget only "
-                "(not yet --progressive, --steps, --compare, --cold or --alpha)");
-        return runRenderMpi({a.scene, a.out, a.exr, a.stats, a.memoryBudget, a.repeat});
+                "under mpirun, render takes --exr, --stats, --repeat, --cold and --memory-budget "
+                "only (not yet --progressive, --steps, --compare or --alpha)");
+        return runRenderMpi({a.scene, a.out, a.exr, a.stats, a.memoryBudget, a.repeat, a.cold});
     }
 #endif
     if (a.alpha != "premultiplied" && a.alpha != "straight")

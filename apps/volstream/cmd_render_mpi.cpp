@@ -118,6 +118,7 @@ Status runRenderMpi(const MpiRenderArgs& a) {
     render::FrameStats st;
     dist::CompositeStats cs;
     for (int i = 0; i < a.repeat; ++i) {
+        if (a.cold && i > 0) r.dropTiles();
         (void)dist::agree(Status::Ok());  // a barrier: every rank starts the frame together
         const auto t0 = std::chrono::steady_clock::now();
         Result<render::FrameStats> drawn = r.render(mine.data());
@@ -135,12 +136,15 @@ Status runRenderMpi(const MpiRenderArgs& a) {
                 .count());
     }
 
-    // Per-rank numbers (medians over the repeats) and the totals of what the ranks drew.
+    // Per-rank numbers (medians over the repeats) and the totals of what the ranks drew (the
+    // stats' other fields, pass times included, are rank 0's).
     const std::vector<double> rankRender = dist::allGather(median(renderMs));
     const std::vector<double> rankComposite = dist::allGather(median(compositeMs));
     const std::vector<uint64_t> rankBricks = dist::allGather(uint64_t(st.bricksVisited));
     const std::vector<uint64_t> rankSplats = dist::allGather(uint64_t(st.splats));
     const std::vector<uint64_t> rankBytes = dist::allGather(st.bytesRead);
+    const std::vector<uint64_t> rankTiles = dist::allGather(uint64_t(st.tilesRendered));
+    const std::vector<uint64_t> rankReused = dist::allGather(uint64_t(st.tilesReused));
     Status written = Status::Ok();
     if (rank == 0) {
         // Under the blended image, once: out = C + (1 - A) * background (premultiplied).
@@ -153,12 +157,14 @@ Status runRenderMpi(const MpiRenderArgs& a) {
         }
         if (frameMs.size() > 1) st.frameMsEach = frameMs;
         st.frameMs = median(frameMs);
-        st.bricksVisited = st.splats = 0;
+        st.bricksVisited = st.splats = st.tilesRendered = st.tilesReused = 0;
         st.bytesRead = 0;
         for (int k = 0; k < nRanks; ++k) {
             st.bricksVisited += int64_t(rankBricks[size_t(k)]);
             st.splats += int64_t(rankSplats[size_t(k)]);
             st.bytesRead += rankBytes[size_t(k)];
+            st.tilesRendered += int64_t(rankTiles[size_t(k)]);
+            st.tilesReused += int64_t(rankReused[size_t(k)]);
         }
         written = io::writeRgbaImage(a.out, w, h, blended.data());
         if (written.ok() && !a.exr.empty())

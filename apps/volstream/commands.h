@@ -25,6 +25,7 @@ void addRenderCommand(CLI::App& app, Action& action);
 struct MpiRenderArgs {
     std::string scene, out, exr, stats, memoryBudget;
     int repeat = 1;
+    bool cold = false;  ///< drop the image tiles before each repeat
 };
 /// `mpirun -n N volstream render SCENE.json -o OUT.png`: each rank draws its slab of bricks,
 /// IceT blends the images in view order, rank 0 writes. Collective: every rank calls it.

@@ -151,6 +151,19 @@ TEST_F(RenderMpi, PerspectiveEyeInsideTheSplitRangeGaussianIsosurface) {
                {4});
 }
 
+TEST_F(RenderMpi, RepeatColdRendersEveryFrameAgain) {
+    TempDir dir;
+    writeFile(dir.file("s.json"), scene(""));
+    Outcome r = shell(mpirun(2) + cli() + " render " + dir.file("s.json") + " -o " +
+                          dir.file("out.png") + " --repeat 2 --cold --stats " + dir.file("st.json"),
+                      dir);
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+    auto j = nlohmann::json::parse(readFile(dir.file("st.json")));
+    EXPECT_EQ(j["frame_ms_each"].size(), 2u);
+    EXPECT_GT(j["tiles_rendered"].get<int64_t>(), 0);  // the last frame drew its tiles again
+    EXPECT_EQ(j["tiles_reused"].get<int64_t>(), 0);
+}
+
 TEST_F(RenderMpi, AFailingRankStopsEveryRankAndNamesIt) {
     TempDir dir;
     writeFile(dir.file("good.json"), scene(""));
