@@ -36,10 +36,9 @@ pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 if(VOLSTREAM_MPI)
   find_package(MPI REQUIRED COMPONENTS C CXX)
   # IceT from Debian's paraview-dev. Its package config (paraview-config.cmake) fails to
-  # configure without ParaView's Python and Qt parts, so find the headers and libraries directly,
-  # under the include folder ParaView ships them in (vtkicet/src/include).
-  # Under any include root CMake searches (CMAKE_PREFIX_PATH, the system's); ICET_INCLUDE_DIR
-  # and the ICET_*_LIBRARY cache variables point elsewhere.
+  # configure (VTKPython-targets.cmake names files Debian ships in other packages), so the headers
+  # are found in ParaView's include folder (paraview-5.x/vtkicet/src/include) under any root CMake
+  # searches, and the libraries by name; ICET_INCLUDE_DIR and ICET_*_LIBRARY override.
   set(volstream_icet_suffixes)
   foreach(v 5.13 5.12 5.11 5.10)
     list(APPEND volstream_icet_suffixes paraview-${v}/vtkicet/src/include)
