@@ -22,6 +22,13 @@ namespace {
 
 ClContext& context() { return test::sharedContext(); }
 
+/// The largest entry the pool takes: a brick's bytes, or a tile as large as the frame with the
+/// few dozen bytes of header a tile is charged with (CI once caught a lone pinned 64x64 tile at
+/// 65536 + 40 bytes against a slack of its pixels alone).
+uint64_t largestEntry(uint64_t brickBytes, int width, int height) {
+    return std::max<uint64_t>(brickBytes, uint64_t(width) * uint64_t(height) * 16 + 256);
+}
+
 std::unique_ptr<Renderer> makeRenderer(uint64_t budget) {
     RendererOptions o;
     o.memoryBudget = budget;
@@ -103,9 +110,7 @@ TEST(MemoryBudgetTest, AStoreEightTimesTheBudgetRendersAsInCoreAtEveryLevel) {
             EXPECT_TRUE(got == want) << "the budgeted renderer drew a different image";
             const MemoryUse& m = sa->memory;
             EXPECT_EQ(m.budget, budget);
-            // The largest entry the pool takes: a level-0 brick with overlap or a tile.
-            const uint64_t entry =
-                std::max<uint64_t>(17 * 17 * 17 * 4, uint64_t(s.image.width) * s.image.height * 16);
+            const uint64_t entry = largestEntry(17 * 17 * 17 * 4, s.image.width, s.image.height);
             EXPECT_LE(m.pool, m.poolBudget + entry);
             const uint64_t rest = m.total() - m.pool;
             if (rest < budget) {
@@ -254,7 +259,7 @@ TEST(MemoryBudgetTest, LongUseStaysWithinTheBudgetAndTheResidentSetStaysFlat) {
     std::uniform_real_distribution<double> u(0.0, 1.0);
     std::vector<float> img(kSide * kSide * 4);
     uint64_t residentAfterWarmUp = 0, residentPeak = 0;
-    const uint64_t entry = std::max<uint64_t>(17 * 17 * 17 * 8, kSide * kSide * 16);
+    const uint64_t entry = largestEntry(17 * 17 * 17 * 8, kSide, kSide);
     for (int frame = 0; frame < kSoakFrames; ++frame) {
         const bool useDtht = frame % 3 == 2;
         Scene& s = useDtht ? ds : hs;
@@ -274,12 +279,16 @@ TEST(MemoryBudgetTest, LongUseStaysWithinTheBudgetAndTheResidentSetStaysFlat) {
             s.distribution = u(rng) < 0.5 ? Distribution::kMean : Distribution::kGaussian;
         }
         ASSERT_TRUE(r.setScene(s).ok());
-        if (useDtht) ASSERT_TRUE(r.setTime(s.data.time).ok());
+        if (useDtht) {
+            ASSERT_TRUE(r.setTime(s.data.time).ok());
+        }
         auto st = r.render(img.data());
         ASSERT_TRUE(st.ok()) << "frame " << frame << ": " << st.status().toString();
         const MemoryUse& m = st->memory;
         ASSERT_LE(m.pool, m.poolBudget + entry) << "frame " << frame;
-        if (m.total() - m.pool < budget) ASSERT_LE(m.total(), budget + entry) << "frame " << frame;
+        if (m.total() - m.pool < budget) {
+            ASSERT_LE(m.total(), budget + entry) << "frame " << frame;
+        }
         if (frame == kSoakFrames / 5) residentAfterWarmUp = residentBytes();
         if (frame > kSoakFrames / 5) residentPeak = std::max(residentPeak, residentBytes());
     }
