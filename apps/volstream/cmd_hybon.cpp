@@ -184,7 +184,15 @@ Status printHybonInfo(const std::string& path, bool json) {
         j["tolerance"] = lossy ? nlohmann::json(h.tolerance) : nlohmann::json(nullptr);
         j["lossless_codec"] =
             lossy ? nlohmann::json(io::codecName(h.losslessCodec)) : nlohmann::json(nullptr);
-        nlohmann::json types = {{"mu", "float32"}, {"sigma", "float32"}};
+        // Level 0's μ in its stored type; coarse μ float32; σ as stored above level 0.
+        const bool sigmaCodes = h.sigmaForm == io::HybonSigmaForm::kU16PerPlane;
+        nlohmann::json types = {{"level0", scalarTypeName(h.level0Type)},
+                                {"mu", "float32"},
+                                {"sigma", sigmaCodes ? "uint16" : "float32"}};
+        if (h.level0Scale != 1.0 || h.level0Offset != 0.0) {
+            types["level0_scale"] = h.level0Scale;
+            types["level0_offset"] = h.level0Offset;
+        }
         if (h.hasNormals()) types["normals"] = "uint16";
         j["sample_types"] = types;
         j["epsilon"] = h.epsilon;
@@ -225,6 +233,15 @@ Status printHybonInfo(const std::string& path, bool json) {
                 100.0 * double(file->fileBytes()) / inputF32);
     std::printf("dims        %s, %u levels, brick %u, root level %u\n", toString(h.dims).c_str(),
                 h.levels, h.brickSize, file->rootLevel());
+    const bool scaled = h.level0Scale != 1.0 || h.level0Offset != 0.0;
+    std::printf("samples     level 0 %s%s, coarse mu float32, sigma %s\n",
+                scalarTypeName(h.level0Type),
+                scaled ? (" (raw * " + std::to_string(h.level0Scale) + " + " +
+                          std::to_string(h.level0Offset) + ")")
+                             .c_str()
+                       : "",
+                h.sigmaForm == io::HybonSigmaForm::kU16PerPlane ? "16-bit codes (step per plane)"
+                                                                : "float32");
     std::printf("filter      %s, codec %s, epsilon %g%s\n", io::hybonFilterName(h.filter),
                 io::codecName(h.codec), h.epsilon, h.hasNormals() ? ", normals" : "");
     if (lossy)

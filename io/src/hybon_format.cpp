@@ -49,9 +49,13 @@ enum : size_t {
     kOffIndexChecksum = 112,
     kOffNonFinite = 120,
     kOffBackgroundCount = 128,
-    kOffSpacing = 136,    // 3 x f64
-    kOffOrigin = 160,     // 3 x f64
-    kOffTolerance = 184,  // f64, version 2
+    kOffSpacing = 136,       // 3 x f64
+    kOffOrigin = 160,        // 3 x f64
+    kOffTolerance = 184,     // f64, version 2
+    kOffLevel0Type = 192,    // u8 ScalarType, version 3
+    kOffSigmaForm = 193,     // u8 HybonSigmaForm, version 3
+    kOffLevel0Scale = 200,   // f64, version 3
+    kOffLevel0Offset = 208,  // f64, version 3
     kOffChecksum = kHybonHeaderBytes - 8,
 };
 
@@ -169,6 +173,10 @@ std::vector<uint8_t> encodeHybonHeader(const HybonHeader& h) {
     put<uint8_t>(b, kOffCodec, static_cast<uint8_t>(h.codec));
     put<uint8_t>(b, kOffLosslessCodec, static_cast<uint8_t>(h.losslessCodec));
     put<double>(b, kOffTolerance, h.tolerance);
+    put<uint8_t>(b, kOffLevel0Type, static_cast<uint8_t>(h.level0Type));
+    put<uint8_t>(b, kOffSigmaForm, static_cast<uint8_t>(h.sigmaForm));
+    put<double>(b, kOffLevel0Scale, h.level0Scale);
+    put<double>(b, kOffLevel0Offset, h.level0Offset);
     put<uint32_t>(b, kOffFlags, h.flags);
     put<double>(b, kOffMin, h.valueMin);
     put<double>(b, kOffMax, h.valueMax);
@@ -213,6 +221,13 @@ Result<HybonHeader> decodeHybonHeader(const uint8_t* b, size_t n, const std::str
     const uint8_t filter = get<uint8_t>(b, kOffFilter), codec = get<uint8_t>(b, kOffCodec);
     const uint8_t lossless = h.version >= 2 ? get<uint8_t>(b, kOffLosslessCodec) : 0;
     h.tolerance = h.version >= 2 ? get<double>(b, kOffTolerance) : 0.0;
+    const uint8_t level0Type = h.version >= 3 ? get<uint8_t>(b, kOffLevel0Type)
+                                              : static_cast<uint8_t>(ScalarType::kFloat32);
+    const uint8_t sigmaForm = h.version >= 3 ? get<uint8_t>(b, kOffSigmaForm) : 0;
+    if (h.version >= 3) {
+        h.level0Scale = get<double>(b, kOffLevel0Scale);
+        h.level0Offset = get<double>(b, kOffLevel0Offset);
+    }
     h.flags = get<uint32_t>(b, kOffFlags);
     h.valueMin = get<double>(b, kOffMin);
     h.valueMax = get<double>(b, kOffMax);
@@ -242,6 +257,17 @@ Result<HybonHeader> decodeHybonHeader(const uint8_t* b, size_t n, const std::str
         return corrupt(what + ": unknown codec " + std::to_string(codec));
     if (lossless > kMaxCodec || codecIsLossy(static_cast<Codec>(lossless)))
         return corrupt(what + ": bad lossless codec " + std::to_string(lossless));
+    if (level0Type > static_cast<uint8_t>(ScalarType::kFloat64) ||
+        (static_cast<ScalarType>(level0Type) != ScalarType::kFloat32 &&
+         !hybonPacksLevel0As(static_cast<ScalarType>(level0Type))))
+        return corrupt(what + ": bad level-0 sample type " + std::to_string(level0Type));
+    if (!std::isfinite(h.level0Scale) || h.level0Scale == 0.0 || !std::isfinite(h.level0Offset))
+        return corrupt(what + ": bad level-0 scale " + std::to_string(h.level0Scale) +
+                       " or offset " + std::to_string(h.level0Offset));
+    if (sigmaForm > static_cast<uint8_t>(HybonSigmaForm::kU16PerPlane))
+        return corrupt(what + ": unknown sigma form " + std::to_string(sigmaForm));
+    h.level0Type = static_cast<ScalarType>(level0Type);
+    h.sigmaForm = static_cast<HybonSigmaForm>(sigmaForm);
     h.filter = static_cast<HybonFilter>(filter);
     h.codec = static_cast<Codec>(codec);
     h.losslessCodec = static_cast<Codec>(lossless);
@@ -424,6 +450,9 @@ Result<std::unique_ptr<HybonFile>> HybonFile::open(const std::string& path) {
     if (got < 0) return ioError(path + ": cannot read header: " + std::strerror(errno));
     VS_ASSIGN_OR_RETURN(f->m_header, decodeHybonHeader(hb, static_cast<size_t>(got), path));
     const HybonHeader& h = f->m_header;
+    Result<HybonPacking> packing = HybonPacking::fromHeader(h);
+    if (!packing.ok()) return corrupt(path + ": " + packing.status().message());
+    f->m_packing = std::move(packing).value();
     f->m_rootLevel = hybonRootLevel(h.dims, h.brickSize);
     if (h.recordCount > (f->m_fileBytes / kHybonRecordBytes) || h.indexOffset > f->m_fileBytes ||
         h.recordCount * kHybonRecordBytes > f->m_fileBytes - h.indexOffset)
@@ -500,20 +529,37 @@ Status HybonFile::readPayload(size_t i, void* out, uint64_t outBytes) const {
     const Codec codec = (r.flags & kHybonRawPayload)        ? Codec::kNone
                         : (r.flags & kHybonLosslessPayload) ? m_header.losslessCodec
                                                             : m_header.codec;
+    int64_t bx = 0, by = 0, bz = 0;
+    hybonNodeCoords(r.nodeIndex, r.level, m_rootLevel, &bx, &by, &bz);
+    const Box3 box =
+        hybonBrickBox(hybonLevelDims(m_header.dims, r.level), bx, by, bz, m_header.brickSize);
+    if (outBytes != hybonPayloadBytes(box, r.level, m_header.hasNormals()))
+        return invalidArgument(
+            name + ": asked for " + std::to_string(outBytes) + " bytes of a payload of " +
+            std::to_string(hybonPayloadBytes(box, r.level, m_header.hasNormals())));
     Status s;
     if (codecIsLossy(codec)) {
-        int64_t bx = 0, by = 0, bz = 0;
-        hybonNodeCoords(r.nodeIndex, r.level, m_rootLevel, &bx, &by, &bz);
-        const Box3 box =
-            hybonBrickBox(hybonLevelDims(m_header.dims, r.level), bx, by, bz, m_header.brickSize);
-        if (outBytes != hybonPayloadBytes(box, r.level, m_header.hasNormals()))
-            return invalidArgument(name + ": asked for " + std::to_string(outBytes) +
-                                   " bytes of a lossy payload of another size");
+        // zfp codes the float layout itself.
         s = decodeHybonZfpPayload(stored.data(), stored.size(), box.size(), r.level,
                                   m_header.hasNormals(), m_header.tolerance,
                                   static_cast<uint8_t*>(out), outBytes);
-    } else {
+    } else if (m_packing.identity()) {
         s = decodePayload(codec, stored.data(), stored.size(), out, outBytes);
+    } else {
+        const uint64_t packedBytes = m_packing.bytes(box.size(), r.level);
+        std::vector<uint8_t> packed;
+        const uint8_t* p = stored.data();
+        if (codec != Codec::kNone) {
+            packed.resize(packedBytes);
+            s = decodePayload(codec, stored.data(), stored.size(), packed.data(), packed.size());
+            p = packed.data();
+        } else if (stored.size() != packedBytes) {
+            s = corrupt("stored " + std::to_string(stored.size()) + " bytes, expected " +
+                        std::to_string(packedBytes));
+        }
+        if (s.ok())
+            s = m_packing.unpack(p, packedBytes, box.size(), r.level, static_cast<uint8_t*>(out),
+                                 outBytes);
     }
     if (!s.ok()) return corrupt(name + ": " + s.message());
     return Status::Ok();

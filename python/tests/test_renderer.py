@@ -36,7 +36,11 @@ def test_array_renders_as_the_store_built_from_it(tmp_path, vol):
         a, b = mem.render(), store.render()
         assert a.shape == (40, 48, 4) and a.dtype == np.float32
         assert a[..., 3].max() > 0.1, "the volume should be visible"
-        np.testing.assert_array_equal(a, b)
+        if level == 0:
+            np.testing.assert_array_equal(a, b)
+        else:
+            # The store keeps coarse sigma as 16-bit codes, the array source the exact sigma.
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-4)
         assert mem.stats["level"] == level
 
 

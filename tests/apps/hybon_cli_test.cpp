@@ -16,6 +16,7 @@
 #include "cli_runner.h"
 #include "volstream/core/types.h"
 #include "volstream/io/codec.h"
+#include "volstream/io/hybon_format.h"
 #include "volstream/io/volume_source.h"
 #include "volstream/io/volume_writer.h"
 
@@ -225,13 +226,15 @@ TEST(HybonCli, CodecsToleranceAndInfoJson) {
     ASSERT_EQ(di.exitCode, 0) << di.err;
     const auto dj = nlohmann::json::parse(di.out);
     EXPECT_EQ(dj["format"], "hybon");
-    EXPECT_EQ(dj["version"], 2);
+    EXPECT_EQ(dj["version"], io::kHybonVersion);
     EXPECT_EQ(dj["codec"], io::codecName(io::defaultLosslessCodec()));
     EXPECT_EQ(dj["lossy"], false);
     EXPECT_TRUE(dj["tolerance"].is_null());
     EXPECT_EQ(dj["dims"], nlohmann::json({21, 18, 17}));
     EXPECT_EQ(dj["brick"], 8);
+    EXPECT_EQ(dj["sample_types"]["level0"], "float32");
     EXPECT_EQ(dj["sample_types"]["mu"], "float32");
+    EXPECT_EQ(dj["sample_types"]["sigma"], "uint16");
     EXPECT_EQ(dj["bytes"]["file"], std::filesystem::file_size(dir.file("d.hybon")));
     ASSERT_EQ(dj["per_level"].size(), dj["levels"].get<size_t>());
     uint64_t sum = 0;
@@ -257,6 +260,42 @@ TEST(HybonCli, CodecsToleranceAndInfoJson) {
     EXPECT_NE(zt.out.find("tolerance"), std::string::npos) << zt.out;
 }
 
+// A uint8 input keeps its type at level 0 (store version 3): info says so, the store is smaller
+// than the input as float32 would make it, and extract gives back the input's samples exactly.
+TEST(HybonCli, Uint8InputKeepsItsTypeAtLevelZero) {
+    TempDir dir;
+    const Dims3 d{40, 36, 30};
+    std::vector<uint8_t> v(size_t(d.count()));
+    for (size_t i = 0; i < v.size(); ++i) v[i] = uint8_t((i * 37 + i / 40 * 11) % 251);
+    {
+        std::ofstream f(dir.file("v.raw"), std::ios::binary);
+        f.write(reinterpret_cast<const char*>(v.data()), std::streamsize(v.size()));
+    }
+    const std::string raw = dir.file("v.raw") + " --dims 40,36,30 --type uint8";
+    ASSERT_EQ(
+        runCli("hybon build " + raw + " --brick 16 --codec none -o " + dir.file("u.hybon"), dir)
+            .exitCode,
+        0);
+    RunResult info = runCli("info " + dir.file("u.hybon") + " --json", dir);
+    ASSERT_EQ(info.exitCode, 0) << info.err;
+    const auto j = nlohmann::json::parse(info.out);
+    EXPECT_EQ(j["sample_types"]["level0"], "uint8");
+    EXPECT_FALSE(j["sample_types"].contains("level0_scale"));
+    // Level 0 with its overlap as uint8, the coarse levels (about 1/7) as 6 bytes a voxel.
+    const uint64_t level0 = j["per_level"][0]["bytes"].get<uint64_t>();
+    EXPECT_LT(level0, uint64_t(1.25 * double(d.count())));
+    EXPECT_GE(level0, uint64_t(d.count()));
+    RunResult text = runCli("info " + dir.file("u.hybon"), dir);
+    EXPECT_NE(text.out.find("level 0 uint8"), std::string::npos) << text.out;
+    ASSERT_EQ(runCli("hybon extract " + dir.file("u.hybon") + " -o " + dir.file("x"), dir).exitCode,
+              0);
+    auto back = io::openVolume(dir.file("x_mu.nrrd"));
+    ASSERT_TRUE(back.ok()) << back.status().toString();
+    std::vector<float> got(v.size());
+    ASSERT_TRUE((*back)->readSlab(0, d.z, got.data()).ok());
+    for (size_t i = 0; i < v.size(); ++i) ASSERT_EQ(got[i], float(v[i])) << i;
+}
+
 TEST(HybonCli, AStoreOfAnotherVersionIsOneClearLine) {
     TempDir dir;
     const Dims3 d{9, 8, 7};
@@ -266,15 +305,16 @@ TEST(HybonCli, AStoreOfAnotherVersionIsOneClearLine) {
         runCli("hybon build " + dir.file("s.nrrd") + " -o " + dir.file("s.hybon"), dir).exitCode,
         0);
     std::string bytes = readFile(dir.file("s.hybon"));
-    const uint32_t future = 3;
+    const uint32_t future = io::kHybonVersion + 1;
     std::memcpy(&bytes[8], &future, 4);  // the version field (docs/FORMATS.md)
     {
         std::ofstream f(dir.file("f.hybon"), std::ios::binary);
         f.write(bytes.data(), std::streamsize(bytes.size()));
     }
     RunResult r = runCli("info " + dir.file("f.hybon"), dir);
-    expectOneLineError(r, "version 3");
-    EXPECT_NE(r.err.find("versions 1 to 2"), std::string::npos) << r.err;
+    expectOneLineError(r, "version " + std::to_string(future));
+    EXPECT_NE(r.err.find("versions 1 to " + std::to_string(io::kHybonVersion)), std::string::npos)
+        << r.err;
 }
 
 }  // namespace

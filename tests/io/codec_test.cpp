@@ -288,7 +288,7 @@ TEST(HybonHeader, OtherVersionsGiveOneLineNamingBoth) {
     auto v1blosc = withVersion(1, Codec::kBloscLz4);
     EXPECT_EQ(decodeHybonHeader(v1blosc.data(), v1blosc.size(), "x").status().code(),
               StatusCode::kCorrupt);
-    for (uint32_t v : {0u, 3u, 77u}) {
+    for (uint32_t v : {0u, kHybonVersion + 1, 77u}) {
         auto bv = withVersion(v, Codec::kNone);
         auto r = decodeHybonHeader(bv.data(), bv.size(), "new.hybon");
         ASSERT_FALSE(r.ok());

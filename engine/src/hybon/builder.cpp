@@ -38,6 +38,8 @@ Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const SlabRea
     coding.tolerance = options.tolerance;
     coding.losslessCodec = options.losslessCodec;
     coding.normals = options.normals;
+    VS_ASSIGN_OR_RETURN(coding.packing,
+                        io::HybonPacking::fromHeader(detail::packingHeader(options)));
     detail::PayloadWriter writer(*file, coding);
     detail::Builder b(ctx, dims, options, &writer, nullptr);
     VS_RETURN_IF_ERROR(b.init());
@@ -52,6 +54,12 @@ Result<BuildSummary> buildHybon(ClContext& ctx, io::VolumeSource& source,
                                 const std::string& outPath, BuildOptions options) {
     options.spacing = source.info().spacing;
     options.origin = source.info().origin;
+    // Level 0 in the input's own type where that is narrower than float32: the store then
+    // holds what the input holds (a scaled type keeps its raw values, scale and offset).
+    const bool narrow = io::hybonPacksLevel0As(source.info().type);
+    options.level0Type = narrow ? source.info().type : ScalarType::kFloat32;
+    options.level0Scale = narrow ? source.info().scale : 1.0;
+    options.level0Offset = narrow ? source.info().offset : 0.0;
     return buildHybon(
         ctx, source.info().dims,
         [&](int64_t z0, int64_t nz, float* out) { return source.readSlab(z0, nz, out); }, outPath,

@@ -110,8 +110,22 @@ void Builder::collapse(std::vector<io::HybonRecord>& records, BuildSummary& s) {
     visit(visit, m_levels - 1, 0, 0, 0);
 }
 
-io::HybonHeader Builder::header() const {
+io::HybonHeader packingHeader(const BuildOptions& o) {
     io::HybonHeader h;
+    h.flags = (o.background ? uint32_t(io::kHybonHasBackground) : 0u) |
+              (o.normals ? uint32_t(io::kHybonHasNormals) : 0u);
+    h.background = o.background.value_or(0.0);
+    h.level0Type = o.level0Type;
+    h.level0Scale = o.level0Type == ScalarType::kFloat32 ? 1.0 : o.level0Scale;
+    h.level0Offset = o.level0Type == ScalarType::kFloat32 ? 0.0 : o.level0Offset;
+    // A lossy store bounds every decoded σ by its tolerance, which a 16-bit code need not keep.
+    h.sigmaForm =
+        io::codecIsLossy(o.codec) ? io::HybonSigmaForm::kFloat32 : io::HybonSigmaForm::kU16PerPlane;
+    return h;
+}
+
+io::HybonHeader Builder::header() const {
+    io::HybonHeader h = packingHeader(m_opt);
     h.dims = m_dims;
     h.levels = m_levels;
     h.brickSize = m_opt.brickSize;
@@ -121,11 +135,8 @@ io::HybonHeader Builder::header() const {
         h.losslessCodec = m_opt.losslessCodec;
         h.tolerance = m_opt.tolerance;
     }
-    h.flags = (m_opt.background ? uint32_t(io::kHybonHasBackground) : 0u) |
-              (m_opt.normals ? uint32_t(io::kHybonHasNormals) : 0u);
     h.valueMin = m_min;
     h.valueMax = m_max;
-    h.background = m_opt.background.value_or(0.0);
     h.epsilon = m_opt.epsilon;
     h.nonFiniteSamples = m_nonFinite;
     h.backgroundSamples = m_background;

@@ -27,31 +27,47 @@ Status Builder::cutSlices(Level& L, int64_t z0, int64_t nz) {
     return Status::Ok();
 }
 
-void Builder::gatherBrick(const Level& L, int64_t layer, int64_t bx, int64_t by,
-                          uint8_t* bytes) const {
+Status Builder::gatherBrick(const Level& L, int64_t layer, int64_t bx, int64_t by,
+                            uint8_t* bytes) const {
     const size_t slice = static_cast<size_t>(L.dims.sliceCount());
     const bool sigma = L.index > 0;
     const Box3 box = io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize);
     VS_CHECK(box.lo.z >= L.winZ0 && box.hi.z <= L.winZ0 + L.winCount);
     const size_t w = static_cast<size_t>(box.hi.x - box.lo.x);
+    const size_t h = static_cast<size_t>(box.hi.y - box.lo.y);
     const int64_t layerZ0 = layer * int64_t(m_opt.brickSize);
     auto row = [&](int64_t y) { return size_t(y) * size_t(L.dims.x) + size_t(box.lo.x); };
-    float* out = reinterpret_cast<float*>(bytes);
+    // Packed payloads gather each plane in the float layout first, then pack it in place.
+    const io::HybonPacking& packing = m_writer->packing();
+    const bool pack = m_writer->takesPacked() && !packing.identity();
+    std::vector<uint8_t> planeBuf;
+    if (pack) planeBuf.resize(w * h * ((sigma ? 8 : 4) + (m_opt.normals ? 2 : 0)));
     for (int64_t z = box.lo.z; z < box.hi.z; ++z) {
         const size_t zs = static_cast<size_t>(z - L.winZ0) * slice;
+        float* out = reinterpret_cast<float*>(pack ? planeBuf.data() : bytes);
         for (int plane = 0; plane < (sigma ? 2 : 1); ++plane) {
             const float* src = (plane ? L.winSigma.data() : L.winMu.data()) + zs;
             for (int64_t y = box.lo.y; y < box.hi.y; ++y, out += w)
                 std::memcpy(out, src + row(y), w * sizeof(float));
         }
+        auto* o16 = reinterpret_cast<uint16_t*>(out);
         if (m_opt.normals) {
             const uint16_t* src = m_normals.data() + static_cast<size_t>(z - layerZ0) * slice;
-            auto* o16 = reinterpret_cast<uint16_t*>(out);
             for (int64_t y = box.lo.y; y < box.hi.y; ++y, o16 += w)
                 std::memcpy(o16, src + row(y), w * sizeof(uint16_t));
-            out = reinterpret_cast<float*>(o16);
+        }
+        if (pack) {
+            const auto* f = reinterpret_cast<const float*>(planeBuf.data());
+            const size_t n = w * h;
+            VS_RETURN_IF_ERROR(packing.packPlane(
+                L.index, n, f, sigma ? f + n : nullptr,
+                reinterpret_cast<const uint16_t*>(f + (sigma ? 2 : 1) * n), bytes));
+            bytes += packing.planeBytes(n, L.index);
+        } else {
+            bytes = reinterpret_cast<uint8_t*>(o16);
         }
     }
+    return Status::Ok();
 }
 
 Status Builder::cutLayer(Level& L, int64_t layer) {
@@ -68,8 +84,7 @@ Status Builder::cutLayer(Level& L, int64_t layer) {
             if (infos[i].ownedValid == 0) continue;  // a background leaf: nothing to store
             const int64_t bx = int64_t(i) % L.grid.x, by = int64_t(i) / L.grid.x;
             const Box3 box = io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize);
-            const size_t b =
-                static_cast<size_t>(io::hybonPayloadBytes(box, L.index, m_opt.normals));
+            const size_t b = static_cast<size_t>(m_writer->payloadBytes(box.size(), L.index));
             if (!idx.empty() && m_chunk.totalBytes() + b > chunkCap) break;
             idx.push_back(i);
             m_chunk.add(b, {box.size(), L.index});
@@ -77,13 +92,15 @@ Status Builder::cutLayer(Level& L, int64_t layer) {
         if (idx.empty()) break;
         m_writer->start(m_chunk);
         // Each brick is sealed (checksummed or encoded) right after its gather, still in cache.
+        std::vector<Status> gathered(idx.size());
         parallelFor(*m_pool, idx.size(), [&](size_t begin, size_t end) {
             for (size_t j = begin; j < end; ++j) {
                 const int64_t bx = int64_t(idx[j]) % L.grid.x, by = int64_t(idx[j]) / L.grid.x;
-                gatherBrick(L, layer, bx, by, m_chunk.payload(j));
-                m_writer->seal(m_chunk, j);
+                gathered[j] = gatherBrick(L, layer, bx, by, m_chunk.payload(j));
+                if (gathered[j].ok()) m_writer->seal(m_chunk, j);
             }
         });
+        for (const Status& g : gathered) VS_RETURN_IF_ERROR(g);
         VS_RETURN_IF_ERROR(m_writer->commit(m_chunk));
         for (size_t j = 0; j < idx.size(); ++j) infos[idx[j]].payload = m_chunk.ref(j);
     }
@@ -146,7 +163,7 @@ void Builder::openLayer(Level& L, int64_t layer) {
     for (int64_t by = 0; by < L.grid.y; ++by)
         for (int64_t bx = 0; bx < L.grid.x; ++bx) {
             const Box3 box = io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize);
-            const uint64_t bytes = io::hybonPayloadBytes(box, L.index, false);
+            const uint64_t bytes = m_writer->payloadBytes(box.size(), L.index);  // no normals here
             if (stream)
                 L.acc[static_cast<size_t>(by * L.grid.x + bx)].stream = m_writer->openStream(bytes);
             else
@@ -158,14 +175,18 @@ void Builder::openLayer(Level& L, int64_t layer) {
 Status Builder::addToLayer(Level& L, int64_t layer, const float* mu, const float* sigma) {
     // The statistics came from the device (mergePlaneStats); this only moves samples.
     const bool stream = m_writer->codec() == io::Codec::kNone;
+    const io::HybonPacking& packing = m_writer->packing();
+    const bool pack = m_writer->takesPacked() && !packing.identity();
     for (int64_t by = 0; by < L.grid.y; ++by)
         for (int64_t bx = 0; bx < L.grid.x; ++bx) {
             const Box3 box = io::hybonBrickBox(L.dims, bx, by, layer, m_opt.brickSize);
             const int64_t w = box.hi.x - box.lo.x, h = box.hi.y - box.lo.y;
             const size_t i = static_cast<size_t>(by * L.grid.x + bx);
             BrickAcc& a = L.acc[i];
-            float* pm =
-                stream ? L.plane.data() : reinterpret_cast<float*>(L.staging.payload(i) + a.filled);
+            // Where this plane goes: the brick's staged payload, or (a stream, or packing) the
+            // float plane buffer first.
+            uint8_t* dst = stream ? nullptr : L.staging.payload(i) + a.filled;
+            float* pm = (stream || pack) ? L.plane.data() : reinterpret_cast<float*>(dst);
             float* ps = pm + w * h;
             for (int64_t y = 0; y < h; ++y) {
                 const size_t src = static_cast<size_t>((box.lo.y + y) * L.dims.x + box.lo.x);
@@ -173,9 +194,18 @@ Status Builder::addToLayer(Level& L, int64_t layer, const float* mu, const float
                 if (sigma)
                     std::memcpy(ps + y * w, sigma + src, static_cast<size_t>(w) * sizeof(float));
             }
-            const size_t bytes = static_cast<size_t>(w * h) * (sigma ? 2 : 1) * sizeof(float);
+            const size_t n = static_cast<size_t>(w * h);
+            const void* out = pm;
+            size_t bytes = n * (sigma ? 2 : 1) * sizeof(float);
+            if (pack) {
+                bytes = static_cast<size_t>(packing.planeBytes(n, L.index));
+                uint8_t* packed = stream ? L.packedPlane.data() : dst;
+                VS_RETURN_IF_ERROR(
+                    packing.packPlane(L.index, n, pm, sigma ? ps : nullptr, nullptr, packed));
+                out = packed;
+            }
             a.filled += bytes;
-            if (stream) VS_RETURN_IF_ERROR(m_writer->writeStream(a.stream, pm, bytes));
+            if (stream) VS_RETURN_IF_ERROR(m_writer->writeStream(a.stream, out, bytes));
         }
     return Status::Ok();
 }

@@ -65,9 +65,13 @@ struct Level {
     int64_t layer = -1;
     std::vector<BrickAcc> acc;  // grid.x * grid.y while a layer is open
     std::vector<float> plane;
+    std::vector<uint8_t> packedPlane;  // plane mode, a stream: one brick's plane packed
     PayloadBatch staging;
     int64_t nextLayer = 0;  // layer mode: the next brick layer to cut
 };
+
+/// The header fields a store's payload packing follows (io::HybonPacking::fromHeader).
+io::HybonHeader packingHeader(const BuildOptions& o);
 
 /// Extra slices around a brick layer the normals' z differences read.
 inline int64_t normalHalo(const BuildOptions& o) { return o.normals ? 1 : 0; }
@@ -119,7 +123,8 @@ class Builder {
     // Brick cutting (builder_cut.cpp).
     Status cutSlices(Level& L, int64_t z0, int64_t nz);
     Status cutLayer(Level& L, int64_t layer);
-    void gatherBrick(const Level& L, int64_t layer, int64_t bx, int64_t by, uint8_t* out) const;
+    /// One brick of a complete layer into `out` as the writer takes it (packed or float).
+    Status gatherBrick(const Level& L, int64_t layer, int64_t bx, int64_t by, uint8_t* out) const;
     Status layerNormals(Level& L, int64_t layer);
     Status cutSlice(Level& L, int64_t z, const float* mu, const float* sigma);
     void openLayer(Level& L, int64_t layer);

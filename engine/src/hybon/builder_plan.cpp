@@ -118,6 +118,14 @@ Status validateBuildOptions(const Dims3& dims, const BuildOptions& o) {
     if (!io::codecIsLossy(o.codec) && o.tolerance != 0)
         return invalidArgument(std::string("hybon build: --tolerance needs a lossy codec (zfp); ") +
                                io::codecName(o.codec) + " is lossless");
+    if (o.level0Type != ScalarType::kFloat32 && !io::hybonPacksLevel0As(o.level0Type))
+        return invalidArgument(std::string("hybon build: level 0 cannot be stored as ") +
+                               scalarTypeName(o.level0Type) +
+                               " (float32 or an 8- or 16-bit integer type)");
+    if (!std::isfinite(o.level0Scale) || o.level0Scale == 0.0 || !std::isfinite(o.level0Offset))
+        return invalidArgument(
+            "hybon build: the level-0 scale must be finite and non-zero and "
+            "the offset finite");
     if (io::codecIsLossy(o.losslessCodec))
         return invalidArgument("hybon build: the fallback codec must be lossless");
     if (o.background && !std::isfinite(*o.background))

@@ -50,6 +50,7 @@ Status Builder::init() {
                         owned(bx, L.dims.x) * owned(by, L.dims.y) * owned(bz, L.dims.z);
         const size_t B1 = m_opt.brickSize + 1;
         L.plane.resize(B1 * B1 * 2);
+        if (m_writer) L.packedPlane.resize(size_t(m_writer->packing().planeBytes(B1 * B1, n)));
         // The window's largest extent (as plannedBuildMemory counts it), allocated once.
         const int64_t S = slabSlices(m_dims, m_opt) + 1;
         const int64_t incoming = (n < 62 ? (S + (int64_t(1) << n) - 1) >> n : 1) + 2;

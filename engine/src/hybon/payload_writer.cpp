@@ -29,11 +29,17 @@ void PayloadWriter::start(PayloadBatch& b) {
         b.m_raw.resize(bytes);
         b.m_data = b.m_raw.data();
         b.m_encoded.resize(n);
-        if (io::codecIsLossy(m_codec)) b.m_scratch.resize(n);
+        if (io::codecIsLossy(m_codec)) b.m_scratch.resize(n), b.m_packed.resize(n);
     }
     b.m_status.assign(n, Status::Ok());
     b.m_sealed.assign(n, 0);
     b.m_refs.assign(n, PayloadRef{});
+}
+
+uint64_t PayloadWriter::payloadBytes(const Dims3& shape, uint32_t level) const {
+    return takesPacked() ? m_coding.packing.bytes(shape, level)
+                         : io::hybonPayloadBytes(Box3{{0, 0, 0}, {shape.x, shape.y, shape.z}},
+                                                 level, m_coding.normals);
 }
 
 void PayloadWriter::seal(PayloadBatch& b, size_t j) {
@@ -49,8 +55,17 @@ void PayloadWriter::seal(PayloadBatch& b, size_t j) {
     std::vector<uint8_t>& enc = b.m_encoded[j];
     enc.clear();
     bool coded = false;
+    // What a lossless codec (or none) stores: the packed payload.
+    const uint8_t* exact = raw;
+    size_t exactBytes = rawBytes;
     if (io::codecIsLossy(m_codec)) {
         const PayloadShape& shape = b.m_shapes[j];
+        std::vector<uint8_t>& packed = b.m_packed[j];
+        packed.resize(size_t(m_coding.packing.bytes(shape.dims, shape.level)));
+        b.m_status[j] = m_coding.packing.pack(raw, shape.dims, shape.level, packed.data());
+        if (!b.m_status[j].ok()) return;
+        exact = packed.data();
+        exactBytes = packed.size();
         Result<bool> lossy = io::encodeHybonZfpPayload(raw, shape.dims, shape.level,
                                                        m_coding.normals, m_coding.tolerance, enc);
         if (!lossy.ok()) {
@@ -63,23 +78,23 @@ void PayloadWriter::seal(PayloadBatch& b, size_t j) {
         if (coded) {
             // Flat bricks (zeros around a scan) code smaller losslessly than zfp's bit planes:
             // keep whichever is smaller, the exact one on a tie.
-            std::vector<uint8_t>& exact = b.m_scratch[j];
-            exact.clear();
-            b.m_status[j] = io::encodePayload(m_coding.losslessCodec, raw, rawBytes, exact);
+            std::vector<uint8_t>& alt = b.m_scratch[j];
+            alt.clear();
+            b.m_status[j] = io::encodePayload(m_coding.losslessCodec, exact, exactBytes, alt);
             if (!b.m_status[j].ok()) return;
-            if (exact.size() <= enc.size()) {
-                enc.swap(exact);
+            if (alt.size() <= enc.size()) {
+                enc.swap(alt);
                 ref.lossless = true;
             }
         }
     }
     if (!coded) {
         const io::Codec codec = ref.lossless ? m_coding.losslessCodec : m_codec;
-        b.m_status[j] = io::encodePayload(codec, raw, rawBytes, enc);
+        b.m_status[j] = io::encodePayload(codec, exact, exactBytes, enc);
         if (!b.m_status[j].ok()) return;
     }
-    if (enc.size() >= rawBytes) {
-        enc.assign(raw, raw + rawBytes);
+    if (enc.size() >= exactBytes) {
+        enc.assign(exact, exact + exactBytes);
         ref.raw = true;
         ref.lossless = false;
     }

@@ -51,6 +51,7 @@ class PayloadBatch {
     HostBuffer<uint8_t> m_raw;      // a codec: the raw payloads, encoded into m_encoded
     std::vector<std::vector<uint8_t>> m_encoded;
     std::vector<std::vector<uint8_t>> m_scratch;  // a lossy codec: the lossless alternative
+    std::vector<std::vector<uint8_t>> m_packed;   // a lossy codec: the packed payload
     std::vector<Status> m_status;
     std::vector<uint8_t> m_sealed;  // not vector<bool>: seal() writes entries from many threads
     std::vector<PayloadRef> m_refs;
@@ -63,6 +64,7 @@ struct PayloadCoding {
     double tolerance = 0.0;
     io::Codec losslessCodec = io::Codec::kNone;
     bool normals = false;
+    io::HybonPacking packing;  ///< the store's payload layout before its codec
 };
 
 /// Stores payloads through an io::HybonWriter with one codec.
@@ -72,6 +74,13 @@ class PayloadWriter {
         : m_file(file), m_coding(coding), m_codec(coding.codec) {}
 
     io::Codec codec() const { return m_codec; }
+    const io::HybonPacking& packing() const { return m_coding.packing; }
+    /// Whether batches and streams are given packed payloads (packing().bytes of a brick): every
+    /// store but a lossy one, whose codec works on the float layout and packs only the bricks it
+    /// keeps losslessly.
+    bool takesPacked() const { return !io::codecIsLossy(m_codec); }
+    /// The bytes a brick of `shape` at `level` takes in a batch or stream.
+    uint64_t payloadBytes(const Dims3& shape, uint32_t level) const;
     /// Gives `batch` its buffer for the payloads added so far (contents uninitialised).
     void start(PayloadBatch& batch);
     /// Payload j of a started batch is complete: checksum it, or encode it, keep the raw bytes

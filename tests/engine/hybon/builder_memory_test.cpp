@@ -1,7 +1,9 @@
 // buildLevelsInMemory: every level bit for bit what extractLevel reads back from the store that
-// buildHybon writes from the same samples (same windows, same kernels).
+// buildHybon writes from the same samples (same windows, same kernels); σ above level 0 within
+// what its 16-bit codes keep (io/hybon_packing.h).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -13,6 +15,7 @@
 #include "volstream/cl/context.h"
 #include "volstream/hybon/builder.h"
 #include "volstream/hybon/store.h"
+#include "volstream/io/hybon_packing.h"
 
 namespace vs::hybon {
 namespace {
@@ -28,7 +31,28 @@ std::vector<float> randomVolume(const Dims3& d, uint32_t seed) {
 }
 
 /// Builds a store from `v` and compares every extracted level with buildLevelsInMemory.
-/// `bitwise`: memcmp of both arrays; else NaN where the other has NaN, equal elsewhere.
+/// `bitwise`: memcmp of both μ arrays; else NaN where the other has NaN, equal elsewhere. σ: NaN
+/// where the other has NaN, else within half a code step of a plane whose largest σ is at most
+/// the level's.
+void expectSigmaWithinItsCodes(const std::vector<float>& exact, const std::vector<float>& stored,
+                               uint32_t level) {
+    float top = 0.0f;
+    for (float s : exact)
+        if (std::isfinite(s)) top = std::max(top, s);
+    const double bound = double(top) / io::kHybonSigmaSteps * 0.5 * (1 + 1e-6);
+    double worst = 0.0;  // beyond the half ulp that rounding c * s to float32 adds
+    for (size_t i = 0; i < exact.size(); ++i) {
+        ASSERT_EQ(std::isnan(exact[i]), std::isnan(stored[i])) << "level " << level << " " << i;
+        if (std::isnan(exact[i])) continue;
+        if (level == 0) {
+            ASSERT_EQ(exact[i], stored[i]) << "level 0 voxel " << i;
+        }
+        worst = std::max(worst, std::abs(double(exact[i]) - double(stored[i])) -
+                                    std::abs(double(exact[i])) * 0x1p-24);
+    }
+    EXPECT_LE(worst, bound) << "level " << level << ": sigma off by " << worst;
+}
+
 void expectLevelsMatchStore(const std::vector<float>& v, const Dims3& d, const BuildOptions& o,
                             const std::string& path, bool bitwise) {
     auto built = buildHybon(
@@ -55,10 +79,7 @@ void expectLevelsMatchStore(const std::vector<float>& v, const Dims3& d, const B
         if (bitwise) {
             EXPECT_EQ(std::memcmp(mem.mu.data(), ex->mu.data(), mem.mu.size() * sizeof(float)), 0)
                 << "level " << l;
-            EXPECT_EQ(
-                std::memcmp(mem.sigma.data(), ex->sigma.data(), mem.sigma.size() * sizeof(float)),
-                0)
-                << "level " << l;
+            expectSigmaWithinItsCodes(mem.sigma, ex->sigma, l);
             if (l == 0) {
                 for (float s : mem.sigma) ASSERT_EQ(s, 0.0f);
             }
@@ -66,11 +87,10 @@ void expectLevelsMatchStore(const std::vector<float>& v, const Dims3& d, const B
         }
         for (size_t i = 0; i < mem.mu.size(); ++i) {
             ASSERT_EQ(std::isnan(mem.mu[i]), std::isnan(ex->mu[i])) << "level " << l << " " << i;
-            ASSERT_EQ(std::isnan(mem.sigma[i]), std::isnan(ex->sigma[i])) << "level " << l;
             if (std::isnan(mem.mu[i])) continue;
             ASSERT_EQ(mem.mu[i], ex->mu[i]) << "level " << l << " voxel " << i;
-            ASSERT_EQ(mem.sigma[i], ex->sigma[i]) << "level " << l << " voxel " << i;
         }
+        expectSigmaWithinItsCodes(mem.sigma, ex->sigma, l);
     }
 }
 

@@ -48,6 +48,14 @@ struct BuildOptions {
     /// Cut bricks plane by plane (many small writes) even where whole brick layers fit in the
     /// budget; the builder falls back to it by itself when they do not. For tests and benches.
     bool planeByPlane = false;
+    /// The sample type level 0 is stored in (value = raw * level0Scale + level0Offset): float32,
+    /// or an 8- or 16-bit integer type whose values every level-0 sample is (buildHybon from a
+    /// VolumeSource sets them from the input: its own type where io::hybonPacksLevel0As allows,
+    /// else float32). A sample
+    /// the type cannot give back exactly fails the build with an error naming it.
+    ScalarType level0Type = ScalarType::kFloat32;
+    double level0Scale = 1.0;
+    double level0Offset = 0.0;
     /// Called after each level-0 slab: (slices done, total slices).
     std::function<void(int64_t, int64_t)> progress;
 };

@@ -13,14 +13,17 @@
 #include "volstream/core/status.h"
 #include "volstream/core/types.h"
 #include "volstream/io/codec.h"
+#include "volstream/io/hybon_packing.h"
 
 namespace vs::io {
 
 /// "VSHYBON1" read as a little-endian u64.
 inline constexpr uint64_t kHybonMagic = 0x314e4f4259485356ull;
 /// Version 2 adds the blosc and zfp codecs, the tolerance and the lossless codec of a lossy
-/// store. Version 1 stores have the same layout with those fields zero, and are still read.
-inline constexpr uint32_t kHybonVersion = 2;
+/// store. Version 3 packs payloads (io/hybon_packing.h): level 0 in the input's sample type, σ
+/// as 16-bit codes. Versions 1 and 2 have the same layout with those fields zero (float
+/// payloads), and are still read.
+inline constexpr uint32_t kHybonVersion = 3;
 inline constexpr uint32_t kHybonOldestReadVersion = 1;
 inline constexpr uint32_t kHybonHeaderBytes = 256;
 inline constexpr uint32_t kHybonRecordBytes = 64;
@@ -74,6 +77,12 @@ struct HybonHeader {
     /// Of a lossy store: every decoded μ and σ lies within this of the exact value (data units);
     /// 0 for a lossless store.
     double tolerance = 0.0;
+    /// Version 3: how payloads are packed (io/hybon_packing.h). Level 0's samples are
+    /// raw * level0Scale + level0Offset of `level0Type`; float32 keeps the float layout.
+    ScalarType level0Type = ScalarType::kFloat32;
+    double level0Scale = 1.0;
+    double level0Offset = 0.0;
+    HybonSigmaForm sigmaForm = HybonSigmaForm::kFloat32;
 
     bool hasNormals() const { return (flags & kHybonHasNormals) != 0; }
 };
@@ -175,14 +184,17 @@ class HybonFile {
 
     /// The record of (level, nodeIndex), or -1 (binary search: the lookup table).
     int64_t find(uint32_t level, uint64_t nodeIndex) const;
-    /// The decoded payload of record `i` (hybonPayloadBytes of its box). Corrupt names the brick.
+    /// The decoded payload of record `i` in the float layout (hybonPayloadBytes of its box),
+    /// unpacked from the store's packing. Corrupt names the brick.
     Status readPayload(size_t i, void* out, uint64_t outBytes) const;
+    const HybonPacking& packing() const { return m_packing; }
 
   private:
     HybonFile() = default;
     std::string m_path;
     int m_fd = -1;
     HybonHeader m_header;
+    HybonPacking m_packing;
     uint32_t m_rootLevel = 0;
     uint64_t m_fileBytes = 0;
     std::vector<HybonRecord> m_records;

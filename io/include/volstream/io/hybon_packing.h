@@ -1,0 +1,79 @@
+// How a HYBON store (version 3) lays a brick's payload on disk before its codec, against the
+// float layout every reader works in (hybonPayloadBytes): level 0 in the input's own sample type
+// where that is narrower than float32, coarse σ as 16-bit codes with a per-plane step.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "volstream/core/status.h"
+#include "volstream/core/types.h"
+
+namespace vs::io {
+
+struct HybonHeader;
+
+/// Values are part of the file format (header byte kOffSigmaForm).
+enum class HybonSigmaForm : uint8_t {
+    kFloat32 = 0,  ///< σ planes as float32 (versions 1 and 2; lossy stores)
+    /// σ planes as u16 codes after a float32 step s: code c < 65534 is σ = c·s, 65534 is +inf,
+    /// 65535 is NaN; s = (largest finite σ of the plane) / 65533, so |σ̂ − σ| ≤ s / 2 plus the
+    /// half ulp of rounding c·s to float32.
+    kU16PerPlane = 1,
+};
+
+inline constexpr uint16_t kHybonSigmaInf = 65534;
+inline constexpr uint16_t kHybonSigmaNaN = 65535;
+inline constexpr uint32_t kHybonSigmaSteps = 65533;
+
+/// Whether a level 0 can be kept in `type` (with value = raw * scale + offset): the 8- and 16-bit
+/// integers, the types narrower than the float32 the engine computes in. Wider integers and
+/// float64 are kept as the float32 the engine reads them as, which holds those values exactly.
+bool hybonPacksLevel0As(ScalarType type);
+
+/// The packing of one store: built from its header, shared by the builder (pack) and the reader
+/// (unpack). Immutable and thread-safe once made.
+class HybonPacking {
+  public:
+    /// The packing `h` describes; kCorrupt names what does not fit (an unpackable level-0 type, a
+    /// non-finite scale).
+    static Result<HybonPacking> fromHeader(const HybonHeader& h);
+
+    /// True when the stored layout is the float layout itself (no conversion on either side).
+    bool identity() const { return m_level0 == ScalarType::kFloat32 && !m_sigmaU16; }
+    /// Packed bytes of one z-plane of `n` voxels at `level`.
+    uint64_t planeBytes(uint64_t n, uint32_t level) const;
+    /// Packed bytes of a brick of `shape`.
+    uint64_t bytes(const Dims3& shape, uint32_t level) const;
+
+    /// One plane of `n` voxels: μ (NaN for background), σ above level 0 (else null), normals when
+    /// the store has them (else null) into planeBytes(n, level) bytes at `out`. At level 0 a μ
+    /// the level-0 type cannot give back exactly is kInvalidArgument naming the value.
+    Status packPlane(uint32_t level, size_t n, const float* mu, const float* sigma,
+                     const uint16_t* normals, uint8_t* out) const;
+    /// A whole brick in the float layout (hybonPayloadBytes) into bytes(shape, level) at `out`.
+    Status pack(const uint8_t* floatLayout, const Dims3& shape, uint32_t level, uint8_t* out) const;
+    /// The inverse: `n` packed bytes of a brick of `shape` into its float layout (`outBytes`).
+    /// kCorrupt on a size mismatch.
+    Status unpack(const uint8_t* packed, size_t n, const Dims3& shape, uint32_t level,
+                  uint8_t* floatLayout, size_t outBytes) const;
+
+  private:
+    int32_t encodeLevel0(float v) const;  // the raw value, or INT32_MIN where there is none
+    void decodeLevel0(const uint8_t* in, size_t n, float* out) const;
+
+    ScalarType m_level0 = ScalarType::kFloat32;
+    double m_scale = 1.0, m_offset = 0.0;
+    bool m_sigmaU16 = false;
+    bool m_normals = false;
+    bool m_hasBackground = false;  // background is μ equal to m_background, stored as its raw value
+    float m_background = 0.0f;
+    int32_t m_backgroundRaw = 0;
+    int32_t m_rawMin = 0, m_rawMax = 0;
+    /// A scaled level 0: (value, raw) of every raw value, sorted by value, for the inverse.
+    std::vector<std::pair<float, int32_t>> m_values;
+};
+
+}  // namespace vs::io
