@@ -552,6 +552,11 @@ Status HybonFile::readPayload(size_t i, void* out, uint64_t outBytes) const {
         if (codec != Codec::kNone) {
             packed.resize(packedBytes);
             s = decodePayload(codec, stored.data(), stored.size(), packed.data(), packed.size());
+            if (s.ok() && m_packing.sectionsForCodec()) {
+                std::vector<uint8_t> planes(packedBytes);
+                m_packing.fromSections(packed.data(), box.size(), r.level, planes.data());
+                packed.swap(planes);
+            }
             p = packed.data();
         } else if (stored.size() != packedBytes) {
             s = corrupt("stored " + std::to_string(stored.size()) + " bytes, expected " +

@@ -51,6 +51,35 @@ void storeRaw(ScalarType t, int32_t raw, uint8_t* out) {
     }
 }
 
+// The planar predictor of an integer plane (w x h raw samples, bit patterns as U): each sample
+// becomes its difference from left + up - upleft (0 outside the plane), modulo 2^bits, so the
+// codec sees the residual of smooth scans, which is mostly small. Exactly invertible.
+template <typename U>
+void planarPredict(uint8_t* bytes, int64_t w, int64_t h, bool undo) {
+    auto at = [&](int64_t x, int64_t y) {
+        U v;
+        std::memcpy(&v, bytes + size_t(y * w + x) * sizeof(U), sizeof(U));
+        return v;
+    };
+    auto put = [&](int64_t x, int64_t y, U v) {
+        std::memcpy(bytes + size_t(y * w + x) * sizeof(U), &v, sizeof(U));
+    };
+    auto predicted = [&](int64_t x, int64_t y) {
+        const U left = x > 0 ? at(x - 1, y) : U(0), up = y > 0 ? at(x, y - 1) : U(0);
+        const U corner = x > 0 && y > 0 ? at(x - 1, y - 1) : U(0);
+        return U(left + up - corner);
+    };
+    if (undo) {
+        // Raster order: the neighbours are already restored.
+        for (int64_t y = 0; y < h; ++y)
+            for (int64_t x = 0; x < w; ++x) put(x, y, U(at(x, y) + predicted(x, y)));
+    } else {
+        // Reverse raster order: the neighbours are still the samples themselves.
+        for (int64_t y = h - 1; y >= 0; --y)
+            for (int64_t x = w - 1; x >= 0; --x) put(x, y, U(at(x, y) - predicted(x, y)));
+    }
+}
+
 }  // namespace
 
 bool hybonPacksLevel0As(ScalarType type) {
@@ -65,6 +94,7 @@ Result<HybonPacking> HybonPacking::fromHeader(const HybonHeader& h) {
     p.m_offset = h.level0Offset;
     p.m_sigmaU16 = h.sigmaForm == HybonSigmaForm::kU16PerPlane;
     p.m_normals = h.hasNormals();
+    p.m_sections = h.version >= 3;
     if (p.m_level0 == ScalarType::kFloat32) return p;
     if (!rawRange(p.m_level0, &p.m_rawMin, &p.m_rawMax))
         return corrupt(std::string("level 0 cannot be packed as ") + scalarTypeName(p.m_level0));
@@ -97,10 +127,56 @@ Result<HybonPacking> HybonPacking::fromHeader(const HybonHeader& h) {
     return p;
 }
 
-uint64_t HybonPacking::planeBytes(uint64_t n, uint32_t level) const {
+std::array<uint64_t, 4> HybonPacking::planeParts(uint64_t n, uint32_t level) const {
     const uint64_t normals = m_normals ? 2 * n : 0;
-    if (level == 0) return n * scalarSize(m_level0) + normals;
-    return 4 * n + (m_sigmaU16 ? 4 + 2 * n : 4 * n) + normals;
+    if (level == 0) return {n * scalarSize(m_level0), normals, 0, 0};
+    if (m_sigmaU16) return {4 * n, 4, 2 * n, normals};
+    return {4 * n, 4 * n, normals, 0};
+}
+
+uint64_t HybonPacking::planeBytes(uint64_t n, uint32_t level) const {
+    const std::array<uint64_t, 4> p = planeParts(n, level);
+    return p[0] + p[1] + p[2] + p[3];
+}
+
+void HybonPacking::predictLevel0(uint8_t* plane, const Dims3& shape, bool undo) const {
+    if (m_level0 == ScalarType::kFloat32) return;
+    if (scalarSize(m_level0) == 1)
+        planarPredict<uint8_t>(plane, shape.x, shape.y, undo);
+    else
+        planarPredict<uint16_t>(plane, shape.x, shape.y, undo);
+}
+
+void HybonPacking::toSections(const uint8_t* packed, const Dims3& shape, uint32_t level,
+                              uint8_t* out) const {
+    const uint64_t n = uint64_t(shape.x * shape.y), plane = planeBytes(n, level);
+    const std::array<uint64_t, 4> parts = planeParts(n, level);
+    uint64_t at = 0;
+    for (uint64_t part : parts) {
+        for (int64_t z = 0; z < shape.z; ++z, out += part) {
+            std::memcpy(out, packed + uint64_t(z) * plane + at, part);
+            if (level == 0 && at == 0) predictLevel0(out, shape, false);
+        }
+        at += part;
+    }
+}
+
+void HybonPacking::fromSections(const uint8_t* in, const Dims3& shape, uint32_t level,
+                                uint8_t* packed) const {
+    const uint64_t n = uint64_t(shape.x * shape.y), plane = planeBytes(n, level);
+    const std::array<uint64_t, 4> parts = planeParts(n, level);
+    uint64_t at = 0;
+    for (uint64_t part : parts) {
+        for (int64_t z = 0; z < shape.z; ++z, in += part) {
+            std::memcpy(packed + uint64_t(z) * plane + at, in, part);
+            if (level == 0 && at == 0) predictLevel0(packed + uint64_t(z) * plane, shape, true);
+        }
+        at += part;
+    }
+}
+
+size_t HybonPacking::codecElementSize(uint32_t level) const {
+    return level == 0 ? scalarSize(m_level0) : 4;
 }
 
 uint64_t HybonPacking::bytes(const Dims3& shape, uint32_t level) const {

@@ -173,8 +173,55 @@ TEST(HybonPacking, HeaderCarriesThePackingAndDamageIsAnError) {
     EXPECT_EQ(decodeHybonHeader(b.data(), b.size(), "p.hybon").status().code(),
               StatusCode::kCorrupt);
 
-    // A packed payload of the wrong size, and a σ step that is no step.
+    // Sections for a codec: every plane's parts gathered by kind, and back.
     const HybonPacking p = packingOf(ScalarType::kUInt8, 1, 0, true);
+    EXPECT_TRUE(p.sectionsForCodec());
+    EXPECT_EQ(p.codecElementSize(0), 1u);
+    EXPECT_EQ(p.codecElementSize(3), 4u);
+    {
+        const Dims3 shape{3, 2, 2};
+        std::vector<uint8_t> planes(p.bytes(shape, 1)), sections(planes.size()),
+            restored(planes.size());
+        for (size_t i = 0; i < planes.size(); ++i) planes[i] = uint8_t(i);
+        p.toSections(planes.data(), shape, 1, sections.data());
+        // Plane 1's μ (24 + 0) follows plane 0's μ; then both steps, then both σ code planes.
+        const size_t plane = 6 * 4 + 4 + 6 * 2;
+        EXPECT_EQ(sections[24], planes[plane]);
+        EXPECT_EQ(sections[48], planes[24]);
+        EXPECT_EQ(sections[52], planes[plane + 24]);
+        EXPECT_EQ(sections[56], planes[28]);
+        p.fromSections(sections.data(), shape, 1, restored.data());
+        EXPECT_EQ(restored, planes);
+    }
+    EXPECT_FALSE(p.identity());
+    // Level 0 of an integer type goes in as planar-predictor residuals: a ramp is all but zero.
+    for (ScalarType t : {ScalarType::kUInt8, ScalarType::kInt16}) {
+        const HybonPacking q = packingOf(t, 1, 0, true);
+        const Dims3 shape{9, 7, 3};
+        const size_t es = scalarSize(t), n = size_t(shape.count());
+        std::vector<uint8_t> planes(q.bytes(shape, 0)), sections(planes.size()),
+            restored(planes.size());
+        std::mt19937 r(9);
+        for (size_t i = 0; i < n; ++i) {
+            const int64_t x = int64_t(i) % 9, y = int64_t(i) / 9 % 7;
+            const uint16_t v = uint16_t(3 * x + 5 * y + (t == ScalarType::kInt16 ? 40000 : 0));
+            std::memcpy(planes.data() + i * es, &v, es);
+        }
+        q.toSections(planes.data(), shape, 0, sections.data());
+        size_t nonZero = 0;
+        for (uint8_t byte : sections) nonZero += byte != 0;
+        EXPECT_LE(nonZero, size_t(3 * (9 + 7) * es))
+            << "only the first row and column predict badly";
+        q.fromSections(sections.data(), shape, 0, restored.data());
+        EXPECT_EQ(restored, planes);
+        // And random samples (wrap-around everywhere) come back too.
+        for (uint8_t& byte : planes) byte = uint8_t(r());
+        q.toSections(planes.data(), shape, 0, sections.data());
+        q.fromSections(sections.data(), shape, 0, restored.data());
+        EXPECT_EQ(restored, planes);
+    }
+
+    // A packed payload of the wrong size, and a σ step that is no step.
     std::vector<uint8_t> packed(p.bytes({4, 4, 2}, 1), 0);
     std::vector<float> out(4 * 4 * 2 * 2);
     auto* o = reinterpret_cast<uint8_t*>(out.data());

@@ -30,6 +30,7 @@ void PayloadWriter::start(PayloadBatch& b) {
         b.m_data = b.m_raw.data();
         b.m_encoded.resize(n);
         if (io::codecIsLossy(m_codec)) b.m_scratch.resize(n), b.m_packed.resize(n);
+        b.m_sections.resize(n);
     }
     b.m_status.assign(n, Status::Ok());
     b.m_sealed.assign(n, 0);
@@ -56,16 +57,28 @@ void PayloadWriter::seal(PayloadBatch& b, size_t j) {
     enc.clear();
     bool coded = false;
     // What a lossless codec (or none) stores: the packed payload.
+    const PayloadShape& shape = b.m_shapes[j];
+    const io::HybonPacking& packing = m_coding.packing;
     const uint8_t* exact = raw;
     size_t exactBytes = rawBytes;
     if (io::codecIsLossy(m_codec)) {
-        const PayloadShape& shape = b.m_shapes[j];
         std::vector<uint8_t>& packed = b.m_packed[j];
         packed.resize(size_t(m_coding.packing.bytes(shape.dims, shape.level)));
         b.m_status[j] = m_coding.packing.pack(raw, shape.dims, shape.level, packed.data());
         if (!b.m_status[j].ok()) return;
         exact = packed.data();
         exactBytes = packed.size();
+    }
+    // The codec is given the packed payload in sections (HybonPacking::sectionsForCodec).
+    const uint8_t* forCodec = exact;
+    const size_t element = packing.codecElementSize(shape.level);
+    if (packing.sectionsForCodec()) {
+        std::vector<uint8_t>& sections = b.m_sections[j];
+        sections.resize(exactBytes);
+        packing.toSections(exact, shape.dims, shape.level, sections.data());
+        forCodec = sections.data();
+    }
+    if (io::codecIsLossy(m_codec)) {
         Result<bool> lossy = io::encodeHybonZfpPayload(raw, shape.dims, shape.level,
                                                        m_coding.normals, m_coding.tolerance, enc);
         if (!lossy.ok()) {
@@ -80,7 +93,8 @@ void PayloadWriter::seal(PayloadBatch& b, size_t j) {
             // keep whichever is smaller, the exact one on a tie.
             std::vector<uint8_t>& alt = b.m_scratch[j];
             alt.clear();
-            b.m_status[j] = io::encodePayload(m_coding.losslessCodec, exact, exactBytes, alt);
+            b.m_status[j] =
+                io::encodePayload(m_coding.losslessCodec, forCodec, exactBytes, alt, element);
             if (!b.m_status[j].ok()) return;
             if (alt.size() <= enc.size()) {
                 enc.swap(alt);
@@ -90,7 +104,7 @@ void PayloadWriter::seal(PayloadBatch& b, size_t j) {
     }
     if (!coded) {
         const io::Codec codec = ref.lossless ? m_coding.losslessCodec : m_codec;
-        b.m_status[j] = io::encodePayload(codec, exact, exactBytes, enc);
+        b.m_status[j] = io::encodePayload(codec, forCodec, exactBytes, enc, element);
         if (!b.m_status[j].ok()) return;
     }
     if (enc.size() >= exactBytes) {

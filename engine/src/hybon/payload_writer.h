@@ -50,8 +50,9 @@ class PayloadBatch {
     std::vector<uint8_t> m_queued;  // codec none: handed to the writer thread whole
     HostBuffer<uint8_t> m_raw;      // a codec: the raw payloads, encoded into m_encoded
     std::vector<std::vector<uint8_t>> m_encoded;
-    std::vector<std::vector<uint8_t>> m_scratch;  // a lossy codec: the lossless alternative
-    std::vector<std::vector<uint8_t>> m_packed;   // a lossy codec: the packed payload
+    std::vector<std::vector<uint8_t>> m_scratch;   // a lossy codec: the lossless alternative
+    std::vector<std::vector<uint8_t>> m_packed;    // a lossy codec: the packed payload
+    std::vector<std::vector<uint8_t>> m_sections;  // what the codec is given (version 3)
     std::vector<Status> m_status;
     std::vector<uint8_t> m_sealed;  // not vector<bool>: seal() writes entries from many threads
     std::vector<PayloadRef> m_refs;

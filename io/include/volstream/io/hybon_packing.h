@@ -3,6 +3,7 @@
 // where that is narrower than float32, coarse σ as 16-bit codes with a per-plane step.
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <utility>
@@ -19,8 +20,10 @@ struct HybonHeader;
 enum class HybonSigmaForm : uint8_t {
     kFloat32 = 0,  ///< σ planes as float32 (versions 1 and 2; lossy stores)
     /// σ planes as u16 codes after a float32 step s: code c < 65534 is σ = c·s, 65534 is +inf,
-    /// 65535 is NaN; s = (largest finite σ of the plane) / 65533, so |σ̂ − σ| ≤ s / 2 plus the
-    /// half ulp of rounding c·s to float32.
+    /// 65535 NaN; s = (largest finite σ of the plane) / 65533, so |σ̂ − σ| ≤ s / 2 plus the half
+    /// ulp of rounding c·s to float32. Since σ ≤ range / 2, that is at most range / 262132:
+    /// within DESIGN §3's 1e-5 of the range, and a sixteenth of the finest spacing of the
+    /// renderer's (μ, σ) table (64 entries on a quadratic σ axis, first step range / 7938).
     kU16PerPlane = 1,
 };
 
@@ -41,8 +44,23 @@ class HybonPacking {
     /// non-finite scale).
     static Result<HybonPacking> fromHeader(const HybonHeader& h);
 
-    /// True when the stored layout is the float layout itself (no conversion on either side).
-    bool identity() const { return m_level0 == ScalarType::kFloat32 && !m_sigmaU16; }
+    /// True when the stored layout is the float layout itself, with nothing between it and the
+    /// codec (versions 1 and 2): no conversion on either side.
+    bool identity() const { return !m_sections && m_level0 == ScalarType::kFloat32 && !m_sigmaU16; }
+    /// Version 3: a codec is given the packed payload in sections (every plane's μ, then every
+    /// step, σ, normals) rather than plane by plane, so that a section is one kind of sample and
+    /// stays aligned for the codec's byte shuffle; an integer level 0's planes go in as the
+    /// residuals of a planar predictor (left + up − upleft, modulo the type's width). Stores
+    /// without a codec (and raw bricks) keep the plane-by-plane layout, which a builder can write
+    /// as planes arrive.
+    bool sectionsForCodec() const { return m_sections; }
+    /// `packed` (bytes(shape, level)) in sections, into as many bytes at `out`.
+    void toSections(const uint8_t* packed, const Dims3& shape, uint32_t level, uint8_t* out) const;
+    /// The inverse.
+    void fromSections(const uint8_t* sections, const Dims3& shape, uint32_t level,
+                      uint8_t* packed) const;
+    /// The element size a shuffling codec is given: level 0's sample size, 4 above it.
+    size_t codecElementSize(uint32_t level) const;
     /// Packed bytes of one z-plane of `n` voxels at `level`.
     uint64_t planeBytes(uint64_t n, uint32_t level) const;
     /// Packed bytes of a brick of `shape`.
@@ -62,11 +80,16 @@ class HybonPacking {
 
   private:
     int32_t encodeLevel0(float v) const;  // the raw value, or INT32_MIN where there is none
+    /// The parts of one plane of `n` voxels in order (at most 4; unused ones 0).
+    std::array<uint64_t, 4> planeParts(uint64_t n, uint32_t level) const;
     void decodeLevel0(const uint8_t* in, size_t n, float* out) const;
+    /// The planar predictor on one integer level-0 plane (shape.x x shape.y), or its inverse.
+    void predictLevel0(uint8_t* plane, const Dims3& shape, bool undo) const;
 
     ScalarType m_level0 = ScalarType::kFloat32;
     double m_scale = 1.0, m_offset = 0.0;
     bool m_sigmaU16 = false;
+    bool m_sections = false;
     bool m_normals = false;
     bool m_hasBackground = false;  // background is μ equal to m_background, stored as its raw value
     float m_background = 0.0f;
