@@ -80,6 +80,25 @@ void planarPredict(uint8_t* bytes, int64_t w, int64_t h, bool undo) {
     }
 }
 
+// The common case of an unscaled integer plane, branch-free (the compiler vectorises it): every
+// sample an integer in [lo, hi]. False (with `out` partly written) when one is not, or is NaN;
+// the caller then takes the sample-by-sample path, which knows background and names errors.
+template <typename T>
+bool packUnscaled(const float* mu, size_t n, float lo, float hi, uint8_t* out) {
+    bool ok = true;
+    for (size_t i = 0; i < n; ++i) {
+        const float v = mu[i];
+        // Comparisons, not fmin/fmax: those may be library calls; NaN becomes lo here.
+        float c = v > lo ? v : lo;
+        c = c < hi ? c : hi;
+        const int32_t r = static_cast<int32_t>(c);
+        ok &= static_cast<float>(r) == v;  // false for NaN and for anything out of range
+        const T t = static_cast<T>(r);
+        std::memcpy(out + i * sizeof(T), &t, sizeof(T));
+    }
+    return ok;
+}
+
 }  // namespace
 
 bool hybonPacksLevel0As(ScalarType type) {
@@ -213,7 +232,15 @@ Status HybonPacking::packPlane(uint32_t level, size_t n, const float* mu, const 
             out += n * 4;
         } else {
             const size_t es = scalarSize(m_level0);
-            for (size_t i = 0; i < n; ++i, out += es) {
+            const float lo = float(m_rawMin), hi = float(m_rawMax);
+            const bool fast = m_values.empty() &&
+                              (es == 1 ? packUnscaled<uint8_t>(mu, n, lo, hi, out)
+                                       : packUnscaled<uint16_t>(mu, n, lo, hi, out)) &&
+                              !(m_hasBackground && std::any_of(mu, mu + n, [&](float v) {
+                                    return v == m_background;  // would read back as background
+                                }));
+            if (fast) out += n * es;
+            for (size_t i = 0; i < n && !fast; ++i, out += es) {
                 const int32_t r = encodeLevel0(mu[i]);
                 if (r == INT32_MIN)
                     return invalidArgument(
@@ -240,6 +267,9 @@ Status HybonPacking::packPlane(uint32_t level, size_t n, const float* mu, const 
                 step = std::nextafter(step, std::numeric_limits<float>::infinity());
             std::memcpy(out, &step, 4);
             out += 4;
+            // Rounded to the nearest code by floor(x + 0.5) on x >= 0, with the inverse step:
+            // a code off by one from the exact quotient only at a tie, within the bound.
+            const double inv = step > 0.0f ? 1.0 / double(step) : 0.0;
             for (size_t i = 0; i < n; ++i, out += 2) {
                 const float s = sigma[i];
                 uint16_t c;
@@ -247,11 +277,11 @@ Status HybonPacking::packPlane(uint32_t level, size_t n, const float* mu, const 
                     c = kHybonSigmaNaN;
                 else if (std::isinf(s))
                     c = kHybonSigmaInf;
-                else if (!(step > 0.0f) || !(s > 0.0f))
+                else if (!(s > 0.0f))
                     c = 0;
                 else
-                    c = static_cast<uint16_t>(std::min<double>(
-                        kHybonSigmaSteps, std::nearbyint(double(s) / double(step))));
+                    c = static_cast<uint16_t>(
+                        std::min<double>(kHybonSigmaSteps, std::floor(double(s) * inv + 0.5)));
                 std::memcpy(out, &c, 2);
             }
         }
