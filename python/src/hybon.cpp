@@ -103,6 +103,14 @@ py::dict build(const py::object& source, const py::object& outArg, const std::st
     for (double v : o.spacing)
         if (!(v > 0) || !std::isfinite(v))
             raise(invalidArgument("hybon.build: spacing must be positive and finite"));
+    // Level 0 in the samples' own type where it is narrower than float32, as the CLI stores it.
+    if (file && io::hybonPacksLevel0As(file->info().type)) {
+        o.level0Type = file->info().type;
+        o.level0Scale = file->info().scale;
+        o.level0Offset = file->info().offset;
+    } else if (!file && io::hybonPacksLevel0As(view.type)) {
+        o.level0Type = view.type;
+    }
     // Until the range is known, the parsed value stands in for an N% bound: both are > 0.
     if (tolerance) o.tolerance = tolerance->value;
     check(hybon::validateBuildOptions(dims, o));
@@ -227,6 +235,11 @@ void registerHybon(py::module_& m) {
         .def_property_readonly(
             "codec", [](const Store& s) { return std::string(io::codecName(s.header().codec)); },
             "Payload codec: 'none', 'zstd', 'lz4', 'blosc-lz4', 'blosc-zstd' or 'zfp'.")
+        .def_property_readonly(
+            "level0_type",
+            [](const Store& s) { return std::string(scalarTypeName(s.header().level0Type)); },
+            "The sample type level 0 is stored in: the input's own 8- or 16-bit integer type, "
+            "else 'float32'. level() always returns float32.")
         .def_property_readonly(
             "value_range",
             [](const Store& s) { return py::make_tuple(s.header().valueMin, s.header().valueMax); },

@@ -49,8 +49,12 @@ def test_box_levels_are_block_means_and_stds(tmp_path, volume):
 def test_every_sample_type_builds_the_float32_samples(tmp_path, dtype):
     a = blobs((8, 8, 8), dtype=dtype)
     volstream.hybon.build(a, tmp_path / "t.hybon", brick=8)
-    mu0, _ = volstream.hybon.open(tmp_path / "t.hybon").level(0)
+    store = volstream.hybon.open(tmp_path / "t.hybon")
+    mu0, _ = store.level(0)
     np.testing.assert_array_equal(mu0, a.astype(np.float32))
+    # 8- and 16-bit integers keep their own type at level 0; wider types are kept as float32.
+    narrow = np.dtype(dtype).kind in "iu" and np.dtype(dtype).itemsize <= 2
+    assert store.level0_type == (np.dtype(dtype).name if narrow else "float32")
 
 
 def test_file_source_equals_array_source_and_the_cli(tmp_path, volume, cli):
