@@ -1,5 +1,6 @@
 // `volstream export STORE.hybon -o OUT.zarr`: every level of a HYBON store's μ and σ as an
 // OME-Zarr (NGFF 0.4) multiscale image, for viewers and tools that read Zarr.
+#include <cmath>
 #include <cstdio>
 #include <memory>
 
@@ -25,6 +26,13 @@ Status runExport(const ExportArgs& a) {
     o.chunk = h.brickSize;
     o.threads = a.threads;
     o.name = a.store;
+    // An unscaled integer level 0 goes out in its own type (Zarr v2 has no scale and offset);
+    // background, if the store has any, as its value, the array's fill_value.
+    if (h.level0Type != ScalarType::kFloat32 && h.level0Scale == 1.0 && h.level0Offset == 0.0) {
+        o.level0Type = h.level0Type;
+        if ((h.flags & io::kHybonHasBackground) && h.background == std::floor(h.background))
+            o.level0Fill = static_cast<int64_t>(h.background);
+    }
     uint64_t bricks = 0, bytes = 0;
     Progress progress("export");
     std::vector<Dims3> dims;

@@ -16,6 +16,7 @@
 
 #include "volstream/core/parallel_for.h"
 #include "volstream/io/atomic_file.h"
+#include "volstream/io/hybon_packing.h"
 #include "volstream/io/ome_zarr.h"
 #include "zarr_meta.h"
 
@@ -65,12 +66,14 @@ json multiscales(uint32_t levels, const OmeZarrOptions& o, const std::string& wh
 }
 
 // One level array's .zarray and its chunk directories.
-Status startArray(const fs::path& dir, const Dims3& d, uint32_t chunk) {
+Status startArray(const fs::path& dir, const Dims3& d, uint32_t chunk, ScalarType type,
+                  int64_t fill) {
     std::error_code ec;
     fs::create_directories(dir, ec);
     if (ec) return ioError(dir.string() + ": cannot create: " + ec.message());
     const int64_t c = chunk;
-    VS_RETURN_IF_ERROR(writeText(dir / ".zarray", float32ZarrayText({d.z, d.y, d.x}, {c, c, c})));
+    VS_RETURN_IF_ERROR(
+        writeText(dir / ".zarray", zarrayText({d.z, d.y, d.x}, {c, c, c}, type, fill)));
     for (int64_t cz = 0; cz < (d.z + c - 1) / c; ++cz)
         for (int64_t cy = 0; cy < (d.y + c - 1) / c; ++cy) {
             fs::create_directories(dir / std::to_string(cz) / std::to_string(cy), ec);
@@ -79,9 +82,22 @@ Status startArray(const fs::path& dir, const Dims3& d, uint32_t chunk) {
     return Status::Ok();
 }
 
+// One chunk's float samples as `type` (an 8/16-bit integer: NaN becomes `fill`; every other
+// sample is a value of the type, as the store's integer level 0 guarantees).
+void toType(const std::vector<float>& in, ScalarType type, int64_t fill,
+            std::vector<uint8_t>& out) {
+    const size_t es = scalarSize(type);
+    out.resize(in.size() * es);
+    for (size_t i = 0; i < in.size(); ++i) {
+        const int64_t v = std::isnan(in[i]) ? fill : static_cast<int64_t>(in[i]);
+        const uint16_t bits = static_cast<uint16_t>(v & 0xFFFF);
+        std::memcpy(out.data() + i * es, &bits, es);  // little endian: the low bytes first
+    }
+}
+
 // The chunks of layer `cz` (samples: its slices, x fastest) that are not wholly NaN.
 Status writeLayer(const fs::path& dir, const Dims3& d, int64_t cz, const float* samples,
-                  uint32_t chunk, WorkerPool& pool) {
+                  uint32_t chunk, ScalarType type, int64_t fill, WorkerPool& pool) {
     const int64_t c = chunk;
     const int64_t n[2] = {(d.x + c - 1) / c, (d.y + c - 1) / c};
     const int64_t nz = std::min(c, d.z - cz * c);
@@ -90,7 +106,7 @@ Status writeLayer(const fs::path& dir, const Dims3& d, int64_t cz, const float* 
     std::atomic<bool> failed{false};
     parallelFor(pool, static_cast<size_t>(n[0] * n[1]), [&](size_t begin, size_t end) {
         std::vector<float> buf(static_cast<size_t>(c * c * c));
-        std::vector<uint8_t> coded;
+        std::vector<uint8_t> coded, typed;
         for (size_t k = begin; k < end && !failed.load(); ++k) {
             const int64_t cx = static_cast<int64_t>(k % size_t(n[0]));
             const int64_t cy = static_cast<int64_t>(k / size_t(n[0]));
@@ -107,7 +123,13 @@ Status writeLayer(const fs::path& dir, const Dims3& d, int64_t cz, const float* 
                     }
                 }
             if (!any) continue;  // fill_value NaN: readers see the same without the file
-            Status s = encodeFloat32Chunk(buf.data(), buf.size(), coded);
+            Status s;
+            if (type == ScalarType::kFloat32) {
+                s = encodeFloat32Chunk(buf.data(), buf.size(), coded);
+            } else {
+                toType(buf, type, fill, typed);
+                s = encodeChunk(typed.data(), buf.size(), scalarSize(type), coded);
+            }
             if (s.ok())
                 s = writeWhole(dir / std::to_string(cz) / std::to_string(cy) / std::to_string(cx),
                                coded.data(), coded.size());
@@ -166,6 +188,9 @@ Status writeOmeZarr(
     if (out.filename().empty()) out = out.parent_path();
     const uint32_t levels = static_cast<uint32_t>(levelDims.size());
     if (levels == 0) return invalidArgument(outPath + ": nothing to export (no levels)");
+    if (o.level0Type != ScalarType::kFloat32 && !hybonPacksLevel0As(o.level0Type))
+        return invalidArgument(outPath + ": level 0 cannot be exported as " +
+                               scalarTypeName(o.level0Type));
     if (o.chunk == 0 || o.chunk > 1024)
         return invalidArgument(outPath + ": chunk edge " + std::to_string(o.chunk) +
                                " outside 1..1024");
@@ -194,8 +219,9 @@ Status writeOmeZarr(
         const Dims3 d = levelDims[l];
         const fs::path mu = tmp.path / std::to_string(l),
                        sigma = tmp.path / "sigma" / mu.filename();
-        VS_RETURN_IF_ERROR(startArray(mu, d, o.chunk));
-        VS_RETURN_IF_ERROR(startArray(sigma, d, o.chunk));
+        const ScalarType muType = l == 0 ? o.level0Type : ScalarType::kFloat32;
+        VS_RETURN_IF_ERROR(startArray(mu, d, o.chunk, muType, o.level0Fill));
+        VS_RETURN_IF_ERROR(startArray(sigma, d, o.chunk, ScalarType::kFloat32, 0));
         for (int64_t cz = 0; cz * c < d.z; ++cz) {
             const int64_t nz = std::min(c, d.z - cz * c);
             VS_ASSIGN_OR_RETURN(const OmeZarrSlab s, slab(l, cz * c, nz));
@@ -204,8 +230,10 @@ Status writeOmeZarr(
                 return internalError(
                     outPath + ": level " + std::to_string(l) + " slab z=" + std::to_string(cz * c) +
                     " has " + std::to_string(s.mu.size()) + " samples, not " + std::to_string(n));
-            VS_RETURN_IF_ERROR(writeLayer(mu, d, cz, s.mu.data(), o.chunk, pool));
-            VS_RETURN_IF_ERROR(writeLayer(sigma, d, cz, s.sigma.data(), o.chunk, pool));
+            VS_RETURN_IF_ERROR(
+                writeLayer(mu, d, cz, s.mu.data(), o.chunk, muType, o.level0Fill, pool));
+            VS_RETURN_IF_ERROR(
+                writeLayer(sigma, d, cz, s.sigma.data(), o.chunk, ScalarType::kFloat32, 0, pool));
         }
     }
     VS_RETURN_IF_ERROR(syncDirectory(tmp.path, true));

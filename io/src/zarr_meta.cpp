@@ -8,6 +8,7 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 
+#include "volstream/core/check.h"
 #include "volstream/io/codec.h"
 #include "volstream/io/volume_source.h"
 
@@ -373,25 +374,45 @@ Status decodeZarrChunk(const ZarrArrayMeta& meta, const std::string& what,
     return Status::Ok();
 }
 
-std::string float32ZarrayText(const std::vector<int64_t>& shape,
-                              const std::vector<int64_t>& chunks) {
+std::string zarrayText(const std::vector<int64_t>& shape, const std::vector<int64_t>& chunks,
+                       ScalarType type, int64_t integerFill) {
     json j;
     j["zarr_format"] = 2;
     j["shape"] = shape;
     j["chunks"] = chunks;
-    j["dtype"] = "<f4";
+    switch (type) {
+        case ScalarType::kUInt8:
+            j["dtype"] = "|u1";
+            break;
+        case ScalarType::kInt8:
+            j["dtype"] = "|i1";
+            break;
+        case ScalarType::kUInt16:
+            j["dtype"] = "<u2";
+            break;
+        case ScalarType::kInt16:
+            j["dtype"] = "<i2";
+            break;
+        default:
+            VS_CHECK(type == ScalarType::kFloat32);
+            j["dtype"] = "<f4";
+    }
     j["compressor"] = {
         {"id", "blosc"}, {"cname", "lz4"}, {"clevel", 5}, {"shuffle", 1}, {"blocksize", 0}};
-    j["fill_value"] = "NaN";
+    if (type == ScalarType::kFloat32)
+        j["fill_value"] = "NaN";
+    else
+        j["fill_value"] = integerFill;
     j["order"] = "C";
     j["filters"] = nullptr;
     j["dimension_separator"] = "/";
     return j.dump(4) + "\n";
 }
 
-Status encodeFloat32Chunk(const float* samples, size_t count, std::vector<uint8_t>& out) {
+Status encodeChunk(const void* samples, size_t count, size_t elementSize,
+                   std::vector<uint8_t>& out) {
     out.clear();
-    return encodePayload(Codec::kBloscLz4, samples, count * sizeof(float), out, sizeof(float));
+    return encodePayload(Codec::kBloscLz4, samples, count * elementSize, out, elementSize);
 }
 
 }  // namespace vs::io

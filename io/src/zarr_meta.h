@@ -53,12 +53,22 @@ Result<ZarrArrayMeta> parseZarray(const std::string& what, const std::string& te
 Status decodeZarrChunk(const ZarrArrayMeta& meta, const std::string& what,
                        const unsigned char* data, size_t n, unsigned char* out);
 
-/// The .zarray text of a little-endian float32 array, blosc lz4 + byte shuffle, `/` separator,
-/// fill_value NaN (what the OME-Zarr export writes).
-std::string float32ZarrayText(const std::vector<int64_t>& shape,
-                              const std::vector<int64_t>& chunks);
+/// The .zarray text of a little-endian array of `type` (float32 or an 8/16-bit integer), blosc
+/// lz4 + byte shuffle, `/` separator, fill_value NaN for float32 and `integerFill` otherwise
+/// (what the OME-Zarr export writes).
+std::string zarrayText(const std::vector<int64_t>& shape, const std::vector<int64_t>& chunks,
+                       ScalarType type, int64_t integerFill = 0);
+inline std::string float32ZarrayText(const std::vector<int64_t>& shape,
+                                     const std::vector<int64_t>& chunks) {
+    return zarrayText(shape, chunks, ScalarType::kFloat32);
+}
 
-/// The blosc lz4 + shuffle encoding of one full float32 chunk, as float32ZarrayText declares.
-Status encodeFloat32Chunk(const float* samples, size_t count, std::vector<uint8_t>& out);
+/// The blosc lz4 + shuffle encoding of one full chunk of `count` samples of `elementSize` bytes,
+/// as zarrayText declares.
+Status encodeChunk(const void* samples, size_t count, size_t elementSize,
+                   std::vector<uint8_t>& out);
+inline Status encodeFloat32Chunk(const float* samples, size_t count, std::vector<uint8_t>& out) {
+    return encodeChunk(samples, count, sizeof(float), out);
+}
 
 }  // namespace vs::io

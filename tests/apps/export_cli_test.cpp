@@ -151,6 +151,51 @@ TEST(ExportCli, OmeZarrMatchesHybonExtractAtEveryLevel) {
     }
 }
 
+// A uint8 store exports level 0 as uint8 (background as the fill_value, the background value
+// itself) and its coarser levels and σ as float32; zarr-python reads the same samples.
+TEST(ExportCli, AnIntegerLevelZeroKeepsItsType) {
+    TempDir dir;
+    const Dims3 d{20, 17, 11};
+    std::vector<uint8_t> v(size_t(d.count()));
+    for (size_t i = 0; i < v.size(); ++i) v[i] = uint8_t(i % 7 == 0 ? 0 : 1 + (i * 13) % 254);
+    {
+        std::ofstream f(dir.file("v.raw"), std::ios::binary);
+        f.write(reinterpret_cast<const char*>(v.data()), std::streamsize(v.size()));
+    }
+    const std::string store = dir.file("u.hybon"), out = dir.file("u.zarr");
+    RunResult b = runCli("hybon build " + dir.file("v.raw") +
+                             " --dims 20,17,11 --type uint8 --background 0 --brick 8 -o " + store,
+                         dir);
+    ASSERT_EQ(b.exitCode, 0) << b.err;
+    RunResult e = runCli("export " + store + " -o " + out, dir);
+    ASSERT_EQ(e.exitCode, 0) << e.err;
+    const nlohmann::json z0 = nlohmann::json::parse(readFile(out + "/0/.zarray"));
+    EXPECT_EQ(z0["dtype"], "|u1");
+    EXPECT_EQ(z0["fill_value"], 0);
+    EXPECT_EQ(nlohmann::json::parse(readFile(out + "/1/.zarray"))["dtype"], "<f4");
+    EXPECT_EQ(nlohmann::json::parse(readFile(out + "/sigma/0/.zarray"))["dtype"], "<f4");
+    // volstream's own Zarr reader gets the input back, background included (as 0).
+    auto mu0 = io::openVolume(out);
+    ASSERT_TRUE(mu0.ok()) << mu0.status().message();
+    EXPECT_EQ((*mu0)->info().type, ScalarType::kUInt8);
+    std::vector<uint8_t> got(v.size());
+    ASSERT_TRUE((*mu0)->readSlabNative(0, d.z, got.data()).ok());
+    EXPECT_EQ(got, v);
+
+    if (!fs::exists(kPython)) GTEST_SKIP() << kPython << " not found";
+    const fs::path script = sourceDir() / "tests" / "apps" / "read_zarr_export.py";
+    const std::string cmd = std::string(kPython) + " '" + script.string() + "' '" + out + "' '" +
+                            dir.path().string() + "' > '" + dir.file("py.txt") + "' 2>&1";
+    const int rc = std::system(cmd.c_str());
+    const int status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+    if (status == 3) GTEST_SKIP() << "python3-zarr not importable by " << kPython;
+    ASSERT_EQ(status, 0) << readFile(dir.file("py.txt"));
+    const nlohmann::json s = nlohmann::json::parse(readFile(dir.file("summary.json")));
+    EXPECT_EQ(s["mu"]["levels"][0]["dtype"], "|u1");
+    std::vector<float> want(v.begin(), v.end());
+    EXPECT_EQ(differing(want, dir.file("mu_0.bin")), 0u);
+}
+
 TEST(ExportCli, RefusesToReplaceWhatIsNotAZarrStore) {
     TempDir dir;
     const Dims3 d{6, 5, 4};

@@ -29,9 +29,15 @@ struct OmeZarrOptions {
     int threads = 0;
     /// The multiscales "name".
     std::string name = "volstream";
+    /// The type of level 0's μ array (σ and coarser levels stay float32): float32, or an 8- or
+    /// 16-bit integer type whose values every level-0 μ is (a store's unscaled integer level 0);
+    /// its NaN (background) voxels are written as `level0Fill`, the array's fill_value.
+    ScalarType level0Type = ScalarType::kFloat32;
+    int64_t level0Fill = 0;
 };
 
-/// Writes `out` as an NGFF 0.4 multiscale group: arrays "0" .. "levels-1" of μ (float32, blosc
+/// Writes `out` as an NGFF 0.4 multiscale group: arrays "0" .. "levels-1" of μ (float32 or, for
+/// level 0, options.level0Type; blosc
 /// lz4 + shuffle, `/` separator, fill_value NaN; chunks wholly NaN are not written), axes z, y,
 /// x, and a sibling group "sigma/" of the same layout with σ. `slab(l, z0, nz)` is called for
 /// one layer of chunks at a time, levels and layers in order, so memory holds one layer.
