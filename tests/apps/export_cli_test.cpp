@@ -48,6 +48,16 @@ size_t differing(const std::vector<float>& a, const std::string& rawFile) {
     return bad;
 }
 
+/// Runs tests/apps/read_zarr_export.py on `out` into `dir` (its output in py.txt): the exit
+/// status, 3 when zarr-python cannot be imported.
+int readWithZarrPython(const std::string& out, const TempDir& dir) {
+    const fs::path script = sourceDir() / "tests" / "apps" / "read_zarr_export.py";
+    const std::string cmd = std::string(kPython) + " '" + script.string() + "' '" + out + "' '" +
+                            dir.path().string() + "' > '" + dir.file("py.txt") + "' 2>&1";
+    const int rc = std::system(cmd.c_str());
+    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
 TEST(ExportCli, OmeZarrMatchesHybonExtractAtEveryLevel) {
     TempDir dir;
     const Dims3 d{19, 13, 9};
@@ -99,11 +109,7 @@ TEST(ExportCli, OmeZarrMatchesHybonExtractAtEveryLevel) {
     EXPECT_NE(info.out.find("zarr"), std::string::npos) << info.out;
 
     if (!fs::exists(kPython)) GTEST_SKIP() << kPython << " not found";
-    const fs::path script = sourceDir() / "tests" / "apps" / "read_zarr_export.py";
-    const std::string cmd = std::string(kPython) + " '" + script.string() + "' '" + out + "' '" +
-                            dir.path().string() + "' > '" + dir.file("py.txt") + "' 2>&1";
-    const int rc = std::system(cmd.c_str());
-    const int status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+    const int status = readWithZarrPython(out, dir);
     if (status == 3) GTEST_SKIP() << "python3-zarr not importable by " << kPython;
     ASSERT_EQ(status, 0) << readFile(dir.file("py.txt"));
     const nlohmann::json s = nlohmann::json::parse(readFile(dir.file("summary.json")));
@@ -183,11 +189,7 @@ TEST(ExportCli, AnIntegerLevelZeroKeepsItsType) {
     EXPECT_EQ(got, v);
 
     if (!fs::exists(kPython)) GTEST_SKIP() << kPython << " not found";
-    const fs::path script = sourceDir() / "tests" / "apps" / "read_zarr_export.py";
-    const std::string cmd = std::string(kPython) + " '" + script.string() + "' '" + out + "' '" +
-                            dir.path().string() + "' > '" + dir.file("py.txt") + "' 2>&1";
-    const int rc = std::system(cmd.c_str());
-    const int status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+    const int status = readWithZarrPython(out, dir);
     if (status == 3) GTEST_SKIP() << "python3-zarr not importable by " << kPython;
     ASSERT_EQ(status, 0) << readFile(dir.file("py.txt"));
     const nlohmann::json s = nlohmann::json::parse(readFile(dir.file("summary.json")));

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "support/hybon_support.h"
 #include "support/shared_context.h"
 #include "support/test_support.h"
 #include "volstream/hybon/builder.h"
@@ -105,15 +106,7 @@ Built buildAndExtract(io::VolumeSource& src, const std::string& path, const Buil
 Built buildAsFloat(io::VolumeSource& src, const std::string& path, BuildOptions o) {
     std::vector<float> f(size_t(src.info().dims.count()));
     EXPECT_TRUE(src.readSlab(0, src.info().dims.z, f.data()).ok());
-    const Dims3 d = src.info().dims;
-    auto s = buildHybon(
-        test::sharedContext(), d,
-        [&](int64_t z0, int64_t nz, float* out) {
-            std::memcpy(out, f.data() + size_t(z0 * d.sliceCount()),
-                        size_t(nz * d.sliceCount()) * sizeof(float));
-            return Status::Ok();
-        },
-        path, o);
+    auto s = test::tryBuildStore(f, src.info().dims, path, o);
     EXPECT_TRUE(s.ok()) << s.status().toString();
     Built b;
     auto store = HybonStore::open(path);
@@ -226,28 +219,14 @@ TEST(HybonNativeLevel0, WideTypesStayFloat32AndUnheldValuesAreRefused) {
         bad.level0Type = ScalarType::kUInt8;
         bad.planeByPlane = planes;
         bad.codec = planes ? io::Codec::kNone : io::Codec::kLz4;
-        auto s = buildHybon(
-            test::sharedContext(), d,
-            [&](int64_t z0, int64_t nz, float* out) {
-                std::memcpy(out, v.data() + size_t(z0 * d.sliceCount()),
-                            size_t(nz * d.sliceCount()) * 4);
-                return Status::Ok();
-            },
-            dir.file("bad.hybon"), bad);
+        auto s = test::tryBuildStore(v, d, dir.file("bad.hybon"), bad);
         ASSERT_FALSE(s.ok());
         EXPECT_EQ(s.status().code(), StatusCode::kInvalidArgument);
         EXPECT_NE(s.status().message().find("3.5"), std::string::npos) << s.status().message();
         EXPECT_FALSE(std::filesystem::exists(dir.file("bad.hybon")));
         // NaN with no background value to stand for it.
         v[777] = NAN;
-        s = buildHybon(
-            test::sharedContext(), d,
-            [&](int64_t z0, int64_t nz, float* out) {
-                std::memcpy(out, v.data() + size_t(z0 * d.sliceCount()),
-                            size_t(nz * d.sliceCount()) * 4);
-                return Status::Ok();
-            },
-            dir.file("bad.hybon"), bad);
+        s = test::tryBuildStore(v, d, dir.file("bad.hybon"), bad);
         ASSERT_FALSE(s.ok());
         EXPECT_NE(s.status().message().find("no background"), std::string::npos)
             << s.status().message();
