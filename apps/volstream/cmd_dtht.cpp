@@ -1,5 +1,6 @@
 // `volstream dtht build | extract | play`: build a DTHT store from a series, extract the
 // represented field of one step, and replay a navigation reporting what each step read and changed.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -15,6 +16,7 @@
 #include "volstream/dtht/builder.h"
 #include "volstream/io/dtht_format.h"
 #include "volstream/io/series.h"
+#include "volstream/io/tolerance.h"
 #include "volstream/io/volume_writer.h"
 
 namespace vs::cli {
@@ -22,7 +24,7 @@ namespace vs::cli {
 namespace {
 
 struct BuildArgs {
-    std::string series, out, keyframes = "first", codec = "none";
+    std::string series, out, keyframes = "first", codec = "none", tolerance;
     double lambda = 0.01, listThreshold = -1;
     int bins = 100, brick = 32;
     bool strict = false;
@@ -84,11 +86,25 @@ Status runBuild(const BuildArgs& args) {
     opt.strict = args.strict;
     opt.listThreshold = args.listThreshold;
     VS_ASSIGN_OR_RETURN(opt.keyframeInterval, parseKeyframes(args.keyframes));
-    VS_ASSIGN_OR_RETURN(opt.codec, io::parseCodec(args.codec));
-    if (io::codecIsLossy(opt.codec))
-        return invalidArgument("dtht build: --codec " + args.codec +
-                               " is not supported for DTHT stores yet (none, zstd, lz4, "
-                               "blosc-lz4, blosc-zstd)");
+    if (args.codec == "quantize") {
+        // Error-bounded values coded per value, then the payload's default lossless codec.
+        opt.quantize = true;
+        opt.codec = io::defaultLosslessCodec();
+    } else {
+        VS_ASSIGN_OR_RETURN(opt.codec, io::parseCodec(args.codec));
+        if (io::codecIsLossy(opt.codec))
+            return invalidArgument(
+                "dtht build: --codec " + args.codec +
+                " decodes a value from its whole block, so a voxel would decode differently in "
+                "an arrow and in an active set; for a bounded DTHT use --codec quantize");
+    }
+    if (!args.tolerance.empty()) {
+        if (!opt.quantize)
+            return invalidArgument("dtht build: --tolerance needs --codec quantize (codec " +
+                                   args.codec + " is lossless)");
+        VS_ASSIGN_OR_RETURN(io::Tolerance tol, io::parseTolerance(args.tolerance));
+        opt.tolerance = tol;
+    }
     Progress progress("dtht build");
     opt.progress = [&](const char* phase, int64_t step, int64_t steps) {
         progress.update(step, steps, std::string(phase) + " pass, steps");
@@ -103,6 +119,16 @@ Status runBuild(const BuildArgs& args) {
         args.out.c_str(), static_cast<long long>(s.steps), static_cast<long long>(s.voxelsPerStep),
         s.rangeMin, s.rangeMax, args.lambda, args.lambda * (s.rangeMax - s.rangeMin), args.bins,
         args.brick, args.keyframes.c_str(), args.codec.c_str());
+    if (s.tolerance > 0)
+        std::printf(
+            "  quantized values: tolerance %.6g (%.4g%% of the range), temporal threshold %.6g; "
+            "bound max of the two = %.6g; %llu values stored exactly\n",
+            s.tolerance, 100.0 * s.tolerance / (s.rangeMax - s.rangeMin),
+            args.lambda * (s.rangeMax - s.rangeMin),
+            std::max(s.tolerance, args.lambda * (s.rangeMax - s.rangeMin)),
+            static_cast<unsigned long long>(s.escapedValues));
+    else if (opt.quantize)
+        std::printf("  a constant series: values stored exactly, nothing to quantize\n");
     std::printf("  active sets    %12s  %7s of raw  (%llu voxels)\n",
                 humanBytes(double(s.activeBytes)).c_str(),
                 percent(double(s.activeBytes), raw).c_str(),
@@ -265,6 +291,8 @@ Status printDthtInfo(const std::string& path, bool json) {
     const std::string kf = h.keyframeInterval == 0   ? "first"
                            : h.keyframeInterval == 1 ? "all"
                                                      : std::to_string(h.keyframeInterval);
+    const bool quantized = h.valueCoding == io::DthtValueCoding::kQuantized;
+    const uint32_t quantCodeBytes = quantized ? io::DthtQuantizer::fromHeader(h)->codeBytes() : 0;
     if (json) {
         nlohmann::json j;
         j["path"] = path;
@@ -276,11 +304,33 @@ Status printDthtInfo(const std::string& path, bool json) {
         j["lambda"] = h.lambda;
         j["value_range"] = {h.rangeMin, h.rangeMax};
         j["keyframes"] = kf;
-        j["version"] = io::kDthtVersion;
-        j["codec"] = io::codecName(h.codec);
-        j["lossy"] = io::codecIsLossy(h.codec);
-        j["tolerance"] = nullptr;  // lossless leaves: the only error is the temporal λ
-        j["sample_types"] = {{"values", "float32"}, {"index", "uint16 | uint32 | bitmask"}};
+        j["version"] = h.version;
+        const double range = h.rangeMax - h.rangeMin;
+        if (quantized) {
+            j["codec"] = "quantize";
+            j["payload_codec"] = io::codecName(h.codec);
+            j["lossy"] = true;
+            j["tolerance"] = h.tolerance;
+            j["tolerance_fraction"] = range > 0 ? h.tolerance / range : 0.0;
+            j["sample_types"] = {{"values", "uint" + std::to_string(8 * quantCodeBytes) +
+                                                " cell codes (+ float32 escapes)"},
+                                 {"index", "uint16 | uint32 | bitmask"}};
+        } else {
+            j["codec"] = io::codecName(h.codec);
+            j["payload_codec"] = io::codecName(h.codec);
+            j["lossy"] = io::codecIsLossy(h.codec);
+            j["tolerance"] = nullptr;  // exact values: the only error is the temporal λ
+            j["tolerance_fraction"] = nullptr;
+            j["sample_types"] = {{"values", "float32"}, {"index", "uint16 | uint32 | bitmask"}};
+        }
+        // The quantizer sits inside the temporal recurrence (the test compares f with ĉ), so
+        // the bound is the larger share, not their sum.
+        j["split"] = {{"temporal_threshold", h.lambda * range},
+                      {"temporal_fraction", h.lambda},
+                      {"codec_tolerance", h.tolerance},
+                      {"bound", std::max(h.lambda * range, h.tolerance)},
+                      {"bound_fraction", range > 0 ? std::max(h.lambda * range, h.tolerance) / range
+                                                   : 0.0}};
         j["spacing"] = h.spacing;
         j["origin"] = h.origin;
         j["non_finite"] = h.nonFinite;
@@ -297,7 +347,13 @@ Status printDthtInfo(const std::string& path, bool json) {
         "%s: DTHT store, %s x %lld steps, %d bins over [%.9g, %.9g], lambda %g, brick %d, "
         "keyframes %s, codec %s\n",
         path.c_str(), toString(h.dims).c_str(), static_cast<long long>(h.steps), h.bins, h.rangeMin,
-        h.rangeMax, h.lambda, h.brick, kf.c_str(), io::codecName(h.codec));
+        h.rangeMax, h.lambda, h.brick, kf.c_str(),
+        quantized ? ("quantize + " + std::string(io::codecName(h.codec))).c_str()
+                  : io::codecName(h.codec));
+    if (quantized)
+        std::printf("  quantized values: tolerance %.6g (%.4g%% of the range), bound %.6g\n",
+                    h.tolerance, 100.0 * h.tolerance / (h.rangeMax - h.rangeMin),
+                    std::max(h.tolerance, h.lambda * (h.rangeMax - h.rangeMin)));
     const char* names[] = {"active sets", "forward arrows", "reverse arrows"};
     for (int k = 0; k < io::kDthtSetKinds; ++k)
         std::printf("  %-15s %8llu sets %14llu voxels %12s (%s of raw)\n", names[k],
@@ -328,8 +384,14 @@ void addDthtCommand(CLI::App& app, Action& action) {
         ->add_option("--keyframes", b->keyframes,
                      "active sets stored at: first | all | every K steps")
         ->capture_default_str();
-    build->add_option("--codec", b->codec, "leaf codec: none | zstd | lz4 | blosc-lz4 | blosc-zstd")
+    build
+        ->add_option("--codec", b->codec,
+                     "leaf codec: none | zstd | lz4 | blosc-lz4 | blosc-zstd | quantize "
+                     "(error-bounded values, then blosc-zstd)")
         ->capture_default_str();
+    build->add_option("--tolerance", b->tolerance,
+                      "quantize: the codec's share T of the bound, absolute or N% of the range "
+                      "(below lambda x range; default half of it)");
     build
         ->add_option("--list-threshold", b->listThreshold,
                      "leaves with more than this fraction active are arrays")

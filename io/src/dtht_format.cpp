@@ -193,16 +193,57 @@ Box3 DthtHeader::brickBox(int64_t index) const {
     return box;
 }
 
-uint64_t dthtLeafRawBytes(DthtLeafEncoding enc, uint64_t count, uint64_t brickVoxels) {
+uint64_t dthtLeafRawBytes(DthtLeafEncoding enc, uint64_t count, uint64_t brickVoxels,
+                          uint32_t valueBytes) {
     switch (enc) {
         case DthtLeafEncoding::kList:
-            return count * (indexBytes(brickVoxels) + 4);
+            return count * (indexBytes(brickVoxels) + valueBytes);
         case DthtLeafEncoding::kBitmask:
-            return (brickVoxels + 7) / 8 + count * 4;
+            return (brickVoxels + 7) / 8 + count * valueBytes;
         case DthtLeafEncoding::kDense:
-            return brickVoxels * 4;
+            return brickVoxels * valueBytes;
     }
     return 0;
+}
+
+// ---------------------------------------------------------------------------------- quantizer
+
+Result<DthtQuantizer> DthtQuantizer::make(double rangeMin, double rangeMax, int bins,
+                                          double tolerance) {
+    if (!(std::isfinite(tolerance) && tolerance > 0.0))
+        return invalidArgument("quantizer tolerance must be a finite number > 0");
+    if (!(std::isfinite(rangeMin) && std::isfinite(rangeMax) && rangeMax >= rangeMin) || bins < 1)
+        return invalidArgument("quantizer needs a finite value range and bins >= 1");
+    DthtQuantizer q;
+    // The bins' own convention (analysis::EqualBins, numpy): [x, x] becomes [x − 0.5, x + 0.5].
+    double lo = rangeMin, hi = rangeMax;
+    if (lo == hi) {
+        lo -= 0.5;
+        hi += 0.5;
+    }
+    q.m_lo = lo;
+    q.m_binWidth = (hi - lo) / static_cast<double>(bins);
+    const double cells = std::ceil(q.m_binWidth / (2.0 * tolerance));
+    if (!(cells <= double(1u << 30)))
+        return invalidArgument("tolerance " + std::to_string(tolerance) +
+                               " needs more than 2^30 cells in a bin of width " +
+                               std::to_string(q.m_binWidth) + ": use a lossless codec");
+    q.m_cells = static_cast<uint32_t>(std::max(1.0, cells));
+    q.m_cellWidth = q.m_binWidth / static_cast<double>(q.m_cells);
+    q.m_codeBytes = q.m_cells < 256 ? 1 : q.m_cells < 65536 ? 2 : 4;
+    return q;
+}
+
+uint32_t DthtQuantizer::cellOf(float v, int bin) const {
+    const double e = m_lo + bin * m_binWidth;
+    const double x = std::floor((static_cast<double>(v) - e) / m_cellWidth);
+    if (!(x >= 0.0)) return 0;
+    if (x >= static_cast<double>(m_cells - 1)) return m_cells - 1;
+    return static_cast<uint32_t>(x);
+}
+
+float DthtQuantizer::centre(uint32_t code, int bin) const {
+    return static_cast<float>(m_lo + bin * m_binWidth + (code + 0.5) * m_cellWidth);
 }
 
 std::vector<int64_t> bonBrickOrder(const Dims3& g) {
@@ -259,6 +300,8 @@ void dthtEncodeHeader(const DthtHeader& h, uint64_t tableOffset, uint8_t* p) {
     for (int i = 0; i < 3; ++i) put<double>(p + 104 + 8 * i, h.spacing[static_cast<size_t>(i)]);
     for (int i = 0; i < 3; ++i) put<double>(p + 128 + 8 * i, h.origin[static_cast<size_t>(i)]);
     put<int64_t>(p + 152, h.nonFinite);
+    p[81] = static_cast<uint8_t>(h.valueCoding);
+    put<double>(p + 184, h.tolerance);
     put<uint64_t>(p + 160, tableOffset);
     const uint64_t entries = static_cast<uint64_t>(kDthtSetKinds) * static_cast<uint64_t>(h.steps) *
                              static_cast<uint64_t>(h.bins);
@@ -288,11 +331,19 @@ Status validateHeader(const DthtHeader& h) {
     if (!(h.lambda >= 0.0 && h.lambda <= 1.0)) return corrupt("header: bad lambda");
     if (!std::isfinite(h.rangeMin) || !std::isfinite(h.rangeMax) || h.rangeMax < h.rangeMin)
         return corrupt("header: bad value range");
-    // The lossless codecs only: zfp needs the bound split of DESIGN §4, not taken yet.
+    // Leaf payloads take lossless codecs only: the error-bounded part is the value coding, whose
+    // decoded value does not depend on the set it is read from (zfp's would: DthtQuantizer).
     if (static_cast<uint8_t>(h.codec) > kMaxCodec) return corrupt("header: unknown codec");
     if (codecIsLossy(h.codec))
         return corrupt(std::string("header: codec ") + codecName(h.codec) +
                        " is not supported by DTHT stores (lossless codecs only)");
+    if (static_cast<uint8_t>(h.valueCoding) > 1) return corrupt("header: unknown value coding");
+    if (h.valueCoding == DthtValueCoding::kFloat32 && h.tolerance != 0.0)
+        return corrupt("header: a tolerance without quantized values");
+    if (h.valueCoding == DthtValueCoding::kQuantized) {
+        auto q = DthtQuantizer::fromHeader(h);
+        if (!q.ok()) return corrupt("header: " + q.status().message());
+    }
     if (h.keyframeInterval < 0) return corrupt("header: bad keyframe interval");
     return Status::Ok();
 }
@@ -315,6 +366,9 @@ Result<std::unique_ptr<DthtWriter>> DthtWriter::create(const std::string& path,
 
 DthtWriter::DthtWriter(std::unique_ptr<AtomicFileWriter> file, const DthtHeader& header)
     : m_file(std::move(file)), m_header(header), m_grid(header.brickGrid()) {
+    m_header.version = kDthtVersion;
+    if (header.valueCoding == DthtValueCoding::kQuantized)
+        m_quant = *DthtQuantizer::fromHeader(header);  // validated by create()
     m_table.resize(static_cast<size_t>(kDthtSetKinds) * static_cast<size_t>(header.steps) *
                    static_cast<size_t>(header.bins));
     const std::vector<int64_t> order = bonBrickOrder(m_grid);
@@ -362,7 +416,15 @@ Status DthtWriter::addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
     } else {
         enc = DthtLeafEncoding::kList;
     }
-    const uint64_t rawBytes = dthtLeafRawBytes(enc, count, n);
+    const uint32_t valueBytes = m_quant ? m_quant->codeBytes() : 4;
+    m_escaped.clear();
+    if (m_quant) {
+        for (size_t i = 0; i < count; ++i)
+            if (m_quant->encode(value[i], bin) == m_quant->escapeCode())
+                m_escaped.push_back(value[i]);
+    }
+    const uint64_t rawBytes =
+        dthtLeafRawBytes(enc, count, n, valueBytes) + 4 * uint64_t(m_escaped.size());
     m_raw.resize(static_cast<size_t>(rawBytes));
     uint8_t* r = m_raw.data();
     switch (enc) {
@@ -386,14 +448,34 @@ Status DthtWriter::addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
         case DthtLeafEncoding::kDense:
             break;
     }
-    std::memcpy(r, value.data(), 4 * count);
+    if (m_quant) {
+        for (size_t i = 0; i < count; ++i) {
+            const uint32_t code = m_quant->encode(value[i], bin);
+            switch (valueBytes) {
+                case 1:
+                    r[i] = static_cast<uint8_t>(code);
+                    break;
+                case 2:
+                    put<uint16_t>(r + 2 * i, static_cast<uint16_t>(code));
+                    break;
+                default:
+                    put<uint32_t>(r + 4 * i, code);
+            }
+        }
+        r += static_cast<size_t>(valueBytes) * count;
+        std::memcpy(r, m_escaped.data(), 4 * m_escaped.size());
+    } else {
+        std::memcpy(r, value.data(), 4 * count);
+    }
 
     uint8_t encByte = static_cast<uint8_t>(enc);
     const uint8_t* stored = m_raw.data();
     size_t storedBytes = m_raw.size();
     if (m_header.codec != Codec::kNone) {
         m_scratch.clear();
-        VS_RETURN_IF_ERROR(encodePayload(m_header.codec, m_raw.data(), m_raw.size(), m_scratch));
+        // Quantized payloads are mostly u16 indices and narrow codes: shuffle by the index width.
+        VS_RETURN_IF_ERROR(encodePayload(m_header.codec, m_raw.data(), m_raw.size(), m_scratch,
+                                         m_quant ? 2 : 4));
         if (m_scratch.size() < m_raw.size()) {
             stored = m_scratch.data();
             storedBytes = m_scratch.size();
@@ -492,11 +574,17 @@ Result<std::shared_ptr<DthtReader>> DthtReader::open(const std::string& path) {
     uint8_t p[kDthtHeaderBytes];
     VS_RETURN_IF_ERROR(file.readAt(0, p, sizeof p));
     if (get<uint64_t>(p) != kDthtMagic) return bad("not a .dtht store (bad magic)");
-    if (get<uint32_t>(p + 8) != kDthtVersion)
-        return unsupported(path + ": .dtht version " + std::to_string(get<uint32_t>(p + 8)) +
-                           " (this build reads version 1)");
+    const uint32_t version = get<uint32_t>(p + 8);
+    if (version < kDthtOldestVersion || version > kDthtVersion)
+        return unsupported(path + ": .dtht version " + std::to_string(version) +
+                           " (this build reads versions " + std::to_string(kDthtOldestVersion) +
+                           " to " + std::to_string(kDthtVersion) + ")");
     if (get<uint64_t>(p + 248) != checksum64(p, 248)) return bad("header checksum mismatch");
     DthtHeader& h = r->m_header;
+    h.version = version;
+    // Version 1 has zeros here: float32 values, no tolerance.
+    h.valueCoding = static_cast<DthtValueCoding>(p[81]);
+    h.tolerance = get<double>(p + 184);
     h.dims = {get<int64_t>(p + 16), get<int64_t>(p + 24), get<int64_t>(p + 32)};
     h.brick = get<int32_t>(p + 40);
     h.bins = get<int32_t>(p + 44);
@@ -512,6 +600,7 @@ Result<std::shared_ptr<DthtReader>> DthtReader::open(const std::string& path) {
     h.nonFinite = get<int64_t>(p + 152);
     Status v = validateHeader(h);
     if (!v.ok()) return bad(v.message());
+    if (h.valueCoding == DthtValueCoding::kQuantized) r->m_quant = *DthtQuantizer::fromHeader(h);
     const uint64_t tableOffset = get<uint64_t>(p + 160);
     const uint64_t entries = get<uint64_t>(p + 168);
     const uint64_t expect = static_cast<uint64_t>(kDthtSetKinds) * static_cast<uint64_t>(h.steps) *
@@ -642,8 +731,14 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
         if (count == 0 || count > n) return badLeaf("bad voxel count");
         if (rel > payloadEnd || stored > payloadEnd - rel)
             return badLeaf("payload outside its set");
-        if (rawBytes != dthtLeafRawBytes(enc, count, n))
-            return badLeaf("payload size disagrees with its count");
+        const uint32_t valueBytes = m_quant ? m_quant->codeBytes() : 4;
+        const uint64_t baseBytes = dthtLeafRawBytes(enc, count, n, valueBytes);
+        // Quantized leaves end with 4 bytes per escaped value.
+        const bool sizeOk =
+            m_quant ? rawBytes >= baseBytes && (rawBytes - baseBytes) % 4 == 0 &&
+                          (rawBytes - baseBytes) / 4 <= count
+                    : rawBytes == baseBytes;
+        if (!sizeOk) return badLeaf("payload size disagrees with its count");
         const uint8_t* src = bytes.data() + rel;
         if (checksum64(src, stored) != sum) return badLeaf("checksum mismatch");
         const uint8_t* r = src;
@@ -692,7 +787,29 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
                 for (uint32_t j = 0; j < count; ++j) leaf.index[j] = j;
                 break;
         }
-        std::memcpy(leaf.value.data(), r, 4ull * count);
+        if (m_quant) {
+            const uint32_t escape = m_quant->escapeCode();
+            const uint8_t* esc = r + static_cast<size_t>(valueBytes) * count;
+            const uint64_t escapes = (rawBytes - baseBytes) / 4;
+            uint64_t used = 0;
+            for (uint32_t j = 0; j < count; ++j) {
+                const uint32_t code = valueBytes == 1   ? r[j]
+                                      : valueBytes == 2 ? get<uint16_t>(r + 2 * j)
+                                                        : get<uint32_t>(r + 4 * j);
+                if (code > escape) return badLeaf("value code out of range");
+                if (code < escape) {
+                    leaf.value[j] = m_quant->centre(code, bin);
+                    continue;
+                }
+                if (used == escapes) return badLeaf("more escaped values than stored");
+                const float v = get<float>(esc + 4 * used++);
+                if (!std::isfinite(v)) return badLeaf("escaped value is not finite");
+                leaf.value[j] = v;
+            }
+            if (used != escapes) return badLeaf("fewer escaped values than stored");
+        } else {
+            std::memcpy(leaf.value.data(), r, 4ull * count);
+        }
         total += count;
         leafFn(leaf);
     }

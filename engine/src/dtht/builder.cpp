@@ -2,6 +2,7 @@
 #include "volstream/dtht/builder.h"
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <vector>
 
@@ -93,6 +94,20 @@ struct BinLists {
     }
 };
 
+/// The quantized ĉ of a finite f: the centre of its cell when that lies in f's bin and within
+/// `tolerance` of f, else f itself (stored exactly by an escape code). A function of f alone, so
+/// every set that names the voxel with this value holds the same float.
+float represent(const io::DthtQuantizer& q, const analysis::EqualBins& bins, float f,
+                double tolerance, uint64_t& escaped) {
+    const int k = bins.binOf(f);
+    const float r = q.centre(q.cellOf(f, k), k);
+    if (bins.binOf(r) == k &&
+        std::abs(static_cast<double>(r) - static_cast<double>(f)) <= tolerance) [[likely]]
+        return r;
+    ++escaped;
+    return f;
+}
+
 }  // namespace
 
 std::unique_ptr<StepSource> seriesSource(io::Series series) {
@@ -157,7 +172,8 @@ Result<BuildSummary> buildDtht(StepSource& source, const std::string& path,
         hi = std::max(hi, static_cast<double>(mx));
     }
     if (options.progress) options.progress("range", steps, steps);
-    if (!(lo <= hi)) return invalidArgument(path + ": the series has no finite sample");
+    // A series without a finite sample is a store without an active voxel (range [0, 0]).
+    if (!(lo <= hi)) lo = hi = 0.0;
     sum.rangeMin = lo;
     sum.rangeMax = hi;
     sum.scanSeconds = secondsSince(t0);
@@ -176,6 +192,34 @@ Result<BuildSummary> buildDtht(StepSource& source, const std::string& path,
     h.spacing = source.spacing();
     h.origin = source.origin();
     h.nonFinite = sum.nonFinite;
+    const double bound = options.lambda * (hi - lo);
+    if (!options.quantize && options.tolerance)
+        return invalidArgument("--tolerance needs a quantized store (codec " +
+                               std::string(io::codecName(options.codec)) + " is lossless)");
+    if (options.quantize && codecIsLossy(options.codec))
+        return invalidArgument(std::string("the payload codec of a quantized store must be "
+                                           "lossless, not ") +
+                               io::codecName(options.codec));
+    if (options.quantize && bound > 0.0) {
+        // A constant series (or lambda 0) leaves the codec no share: its values stay exact.
+        const double tol = options.tolerance ? options.tolerance->resolve(lo, hi) : 0.5 * bound;
+        if (!(std::isfinite(tol) && tol > 0.0 && tol < bound))
+            return invalidArgument("--tolerance " +
+                                   (options.tolerance ? options.tolerance->toString()
+                                                      : std::to_string(tol)) +
+                                   " (" + std::to_string(tol) +
+                                   ") must be below lambda x range = " + std::to_string(bound) +
+                                   ", the total bound");
+        h.valueCoding = io::DthtValueCoding::kQuantized;
+        h.tolerance = tol;
+    }
+    std::optional<io::DthtQuantizer> quant;
+    if (h.valueCoding == io::DthtValueCoding::kQuantized) {
+        auto q = io::DthtQuantizer::fromHeader(h);
+        if (!q.ok()) return invalidArgument("--tolerance: " + q.status().message());
+        quant = *q;
+    }
+    sum.tolerance = h.tolerance;
     VS_ASSIGN_OR_RETURN(std::unique_ptr<io::DthtWriter> writer, io::DthtWriter::create(path, h));
 
     // Pass 2: one step at a time; c holds c_{t−1} and becomes c_t in place, voxel by voxel.
@@ -198,8 +242,12 @@ Result<BuildSummary> buildDtht(StepSource& source, const std::string& path,
                     for (int64_t x = box.lo.x; x < box.hi.x; ++x, ++local) {
                         float& cv = c[static_cast<size_t>(row + x)];
                         const float old = cv;
-                        const bool changed =
+                        bool changed =
                             updateRepresented(cv, f[static_cast<size_t>(row + x)], threshold);
+                        if (quant && changed && !std::isnan(cv)) {
+                            cv = represent(*quant, bins, cv, h.tolerance, sum.escapedValues);
+                            changed = std::bit_cast<uint32_t>(cv) != std::bit_cast<uint32_t>(old);
+                        }
                         if (t > 0 && changed) {
                             if (!std::isnan(cv)) forward.push(bins.binOf(cv), local, cv);
                             if (!std::isnan(old)) reverse.push(bins.binOf(old), local, old);

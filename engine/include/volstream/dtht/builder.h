@@ -8,12 +8,14 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "volstream/core/status.h"
 #include "volstream/core/types.h"
 #include "volstream/io/codec.h"
 #include "volstream/io/series.h"
+#include "volstream/io/tolerance.h"
 
 namespace vs::dtht {
 
@@ -63,6 +65,12 @@ struct BuildOptions {
     double listThreshold = -1;  ///< < 0: defaultListThreshold(codec)
     /// Non-finite samples are background (never active) unless strict, where they are an error.
     bool strict = false;
+    /// Quantized values (io::DthtQuantizer, error-bounded): a voxel that changes takes the
+    /// quantized ĉ = Q(f) instead of f, and the temporal test compares f with ĉ, so the bound is
+    /// max(λ_t·range, T) and never the sum. Leaf payloads still use `codec` (lossless).
+    bool quantize = false;
+    /// The quantizer's share T (absolute or N% of the range), below L·range; unset: half of it.
+    std::optional<io::Tolerance> tolerance;
     /// phase is "range" or "build"; step counts 0..steps.
     std::function<void(const char* phase, int64_t step, int64_t steps)> progress;
 };
@@ -72,6 +80,10 @@ struct BuildSummary {
     int64_t voxelsPerStep = 0;
     double rangeMin = 0, rangeMax = 0;
     int64_t nonFinite = 0;
+    /// Quantized stores: T in data units (0 otherwise), and the updated values the grid could
+    /// not hold within T in their bin, stored exactly.
+    double tolerance = 0;
+    uint64_t escapedValues = 0;
     uint64_t activeBytes = 0, forwardBytes = 0, reverseBytes = 0;  ///< stored, incl. directories
     uint64_t activeVoxels = 0, arrowVoxels = 0;  ///< arrowVoxels counts both directions
     uint64_t leavesList = 0, leavesBitmask = 0, leavesDense = 0;

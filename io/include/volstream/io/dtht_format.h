@@ -7,6 +7,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <span>
 #include <string>
 #include <unordered_map>
@@ -22,7 +23,9 @@ namespace vs::io {
 class RandomAccessFile;
 
 inline constexpr uint64_t kDthtMagic = 0x3130544854445356ull;  ///< "VSDTHT01" little endian
-inline constexpr uint32_t kDthtVersion = 1;
+/// Version 2 added quantized values (DthtValueCoding); version 1 stores still read.
+inline constexpr uint32_t kDthtVersion = 2;
+inline constexpr uint32_t kDthtOldestVersion = 1;
 inline constexpr size_t kDthtHeaderBytes = 256;
 inline constexpr size_t kDthtSetEntryBytes = 40;
 inline constexpr size_t kDthtLeafRecordBytes = 32;
@@ -47,8 +50,15 @@ enum class DthtLeafEncoding : uint8_t {
 /// Set in the encoding byte when the payload is stored without the store's codec (it did not help).
 inline constexpr uint8_t kDthtLeafUncompressed = 0x80;
 
+/// How leaf values are stored. Values are part of the file format.
+enum class DthtValueCoding : uint8_t {
+    kFloat32 = 0,    ///< the represented values as float32 (exact)
+    kQuantized = 1,  ///< per-bin integer codes of a DthtQuantizer (error-bounded), see below
+};
+
 /// Store-wide parameters (the header).
 struct DthtHeader {
+    uint32_t version = kDthtVersion;  ///< as read (a writer always writes kDthtVersion)
     Dims3 dims;
     int32_t brick = 32;   ///< B, leaf bricks are B^3 (edge bricks smaller)
     int32_t bins = 100;   ///< b equal-width bins over [rangeMin, rangeMax]
@@ -61,6 +71,10 @@ struct DthtHeader {
     std::array<double, 3> spacing{1, 1, 1};
     std::array<double, 3> origin{0, 0, 0};
     int64_t nonFinite = 0;  ///< non-finite input samples, stored as background (never active)
+    DthtValueCoding valueCoding = DthtValueCoding::kFloat32;
+    /// kQuantized: the codec's share of the bound, absolute (|f − ĉ| <= tolerance where a voxel
+    /// was updated); 0 for kFloat32.
+    double tolerance = 0.0;
 
     Dims3 brickGrid() const;
     int64_t brickCount() const { return brickGrid().count(); }
@@ -88,8 +102,44 @@ struct DthtLeaf {
     std::vector<float> value;
 };
 
-/// Leaf payload bytes (before the codec) for `count` of `brickVoxels` active, per encoding.
-uint64_t dthtLeafRawBytes(DthtLeafEncoding enc, uint64_t count, uint64_t brickVoxels);
+/// The deterministic per-value quantizer of kQuantized stores. Bin k (of the store's equal-width
+/// bins) is cut into `subcells()` equal cells of width 2·tolerance or less; a value of bin k is
+/// represented by the centre of its cell, so it stays in bin k and within tolerance of the value.
+/// A value is coded by its cell in its bin (a small integer), decoded from (bin, code) alone: the
+/// same value decodes to the same float in every set that holds it (active sets and both arrows),
+/// which a block transform such as zfp cannot promise (it decodes a value from its whole block).
+/// Values the grid cannot represent bit for bit travel as an escape code plus the exact float.
+class DthtQuantizer {
+  public:
+    /// kInvalidArgument when tolerance is not finite and > 0, or too small for 2^30 cells a bin.
+    static Result<DthtQuantizer> make(double rangeMin, double rangeMax, int bins, double tolerance);
+    /// The quantizer of a kQuantized header.
+    static Result<DthtQuantizer> fromHeader(const DthtHeader& h) {
+        return make(h.rangeMin, h.rangeMax, h.bins, h.tolerance);
+    }
+    uint32_t subcells() const { return m_cells; }
+    /// Bytes of one code: 1, 2 or 4 (the cells of a bin plus the escape code).
+    uint32_t codeBytes() const { return m_codeBytes; }
+    uint32_t escapeCode() const { return m_cells; }
+    /// The cell of v in bin `bin` (clamped into the bin's cells).
+    uint32_t cellOf(float v, int bin) const;
+    /// The centre of cell `code` of bin `bin`, as float32.
+    float centre(uint32_t code, int bin) const;
+    /// centre(cellOf(v, bin), bin) when it is v bit for bit, else escapeCode().
+    uint32_t encode(float v, int bin) const {
+        const uint32_t q = cellOf(v, bin);
+        return centre(q, bin) == v ? q : m_cells;
+    }
+
+  private:
+    double m_lo = 0, m_binWidth = 0, m_cellWidth = 0;
+    uint32_t m_cells = 1, m_codeBytes = 1;
+};
+
+/// Leaf payload bytes (before the codec) for `count` of `brickVoxels` active, per encoding, with
+/// float32 values (valueBytes 4) or codes of valueBytes each; escaped values add 4 bytes each.
+uint64_t dthtLeafRawBytes(DthtLeafEncoding enc, uint64_t count, uint64_t brickVoxels,
+                          uint32_t valueBytes = 4);
 
 /// The branch-on-need octree over the brick grid: each axis of a node splits at the largest power
 /// of two below its size. Returns the linear brick indices in depth-first (file) order.
@@ -106,6 +156,8 @@ Result<std::vector<int64_t>> bonDecodeMasks(const Dims3& brickGrid, std::span<co
 class DthtWriter {
   public:
     /// header.listThreshold: a leaf with more than this fraction of its voxels active is an array.
+    /// kQuantized: values are coded losslessly (escaped where off the grid), so a reader returns
+    /// exactly the floats given to addLeaf; a builder passes values it represented on the grid.
     static Result<std::unique_ptr<DthtWriter>> create(const std::string& path,
                                                       const DthtHeader& header);
     /// Adds one leaf of set (kind, t, bin). Within a set, bricks come in bonBrickOrder order and
@@ -148,6 +200,8 @@ class DthtWriter {
     std::unordered_map<size_t, OpenSet> m_open;
     uint64_t m_buffered = 0;
     std::vector<uint8_t> m_scratch, m_raw;
+    std::optional<DthtQuantizer> m_quant;
+    std::vector<float> m_escaped;
 };
 
 /// Reads a .dtht with pread; thread-safe (readSet/decodeSet may run on several threads at once).
@@ -182,6 +236,7 @@ class DthtReader {
     uint64_t m_fileBytes = 0;
     DthtHeader m_header;
     std::vector<DthtSetEntry> m_table;
+    std::optional<DthtQuantizer> m_quant;
 };
 
 /// Writes a header struct into its 256 fixed bytes (exposed for the format tests).
