@@ -325,12 +325,12 @@ Status printDthtInfo(const std::string& path, bool json) {
         }
         // The quantizer sits inside the temporal recurrence (the test compares f with ĉ), so
         // the bound is the larger share, not their sum.
-        j["split"] = {{"temporal_threshold", h.lambda * range},
-                      {"temporal_fraction", h.lambda},
-                      {"codec_tolerance", h.tolerance},
-                      {"bound", std::max(h.lambda * range, h.tolerance)},
-                      {"bound_fraction", range > 0 ? std::max(h.lambda * range, h.tolerance) / range
-                                                   : 0.0}};
+        j["split"] = {
+            {"temporal_threshold", h.lambda * range},
+            {"temporal_fraction", h.lambda},
+            {"codec_tolerance", h.tolerance},
+            {"bound", std::max(h.lambda * range, h.tolerance)},
+            {"bound_fraction", range > 0 ? std::max(h.lambda * range, h.tolerance) / range : 0.0}};
         j["spacing"] = h.spacing;
         j["origin"] = h.origin;
         j["non_finite"] = h.nonFinite;

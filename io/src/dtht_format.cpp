@@ -474,8 +474,8 @@ Status DthtWriter::addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
     if (m_header.codec != Codec::kNone) {
         m_scratch.clear();
         // Quantized payloads are mostly u16 indices and narrow codes: shuffle by the index width.
-        VS_RETURN_IF_ERROR(encodePayload(m_header.codec, m_raw.data(), m_raw.size(), m_scratch,
-                                         m_quant ? 2 : 4));
+        VS_RETURN_IF_ERROR(
+            encodePayload(m_header.codec, m_raw.data(), m_raw.size(), m_scratch, m_quant ? 2 : 4));
         if (m_scratch.size() < m_raw.size()) {
             stored = m_scratch.data();
             storedBytes = m_scratch.size();
@@ -734,10 +734,9 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
         const uint32_t valueBytes = m_quant ? m_quant->codeBytes() : 4;
         const uint64_t baseBytes = dthtLeafRawBytes(enc, count, n, valueBytes);
         // Quantized leaves end with 4 bytes per escaped value.
-        const bool sizeOk =
-            m_quant ? rawBytes >= baseBytes && (rawBytes - baseBytes) % 4 == 0 &&
-                          (rawBytes - baseBytes) / 4 <= count
-                    : rawBytes == baseBytes;
+        const bool sizeOk = m_quant ? rawBytes >= baseBytes && (rawBytes - baseBytes) % 4 == 0 &&
+                                          (rawBytes - baseBytes) / 4 <= count
+                                    : rawBytes == baseBytes;
         if (!sizeOk) return badLeaf("payload size disagrees with its count");
         const uint8_t* src = bytes.data() + rel;
         if (checksum64(src, stored) != sum) return badLeaf("checksum mismatch");

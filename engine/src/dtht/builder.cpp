@@ -204,12 +204,11 @@ Result<BuildSummary> buildDtht(StepSource& source, const std::string& path,
         // A constant series (or lambda 0) leaves the codec no share: its values stay exact.
         const double tol = options.tolerance ? options.tolerance->resolve(lo, hi) : 0.5 * bound;
         if (!(std::isfinite(tol) && tol > 0.0 && tol < bound))
-            return invalidArgument("--tolerance " +
-                                   (options.tolerance ? options.tolerance->toString()
-                                                      : std::to_string(tol)) +
-                                   " (" + std::to_string(tol) +
-                                   ") must be below lambda x range = " + std::to_string(bound) +
-                                   ", the total bound");
+            return invalidArgument(
+                "--tolerance " +
+                (options.tolerance ? options.tolerance->toString() : std::to_string(tol)) + " (" +
+                std::to_string(tol) + ") must be below lambda x range = " + std::to_string(bound) +
+                ", the total bound");
         h.valueCoding = io::DthtValueCoding::kQuantized;
         h.tolerance = tol;
     }

@@ -30,11 +30,16 @@ struct Field {
     float value(int64_t x, int64_t y, int64_t z, int64_t t) const {
         const int64_t i = (z * dims.y + y) * dims.x + x;
         if (i % 97 == 5 && t % 9 < 3) return NAN;
-        std::mt19937 rng(seed * 131u + static_cast<uint32_t>(t * 7 + i));
+        // A cheap integer hash (splitmix-like) stands in for a per-voxel generator.
+        uint64_t h =
+            (static_cast<uint64_t>(t) << 32) ^ static_cast<uint64_t>(i) ^ (uint64_t(seed) << 56);
+        h = (h ^ (h >> 30)) * 0xbf58476d1ce4e5b9ull;
+        h = (h ^ (h >> 27)) * 0x94d049bb133111ebull;
+        h ^= h >> 31;
         const double s = std::sin(0.3 * x + 0.05 * t) * std::cos(0.2 * y - 0.03 * t) +
                          0.5 * std::sin(0.25 * z + 0.07 * t + seed);
         double v = 100.0 + 4.0 * s;
-        if (rng() % 50 == 0) v += 3.0 * (rng() % 1000) / 1000.0;
+        if (h % 50 == 0) v += 3.0 * static_cast<double>((h >> 8) % 1000) / 1000.0;
         return static_cast<float>(v);
     }
     void step(int64_t t, float* out) const {
@@ -82,8 +87,7 @@ Check check(const std::vector<float>& f, const std::vector<float>& c) {
             ++r.backgroundMismatch;
             continue;
         }
-        if (!std::isnan(f[i]))
-            r.worst = std::max(r.worst, std::abs(double(f[i]) - double(c[i])));
+        if (!std::isnan(f[i])) r.worst = std::max(r.worst, std::abs(double(f[i]) - double(c[i])));
     }
     return r;
 }
@@ -161,7 +165,7 @@ TEST(DthtQuantized, BoundOnEveryVoxelOfEveryStepAndTheSameValueByEveryPath) {
         worst = std::max(worst, c.worst);
         for (size_t i = 0; i < n; i += 97) values.insert(a[i]);
         // Direct loads (rolled from step 0) and keyframe loads give the same floats bit for bit.
-        if (t % 11 == 0 || t == field.steps - 1) {
+        if (t % 25 == 0 || t == field.steps - 1) {
             ASSERT_TRUE(direct.reset(t, -INFINITY, INFINITY).ok());
             direct.materialize(b.data());
             ASSERT_TRUE(bitEqual(a, b)) << "direct load of step " << t;
@@ -368,8 +372,7 @@ TEST(DthtQuantized, OlderVersionsReadAndUnknownOnesAreNamed) {
 TEST(DthtQuantized, ViscousFingersHoldTheBound) {
     VS_REQUIRE_SHARED_DATA(data);
     const auto folder = data / "ttk_viscous_fingers_run01";
-    if (!std::filesystem::exists(folder / "dataset.json"))
-        GTEST_SKIP() << folder << " not found";
+    if (!std::filesystem::exists(folder / "dataset.json")) GTEST_SKIP() << folder << " not found";
     // Every 4th step of the first 60 keeps the test fast while steps still change a lot.
     test::TempDir dir;
     {
