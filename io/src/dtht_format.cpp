@@ -428,16 +428,26 @@ Status DthtWriter::addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
     m_raw.resize(static_cast<size_t>(rawBytes));
     uint8_t* r = m_raw.data();
     switch (enc) {
-        case DthtLeafEncoding::kList:
+        case DthtLeafEncoding::kList: {
+            // Quantized stores keep gaps (index − previous − 1): small numbers, which the byte
+            // shuffle and the codec squeeze far better than the indices themselves.
+            const bool gaps = m_quant.has_value();
             if (indexBytes(n) == 2) {
                 for (size_t i = 0; i < count; ++i)
-                    put<uint16_t>(r + 2 * i, static_cast<uint16_t>(index[i]));
+                    put<uint16_t>(r + 2 * i,
+                                  static_cast<uint16_t>(gaps && i > 0 ? index[i] - index[i - 1] - 1
+                                                                      : index[i]));
                 r += 2 * count;
+            } else if (gaps) {
+                for (size_t i = 0; i < count; ++i)
+                    put<uint32_t>(r + 4 * i, i > 0 ? index[i] - index[i - 1] - 1 : index[i]);
+                r += 4 * count;
             } else {
                 std::memcpy(r, index.data(), 4 * count);
                 r += 4 * count;
             }
             break;
+        }
         case DthtLeafEncoding::kBitmask: {
             const size_t maskBytes = static_cast<size_t>((n + 7) / 8);
             std::memset(r, 0, maskBytes);
@@ -755,8 +765,19 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
         switch (enc) {
             case DthtLeafEncoding::kList: {
                 const uint32_t ib = indexBytes(n);
+                const bool gaps = m_quant.has_value();
+                uint64_t next = 0;  // gaps: the least index the next entry can name
                 for (uint32_t j = 0; j < count; ++j) {
-                    leaf.index[j] = ib == 2 ? get<uint16_t>(r + 2 * j) : get<uint32_t>(r + 4 * j);
+                    const uint64_t entry =
+                        ib == 2 ? get<uint16_t>(r + 2 * j) : get<uint32_t>(r + 4 * j);
+                    if (gaps) {
+                        const uint64_t idx = next + entry;
+                        if (idx >= n) return badLeaf("list gaps run out of the brick");
+                        leaf.index[j] = static_cast<uint32_t>(idx);
+                        next = idx + 1;
+                        continue;
+                    }
+                    leaf.index[j] = static_cast<uint32_t>(entry);
                     if (leaf.index[j] >= n || (j > 0 && leaf.index[j] <= leaf.index[j - 1]))
                         return badLeaf("list indices out of order or out of the brick");
                 }

@@ -323,6 +323,56 @@ TEST_F(DthtCli, PlayFollowsAStepListAndBackwardRanges) {
     fs::remove(csv);
 }
 
+TEST_F(DthtCli, QuantizedStoreKeepsTheTotalBoundAndInfoReportsTheSplit) {
+    TempDir out;
+    const std::string store = out.file("q.dtht");
+    RunResult b = run("dtht build " + s_dir->file("p") + " -o " + store +
+                          " --lambda 0.01 --bins 20 --brick 8 --codec quantize --tolerance 0.4%",
+                      out);
+    ASSERT_EQ(b.exitCode, 0) << b.err;
+    EXPECT_NE(b.out.find("quantized values"), std::string::npos) << b.out;
+    RunResult info = run("info " + store + " --json", out);
+    ASSERT_EQ(info.exitCode, 0) << info.err;
+    const nlohmann::json j = nlohmann::json::parse(info.out);
+    const double range = j["value_range"][1].get<double>() - j["value_range"][0].get<double>();
+    EXPECT_EQ(j["codec"], "quantize");
+    EXPECT_EQ(j["payload_codec"], "blosc-zstd");
+    EXPECT_EQ(j["lossy"], true);
+    EXPECT_EQ(j["version"], 2);
+    EXPECT_NEAR(j["tolerance"].get<double>(), 0.004 * range, 1e-12 * range);
+    EXPECT_NEAR(j["tolerance_fraction"].get<double>(), 0.004, 1e-12);
+    EXPECT_NEAR(j["split"]["temporal_threshold"].get<double>(), 0.01 * range, 1e-12 * range);
+    EXPECT_NEAR(j["split"]["bound"].get<double>(), 0.01 * range, 1e-12 * range);
+    // Every voxel of every step within the total bound of what was read.
+    for (int t = 0; t < kSteps; ++t) {
+        RunResult e = run(
+            "dtht extract " + store + " --time " + std::to_string(t) + " -o " + out.file("e.nrrd"),
+            out);
+        ASSERT_EQ(e.exitCode, 0) << e.err;
+        const std::vector<float> v = readVolume(out.file("e.nrrd"));
+        ASSERT_EQ(v.size(), s_f[t].size());
+        for (size_t i = 0; i < v.size(); ++i)
+            ASSERT_LE(std::abs(double(v[i]) - double(s_f[t][i])), 0.01 * range)
+                << "step " << t << " voxel " << i;
+    }
+    RunResult text = run("info " + store, out);
+    ASSERT_EQ(text.exitCode, 0) << text.err;
+    EXPECT_NE(text.out.find("quantize + blosc-zstd"), std::string::npos) << text.out;
+}
+
+TEST_F(DthtCli, BadTolerancesAreOneLine) {
+    TempDir out;
+    const std::string base = "dtht build " + s_dir->file("p") + " -o " + out.file("x.dtht") +
+                             " --lambda 0.01 --bins 20 --brick 8";
+    expectOneLineError(run(base + " --codec quantize --tolerance=-0.1", out), "--tolerance");
+    expectOneLineError(run(base + " --codec quantize --tolerance nan", out), "--tolerance");
+    expectOneLineError(run(base + " --codec quantize --tolerance 1%", out), "below lambda");
+    expectOneLineError(run(base + " --codec zstd --tolerance 0.5%", out), "--tolerance");
+    expectOneLineError(run(base + " --tolerance 0.5%", out), "--tolerance");
+    expectOneLineError(run(base + " --codec zfp", out), "quantize");
+    EXPECT_TRUE(entries(out.path()).empty());
+}
+
 // ------------------------------------------------------------------------- bad input
 
 TEST_F(DthtCli, MissingStore) {

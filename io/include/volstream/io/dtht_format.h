@@ -41,8 +41,9 @@ const char* dthtSetKindName(DthtSetKind kind);
 
 /// How one leaf brick's voxels are laid out. Values are part of the file format.
 enum class DthtLeafEncoding : uint8_t {
-    kList =
-        0,  ///< count local indices (u16 if the brick has <= 65536 voxels, else u32), then values
+    /// count local indices (u16 if the brick has <= 65536 voxels, else u32), then values;
+    /// quantized stores keep each index but the first as the gap (index − previous − 1)
+    kList = 0,
     kBitmask =
         1,  ///< ceil(n/8) bytes of presence bits (bit i of byte i/8), then values in index order
     kDense = 2,  ///< every voxel of the brick present: n values
