@@ -50,6 +50,7 @@ def main():
     ap.add_argument("--lambda", dest="lam", type=float, default=0.01)
     ap.add_argument("--shares", default="0.25,0.5,0.75,0.95",
                     help="codec shares T / (L x range) to build")
+    ap.add_argument("--brick", default="32", help="leaf brick edge(s), comma separated")
     ap.add_argument("--check-steps", type=int, default=4, help="steps extracted to check the bound")
     ap.add_argument("--data", default=os.environ.get(
         "VOLSTREAM_DATA_DIR", os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data")))
@@ -81,11 +82,13 @@ def main():
             lst = os.path.join(tmp, "list.txt")
             with open(lst, "w") as f:
                 f.write("\n".join(files) + "\n")
-            configs = [("blosc-zstd", None)] + [("quantize", float(s)) for s in args.shares.split(",")]
-            for codec, share in configs:
+            configs = [(int(b), "blosc-zstd", None) for b in args.brick.split(",")]
+            configs += [(int(b), "quantize", float(s)) for b in args.brick.split(",")
+                        for s in args.shares.split(",")]
+            for brick, codec, share in configs:
                 store = os.path.join(tmp, "s.dtht")
                 cmd = [exe, "dtht", "build", lst, "-o", store, "--lambda", str(args.lam),
-                       "--codec", codec]
+                       "--codec", codec, "--brick", str(brick)]
                 if share is not None:
                     cmd += ["--tolerance", f"{share * args.lam * 100:.6g}%"]
                 t0 = time.perf_counter()
@@ -106,8 +109,8 @@ def main():
                     c = read_nrrd_f32(e)
                     m = np.isfinite(steps[t])
                     worst = max(worst, float(np.max(np.abs(c[m].astype(np.float64) - steps[t][m]))))
-                label = codec if share is None else f"quantize T={share:g}L"
-                print(f"  {label:18s} {size:>11d} bytes = {100 * size / raw:6.2f}% of raw, "
+                label = (codec if share is None else f"quantize T={share:g}L") + f" B={brick}"
+                print(f"  {label:24s} {size:>11d} bytes = {100 * size / raw:6.2f}% of raw, "
                       f"{size / zbytes:5.2f}x zfp, build {sec:6.2f} s (wall, incl. range scan), "
                       f"max |f-c| {worst:.6g} ({100 * worst / (hi - lo):.3f}% of range; "
                       f"bound {info['split']['bound']:.6g})")
