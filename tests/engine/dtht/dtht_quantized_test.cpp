@@ -367,6 +367,34 @@ TEST(DthtQuantized, OlderVersionsReadAndUnknownOnesAreNamed) {
     EXPECT_EQ(m.find('\n'), std::string::npos);
 }
 
+TEST(DthtQuantized, HostileHeadersAreRefusedBeforeUse) {
+    test::TempDir dir;
+    Field field;
+    field.steps = 3;
+    auto src = field.source();
+    ASSERT_TRUE(buildDtht(*src, dir.file("q.dtht"), quantized(0.01)).ok());
+    const std::string bytes = test::readFile(dir.file("q.dtht"));
+    auto patched = [&](size_t at, const void* v, size_t n) {
+        std::string b = bytes;
+        std::memcpy(b.data() + at, v, n);
+        const uint64_t sum = io::checksum64(b.data(), 248);
+        std::memcpy(b.data() + 248, &sum, 8);
+        test::writeFile(dir.file("h.dtht"), b);
+        auto r = io::DthtReader::open(dir.file("h.dtht"));
+        EXPECT_FALSE(r.ok());
+        return r.ok() ? std::string() : r.status().message();
+    };
+    for (double tol : {-1.0, 0.0, double(NAN), 1e-300}) {
+        const std::string m = patched(184, &tol, 8);
+        EXPECT_NE(m.find("h.dtht: header"), std::string::npos) << tol << ": " << m;
+    }
+    const uint8_t coding = 7;
+    EXPECT_NE(patched(81, &coding, 1).find("unknown value coding"), std::string::npos);
+    // Float32 values with a tolerance: the header contradicts itself.
+    const uint8_t exact = 0;
+    EXPECT_NE(patched(81, &exact, 1).find("tolerance without quantized"), std::string::npos);
+}
+
 // ----------------------------------------------------------------------------- real series
 
 TEST(DthtQuantized, ViscousFingersHoldTheBound) {
