@@ -416,12 +416,19 @@ Status DthtWriter::addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
     } else {
         enc = DthtLeafEncoding::kList;
     }
-    const uint32_t valueBytes = m_quant ? m_quant->codeBytes() : 4;
+    uint32_t valueBytes = m_quant ? m_quant->codeBytes() : 4;
     m_escaped.clear();
+    bool zeroCodes = false;
     if (m_quant) {
-        for (size_t i = 0; i < count; ++i)
-            if (m_quant->encode(value[i], bin) == m_quant->escapeCode())
-                m_escaped.push_back(value[i]);
+        zeroCodes = true;
+        for (size_t i = 0; i < count; ++i) {
+            const uint32_t code = m_quant->encode(value[i], bin);
+            if (code == m_quant->escapeCode()) m_escaped.push_back(value[i]);
+            zeroCodes = zeroCodes && code == 0;
+        }
+        // One cell a bin (T >= half the bin width) makes every code 0: the leaf keeps only its
+        // indices, which matters most for small leaves that the codec cannot shrink.
+        if (zeroCodes) valueBytes = 0;
     }
     const uint64_t rawBytes =
         dthtLeafRawBytes(enc, count, n, valueBytes) + 4 * uint64_t(m_escaped.size());
@@ -458,7 +465,7 @@ Status DthtWriter::addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
         case DthtLeafEncoding::kDense:
             break;
     }
-    if (m_quant) {
+    if (m_quant && !zeroCodes) {
         for (size_t i = 0; i < count; ++i) {
             const uint32_t code = m_quant->encode(value[i], bin);
             switch (valueBytes) {
@@ -474,14 +481,17 @@ Status DthtWriter::addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
         }
         r += static_cast<size_t>(valueBytes) * count;
         std::memcpy(r, m_escaped.data(), 4 * m_escaped.size());
-    } else {
+    } else if (!m_quant) {
         std::memcpy(r, value.data(), 4 * count);
     }
 
-    uint8_t encByte = static_cast<uint8_t>(enc);
+    uint8_t encByte =
+        static_cast<uint8_t>(static_cast<uint8_t>(enc) | (zeroCodes ? kDthtLeafZeroCodes : 0));
     const uint8_t* stored = m_raw.data();
     size_t storedBytes = m_raw.size();
-    if (m_header.codec != Codec::kNone) {
+    if (m_header.codec != Codec::kNone && m_raw.empty()) {
+        encByte |= kDthtLeafUncompressed;  // a dense leaf of zero codes has no bytes at all
+    } else if (m_header.codec != Codec::kNone) {
         m_scratch.clear();
         // Quantized payloads are mostly u16 indices and narrow codes: shuffle by the index width.
         VS_RETURN_IF_ERROR(
@@ -735,18 +745,21 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
         const uint8_t encByte = rec[20];
         const uint64_t sum = get<uint64_t>(rec + 24);
         const uint64_t n = static_cast<uint64_t>(box.count());
-        const uint8_t encValue = encByte & 0x7f;
+        const uint8_t encValue = encByte & 0x3f;
         if (encValue > 2) return badLeaf("unknown leaf encoding");
+        const bool zeroCodes = (encByte & kDthtLeafZeroCodes) != 0;
+        if (zeroCodes && !m_quant) return badLeaf("zero-code flag in a float32 store");
         const auto enc = static_cast<DthtLeafEncoding>(encValue);
         if (count == 0 || count > n) return badLeaf("bad voxel count");
         if (rel > payloadEnd || stored > payloadEnd - rel)
             return badLeaf("payload outside its set");
-        const uint32_t valueBytes = m_quant ? m_quant->codeBytes() : 4;
+        const uint32_t valueBytes = zeroCodes ? 0 : m_quant ? m_quant->codeBytes() : 4;
         const uint64_t baseBytes = dthtLeafRawBytes(enc, count, n, valueBytes);
         // Quantized leaves end with 4 bytes per escaped value.
-        const bool sizeOk = m_quant ? rawBytes >= baseBytes && (rawBytes - baseBytes) % 4 == 0 &&
-                                          (rawBytes - baseBytes) / 4 <= count
-                                    : rawBytes == baseBytes;
+        const bool sizeOk = m_quant && !zeroCodes
+                                ? rawBytes >= baseBytes && (rawBytes - baseBytes) % 4 == 0 &&
+                                      (rawBytes - baseBytes) / 4 <= count
+                                : rawBytes == baseBytes;
         if (!sizeOk) return badLeaf("payload size disagrees with its count");
         const uint8_t* src = bytes.data() + rel;
         if (checksum64(src, stored) != sum) return badLeaf("checksum mismatch");
@@ -807,7 +820,9 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
                 for (uint32_t j = 0; j < count; ++j) leaf.index[j] = j;
                 break;
         }
-        if (m_quant) {
+        if (zeroCodes) {
+            for (uint32_t j = 0; j < count; ++j) leaf.value[j] = m_quant->centre(0, bin);
+        } else if (m_quant) {
             const uint32_t escape = m_quant->escapeCode();
             const uint8_t* esc = r + static_cast<size_t>(valueBytes) * count;
             const uint64_t escapes = (rawBytes - baseBytes) / 4;

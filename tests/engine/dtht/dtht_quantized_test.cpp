@@ -206,27 +206,32 @@ TEST(DthtQuantized, ExplicitToleranceAndPercentGrammar) {
     test::TempDir dir;
     Field field;
     field.steps = 30;
-    for (const char* text : {"0.3%", "0.01"}) {
+    // (L, T): several cells a bin, and (2%) one cell a bin, where leaves store no codes at all.
+    for (const auto& [lambda, text] :
+         {std::pair{0.01, "0.3%"}, std::pair{0.01, "0.01"}, std::pair{0.05, "2%"}}) {
         auto tol = io::parseTolerance(text);
         ASSERT_TRUE(tol.ok());
         auto src = field.source();
-        auto built = buildDtht(*src, dir.file("t.dtht"), quantized(0.01, *tol));
+        auto built = buildDtht(*src, dir.file("t.dtht"), quantized(lambda, *tol));
         ASSERT_TRUE(built.ok()) << built.status().toString();
         const double range = built->rangeMax - built->rangeMin;
         EXPECT_DOUBLE_EQ(built->tolerance, tol->resolve(built->rangeMin, built->rangeMax));
         auto store = openStore(dir.file("t.dtht"));
         EXPECT_DOUBLE_EQ(store->header().tolerance, built->tolerance);
-        ActiveSet set(store);
+        ActiveSet set(store), direct(store);
         ASSERT_TRUE(set.reset(0, -INFINITY, INFINITY).ok());
-        std::vector<float> f(static_cast<size_t>(field.dims.count())), a(f.size());
+        std::vector<float> f(static_cast<size_t>(field.dims.count())), a(f.size()), b(f.size());
         for (int64_t t = 0; t < field.steps; ++t) {
             ASSERT_TRUE(set.setTime(t).ok());
             field.step(t, f.data());
             set.materialize(a.data());
             const Check c = check(f, a);
             ASSERT_EQ(c.backgroundMismatch, 0);
-            ASSERT_LE(c.worst, 0.01 * range) << text << " step " << t;
+            ASSERT_LE(c.worst, lambda * range) << text << " step " << t;
         }
+        ASSERT_TRUE(direct.reset(field.steps - 1, -INFINITY, INFINITY).ok());
+        direct.materialize(b.data());
+        EXPECT_TRUE(bitEqual(a, b)) << text;
     }
 }
 

@@ -50,6 +50,9 @@ enum class DthtLeafEncoding : uint8_t {
 };
 /// Set in the encoding byte when the payload is stored without the store's codec (it did not help).
 inline constexpr uint8_t kDthtLeafUncompressed = 0x80;
+/// Set in the encoding byte of a quantized store's leaf whose codes are all 0 (no escapes): the
+/// codes are not stored.
+inline constexpr uint8_t kDthtLeafZeroCodes = 0x40;
 
 /// How leaf values are stored. Values are part of the file format.
 enum class DthtValueCoding : uint8_t {
