@@ -8,6 +8,7 @@
 #include <fstream>
 #include <limits>
 
+#include "file_util.h"
 #include "readers.h"
 
 namespace vs::io {
@@ -83,17 +84,6 @@ Status readBoxAs(VolumeSource& src, const Box3& box, Out* out) {
     VS_RETURN_IF_ERROR(src.readBoxNative(box, native.data()));
     convertAny(info.type, native.data(), box.count(), info.scale, info.offset, out);
     return Status::Ok();
-}
-
-std::string lowerExtension(const std::string& path) {
-    std::string name = std::filesystem::path(path).filename().string();
-    for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    return name;
-}
-
-bool endsWith(const std::string& s, const std::string& suffix) {
-    return s.size() >= suffix.size() &&
-           s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 }  // namespace
@@ -232,10 +222,10 @@ const FormatReader* formatForDirectory(const std::string& path) {
 }
 
 const FormatReader* formatForExtension(const std::string& path) {
-    const std::string name = lowerExtension(path);
+    const std::string name = detail::lowerName(path);
     for (const FormatReader* f : volumeFormats())
         for (const std::string& ext : f->extensions)
-            if (endsWith(name, ext)) return f;
+            if (detail::endsWith(name, ext)) return f;
     return nullptr;
 }
 

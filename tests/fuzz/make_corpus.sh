@@ -287,6 +287,14 @@ if [[ -n "$cli" && -x "$cli" ]]; then
     --epsilon 0.05 > /dev/null
   "$cli" dtht build "$scratch/plumes" -o "$out/fuzz_dtht/plume_keyall.dtht" --brick 8 --bins 4 \
     --keyframes all --list-threshold 0.3 > /dev/null
+  "$cli" dtht build "$scratch/plumes" -o "$out/fuzz_dtht/plume_quantize.dtht" --brick 8 --bins 6 \
+    --codec quantize --tolerance 0.5% > /dev/null
+  # An 8-bit level 0 (packed, planar-predicted) with background, coded and not.
+  tail -c $((20 * 17 * 11)) "$first" > "$scratch/u8.raw"
+  for codec in none blosc-zstd; do
+    "$cli" hybon build "$scratch/u8.raw" --dims 20,17,11 --type uint8 --background 0 --brick 8 \
+      --codec "$codec" -o "$out/fuzz_hybon/u8_b8_$codec.hybon" > /dev/null
+  done
   cp "$first" "$out/fuzz_nrrd/plume_step0.nrrd"
 else
   echo "make_corpus: no volstream binary (set VOLSTREAM_CLI): store corpora left empty" >&2

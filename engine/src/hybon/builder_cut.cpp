@@ -37,7 +37,7 @@ Status Builder::gatherBrick(const Level& L, int64_t layer, int64_t bx, int64_t b
     const size_t h = static_cast<size_t>(box.hi.y - box.lo.y);
     const int64_t layerZ0 = layer * int64_t(m_opt.brickSize);
     auto row = [&](int64_t y) { return size_t(y) * size_t(L.dims.x) + size_t(box.lo.x); };
-    // Packed payloads gather each plane in the float layout first, then pack it in place.
+    // Packed payloads gather each plane in the float layout first, then pack it into `bytes`.
     const io::HybonPacking& packing = m_writer->packing();
     const bool pack = m_writer->takesPacked() && !packing.identity();
     std::vector<uint8_t> planeBuf;
