@@ -480,7 +480,9 @@ Status DthtWriter::addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
             }
         }
         r += static_cast<size_t>(valueBytes) * count;
-        std::memcpy(r, m_escaped.data(), 4 * m_escaped.size());
+        // No escapes is the common case: an empty vector's data() may be null, which memcpy
+        // must not be given even for zero bytes.
+        if (!m_escaped.empty()) std::memcpy(r, m_escaped.data(), 4 * m_escaped.size());
     } else if (!m_quant) {
         std::memcpy(r, value.data(), 4 * count);
     }
