@@ -30,6 +30,7 @@ struct RenderArgs {
     std::string steps;  // DTHT "T0:T1"
     std::string compare;
     std::string memoryBudget;  // overrides the scene's memory_budget
+    std::string method;        // overrides the scene's method
 };
 
 /// "out.png" + level 2 -> "out_level2.png".
@@ -44,10 +45,12 @@ Status runRender(const RenderArgs& a) {
     if (a.repeat < 1) return invalidArgument("--repeat must be at least 1");
 #if VOLSTREAM_MPI
     if (dist::active()) {
-        if (a.progressive || !a.steps.empty() || !a.compare.empty() || a.alpha != "premultiplied")
+        if (a.progressive || !a.steps.empty() || !a.compare.empty() || a.alpha != "premultiplied" ||
+            !a.method.empty())
             return unsupported(
                 "under mpirun, render takes --exr, --stats, --repeat, --cold and --memory-budget "
-                "only (not yet --progressive, --steps, --compare or --alpha)");
+                "only (not yet --progressive, --steps, --compare, --alpha or --method: the "
+                "scene's \"method\" applies)");
         return runRenderMpi({a.scene, a.out, a.exr, a.stats, a.memoryBudget, a.repeat, a.cold});
     }
 #endif
@@ -55,6 +58,17 @@ Status runRender(const RenderArgs& a) {
         return invalidArgument("--alpha: expected premultiplied or straight, got '" + a.alpha +
                                "'");
     VS_ASSIGN_OR_RETURN(render::Scene scene, render::loadScene(a.scene));
+    if (!a.method.empty()) {
+        if (a.method == "splat")
+            scene.method = render::RenderMethod::kSplat;
+        else if (a.method == "raymarch")
+            scene.method = render::RenderMethod::kRaymarch;
+        else if (a.method == "auto")
+            scene.method = render::RenderMethod::kAuto;
+        else
+            return invalidArgument("--method: expected splat, raymarch or auto, got '" + a.method +
+                                   "'");
+    }
     if (!a.memoryBudget.empty()) {
         VS_ASSIGN_OR_RETURN(scene.memoryBudget, parseByteSize(a.memoryBudget, "--memory-budget"));
     }
@@ -181,6 +195,8 @@ void addRenderCommand(CLI::App& app, Action& action) {
     c->add_option("--memory-budget", a->memoryBudget,
                   "Everything the renderer keeps (bricks, tiles, caches, staging, a DTHT field) "
                   "stays within SIZE (e.g. 256M; default: the scene's memory_budget, else 1G)");
+    c->add_option("--method", a->method,
+                  "splat, raymarch or auto (default: the scene's method, else splat)");
     c->add_option("--steps", a->steps,
                   "DTHT scenes: play steps T0:T1 first (differential updates), one image each "
                   "(OUT_tNNNN.png)");

@@ -79,6 +79,19 @@ typedef struct VsRenderTile {
     vs_i32 clipHi[4];
 } VsRenderTile;
 
+/* One launch of the ray marcher (raymarch.cl): a chunk of the frame's bricks, whole occlusion
+ * slabs in front-to-back order. brickOf maps each brick of the level's grid (x fastest) to its
+ * descriptor, or -1 where the chunk draws nothing; rays are clipped to the voxels the chunk's
+ * kept cells can reach (clipLo..clipHi) and only the pixels of its bricks' rectangle march. */
+typedef struct VsMarchChunk {
+    vs_i32 grid[4];   /* bricks per axis */
+    vs_i32 clipLo[4]; /* owned voxels of the chunk's kept cells (their bounding box) */
+    vs_i32 clipHi[4];
+    vs_i32 rect[4];   /* pixels: x, y, w, h */
+    vs_i32 brickLog2; /* the brick size, 2^brickLog2 */
+    vs_u32 reserved[3];
+} VsMarchChunk;
+
 #define VS_RENDER_FRAME_SIZE 344
 #define VS_RENDER_TILE_SIZE 160
 
@@ -89,6 +102,7 @@ static_assert(offsetof(VsRenderFrame, width) == 112, "VsRenderFrame::width");
 static_assert(offsetof(VsRenderFrame, isoValue) == 168, "VsRenderFrame::isoValue");
 static_assert(offsetof(VsRenderFrame, opacityFloor) == 328, "VsRenderFrame::opacityFloor");
 static_assert(sizeof(VsRenderTile) == VS_RENDER_TILE_SIZE, "VsRenderTile size");
+static_assert(sizeof(VsMarchChunk) == 80, "VsMarchChunk size");
 static_assert(offsetof(VsRenderTile, boxLo) == 32, "VsRenderTile::boxLo");
 static_assert(offsetof(VsRenderTile, uniformMu) == 96, "VsRenderTile::uniformMu");
 static_assert(offsetof(VsRenderTile, cellOffset) == 104, "VsRenderTile::cellOffset");

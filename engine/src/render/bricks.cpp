@@ -74,6 +74,7 @@ Status Renderer::Impl::collectBricks(Frame& fr, FrameStats& st) {
 
     for (size_t i = 0; i < fr.refs.size(); ++i) {
         BrickRef& r = fr.refs[i];
+        if (fr.march) continue;  // the ray marcher draws no tiles
         if (auto hit = tileCache->find(fr.level, r.identity)) {
             r.tile = std::move(hit);
             ++st.tilesReused;

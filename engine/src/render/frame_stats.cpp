@@ -21,6 +21,8 @@ std::string FrameStats::toJson() const {
     j["level"] = level;
     j["level_choice"] = levelChoice;
     j["distribution"] = distribution;
+    j["method"] = method;
+    j["method_choice"] = methodChoice;
     j["opacity_floor"] = opacityFloor;
     j["device"] = device;
     j["pocl_affinity"] =

@@ -16,8 +16,9 @@ MemoryUse Renderer::Impl::memoryUse() const {
     m.staging =
         (stageData.capacity() + stageOut.capacity() + stagePix.capacity() + stagePrior.capacity()) *
             sizeof(float) +
-        stageCells.capacity() * sizeof(uint32_t);
-    for (const ClBuffer* b : {&tf1d, &table2d, &dummy, &splatOut, &priorDev, &compositeOut})
+        (stageCells.capacity() + marchGrid.capacity()) * sizeof(uint32_t);
+    for (const ClBuffer* b :
+         {&tf1d, &table2d, &dummy, &splatOut, &priorDev, &compositeOut, &marchAcc})
         m.device += b->size();
     m.source = source ? source->heldBytes() : 0;
     return m;
@@ -35,6 +36,7 @@ void Renderer::Impl::balanceMemory() {
     if (MemoryUse m = memoryUse(); m.staging > budget / 2) {
         stageData = {}, stageOut = {}, stagePix = {};
         std::vector<uint32_t>().swap(stageCells);
+        std::vector<int32_t>().swap(marchGrid);
     }
     // Tiles the sweep evicts hand their storage to the spare store, which grows the rest: a
     // second round gives the pool what is left after that (the spare store is bounded, so two

@@ -75,6 +75,7 @@ uint64_t Renderer::Impl::stillKey() const {
     h = hashDouble(hashDouble(h, c.fovDegrees), c.orthoHeight);
     h = hashMix(h, uint64_t(scene.image.width) << 32 | uint64_t(scene.image.height));
     h = hashMix(hashMix(h, scene.transferFunction.hash()), uint64_t(scene.distribution));
+    h = hashMix(h, uint64_t(scene.method));
     h = hashDouble(hashDouble(h, scene.opacityFloor), scene.level.budgetMs);
     for (const Isosurface& s : scene.isosurfaces) h = hashDouble(h, s.value);
     h = hashMix(hashMix(h, uint64_t(scene.shading.enabled)), uint64_t(source->time() + 1));
@@ -110,6 +111,35 @@ uint32_t Renderer::Impl::chooseLevel(const View& view, std::string& why) {
         if (ms <= scene.level.budgetMs) return l;
     }
     return n - 1;
+}
+
+// The scene's method, or automatic: splatting for a time-varying store (a step redraws only the
+// changed bricks' tiles); for a static one, the method with the lower measured cost per
+// composited sample, each measured on the frames it draws (first splatting, then the ray marcher
+// once, then the other again every kExplore frames, so that a change of scene can turn the
+// choice).
+bool Renderer::Impl::chooseMethod(std::string& why) {
+    if (scene.method != RenderMethod::kAuto) {
+        why = "scene";
+        return scene.method == RenderMethod::kRaymarch;
+    }
+    if (source->timeVarying()) {
+        why = "auto: time-varying store";
+        return false;
+    }
+    constexpr uint64_t kExplore = 32;
+    ++autoFrames;
+    if (!(methodNs[0] > 0) || !(methodNs[1] > 0)) {
+        why = "auto: measuring";
+        return methodNs[0] > 0;
+    }
+    const bool marchCheaper = methodNs[1] < methodNs[0];
+    if (autoFrames % kExplore == 0) {
+        why = "auto: measuring";
+        return !marchCheaper;
+    }
+    why = "auto: lower cost per sample";
+    return marchCheaper;
 }
 
 // A frame drawn in full at `level` took `ms`: the model's reference, and with a recent full
@@ -151,6 +181,8 @@ Status Renderer::Impl::setUpView(Frame& fr, FrameStats& st) {
     fr.iso = !scene.isosurfaces.empty();
     fr.shade = scene.shading.enabled;
     fr.occlusion = opt.occlusion && source->occlusionAllowed();
+    fr.march = chooseMethod(st.methodChoice);
+    st.method = fr.march ? "raymarch" : "splat";
     st.level = fr.level;
     st.distribution = fr.gaussian ? "gaussian" : "mean";
     st.opacityFloor = scene.opacityFloor;
@@ -186,11 +218,21 @@ Result<FrameStats> Renderer::Impl::render(float* rgba, Alpha alpha) {
         lastView = fr.view, lastSpace = fr.space, lastViewLevel = fr.level, haveView = true;
         VS_RETURN_IF_ERROR(collectBricks(fr, st));  // classify, cull, reuse cached tiles
         sortBricks(fr, st);                         // back-to-front order, occlusion batches
-        VS_RETURN_IF_ERROR(splatPass(fr, st));      // the missing tiles, front to back
-        VS_RETURN_IF_ERROR(composite(fr, rgba, st));
+        if (fr.march) {
+            VS_RETURN_IF_ERROR(raymarchPass(fr, rgba, st));  // rays through chunks of bricks
+        } else {
+            VS_RETURN_IF_ERROR(splatPass(fr, st));  // the missing tiles, front to back
+            VS_RETURN_IF_ERROR(composite(fr, rgba, st));
+        }
         finishStats(fr, st);
+        if (st.splats > 0 && (fr.march || st.tilesReused == 0)) {
+            double& ns = methodNs[fr.march ? 1 : 0];
+            const double now = st.frameMs * 1e6 / double(st.splats);
+            ns = ns > 0 ? 0.5 * ns + 0.5 * now : now;
+        }
         if (scene.level.automatic) {
-            // Only frames drawn in full measure a level's cost (reused tiles cost nothing).
+            // Only frames drawn in full measure a level's cost (reused tiles cost nothing; a
+            // ray-marched frame is always drawn in full).
             if (st.tilesReused == 0) learnLevelCost(fr.level, st.frameMs);
             lastLevel = fr.level;
             haveLast = true;
@@ -277,6 +319,10 @@ Status Renderer::setIsosurfaces(const std::vector<Isosurface>& isos) {
         return invalidArgument("renderer: at most " + std::to_string(VS_RENDER_MAX_ISO) +
                                " isosurfaces");
     m_impl->scene.isosurfaces = isos;
+    return Status::Ok();
+}
+Status Renderer::setMethod(RenderMethod method) {
+    m_impl->scene.method = method;
     return Status::Ok();
 }
 Status Renderer::setTime(int64_t t) {

@@ -54,6 +54,7 @@ struct Frame {
     uint32_t level = 0;
     bool gaussian = false, iso = false, shade = false, occlusion = false;
     bool straightAlpha = false;  // the caller's pixels: straight instead of premultiplied
+    bool march = false;          // drawn by the ray marcher (raymarch_pass.cpp), not splatted
     std::pair<double, double> range{0, 1};
     LevelSpace space;
     Dims3 levelDims;
@@ -106,6 +107,9 @@ struct Renderer::Impl {
     std::vector<float> stagePrior;
     // Device outputs kept across frames too, grown when a frame needs more.
     ClBuffer splatOut, priorDev, compositeOut;
+    // The ray marcher's: each pixel's colour so far (device) and the brick grid of a chunk.
+    ClBuffer marchAcc;
+    std::vector<int32_t> marchGrid;
     // The automatic level's cost model. Before any measurement: samples ~ pixels x depth at
     // nsPerSample. After: the last frame drawn in full (no tile reused) at its level, scaled by
     // stepFactor per level (learned from full frames at adjacent levels; until then 4, between
@@ -119,6 +123,10 @@ struct Renderer::Impl {
     uint64_t frameCount = 0;
     int lastMeasured = -1;
     double stepFactor = 4.0;
+    // The automatic method's costs: frame ns per composited sample, splatting [0] and ray
+    // marching [1] (0 = not measured yet), and the automatic frames drawn.
+    std::array<double, 2> methodNs{0.0, 0.0};
+    uint64_t autoFrames = 0;
     // Stillness: what the last frame showed (camera, image, content, level choice) and its level.
     uint64_t lastStillKey = 0;
     uint32_t lastLevel = 0;
@@ -144,13 +152,18 @@ struct Renderer::Impl {
     Status setUpView(Frame& fr, FrameStats& st);
     Status ensureTables(uint32_t level, bool gaussian, FrameStats& st);  // tables.cpp
     uint32_t chooseLevel(const View& view, std::string& why);            // renderer.cpp
-    uint64_t stillKey() const;                                           // renderer.cpp
-    void learnLevelCost(uint32_t level, double ms);                      // renderer.cpp
-    Status collectBricks(Frame& fr, FrameStats& st);                     // bricks.cpp
-    void sortBricks(Frame& fr, FrameStats& st);                          // bricks.cpp
-    Status splatPass(Frame& fr, FrameStats& st);                         // splat_pass.cpp
-    Status composite(const Frame& fr, float* rgba, FrameStats& st);      // composite.cpp
-    void finishStats(const Frame& fr, FrameStats& st);                   // frame_stats.cpp
+    bool chooseMethod(std::string& why);              // renderer.cpp: true = ray march
+    uint64_t stillKey() const;                        // renderer.cpp
+    void learnLevelCost(uint32_t level, double ms);   // renderer.cpp
+    Status collectBricks(Frame& fr, FrameStats& st);  // bricks.cpp
+    void sortBricks(Frame& fr, FrameStats& st);       // bricks.cpp
+    Status splatPass(Frame& fr, FrameStats& st);      // splat_pass.cpp
+    Status composite(const Frame& fr, float* rgba, FrameStats& st);  // composite.cpp
+    // Instead of the splat pass and compositing: rays through the bricks, in chunks of whole
+    // bricks front to back (raymarch_pass.cpp).
+    Status raymarchPass(Frame& fr, float* rgba, FrameStats& st);
+    Status marchChunk(Frame& fr, Batch& chunk, FrameStats& st);
+    void finishStats(const Frame& fr, FrameStats& st);  // frame_stats.cpp
     // Around each frame (memory_budget.cpp): the parts held outside the pool, and the pool's
     // budget set to what they leave.
     MemoryUse memoryUse() const;
@@ -162,6 +175,7 @@ struct Renderer::Impl {
     Status stageBatch(Frame& fr, Batch& batch, FrameStats& st);
     void summarizeBatch(const Frame& fr, Batch& batch);
     Status layOutBatch(Frame& fr, Batch& batch);
+    void classifyBatchCells(const Frame& fr, const Batch& batch, const Classifier& cls);
     Status launchBatch(Frame& fr, Batch& batch, std::vector<float>& prior, FrameStats& st);
     void keepTiles(Frame& fr, const Batch& batch);
     Classifier classifier(const Frame& fr) const;  // splat_pass.cpp

@@ -531,6 +531,16 @@ Result<Distribution> parseDistribution(const Reader& r, const json& j) {
     return r.fail("distribution", "must be \"mean\" or \"gaussian\"");
 }
 
+Result<RenderMethod> parseMethod(const Reader& r, const json& j) {
+    if (j.is_string()) {
+        const std::string& s = j.get_ref<const std::string&>();
+        if (s == "splat") return RenderMethod::kSplat;
+        if (s == "raymarch") return RenderMethod::kRaymarch;
+        if (s == "auto") return RenderMethod::kAuto;
+    }
+    return r.fail("method", "must be \"splat\", \"raymarch\" or \"auto\"");
+}
+
 Result<LevelChoice> parseLevel(const Reader& r, const json& j) {
     const std::string key = "level";
     LevelChoice l;
@@ -647,7 +657,7 @@ Result<Scene> parseSceneJson(const Reader& r, const json& j) {
     if (!j.is_object()) return invalidArgument(r.what() + ": a scene must be a JSON object");
     VS_RETURN_IF_ERROR(
         r.checkKeys(j, "",
-                    {"data", "camera", "image", "transfer_function", "distribution",
+                    {"data", "camera", "image", "transfer_function", "distribution", "method",
                      "opacity_floor", "level", "isosurfaces", "shading", "memory_budget"}));
     Scene s;
     if (!j.contains("data"))
@@ -667,6 +677,9 @@ Result<Scene> parseSceneJson(const Reader& r, const json& j) {
     VS_ASSIGN_OR_RETURN(s.transferFunction, parseTransferFunction(r, j["transfer_function"]));
     if (j.contains("distribution")) {
         VS_ASSIGN_OR_RETURN(s.distribution, parseDistribution(r, j["distribution"]));
+    }
+    if (j.contains("method")) {
+        VS_ASSIGN_OR_RETURN(s.method, parseMethod(r, j["method"]));
     }
     if (j.contains("opacity_floor")) {
         VS_ASSIGN_OR_RETURN(s.opacityFloor, r.number(j["opacity_floor"], "opacity_floor",
@@ -790,6 +803,18 @@ const char* distributionName(Distribution d) {
             return "mean";
         case Distribution::kGaussian:
             return "gaussian";
+    }
+    return "?";
+}
+
+const char* methodName(RenderMethod m) {
+    switch (m) {
+        case RenderMethod::kSplat:
+            return "splat";
+        case RenderMethod::kRaymarch:
+            return "raymarch";
+        case RenderMethod::kAuto:
+            return "auto";
     }
     return "?";
 }

@@ -210,6 +210,24 @@ void Renderer::Impl::summarizeBatch(const Frame& fr, Batch& batch) {
     }
 }
 
+// The cell classes of the batch's bricks that the cache does not hold yet, in parallel.
+void Renderer::Impl::classifyBatchCells(const Frame& fr, const Batch& batch,
+                                        const Classifier& cls) {
+    cellClasses.use(cls.identity(tableBuilt));
+    std::vector<size_t> todo;
+    for (size_t m = 0; m < batch.refs.size(); ++m)
+        if (batch.summaries[m] && !cellClasses.find(batch.summaries[m]->identity))
+            todo.push_back(m);
+    std::vector<CellClasses> classes(todo.size());
+    parallelFor(*workers, todo.size(), [&](size_t b, size_t e) {
+        for (size_t i = b; i < e; ++i)
+            classes[i] =
+                classifyCells(fr.refs[batch.refs[todo[i]]], *batch.summaries[todo[i]], cls);
+    });
+    for (size_t i = 0; i < todo.size(); ++i)
+        cellClasses.insert(batch.summaries[todo[i]]->identity, std::move(classes[i]));
+}
+
 // Empty space inside the drawn bricks: sheets and cells where nothing can show are skipped, and
 // each tile shrinks to the screen rectangle of its kept cells (a brick whose code admitted it but
 // whose voxels show nothing gets an empty tile). Then the work-items: each tile's pixels (or runs
@@ -218,21 +236,7 @@ void Renderer::Impl::summarizeBatch(const Frame& fr, Batch& batch) {
 Status Renderer::Impl::layOutBatch(Frame& fr, Batch& batch) {
     const Dims3 ld = fr.levelDims;
     const Classifier cls = classifier(fr);
-    cellClasses.use(cls.identity(tableBuilt));
-    {
-        std::vector<size_t> todo;
-        for (size_t m = 0; m < batch.refs.size(); ++m)
-            if (batch.summaries[m] && !cellClasses.find(batch.summaries[m]->identity))
-                todo.push_back(m);
-        std::vector<CellClasses> classes(todo.size());
-        parallelFor(*workers, todo.size(), [&](size_t b, size_t e) {
-            for (size_t i = b; i < e; ++i)
-                classes[i] =
-                    classifyCells(fr.refs[batch.refs[todo[i]]], *batch.summaries[todo[i]], cls);
-        });
-        for (size_t i = 0; i < todo.size(); ++i)
-            cellClasses.insert(batch.summaries[todo[i]]->identity, std::move(classes[i]));
-    }
+    classifyBatchCells(fr, batch, cls);
     std::vector<uint32_t>& cellBits = stageCells;
     cellBits.clear();
     const bool lanes = opt.splatLanes;

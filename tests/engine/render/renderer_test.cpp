@@ -74,6 +74,14 @@ std::vector<float> renderFrame(Renderer& r, FrameStats* stats = nullptr) {
     return img;
 }
 
+/// RMSE over every RGBA channel of two images of the same size.
+double rmse(const std::vector<float>& a, const std::vector<float>& b) {
+    EXPECT_EQ(a.size(), b.size());
+    double sum = 0;
+    for (size_t i = 0; i < a.size() && i < b.size(); ++i) sum += (a[i] - b[i]) * (a[i] - b[i]);
+    return std::sqrt(sum / double(std::max<size_t>(a.size(), 1)));
+}
+
 /// A 64^3 volume, 1 inside z in [16, 32), 0 elsewhere.
 std::vector<float> slabVolume(const Dims3& d) {
     std::vector<float> v(size_t(d.count()), 0.0f);
@@ -82,12 +90,13 @@ std::vector<float> slabVolume(const Dims3& d) {
     return v;
 }
 
-class SlabTest : public ::testing::TestWithParam<std::tuple<int, Distribution>> {};
+class SlabTest : public ::testing::TestWithParam<std::tuple<int, Distribution, RenderMethod>> {};
 
 // n = 16 voxels of per-voxel opacity alpha: 1 - (1 - alpha)^16, within 1% at level 0 and 2% at
-// levels 1-3 (box filter, so the slab's coarse voxels stay pure; the sheets get thicker).
+// levels 1-3 (box filter, so the slab's coarse voxels stay pure; the sheets get thicker); both
+// methods.
 TEST_P(SlabTest, OpacityOfAConstantSlab) {
-    const auto [level, dist] = GetParam();
+    const auto [level, dist, method] = GetParam();
     test::TempDir dir;
     const Dims3 d{64, 64, 64};
     hybon::BuildOptions o;
@@ -98,11 +107,13 @@ TEST_P(SlabTest, OpacityOfAConstantSlab) {
     s.transferFunction = tf({{0.0, {1, 1, 1, 0}}, {1.0, {1, 0.5f, 0.25f, alpha}}});
     s.level.level = level;
     s.distribution = dist;
+    s.method = method;
     auto r = makeRenderer();
     ASSERT_TRUE(r->setScene(s).ok());
     FrameStats st;
     const std::vector<float> img = renderFrame(*r, &st);
     EXPECT_EQ(st.level, uint32_t(level));
+    EXPECT_EQ(st.method, methodName(method));
     const double expect = 1.0 - std::pow(1.0 - alpha, 16.0);
     const double tol = (level == 0 ? 0.01 : 0.02) * expect;
     for (int p = 0; p < 24 * 24; ++p) {
@@ -113,10 +124,11 @@ TEST_P(SlabTest, OpacityOfAConstantSlab) {
     }
 }
 
-INSTANTIATE_TEST_SUITE_P(Levels, SlabTest,
-                         ::testing::Combine(::testing::Values(0, 1, 2, 3),
-                                            ::testing::Values(Distribution::kMean,
-                                                              Distribution::kGaussian)));
+INSTANTIATE_TEST_SUITE_P(
+    Levels, SlabTest,
+    ::testing::Combine(::testing::Values(0, 1, 2, 3),
+                       ::testing::Values(Distribution::kMean, Distribution::kGaussian),
+                       ::testing::Values(RenderMethod::kSplat, RenderMethod::kRaymarch)));
 
 // Seen at an angle theta, the path is 16 / cos(theta) voxels: the sheets' opacity correction.
 TEST(RendererTest, ObliqueSlabCorrectsOpacityForThePathLength) {
@@ -783,14 +795,19 @@ TEST(RendererTest, NestedTranslucentIsosurfacesCompositeInDepthOrder) {
     // From both sides along z: the sheets run towards -z in one view and +z in the other, which
     // puts a cell's crossings behind its sheet in one case and in front of it in the other. Both
     // splat kernels: eight lanes per work-item (the default) and one pixel.
-    for (const bool lanes : {true, false}) {
+    // And the ray marcher.
+    for (const int config : {0, 1, 2}) {
+        const bool lanes = config != 1, march = config == 2;
         FrameStats st;
         for (const std::array<double, 3> view : {std::array<double, 3>{0, 0, -1}, {0, 0, 1}}) {
-            SCOPED_TRACE(std::string(lanes ? "eight lanes, view z " : "one pixel, view z ") +
+            SCOPED_TRACE(std::string(march   ? "ray marcher, view z "
+                                     : lanes ? "eight lanes, view z "
+                                             : "one pixel, view z ") +
                          std::to_string(view[2]));
             Scene s = orthoScene(dir.file("sphere.hybon"), d, 64, 64.0, view);
             s.transferFunction = tf({{0.0, {1, 1, 1, 0}}, {60.0, {1, 1, 1, 0}}});
             s.isosurfaces = {{10.0, {1, 0, 0, 0.5f}}, {20.0, {0, 1, 0, 0.5f}}};
+            s.method = march ? RenderMethod::kRaymarch : RenderMethod::kSplat;
             RendererOptions opt;
             opt.splatLanes = lanes;
             std::unique_ptr<Renderer> r = makeRenderer(opt);
@@ -816,7 +833,9 @@ TEST(RendererTest, NestedTranslucentIsosurfacesCompositeInDepthOrder) {
             // Outside both: nothing.
             EXPECT_NEAR(img[4 * (2 * 64 + 2) + 3], 0.0, 1e-6);
         }
-        const char* kernel = lanes ? "vs_render_splat_x8_iso" : "vs_render_splat_iso";
+        const char* kernel = march   ? "vs_render_raymarch_iso"
+                             : lanes ? "vs_render_splat_x8_iso"
+                                     : "vs_render_splat_iso";
         EXPECT_TRUE(std::find(st.kernelsBuilt.begin(), st.kernelsBuilt.end(), kernel) !=
                     st.kernelsBuilt.end())
             << kernel;
@@ -834,20 +853,22 @@ TEST(RendererTest, IsosurfaceOrderFollowsTheViewDirection) {
     hybon::BuildOptions o;
     o.brickSize = 16;
     buildStore(v, d, dir.file("ramp.hybon"), o);
-    for (const double dz : {-1.0, 1.0}) {
-        SCOPED_TRACE(dz);
-        Scene s = orthoScene(dir.file("ramp.hybon"), d, 8, 8.0, {0, 0, dz});
-        s.transferFunction = tf({{0.0, {1, 1, 1, 0}}, {63.0, {1, 1, 1, 0}}});
-        s.isosurfaces = {{20.5, {1, 0, 0, 0.5f}}, {26.5, {0, 1, 0, 0.5f}}};  // one brick
-        auto r = makeRenderer();
-        ASSERT_TRUE(r->setScene(s).ok());
-        const std::vector<float> img = renderFrame(*r);
-        const float* c = &img[4 * (4 * 8 + 4)];
-        const bool greenInFront = dz < 0;  // looking down from +z: z = 26.5 is nearer
-        EXPECT_NEAR(c[3], 0.75, 1e-3);
-        EXPECT_NEAR(c[1], greenInFront ? 0.5 : 0.25, 1e-3);
-        EXPECT_NEAR(c[0], greenInFront ? 0.25 : 0.5, 1e-3);
-    }
+    for (const double dz : {-1.0, 1.0})
+        for (const RenderMethod method : {RenderMethod::kSplat, RenderMethod::kRaymarch}) {
+            SCOPED_TRACE(std::to_string(dz) + " " + methodName(method));
+            Scene s = orthoScene(dir.file("ramp.hybon"), d, 8, 8.0, {0, 0, dz});
+            s.transferFunction = tf({{0.0, {1, 1, 1, 0}}, {63.0, {1, 1, 1, 0}}});
+            s.isosurfaces = {{20.5, {1, 0, 0, 0.5f}}, {26.5, {0, 1, 0, 0.5f}}};  // one brick
+            s.method = method;
+            auto r = makeRenderer();
+            ASSERT_TRUE(r->setScene(s).ok());
+            const std::vector<float> img = renderFrame(*r);
+            const float* c = &img[4 * (4 * 8 + 4)];
+            const bool greenInFront = dz < 0;  // looking down from +z: z = 26.5 is nearer
+            EXPECT_NEAR(c[3], 0.75, 1e-3);
+            EXPECT_NEAR(c[1], greenInFront ? 0.5 : 0.25, 1e-3);
+            EXPECT_NEAR(c[0], greenInFront ? 0.25 : 0.5, 1e-3);
+        }
 }
 
 // A scene without isosurfaces, unlit, in mean mode builds and runs none of the other kernels.
@@ -1090,11 +1111,14 @@ TEST(RendererTest, DthtStepsReuseTheTilesOfUntouchedBricks) {
     s.camera.autoFit = true;
     s.image.width = 40, s.image.height = 40;
     s.transferFunction = tf({{0.0, {0, 0, 1, 0.02f}}, {1.3, {1, 0.5f, 0, 0.4f}}});
+    s.method = RenderMethod::kAuto;  // a time-varying store: splatting, so that steps reuse tiles
     auto r = makeRenderer();
     ASSERT_TRUE(r->setScene(s).ok());
     FrameStats a, b, c;
     renderFrame(*r, &a);
     EXPECT_EQ(a.tilesReused, 0);
+    EXPECT_EQ(a.method, "splat");
+    EXPECT_EQ(a.methodChoice, "auto: time-varying store");
     ASSERT_TRUE(r->setTime(1).ok());
     const std::vector<float> stepped = renderFrame(*r, &b);
     EXPECT_GT(b.tilesReused, b.tilesRendered);  // most of the volume did not change
@@ -1106,9 +1130,114 @@ TEST(RendererTest, DthtStepsReuseTheTilesOfUntouchedBricks) {
     EXPECT_EQ(c.tilesReused, 0);
     ASSERT_EQ(stepped.size(), direct.size());
     for (size_t i = 0; i < stepped.size(); ++i) ASSERT_NEAR(stepped[i], direct[i], 1e-6) << i;
+    // The ray marcher draws a step of a time-varying store too.
+    s.method = RenderMethod::kRaymarch;
+    auto marcher = makeRenderer();
+    ASSERT_TRUE(marcher->setScene(s).ok());
+    EXPECT_LE(rmse(direct, renderFrame(*marcher)), 0.01);  // perspective: see below
     EXPECT_FALSE(r->setTime(9).ok());  // past the last step: an error, the set unchanged
     const std::vector<float> still = renderFrame(*r);
     EXPECT_EQ(still, stepped);
+}
+
+/// The scene drawn by each method, each by a fresh renderer.
+std::pair<std::vector<float>, std::vector<float>> bothMethods(Scene s, FrameStats* marched,
+                                                              const RendererOptions& opt = {}) {
+    s.method = RenderMethod::kSplat;
+    auto a = makeRenderer(opt);
+    EXPECT_TRUE(a->setScene(s).ok());
+    std::vector<float> splat = renderFrame(*a);
+    s.method = RenderMethod::kRaymarch;
+    auto b = makeRenderer(opt);
+    EXPECT_TRUE(b->setScene(s).ok());
+    std::vector<float> march = renderFrame(*b, marched);
+    return {std::move(splat), std::move(march)};
+}
+
+// The stated agreement of the two methods (docs/SCENE.md) under perspective, where they sample
+// different sheets wherever a ray's major axis differs from its brick's (this view looks along
+// x and z almost equally, the worst case): RGBA RMSE at most 0.01 at level 0, 0.02 at level 1
+// and 0.04 at level 2 (a wave period of 7.5 coarse voxels, where bilinear sheets along x and
+// along z differ most), mean and Gaussian, lit and with isosurfaces. Orthographic, they take the
+// same samples: the slab, sphere and isosurface-order tests above hold both to one tolerance.
+TEST(RendererTest, RayMarcherAgreesWithSplattingOnPerspectiveScenes) {
+    test::TempDir dir;
+    const std::string store = wavyStore(dir);
+    for (const int level : {0, 1, 2})
+        for (const Distribution dist : {Distribution::kMean, Distribution::kGaussian})
+            for (const int extra : {0, 1, 2}) {  // plain, shaded, shaded with isosurfaces
+                SCOPED_TRACE("level " + std::to_string(level) + " " + distributionName(dist) +
+                             " extra " + std::to_string(extra));
+                Scene s = wavyScene(store);
+                s.level.level = level;
+                s.distribution = dist;
+                s.shading.enabled = extra > 0;
+                if (extra == 2) s.isosurfaces = {{0.3, {0.2f, 0.4f, 1, 0.4f}}};
+                FrameStats st;
+                const auto [splat, march] = bothMethods(s, &st);
+                EXPECT_EQ(st.method, "raymarch");
+                EXPECT_EQ(st.methodChoice, "scene");
+                EXPECT_EQ(st.tilesRendered, 0);
+                EXPECT_GT(st.splats, 0);
+                double alpha = 0;
+                for (size_t i = 3; i < march.size(); i += 4) alpha += march[i];
+                EXPECT_GT(alpha / double(march.size() / 4), 0.05);  // not an empty image
+                EXPECT_LE(rmse(splat, march), level == 0 ? 0.01 : (level == 1 ? 0.02 : 0.04));
+            }
+}
+
+// Out of core the ray marcher goes in chunks of a quarter of the budget, each continuing the
+// pixels the chunks in front left: the image does not depend on the chunking.
+TEST(RendererTest, RayMarcherChunksDrawTheOneChunkImage) {
+    test::TempDir dir;
+    Scene s = wavyScene(wavyStore(dir, true));
+    s.method = RenderMethod::kRaymarch;
+    auto whole = makeRenderer();
+    ASSERT_TRUE(whole->setScene(s).ok());
+    FrameStats a, b;
+    const std::vector<float> one = renderFrame(*whole, &a);
+    RendererOptions small;
+    small.memoryBudget = 40000;  // a chunk of ~10 kB: one 16^3 brick (~20 kB) each
+    auto chunked = makeRenderer(small);
+    ASSERT_TRUE(chunked->setScene(s).ok());
+    const std::vector<float> many = renderFrame(*chunked, &b);
+    EXPECT_EQ(a.splats, b.splats);
+    EXPECT_LE(rmse(one, many), 1e-6);
+
+    // Splatting under the same budget, for scale.
+    s.method = RenderMethod::kSplat;
+    ASSERT_TRUE(chunked->setScene(s).ok());
+    EXPECT_LE(rmse(one, renderFrame(*chunked)), 0.01);
+}
+
+// Automatic: a static store measures both methods, then keeps the one with the lower cost per
+// sample (re-measuring now and then); a time-varying store splats, so a step reuses its tiles.
+TEST(RendererTest, AutomaticMethodMeasuresBothThenChooses) {
+    test::TempDir dir;
+    Scene s = wavyScene(wavyStore(dir));
+    s.method = RenderMethod::kAuto;
+    auto r = makeRenderer();
+    ASSERT_TRUE(r->setScene(s).ok());
+    std::vector<std::string> methods, why;
+    for (int i = 0; i < 40; ++i) {
+        r->dropTiles();
+        FrameStats st;
+        renderFrame(*r, &st);
+        methods.push_back(st.method);
+        why.push_back(st.methodChoice);
+    }
+    EXPECT_EQ(methods[0], "splat");
+    EXPECT_EQ(methods[1], "raymarch");
+    EXPECT_EQ(why[0], "auto: measuring");
+    EXPECT_EQ(why[2], "auto: lower cost per sample");
+    const auto steady = std::count(methods.begin() + 2, methods.end(), methods[2]);
+    EXPECT_GE(steady, 36);  // one choice, but for the exploring frames
+    EXPECT_LT(steady, 38);
+    EXPECT_TRUE(r->setMethod(RenderMethod::kRaymarch).ok());
+    FrameStats st;
+    renderFrame(*r, &st);
+    EXPECT_EQ(st.method, "raymarch");
+    EXPECT_EQ(st.methodChoice, "scene");
 }
 
 TEST(RendererTest, BadInputGivesClearErrors) {

@@ -532,6 +532,17 @@ TEST(Scene, Distribution) {
     expectError(scene(R"("distribution": 1)"), "key 'distribution'");
 }
 
+TEST(Scene, Method) {
+    EXPECT_EQ(parse(scene(""))->method, RenderMethod::kSplat);  // the thesis' method by default
+    EXPECT_EQ(parse(scene(R"("method": "splat")"))->method, RenderMethod::kSplat);
+    EXPECT_EQ(parse(scene(R"("method": "raymarch")"))->method, RenderMethod::kRaymarch);
+    EXPECT_EQ(parse(scene(R"("method": "auto")"))->method, RenderMethod::kAuto);
+    EXPECT_STREQ(methodName(RenderMethod::kRaymarch), "raymarch");
+    for (const char* bad : {"\"ray\"", "\"Splat\"", "1", "null"})
+        expectError(scene(std::string(R"("method": )") + bad),
+                    "key 'method': must be \"splat\", \"raymarch\" or \"auto\"");
+}
+
 TEST(Scene, OpacityFloor) {
     EXPECT_EQ(parse(scene(R"("opacity_floor": 0.004)"))->opacityFloor, 0.004);
     EXPECT_EQ(parse(scene(R"("opacity_floor": 0)"))->opacityFloor, 0.0);

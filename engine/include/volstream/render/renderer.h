@@ -68,7 +68,11 @@ struct FrameStats {
     /// that the cost model fits in budget_ms), "refine" (automatic, nothing changed since the
     /// last frame: one level finer than it, down to 0).
     std::string levelChoice = "fixed";
-    std::string distribution;               ///< "mean" or "gaussian" (as drawn: level 0 = V(mu))
+    std::string distribution;  ///< "mean" or "gaussian" (as drawn: level 0 = V(mu))
+    std::string method;        ///< "splat" or "raymarch": what drew the frame
+    /// Why: "scene" (the scene named it); automatic: "auto: time-varying store" (splat),
+    /// "auto: measuring" (a frame that measures a method's cost), "auto: lower cost per sample".
+    std::string methodChoice;
     std::vector<std::string> passes;        ///< in the order they ran
     std::map<std::string, double> passMs;   ///< wall time per pass
     std::vector<std::string> kernelsBuilt;  ///< kernel variants this renderer built so far
@@ -125,6 +129,7 @@ class Renderer {
     Status setDistribution(Distribution d);
     Status setLevel(const LevelChoice& level);
     Status setIsosurfaces(const std::vector<Isosurface>& isos);
+    Status setMethod(RenderMethod method);
     /// Time-varying sources (DTHT scenes): moves to step t (differential update of the active set);
     /// bricks it leaves untouched keep their tiles.
     Status setTime(int64_t t);

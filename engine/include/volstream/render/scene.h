@@ -43,6 +43,15 @@ struct ImageSpec {
 enum class Distribution : uint8_t { kMean, kGaussian };
 const char* distributionName(Distribution d);
 
+/// How a frame is drawn (`method`). Splat: the thesis' sheet splatting, one tile per brick,
+/// cached while its brick and the view stay (a time step redraws only the changed bricks).
+/// Raymarch: one ray per pixel through the bricks front to back, with early termination per
+/// sample (no tiles). Auto: splatting for a time-varying store, whose tiles a step reuses; for a
+/// static one, the method whose frames measured the lower cost per composited sample (both are
+/// tried). The two agree within the RMSE docs/SCENE.md states.
+enum class RenderMethod : uint8_t { kSplat, kRaymarch, kAuto };
+const char* methodName(RenderMethod m);
+
 /// `level`: a fixed level, or automatic: the finest level whose estimated frame time fits
 /// `budgetMs`.
 struct LevelChoice {
@@ -68,6 +77,7 @@ struct Scene {
     ImageSpec image;
     TransferFunction transferFunction;
     Distribution distribution = Distribution::kGaussian;
+    RenderMethod method = RenderMethod::kSplat;
     /// Samples whose transfer-function opacity (per level-0 voxel, before the spacing
     /// correction) is at most this are left out, and cells whose (mu, sigma) can give no more are
     /// skipped. 0 (the default) leaves out only samples of opacity 0: the exact image. Above 0 it
