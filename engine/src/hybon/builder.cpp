@@ -5,6 +5,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cstring>
+#include <thread>
+#include <utility>
+#include <vector>
 
 #include "builder_impl.h"
 
@@ -12,18 +15,44 @@ namespace vs::hybon {
 namespace {
 
 /// Reads every level-0 slab in order into the builder: the first one slice longer, so that every
-/// slab ends on a brick layer's overlap slice (see slabSlices).
+/// slab ends on a brick layer's overlap slice (see slabSlices). Reading overlaps building: while
+/// the builder takes one slab, a reader thread reads the next into a staging slab (one more slab
+/// of memory, in the plan), so a build waits on the input only where reading is slower than
+/// computing and writing, instead of for every slab.
 Status pushSlabs(detail::Builder& b, const Dims3& dims, const SlabReader& read,
                  const BuildOptions& options) {
     const int64_t S = detail::slabSlices(dims, options);
+    std::vector<std::pair<int64_t, int64_t>> slabs;  // (z0, nz)
     for (int64_t z0 = 0; z0 < dims.z;) {
         const int64_t nz = std::min(z0 == 0 ? S + 1 : S, dims.z - z0);
-        VS_RETURN_IF_ERROR(read(z0, nz, b.level0Room(nz)));
-        VS_RETURN_IF_ERROR(b.pushLevel0(z0, nz));
-        if (options.progress) options.progress(z0 + nz, dims.z);
+        slabs.emplace_back(z0, nz);
         z0 += nz;
     }
-    return Status::Ok();
+    std::vector<float> staged(size_t(std::min(S + 1, dims.z)) * size_t(dims.sliceCount()));
+    Status readStatus;
+    std::thread reader;
+    auto startRead = [&](size_t i) {
+        reader = std::thread(
+            [&, i] { readStatus = read(slabs[i].first, slabs[i].second, staged.data()); });
+    };
+    Status status;
+    if (!slabs.empty()) startRead(0);
+    for (size_t i = 0; i < slabs.size(); ++i) {
+        reader.join();
+        if (!readStatus.ok()) {
+            status = readStatus;
+            break;
+        }
+        const auto [z0, nz] = slabs[i];
+        std::memcpy(b.level0Room(nz), staged.data(),
+                    size_t(nz) * size_t(dims.sliceCount()) * sizeof(float));
+        if (i + 1 < slabs.size()) startRead(i + 1);
+        status = b.pushLevel0(z0, nz);
+        if (!status.ok()) break;
+        if (options.progress) options.progress(z0 + nz, dims.z);
+    }
+    if (reader.joinable()) reader.join();  // a failed push: the read in flight ends first
+    return status;
 }
 
 }  // namespace

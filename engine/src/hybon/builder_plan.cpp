@@ -34,7 +34,8 @@ uint64_t planMemory(const Dims3& dims, const BuildOptions& o, bool layers) {
     const uint32_t levels = io::hybonLevelCount(dims);
     const uint64_t B = o.brickSize;
     const double S = double(slabSlices(dims, o));
-    double total = 0;
+    // The read-ahead slab (pushSlabs): the next level-0 slab read while the builder takes one.
+    double total = std::min(S + 1.0, double(dims.z)) * double(dims.sliceCount()) * sizeof(float);
     double bricks = 0;
     for (uint32_t n = 0; n < levels; ++n) {
         const Dims3 d = io::hybonLevelDims(dims, n);
