@@ -11,9 +11,11 @@
 #include <memory>
 #include <random>
 
+#include "sources/hybon_source.h"
 #include "support/hybon_support.h"
 #include "support/shared_context.h"
 #include "support/test_support.h"
+#include "volstream/async/executor.h"
 #include "volstream/dtht/builder.h"
 #include "volstream/render/renderer.h"
 
@@ -126,6 +128,63 @@ TEST(MemoryBudgetTest, AStoreEightTimesTheBudgetRendersAsInCoreAtEveryLevel) {
     EXPECT_GT(small->cache().stats().evictions, 0u);
     EXPECT_GT(read, storeBytes / 2);
     EXPECT_GT(within, 8) << "most frames' working sets fit the budget";
+}
+
+// A HYBON source reads ahead of staging by a window of an eighth of the pool's budget: a read
+// brick stays with its future until it is staged, so a prefetch of a whole frame must not hold the
+// frame's payload (a level-0 frame of an 8 GiB store once held 400 MiB past a 256 MiB budget so).
+// Every brick still stages what a source without prefetch stages, in the prefetched order or not.
+TEST(MemoryBudgetTest, ReadAheadStaysWithinItsWindow) {
+    test::TempDir dir;
+    const Dims3 d{176, 144, 112};
+    hybon::BuildOptions bo;
+    bo.brickSize = 16;
+    test::buildStore(field(d), d, dir.file("v.hybon"), bo);
+    ThreadPoolExecutor exec(2);
+    SourceResources res;
+    res.pool = std::make_shared<CachePool>(uint64_t(1) << 20);
+    res.executor = &exec;
+    auto ahead = HybonSource::open(dir.file("v.hybon"), res);
+    ASSERT_TRUE(ahead.ok()) << ahead.status().toString();
+    SourceResources plainRes = res;
+    plainRes.pool = std::make_shared<CachePool>(uint64_t(1) << 30);
+    auto plain = HybonSource::open(dir.file("v.hybon"), plainRes);
+    ASSERT_TRUE(plain.ok());
+    std::vector<SourceBrick> bricks;
+    std::vector<Box3> boxes;
+    for (int64_t bz = 0; bz < 7; ++bz)
+        for (int64_t by = 0; by < 9; ++by)
+            for (int64_t bx = 0; bx < 11; ++bx) {
+                auto b = (*ahead)->classify(0, bx, by, bz, ~0u);
+                ASSERT_TRUE(b.ok());
+                if (b->kind != BrickClass::kPayload) continue;
+                bricks.push_back(*b);
+                Box3 box;
+                box.lo = {bx * 16, by * 16, bz * 16};
+                box.hi = {std::min<int64_t>(d.x, bx * 16 + 17),
+                          std::min<int64_t>(d.y, by * 16 + 17),
+                          std::min<int64_t>(d.z, bz * 16 + 17)};
+                boxes.push_back(box);
+            }
+    ASSERT_GT(bricks.size(), 500u);
+    std::vector<BrickKey> keys;
+    for (const SourceBrick& b : bricks) keys.push_back(b.key);
+    const uint64_t window = res.pool->budget() / 8, brick = 17 * 17 * 17 * 4;
+    (*ahead)->prefetch(0, keys);
+    EXPECT_GT((*ahead)->heldBytes(), 0u);
+    EXPECT_LE((*ahead)->heldBytes(), window + brick);
+    // The tenth brick first (out of order), then all in order (the tenth again, from the pool).
+    std::vector<size_t> order{9};
+    for (size_t i = 0; i < bricks.size(); ++i) order.push_back(i);
+    std::vector<float> got(size_t(17 * 17 * 17)), want(got.size());
+    for (size_t i : order) {
+        SCOPED_TRACE("brick " + std::to_string(i));
+        ASSERT_TRUE((*ahead)->stage(0, boxes[i], bricks[i], got.data()).ok());
+        ASSERT_TRUE((*plain)->stage(0, boxes[i], bricks[i], want.data()).ok());
+        ASSERT_TRUE(std::equal(got.begin(), got.begin() + boxes[i].count(), want.begin()));
+        ASSERT_LE((*ahead)->heldBytes(), window + brick);
+    }
+    EXPECT_EQ((*ahead)->heldBytes(), 0u);
 }
 
 TEST(MemoryBudgetTest, SceneKeySetterAndStatsAgree) {

@@ -21,6 +21,7 @@ Result<std::shared_ptr<HybonSource>> HybonSource::open(const std::string& path,
     lo.queueCapacity = 1 << 16;
     lo.maxConcurrentReads = size_t(std::max(1, res.ioThreads)) * 2;
     s->m_loader = std::make_shared<BrickLoader>(s->m_store, res.pool, *res.executor, lo);
+    s->m_pool = res.pool;
     return s;
 }
 
@@ -54,19 +55,45 @@ Result<SourceBrick> HybonSource::classify(uint32_t level, int64_t bx, int64_t by
 
 void HybonSource::prefetch(uint32_t level, const std::vector<BrickKey>& keys) {
     (void)level;
-    m_pending.clear();
-    for (const BrickKey& k : keys) m_pending.emplace(k, m_loader->request(k));
+    m_pending.clear();  // cancels the reads nobody waits for any more
+    m_pendingBytes = 0;
+    m_staged.clear();
+    m_ahead.assign(keys.begin(), keys.end());
+    topUp();
+}
+
+uint64_t HybonSource::payloadBytes(const BrickKey& key) const {
+    const Dims3 d = m_store->levelDims(key.level);
+    const uint64_t B = m_store->header().brickSize + 1;  // with the overlap
+    const uint64_t side =
+        std::min<uint64_t>(B, uint64_t(std::max<int64_t>(1, std::max({d.x, d.y, d.z}))));
+    return side * side * side * (key.level > 0 ? 8 : 4);
+}
+
+void HybonSource::topUp() {
+    const uint64_t window = m_pool ? m_pool->budget() / 8 : 0;
+    while (!m_ahead.empty() && (m_pending.empty() || m_pendingBytes < window)) {
+        const BrickKey k = m_ahead.front();
+        m_ahead.pop_front();
+        if (m_pending.count(k) || m_staged.count(k)) continue;
+        const uint64_t bytes = payloadBytes(k);
+        m_pending.emplace(k, Pending{m_loader->request(k), bytes});
+        m_pendingBytes += bytes;
+    }
 }
 
 Result<uint64_t> HybonSource::stage(uint32_t level, const Box3& box, const SourceBrick& brick,
                                     float* out) {
     Future<Result<Brick>> f;
     if (auto it = m_pending.find(brick.key); it != m_pending.end()) {
-        f = std::move(it->second);
+        f = std::move(it->second.future);
+        m_pendingBytes -= it->second.bytes;
         m_pending.erase(it);
     } else {
         f = m_loader->request(brick.key);
     }
+    if (!m_ahead.empty()) m_staged.insert(brick.key);
+    topUp();  // the next read starts before this one's samples are copied
     const Result<Brick>& b = f.get();
     if (!b.ok()) return b.status();
     const bool normals = m_store->header().hasNormals();

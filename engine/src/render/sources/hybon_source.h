@@ -1,9 +1,15 @@
 // A .hybon store as a render source: records classify bricks, payloads come through the async
-// BrickLoader (reads start at prefetch and run on the workers while the renderer draws).
+// BrickLoader (reads start at prefetch and run on the workers while the renderer draws). The
+// reads run ahead of staging by a window of bytes, an eighth of the pool's budget: a read brick
+// is held by its future until it is staged, so an unbounded read-ahead would hold a frame's
+// whole payload outside the budget (a level-0 frame of an 8 GiB store grew the resident set by
+// 400 MiB past a 256 MiB budget). What the window holds counts in heldBytes().
 #pragma once
 
+#include <deque>
 #include <string>
 #include <unordered_map>
+#include <unordered_set>
 
 #include "volstream/async/brick_loader.h"
 #include "volstream/core/host_buffer.h"
@@ -32,12 +38,26 @@ class HybonSource final : public RenderSource {
     void prefetch(uint32_t level, const std::vector<BrickKey>& keys) override;
     Result<uint64_t> stage(uint32_t level, const Box3& box, const SourceBrick& brick,
                            float* out) override;
+    uint64_t heldBytes() const override { return m_pendingBytes; }
 
   private:
     HybonSource() = default;
+    /// Requests the next prefetched keys while the window has room (at least one read ahead).
+    void topUp();
+    /// A brick's decoded payload bytes, from its record (the window's unit).
+    uint64_t payloadBytes(const BrickKey& key) const;
+
     std::shared_ptr<hybon::HybonStore> m_store;
     std::shared_ptr<BrickLoader> m_loader;
-    std::unordered_map<BrickKey, Future<Result<Brick>>, BrickKeyHash> m_pending;
+    std::shared_ptr<CachePool> m_pool;  // its budget sizes the window
+    struct Pending {
+        Future<Result<Brick>> future;
+        uint64_t bytes = 0;
+    };
+    std::unordered_map<BrickKey, Pending, BrickKeyHash> m_pending;  // requested, not staged
+    std::deque<BrickKey> m_ahead;                                   // prefetched, not requested
+    std::unordered_set<BrickKey, BrickKeyHash> m_staged;  // staged since the last prefetch
+    uint64_t m_pendingBytes = 0;
     HostBuffer<float> m_scratch;
 };
 
