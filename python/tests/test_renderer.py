@@ -194,6 +194,24 @@ def test_memory_budget_argument_is_the_scene_key(vol):
             volstream.Renderer(scene(vol), memory_budget=bad)
 
 
+def test_method_key_draws_with_either_method(vol):
+    """The scene's "method": the ray marcher's image against splatting's (the default camera is
+    a perspective view, where the two sample different sheets: docs/SCENE.md states an RMSE of
+    the premultiplied pixels <= 0.01 at level 0), and the stats say which drew each frame."""
+    splat = volstream.Renderer(scene(vol))
+    march = volstream.Renderer(scene(vol, method="raymarch"))
+    a, b = splat.render(premultiplied=True), march.render(premultiplied=True)
+    assert splat.stats["method"] == "splat" and march.stats["method"] == "raymarch"
+    assert march.stats["method_choice"] == "scene"
+    assert b[..., 3].max() > 0.1
+    assert float(np.sqrt(np.mean((a - b) ** 2))) <= 0.01
+    auto = volstream.Renderer(scene(vol, method="auto"))
+    auto.render()
+    assert auto.stats["method_choice"] == "auto: measuring"
+    with pytest.raises(volstream.Error, match="method"):
+        volstream.Renderer(scene(vol, method="fast"))
+
+
 def test_bad_scenes_raise_error(tmp_path, vol):
     bad = [
         "not a dict",
