@@ -209,7 +209,8 @@ VS_INLINE void vs_render_splat_lanes(VS_SPLAT_ARGS, const int lanes) {
     k1 = min(k1, t->clipHi[m] - 1);
     live &= k0 <= k1;
 
-    float8 accR = 0.0f, accG = 0.0f, accB = 0.0f, accA = 0.0f;
+    VsRgba8 acc;
+    acc.r = acc.g = acc.b = acc.a = (float8)(0.0f);
     uint splats = 0;
     if (any(live)) {
         // Everything the sheet loop needs in the sheet axes (k, u, w), set up once.
@@ -219,26 +220,18 @@ VS_INLINE void vs_render_splat_lanes(VS_SPLAT_ARGS, const int lanes) {
         const float8 invDm = 1.0f / dmL;
         const float8 du = select((float8)(0.0f), vs_axis8(dx, dy, dz, a1) * invDm, live);
         const float8 dw = select((float8)(0.0f), vs_axis8(dx, dy, dz, a2) * invDm, live);
+        VsRay8 ray;  // the same, for vs_render_take8
+        ray.ox = ox, ray.oy = oy, ray.oz = oz, ray.dx = dx, ray.dy = dy, ray.dz = dz;
+        ray.om = om, ray.ou = ou, ray.ow = ow, ray.du = du, ray.dw = dw;
+        ray.invDm = invDm, ray.exponent = exponent;
 #ifdef VS_RENDER_SHADE
-        VsVec8 view;  // normalize(d) per lane
-        {
+        {  // normalize(d) per lane
             const float8 il = rsqrt(dx * dx + dy * dy + dz * dz);
-            view.x = dx * il, view.y = dy * il, view.z = dz * il;
+            ray.view.x = dx * il, ray.view.y = dy * il, ray.view.z = dz * il;
         }
 #endif
-        const int sx = t->boxHi[0] - t->boxLo[0], sxy = sx * (t->boxHi[1] - t->boxLo[1]);
         const int dimU = f->dims[a1], dimW = f->dims[a2];
-        VsSheet8 r;
-        r.d = data + t->dataOffset;
-        r.sk = m == 0 ? 1 : (m == 1 ? sx : sxy);
-        r.su = a1 == 0 ? 1 : (a1 == 1 ? sx : sxy);
-        r.sw = a2 == 0 ? 1 : (a2 == 1 ? sx : sxy);
-        r.loK = t->boxLo[m], r.hiK = t->boxHi[m];
-        r.loU = t->boxLo[a1], r.hiU = t->boxHi[a1];
-        r.loW = t->boxLo[a2], r.hiW = t->boxHi[a2];
-        r.maxU = (float)(dimU - 1), r.maxW = (float)(dimW - 1);
-        r.sigma = (t->flags & VS_TILE_SIGMA) != 0;
-        const int uniform = (t->flags & VS_TILE_UNIFORM) != 0;
+        const VsSheet8 r = vs_render_sheet_setup(f, data, t, m);
         const int ownLoK = t->ownLo[m], ownLoU = t->ownLo[a1], ownHiU = t->ownHi[a1];
         const int ownLoW = t->ownLo[a2], ownHiW = t->ownHi[a2];
         // The cell bits: cell (cx, cy, cz) of the owned voxels, strides in the sheet axes.
@@ -252,10 +245,6 @@ VS_INLINE void vs_render_splat_lanes(VS_SPLAT_ARGS, const int lanes) {
         const int ncu = (ownHiU - ownLoU + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
         const int ncw = (ownHiW - ownLoW + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
         __global const uint* cellBits = cells + t->cellOffset;
-        const int gauss = (f->flags & VS_RENDER_GAUSSIAN) != 0;
-        const float tfScale = (float)(f->tfSize - 1) / (f->valueMax - f->valueMin);
-        const float muScale = (float)(f->muSize - 1) / (f->valueMax - f->valueMin);
-        const float sigmaScale = 1.0f / f->sigmaMax;
         const int8 forward = dmL > 0.0f;
         for (int pass = 0; pass < 2; ++pass) {
             // The lanes walking this sheet order (front to back, so that a ray can stop early).
@@ -337,89 +326,19 @@ VS_INLINE void vs_render_splat_lanes(VS_SPLAT_ARGS, const int lanes) {
                     act &= ((vs_gather8u(cellBits, c >> 5, lanes) >> as_uint8(c & 31)) & 1u) != 0u;
                 }
                 if (!any(act)) continue;
-                // (mu, sigma) on the sheet.
-                float8 mu, sg;
-                if (uniform)
-                    mu = (float8)(t->uniformMu), sg = (float8)(t->uniformSigma);
-                else
-                    mu = vs_render_sheet8(&r, k, u, w, &sg, lanes);
-                const int8 take = act;  // the lanes that took a sample at sheet k
-#ifdef VS_RENDER_ISO
-                // Crossings in the cell from sheet k to k+1 (this sample owns that cell): they
-                // lie behind sheet k when the rays run towards +k, in front of it otherwise.
-                VsRgba8 iso;
-                iso.r = iso.g = iso.b = iso.a = (float8)(0.0f);
-                if (k + 1 < f->dims[m]) {
-                    const float8 reln = rel + 1.0f;
-                    float8 sgn;
-                    const float8 mun = uniform ? (float8)(t->uniformMu)
-                                               : vs_render_sheet8(&r, k + 1, ou + reln * du,
-                                                                  ow + reln * dw, &sgn, lanes);
-#ifdef VS_RENDER_SHADE
-                    VsVec8 p, pn;  // the sample's point and the next sheet's
-                    const float8 tk = rel * invDm, tn = reln * invDm;
-                    p.x = fma(tk, dx, ox), p.y = fma(tk, dy, oy), p.z = fma(tk, dz, oz);
-                    pn.x = fma(tn, dx, ox), pn.y = fma(tn, dy, oy), pn.z = fma(tn, dz, oz);
-                    iso = step > 0 ? vs_render_iso8(f, take, mun, mu, lanes, data, t, pn, p, view)
-                                   : vs_render_iso8(f, take, mu, mun, lanes, data, t, p, pn, view);
-#else
-                    iso = step > 0 ? vs_render_iso8(f, take, mun, mu, lanes)
-                                   : vs_render_iso8(f, take, mu, mun, lanes);
-#endif
-                }
-                if (step < 0) {
-                    const float8 wgt = 1.0f - accA;
-                    accR += wgt * iso.r, accG += wgt * iso.g, accB += wgt * iso.b,
-                        accA += wgt * iso.a;
-                }
-#endif
-                act &= ~isnan(mu);
-                mu = select(mu, (float8)(f->valueMin), isnan(mu));  // keep table indices in range
-                const VsRgba8 c =
-                    gauss ? vs_render_table8(table, f, muScale, sigmaScale, mu,
-                                             select(sg, (float8)(0.0f), isnan(sg)), lanes)
-                          : vs_render_tf8(tf, f, tfScale, mu, lanes);
-                act &= c.a > f->opacityFloor;
-                if (any(act)) {
-                    // 1 - (1 - alpha)^exponent. The native base-2 pair costs a fraction of
-                    // expm1/log1p (a third of the splat pass with them); their relative error,
-                    // ~1e-7 / alpha from rounding 1 - alpha, is far under what an 8-bit image or
-                    // the 1% slab tolerance resolves.
-                    const float8 ca = select((float8)(1.0f), c.a, act);
-                    const float8 al =
-                        1.0f - native_exp2(exponent * native_log2(1.0f - min(ca, 0.99999994f)));
-                    const float8 q = native_divide(al, ca), wgt = 1.0f - accA;
-                    VsRgba8 sm;
-                    sm.r = c.r * q, sm.g = c.g * q, sm.b = c.b * q, sm.a = al;
-#ifdef VS_RENDER_SHADE
-                    VsVec8 ps;
-                    const float8 tk = rel * invDm;
-                    ps.x = fma(tk, dx, ox), ps.y = fma(tk, dy, oy), ps.z = fma(tk, dz, oz);
-                    sm = vs_render_shade8(sm, vs_render_gradient8(data, t, ps, lanes), view, f);
-#endif
-                    // Under: the sample is behind what is there.
-                    accR = select(accR, accR + wgt * sm.r, act);
-                    accG = select(accG, accG + wgt * sm.g, act);
-                    accB = select(accB, accB + wgt * sm.b, act);
-                    accA = select(accA, accA + wgt * sm.a, act);
-                    splats += vs_count8(act);
-                }
-#ifdef VS_RENDER_ISO
-                if (step > 0) {
-                    const float8 wgt = 1.0f - accA;
-                    accR += wgt * iso.r, accG += wgt * iso.g, accB += wgt * iso.b,
-                        accA += wgt * iso.a;
-                }
-#else
+                const int8 take = act;  // the lanes that take a sample at sheet k
+                act = vs_render_take8(f, tf, table, data, t, &r, &ray, m, k, rel, u, w, take, step,
+                                      lanes, &acc, &splats);
+#ifndef VS_RENDER_ISO
                 if (!any(act)) continue;
 #endif
-                run &= ~(take & (accA > stop));  // early ray termination, per lane
+                run &= ~(take & (acc.a > stop));  // early ray termination, per lane
                 if (!any(run)) break;
             }
         }
     }
     float rr[8], gg[8], bb[8], aa[8];
-    vstore8(accR, 0, rr), vstore8(accG, 0, gg), vstore8(accB, 0, bb), vstore8(accA, 0, aa);
+    vstore8(acc.r, 0, rr), vstore8(acc.g, 0, gg), vstore8(acc.b, 0, bb), vstore8(acc.a, 0, aa);
     const int n = min(lanes, t->rect[2] - lx0);
     __global float4* row = out + t->pixelOffset + (uint)(ly * t->rect[2] + lx0);
     for (int i = 0; i < n; ++i) row[i] = (float4)(rr[i], gg[i], bb[i], aa[i]);
