@@ -19,14 +19,12 @@ struct RunResult {
     std::string out, err;
 };
 
-/// Runs `volstream ARGS` (through the shell), capturing stdout and stderr; the scratch file for
-/// stderr lives in `dir` and is removed again, so output-folder checks see only what volstream
-/// wrote.
-inline RunResult runCli(const std::string& args, const TempDir& dir) {
+/// Runs the shell command `cmd`, capturing stdout and stderr; the scratch file for stderr lives
+/// in `dir` and is removed again, so output-folder checks see only what the command wrote.
+inline RunResult runShell(const std::string& cmd, const TempDir& dir) {
     const std::string errFile = dir.file(".stderr.txt");
-    const std::string cmd = std::string(VOLSTREAM_CLI) + " " + args + " 2>" + errFile;
     RunResult r;
-    FILE* p = ::popen(cmd.c_str(), "r");
+    FILE* p = ::popen((cmd + " 2>" + errFile).c_str(), "r");
     if (!p) return r;
     std::array<char, 4096> buf{};
     size_t n;
@@ -36,6 +34,11 @@ inline RunResult runCli(const std::string& args, const TempDir& dir) {
     r.err = readFile(errFile);
     std::filesystem::remove(errFile);
     return r;
+}
+
+/// Runs `volstream ARGS` (through the shell), as runShell.
+inline RunResult runCli(const std::string& args, const TempDir& dir) {
+    return runShell(std::string(VOLSTREAM_CLI) + " " + args, dir);
 }
 
 /// One line on stderr, starting with "volstream: error:", naming `what`; a non-zero exit, no crash.

@@ -12,31 +12,14 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "apps/cli_runner.h"
 #include "support/test_support.h"
 #include "volstream/io/image_io.h"
 
 namespace vs::test {
 namespace {
 
-struct Outcome {
-    int exitCode = -1;
-    std::string out, err;
-};
-
-Outcome shell(const std::string& cmd, const TempDir& dir) {
-    const std::string errFile = dir.file(".stderr.txt");
-    Outcome r;
-    FILE* p = ::popen((cmd + " 2>" + errFile).c_str(), "r");
-    if (!p) return r;
-    std::array<char, 4096> buf{};
-    size_t n;
-    while ((n = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-    const int status = ::pclose(p);
-    r.exitCode = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    r.err = readFile(errFile);
-    std::filesystem::remove(errFile);
-    return r;
-}
+using Outcome = RunResult;
 
 std::string cli() { return VOLSTREAM_CLI; }
 /// mpirun as root in CI containers, more ranks than cores.
@@ -58,13 +41,13 @@ class RenderMpi : public ::testing::Test {
   protected:
     static void SetUpTestSuite() {
         s_dir = new TempDir();
-        Outcome g =
-            shell(cli() + " generate plumes -o " + s_dir->file("p") + " --dims 64,64,64 --steps 1",
-                  *s_dir);
+        Outcome g = runShell(
+            cli() + " generate plumes -o " + s_dir->file("p") + " --dims 64,64,64 --steps 1",
+            *s_dir);
         ASSERT_EQ(g.exitCode, 0) << g.err;
-        Outcome h = shell(cli() + " hybon build " + s_dir->file("p") + "/plume_000.nrrd -o " +
-                              s_dir->file("v.hybon") + " --brick 16",
-                          *s_dir);
+        Outcome h = runShell(cli() + " hybon build " + s_dir->file("p") + "/plume_000.nrrd -o " +
+                                 s_dir->file("v.hybon") + " --brick 16",
+                             *s_dir);
         ASSERT_EQ(h.exitCode, 0) << h.err;
     }
     static void TearDownTestSuite() {
@@ -86,7 +69,7 @@ class RenderMpi : public ::testing::Test {
         TempDir dir;
         const std::string s = dir.file(name + ".json");
         writeFile(s, scene(extra, "", background));
-        Outcome one = shell(
+        Outcome one = runShell(
             cli() + " render " + s + " -o " + dir.file("one.png") + " --exr " + dir.file("one.exr"),
             dir);
         ASSERT_EQ(one.exitCode, 0) << one.err;
@@ -98,9 +81,9 @@ class RenderMpi : public ::testing::Test {
         EXPECT_GT(maxAlpha, 0.2) << name << ": the reference draws next to nothing";
         for (int k : ranks) {
             const std::string out = dir.file("k" + std::to_string(k));
-            Outcome m = shell(mpirun(k) + cli() + " render " + s + " -o " + out + ".png --exr " +
-                                  out + ".exr --stats " + out + ".json",
-                              dir);
+            Outcome m = runShell(mpirun(k) + cli() + " render " + s + " -o " + out + ".png --exr " +
+                                     out + ".exr --stats " + out + ".json",
+                                 dir);
             ASSERT_EQ(m.exitCode, 0) << name << " at " << k << " ranks: " << m.err;
             auto img = io::readRgbaImage(out + ".exr");
             ASSERT_TRUE(img.ok()) << img.status().message();
@@ -154,9 +137,10 @@ TEST_F(RenderMpi, PerspectiveEyeInsideTheSplitRangeGaussianIsosurface) {
 TEST_F(RenderMpi, RepeatColdRendersEveryFrameAgain) {
     TempDir dir;
     writeFile(dir.file("s.json"), scene(""));
-    Outcome r = shell(mpirun(2) + cli() + " render " + dir.file("s.json") + " -o " +
-                          dir.file("out.png") + " --repeat 2 --cold --stats " + dir.file("st.json"),
-                      dir);
+    Outcome r =
+        runShell(mpirun(2) + cli() + " render " + dir.file("s.json") + " -o " +
+                     dir.file("out.png") + " --repeat 2 --cold --stats " + dir.file("st.json"),
+                 dir);
     ASSERT_EQ(r.exitCode, 0) << r.err;
     auto j = nlohmann::json::parse(readFile(dir.file("st.json")));
     EXPECT_EQ(j["frame_ms_each"].size(), 2u);
@@ -174,10 +158,10 @@ TEST_F(RenderMpi, AFailingRankStopsEveryRankAndNamesIt) {
           std::array<std::string, 3>{"bad.json", "good.json", "rank 0"}}) {
         const std::string png = dir.file("out.png");
         Outcome r =
-            shell(std::string(VOLSTREAM_MPIEXEC) + " --allow-run-as-root --oversubscribe -n 1 " +
-                      cli() + " render " + dir.file(first) + " -o " + png + " : -n 1 " + cli() +
-                      " render " + dir.file(second) + " -o " + png,
-                  dir);
+            runShell(std::string(VOLSTREAM_MPIEXEC) + " --allow-run-as-root --oversubscribe -n 1 " +
+                         cli() + " render " + dir.file(first) + " -o " + png + " : -n 1 " + cli() +
+                         " render " + dir.file(second) + " -o " + png,
+                     dir);
         EXPECT_NE(r.exitCode, 0) << r.err;
         EXPECT_NE(r.err.find("volstream: error: " + failed + ": "), std::string::npos) << r.err;
         EXPECT_NE(r.err.find("missing.hybon"), std::string::npos) << r.err;
@@ -191,10 +175,10 @@ TEST_F(RenderMpi, RanksWithDifferentScenesRefuse) {
     writeFile(dir.file("b.json"), scene(R"(, "level": 1)"));
     const std::string png = dir.file("out.png");
     Outcome r =
-        shell(std::string(VOLSTREAM_MPIEXEC) + " --allow-run-as-root --oversubscribe -n 1 " +
-                  cli() + " render " + dir.file("a.json") + " -o " + png + " : -n 1 " + cli() +
-                  " render " + dir.file("b.json") + " -o " + png,
-              dir);
+        runShell(std::string(VOLSTREAM_MPIEXEC) + " --allow-run-as-root --oversubscribe -n 1 " +
+                     cli() + " render " + dir.file("a.json") + " -o " + png + " : -n 1 " + cli() +
+                     " render " + dir.file("b.json") + " -o " + png,
+                 dir);
     EXPECT_NE(r.exitCode, 0) << r.err;
     EXPECT_NE(r.err.find("rank 1 has another scene file than rank 0"), std::string::npos) << r.err;
     EXPECT_FALSE(std::filesystem::exists(png));
@@ -203,9 +187,9 @@ TEST_F(RenderMpi, RanksWithDifferentScenesRefuse) {
 TEST_F(RenderMpi, OptionsNotYetDistributedAreRefused) {
     TempDir dir;
     writeFile(dir.file("s.json"), scene(""));
-    Outcome r = shell(mpirun(2) + cli() + " render " + dir.file("s.json") + " -o " +
-                          dir.file("out.png") + " --progressive",
-                      dir);
+    Outcome r = runShell(mpirun(2) + cli() + " render " + dir.file("s.json") + " -o " +
+                             dir.file("out.png") + " --progressive",
+                         dir);
     EXPECT_NE(r.exitCode, 0);
     EXPECT_NE(r.err.find("under mpirun"), std::string::npos) << r.err;
     EXPECT_FALSE(std::filesystem::exists(dir.file("out.png")));
