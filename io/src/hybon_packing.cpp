@@ -166,32 +166,36 @@ void HybonPacking::predictLevel0(uint8_t* plane, const Dims3& shape, bool undo) 
         planarPredict<uint16_t>(plane, shape.x, shape.y, undo);
 }
 
-void HybonPacking::toSections(const uint8_t* packed, const Dims3& shape, uint32_t level,
-                              uint8_t* out) const {
+// Planes (each z: its parts side by side) and sections (each part: its z planes in a row) are one
+// transposition, read one way or the other; the level-0 predictor runs on the section side.
+void HybonPacking::transposeSections(const uint8_t* from, const Dims3& shape, uint32_t level,
+                                     uint8_t* to, bool toSections) const {
     const uint64_t n = uint64_t(shape.x * shape.y), plane = planeBytes(n, level);
     const std::array<uint64_t, 4> parts = planeParts(n, level);
-    uint64_t at = 0;
+    uint64_t at = 0, section = 0;
     for (uint64_t part : parts) {
-        for (int64_t z = 0; z < shape.z; ++z, out += part) {
-            std::memcpy(out, packed + uint64_t(z) * plane + at, part);
-            if (level == 0 && at == 0) predictLevel0(out, shape, false);
+        for (int64_t z = 0; z < shape.z; ++z, section += part) {
+            const uint64_t inPlane = uint64_t(z) * plane + at;
+            if (toSections) {
+                std::memcpy(to + section, from + inPlane, part);
+                if (level == 0 && at == 0) predictLevel0(to + section, shape, false);
+            } else {
+                std::memcpy(to + inPlane, from + section, part);
+                if (level == 0 && at == 0) predictLevel0(to + inPlane, shape, true);
+            }
         }
         at += part;
     }
 }
 
+void HybonPacking::toSections(const uint8_t* packed, const Dims3& shape, uint32_t level,
+                              uint8_t* out) const {
+    transposeSections(packed, shape, level, out, true);
+}
+
 void HybonPacking::fromSections(const uint8_t* in, const Dims3& shape, uint32_t level,
                                 uint8_t* packed) const {
-    const uint64_t n = uint64_t(shape.x * shape.y), plane = planeBytes(n, level);
-    const std::array<uint64_t, 4> parts = planeParts(n, level);
-    uint64_t at = 0;
-    for (uint64_t part : parts) {
-        for (int64_t z = 0; z < shape.z; ++z, in += part) {
-            std::memcpy(packed + uint64_t(z) * plane + at, in, part);
-            if (level == 0 && at == 0) predictLevel0(packed + uint64_t(z) * plane, shape, true);
-        }
-        at += part;
-    }
+    transposeSections(in, shape, level, packed, false);
 }
 
 size_t HybonPacking::codecElementSize(uint32_t level) const {

@@ -85,6 +85,9 @@ class HybonPacking {
     void decodeLevel0(const uint8_t* in, size_t n, float* out) const;
     /// The planar predictor on one integer level-0 plane (shape.x x shape.y), or its inverse.
     void predictLevel0(uint8_t* plane, const Dims3& shape, bool undo) const;
+    /// toSections (true) or fromSections: one transposition, read one way or the other.
+    void transposeSections(const uint8_t* from, const Dims3& shape, uint32_t level, uint8_t* to,
+                           bool toSections) const;
 
     ScalarType m_level0 = ScalarType::kFloat32;
     double m_scale = 1.0, m_offset = 0.0;
