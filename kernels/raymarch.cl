@@ -50,25 +50,8 @@ __kernel void VS_MARCH_KERNEL(__global const VsRenderFrame* f, __global const Vs
     const int8 px = ch->rect[0] + min(lx, ch->rect[2] - 1);  // lanes past the row repeat its end
     const int ortho = (f->flags & VS_RENDER_ORTHO) != 0;
 
-    // The rays through the lanes' pixels in the level's voxel space.
-    const float8 a = 2.0f * (convert_float8(px) + 0.5f) / (float)f->width - 1.0f;
-    const float b = 1.0f - 2.0f * ((float)py + 0.5f) / (float)f->height;
     VsRay8 ray;
-    if (ortho) {
-        ray.ox = f->origin[0] + a * f->right[0] + b * f->up[0];
-        ray.oy = f->origin[1] + a * f->right[1] + b * f->up[1];
-        ray.oz = f->origin[2] + a * f->right[2] + b * f->up[2];
-        ray.dx = (float8)(f->forward[0]), ray.dy = (float8)(f->forward[1]);
-        ray.dz = (float8)(f->forward[2]);
-    } else {
-        ray.ox = (float8)(f->origin[0]), ray.oy = (float8)(f->origin[1]);
-        ray.oz = (float8)(f->origin[2]);
-        ray.dx = f->forward[0] + a * f->right[0] + b * f->up[0];
-        ray.dy = f->forward[1] + a * f->right[1] + b * f->up[1];
-        ray.dz = f->forward[2] + a * f->right[2] + b * f->up[2];
-    }
-    const float8 worldPerT =
-        sqrt(f->worldPerT[0] + f->worldPerT[1] * a * a + f->worldPerT[2] * b * b);
+    const float8 worldPerT = vs_render_rays8(f, px, py, &ray);
     const float ax = fabs(ray.dx.s3 + ray.dx.s4), ay = fabs(ray.dy.s3 + ray.dy.s4);
     const float az = fabs(ray.dz.s3 + ray.dz.s4);
     const int m = ax >= ay && ax >= az ? 0 : (ay >= az ? 1 : 2), a1 = (m + 1) % 3, a2 = (m + 2) % 3;
@@ -81,50 +64,12 @@ __kernel void VS_MARCH_KERNEL(__global const VsRenderFrame* f, __global const Vs
     const float stop = 0.99976f;
     int8 live = valid & (fabs(dm) > 1e-12f) & (c.a <= stop);
 
-    // Each ray clipped to the voxels the chunk's kept cells can reach (in-plane extended by half a
-    // voxel at the volume's faces, where the footprints end; sheets clipLo .. clipHi - 1).
-    float8 tmin = ortho ? (float8)(-INFINITY) : (float8)(0.0f), tmax = (float8)(INFINITY);
-    for (int axis = 0; axis < 3; ++axis) {
-        float bl = (float)ch->clipLo[axis], bh = (float)ch->clipHi[axis];
-        if (axis != m) {
-            if (ch->clipLo[axis] == 0) bl = -0.5f;
-            if (ch->clipHi[axis] == f->dims[axis]) bh = (float)f->dims[axis] - 0.5f;
-        } else {
-            bh -= 1.0f;
-        }
-        const float8 oc = vs_axis8(ray.ox, ray.oy, ray.oz, axis);
-        const float8 dc = vs_axis8(ray.dx, ray.dy, ray.dz, axis);
-        const int8 flat = fabs(dc) < 1e-20f;
-        tmax = select(tmax, (float8)(-INFINITY), flat & ((oc < bl) | (oc > bh)));
-        const float8 t0 = (bl - oc) / dc, t1 = (bh - oc) / dc;
-        tmin = select(max(tmin, min(t0, t1)), tmin, flat);
-        tmax = select(min(tmax, max(t0, t1)), tmax, flat);
-    }
-    live &= tmin <= tmax;
-    // Lanes that are not live get finite stand-ins, so that nothing below meets inf or NaN.
-    const float8 dmL = select((float8)(1.0f), dm, live);
-    tmin = select((float8)(0.0f), tmin, live), tmax = select((float8)(0.0f), tmax, live);
-    ray.om = select((float8)(0.0f), vs_axis8(ray.ox, ray.oy, ray.oz, m), live);
-    int8 k0 = convert_int8(ceil(ray.om + min(tmin * dmL, tmax * dmL) - 1e-4f));
-    int8 k1 = convert_int8(floor(ray.om + max(tmin * dmL, tmax * dmL) + 1e-4f));
-    k0 = max(k0, ch->clipLo[m]);
-    k1 = min(k1, ch->clipHi[m] - 1);
-    live &= k0 <= k1;
+    // Each ray clipped to the voxels the chunk's kept cells can reach.
+    int8 k0, k1;
+    live = vs_render_clip8(f, ch->clipLo, ch->clipHi, m, live, worldPerT, &ray, &k0, &k1);
 
     uint splats = 0;
     if (any(live)) {
-        ray.exponent = worldPerT / fabs(dmL);  // level-0 voxel lengths per sheet
-        ray.ou = select((float8)(0.0f), vs_axis8(ray.ox, ray.oy, ray.oz, a1), live);
-        ray.ow = select((float8)(0.0f), vs_axis8(ray.ox, ray.oy, ray.oz, a2), live);
-        ray.invDm = 1.0f / dmL;
-        ray.du = select((float8)(0.0f), vs_axis8(ray.dx, ray.dy, ray.dz, a1) * ray.invDm, live);
-        ray.dw = select((float8)(0.0f), vs_axis8(ray.dx, ray.dy, ray.dz, a2) * ray.invDm, live);
-#ifdef VS_RENDER_SHADE
-        {
-            const float8 il = rsqrt(ray.dx * ray.dx + ray.dy * ray.dy + ray.dz * ray.dz);
-            ray.view.x = ray.dx * il, ray.view.y = ray.dy * il, ray.view.z = ray.dz * il;
-        }
-#endif
         const int dimU = f->dims[a1], dimW = f->dims[a2];
         const int L = ch->brickLog2, B = 1 << L;
         const int gk = m == 0 ? 1 : (m == 1 ? ch->grid[0] : ch->grid[0] * ch->grid[1]);
@@ -137,35 +82,20 @@ __kernel void VS_MARCH_KERNEL(__global const VsRenderFrame* f, __global const Vs
         int ownLoK = 0, ownLoU = 0, ownHiU = 0, ownLoW = 0, ownHiW = 0, useCells = 0;
         int ck = 0, cu = 0, cw = 0, useSheets = 0;
         __global const uint* cellBits = cells;
-        const int8 forward = dmL > 0.0f;
         for (int pass = 0; pass < 2; ++pass) {
             // The lanes walking this sheet order (front to back, so that a ray can stop early).
-            int8 run = live & (pass == 0 ? forward : ~forward);
+            int kFirst, kLast;
+            int8 run = vs_render_walk8(live, pass, k0, k1, &ray, &kFirst, &kLast);
             if (!any(run)) continue;
             const int step = pass == 0 ? 1 : -1;
-            const int kFirst = step > 0 ? vs_hmin8(select((int8)(INT_MAX), k0, run))
-                                        : vs_hmax8(select((int8)(INT_MIN), k1, run));
-            const int kLast = step > 0 ? vs_hmax8(select((int8)(INT_MIN), k1, run))
-                                       : vs_hmin8(select((int8)(INT_MAX), k0, run));
             for (int k = kFirst; step > 0 ? k <= kLast : k >= kLast; k += step) {
                 const int layerStart = step > 0 ? (k & (B - 1)) == 0 : (k & (B - 1)) == B - 1;
                 if (k == kFirst || layerStart) {
                     // The bricks of this layer the lanes' rays can meet before it ends (a ray's
                     // in-plane position is linear in k): none to draw, the layer is skipped.
                     const int kEnd = step > 0 ? min(k | (B - 1), kLast) : max(k & ~(B - 1), kLast);
-                    const float8 ra = (float)k - ray.om, rb = (float)kEnd - ray.om;
-                    const float8 ua = ray.ou + ra * ray.du, ub = ray.ou + rb * ray.du;
-                    const float8 wa = ray.ow + ra * ray.dw, wb = ray.ow + rb * ray.dw;
-                    const float uLo = clamp(vs_hminf8(select((float8)(INFINITY), min(ua, ub), run)),
-                                            -1.0f, (float)dimU);
-                    const float uHi =
-                        clamp(vs_hmaxf8(select((float8)(-INFINITY), max(ua, ub), run)), -1.0f,
-                              (float)dimU);
-                    const float wLo = clamp(vs_hminf8(select((float8)(INFINITY), min(wa, wb), run)),
-                                            -1.0f, (float)dimW);
-                    const float wHi =
-                        clamp(vs_hmaxf8(select((float8)(-INFINITY), max(wa, wb), run)), -1.0f,
-                              (float)dimW);
+                    float uLo, uHi, wLo, wHi;
+                    vs_render_span8(&ray, run, k, kEnd, dimU, dimW, &uLo, &uHi, &wLo, &wHi);
                     const int u0 = clamp((int)floor(uLo) >> L, 0, nU - 1);
                     const int u1 = clamp((int)floor(uHi) >> L, 0, nU - 1);
                     const int w0 = clamp((int)floor(wLo) >> L, 0, nW - 1);

@@ -151,26 +151,10 @@ VS_INLINE void vs_render_splat_lanes(VS_SPLAT_ARGS, const int lanes) {
     const int8 px = t->rect[0] + min(lx, t->rect[2] - 1);  // lanes past the row repeat its end
     const int ortho = (f->flags & VS_RENDER_ORTHO) != 0;
 
-    // The rays through the lanes' pixels in the level's voxel space.
-    const float8 a = 2.0f * (convert_float8(px) + 0.5f) / (float)f->width - 1.0f;
-    const float b = 1.0f - 2.0f * ((float)py + 0.5f) / (float)f->height;
-    float8 ox, oy, oz, dx, dy, dz;
-    if (ortho) {
-        ox = f->origin[0] + a * f->right[0] + b * f->up[0];
-        oy = f->origin[1] + a * f->right[1] + b * f->up[1];
-        oz = f->origin[2] + a * f->right[2] + b * f->up[2];
-        dx = (float8)(f->forward[0]), dy = (float8)(f->forward[1]), dz = (float8)(f->forward[2]);
-    } else {
-        ox = (float8)(f->origin[0]), oy = (float8)(f->origin[1]), oz = (float8)(f->origin[2]);
-        dx = f->forward[0] + a * f->right[0] + b * f->up[0];
-        dy = f->forward[1] + a * f->right[1] + b * f->up[1];
-        dz = f->forward[2] + a * f->right[2] + b * f->up[2];
-    }
-    const float8 worldPerT =
-        sqrt(f->worldPerT[0] + f->worldPerT[1] * a * a + f->worldPerT[2] * b * b);
-
+    VsRay8 ray;
+    const float8 worldPerT = vs_render_rays8(f, px, py, &ray);
     const int m = t->major, a1 = (m + 1) % 3, a2 = (m + 2) % 3;
-    const float8 dm = vs_axis8(dx, dy, dz, m);
+    const float8 dm = vs_axis8(ray.dx, ray.dy, ray.dz, m);
     // Early ray termination: stop when what is left behind would add under 1/4096 to the
     // pixel, counting (VS_RENDER_OCCLUSION) the opacity of the tiles in front of this one.
     float8 stop = (float8)(0.99976f);
@@ -178,58 +162,16 @@ VS_INLINE void vs_render_splat_lanes(VS_SPLAT_ARGS, const int lanes) {
         stop = 1.0f - (1.0f - 0.99976f) /
                           max(1.0f - vs_gather8(prior, py * (int)f->width + px, lanes), 1e-30f);
     int8 live = valid & (fabs(dm) > 1e-12f) & (stop > 0.0f);
-
-    // The sheets whose samples can fall in the owned region where something can show: clip each
-    // ray to that box (in-plane extended by half a voxel at the volume's faces, where the
-    // footprints end).
-    float8 tmin = ortho ? (float8)(-INFINITY) : (float8)(0.0f), tmax = (float8)(INFINITY);
-    for (int ax = 0; ax < 3; ++ax) {
-        float bl = (float)t->clipLo[ax], bh = (float)t->clipHi[ax];
-        if (ax != m) {
-            if (t->clipLo[ax] == 0) bl = -0.5f;
-            if (t->clipHi[ax] == f->dims[ax]) bh = (float)f->dims[ax] - 0.5f;
-        } else {
-            bh -= 1.0f;  // sheets ownLo .. ownHi-1
-        }
-        const float8 oc = vs_axis8(ox, oy, oz, ax), dc = vs_axis8(dx, dy, dz, ax);
-        const int8 flat = fabs(dc) < 1e-20f;
-        tmax = select(tmax, (float8)(-INFINITY), flat & ((oc < bl) | (oc > bh)));
-        const float8 t0 = (bl - oc) / dc, t1 = (bh - oc) / dc;
-        tmin = select(max(tmin, min(t0, t1)), tmin, flat);
-        tmax = select(min(tmax, max(t0, t1)), tmax, flat);
-    }
-    live &= tmin <= tmax;
-    // Lanes that are not live get finite stand-ins, so that nothing below meets inf or NaN.
-    const float8 dmL = select((float8)(1.0f), dm, live);
-    tmin = select((float8)(0.0f), tmin, live), tmax = select((float8)(0.0f), tmax, live);
-    const float8 om = select((float8)(0.0f), vs_axis8(ox, oy, oz, m), live);
-    int8 k0 = convert_int8(ceil(om + min(tmin * dmL, tmax * dmL) - 1e-4f));
-    int8 k1 = convert_int8(floor(om + max(tmin * dmL, tmax * dmL) + 1e-4f));
-    k0 = max(k0, t->clipLo[m]);
-    k1 = min(k1, t->clipHi[m] - 1);
-    live &= k0 <= k1;
+    // The sheets whose samples can fall in the owned region where something can show.
+    int8 k0, k1;
+    live = vs_render_clip8(f, t->clipLo, t->clipHi, m, live, worldPerT, &ray, &k0, &k1);
 
     VsRgba8 acc;
     acc.r = acc.g = acc.b = acc.a = (float8)(0.0f);
     uint splats = 0;
     if (any(live)) {
-        // Everything the sheet loop needs in the sheet axes (k, u, w), set up once.
-        const float8 exponent = worldPerT / fabs(dmL);  // level-0 voxel lengths per sheet
-        const float8 ou = select((float8)(0.0f), vs_axis8(ox, oy, oz, a1), live);
-        const float8 ow = select((float8)(0.0f), vs_axis8(ox, oy, oz, a2), live);
-        const float8 invDm = 1.0f / dmL;
-        const float8 du = select((float8)(0.0f), vs_axis8(dx, dy, dz, a1) * invDm, live);
-        const float8 dw = select((float8)(0.0f), vs_axis8(dx, dy, dz, a2) * invDm, live);
-        VsRay8 ray;  // the same, for vs_render_take8
-        ray.ox = ox, ray.oy = oy, ray.oz = oz, ray.dx = dx, ray.dy = dy, ray.dz = dz;
-        ray.om = om, ray.ou = ou, ray.ow = ow, ray.du = du, ray.dw = dw;
-        ray.invDm = invDm, ray.exponent = exponent;
-#ifdef VS_RENDER_SHADE
-        {  // normalize(d) per lane
-            const float8 il = rsqrt(dx * dx + dy * dy + dz * dz);
-            ray.view.x = dx * il, ray.view.y = dy * il, ray.view.z = dz * il;
-        }
-#endif
+        const float8 om = ray.om, ou = ray.ou, ow = ray.ow, du = ray.du, dw = ray.dw;
+        const float8 invDm = ray.invDm;
         const int dimU = f->dims[a1], dimW = f->dims[a2];
         const VsSheet8 r = vs_render_sheet_setup(f, data, t, m);
         const int ownLoK = t->ownLo[m], ownLoU = t->ownLo[a1], ownHiU = t->ownHi[a1];
@@ -245,16 +187,12 @@ VS_INLINE void vs_render_splat_lanes(VS_SPLAT_ARGS, const int lanes) {
         const int ncu = (ownHiU - ownLoU + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
         const int ncw = (ownHiW - ownLoW + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
         __global const uint* cellBits = cells + t->cellOffset;
-        const int8 forward = dmL > 0.0f;
         for (int pass = 0; pass < 2; ++pass) {
             // The lanes walking this sheet order (front to back, so that a ray can stop early).
-            int8 run = live & (pass == 0 ? forward : ~forward);
+            int kFirst, kLast;
+            int8 run = vs_render_walk8(live, pass, k0, k1, &ray, &kFirst, &kLast);
             if (!any(run)) continue;
             const int step = pass == 0 ? 1 : -1;
-            const int kFirst = step > 0 ? vs_hmin8(select((int8)(INT_MAX), k0, run))
-                                        : vs_hmax8(select((int8)(INT_MIN), k1, run));
-            const int kLast = step > 0 ? vs_hmax8(select((int8)(INT_MIN), k1, run))
-                                       : vs_hmin8(select((int8)(INT_MAX), k0, run));
             for (int k = kFirst; step > 0 ? k <= kLast : k >= kLast; k += step) {
                 const int bit = k - ownLoK;
                 const int slabStart = step > 0 ? (bit & (VS_RENDER_CELL - 1)) == 0
@@ -270,21 +208,8 @@ VS_INLINE void vs_render_splat_lanes(VS_SPLAT_ARGS, const int lanes) {
                     const int kEnd =
                         step > 0 ? min(ownLoK + VS_RENDER_CELL * slab + VS_RENDER_CELL - 1, kLast)
                                  : max(ownLoK + VS_RENDER_CELL * slab, kLast);
-                    const float8 ra = (float)k - om, rb = (float)kEnd - om;
-                    const float8 ua = ou + ra * du, ub = ou + rb * du;
-                    const float8 wa = ow + ra * dw, wb = ow + rb * dw;
-                    // Clamped before the conversion, so that a ray nearly along the sheets
-                    // converts a finite float in range; a cell index is clamped anyway.
-                    const float uLo = clamp(vs_hminf8(select((float8)(INFINITY), min(ua, ub), run)),
-                                            -1.0f, (float)dimU);
-                    const float uHi =
-                        clamp(vs_hmaxf8(select((float8)(-INFINITY), max(ua, ub), run)), -1.0f,
-                              (float)dimU);
-                    const float wLo = clamp(vs_hminf8(select((float8)(INFINITY), min(wa, wb), run)),
-                                            -1.0f, (float)dimW);
-                    const float wHi =
-                        clamp(vs_hmaxf8(select((float8)(-INFINITY), max(wa, wb), run)), -1.0f,
-                              (float)dimW);
+                    float uLo, uHi, wLo, wHi;
+                    vs_render_span8(&ray, run, k, kEnd, dimU, dimW, &uLo, &uHi, &wLo, &wHi);
                     const int u0 =
                         clamp(((int)floor(uLo) - ownLoU) >> VS_RENDER_CELL_LOG2, 0, ncu - 1);
                     const int u1 =

@@ -287,6 +287,101 @@ typedef struct VsRay8 {
 #endif
 } VsRay8;
 
+// The rays through the lanes' pixels (px, py) in the level's voxel space into ray's origin and
+// direction; returns the world length of one unit of the ray parameter (level-0 voxel lengths).
+VS_INLINE float8 vs_render_rays8(__global const VsRenderFrame* f, int8 px, int py, VsRay8* ray) {
+    const float8 a = 2.0f * (convert_float8(px) + 0.5f) / (float)f->width - 1.0f;
+    const float b = 1.0f - 2.0f * ((float)py + 0.5f) / (float)f->height;
+    if (f->flags & VS_RENDER_ORTHO) {
+        ray->ox = f->origin[0] + a * f->right[0] + b * f->up[0];
+        ray->oy = f->origin[1] + a * f->right[1] + b * f->up[1];
+        ray->oz = f->origin[2] + a * f->right[2] + b * f->up[2];
+        ray->dx = (float8)(f->forward[0]), ray->dy = (float8)(f->forward[1]);
+        ray->dz = (float8)(f->forward[2]);
+    } else {
+        ray->ox = (float8)(f->origin[0]), ray->oy = (float8)(f->origin[1]);
+        ray->oz = (float8)(f->origin[2]);
+        ray->dx = f->forward[0] + a * f->right[0] + b * f->up[0];
+        ray->dy = f->forward[1] + a * f->right[1] + b * f->up[1];
+        ray->dz = f->forward[2] + a * f->right[2] + b * f->up[2];
+    }
+    return sqrt(f->worldPerT[0] + f->worldPerT[1] * a * a + f->worldPerT[2] * b * b);
+}
+
+// Each live lane's ray clipped to the owned voxels clipLo..clipHi where something can show
+// (in-plane extended by half a voxel at the volume's faces, where the footprints end; along the
+// major axis m, the sheets clipLo .. clipHi - 1): the sheets [*k0, *k1] it can sample, and the
+// ray's sheet-axis fields, set up once. Lanes that are not live get finite stand-ins, so that
+// nothing after meets inf or NaN. Returns the lanes still live.
+VS_INLINE int8 vs_render_clip8(__global const VsRenderFrame* f, __global const int* clipLo,
+                               __global const int* clipHi, int m, int8 live, float8 worldPerT,
+                               VsRay8* ray, int8* k0, int8* k1) {
+    const int a1 = (m + 1) % 3, a2 = (m + 2) % 3;
+    float8 tmin = (f->flags & VS_RENDER_ORTHO) ? (float8)(-INFINITY) : (float8)(0.0f);
+    float8 tmax = (float8)(INFINITY);
+    for (int ax = 0; ax < 3; ++ax) {
+        float bl = (float)clipLo[ax], bh = (float)clipHi[ax];
+        if (ax != m) {
+            if (clipLo[ax] == 0) bl = -0.5f;
+            if (clipHi[ax] == f->dims[ax]) bh = (float)f->dims[ax] - 0.5f;
+        } else {
+            bh -= 1.0f;
+        }
+        const float8 oc = vs_axis8(ray->ox, ray->oy, ray->oz, ax);
+        const float8 dc = vs_axis8(ray->dx, ray->dy, ray->dz, ax);
+        const int8 flat = fabs(dc) < 1e-20f;
+        tmax = select(tmax, (float8)(-INFINITY), flat & ((oc < bl) | (oc > bh)));
+        const float8 t0 = (bl - oc) / dc, t1 = (bh - oc) / dc;
+        tmin = select(max(tmin, min(t0, t1)), tmin, flat);
+        tmax = select(min(tmax, max(t0, t1)), tmax, flat);
+    }
+    live &= tmin <= tmax;
+    const float8 dmL = select((float8)(1.0f), vs_axis8(ray->dx, ray->dy, ray->dz, m), live);
+    tmin = select((float8)(0.0f), tmin, live), tmax = select((float8)(0.0f), tmax, live);
+    ray->om = select((float8)(0.0f), vs_axis8(ray->ox, ray->oy, ray->oz, m), live);
+    *k0 = max(convert_int8(ceil(ray->om + min(tmin * dmL, tmax * dmL) - 1e-4f)), clipLo[m]);
+    *k1 = min(convert_int8(floor(ray->om + max(tmin * dmL, tmax * dmL) + 1e-4f)), clipHi[m] - 1);
+    live &= *k0 <= *k1;
+    ray->exponent = worldPerT / fabs(dmL);  // level-0 voxel lengths per sheet
+    ray->ou = select((float8)(0.0f), vs_axis8(ray->ox, ray->oy, ray->oz, a1), live);
+    ray->ow = select((float8)(0.0f), vs_axis8(ray->ox, ray->oy, ray->oz, a2), live);
+    ray->invDm = 1.0f / dmL;
+    ray->du = select((float8)(0.0f), vs_axis8(ray->dx, ray->dy, ray->dz, a1) * ray->invDm, live);
+    ray->dw = select((float8)(0.0f), vs_axis8(ray->dx, ray->dy, ray->dz, a2) * ray->invDm, live);
+#ifdef VS_RENDER_SHADE
+    const float8 il = rsqrt(ray->dx * ray->dx + ray->dy * ray->dy + ray->dz * ray->dz);
+    ray->view.x = ray->dx * il, ray->view.y = ray->dy * il, ray->view.z = ray->dz * il;
+#endif
+    return live;
+}
+
+// The walks over the sheets, front to back: pass 0 the lanes whose rays run towards +k, pass 1
+// the others (lanes of a perspective eye beside the sheets cannot share one order). Returns the
+// pass' lanes and their first and last sheet in walking order.
+VS_INLINE int8 vs_render_walk8(int8 live, int pass, int8 k0, int8 k1, const VsRay8* ray,
+                               int* kFirst, int* kLast) {
+    const int8 run = live & (pass == 0 ? (ray->invDm > 0.0f) : (ray->invDm <= 0.0f));
+    *kFirst = pass == 0 ? vs_hmin8(select((int8)(INT_MAX), k0, run))
+                        : vs_hmax8(select((int8)(INT_MIN), k1, run));
+    *kLast = pass == 0 ? vs_hmax8(select((int8)(INT_MIN), k1, run))
+                       : vs_hmin8(select((int8)(INT_MAX), k0, run));
+    return run;
+}
+
+// The in-plane rectangle the `run` lanes' rays cross from sheet k to sheet kEnd (a ray's in-plane
+// position is linear in k), clamped to [-1, dim] so that a ray nearly along the sheets converts a
+// finite float in range.
+VS_INLINE void vs_render_span8(const VsRay8* ray, int8 run, int k, int kEnd, int dimU, int dimW,
+                               float* uLo, float* uHi, float* wLo, float* wHi) {
+    const float8 ra = (float)k - ray->om, rb = (float)kEnd - ray->om;
+    const float8 ua = ray->ou + ra * ray->du, ub = ray->ou + rb * ray->du;
+    const float8 wa = ray->ow + ra * ray->dw, wb = ray->ow + rb * ray->dw;
+    *uLo = clamp(vs_hminf8(select((float8)(INFINITY), min(ua, ub), run)), -1.0f, (float)dimU);
+    *uHi = clamp(vs_hmaxf8(select((float8)(-INFINITY), max(ua, ub), run)), -1.0f, (float)dimU);
+    *wLo = clamp(vs_hminf8(select((float8)(INFINITY), min(wa, wb), run)), -1.0f, (float)dimW);
+    *wHi = clamp(vs_hmaxf8(select((float8)(-INFINITY), max(wa, wb), run)), -1.0f, (float)dimW);
+}
+
 // Sheet k of brick t's payload in the sheet axes of major axis m.
 VS_INLINE VsSheet8 vs_render_sheet_setup(__global const VsRenderFrame* f,
                                          __global const float* data, __global const VsRenderTile* t,
