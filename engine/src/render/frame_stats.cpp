@@ -23,6 +23,7 @@ std::string FrameStats::toJson() const {
     j["distribution"] = distribution;
     j["method"] = method;
     j["method_choice"] = methodChoice;
+    j["method_cost_ns"] = {{"splat", methodCostNs[0]}, {"raymarch", methodCostNs[1]}};
     j["opacity_floor"] = opacityFloor;
     j["device"] = device;
     j["pocl_affinity"] =

@@ -230,6 +230,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba, Alpha alpha) {
             const double now = st.frameMs * 1e6 / double(st.splats);
             ns = ns > 0 ? 0.5 * ns + 0.5 * now : now;
         }
+        st.methodCostNs = methodNs;
         if (scene.level.automatic) {
             // Only frames drawn in full measure a level's cost (reused tiles cost nothing; a
             // ray-marched frame is always drawn in full).

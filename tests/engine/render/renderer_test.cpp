@@ -1218,21 +1218,34 @@ TEST(RendererTest, AutomaticMethodMeasuresBothThenChooses) {
     s.method = RenderMethod::kAuto;
     auto r = makeRenderer();
     ASSERT_TRUE(r->setScene(s).ok());
-    std::vector<std::string> methods, why;
+    std::vector<FrameStats> frames;
     for (int i = 0; i < 40; ++i) {
         r->dropTiles();
         FrameStats st;
         renderFrame(*r, &st);
-        methods.push_back(st.method);
-        why.push_back(st.methodChoice);
+        frames.push_back(st);
     }
-    EXPECT_EQ(methods[0], "splat");
-    EXPECT_EQ(methods[1], "raymarch");
-    EXPECT_EQ(why[0], "auto: measuring");
-    EXPECT_EQ(why[2], "auto: lower cost per sample");
-    const auto steady = std::count(methods.begin() + 2, methods.end(), methods[2]);
-    EXPECT_GE(steady, 36);  // one choice, but for the exploring frames
-    EXPECT_LT(steady, 38);
+    EXPECT_EQ(frames[0].method, "splat");
+    EXPECT_EQ(frames[1].method, "raymarch");
+    EXPECT_EQ(frames[0].methodChoice, "auto: measuring");
+    EXPECT_EQ(frames[1].methodChoice, "auto: measuring");
+    int exploring = 0;
+    for (size_t i = 2; i < frames.size(); ++i) {
+        SCOPED_TRACE("frame " + std::to_string(i));
+        // Each frame follows the costs the one before it measured.
+        const std::array<double, 2> cost = frames[i - 1].methodCostNs;
+        ASSERT_GT(cost[0], 0.0);
+        ASSERT_GT(cost[1], 0.0);
+        const std::string cheaper = cost[1] < cost[0] ? "raymarch" : "splat";
+        if (frames[i].methodChoice == "auto: measuring") {
+            ++exploring;
+            EXPECT_NE(frames[i].method, cheaper);
+        } else {
+            EXPECT_EQ(frames[i].methodChoice, "auto: lower cost per sample");
+            EXPECT_EQ(frames[i].method, cheaper);
+        }
+    }
+    EXPECT_EQ(exploring, 1);  // the 32nd automatic frame
     EXPECT_TRUE(r->setMethod(RenderMethod::kRaymarch).ok());
     FrameStats st;
     renderFrame(*r, &st);

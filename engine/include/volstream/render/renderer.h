@@ -3,6 +3,7 @@
 // what each frame ran and cost. Bricks and image tiles share one byte budget (one CachePool).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -73,6 +74,10 @@ struct FrameStats {
     /// Why: "scene" (the scene named it); automatic: "auto: time-varying store" (splat),
     /// "auto: measuring" (a frame that measures a method's cost), "auto: lower cost per sample".
     std::string methodChoice;
+    /// The automatic method's measured costs after this frame: ns of frame time per composited
+    /// sample, splatting and ray marching (0 = not measured yet); the next automatic frame of a
+    /// static store takes the lower, but every 32nd, which measures the other.
+    std::array<double, 2> methodCostNs{0.0, 0.0};
     std::vector<std::string> passes;        ///< in the order they ran
     std::map<std::string, double> passMs;   ///< wall time per pass
     std::vector<std::string> kernelsBuilt;  ///< kernel variants this renderer built so far
