@@ -21,10 +21,6 @@
 
 #include "render_sampling.cl"
 
-VS_INLINE int8 vs_gather8i(__global const int* p, int8 i) {
-    return (int8)(p[i.s0], p[i.s1], p[i.s2], p[i.s3], p[i.s4], p[i.s5], p[i.s6], p[i.s7]);
-}
-
 // A work-item marches eight neighbouring pixels of one row of the chunk's rectangle (their rays in
 // lockstep over the sheets of one axis: the one their middle rays run along most; any axis gives
 // the right opacity, since the exponent is the world spacing of the sheets along each ray). Global
@@ -124,7 +120,9 @@ __kernel void VS_MARCH_KERNEL(__global const VsRenderFrame* f, __global const Vs
                     clamp(convert_int8(floor(clamp(w, -1.0f, (float)dimW))), 0, dimW - 1);
                 const int8 bid = select(
                     (int8)(-1),
-                    vs_gather8i(brickOf, (k >> L) * gk + (iu >> L) * gu + (iw >> L) * gw), act);
+                    as_int8(vs_gather8u((__global const uint*)brickOf,
+                                        (k >> L) * gk + (iu >> L) * gu + (iw >> L) * gw, lanes)),
+                    act);
                 int8 todo = act & (bid >= 0);
                 while (any(todo)) {
                     // The lanes in one brick (all of them, but at a brick seam).
@@ -139,13 +137,8 @@ __kernel void VS_MARCH_KERNEL(__global const VsRenderFrame* f, __global const Vs
                         ownLoW = t->ownLo[a2], ownHiW = t->ownHi[a2];
                         useCells = (t->flags & VS_TILE_CELLS) != 0;
                         useSheets = t->major == m;  // the sheet mask is of the brick's major axis
-                        const int ncx =
-                            (t->ownHi[0] - t->ownLo[0] + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
-                        const int ncxy = ncx * ((t->ownHi[1] - t->ownLo[1] + VS_RENDER_CELL - 1) >>
-                                                VS_RENDER_CELL_LOG2);
-                        ck = m == 0 ? 1 : (m == 1 ? ncx : ncxy);
-                        cu = a1 == 0 ? 1 : (a1 == 1 ? ncx : ncxy);
-                        cw = a2 == 0 ? 1 : (a2 == 1 ? ncx : ncxy);
+                        const int3 cs = vs_render_cell_strides(t, m);
+                        ck = cs.x, cu = cs.y, cw = cs.z;
                         cellBits = cells + t->cellOffset;
                     }
                     const int bit = k - ownLoK;

@@ -178,12 +178,8 @@ VS_INLINE void vs_render_splat_lanes(VS_SPLAT_ARGS, const int lanes) {
         const int ownLoW = t->ownLo[a2], ownHiW = t->ownHi[a2];
         // The cell bits: cell (cx, cy, cz) of the owned voxels, strides in the sheet axes.
         const int useCells = (t->flags & VS_TILE_CELLS) != 0;
-        const int ncx = (t->ownHi[0] - t->ownLo[0] + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
-        const int ncxy =
-            ncx * ((t->ownHi[1] - t->ownLo[1] + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2);
-        const int ck = m == 0 ? 1 : (m == 1 ? ncx : ncxy);
-        const int cu = a1 == 0 ? 1 : (a1 == 1 ? ncx : ncxy);
-        const int cw = a2 == 0 ? 1 : (a2 == 1 ? ncx : ncxy);
+        const int3 cs = vs_render_cell_strides(t, m);
+        const int ck = cs.x, cu = cs.y, cw = cs.z;
         const int ncu = (ownHiU - ownLoU + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
         const int ncw = (ownHiW - ownLoW + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
         __global const uint* cellBits = cells + t->cellOffset;

@@ -382,6 +382,17 @@ VS_INLINE void vs_render_span8(const VsRay8* ray, int8 run, int k, int kEnd, int
     *wHi = clamp(vs_hmaxf8(select((float8)(-INFINITY), max(wa, wb), run)), -1.0f, (float)dimW);
 }
 
+// The strides of brick t's cell bits (one per VS_RENDER_CELL^3 cell of its owned voxels, x
+// fastest) along the sheet axes k, u, w of major axis m.
+VS_INLINE int3 vs_render_cell_strides(__global const VsRenderTile* t, int m) {
+    const int ncx = (t->ownHi[0] - t->ownLo[0] + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2;
+    const int ncxy =
+        ncx * ((t->ownHi[1] - t->ownLo[1] + VS_RENDER_CELL - 1) >> VS_RENDER_CELL_LOG2);
+    const int a1 = (m + 1) % 3, a2 = (m + 2) % 3;
+    return (int3)(m == 0 ? 1 : (m == 1 ? ncx : ncxy), a1 == 0 ? 1 : (a1 == 1 ? ncx : ncxy),
+                  a2 == 0 ? 1 : (a2 == 1 ? ncx : ncxy));
+}
+
 // Sheet k of brick t's payload in the sheet axes of major axis m.
 VS_INLINE VsSheet8 vs_render_sheet_setup(__global const VsRenderFrame* f,
                                          __global const float* data, __global const VsRenderTile* t,

@@ -67,12 +67,7 @@ Status Renderer::Impl::raymarchPass(Frame& fr, float* rgba, FrameStats& st) {
             }
         }
     });
-    const std::string pass =
-        std::string("raymarch") + (fr.iso ? "+isosurface" : "") + (fr.shade ? "+shading" : "");
-    st.passes.push_back("load");
-    st.passMs["load"] = loadMs;
-    st.passes.push_back(pass);
-    st.passMs[pass] = marchMs;
+    recordPasses(fr, "raymarch", loadMs, marchMs, st);
     st.passes.push_back("finish");
     st.passMs["finish"] = msSince(t0);
     return Status::Ok();
@@ -132,11 +127,7 @@ Status Renderer::Impl::marchChunk(Frame& fr, Batch& chunk, FrameStats& st) {
     if (stageCells.empty()) stageCells.push_back(0u);
     if (stageData.empty()) stageData.push_back(0.0f);
 
-    std::string options;
-    std::string name = "vs_render_raymarch";
-    if (fr.iso) options += " -DVS_RENDER_ISO", name += "_iso";
-    if (fr.shade) options += " -DVS_RENDER_SHADE", name += "_shade";
-    VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("raymarch", name, options));
+    VS_ASSIGN_OR_RETURN(ClKernel * k, drawKernel(fr, "raymarch", "vs_render_raymarch"));
     VS_ASSIGN_OR_RETURN(ClBuffer dataBuf, ClBuffer::wrapHost(*ctx, stageData.data(),
                                                              stageData.size() * sizeof(float)));
     VS_ASSIGN_OR_RETURN(ClBuffer brickBuf,

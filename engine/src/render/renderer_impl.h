@@ -179,6 +179,11 @@ struct Renderer::Impl {
     Status launchBatch(Frame& fr, Batch& batch, std::vector<float>& prior, FrameStats& st);
     void keepTiles(Frame& fr, const Batch& batch);
     Classifier classifier(const Frame& fr) const;  // splat_pass.cpp
+    /// The kernel variant `base`[_iso][_shade] the frame needs, built on first use.
+    Result<ClKernel*> drawKernel(const Frame& fr, std::string_view program, std::string base);
+    /// The frame's "load" pass and its drawing pass (`base`[+isosurface][+shading]) in the stats.
+    static void recordPasses(const Frame& fr, const std::string& base, double loadMs, double drawMs,
+                             FrameStats& st);
 };
 
 }  // namespace vs::render

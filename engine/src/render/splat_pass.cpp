@@ -82,18 +82,30 @@ Status Renderer::Impl::splatPass(Frame& fr, FrameStats& st) {
     }
     source->prefetch(fr.level, {});  // nothing left to read
     if (!fr.missing.empty()) {
-        const std::string pass =
-            std::string("splat") + (fr.iso ? "+isosurface" : "") + (fr.shade ? "+shading" : "");
-        st.passes.push_back("load");
-        st.passMs["load"] = loadMs;
-        st.passes.push_back(pass);
-        st.passMs[pass] = splatMs;
+        recordPasses(fr, "splat", loadMs, splatMs, st);
         if (st.splats > 0) {
             // Refine the automatic level's cost model: ms per composited sample.
             nsPerSample = 0.5 * nsPerSample + 0.5 * (splatMs * 1e6 / double(st.splats));
         }
     }
     return Status::Ok();
+}
+
+Result<ClKernel*> Renderer::Impl::drawKernel(const Frame& fr, std::string_view program,
+                                             std::string base) {
+    std::string options;
+    if (fr.iso) options += " -DVS_RENDER_ISO", base += "_iso";
+    if (fr.shade) options += " -DVS_RENDER_SHADE", base += "_shade";
+    return kernel(program, base, options);
+}
+
+void Renderer::Impl::recordPasses(const Frame& fr, const std::string& base, double loadMs,
+                                  double drawMs, FrameStats& st) {
+    const std::string pass = base + (fr.iso ? "+isosurface" : "") + (fr.shade ? "+shading" : "");
+    st.passes.push_back("load");
+    st.passMs["load"] = loadMs;
+    st.passes.push_back(pass);
+    st.passMs[pass] = drawMs;
 }
 
 Classifier Renderer::Impl::classifier(const Frame& fr) const {
@@ -291,11 +303,8 @@ Status Renderer::Impl::launchBatch(Frame& fr, Batch& batch, std::vector<float>& 
                                    FrameStats& st) {
     const bool lanes = opt.splatLanes;
     const uint32_t kGroup = lanes ? 16 : 64;
-    std::string options;
-    std::string name = lanes ? "vs_render_splat_x8" : "vs_render_splat";
-    if (fr.iso) options += " -DVS_RENDER_ISO", name += "_iso";
-    if (fr.shade) options += " -DVS_RENDER_SHADE", name += "_shade";
-    VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", name, options));
+    VS_ASSIGN_OR_RETURN(ClKernel * k,
+                        drawKernel(fr, "render", lanes ? "vs_render_splat_x8" : "vs_render_splat"));
     HostBuffer<float>& data = stageData;
     VS_ASSIGN_OR_RETURN(ClBuffer dataBuf,
                         ClBuffer::wrapHost(*ctx, data.data(), data.size() * sizeof(float)));
