@@ -18,7 +18,7 @@ packages=(
 )
 for arg in "$@"; do
   case "$arg" in
-    --bench) packages+=(python3-numpy python3-matplotlib) ;;
+    --bench) packages+=(python3-numpy python3-matplotlib python3-zfpy) ;;  # zfpy: bench/dtht_vs_zfp.py
     --mpi) packages+=(libopenmpi-dev openmpi-bin paraview-dev) ;;
     *) ;;  # other arguments are ignored, as before
   esac

@@ -30,6 +30,32 @@ void append(std::vector<uint8_t>& out, T v) {
     std::memcpy(out.data() + n, &v, sizeof v);
 }
 
+/// LEB128: 7 bits a byte, low first; bit 7 says another byte follows.
+void appendVarint(std::vector<uint8_t>& out, uint64_t v) {
+    while (v >= 0x80) {
+        out.push_back(static_cast<uint8_t>(v | 0x80));
+        v >>= 7;
+    }
+    out.push_back(static_cast<uint8_t>(v));
+}
+
+/// Reads one LEB128 value of at most 32 bits from [p, end); false when it runs past the end or
+/// does not fit.
+bool readVarint32(const uint8_t*& p, const uint8_t* end, uint32_t& v) {
+    uint64_t x = 0;
+    for (int shift = 0; shift < 35; shift += 7) {
+        if (p == end) return false;
+        const uint8_t b = *p++;
+        x |= uint64_t(b & 0x7f) << shift;
+        if (!(b & 0x80)) {
+            if (x > UINT32_MAX) return false;
+            v = static_cast<uint32_t>(x);
+            return true;
+        }
+    }
+    return false;
+}
+
 int64_t largestPow2Below(int64_t n) {
     int64_t p = 1;
     while (p * 2 < n) p *= 2;
@@ -487,38 +513,20 @@ Status DthtWriter::addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
         std::memcpy(r, value.data(), 4 * count);
     }
 
-    uint8_t encByte =
+    // The leaf's raw bytes join its set's stream; flush() codes the stream in frames of whole
+    // leaves, so small leaves share one codec frame (and its context) instead of paying for
+    // their own, and the record is a few varint bytes instead of a fixed 32.
+    const uint8_t encByte =
         static_cast<uint8_t>(static_cast<uint8_t>(enc) | (zeroCodes ? kDthtLeafZeroCodes : 0));
-    const uint8_t* stored = m_raw.data();
-    size_t storedBytes = m_raw.size();
-    if (m_header.codec != Codec::kNone && m_raw.empty()) {
-        encByte |= kDthtLeafUncompressed;  // a dense leaf of zero codes has no bytes at all
-    } else if (m_header.codec != Codec::kNone) {
-        m_scratch.clear();
-        // Quantized payloads are mostly u16 indices and narrow codes: shuffle by the index width.
-        VS_RETURN_IF_ERROR(
-            encodePayload(m_header.codec, m_raw.data(), m_raw.size(), m_scratch, m_quant ? 2 : 4));
-        if (m_scratch.size() < m_raw.size()) {
-            stored = m_scratch.data();
-            storedBytes = m_scratch.size();
-        } else {
-            encByte |= kDthtLeafUncompressed;
-        }
-    }
-    const uint64_t rel = set.payload.size();
-    set.payload.insert(set.payload.end(), stored, stored + storedBytes);
-    // Leaf record (32 bytes): rel offset, stored bytes, raw bytes, count, encoding, pad, checksum.
-    append<uint64_t>(set.records, rel);
-    append<uint32_t>(set.records, static_cast<uint32_t>(storedBytes));
-    append<uint32_t>(set.records, static_cast<uint32_t>(rawBytes));
-    append<uint32_t>(set.records, static_cast<uint32_t>(count));
-    append<uint8_t>(set.records, encByte);
-    append<uint8_t>(set.records, 0);
-    append<uint16_t>(set.records, 0);
-    append<uint64_t>(set.records, checksum64(stored, storedBytes));
+    set.payload.insert(set.payload.end(), m_raw.begin(), m_raw.end());
+    const size_t recordsBefore = set.records.size();
+    appendVarint(set.records, count);
+    set.records.push_back(encByte);
+    if (m_quant && !zeroCodes) appendVarint(set.records, m_escaped.size());
+    set.leafRaw.push_back(rawBytes);
     set.bricks.push_back(brick);
     set.voxels += count;
-    m_buffered += storedBytes + kDthtLeafRecordBytes;
+    m_buffered += rawBytes + (set.records.size() - recordsBefore);
     leavesByEncoding[static_cast<size_t>(enc)]++;
     return Status::Ok();
 }
@@ -530,27 +538,66 @@ Status DthtWriter::flush() {
     for (const auto& kv : m_open) keys.push_back(kv.first);
     std::sort(keys.begin(), keys.end());
     std::vector<bool> present(static_cast<size_t>(m_grid.count()), false);
-    std::vector<uint8_t> dir;
+    std::vector<uint8_t> dir, frames;
     for (size_t key : keys) {
         OpenSet& set = m_open[key];
         for (int64_t b : set.bricks) present[static_cast<size_t>(b)] = true;
         const std::vector<uint8_t> masks = bonEncodeMasks(m_grid, present);
         for (int64_t b : set.bricks) present[static_cast<size_t>(b)] = false;
-        dir.clear();
-        append<uint32_t>(dir, static_cast<uint32_t>(masks.size()));
-        append<uint32_t>(dir, static_cast<uint32_t>(set.bricks.size()));
-        dir.insert(dir.end(), masks.begin(), masks.end());
-        dir.insert(dir.end(), set.records.begin(), set.records.end());
 
         DthtSetEntry& e = m_table[key];
         e.offset = m_file->size();
-        e.bytes = set.payload.size() + dir.size();
+        // Frames of whole leaves, each at least the frame target of stream (the last may be
+        // less): one codec call for most sets, bounded buffers for the largest.
+        frames.clear();
+        uint64_t stored = 0, at = 0;
+        uint32_t frameCount = 0;
+        for (size_t first = 0; first < set.leafRaw.size();) {
+            size_t end = first;
+            uint64_t raw = 0;
+            while (end < set.leafRaw.size() && (raw < m_frameTarget || end == first))
+                raw += set.leafRaw[end++];
+            const uint8_t* src = set.payload.data() + at;
+            const uint8_t* out = src;
+            size_t outBytes = static_cast<size_t>(raw);
+            uint32_t flags = kDthtFrameUncoded;
+            if (m_header.codec != Codec::kNone && raw > 0) {
+                m_scratch.clear();
+                // Quantized streams are mostly u16 indices and narrow codes: shuffle by 2.
+                VS_RETURN_IF_ERROR(encodePayload(m_header.codec, src, static_cast<size_t>(raw),
+                                                 m_scratch, m_quant ? 2 : 4));
+                if (m_scratch.size() < raw) {
+                    out = m_scratch.data();
+                    outBytes = m_scratch.size();
+                    flags = 0;
+                }
+            }
+            VS_RETURN_IF_ERROR(m_file->append(out, outBytes));
+            append<uint32_t>(frames, static_cast<uint32_t>(end - first));
+            append<uint32_t>(frames, static_cast<uint32_t>(outBytes));
+            append<uint32_t>(frames, static_cast<uint32_t>(raw));
+            append<uint32_t>(frames, flags);
+            append<uint64_t>(frames, checksum64(out, outBytes));
+            stored += outBytes;
+            at += raw;
+            ++frameCount;
+            first = end;
+        }
+        dir.clear();
+        append<uint32_t>(dir, static_cast<uint32_t>(masks.size()));
+        append<uint32_t>(dir, static_cast<uint32_t>(set.bricks.size()));
+        append<uint32_t>(dir, frameCount);
+        append<uint32_t>(dir, static_cast<uint32_t>(set.records.size()));
+        dir.insert(dir.end(), masks.begin(), masks.end());
+        dir.insert(dir.end(), frames.begin(), frames.end());
+        dir.insert(dir.end(), set.records.begin(), set.records.end());
+        VS_RETURN_IF_ERROR(m_file->append(dir.data(), dir.size()));
+
+        e.bytes = stored + dir.size();
         e.voxels = set.voxels;
         e.leaves = static_cast<uint32_t>(set.bricks.size());
         e.dirBytes = static_cast<uint32_t>(dir.size());
         e.dirChecksum = checksum64(dir.data(), dir.size());
-        VS_RETURN_IF_ERROR(m_file->append(set.payload.data(), set.payload.size()));
-        VS_RETURN_IF_ERROR(m_file->append(dir.data(), dir.size()));
         bytesByKind[static_cast<size_t>(set.kind)] += e.bytes;
         voxelsByKind[static_cast<size_t>(set.kind)] += e.voxels;
     }
@@ -704,6 +751,116 @@ Status DthtReader::readSetTo(DthtSetKind kind, int64_t t, int bin, void* out) co
     return Status::Ok();
 }
 
+namespace {
+
+/// What a leaf's record says, whichever layout it came from.
+struct LeafShape {
+    DthtLeafEncoding enc = DthtLeafEncoding::kList;
+    bool zeroCodes = false;
+    uint32_t count = 0;
+    uint32_t valueBytes = 0;
+    uint64_t rawBytes = 0, baseBytes = 0;  // base: without the escaped values
+};
+
+/// Checks a leaf's encoding byte, count and escapes against its brick of n voxels and fills
+/// `shape`; empty on success, else what is wrong.
+std::string leafShape(uint8_t encByte, uint32_t count, uint64_t escapes, uint64_t n,
+                      const std::optional<DthtQuantizer>& quant, LeafShape& shape) {
+    const uint8_t encValue = encByte & 0x3f;
+    if (encValue > 2) return "unknown leaf encoding";
+    shape.zeroCodes = (encByte & kDthtLeafZeroCodes) != 0;
+    if (shape.zeroCodes && !quant) return "zero-code flag in a float32 store";
+    shape.enc = static_cast<DthtLeafEncoding>(encValue);
+    if (count == 0 || count > n) return "bad voxel count";
+    if (escapes > count) return "more escaped values than voxels";
+    shape.count = count;
+    shape.valueBytes = shape.zeroCodes ? 0 : quant ? quant->codeBytes() : 4;
+    shape.baseBytes = dthtLeafRawBytes(shape.enc, count, n, shape.valueBytes);
+    shape.rawBytes = shape.baseBytes + 4 * escapes;
+    return {};
+}
+
+/// Decodes one leaf's raw bytes (shape.rawBytes of them at r) into `leaf`; empty on success.
+std::string decodeLeafBody(const LeafShape& shape, uint64_t n, const uint8_t* r, int bin,
+                           const std::optional<DthtQuantizer>& quant, DthtLeaf& leaf) {
+    const uint32_t count = shape.count;
+    leaf.index.resize(count);
+    leaf.value.resize(count);
+    switch (shape.enc) {
+        case DthtLeafEncoding::kList: {
+            const uint32_t ib = indexBytes(n);
+            const bool gaps = quant.has_value();
+            uint64_t next = 0;  // gaps: the least index the next entry can name
+            for (uint32_t j = 0; j < count; ++j) {
+                const uint64_t entry =
+                    ib == 2 ? get<uint16_t>(r + 2 * j) : get<uint32_t>(r + 4 * j);
+                if (gaps) {
+                    const uint64_t idx = next + entry;
+                    if (idx >= n) return "list gaps run out of the brick";
+                    leaf.index[j] = static_cast<uint32_t>(idx);
+                    next = idx + 1;
+                    continue;
+                }
+                leaf.index[j] = static_cast<uint32_t>(entry);
+                if (leaf.index[j] >= n || (j > 0 && leaf.index[j] <= leaf.index[j - 1]))
+                    return "list indices out of order or out of the brick";
+            }
+            r += static_cast<size_t>(ib) * count;
+            break;
+        }
+        case DthtLeafEncoding::kBitmask: {
+            uint32_t j = 0;
+            const uint64_t maskBytesLeaf = (n + 7) / 8;
+            for (uint64_t byte = 0; byte < maskBytesLeaf; ++byte) {
+                uint8_t m = r[byte];
+                while (m) {
+                    const int bit = std::countr_zero(m);
+                    m = static_cast<uint8_t>(m & (m - 1));
+                    const uint64_t idx = byte * 8 + static_cast<uint64_t>(bit);
+                    if (idx >= n || j >= count) return "bitmask disagrees with its count";
+                    leaf.index[j++] = static_cast<uint32_t>(idx);
+                }
+            }
+            if (j != count) return "bitmask disagrees with its count";
+            r += maskBytesLeaf;
+            break;
+        }
+        case DthtLeafEncoding::kDense:
+            if (count != n) return "dense leaf not full";
+            for (uint32_t j = 0; j < count; ++j) leaf.index[j] = j;
+            break;
+    }
+    if (shape.zeroCodes) {
+        for (uint32_t j = 0; j < count; ++j) leaf.value[j] = quant->centre(0, bin);
+    } else if (quant) {
+        const uint32_t escape = quant->escapeCode();
+        const uint32_t vb = shape.valueBytes;
+        const uint8_t* esc = r + static_cast<size_t>(vb) * count;
+        const uint64_t escapes = (shape.rawBytes - shape.baseBytes) / 4;
+        uint64_t used = 0;
+        for (uint32_t j = 0; j < count; ++j) {
+            const uint32_t code = vb == 1   ? r[j]
+                                  : vb == 2 ? get<uint16_t>(r + 2 * j)
+                                            : get<uint32_t>(r + 4 * j);
+            if (code > escape) return "value code out of range";
+            if (code < escape) {
+                leaf.value[j] = quant->centre(code, bin);
+                continue;
+            }
+            if (used == escapes) return "more escaped values than stored";
+            const float v = get<float>(esc + 4 * used++);
+            if (!std::isfinite(v)) return "escaped value is not finite";
+            leaf.value[j] = v;
+        }
+        if (used != escapes) return "fewer escaped values than stored";
+    } else {
+        std::memcpy(leaf.value.data(), r, 4ull * count);
+    }
+    return {};
+}
+
+}  // namespace
+
 Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<const uint8_t> bytes,
                              const std::function<void(const DthtLeaf&)>& leafFn) const {
     const DthtSetEntry& e = entry(kind, t, bin);
@@ -716,139 +873,157 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
                    std::to_string(e.bytes));
     const uint8_t* dir = bytes.data() + (e.bytes - e.dirBytes);
     if (checksum64(dir, e.dirBytes) != e.dirChecksum) return bad("directory checksum mismatch");
+    const bool framed = m_header.version >= 3;
+    const size_t dirHead = framed ? 16 : 8;
+    if (e.dirBytes < dirHead) return bad("directory shorter than its header");
     const uint32_t maskBytes = get<uint32_t>(dir);
     const uint32_t leaves = get<uint32_t>(dir + 4);
-    if (leaves != e.leaves ||
-        8ull + maskBytes + uint64_t(leaves) * kDthtLeafRecordBytes != e.dirBytes)
+    const uint32_t frameCount = framed ? get<uint32_t>(dir + 8) : 0;
+    const uint32_t recordBytes = framed ? get<uint32_t>(dir + 12) : 0;
+    const uint64_t expectDir =
+        framed ? dirHead + uint64_t(maskBytes) + uint64_t(frameCount) * kDthtFrameRecordBytes +
+                     recordBytes
+               : dirHead + uint64_t(maskBytes) + uint64_t(leaves) * kDthtLeafRecordBytes;
+    if (leaves != e.leaves || leaves == 0 || expectDir != e.dirBytes)
         return bad("directory size disagrees with its leaf count");
+    if (framed && (frameCount == 0 || frameCount > leaves))
+        return bad("directory: bad frame count " + std::to_string(frameCount));
     const Dims3 grid = m_header.brickGrid();
-    auto bricks = bonDecodeMasks(grid, std::span<const uint8_t>(dir + 8, maskBytes));
+    auto bricks = bonDecodeMasks(grid, std::span<const uint8_t>(dir + dirHead, maskBytes));
     if (!bricks.ok()) return bad(bricks.status().message());
     if (bricks->size() != leaves)
         return bad("octree has " + std::to_string(bricks->size()) + " leaves, directory " +
                    std::to_string(leaves));
     const uint64_t payloadEnd = e.bytes - e.dirBytes;
-    const uint8_t* rec = dir + 8 + maskBytes;
+    auto brickName = [&](int64_t brick) {
+        const Box3 box = m_header.brickBox(brick);
+        return "brick " + std::to_string(brick) + " (at voxel " + std::to_string(box.lo.x) + "," +
+               std::to_string(box.lo.y) + "," + std::to_string(box.lo.z) + ")";
+    };
     DthtLeaf leaf;
     std::vector<uint8_t> raw;
     uint64_t total = 0;
-    for (uint32_t i = 0; i < leaves; ++i, rec += kDthtLeafRecordBytes) {
-        const int64_t brick = (*bricks)[i];
-        const Box3 box = m_header.brickBox(brick);
-        auto badLeaf = [&](const std::string& what) {
-            return bad("brick " + std::to_string(brick) + " (at voxel " + std::to_string(box.lo.x) +
-                       "," + std::to_string(box.lo.y) + "," + std::to_string(box.lo.z) +
-                       "): " + what);
-        };
-        const uint64_t rel = get<uint64_t>(rec);
-        const uint32_t stored = get<uint32_t>(rec + 8);
-        const uint32_t rawBytes = get<uint32_t>(rec + 12);
-        const uint32_t count = get<uint32_t>(rec + 16);
-        const uint8_t encByte = rec[20];
-        const uint64_t sum = get<uint64_t>(rec + 24);
-        const uint64_t n = static_cast<uint64_t>(box.count());
-        const uint8_t encValue = encByte & 0x3f;
-        if (encValue > 2) return badLeaf("unknown leaf encoding");
-        const bool zeroCodes = (encByte & kDthtLeafZeroCodes) != 0;
-        if (zeroCodes && !m_quant) return badLeaf("zero-code flag in a float32 store");
-        const auto enc = static_cast<DthtLeafEncoding>(encValue);
-        if (count == 0 || count > n) return badLeaf("bad voxel count");
-        if (rel > payloadEnd || stored > payloadEnd - rel)
-            return badLeaf("payload outside its set");
-        const uint32_t valueBytes = zeroCodes ? 0 : m_quant ? m_quant->codeBytes() : 4;
-        const uint64_t baseBytes = dthtLeafRawBytes(enc, count, n, valueBytes);
-        // Quantized leaves end with 4 bytes per escaped value.
-        const bool sizeOk = m_quant && !zeroCodes
-                                ? rawBytes >= baseBytes && (rawBytes - baseBytes) % 4 == 0 &&
-                                      (rawBytes - baseBytes) / 4 <= count
-                                : rawBytes == baseBytes;
-        if (!sizeOk) return badLeaf("payload size disagrees with its count");
-        const uint8_t* src = bytes.data() + rel;
-        if (checksum64(src, stored) != sum) return badLeaf("checksum mismatch");
-        const uint8_t* r = src;
-        if (m_header.codec != Codec::kNone && !(encByte & kDthtLeafUncompressed)) {
-            raw.resize(rawBytes);
-            Status d = decodePayload(m_header.codec, src, stored, raw.data(), raw.size());
-            if (!d.ok()) return badLeaf(d.message());
-            r = raw.data();
-        } else if (stored != rawBytes) {
-            return badLeaf("stored size disagrees with its raw size");
-        }
-        leaf.brick = brick;
-        leaf.index.resize(count);
-        leaf.value.resize(count);
-        switch (enc) {
-            case DthtLeafEncoding::kList: {
-                const uint32_t ib = indexBytes(n);
-                const bool gaps = m_quant.has_value();
-                uint64_t next = 0;  // gaps: the least index the next entry can name
-                for (uint32_t j = 0; j < count; ++j) {
-                    const uint64_t entry =
-                        ib == 2 ? get<uint16_t>(r + 2 * j) : get<uint32_t>(r + 4 * j);
-                    if (gaps) {
-                        const uint64_t idx = next + entry;
-                        if (idx >= n) return badLeaf("list gaps run out of the brick");
-                        leaf.index[j] = static_cast<uint32_t>(idx);
-                        next = idx + 1;
-                        continue;
-                    }
-                    leaf.index[j] = static_cast<uint32_t>(entry);
-                    if (leaf.index[j] >= n || (j > 0 && leaf.index[j] <= leaf.index[j - 1]))
-                        return badLeaf("list indices out of order or out of the brick");
-                }
-                r += static_cast<size_t>(ib) * count;
-                break;
+    const uint8_t* rec = dir + dirHead + maskBytes;
+
+    if (!framed) {
+        // Versions 1 and 2: a record, a checksum and a codec frame per leaf.
+        for (uint32_t i = 0; i < leaves; ++i, rec += kDthtLeafRecordBytes) {
+            const int64_t brick = (*bricks)[i];
+            auto badLeaf = [&](const std::string& what) {
+                return bad(brickName(brick) + ": " + what);
+            };
+            const uint64_t rel = get<uint64_t>(rec);
+            const uint32_t stored = get<uint32_t>(rec + 8);
+            const uint32_t rawBytes = get<uint32_t>(rec + 12);
+            const uint32_t count = get<uint32_t>(rec + 16);
+            const uint8_t encByte = rec[20];
+            const uint64_t sum = get<uint64_t>(rec + 24);
+            const uint64_t n = static_cast<uint64_t>(m_header.brickBox(brick).count());
+            LeafShape shape;
+            // The escapes are what the raw size holds beyond the codes.
+            const uint32_t vb = (encByte & kDthtLeafZeroCodes) ? 0
+                                : m_quant                      ? m_quant->codeBytes()
+                                                               : 4;
+            const uint64_t base =
+                (encByte & 0x3f) <= 2 && count > 0 && count <= n
+                    ? dthtLeafRawBytes(static_cast<DthtLeafEncoding>(encByte & 0x3f), count, n, vb)
+                    : 0;
+            const uint64_t extra = rawBytes >= base ? rawBytes - base : 0;
+            std::string why = leafShape(encByte, count, extra / 4, n, m_quant, shape);
+            if (!why.empty()) return badLeaf(why);
+            if (shape.rawBytes != rawBytes || (extra > 0 && (!m_quant || shape.zeroCodes)))
+                return badLeaf("payload size disagrees with its count");
+            if (rel > payloadEnd || stored > payloadEnd - rel)
+                return badLeaf("payload outside its set");
+            const uint8_t* src = bytes.data() + rel;
+            if (checksum64(src, stored) != sum) return badLeaf("checksum mismatch");
+            const uint8_t* r = src;
+            if (m_header.codec != Codec::kNone && !(encByte & kDthtLeafUncompressed)) {
+                raw.resize(rawBytes);
+                Status d = decodePayload(m_header.codec, src, stored, raw.data(), raw.size());
+                if (!d.ok()) return badLeaf(d.message());
+                r = raw.data();
+            } else if (stored != rawBytes) {
+                return badLeaf("stored size disagrees with its raw size");
             }
-            case DthtLeafEncoding::kBitmask: {
-                uint32_t j = 0;
-                const uint64_t maskBytesLeaf = (n + 7) / 8;
-                for (uint64_t byte = 0; byte < maskBytesLeaf; ++byte) {
-                    uint8_t m = r[byte];
-                    while (m) {
-                        const int bit = std::countr_zero(m);
-                        m = static_cast<uint8_t>(m & (m - 1));
-                        const uint64_t idx = byte * 8 + static_cast<uint64_t>(bit);
-                        if (idx >= n || j >= count)
-                            return badLeaf("bitmask disagrees with its count");
-                        leaf.index[j++] = static_cast<uint32_t>(idx);
-                    }
-                }
-                if (j != count) return badLeaf("bitmask disagrees with its count");
-                r += maskBytesLeaf;
-                break;
-            }
-            case DthtLeafEncoding::kDense:
-                if (count != n) return badLeaf("dense leaf not full");
-                for (uint32_t j = 0; j < count; ++j) leaf.index[j] = j;
-                break;
+            leaf.brick = brick;
+            why = decodeLeafBody(shape, n, r, bin, m_quant, leaf);
+            if (!why.empty()) return badLeaf(why);
+            total += count;
+            leafFn(leaf);
         }
-        if (zeroCodes) {
-            for (uint32_t j = 0; j < count; ++j) leaf.value[j] = m_quant->centre(0, bin);
-        } else if (m_quant) {
-            const uint32_t escape = m_quant->escapeCode();
-            const uint8_t* esc = r + static_cast<size_t>(valueBytes) * count;
-            const uint64_t escapes = (rawBytes - baseBytes) / 4;
-            uint64_t used = 0;
-            for (uint32_t j = 0; j < count; ++j) {
-                const uint32_t code = valueBytes == 1   ? r[j]
-                                      : valueBytes == 2 ? get<uint16_t>(r + 2 * j)
-                                                        : get<uint32_t>(r + 4 * j);
-                if (code > escape) return badLeaf("value code out of range");
-                if (code < escape) {
-                    leaf.value[j] = m_quant->centre(code, bin);
-                    continue;
-                }
-                if (used == escapes) return badLeaf("more escaped values than stored");
-                const float v = get<float>(esc + 4 * used++);
-                if (!std::isfinite(v)) return badLeaf("escaped value is not finite");
-                leaf.value[j] = v;
-            }
-            if (used != escapes) return badLeaf("fewer escaped values than stored");
-        } else {
-            std::memcpy(leaf.value.data(), r, 4ull * count);
+    } else {
+        // Version 3: frames of whole leaves, each one codec call and one checksum; the leaves'
+        // records (varints) follow the frame table. Every record is checked against its brick
+        // before any frame is decoded, so sizes are known before anything is allocated.
+        const uint8_t* frame = rec;
+        const uint8_t* recs = frame + uint64_t(frameCount) * kDthtFrameRecordBytes;
+        const uint8_t* recsEnd = recs + recordBytes;
+        std::vector<LeafShape> shapes(leaves);
+        for (uint32_t i = 0; i < leaves; ++i) {
+            const int64_t brick = (*bricks)[i];
+            const uint64_t n = static_cast<uint64_t>(m_header.brickBox(brick).count());
+            uint32_t count = 0, escapes = 0;
+            if (!readVarint32(recs, recsEnd, count) || recs == recsEnd)
+                return bad(brickName(brick) + ": leaf record runs out of the directory");
+            const uint8_t encByte = *recs++;
+            if (encByte & kDthtLeafUncompressed)
+                return bad(brickName(brick) + ": unknown leaf encoding");
+            if (m_quant && !(encByte & kDthtLeafZeroCodes) && !readVarint32(recs, recsEnd, escapes))
+                return bad(brickName(brick) + ": leaf record runs out of the directory");
+            const std::string why = leafShape(encByte, count, escapes, n, m_quant, shapes[i]);
+            if (!why.empty()) return bad(brickName(brick) + ": " + why);
         }
-        total += count;
-        leafFn(leaf);
+        if (recs != recsEnd) return bad("directory: leaf records longer than their leaves");
+        uint64_t at = 0;
+        uint32_t first = 0;
+        for (uint32_t f = 0; f < frameCount; ++f, frame += kDthtFrameRecordBytes) {
+            const uint32_t inFrame = get<uint32_t>(frame);
+            const uint32_t stored = get<uint32_t>(frame + 4);
+            const uint32_t rawBytes = get<uint32_t>(frame + 8);
+            const uint32_t flags = get<uint32_t>(frame + 12);
+            const uint64_t sum = get<uint64_t>(frame + 16);
+            if (inFrame == 0 || inFrame > leaves - first)
+                return bad("frame " + std::to_string(f) + ": bad leaf count");
+            const uint32_t end = first + inFrame;
+            auto badFrame = [&](const std::string& what) {
+                return bad("frame " + std::to_string(f) + " (" + brickName((*bricks)[first]) +
+                           (inFrame > 1 ? " to " + brickName((*bricks)[end - 1]) : "") +
+                           "): " + what);
+            };
+            uint64_t want = 0;
+            for (uint32_t i = first; i < end; ++i) want += shapes[i].rawBytes;
+            if (want != rawBytes) return badFrame("raw size disagrees with its leaves");
+            if ((flags & ~kDthtFrameUncoded) != 0) return badFrame("unknown frame flags");
+            if (stored > payloadEnd - at) return badFrame("payload outside its set");
+            const uint8_t* src = bytes.data() + at;
+            if (checksum64(src, stored) != sum) return badFrame("checksum mismatch");
+            const uint8_t* r = src;
+            if (!(flags & kDthtFrameUncoded)) {
+                if (m_header.codec == Codec::kNone)
+                    return badFrame("coded frame in an uncoded store");
+                raw.resize(rawBytes);
+                Status d = decodePayload(m_header.codec, src, stored, raw.data(), raw.size());
+                if (!d.ok()) return badFrame(d.message());
+                r = raw.data();
+            } else if (stored != rawBytes) {
+                return badFrame("stored size disagrees with its raw size");
+            }
+            for (uint32_t i = first; i < end; ++i) {
+                const int64_t brick = (*bricks)[i];
+                const uint64_t n = static_cast<uint64_t>(m_header.brickBox(brick).count());
+                leaf.brick = brick;
+                const std::string why = decodeLeafBody(shapes[i], n, r, bin, m_quant, leaf);
+                if (!why.empty()) return bad(brickName(brick) + ": " + why);
+                r += shapes[i].rawBytes;
+                total += shapes[i].count;
+                leafFn(leaf);
+            }
+            at += stored;
+            first = end;
+        }
+        if (first != leaves) return bad("frames hold fewer leaves than the directory");
+        if (at != payloadEnd) return bad("frames do not fill the set's payload");
     }
     if (total != e.voxels)
         return bad("leaves hold " + std::to_string(total) + " voxels, table says " +

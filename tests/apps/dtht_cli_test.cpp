@@ -338,7 +338,7 @@ TEST_F(DthtCli, QuantizedStoreKeepsTheTotalBoundAndInfoReportsTheSplit) {
     EXPECT_EQ(j["codec"], "quantize");
     EXPECT_EQ(j["payload_codec"], "blosc-zstd");
     EXPECT_EQ(j["lossy"], true);
-    EXPECT_EQ(j["version"], 2);
+    EXPECT_EQ(j["version"], 3);
     EXPECT_NEAR(j["tolerance"].get<double>(), 0.004 * range, 1e-12 * range);
     EXPECT_NEAR(j["tolerance_fraction"].get<double>(), 0.004, 1e-12);
     EXPECT_NEAR(j["split"]["temporal_threshold"].get<double>(), 0.01 * range, 1e-12 * range);

@@ -61,13 +61,28 @@ bool fixChecksums(std::vector<uint8_t>& b) {
             uint8_t* set = &b[off];
             uint8_t* dir = set + (bytes - dirBytes);
             const uint64_t maskBytes = load<uint32_t>(dir), leaves = load<uint32_t>(dir + 4);
-            if (8 + maskBytes + leaves * vs::io::kDthtLeafRecordBytes == dirBytes) {
+            if (load<uint32_t>(&b[8]) < 3 &&
+                8 + maskBytes + leaves * vs::io::kDthtLeafRecordBytes == dirBytes) {
+                // Versions 1 and 2: a checksum per leaf record.
                 uint8_t* rec = dir + 8 + maskBytes;
                 for (uint64_t j = 0; j < leaves; ++j, rec += vs::io::kDthtLeafRecordBytes) {
                     const uint64_t rel = load<uint64_t>(rec);
                     const uint32_t stored = load<uint32_t>(rec + 8);
                     if (within(rel, stored, bytes - dirBytes))
                         store<uint64_t>(rec + 24, vs::io::checksum64(set + rel, stored));
+                }
+            } else if (dirBytes >= 16) {
+                // Version 3: a checksum per frame; frames lie one after another from the start.
+                const uint64_t frames = load<uint32_t>(dir + 8);
+                if (16 + maskBytes + frames * vs::io::kDthtFrameRecordBytes <= dirBytes) {
+                    uint8_t* fr = dir + 16 + maskBytes;
+                    uint64_t at = 0;
+                    for (uint64_t j = 0; j < frames; ++j, fr += vs::io::kDthtFrameRecordBytes) {
+                        const uint32_t stored = load<uint32_t>(fr + 4);
+                        if (!within(at, stored, bytes - dirBytes)) break;
+                        store<uint64_t>(fr + 16, vs::io::checksum64(set + at, stored));
+                        at += stored;
+                    }
                 }
             }
             store<uint64_t>(e + 32, vs::io::checksum64(dir, dirBytes));

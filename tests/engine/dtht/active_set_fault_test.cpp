@@ -508,9 +508,11 @@ TEST(DthtFaultDirect, DamagedOrTruncatedFileMidPlaybackLeavesTheSetAsItWas) {
     ASSERT_TRUE(set.reset(t, store().at(0.2), store().at(0.6)).ok());
     const auto sets = stepSets(*reader, t, t + 1, set.binFirst(), set.binLast());
     ASSERT_GE(sets.size(), 2u);
-    // To damage: a set with more than one leaf if there is one, so that its first leaves decode
-    // and are applied before the damage in its last leaf is found. To cut off: the set stored
-    // last, so that every other set of the step still reads.
+    // To damage: a set with more than one leaf if there is one, and in it the last byte of its
+    // last frame (here one frame holds the set, so the damage is found before any of its leaves
+    // is applied; SetsThatDisagreeWithEachOtherAreStillUndoneExactly damages a second frame,
+    // after the first was applied). To cut off: the set stored last, so that every other set of
+    // the step still reads.
     auto damaged = sets.back();
     auto last = sets.back();
     auto entryOf = [&](const auto& set3) -> const io::DthtSetEntry& {
@@ -579,6 +581,9 @@ TEST(DthtFaultDirect, SetsThatDisagreeWithEachOtherAreStillUndoneExactly) {
     {
         auto w = io::DthtWriter::create(path, h);
         ASSERT_TRUE(w.ok()) << w.status().toString();
+        // A frame per leaf, so that damage in a set's second leaf is found after its first
+        // leaf was handed out and applied (with one frame a set it would be found before).
+        (*w)->setFrameTarget(1);
         auto leaf = [&](DthtSetKind kind, int bin, int64_t brick, std::vector<uint32_t> idx,
                         std::vector<float> val) {
             ASSERT_TRUE((*w)->addLeaf(kind, 0, bin, brick, idx, val).ok());

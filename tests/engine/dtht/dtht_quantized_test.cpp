@@ -16,6 +16,7 @@
 #include "volstream/dtht/builder.h"
 #include "volstream/io/dtht_format.h"
 #include "volstream/io/series.h"
+#include "volstream/synth/plume_series.h"
 
 namespace vs::dtht {
 namespace {
@@ -336,39 +337,52 @@ TEST(DthtQuantized, CorruptAndTruncatedPayloadsNameTheLeaf) {
 
 TEST(DthtQuantized, OlderVersionsReadAndUnknownOnesAreNamed) {
     test::TempDir dir;
-    Field field;
-    field.steps = 4;
-    BuildOptions o;
-    o.brick = 8;
-    auto src = field.source();
-    ASSERT_TRUE(buildDtht(*src, dir.file("v2.dtht"), o).ok());
-    std::string bytes = test::readFile(dir.file("v2.dtht"));
-    auto withVersion = [&](uint32_t v) {
-        std::string b = bytes;
+    // A version-1 store is a version-2 store with float32 values (bytes 81 and 184.. zero): the
+    // version-2 fixture of dtht_test.cpp (plume series, 16x16x12 x 6, blosc-zstd) relabelled.
+    const std::string v2 = test::readFile(
+        (test::sourceDir() / "tests/engine/dtht/fixtures/plume_v2_blosc_zstd.dtht").string());
+    auto withVersion = [&](std::string b, uint32_t v) {
         std::memcpy(b.data() + 8, &v, 4);
         const uint64_t sum = io::checksum64(b.data(), 248);
         std::memcpy(b.data() + 248, &sum, 8);
         return b;
     };
-    // A version-1 store is a version-2 store with float32 values (bytes 81 and 184.. zero).
-    test::writeFile(dir.file("v1.dtht"), withVersion(1));
+    test::writeFile(dir.file("v1.dtht"), withVersion(v2, 1));
     auto v1 = openStore(dir.file("v1.dtht"));
     ASSERT_TRUE(v1);
     EXPECT_EQ(v1->header().version, 1u);
     EXPECT_EQ(v1->header().valueCoding, io::DthtValueCoding::kFloat32);
     ActiveSet set(v1);
     ASSERT_TRUE(set.reset(3, -INFINITY, INFINITY).ok());
-    std::vector<float> f(static_cast<size_t>(field.dims.count())), a(f.size());
+    synth::PlumeSeriesParams p;
+    p.dims = {16, 16, 12};
+    p.steps = 6;
+    std::vector<float> f(static_cast<size_t>(p.dims.count())), a(f.size());
     set.materialize(a.data());
-    field.step(3, f.data());
+    synth::plumeStep(p, 3, f.data());
     EXPECT_LE(check(f, a).worst, 0.01 * (v1->header().rangeMax - v1->header().rangeMin));
 
-    test::writeFile(dir.file("v9.dtht"), withVersion(9));
+    // A version-3 store labelled 2 has the other directory layout: refused as corrupt, no crash.
+    Field field;
+    field.steps = 4;
+    BuildOptions o;
+    o.brick = 8;
+    auto src = field.source();
+    ASSERT_TRUE(buildDtht(*src, dir.file("v3.dtht"), o).ok());
+    const std::string v3 = test::readFile(dir.file("v3.dtht"));
+    test::writeFile(dir.file("v3as2.dtht"), withVersion(v3, 2));
+    auto mislabelled = openStore(dir.file("v3as2.dtht"));
+    ASSERT_TRUE(mislabelled);
+    ActiveSet bad(mislabelled);
+    const Status s = bad.reset(0, -INFINITY, INFINITY).status();
+    EXPECT_EQ(s.code(), StatusCode::kCorrupt) << s.toString();
+
+    test::writeFile(dir.file("v9.dtht"), withVersion(v3, 9));
     auto v9 = io::DthtReader::open(dir.file("v9.dtht"));
     ASSERT_FALSE(v9.ok());
     const std::string m = v9.status().message();
     EXPECT_NE(m.find("version 9"), std::string::npos) << m;
-    EXPECT_NE(m.find("versions 1 to 2"), std::string::npos) << m;
+    EXPECT_NE(m.find("versions 1 to 3"), std::string::npos) << m;
     EXPECT_EQ(m.find('\n'), std::string::npos);
 }
 

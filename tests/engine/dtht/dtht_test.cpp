@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -155,61 +156,194 @@ TEST(DthtFormat, LossyCodecsAreRefused) {
     EXPECT_NE(w.status().message().find("zfp"), std::string::npos) << w.status().message();
 }
 
-TEST(DthtFormat, LeafEncodingsRoundTripWithEveryCodec) {
+TEST(DthtFormat, LeafEncodingsRoundTripWithEveryCodecAndFrameSize) {
     test::TempDir dir;
-    for (io::Codec codec : {io::Codec::kNone, io::Codec::kZstd, io::Codec::kLz4,
-                            io::Codec::kBloscLz4, io::Codec::kBloscZstd}) {
-        io::DthtHeader h;
-        h.dims = {20, 17, 9};  // edge bricks of odd sizes
-        h.brick = 16;
-        h.bins = 3;
-        h.steps = 1;
-        h.rangeMin = 0;
-        h.rangeMax = 1;
-        h.codec = codec;
-        h.listThreshold = 1.0 / 16;
-        const std::string path = dir.file(std::string("leaf_") + io::codecName(codec) + ".dtht");
-        auto w = io::DthtWriter::create(path, h);
-        ASSERT_TRUE(w.ok());
-        std::mt19937 rng(5);
-        // bin 0: sparse (list), bin 1: half full (bitmask), bin 2: full (dense), per brick.
-        std::map<std::pair<int, int64_t>, std::pair<std::vector<uint32_t>, std::vector<float>>>
-            want;
-        for (int64_t b : io::bonBrickOrder(h.brickGrid())) {
-            const uint32_t n = static_cast<uint32_t>(h.brickBox(b).count());
-            for (int k = 0; k < 3; ++k) {
-                std::vector<uint32_t> idx;
-                std::vector<float> val;
-                for (uint32_t i = 0; i < n; ++i) {
-                    const bool on = k == 2 || (k == 1 ? rng() % 2 == 0 : rng() % 50 == 0);
-                    if (!on) continue;
-                    idx.push_back(i);
-                    val.push_back(0.25f + 0.001f * static_cast<float>(rng() % 1000));
+    // 0: the writer's default (one frame a set here); 1 byte: a frame per leaf; 3000 bytes: a few
+    // leaves a frame, cut at leaf boundaries.
+    for (uint64_t frameTarget : {uint64_t(0), uint64_t(1), uint64_t(3000)})
+        for (io::Codec codec : {io::Codec::kNone, io::Codec::kZstd, io::Codec::kLz4,
+                                io::Codec::kBloscLz4, io::Codec::kBloscZstd}) {
+            SCOPED_TRACE(std::string(io::codecName(codec)) + ", frame target " +
+                         std::to_string(frameTarget));
+            io::DthtHeader h;
+            h.dims = {20, 17, 9};  // edge bricks of odd sizes
+            h.brick = 16;
+            h.bins = 3;
+            h.steps = 1;
+            h.rangeMin = 0;
+            h.rangeMax = 1;
+            h.codec = codec;
+            h.listThreshold = 1.0 / 16;
+            const std::string path = dir.file(std::string("leaf_") + io::codecName(codec) + "_" +
+                                              std::to_string(frameTarget) + ".dtht");
+            auto w = io::DthtWriter::create(path, h);
+            ASSERT_TRUE(w.ok());
+            if (frameTarget > 0) (*w)->setFrameTarget(frameTarget);
+            std::mt19937 rng(5);
+            // bin 0: sparse (list), bin 1: half full (bitmask), bin 2: full (dense), per brick.
+            std::map<std::pair<int, int64_t>, std::pair<std::vector<uint32_t>, std::vector<float>>>
+                want;
+            for (int64_t b : io::bonBrickOrder(h.brickGrid())) {
+                const uint32_t n = static_cast<uint32_t>(h.brickBox(b).count());
+                for (int k = 0; k < 3; ++k) {
+                    std::vector<uint32_t> idx;
+                    std::vector<float> val;
+                    for (uint32_t i = 0; i < n; ++i) {
+                        const bool on = k == 2 || (k == 1 ? rng() % 2 == 0 : rng() % 50 == 0);
+                        if (!on) continue;
+                        idx.push_back(i);
+                        val.push_back(0.25f + 0.001f * static_cast<float>(rng() % 1000));
+                    }
+                    ASSERT_TRUE((*w)->addLeaf(DthtSetKind::kActive, 0, k, b, idx, val).ok());
+                    if (!idx.empty()) want[{k, b}] = {idx, val};
                 }
-                ASSERT_TRUE((*w)->addLeaf(DthtSetKind::kActive, 0, k, b, idx, val).ok());
-                if (!idx.empty()) want[{k, b}] = {idx, val};
+            }
+            ASSERT_TRUE((*w)->commit().ok());
+            EXPECT_GT((*w)->leavesByEncoding[0], 0u);
+            EXPECT_GT((*w)->leavesByEncoding[1], 0u);
+            EXPECT_GT((*w)->leavesByEncoding[2], 0u);
+            auto r = openStore(path);
+            ASSERT_TRUE(r);
+            size_t seen = 0;
+            for (int k = 0; k < 3; ++k) {
+                auto bytes = r->readSet(DthtSetKind::kActive, 0, k);
+                ASSERT_TRUE(bytes.ok());
+                ASSERT_TRUE(
+                    r->decodeSet(DthtSetKind::kActive, 0, k, *bytes, [&](const io::DthtLeaf& l) {
+                         auto it = want.find({k, l.brick});
+                         ASSERT_NE(it, want.end());
+                         EXPECT_EQ(l.index, it->second.first);
+                         EXPECT_EQ(l.value, it->second.second);
+                         ++seen;
+                     }).ok());
+            }
+            EXPECT_EQ(seen, want.size());
+            // Frames hold whole leaves: a frame per leaf at a 1-byte target, one a set by default.
+            for (int k = 0; k < 3; ++k) {
+                const io::DthtSetEntry& e = r->entry(DthtSetKind::kActive, 0, k);
+                auto bytes = r->readSet(DthtSetKind::kActive, 0, k);
+                ASSERT_TRUE(bytes.ok());
+                uint32_t frames = 0;
+                std::memcpy(&frames, bytes->data() + (e.bytes - e.dirBytes) + 8, 4);
+                if (frameTarget == 1) {
+                    EXPECT_EQ(frames, e.leaves);
+                }
+                if (frameTarget == 0) {
+                    EXPECT_EQ(frames, 1u);
+                }
+                if (frameTarget == 3000 && k == 2) {
+                    EXPECT_GT(frames, 1u);
+                    EXPECT_LT(frames, e.leaves);
+                }
             }
         }
-        ASSERT_TRUE((*w)->commit().ok());
-        EXPECT_GT((*w)->leavesByEncoding[0], 0u);
-        EXPECT_GT((*w)->leavesByEncoding[1], 0u);
-        EXPECT_GT((*w)->leavesByEncoding[2], 0u);
-        auto r = openStore(path);
-        ASSERT_TRUE(r);
-        size_t seen = 0;
-        for (int k = 0; k < 3; ++k) {
-            auto bytes = r->readSet(DthtSetKind::kActive, 0, k);
-            ASSERT_TRUE(bytes.ok());
-            ASSERT_TRUE(
-                r->decodeSet(DthtSetKind::kActive, 0, k, *bytes, [&](const io::DthtLeaf& l) {
-                     auto it = want.find({k, l.brick});
-                     ASSERT_NE(it, want.end());
-                     EXPECT_EQ(l.index, it->second.first);
-                     EXPECT_EQ(l.value, it->second.second);
-                     ++seen;
-                 }).ok());
+}
+
+TEST(DthtFormat, DamagedFramesAreRefusedNamingTheirBricks) {
+    test::TempDir dir;
+    io::DthtHeader h;
+    h.dims = {32, 16, 8};
+    h.brick = 8;  // 4 x 2 x 1 bricks
+    h.bins = 1;
+    h.steps = 1;
+    h.rangeMax = 1;
+    h.codec = io::Codec::kBloscZstd;
+    const std::string path = dir.file("frames.dtht");
+    {
+        auto w = io::DthtWriter::create(path, h);
+        ASSERT_TRUE(w.ok());
+        (*w)->setFrameTarget(1);  // a frame per brick
+        for (int64_t b : io::bonBrickOrder(h.brickGrid())) {
+            std::vector<uint32_t> idx;
+            std::vector<float> val;
+            for (uint32_t i = 0; i < 512; i += 3) idx.push_back(i), val.push_back(0.5f);
+            ASSERT_TRUE((*w)->addLeaf(DthtSetKind::kActive, 0, 0, b, idx, val).ok());
         }
-        EXPECT_EQ(seen, want.size());
+        ASSERT_TRUE((*w)->commit().ok());
+    }
+    const std::string original = test::readFile(path);
+    auto r = openStore(path);
+    ASSERT_TRUE(r);
+    const io::DthtSetEntry e = r->entry(DthtSetKind::kActive, 0, 0);
+    ASSERT_EQ(e.leaves, 8u);
+    auto bytes = r->readSet(DthtSetKind::kActive, 0, 0);
+    ASSERT_TRUE(bytes.ok());
+    const uint8_t* dir0 = bytes->data() + (e.bytes - e.dirBytes);
+    uint32_t maskBytes = 0, stored0 = 0;
+    std::memcpy(&maskBytes, dir0, 4);
+    std::memcpy(&stored0, dir0 + 16 + maskBytes + 4, 4);  // frame 0's stored bytes
+    const int64_t second = io::bonBrickOrder(h.brickGrid())[1];
+    int applied = 0;
+    auto decode = [&](std::vector<uint8_t> b) {
+        applied = 0;
+        return r->decodeSet(DthtSetKind::kActive, 0, 0, b, [&](const io::DthtLeaf&) { ++applied; });
+    };
+    {  // a byte of frame 1: frame 0's leaf was handed out, frame 1's brick is named
+        std::vector<uint8_t> b = *bytes;
+        b[stored0 + 2] ^= 0x40;
+        const Status s = decode(b);
+        EXPECT_EQ(s.code(), StatusCode::kCorrupt);
+        EXPECT_NE(s.message().find("frame 1"), std::string::npos) << s.message();
+        EXPECT_NE(s.message().find("brick " + std::to_string(second)), std::string::npos)
+            << s.message();
+        EXPECT_NE(s.message().find("checksum"), std::string::npos) << s.message();
+        EXPECT_EQ(applied, 1);
+    }
+    {  // the set shortened: the read disagrees with the table
+        std::vector<uint8_t> b(bytes->begin(), bytes->end() - 1);
+        EXPECT_EQ(decode(b).code(), StatusCode::kCorrupt);
+        EXPECT_EQ(applied, 0);
+    }
+    EXPECT_TRUE(decode(*bytes).ok());
+    EXPECT_EQ(applied, 8);
+}
+
+TEST(DthtFormat, Version2StoresStillReadAndMatchTheirVersion3Rebuild) {
+    // Fixtures written by the version-2 writer (commit 007df44) from the plume series below:
+    //   volstream generate plumes -o P --dims 16,16,12 --steps 6
+    //   volstream dtht build P -o plume_v2_CODEC.dtht --brick 8 --bins 12 --keyframes 4
+    //                        --codec blosc-zstd | quantize
+    // The same build now writes version 3 (frames); both must give every step bit for bit.
+    synth::PlumeSeriesParams p;
+    p.dims = {16, 16, 12};
+    p.steps = 6;
+    for (const bool quantize : {false, true}) {
+        SCOPED_TRACE(quantize ? "quantize" : "blosc-zstd");
+        const std::filesystem::path fixture =
+            test::sourceDir() / "tests/engine/dtht/fixtures" /
+            (quantize ? "plume_v2_quantize.dtht" : "plume_v2_blosc_zstd.dtht");
+        auto old = openStore(fixture.string());
+        ASSERT_TRUE(old);
+        EXPECT_EQ(old->header().version, 2u);
+        test::TempDir dir;
+        auto src = functionSource(p.dims, p.steps, [&](int64_t t, float* out) {
+            synth::plumeStep(p, static_cast<int>(t), out);
+            return Status::Ok();
+        });
+        BuildOptions opt;
+        opt.bins = 12;
+        opt.brick = 8;
+        opt.keyframeInterval = 4;
+        opt.codec = io::Codec::kBloscZstd;
+        opt.quantize = quantize;
+        ASSERT_TRUE(buildDtht(*src, dir.file("v3.dtht"), opt).ok());
+        auto now = openStore(dir.file("v3.dtht"));
+        ASSERT_TRUE(now);
+        EXPECT_EQ(now->header().version, io::kDthtVersion);
+        EXPECT_EQ(now->header().rangeMin, old->header().rangeMin);
+        EXPECT_EQ(now->header().rangeMax, old->header().rangeMax);
+        EXPECT_LT(now->fileBytes(), old->fileBytes());
+        ActiveSet a(old), b(now);
+        ASSERT_TRUE(a.setRange(-INFINITY, INFINITY).ok());
+        ASSERT_TRUE(b.setRange(-INFINITY, INFINITY).ok());
+        std::vector<float> fa(static_cast<size_t>(p.dims.count())), fb(fa.size());
+        for (int64_t t = 0; t < p.steps; ++t) {
+            ASSERT_TRUE(a.setTime(t).ok());
+            ASSERT_TRUE(b.setTime(t).ok());
+            a.materialize(fa.data());
+            b.materialize(fb.data());
+            EXPECT_EQ(mismatches(fa, fb), 0) << "step " << t;
+        }
     }
 }
 

@@ -23,12 +23,21 @@ namespace vs::io {
 class RandomAccessFile;
 
 inline constexpr uint64_t kDthtMagic = 0x3130544854445356ull;  ///< "VSDTHT01" little endian
-/// Version 2 added quantized values (DthtValueCoding); version 1 stores still read.
-inline constexpr uint32_t kDthtVersion = 2;
+/// Version 2 added quantized values (DthtValueCoding); version 3 codes a set's leaves in frames
+/// of whole leaves with varint leaf records (docs/FORMATS.md). Versions 1 and 2 still read.
+inline constexpr uint32_t kDthtVersion = 3;
 inline constexpr uint32_t kDthtOldestVersion = 1;
 inline constexpr size_t kDthtHeaderBytes = 256;
 inline constexpr size_t kDthtSetEntryBytes = 40;
+/// Versions 1 and 2: the fixed leaf record of their per-leaf layout.
 inline constexpr size_t kDthtLeafRecordBytes = 32;
+/// Version 3: one frame record (leaves, stored bytes, raw bytes, flags, XXH3-64).
+inline constexpr size_t kDthtFrameRecordBytes = 24;
+/// Frame flag: stored without the store's codec (it did not shrink the frame, or codec none).
+inline constexpr uint32_t kDthtFrameUncoded = 1;
+/// A frame takes whole leaves until it holds at least this much raw stream: one codec frame for
+/// most sets, a bounded buffer for the largest.
+inline constexpr uint64_t kDthtFrameRawBytes = uint64_t(1) << 20;
 
 /// What a stored set holds. Values are part of the file format.
 enum class DthtSetKind : uint8_t {
@@ -48,7 +57,8 @@ enum class DthtLeafEncoding : uint8_t {
         1,  ///< ceil(n/8) bytes of presence bits (bit i of byte i/8), then values in index order
     kDense = 2,  ///< every voxel of the brick present: n values
 };
-/// Set in the encoding byte when the payload is stored without the store's codec (it did not help).
+/// Versions 1 and 2: set in the encoding byte when the leaf is stored without the store's codec
+/// (it did not help). Version 3 keeps this per frame (kDthtFrameUncoded); the bit must be clear.
 inline constexpr uint8_t kDthtLeafUncompressed = 0x80;
 /// Set in the encoding byte of a quantized store's leaf whose codes are all 0 (no escapes): the
 /// codes are not stored.
@@ -168,8 +178,11 @@ class DthtWriter {
     /// `index` is strictly increasing. A set must be complete at the flush() after its first leaf.
     Status addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
                    std::span<const uint32_t> index, std::span<const float> value);
-    /// Writes every open set (leaves then directory) and forgets them.
+    /// Writes every open set (frames then directory) and forgets them.
     Status flush();
+    /// The raw stream a frame gathers before it is cut (default kDthtFrameRawBytes; 1 puts every
+    /// leaf in a frame of its own). Any value gives a valid store; tests vary it.
+    void setFrameTarget(uint64_t rawBytes) { m_frameTarget = rawBytes > 0 ? rawBytes : 1; }
     /// Flushes, writes the set table, patches the header and renames onto the final path.
     Status commit();
 
@@ -180,7 +193,7 @@ class DthtWriter {
     /// Leaves written per DthtLeafEncoding.
     std::array<uint64_t, 3> leavesByEncoding{};
     uint64_t fileBytes() const { return m_file->size(); }
-    /// Bytes held by open sets (the writer's buffer).
+    /// Bytes held by open sets (the writer's buffer: raw leaf streams until flush codes them).
     uint64_t bufferedBytes() const { return m_buffered; }
 
   private:
@@ -190,7 +203,9 @@ class DthtWriter {
         int bin;
         int64_t lastPos = -1;
         uint64_t voxels = 0;
-        std::vector<uint8_t> payload, records;
+        std::vector<uint8_t> payload;   // the leaves' raw stream, coded in frames by flush()
+        std::vector<uint8_t> records;   // varint leaf records
+        std::vector<uint64_t> leafRaw;  // raw bytes per leaf, where frames may be cut
         std::vector<int64_t> bricks;
     };
     DthtWriter(std::unique_ptr<AtomicFileWriter> file, const DthtHeader& header);
@@ -203,6 +218,7 @@ class DthtWriter {
     std::vector<int64_t> m_order;  // brick -> position in depth-first order
     std::unordered_map<size_t, OpenSet> m_open;
     uint64_t m_buffered = 0;
+    uint64_t m_frameTarget = kDthtFrameRawBytes;
     std::vector<uint8_t> m_scratch, m_raw;
     std::optional<DthtQuantizer> m_quant;
     std::vector<float> m_escaped;
@@ -226,8 +242,10 @@ class DthtReader {
     Result<std::vector<uint8_t>> readSet(DthtSetKind kind, int64_t t, int bin) const;
     /// Reads one set into `out` (entry().bytes bytes), for callers that own the buffer type.
     Status readSetTo(DthtSetKind kind, int64_t t, int bin, void* out) const;
-    /// Decodes a set read by readSet: checks the directory and every leaf's checksum, calls
-    /// `leaf` once per leaf in depth-first order. Errors name the set and the brick.
+    /// Decodes a set read by readSet: checks the directory and every frame's (versions 1–2:
+    /// leaf's) checksum, calls `leaf` once per leaf in depth-first order, frame by frame (a
+    /// damaged frame fails after the frames before it were handed out). Errors name the set and
+    /// the brick (a frame: its first and last brick).
     Status decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<const uint8_t> bytes,
                      const std::function<void(const DthtLeaf&)>& leaf) const;
     /// "forward arrow 3->4 bin 17" — how messages name a set.
