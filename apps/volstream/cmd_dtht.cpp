@@ -18,6 +18,9 @@
 #include "volstream/io/series.h"
 #include "volstream/io/tolerance.h"
 #include "volstream/io/volume_writer.h"
+#if VOLSTREAM_MPI
+#include "volstream/distributed/mpi.h"
+#endif
 
 namespace vs::cli {
 
@@ -78,7 +81,12 @@ std::string percent(double part, double whole) {
 
 Status runBuild(const BuildArgs& args) {
     VS_ASSIGN_OR_RETURN(io::OpenOptions options, args.input.toOptions());
-    VS_ASSIGN_OR_RETURN(io::Series series, io::Series::open(args.series, options));
+    Result<io::Series> opened = io::Series::open(args.series, options);
+#if VOLSTREAM_MPI
+    // Every rank opens the series; under mpirun a failure names the rank, as later ones do.
+    if (dist::active() && dist::size() > 1) VS_RETURN_IF_ERROR(dist::agree(opened.status()));
+#endif
+    VS_ASSIGN_OR_RETURN(io::Series series, std::move(opened));
     dtht::BuildOptions opt;
     opt.lambda = args.lambda;
     opt.bins = args.bins;
@@ -110,8 +118,19 @@ Status runBuild(const BuildArgs& args) {
         progress.update(step, steps, std::string(phase) + " pass, steps");
     };
     auto source = dtht::seriesSource(std::move(series));
-    VS_ASSIGN_OR_RETURN(dtht::BuildSummary s, dtht::buildDtht(*source, args.out, opt));
-    progress.finish();
+    dtht::BuildSummary s;
+    std::string perRank;
+#if VOLSTREAM_MPI
+    if (dist::active() && dist::size() > 1) {
+        opt.progress = {};  // one bar per rank would interleave
+        VS_ASSIGN_OR_RETURN(s, buildDthtMpi(*source, args.out, opt, perRank));
+        if (dist::rank() != 0) return Status::Ok();
+    } else
+#endif
+    {
+        VS_ASSIGN_OR_RETURN(s, dtht::buildDtht(*source, args.out, opt));
+        progress.finish();
+    }
     const double raw = static_cast<double>(s.rawBytes);
     std::printf(
         "wrote %s: %lld steps of %lld voxels, range [%.9g, %.9g], lambda %g (%.6g), %d bins, "
@@ -149,6 +168,9 @@ Status runBuild(const BuildArgs& args) {
         std::printf("  %lld non-finite samples stored as background\n",
                     static_cast<long long>(s.nonFinite));
     std::printf("  %.2f s range scan, %.2f s build\n", s.scanSeconds, s.buildSeconds);
+    if (!perRank.empty())
+        std::printf("  %s parts (the slowest rank's times above):\n%s", args.out.c_str(),
+                    perRank.c_str());
     return Status::Ok();
 }
 
@@ -340,6 +362,13 @@ Status printDthtInfo(const std::string& path, bool json) {
         j["voxels"] = {{"active_sets", voxels[0]},
                        {"forward_arrows", voxels[1]},
                        {"reverse_arrows", voxels[2]}};
+        // A store built by several processes: its part files, in step order.
+        j["parts"] = nlohmann::json::array();
+        for (const io::DthtPart& part : h.parts)
+            j["parts"].push_back({{"file", part.name},
+                                  {"first_step", part.firstStep},
+                                  {"steps", part.steps},
+                                  {"bytes", part.fileBytes}});
         std::printf("%s\n", j.dump(2).c_str());
         return Status::Ok();
     }
@@ -361,9 +390,14 @@ Status printDthtInfo(const std::string& path, bool json) {
                     static_cast<unsigned long long>(voxels[static_cast<size_t>(k)]),
                     humanBytes(double(bytes[static_cast<size_t>(k)])).c_str(),
                     percent(double(bytes[static_cast<size_t>(k)]), raw).c_str());
-    std::printf("  file %s (%s of the float32 series)\n",
+    std::printf("  %s %s (%s of the float32 series)\n", h.parts.empty() ? "file" : "files",
                 humanBytes(double(r->fileBytes())).c_str(),
                 percent(double(r->fileBytes()), raw).c_str());
+    for (const io::DthtPart& part : h.parts)
+        std::printf("  part %s: steps %lld-%lld, %s\n", part.name.c_str(),
+                    static_cast<long long>(part.firstStep),
+                    static_cast<long long>(part.firstStep + part.steps - 1),
+                    humanBytes(double(part.fileBytes)).c_str());
     return Status::Ok();
 }
 

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "volstream/core/status.h"
+#include "volstream/dtht/builder.h"
 
 namespace vs::cli {
 
@@ -30,6 +31,11 @@ struct MpiRenderArgs {
 /// `mpirun -n N volstream render SCENE.json -o OUT.png`: each rank draws its slab of bricks,
 /// IceT blends the images in view order, rank 0 writes. Collective: every rank calls it.
 Status runRenderMpi(const MpiRenderArgs& a);
+/// `mpirun -n N volstream dtht build` (cmd_dtht_mpi.cpp, VOLSTREAM_MPI builds started by
+/// mpirun with N > 1): every rank builds its time range as a part, rank 0 writes the index.
+/// Collective. Returns the whole store's summary and, in `perRank`, one line per rank.
+Result<dtht::BuildSummary> buildDthtMpi(dtht::StepSource& source, const std::string& out,
+                                        const dtht::BuildOptions& opt, std::string& perRank);
 /// `volstream bench`: the accuracy-versus-cost study (cmd_bench.cpp).
 void addBenchCommand(CLI::App& app, Action& action);
 /// `volstream export STORE.hybon -o OUT.zarr`: OME-Zarr export (cmd_export.cpp).

@@ -4,7 +4,9 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <optional>
 
 #include "file_util.h"
@@ -200,12 +202,22 @@ Dims3 DthtHeader::brickGrid() const {
 
 bool DthtHeader::isKeyframe(int64_t t) const {
     if (t == 0) return true;
-    return keyframeInterval > 0 && t % keyframeInterval == 0;
+    if (keyframeInterval > 0 && t % keyframeInterval == 0) return true;
+    return !parts.empty() && parts[partOf(t)].firstStep == t;
 }
 
 int64_t DthtHeader::keyframeAtOrBefore(int64_t t) const {
-    if (keyframeInterval <= 0) return 0;
-    return (t / keyframeInterval) * keyframeInterval;
+    const int64_t byInterval =
+        keyframeInterval <= 0 ? 0 : (t / keyframeInterval) * keyframeInterval;
+    return parts.empty() ? byInterval : std::max(byInterval, parts[partOf(t)].firstStep);
+}
+
+size_t DthtHeader::partOf(int64_t t) const {
+    if (parts.empty()) return 0;
+    // Parts are in step order and cover every step: the last one starting at or before t.
+    auto it = std::upper_bound(parts.begin(), parts.end(), t,
+                               [](int64_t v, const DthtPart& p) { return v < p.firstStep; });
+    return it == parts.begin() ? 0 : static_cast<size_t>(it - parts.begin() - 1);
 }
 
 Box3 DthtHeader::brickBox(int64_t index) const {
@@ -306,6 +318,27 @@ Result<std::vector<int64_t>> bonDecodeMasks(const Dims3& g, std::span<const uint
 
 // ---------------------------------------------------------------------------------- header
 
+namespace {
+
+/// The part table that ends a multi-file index: per part i64 first step, i64 steps, u64 file
+/// bytes, u64 build id, u32 name bytes, u32 0, the name padded with zeros to 8 bytes.
+std::vector<uint8_t> encodePartTable(const std::vector<DthtPart>& parts) {
+    std::vector<uint8_t> out;
+    for (const DthtPart& part : parts) {
+        append<int64_t>(out, part.firstStep);
+        append<int64_t>(out, part.steps);
+        append<uint64_t>(out, part.fileBytes);
+        append<uint64_t>(out, part.buildId);
+        append<uint32_t>(out, static_cast<uint32_t>(part.name.size()));
+        append<uint32_t>(out, 0);
+        out.insert(out.end(), part.name.begin(), part.name.end());
+        out.resize((out.size() + 7) / 8 * 8, 0);
+    }
+    return out;
+}
+
+}  // namespace
+
 void dthtEncodeHeader(const DthtHeader& h, uint64_t tableOffset, uint8_t* p) {
     std::memset(p, 0, kDthtHeaderBytes);
     put<uint64_t>(p + 0, kDthtMagic);
@@ -332,6 +365,12 @@ void dthtEncodeHeader(const DthtHeader& h, uint64_t tableOffset, uint8_t* p) {
     const uint64_t entries = static_cast<uint64_t>(kDthtSetKinds) * static_cast<uint64_t>(h.steps) *
                              static_cast<uint64_t>(h.bins);
     put<uint64_t>(p + 168, entries);
+    if (!h.parts.empty()) {
+        const std::vector<uint8_t> partTable = encodePartTable(h.parts);
+        put<uint32_t>(p + 192, static_cast<uint32_t>(h.parts.size()));
+        put<uint32_t>(p + 196, static_cast<uint32_t>(partTable.size()));
+        put<uint64_t>(p + 200, checksum64(partTable.data(), partTable.size()));
+    }
     put<uint64_t>(p + 248, checksum64(p, 248));
 }
 
@@ -390,6 +429,25 @@ Result<std::unique_ptr<DthtWriter>> DthtWriter::create(const std::string& path,
     return w;
 }
 
+Result<std::unique_ptr<DthtWriter>> DthtWriter::createPart(const std::string& path,
+                                                           const DthtHeader& header,
+                                                           uint32_t partIndex,
+                                                           const DthtPart& part) {
+    DthtHeader whole = header;
+    whole.parts.clear();
+    Status v = validateHeader(whole);
+    if (!v.ok()) return invalidArgument(path + ": " + v.message());
+    if (part.firstStep < 0 || part.steps < 1 || part.firstStep + part.steps > header.steps)
+        return invalidArgument(path + ": part steps outside the store's");
+    VS_ASSIGN_OR_RETURN(std::unique_ptr<AtomicFileWriter> file, AtomicFileWriter::create(path));
+    std::unique_ptr<DthtWriter> w(new DthtWriter(std::move(file), whole));
+    w->m_part = part;
+    w->m_partIndex = partIndex;
+    std::vector<uint8_t> zeros(kDthtPartHeaderBytes, 0);
+    VS_RETURN_IF_ERROR(w->m_file->append(zeros.data(), zeros.size()));
+    return w;
+}
+
 DthtWriter::DthtWriter(std::unique_ptr<AtomicFileWriter> file, const DthtHeader& header)
     : m_file(std::move(file)), m_header(header), m_grid(header.brickGrid()) {
     m_header.version = kDthtVersion;
@@ -415,6 +473,7 @@ Status DthtWriter::addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
     VS_CHECK(t >= 0 && t < m_header.steps && bin >= 0 && bin < m_header.bins);
     VS_CHECK(kind == DthtSetKind::kActive || t + 1 < m_header.steps);
     VS_CHECK(brick >= 0 && brick < m_grid.count());
+    VS_CHECK(!m_part || (t >= m_part->firstStep && t < m_part->firstStep + m_part->steps));
     VS_CHECK_EQ(index.size(), value.size());
     if (index.empty()) return Status::Ok();
     const size_t key = entryIndex(kind, t, bin);
@@ -608,6 +667,19 @@ Status DthtWriter::flush() {
 
 Status DthtWriter::commit() {
     VS_RETURN_IF_ERROR(flush());
+    if (m_part) {
+        // A part's header names it (index, steps, build id); its entries go to the index.
+        uint8_t head[kDthtPartHeaderBytes] = {};
+        put<uint64_t>(head, kDthtPartMagic);
+        put<uint32_t>(head + 8, kDthtVersion);
+        put<uint32_t>(head + 12, m_partIndex);
+        put<int64_t>(head + 16, m_part->firstStep);
+        put<int64_t>(head + 24, m_part->steps);
+        put<uint64_t>(head + 32, m_part->buildId);
+        put<uint64_t>(head + 56, checksum64(head, 56));
+        VS_RETURN_IF_ERROR(m_file->writeAt(0, head, sizeof head));
+        return m_file->commit();
+    }
     const uint64_t tableOffset = m_file->size();
     std::vector<uint8_t> table(m_table.size() * kDthtSetEntryBytes);
     for (size_t i = 0; i < m_table.size(); ++i) {
@@ -627,6 +699,61 @@ Status DthtWriter::commit() {
     put<uint64_t>(header + 248, checksum64(header, 248));
     VS_RETURN_IF_ERROR(m_file->writeAt(0, header, sizeof header));
     return m_file->commit();
+}
+
+std::string dthtPartName(const std::string& path, uint32_t index, uint64_t buildId) {
+    char id[32];
+    std::snprintf(id, sizeof id, "part-%04u-%016llx", index,
+                  static_cast<unsigned long long>(buildId));
+    return std::filesystem::path(path).filename().string() + ".d/" + id;
+}
+
+Status writeDthtIndex(const std::string& path, const DthtHeader& header,
+                      const std::vector<std::vector<DthtSetEntry>>& partTables) {
+    Status v = validateHeader(header);
+    if (!v.ok()) return invalidArgument(path + ": " + v.message());
+    if (header.parts.empty() || header.parts.size() != partTables.size())
+        return invalidArgument(path + ": an index needs one set table per part");
+    const size_t entries = static_cast<size_t>(kDthtSetKinds) * static_cast<size_t>(header.steps) *
+                           static_cast<size_t>(header.bins);
+    std::vector<DthtSetEntry> table(entries);
+    for (size_t p = 0; p < partTables.size(); ++p) {
+        if (partTables[p].size() != entries)
+            return invalidArgument(path + ": part " + std::to_string(p) +
+                                   "'s set table has another size");
+        for (size_t i = 0; i < entries; ++i) {
+            const DthtSetEntry& e = partTables[p][i];
+            if (e.bytes == 0) continue;
+            // The entry's step must be the part's: t = (i / bins) % steps.
+            const int64_t t =
+                static_cast<int64_t>(i / static_cast<size_t>(header.bins)) % header.steps;
+            if (header.partOf(t) != p || table[i].bytes != 0)
+                return invalidArgument(path + ": part " + std::to_string(p) +
+                                       " holds a set of step " + std::to_string(t) +
+                                       " outside its steps");
+            table[i] = e;
+        }
+    }
+    VS_ASSIGN_OR_RETURN(std::unique_ptr<AtomicFileWriter> file, AtomicFileWriter::create(path));
+    std::vector<uint8_t> bytes(kDthtHeaderBytes + entries * kDthtSetEntryBytes);
+    for (size_t i = 0; i < entries; ++i) {
+        uint8_t* q = bytes.data() + kDthtHeaderBytes + i * kDthtSetEntryBytes;
+        const DthtSetEntry& e = table[i];
+        put<uint64_t>(q, e.offset);
+        put<uint64_t>(q + 8, e.bytes);
+        put<uint64_t>(q + 16, e.voxels);
+        put<uint32_t>(q + 24, e.leaves);
+        put<uint32_t>(q + 28, e.dirBytes);
+        put<uint64_t>(q + 32, e.dirChecksum);
+    }
+    const std::vector<uint8_t> partTable = encodePartTable(header.parts);
+    bytes.insert(bytes.end(), partTable.begin(), partTable.end());
+    dthtEncodeHeader(header, kDthtHeaderBytes, bytes.data());
+    put<uint64_t>(bytes.data() + 176,
+                  checksum64(bytes.data() + kDthtHeaderBytes, entries * kDthtSetEntryBytes));
+    put<uint64_t>(bytes.data() + 248, checksum64(bytes.data(), 248));
+    VS_RETURN_IF_ERROR(file->append(bytes.data(), bytes.size()));
+    return file->commit();
 }
 
 // ---------------------------------------------------------------------------------- reader
@@ -675,14 +802,56 @@ Result<std::shared_ptr<DthtReader>> DthtReader::open(const std::string& path) {
     const uint64_t expect = static_cast<uint64_t>(kDthtSetKinds) * static_cast<uint64_t>(h.steps) *
                             static_cast<uint64_t>(h.bins);
     if (entries != expect) return bad("header: set table size disagrees with steps x bins");
+    // Versions 1 and 2 have zeros here: a single file.
+    const uint32_t partCount = version >= 3 ? get<uint32_t>(p + 192) : 0;
+    const uint64_t partTableBytes = version >= 3 ? get<uint32_t>(p + 196) : 0;
+    if (partCount == 0 && partTableBytes != 0) return bad("header: a part table without parts");
+    if (partCount > static_cast<uint64_t>(h.steps)) return bad("header: more parts than steps");
     if (tableOffset < kDthtHeaderBytes || tableOffset > file.size() ||
-        entries * kDthtSetEntryBytes != file.size() - tableOffset)
+        entries * kDthtSetEntryBytes + partTableBytes != file.size() - tableOffset)
         return bad("truncated or damaged: the set table does not end the file (" +
                    std::to_string(file.size()) + " bytes)");
     std::vector<uint8_t> table(static_cast<size_t>(entries * kDthtSetEntryBytes));
     VS_RETURN_IF_ERROR(file.readAt(tableOffset, table.data(), table.size()));
     if (checksum64(table.data(), table.size()) != get<uint64_t>(p + 176))
         return bad("set table checksum mismatch");
+    if (partCount > 0) {
+        std::vector<uint8_t> pt(static_cast<size_t>(partTableBytes));
+        VS_RETURN_IF_ERROR(file.readAt(tableOffset + table.size(), pt.data(), pt.size()));
+        if (checksum64(pt.data(), pt.size()) != get<uint64_t>(p + 200))
+            return bad("part table checksum mismatch");
+        size_t at = 0;
+        int64_t next = 0;
+        for (uint32_t i = 0; i < partCount; ++i) {
+            if (pt.size() - at < 40) return bad("part table shorter than its parts");
+            DthtPart part;
+            part.firstStep = get<int64_t>(pt.data() + at);
+            part.steps = get<int64_t>(pt.data() + at + 8);
+            part.fileBytes = get<uint64_t>(pt.data() + at + 16);
+            part.buildId = get<uint64_t>(pt.data() + at + 24);
+            const uint32_t nameBytes = get<uint32_t>(pt.data() + at + 32);
+            at += 40;
+            if (nameBytes == 0 || nameBytes > 4096 || nameBytes > pt.size() - at)
+                return bad("part " + std::to_string(i) + ": bad name length");
+            part.name.assign(reinterpret_cast<const char*>(pt.data() + at), nameBytes);
+            at += (nameBytes + 7) / 8 * 8;
+            if (at > pt.size()) return bad("part table shorter than its parts");
+            if (part.firstStep != next || part.steps < 1 || part.steps > h.steps - next)
+                return bad("part " + std::to_string(i) + ": steps " +
+                           std::to_string(part.firstStep) + "+" + std::to_string(part.steps) +
+                           " do not follow the parts before it");
+            next += part.steps;
+            // Names are relative paths below the index's folder: nothing absolute, no "..".
+            const std::filesystem::path rel(part.name);
+            bool safe = rel.is_relative() && part.name.find('\0') == std::string::npos;
+            for (const auto& c : rel) safe = safe && c != "..";
+            if (!safe)
+                return bad("part " + std::to_string(i) + ": unsafe file name '" + part.name + "'");
+            h.parts.push_back(std::move(part));
+        }
+        if (at != pt.size() || next != h.steps)
+            return bad("part table does not cover the store's steps");
+    }
     r->m_table.resize(static_cast<size_t>(entries));
     for (size_t i = 0; i < r->m_table.size(); ++i) {
         const uint8_t* q = table.data() + i * kDthtSetEntryBytes;
@@ -694,14 +863,52 @@ Result<std::shared_ptr<DthtReader>> DthtReader::open(const std::string& path) {
         e.dirBytes = get<uint32_t>(q + 28);
         e.dirChecksum = get<uint64_t>(q + 32);
         if (e.bytes == 0) continue;
-        // offset + bytes may wrap: compare against what is left before the table instead.
-        if (e.offset < kDthtHeaderBytes || e.offset > tableOffset ||
-            e.bytes > tableOffset - e.offset || e.dirBytes > e.bytes || e.dirBytes < 8)
+        // Sets lie between the header and the table, or between a part's header and its end;
+        // offset + bytes may wrap: compare against what is left instead.
+        uint64_t lo = kDthtHeaderBytes, hi = tableOffset;
+        if (!h.parts.empty()) {
+            const int64_t t = static_cast<int64_t>(i / static_cast<size_t>(h.bins)) % h.steps;
+            lo = kDthtPartHeaderBytes;
+            hi = h.parts[h.partOf(t)].fileBytes;
+        }
+        if (e.offset < lo || e.offset > hi || e.bytes > hi - e.offset || e.dirBytes > e.bytes ||
+            e.dirBytes < 8)
             return bad("set table entry " + std::to_string(i) +
                        " points outside the payload region");
     }
+    // Each part file: there, as long as the index says, and of this build.
+    const std::filesystem::path folder = std::filesystem::path(path).parent_path();
+    for (size_t i = 0; i < h.parts.size(); ++i) {
+        const DthtPart& part = h.parts[i];
+        const std::string partPath = (folder / part.name).string();
+        auto badPart = [&](const std::string& what) {
+            return corrupt(path + ": part " + std::to_string(i) + " (" + partPath + "): " + what);
+        };
+        auto pf = RandomAccessFile::open(partPath);
+        if (!pf.ok()) return badPart(pf.status().message());
+        if (pf->size() != part.fileBytes)
+            return badPart("holds " + std::to_string(pf->size()) + " bytes, the index says " +
+                           std::to_string(part.fileBytes) + " (truncated or from another build)");
+        uint8_t head[kDthtPartHeaderBytes];
+        if (part.fileBytes < sizeof head) return badPart("shorter than its header");
+        VS_RETURN_IF_ERROR(pf->readAt(0, head, sizeof head));
+        if (get<uint64_t>(head) != kDthtPartMagic) return badPart("not a .dtht part (bad magic)");
+        if (get<uint64_t>(head + 56) != checksum64(head, 56))
+            return badPart("header checksum mismatch");
+        if (get<uint32_t>(head + 8) != version || get<uint32_t>(head + 12) != i ||
+            get<int64_t>(head + 16) != part.firstStep || get<int64_t>(head + 24) != part.steps)
+            return badPart("its header disagrees with the index");
+        if (get<uint64_t>(head + 32) != part.buildId)
+            return badPart("written by another build than the index's");
+        r->m_parts.push_back(std::make_unique<RandomAccessFile>(std::move(*pf)));
+        r->m_fileBytes += part.fileBytes;  // the store's bytes: the index and every part
+    }
     r->m_file = std::make_unique<RandomAccessFile>(std::move(file));
     return r;
+}
+
+const RandomAccessFile& DthtReader::fileOf(int64_t t) const {
+    return m_parts.empty() ? *m_file : *m_parts[m_header.partOf(t)];
 }
 
 bool DthtReader::validSet(DthtSetKind kind, int64_t t, int bin) const {
@@ -738,7 +945,7 @@ Result<std::vector<uint8_t>> DthtReader::readSet(DthtSetKind kind, int64_t t, in
     const DthtSetEntry& e = entry(kind, t, bin);
     std::vector<uint8_t> bytes(static_cast<size_t>(e.bytes));
     if (e.bytes == 0) return bytes;
-    Status s = m_file->readAt(e.offset, bytes.data(), bytes.size());
+    Status s = fileOf(t).readAt(e.offset, bytes.data(), bytes.size());
     if (!s.ok()) return Status(s.code(), s.message() + " (" + setName(kind, t, bin) + ")");
     return bytes;
 }
@@ -746,7 +953,7 @@ Result<std::vector<uint8_t>> DthtReader::readSet(DthtSetKind kind, int64_t t, in
 Status DthtReader::readSetTo(DthtSetKind kind, int64_t t, int bin, void* out) const {
     const DthtSetEntry& e = entry(kind, t, bin);
     if (e.bytes == 0) return Status::Ok();
-    Status s = m_file->readAt(e.offset, out, static_cast<size_t>(e.bytes));
+    Status s = fileOf(t).readAt(e.offset, out, static_cast<size_t>(e.bytes));
     if (!s.ok()) return Status(s.code(), s.message() + " (" + setName(kind, t, bin) + ")");
     return Status::Ok();
 }

@@ -92,6 +92,29 @@ std::vector<double> allGather(double value) {
     return all;
 }
 
+std::vector<std::vector<uint8_t>> gatherToRoot(const std::vector<uint8_t>& bytes) {
+    // Sizes first (64-bit), then the bytes in pieces MPI's int counts can take.
+    const std::vector<uint64_t> sizes = allGather(static_cast<uint64_t>(bytes.size()));
+    std::vector<std::vector<uint8_t>> all;
+    if (g_rank == 0) {
+        all.resize(static_cast<size_t>(g_size));
+        all[0] = bytes;
+        for (int r = 1; r < g_size; ++r) all[size_t(r)].resize(size_t(sizes[size_t(r)]));
+    }
+    constexpr uint64_t kPiece = uint64_t(1) << 30;
+    for (int r = 1; r < g_size; ++r) {
+        for (uint64_t at = 0; at < sizes[size_t(r)]; at += kPiece) {
+            const int n = int(std::min(kPiece, sizes[size_t(r)] - at));
+            if (g_rank == r)
+                MPI_Send(bytes.data() + at, n, MPI_BYTE, 0, 7, MPI_COMM_WORLD);
+            else if (g_rank == 0)
+                MPI_Recv(all[size_t(r)].data() + at, n, MPI_BYTE, r, 7, MPI_COMM_WORLD,
+                         MPI_STATUS_IGNORE);
+        }
+    }
+    return all;
+}
+
 uint64_t hashBytes(const std::string& bytes, uint64_t seed) {
     uint64_t h = seed;
     for (unsigned char c : bytes) {

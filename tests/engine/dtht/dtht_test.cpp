@@ -401,6 +401,174 @@ TEST(DthtBuild, BoundHoldsForEveryVoxelOverThreeHundredStepsFromNrrdFiles) {
     EXPECT_GT(worst, 0.0);  // λ > 0 did drop some changes
 }
 
+/// Builds `path` as a multi-file store of parts starting at `starts` (what a distributed build
+/// does on several ranks, here one part after another): the global range from every part's
+/// scan, each part under its name, then the index.
+Status buildInParts(StepSource& src, const std::string& path, const BuildOptions& opt,
+                    const std::vector<int64_t>& starts, uint64_t buildId) {
+    const int64_t steps = src.steps();
+    StepRange all;
+    for (size_t i = 0; i < starts.size(); ++i) {
+        const int64_t end = i + 1 < starts.size() ? starts[i + 1] : steps;
+        VS_ASSIGN_OR_RETURN(StepRange r, scanSteps(src, starts[i], end, false, {}));
+        all.lo = std::min(all.lo, r.lo);
+        all.hi = std::max(all.hi, r.hi);
+        all.nonFinite += r.nonFinite;
+    }
+    std::filesystem::create_directories(std::filesystem::path(path + ".d"));
+    io::DthtHeader h;
+    std::vector<std::vector<io::DthtSetEntry>> tables;
+    for (size_t i = 0; i < starts.size(); ++i) {
+        const int64_t end = i + 1 < starts.size() ? starts[i + 1] : steps;
+        PartSpec spec;
+        spec.index = static_cast<uint32_t>(i);
+        spec.firstStep = starts[i];
+        spec.steps = end - starts[i];
+        spec.rangeMin = all.lo;
+        spec.rangeMax = all.hi;
+        spec.nonFinite = all.nonFinite;
+        spec.buildId = buildId;
+        const std::string name = io::dthtPartName(path, spec.index, buildId);
+        const std::string partPath = (std::filesystem::path(path).parent_path() / name).string();
+        VS_ASSIGN_OR_RETURN(PartBuildResult part, buildDthtPart(src, partPath, opt, spec));
+        if (i == 0) h = part.header;
+        h.parts.push_back({spec.firstStep, spec.steps, part.fileBytes, buildId, name});
+        tables.push_back(std::move(part.table));
+    }
+    return io::writeDthtIndex(path, h, tables);
+}
+
+TEST(DthtParts, PartsMakeOneStoreWhoseQueriesKeepTheBoundAcrossEverySeam) {
+    synth::PlumeSeriesParams p;
+    p.dims = {20, 16, 12};
+    p.steps = 30;
+    p.plumes = 3;
+    auto src = functionSource(p.dims, p.steps, [&](int64_t t, float* out) {
+        synth::plumeStep(p, static_cast<int>(t), out);
+        return Status::Ok();
+    });
+    for (const bool quantize : {false, true}) {
+        SCOPED_TRACE(quantize ? "quantize" : "float32");
+        test::TempDir dir;
+        BuildOptions opt;
+        opt.bins = 16;
+        opt.brick = 8;
+        opt.keyframeInterval = 12;  // keyframes 0, 12, 24 besides the parts' first steps
+        opt.codec = io::Codec::kBloscZstd;
+        opt.quantize = quantize;
+        const std::string path = dir.file("parts.dtht");
+        const std::vector<int64_t> starts{0, 7, 19};
+        ASSERT_TRUE(buildInParts(*src, path, opt, starts, 0x1234abcdull).ok());
+        ASSERT_TRUE(buildDtht(*src, dir.file("one.dtht"), opt).ok());
+        auto r = openStore(path);
+        ASSERT_TRUE(r);
+        auto one = openStore(dir.file("one.dtht"));
+        ASSERT_TRUE(one);
+        ASSERT_EQ(r->header().parts.size(), 3u);
+        EXPECT_EQ(r->header().rangeMin, one->header().rangeMin);
+        EXPECT_EQ(r->header().rangeMax, one->header().rangeMax);
+        for (int64_t t : {0, 7, 12, 19, 24}) EXPECT_TRUE(r->header().isKeyframe(t)) << t;
+        EXPECT_FALSE(r->header().isKeyframe(8));
+        EXPECT_EQ(r->header().keyframeAtOrBefore(11), 7);
+        EXPECT_EQ(r->header().keyframeAtOrBefore(23), 19);
+        const double bound = opt.lambda * (r->header().rangeMax - r->header().rangeMin);
+        std::vector<float> f(static_cast<size_t>(p.dims.count())), c(f.size()), d(f.size()),
+            c1(f.size());
+        ActiveSet forward(r), single(one);
+        ASSERT_TRUE(forward.setRange(-INFINITY, INFINITY).ok());
+        ASSERT_TRUE(single.setRange(-INFINITY, INFINITY).ok());
+        int64_t differs = 0;
+        auto checkStep = [&](ActiveSet& set, int64_t t) {
+            set.materialize(c.data());
+            synth::plumeStep(p, static_cast<int>(t), f.data());
+            for (size_t i = 0; i < f.size(); ++i)
+                ASSERT_LE(std::abs(double(c[i]) - double(f[i])), bound)
+                    << "step " << t << " voxel " << i;
+            // Loading the step directly gives the same field as stepping to it.
+            ActiveSet direct(r);
+            ASSERT_TRUE(direct.reset(t, -INFINITY, INFINITY).ok());
+            direct.materialize(d.data());
+            ASSERT_EQ(mismatches(c, d), 0) << "step " << t;
+        };
+        for (int64_t t = 0; t < p.steps; ++t) {  // forward over both seams
+            ASSERT_TRUE(forward.setTime(t).ok()) << t;
+            checkStep(forward, t);
+            ASSERT_TRUE(single.setTime(t).ok());
+            single.materialize(c1.data());
+            forward.materialize(c.data());
+            differs += mismatches(c, c1);
+        }
+        for (int64_t t = p.steps - 1; t >= 0; --t) {  // and back
+            ASSERT_TRUE(forward.setTime(t).ok()) << t;
+            checkStep(forward, t);
+        }
+        // The field restarts at each part: it is not the single-process store's.
+        EXPECT_GT(differs, 0);
+        EXPECT_EQ(r->fileBytes(),
+                  std::filesystem::file_size(path) + r->header().parts[0].fileBytes +
+                      r->header().parts[1].fileBytes + r->header().parts[2].fileBytes);
+    }
+}
+
+TEST(DthtParts, AMissingTruncatedOrForeignPartIsNamed) {
+    synth::PlumeSeriesParams p;
+    p.dims = {16, 16, 8};
+    p.steps = 8;
+    auto src = functionSource(p.dims, p.steps, [&](int64_t t, float* out) {
+        synth::plumeStep(p, static_cast<int>(t), out);
+        return Status::Ok();
+    });
+    test::TempDir dir;
+    BuildOptions opt;
+    opt.brick = 8;
+    opt.bins = 8;
+    const std::string path = dir.file("s.dtht");
+    ASSERT_TRUE(buildInParts(*src, path, opt, {0, 4}, 7).ok());
+    ASSERT_TRUE(openStore(path));
+    const std::string part1 = dir.file(io::dthtPartName(path, 1, 7));
+    const std::string bytes = test::readFile(part1);
+    auto openError = [&] {
+        auto o = io::DthtReader::open(path);
+        EXPECT_FALSE(o.ok());
+        return o.ok() ? std::string() : o.status().message();
+    };
+    // Missing.
+    std::filesystem::remove(part1);
+    std::string m = openError();
+    EXPECT_NE(m.find("part 1"), std::string::npos) << m;
+    // Truncated.
+    test::writeFile(part1, bytes.substr(0, bytes.size() - 10));
+    m = openError();
+    EXPECT_NE(m.find("part 1"), std::string::npos) << m;
+    EXPECT_NE(m.find("truncated"), std::string::npos) << m;
+    // Another build's part under this name (a rerun that failed before its index).
+    {
+        test::TempDir other;
+        const std::string otherPath = other.file("s.dtht");
+        ASSERT_TRUE(buildInParts(*src, otherPath, opt, {0, 4}, 8).ok());
+        std::string foreign = test::readFile(other.file(io::dthtPartName(otherPath, 1, 8)));
+        foreign.resize(bytes.size());  // the size the index expects
+        test::writeFile(part1, foreign);
+    }
+    m = openError();
+    EXPECT_NE(m.find("another build"), std::string::npos) << m;
+    // A set of step 5 claimed by part 0: the index writer refuses it.
+    test::writeFile(part1, bytes);
+    auto good = openStore(path);
+    ASSERT_TRUE(good);
+    std::vector<std::vector<io::DthtSetEntry>> tables(2);
+    const size_t entries = size_t(3 * p.steps * opt.bins);
+    tables[0].assign(entries, io::DthtSetEntry{});
+    tables[1].assign(entries, io::DthtSetEntry{});
+    tables[0][size_t(5 * opt.bins)] = good->entry(io::DthtSetKind::kActive, 4, 0);
+    tables[0][size_t(5 * opt.bins)].bytes =
+        std::max<uint64_t>(1, tables[0][size_t(5 * opt.bins)].bytes);
+    const Status s = io::writeDthtIndex(dir.file("bad.dtht"), good->header(), tables);
+    EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << s.toString();
+    EXPECT_NE(s.message().find("step 5"), std::string::npos) << s.message();
+    EXPECT_FALSE(std::filesystem::exists(dir.file("bad.dtht")));
+}
+
 TEST(DthtBuild, LambdaZeroIsExactAndArrowsHoldOnlyChangedVoxels) {
     test::TempDir dir;
     DriftField field{{13, 11, 9}, 12, 3};

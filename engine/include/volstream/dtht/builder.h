@@ -10,10 +10,12 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "volstream/core/status.h"
 #include "volstream/core/types.h"
 #include "volstream/io/codec.h"
+#include "volstream/io/dtht_format.h"
 #include "volstream/io/series.h"
 #include "volstream/io/tolerance.h"
 
@@ -98,6 +100,40 @@ struct BuildSummary {
 /// Builds `path` from `source`. Nothing appears under `path` unless the build completes.
 Result<BuildSummary> buildDtht(StepSource& source, const std::string& path,
                                const BuildOptions& options);
+
+/// Pass 1 over steps [first, last): the finite range and the non-finite count (an error for a
+/// non-finite sample when `strict`). lo > hi when no sample was finite.
+struct StepRange {
+    double lo = std::numeric_limits<double>::infinity();
+    double hi = -std::numeric_limits<double>::infinity();
+    int64_t nonFinite = 0;
+};
+Result<StepRange> scanSteps(StepSource& source, int64_t first, int64_t last, bool strict,
+                            const std::function<void(const char*, int64_t, int64_t)>& progress);
+
+/// One part of a store built by several processes (docs/FORMATS.md "parts"): steps
+/// [firstStep, firstStep + steps) of the series, in the series' global range (every process's
+/// scanSteps combined; lo > hi: no finite sample).
+struct PartSpec {
+    uint32_t index = 0;
+    int64_t firstStep = 0, steps = 0;
+    double rangeMin = 0, rangeMax = 0;
+    int64_t nonFinite = 0;  ///< of the whole series
+    uint64_t buildId = 0;   ///< the same in every part and in the index
+};
+struct PartBuildResult {
+    BuildSummary summary;                 ///< of this part's steps
+    io::DthtHeader header;                ///< the whole store's header, without its parts
+    std::vector<io::DthtSetEntry> table;  ///< this part's entries, for io::writeDthtIndex
+    uint64_t fileBytes = 0;
+};
+/// Builds the part file `path`: the represented field restarts at the part's first step (a
+/// keyframe, c = f as at step 0, so it differs from a single-process store's after it while
+/// keeping the bound) and, unless the part ends the series, the part also holds the arrows from
+/// its last step to the next part's first, so queries run across the seam. The part appears
+/// under `path` only when complete; the index (io::writeDthtIndex) names it.
+Result<PartBuildResult> buildDthtPart(StepSource& source, const std::string& path,
+                                      const BuildOptions& options, const PartSpec& spec);
 
 /// The represented-field update of one step (DESIGN §4): c = f where |f − c| > threshold, the
 /// previous c elsewhere; non-finite f is background (NaN); a background c takes any finite f.

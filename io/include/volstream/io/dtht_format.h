@@ -70,6 +70,18 @@ enum class DthtValueCoding : uint8_t {
     kQuantized = 1,  ///< per-bin integer codes of a DthtQuantizer (error-bounded), see below
 };
 
+/// One payload file of a store built by several processes (issue 19): the steps [firstStep,
+/// firstStep + steps) and the arrows leaving them live in the file `name` (relative to the
+/// index's folder). Each part starts with a keyframe.
+struct DthtPart {
+    int64_t firstStep = 0, steps = 0;
+    uint64_t fileBytes = 0;
+    uint64_t buildId = 0;  ///< the build's random id, also in the part's own header
+    std::string name;
+};
+inline constexpr uint64_t kDthtPartMagic = 0x5452415054445356ull;  ///< "VSDTPART" little endian
+inline constexpr size_t kDthtPartHeaderBytes = 64;
+
 /// Store-wide parameters (the header).
 struct DthtHeader {
     uint32_t version = kDthtVersion;  ///< as read (a writer always writes kDthtVersion)
@@ -89,12 +101,18 @@ struct DthtHeader {
     /// kQuantized: the codec's share of the bound, absolute (|f − ĉ| <= tolerance where a voxel
     /// was updated); 0 for kFloat32.
     double tolerance = 0.0;
+    /// Empty: every set lies in the store's own file. Else the payload files, in step order,
+    /// covering every step; each part's first step is a keyframe.
+    std::vector<DthtPart> parts;
 
     Dims3 brickGrid() const;
     int64_t brickCount() const { return brickGrid().count(); }
+    /// Keyframes: step 0, every keyframeInterval-th step, and each part's first step.
     bool isKeyframe(int64_t t) const;
     /// The nearest keyframe at or before t.
     int64_t keyframeAtOrBefore(int64_t t) const;
+    /// The part holding step t's active sets and the arrows t -> t+1 and back (0 when single).
+    size_t partOf(int64_t t) const;
     /// The voxel box of brick `index` (linear in the brick grid, x fastest).
     Box3 brickBox(int64_t index) const;
 };
@@ -174,6 +192,13 @@ class DthtWriter {
     /// exactly the floats given to addLeaf; a builder passes values it represented on the grid.
     static Result<std::unique_ptr<DthtWriter>> create(const std::string& path,
                                                       const DthtHeader& header);
+    /// A part file of a multi-file store: only the sets of steps [part.firstStep,
+    /// part.firstStep + part.steps) (arrows leaving them included) may be added; commit() writes
+    /// the part's 64-byte header instead of the store's header and set table, and the caller
+    /// takes table() into the index (writeDthtIndex). `header` is the whole store's.
+    static Result<std::unique_ptr<DthtWriter>> createPart(const std::string& path,
+                                                          const DthtHeader& header,
+                                                          uint32_t partIndex, const DthtPart& part);
     /// Adds one leaf of set (kind, t, bin). Within a set, bricks come in bonBrickOrder order and
     /// `index` is strictly increasing. A set must be complete at the flush() after its first leaf.
     Status addLeaf(DthtSetKind kind, int64_t t, int bin, int64_t brick,
@@ -183,8 +208,11 @@ class DthtWriter {
     /// The raw stream a frame gathers before it is cut (default kDthtFrameRawBytes; 1 puts every
     /// leaf in a frame of its own). Any value gives a valid store; tests vary it.
     void setFrameTarget(uint64_t rawBytes) { m_frameTarget = rawBytes > 0 ? rawBytes : 1; }
-    /// Flushes, writes the set table, patches the header and renames onto the final path.
+    /// Flushes, writes the set table, patches the header and renames onto the final path (a
+    /// part: patches its header and renames).
     Status commit();
+    /// The set table so far (3·τ·b entries; a part fills only its own steps' entries).
+    const std::vector<DthtSetEntry>& table() const { return m_table; }
 
     const DthtHeader& header() const { return m_header; }
     /// Stored bytes (leaves + directories, after the codec) and voxels per set kind so far.
@@ -211,6 +239,9 @@ class DthtWriter {
     DthtWriter(std::unique_ptr<AtomicFileWriter> file, const DthtHeader& header);
     size_t entryIndex(DthtSetKind kind, int64_t t, int bin) const;
 
+    std::optional<DthtPart> m_part;  // a part file: the steps it may hold
+    uint32_t m_partIndex = 0;
+
     std::unique_ptr<AtomicFileWriter> m_file;
     DthtHeader m_header;
     Dims3 m_grid;
@@ -224,6 +255,15 @@ class DthtWriter {
     std::vector<float> m_escaped;
 };
 
+/// Writes the index of a multi-file store at `path`: `header` (with its parts, each part's
+/// fileBytes as committed) and the set table merged from every part's table() (an entry is
+/// taken from the part that filled it; two parts filling one entry is an error).
+Status writeDthtIndex(const std::string& path, const DthtHeader& header,
+                      const std::vector<std::vector<DthtSetEntry>>& partTables);
+/// The part file name of part `index` of build `buildId` for the index at `path`:
+/// "NAME.d/part-K-ID" relative to the index's folder, where NAME is the index's file name.
+std::string dthtPartName(const std::string& path, uint32_t index, uint64_t buildId);
+
 /// Reads a .dtht with pread; thread-safe (readSet/decodeSet may run on several threads at once).
 class DthtReader {
   public:
@@ -233,6 +273,7 @@ class DthtReader {
 
     const DthtHeader& header() const { return m_header; }
     const std::string& path() const { return m_path; }
+    /// Bytes of the store: its file, or the index plus every part.
     uint64_t fileBytes() const { return m_fileBytes; }
     /// Set table entry; (kind, t, bin) must be valid (kForward/kReverse: t < steps − 1).
     const DthtSetEntry& entry(DthtSetKind kind, int64_t t, int bin) const;
@@ -253,8 +294,10 @@ class DthtReader {
 
   private:
     DthtReader() = default;
+    const RandomAccessFile& fileOf(int64_t t) const;
     std::string m_path;
     std::unique_ptr<RandomAccessFile> m_file;
+    std::vector<std::unique_ptr<RandomAccessFile>> m_parts;
     uint64_t m_fileBytes = 0;
     DthtHeader m_header;
     std::vector<DthtSetEntry> m_table;

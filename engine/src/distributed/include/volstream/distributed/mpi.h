@@ -38,6 +38,9 @@ Status agree(const Status& local);
 std::vector<uint64_t> allGather(uint64_t value);
 std::vector<double> allGather(double value);
 
+/// Collective: rank 0 gets every rank's `bytes` (index r: rank r's); the others get nothing.
+std::vector<std::vector<uint8_t>> gatherToRoot(const std::vector<uint8_t>& bytes);
+
 /// FNV-1a 64 of `bytes`: a hash every rank computes alike (the scene's text, a store's header).
 uint64_t hashBytes(const std::string& bytes, uint64_t seed = 0xcbf29ce484222325ull);
 
