@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <thread>
 #include <utility>
@@ -89,10 +90,39 @@ Result<BuildSummary> buildHybon(ClContext& ctx, io::VolumeSource& source,
     options.level0Type = narrow ? source.info().type : ScalarType::kFloat32;
     options.level0Scale = narrow ? source.info().scale : 1.0;
     options.level0Offset = narrow ? source.info().offset : 0.0;
+    // zfp codes the float32 the engine reads, and bounds its error against it. Integers of
+    // 2^24 or more in magnitude may already differ from that float by up to half its ulp, so
+    // the bound in data units would not hold: such inputs are refused in lossy mode.
+    const ScalarType type = source.info().type;
+    const bool wideInt = io::codecIsLossy(options.codec) &&
+                         (type == ScalarType::kInt32 || type == ScalarType::kUInt32 ||
+                          type == ScalarType::kInt64 || type == ScalarType::kUInt64);
+    const double scale = source.info().scale, offset = source.info().offset;
+    const Dims3 dims = source.info().dims;
     return buildHybon(
-        ctx, source.info().dims,
-        [&](int64_t z0, int64_t nz, float* out) { return source.readSlab(z0, nz, out); }, outPath,
-        options);
+        ctx, dims,
+        [&](int64_t z0, int64_t nz, float* out) {
+            VS_RETURN_IF_ERROR(source.readSlab(z0, nz, out));
+            if (!wideInt) return Status::Ok();
+            const size_t n = static_cast<size_t>(nz * dims.sliceCount());
+            for (size_t i = 0; i < n; ++i) {
+                const double raw = (double(out[i]) - offset) / scale;
+                if (!(std::abs(raw) < 16777216.0) && std::isfinite(out[i])) {
+                    const int64_t at = z0 * dims.sliceCount() + int64_t(i);
+                    return invalidArgument(
+                        "hybon build: the " + std::string(scalarTypeName(type)) + " sample " +
+                        std::to_string(int64_t(raw)) + " at voxel (" + std::to_string(at % dims.x) +
+                        "," + std::to_string((at / dims.x) % dims.y) + "," +
+                        std::to_string(at / dims.sliceCount()) +
+                        ") is 2^24 or more in magnitude, where float32 no longer holds every "
+                        "integer: codec " +
+                        io::codecName(options.codec) +
+                        "'s bound in data units would not hold; build it with a lossless codec");
+                }
+            }
+            return Status::Ok();
+        },
+        outPath, options);
 }
 
 Result<std::vector<LevelArrays>> buildLevelsInMemory(ClContext& ctx, const Dims3& dims,

@@ -183,6 +183,61 @@ TEST(HybonCodecs, ZfpOnIntegerInputBoundsDataUnits) {
     }
 }
 
+TEST(HybonCodecs, ZfpRefusesIntegersFloat32CannotHoldAndKeepsTheBoundBelowThem) {
+    // int32 samples up to 2^24 - 1 are exact in float32: zfp keeps the bound against the
+    // integers. One sample of 2^24 + 1 (float32 rounds it to 2^24): refused in lossy mode, by
+    // value and voxel; lossless codecs store what the engine reads, as before.
+    test::TempDir dir;
+    const Dims3 d{16, 12, 10};
+    std::vector<int32_t> samples(size_t(d.count()));
+    for (size_t i = 0; i < samples.size(); ++i)
+        samples[i] = int32_t(16777215 - int64_t(i % 97) * 1000 - int64_t(i / 160) * 37);
+    const std::string raw = dir.file("big.raw");
+    auto write = [&] {
+        std::ofstream f(raw, std::ios::binary);
+        f.write(reinterpret_cast<const char*>(samples.data()), std::streamsize(samples.size() * 4));
+    };
+    write();
+    io::OpenOptions oo;
+    oo.raw = true;
+    oo.rawDims = d;
+    oo.rawType = ScalarType::kInt32;
+    BuildOptions o;
+    o.brickSize = 8;
+    o.codec = io::Codec::kZfp;
+    o.tolerance = 100.0;
+    {
+        auto src = io::openVolume(raw, oo);
+        ASSERT_TRUE(src.ok()) << src.status().toString();
+        ASSERT_TRUE(buildHybon(test::sharedContext(), **src, dir.file("zfp.hybon"), o).ok());
+        auto store = openStore(dir.file("zfp.hybon"));
+        ASSERT_TRUE(store);
+        auto level0 = extractLevel(store, 0);
+        ASSERT_TRUE(level0.ok());
+        ASSERT_EQ(level0->mu.size(), samples.size());
+        double worst = 0;
+        for (size_t i = 0; i < samples.size(); ++i)
+            worst = std::max(worst, std::abs(double(level0->mu[i]) - double(samples[i])));
+        EXPECT_LE(worst, 100.0);
+    }
+    samples[777] = 16777217;
+    write();
+    auto src = io::openVolume(raw, oo);
+    ASSERT_TRUE(src.ok());
+    auto bad = buildHybon(test::sharedContext(), **src, dir.file("bad.hybon"), o);
+    ASSERT_FALSE(bad.ok());
+    EXPECT_EQ(bad.status().code(), StatusCode::kInvalidArgument);
+    const std::string m = bad.status().message();
+    EXPECT_NE(m.find("2^24"), std::string::npos) << m;
+    EXPECT_NE(m.find("(9,0,4)"), std::string::npos) << m;  // 777 = 9 + 16 * (0 + 12 * 4)
+    EXPECT_FALSE(std::filesystem::exists(dir.file("bad.hybon")));
+    o.codec = io::Codec::kBloscZstd;
+    o.tolerance = 0;
+    auto src2 = io::openVolume(raw, oo);
+    ASSERT_TRUE(src2.ok());
+    EXPECT_TRUE(buildHybon(test::sharedContext(), **src2, dir.file("ok.hybon"), o).ok());
+}
+
 TEST(HybonCodecs, ZfpOnAllBackgroundAndConstantVolumes) {
     test::TempDir dir;
     const Dims3 d{20, 20, 20};
