@@ -2,6 +2,7 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <string>
 
 #include "commands.h"
 #if VOLSTREAM_MPI
@@ -59,6 +60,26 @@ int run(int argc, char** argv) {
         return app.exit(e);
     }
     if (!action) return 2;
+#if VOLSTREAM_MPI
+    // Under mpirun with several ranks only the distributed commands run; any other would run N
+    // times over the same files.
+    if (vs::dist::active() && vs::dist::size() > 1) {
+        std::string path;
+        for (const CLI::App* c = &app; !c->get_subcommands().empty();) {
+            c = c->get_subcommands().front();
+            path += (path.empty() ? "" : " ") + c->get_name();
+        }
+        if (path != "render" && path != "dtht build") {
+            if (vs::dist::rank() == 0)
+                std::fprintf(stderr,
+                             "volstream: error: `%s` does not run distributed; under mpirun with "
+                             "more than one rank only `render` and `dtht build` do (run it "
+                             "without mpirun)\n",
+                             path.c_str());
+            return 1;
+        }
+    }
+#endif
     const vs::Status status = action();
     if (!status.ok()) {
         std::fprintf(stderr, "volstream: error: %s\n", status.message().c_str());

@@ -2,7 +2,8 @@
 // one index and K parts; every step a single process queries from it, stepping forward and back
 // across the seams or loading directly, is within λ·range of the input, for lossless and
 // quantized values. A rank that fails makes every rank exit non-zero with the rank named and
-// leaves no store and no part; a rerun replaces the store and clears what a killed build left.
+// leaves no store and no part; a rerun replaces the store and clears what a killed build left;
+// commands that are not distributed refuse to run on several ranks.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -168,6 +169,16 @@ TEST_F(DthtMpi, ARerunReplacesTheStoreAndClearsWhatAKilledBuildLeft) {
         names.push_back(e.path().filename().string());
     EXPECT_EQ(names.size(), 2u) << "stale parts or temporaries remain";
     EXPECT_FALSE(fs::exists(dir.file(".y.dtht.tmp-99999-0")));
+}
+
+TEST_F(DthtMpi, CommandsThatAreNotDistributedRefuseSeveralRanks) {
+    TempDir dir;
+    const std::string out = dir.file("v.hybon");
+    RunResult r =
+        runShell(mpirun(2) + cli() + " hybon build " + step(0) + " -o " + out + " --brick 8", dir);
+    EXPECT_NE(r.exitCode, 0);
+    EXPECT_NE(r.err.find("does not run distributed"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(out));
 }
 
 }  // namespace
