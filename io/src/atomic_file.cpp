@@ -57,6 +57,16 @@ Status AtomicFileWriter::writeAt(uint64_t offset, const void* data, size_t n) {
 Status AtomicFileWriter::append(const void* data, size_t n) {
     VS_RETURN_IF_ERROR(writeAt(m_size, data, n));
     m_size += n;
+    // Start writeback of what is appended as it grows: otherwise the page cache holds the whole
+    // file dirty and commit()'s fsync writes all of it at the end, after the compute, instead of
+    // beside it. SYNC_FILE_RANGE_WRITE only queues the pages (no wait for completion); commit()
+    // still fsyncs. Failure here is harmless (fsync reports any real error).
+    if (m_size - m_writebackFrom >= kWritebackBytes) {
+        (void)::sync_file_range(m_fd, static_cast<off_t>(m_writebackFrom),
+                                static_cast<off_t>(m_size - m_writebackFrom),
+                                SYNC_FILE_RANGE_WRITE);
+        m_writebackFrom = m_size;
+    }
     return Status::Ok();
 }
 

@@ -37,9 +37,13 @@ class AtomicFileWriter {
         : m_path(std::move(path)), m_tmp(std::move(tmp)), m_fd(fd) {}
     Status errnoStatus(const char* what, int err) const;
 
+    /// Appended bytes between writeback kicks (append()).
+    static constexpr uint64_t kWritebackBytes = uint64_t(16) << 20;
+
     std::string m_path, m_tmp;
     int m_fd = -1;
     uint64_t m_size = 0;
+    uint64_t m_writebackFrom = 0;  // appended bytes before this offset have had writeback started
     bool m_committed = false;
 };
 
