@@ -41,17 +41,43 @@ std::string levelPath(const std::string& out, uint32_t level) {
         .string();
 }
 
+}  // namespace
+
+Result<std::pair<int64_t, int64_t>> parseStepRange(const std::string& text) {
+    const size_t colon = text.find(':');
+    try {
+        size_t a = 0, b = 0;
+        const int64_t t0 = std::stoll(text.substr(0, colon), &a);
+        const int64_t t1 = colon == std::string::npos ? t0 : std::stoll(text.substr(colon + 1), &b);
+        const bool whole = colon == std::string::npos
+                               ? a == text.size()
+                               : a == colon && b > 0 && b == text.size() - colon - 1;
+        if (whole) return std::make_pair(t0, t1);
+    } catch (...) {
+    }
+    return invalidArgument("--steps: expected T0:T1, got '" + text + "'");
+}
+
+std::string stepImagePath(const std::string& out, int64_t t) {
+    const std::filesystem::path p(out);
+    char name[32];
+    std::snprintf(name, sizeof name, "_t%04lld", (long long)t);
+    return (p.parent_path() / (p.stem().string() + name + p.extension().string())).string();
+}
+
+namespace {
+
 Status runRender(const RenderArgs& a) {
     if (a.repeat < 1) return invalidArgument("--repeat must be at least 1");
 #if VOLSTREAM_MPI
     if (dist::active()) {
-        if (a.progressive || !a.steps.empty() || !a.compare.empty() || a.alpha != "premultiplied" ||
-            !a.method.empty())
+        if (a.progressive || !a.compare.empty() || a.alpha != "premultiplied" || !a.method.empty())
             return unsupported(
-                "under mpirun, render takes --exr, --stats, --repeat, --cold and --memory-budget "
-                "only (not yet --progressive, --steps, --compare, --alpha or --method: the "
+                "under mpirun, render takes --exr, --stats, --repeat, --cold, --steps and "
+                "--memory-budget only (not yet --progressive, --compare, --alpha or --method: the "
                 "scene's \"method\" applies)");
-        return runRenderMpi({a.scene, a.out, a.exr, a.stats, a.memoryBudget, a.repeat, a.cold});
+        return runRenderMpi(
+            {a.scene, a.out, a.exr, a.stats, a.memoryBudget, a.steps, a.repeat, a.cold});
     }
 #endif
     if (a.alpha != "premultiplied" && a.alpha != "straight")
@@ -99,23 +125,13 @@ Status runRender(const RenderArgs& a) {
         // the step leaves alone are reused.
         if (scene.data.kind != render::SceneData::Kind::kDtht)
             return invalidArgument("--steps needs a DTHT scene (data: {\"dtht\": ...})");
-        const size_t colon = a.steps.find(':');
-        int64_t t0 = 0, t1 = 0;
-        try {
-            t0 = std::stoll(a.steps.substr(0, colon));
-            t1 = colon == std::string::npos ? t0 : std::stoll(a.steps.substr(colon + 1));
-        } catch (...) {
-            return invalidArgument("--steps: expected T0:T1, got '" + a.steps + "'");
-        }
+        VS_ASSIGN_OR_RETURN(const auto range, parseStepRange(a.steps));
+        const auto [t0, t1] = range;
         const int64_t dir = t1 >= t0 ? 1 : -1;
         for (int64_t t = t0;; t += dir) {
             VS_RETURN_IF_ERROR(r->setTime(t));
             VS_ASSIGN_OR_RETURN(render::FrameStats st, r->render(img.data()));
-            const std::filesystem::path p(a.out);
-            char name[32];
-            std::snprintf(name, sizeof name, "_t%04lld", (long long)t);
-            const std::string path =
-                (p.parent_path() / (p.stem().string() + name + p.extension().string())).string();
+            const std::string path = stepImagePath(a.out, t);
             VS_RETURN_IF_ERROR(io::writeRgbaImage(path, w, h, img.data()));
             std::printf(
                 "step %lld: update %.1f ms, frame %.1f ms, %lld tiles rendered, %lld "

@@ -1,7 +1,10 @@
-// `mpirun -n N volstream render SCENE.json -o OUT.png` (issue 19): each rank opens the store and
-// draws only its slab of the level's bricks into a premultiplied RGBA image over a transparent
-// background; IceT blends the images in view order; rank 0 lays the scene's background under
-// them once (as the single-process compositor does) and writes the image and the stats.
+// `mpirun -n N volstream render SCENE.json -o OUT.png [--steps T0:T1]` (issue 19): each rank opens
+// the store (HYBON or DTHT) and draws only its slab of the level's bricks into a premultiplied
+// RGBA image over a transparent background; IceT blends the images in view order; rank 0 lays
+// the scene's background under them once (as the single-process compositor does) and writes the
+// image and the stats. With --steps (DTHT), every rank steps its active set through the steps
+// and rank 0 writes a frame per step first. Each rank still holds the whole DTHT field: only
+// the drawing is split.
 #if VOLSTREAM_MPI
 #include <algorithm>
 #include <array>
@@ -52,8 +55,8 @@ Result<Local> openLocal(const MpiRenderArgs& a) {
     VS_ASSIGN_OR_RETURN(std::string text, fileHead(a.scene, size_t(1) << 24));
     l.sceneHash = dist::hashBytes(text);
     VS_ASSIGN_OR_RETURN(l.scene, render::loadScene(a.scene));
-    if (l.scene.data.kind != render::SceneData::Kind::kHybon)
-        return unsupported(a.scene + ": a distributed render needs a HYBON store (DTHT: not yet)");
+    if (!a.steps.empty() && l.scene.data.kind != render::SceneData::Kind::kDtht)
+        return invalidArgument("--steps needs a DTHT scene (data: {\"dtht\": ...})");
     if (l.scene.level.automatic)
         return unsupported(a.scene +
                            ": a distributed render needs a fixed level (every rank must draw "
@@ -117,8 +120,8 @@ Status runRenderMpi(const MpiRenderArgs& a) {
     std::vector<double> frameMs, renderMs, compositeMs;
     render::FrameStats st;
     dist::CompositeStats cs;
-    for (int i = 0; i < a.repeat; ++i) {
-        if (a.cold && i > 0) r.dropTiles();
+    // One frame on every rank, blended on rank 0 into `blended`.
+    auto frame = [&]() -> Status {
         (void)dist::agree(Status::Ok());  // a barrier: every rank starts the frame together
         const auto t0 = std::chrono::steady_clock::now();
         Result<render::FrameStats> drawn = r.render(mine.data());
@@ -134,6 +137,46 @@ Status runRenderMpi(const MpiRenderArgs& a) {
         frameMs.push_back(
             std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
                 .count());
+        return Status::Ok();
+    };
+    const auto bg = l.scene.image.background;
+    auto underBackground = [&] {
+        // Under the blended image, once: out = C + (1 - A) * background (premultiplied).
+        const float bgp[4] = {bg[0] * bg[3], bg[1] * bg[3], bg[2] * bg[3], bg[3]};
+        for (size_t p = 0; p < size_t(w) * h; ++p) {
+            float* px = blended.data() + 4 * p;
+            const float t = 1.0f - px[3];
+            for (int c = 0; c < 4; ++c) px[c] += t * bgp[c];
+        }
+    };
+    if (!a.steps.empty()) {
+        // DTHT playback, as in one process: each rank steps its active set to t (the tiles of
+        // its bricks that t leaves alone are reused), then the frame is blended and written.
+        VS_ASSIGN_OR_RETURN(const auto range, parseStepRange(a.steps));
+        const auto [first, last] = range;
+        const int64_t dir = last >= first ? 1 : -1;
+        for (int64_t t = first;; t += dir) {
+            VS_RETURN_IF_ERROR(dist::agree(r.setTime(t)));
+            VS_RETURN_IF_ERROR(frame());
+            Status written = Status::Ok();
+            if (rank == 0) {
+                underBackground();
+                const std::string path = stepImagePath(a.out, t);
+                written = io::writeRgbaImage(path, w, h, blended.data());
+                if (written.ok())
+                    std::printf("step %lld: update %.1f ms (rank 0), frame %.1f ms -> %s\n",
+                                (long long)t, st.updateMs, frameMs.back(), path.c_str());
+            }
+            VS_RETURN_IF_ERROR(dist::agree(written));
+            if (t == last) break;
+        }
+        frameMs.clear();
+        renderMs.clear();
+        compositeMs.clear();
+    }
+    for (int i = 0; i < a.repeat; ++i) {
+        if (a.cold && i > 0) r.dropTiles();
+        VS_RETURN_IF_ERROR(frame());
     }
 
     // Per-rank numbers (medians over the repeats) and the totals of what the ranks drew (the
@@ -147,14 +190,7 @@ Status runRenderMpi(const MpiRenderArgs& a) {
     const std::vector<uint64_t> rankReused = dist::allGather(uint64_t(st.tilesReused));
     Status written = Status::Ok();
     if (rank == 0) {
-        // Under the blended image, once: out = C + (1 - A) * background (premultiplied).
-        const auto& bg = l.scene.image.background;
-        const float bgp[4] = {bg[0] * bg[3], bg[1] * bg[3], bg[2] * bg[3], bg[3]};
-        for (size_t p = 0; p < size_t(w) * h; ++p) {
-            float* px = blended.data() + 4 * p;
-            const float t = 1.0f - px[3];
-            for (int c = 0; c < 4; ++c) px[c] += t * bgp[c];
-        }
+        underBackground();
         if (frameMs.size() > 1) st.frameMsEach = frameMs;
         st.frameMs = median(frameMs);
         st.bricksVisited = st.splats = st.tilesRendered = st.tilesReused = 0;

@@ -2,8 +2,10 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 
 #include "volstream/core/status.h"
 #include "volstream/dtht/builder.h"
@@ -23,8 +25,13 @@ void addDthtCommand(CLI::App& app, Action& action);
 void addRenderCommand(CLI::App& app, Action& action);
 /// What `render` passes on to the distributed render (cmd_render_mpi.cpp, VOLSTREAM_MPI builds
 /// started by mpirun).
+/// `--steps T0:T1` (or one step T): the first and last step, in either order.
+Result<std::pair<int64_t, int64_t>> parseStepRange(const std::string& text);
+/// "out.png" + step 7 -> "out_t0007.png": where `render --steps` writes each step's image.
+std::string stepImagePath(const std::string& out, int64_t t);
 struct MpiRenderArgs {
     std::string scene, out, exr, stats, memoryBudget;
+    std::string steps;  ///< DTHT "T0:T1": a frame per step first, OUT_tNNNN.png
     int repeat = 1;
     bool cold = false;  ///< drop the image tiles before each repeat
 };

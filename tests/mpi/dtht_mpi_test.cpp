@@ -17,6 +17,7 @@
 #include "support/test_support.h"
 #include "volstream/dtht/active_set.h"
 #include "volstream/io/dtht_format.h"
+#include "volstream/io/image_io.h"
 #include "volstream/io/volume_source.h"
 
 namespace vs::test {
@@ -169,6 +170,48 @@ TEST_F(DthtMpi, ARerunReplacesTheStoreAndClearsWhatAKilledBuildLeft) {
         names.push_back(e.path().filename().string());
     EXPECT_EQ(names.size(), 2u) << "stale parts or temporaries remain";
     EXPECT_FALSE(fs::exists(dir.file(".y.dtht.tmp-99999-0")));
+}
+
+TEST_F(DthtMpi, DistributedRenderOfAPartedStoreStepsAcrossItsSeamsAsOneProcessDoes) {
+    // A store built at 2 ranks (seam between steps 5 and 6), rendered over steps 3..8 by one
+    // process and by 3 ranks: every step's image and the final EXR alike.
+    TempDir dir;
+    const std::string store = dir.file("r.dtht");
+    ASSERT_EQ(runShell(mpirun(2) + cli() + " dtht build " + s_dir->file("p") + " -o " + store +
+                           " --brick 8 --bins 16",
+                       dir)
+                  .exitCode,
+              0);
+    writeFile(dir.file("s.json"), R"({"data": {"dtht": ")" + store +
+                                      R"(", "time": 0, "range": [0.2, 1.2]},
+        "image": {"width": 64, "height": 48, "background": [0.1, 0.2, 0.3, 1]},
+        "transfer_function": {"points": [[0, 0, 0, 1, 0], [0.3, 0.2, 0.8, 0.4, 0.05],
+                                         [1, 1, 0.5, 0, 0.35]]}})");
+    const std::string args = " render " + dir.file("s.json") + " --steps 3:8 -o ";
+    RunResult one = runShell(cli() + args + dir.file("one.png --exr ") + dir.file("one.exr"), dir);
+    ASSERT_EQ(one.exitCode, 0) << one.err;
+    RunResult three = runShell(
+        mpirun(3) + cli() + args + dir.file("three.png --exr ") + dir.file("three.exr"), dir);
+    ASSERT_EQ(three.exitCode, 0) << three.err;
+    auto compare = [&](const std::string& a, const std::string& b, double tol) {
+        auto x = io::readRgbaImage(a), y = io::readRgbaImage(b);
+        ASSERT_TRUE(x.ok() && y.ok()) << a << " " << b;
+        ASSERT_EQ(x->rgba.size(), y->rgba.size());
+        double sum = 0, alpha = 0;
+        for (size_t i = 0; i < x->rgba.size(); ++i) {
+            sum += (double(x->rgba[i]) - y->rgba[i]) * (double(x->rgba[i]) - y->rgba[i]);
+            if (i % 4 == 3) alpha = std::max(alpha, double(x->rgba[i]));
+        }
+        EXPECT_LT(std::sqrt(sum / double(x->rgba.size())), tol) << a;
+        EXPECT_GT(alpha, 0.5) << a << " draws next to nothing";
+    };
+    for (int t = 3; t <= 8; ++t) {
+        char name[32];
+        std::snprintf(name, sizeof name, "_t%04d.png", t);
+        compare(dir.file(std::string("one") + name), dir.file(std::string("three") + name),
+                2.0 / 255);
+    }
+    compare(dir.file("one.exr"), dir.file("three.exr"), 1e-3);
 }
 
 TEST_F(DthtMpi, CommandsThatAreNotDistributedRefuseSeveralRanks) {
