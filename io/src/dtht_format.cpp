@@ -337,6 +337,23 @@ std::vector<uint8_t> encodePartTable(const std::vector<DthtPart>& parts) {
     return out;
 }
 
+/// The set table's bytes: per entry u64 offset, u64 bytes, u64 voxels, u32 leaves, u32 dirBytes,
+/// u64 directory checksum.
+std::vector<uint8_t> encodeSetTable(const std::vector<DthtSetEntry>& entries) {
+    std::vector<uint8_t> out(entries.size() * kDthtSetEntryBytes);
+    for (size_t i = 0; i < entries.size(); ++i) {
+        uint8_t* p = out.data() + i * kDthtSetEntryBytes;
+        const DthtSetEntry& e = entries[i];
+        put<uint64_t>(p, e.offset);
+        put<uint64_t>(p + 8, e.bytes);
+        put<uint64_t>(p + 16, e.voxels);
+        put<uint32_t>(p + 24, e.leaves);
+        put<uint32_t>(p + 28, e.dirBytes);
+        put<uint64_t>(p + 32, e.dirChecksum);
+    }
+    return out;
+}
+
 }  // namespace
 
 void dthtEncodeHeader(const DthtHeader& h, uint64_t tableOffset, uint8_t* p) {
@@ -681,17 +698,7 @@ Status DthtWriter::commit() {
         return m_file->commit();
     }
     const uint64_t tableOffset = m_file->size();
-    std::vector<uint8_t> table(m_table.size() * kDthtSetEntryBytes);
-    for (size_t i = 0; i < m_table.size(); ++i) {
-        uint8_t* p = table.data() + i * kDthtSetEntryBytes;
-        const DthtSetEntry& e = m_table[i];
-        put<uint64_t>(p, e.offset);
-        put<uint64_t>(p + 8, e.bytes);
-        put<uint64_t>(p + 16, e.voxels);
-        put<uint32_t>(p + 24, e.leaves);
-        put<uint32_t>(p + 28, e.dirBytes);
-        put<uint64_t>(p + 32, e.dirChecksum);
-    }
+    const std::vector<uint8_t> table = encodeSetTable(m_table);
     VS_RETURN_IF_ERROR(m_file->append(table.data(), table.size()));
     uint8_t header[kDthtHeaderBytes];
     dthtEncodeHeader(m_header, tableOffset, header);
@@ -735,17 +742,9 @@ Status writeDthtIndex(const std::string& path, const DthtHeader& header,
         }
     }
     VS_ASSIGN_OR_RETURN(std::unique_ptr<AtomicFileWriter> file, AtomicFileWriter::create(path));
-    std::vector<uint8_t> bytes(kDthtHeaderBytes + entries * kDthtSetEntryBytes);
-    for (size_t i = 0; i < entries; ++i) {
-        uint8_t* q = bytes.data() + kDthtHeaderBytes + i * kDthtSetEntryBytes;
-        const DthtSetEntry& e = table[i];
-        put<uint64_t>(q, e.offset);
-        put<uint64_t>(q + 8, e.bytes);
-        put<uint64_t>(q + 16, e.voxels);
-        put<uint32_t>(q + 24, e.leaves);
-        put<uint32_t>(q + 28, e.dirBytes);
-        put<uint64_t>(q + 32, e.dirChecksum);
-    }
+    std::vector<uint8_t> bytes(kDthtHeaderBytes);
+    const std::vector<uint8_t> setTable = encodeSetTable(table);
+    bytes.insert(bytes.end(), setTable.begin(), setTable.end());
     const std::vector<uint8_t> partTable = encodePartTable(header.parts);
     bytes.insert(bytes.end(), partTable.begin(), partTable.end());
     dthtEncodeHeader(header, kDthtHeaderBytes, bytes.data());

@@ -92,6 +92,20 @@ uint64_t countFlag(const std::string& path, uint16_t flag) {
     return n;
 }
 
+/// Writes `samples` as a headerless file and returns the options that open it as `type`.
+template <typename T>
+io::OpenOptions writeRaw(const std::string& path, const std::vector<T>& samples, const Dims3& d,
+                         ScalarType type) {
+    std::ofstream f(path, std::ios::binary);
+    f.write(reinterpret_cast<const char*>(samples.data()),
+            std::streamsize(samples.size() * sizeof(T)));
+    io::OpenOptions oo;
+    oo.raw = true;
+    oo.rawDims = d;
+    oo.rawType = type;
+    return oo;
+}
+
 TEST(HybonCodecs, BloscStoresExtractExactlyWhatCodecNoneDoes) {
     test::TempDir dir;
     const Dims3 d{37, 20, 18};
@@ -158,14 +172,7 @@ TEST(HybonCodecs, ZfpOnIntegerInputBoundsDataUnits) {
                 samples[size_t((z * d.y + y) * d.x + x)] =
                     int16_t(1000 * std::sin(0.2 * x) + 300 * std::cos(0.3 * y) + int(rng() % 5));
     const std::string raw = dir.file("ct.raw");
-    {
-        std::ofstream f(raw, std::ios::binary);
-        f.write(reinterpret_cast<const char*>(samples.data()), std::streamsize(samples.size() * 2));
-    }
-    io::OpenOptions oo;
-    oo.raw = true;
-    oo.rawDims = d;
-    oo.rawType = ScalarType::kInt16;
+    const io::OpenOptions oo = writeRaw(raw, samples, d, ScalarType::kInt16);
     BuildOptions o;
     o.brickSize = 8;
     for (double tol : {0.5, 4.0}) {
@@ -193,15 +200,7 @@ TEST(HybonCodecs, ZfpRefusesIntegersFloat32CannotHoldAndKeepsTheBoundBelowThem) 
     for (size_t i = 0; i < samples.size(); ++i)
         samples[i] = int32_t(16777215 - int64_t(i % 97) * 1000 - int64_t(i / 160) * 37);
     const std::string raw = dir.file("big.raw");
-    auto write = [&] {
-        std::ofstream f(raw, std::ios::binary);
-        f.write(reinterpret_cast<const char*>(samples.data()), std::streamsize(samples.size() * 4));
-    };
-    write();
-    io::OpenOptions oo;
-    oo.raw = true;
-    oo.rawDims = d;
-    oo.rawType = ScalarType::kInt32;
+    const io::OpenOptions oo = writeRaw(raw, samples, d, ScalarType::kInt32);
     BuildOptions o;
     o.brickSize = 8;
     o.codec = io::Codec::kZfp;
@@ -221,7 +220,7 @@ TEST(HybonCodecs, ZfpRefusesIntegersFloat32CannotHoldAndKeepsTheBoundBelowThem) 
         EXPECT_LE(worst, 100.0);
     }
     samples[777] = 16777217;
-    write();
+    writeRaw(raw, samples, d, ScalarType::kInt32);
     auto src = io::openVolume(raw, oo);
     ASSERT_TRUE(src.ok());
     auto bad = buildHybon(test::sharedContext(), **src, dir.file("bad.hybon"), o);
