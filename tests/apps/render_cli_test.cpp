@@ -111,16 +111,15 @@ TEST_F(RenderCli, StepsWriteAFramePerStepAndBadRangesAreRefused) {
     TempDir dir;
     writeFile(dir.file("scene.json"), scene(R"({"dtht": ")" + s_dir->file("s.dtht") +
                                             R"(", "time": 0, "range": [0.2, 1]})"));
-    RunResult r = runCli("render " + dir.file("scene.json") + " --steps 2:0 -o " +
-                             dir.file("d.png"),
-                         dir);
+    RunResult r =
+        runCli("render " + dir.file("scene.json") + " --steps 2:0 -o " + dir.file("d.png"), dir);
     ASSERT_EQ(r.exitCode, 0) << r.err;
     for (const char* f : {"d_t0002.png", "d_t0001.png", "d_t0000.png", "d.png"})
         EXPECT_TRUE(std::filesystem::exists(dir.file(f))) << f;
     for (const char* bad : {"2:x", "x", "1:", ":2", "1:2:3"}) {
-        RunResult b = runCli("render " + dir.file("scene.json") + " --steps " + bad + " -o " +
-                                 dir.file("e.png"),
-                             dir);
+        RunResult b = runCli(
+            "render " + dir.file("scene.json") + " --steps " + bad + " -o " + dir.file("e.png"),
+            dir);
         EXPECT_NE(b.exitCode, 0) << bad;
         EXPECT_NE(b.err.find("--steps"), std::string::npos) << bad << ": " << b.err;
     }
