@@ -2,7 +2,8 @@
 // one index and K parts; every step a single process queries from it, stepping forward and back
 // across the seams or loading directly, is within λ·range of the input, for lossless and
 // quantized values. A rank that fails makes every rank exit non-zero with the rank named and
-// leaves no store and no part; a rerun replaces the store and clears what a killed build left;
+// leaves no store and no part; a rank killed mid-build leaves no store either; a rerun replaces
+// the store and clears what a killed build left;
 // commands that are not distributed refuse to run on several ranks.
 #include <gtest/gtest.h>
 
@@ -212,6 +213,45 @@ TEST_F(DthtMpi, DistributedRenderOfAPartedStoreStepsAcrossItsSeamsAsOneProcessDo
                 2.0 / 255);
     }
     compare(dir.file("one.exr"), dir.file("three.exr"), 1e-3);
+}
+
+TEST_F(DthtMpi, ARankKilledMidBuildLeavesNoStoreAndTheRerunClearsItsFiles) {
+    // A series long enough (about a second of building per rank here) to kill a rank while the
+    // parts are being written: mpirun stops every rank, nothing appears under the final name,
+    // and the next build removes what the killed one left in the parts folder.
+    TempDir dir;
+    RunResult g = runShell(
+        cli() + " generate plumes -o " + dir.file("big") + " --dims 64,64,64 --steps 40", dir);
+    ASSERT_EQ(g.exitCode, 0) << g.err;
+    const std::string out = dir.file("k.dtht");
+    const std::string build = cli() + " dtht build " + dir.file("big") + " -o " + out;
+    bool killed = false;
+    for (int attempt = 0; attempt < 3 && !killed; ++attempt) {
+        // In the background; once a part's temporary exists, SIGKILL one rank.
+        const std::string script =
+            "(" + mpirun(2) + build + " > " + dir.file("run.log") + " 2>&1; echo $? > " +
+            dir.file("rc") + ") & for i in $(seq 1 2000); do ls -a " + out +
+            ".d 2>/dev/null | grep -q '^\\.part-.*\\.tmp-' && break; sleep 0.01; done; "
+            "pkill -9 -f -n -- '" +
+            build + "'; wait";
+        RunResult k = runShell(script, dir);
+        (void)k;
+        const std::string rc = readFile(dir.file("rc"));
+        killed = !rc.empty() && std::stoi(rc) != 0;
+        if (!killed) fs::remove(out);  // it finished before the kill: try again
+    }
+    if (!killed) GTEST_SKIP() << "the build finished before a rank could be killed, 3 times";
+    EXPECT_FALSE(fs::exists(out)) << readFile(dir.file("run.log"));
+    RunResult again = runShell(mpirun(2) + build, dir);
+    ASSERT_EQ(again.exitCode, 0) << again.err;
+    size_t files = 0;
+    for (const auto& e : fs::directory_iterator(out + ".d")) {
+        const std::string name = e.path().filename().string();
+        EXPECT_EQ(name.find(".tmp-"), std::string::npos) << name;
+        ++files;
+    }
+    EXPECT_EQ(files, 2u);
+    EXPECT_TRUE(io::DthtReader::open(out).ok());
 }
 
 TEST_F(DthtMpi, CommandsThatAreNotDistributedRefuseSeveralRanks) {
