@@ -227,16 +227,18 @@ TEST_F(DthtMpi, ARankKilledMidBuildLeavesNoStoreAndTheRerunClearsItsFiles) {
     const std::string build = cli() + " dtht build " + dir.file("big") + " -o " + out;
     bool killed = false;
     for (int attempt = 0; attempt < 3 && !killed; ++attempt) {
-        // In the background; once a part's temporary exists, SIGKILL one rank.
+        // In the background; once a part's temporary exists, SIGKILL one rank: the newest
+        // process whose command line starts with the build (not mpirun, not this shell).
+        fs::remove(dir.file("rc"));
         const std::string script =
             "(" + mpirun(2) + build + " > " + dir.file("run.log") + " 2>&1; echo $? > " +
             dir.file("rc") + ") & for i in $(seq 1 2000); do ls -a " + out +
             ".d 2>/dev/null | grep -q '^\\.part-.*\\.tmp-' && break; sleep 0.01; done; "
-            "pkill -9 -f -n -- '" +
+            "pkill -9 -f -n -- '^" +
             build + "'; wait";
         RunResult k = runShell(script, dir);
         (void)k;
-        const std::string rc = readFile(dir.file("rc"));
+        const std::string rc = fs::exists(dir.file("rc")) ? readFile(dir.file("rc")) : "";
         killed = !rc.empty() && std::stoi(rc) != 0;
         if (!killed) fs::remove(out);  // it finished before the kill: try again
     }
