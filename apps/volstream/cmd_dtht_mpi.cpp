@@ -10,7 +10,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <random>
 #include <set>
@@ -60,18 +59,6 @@ void removeOtherBuilds(const std::string& out, const io::DthtHeader& h) {
         const std::string name = entry.path().filename().string();
         if (name.rfind("part-", 0) == 0 && !keep.count(name)) fs::remove(entry.path(), e);
     }
-}
-
-std::vector<uint8_t> encodeTable(const std::vector<io::DthtSetEntry>& t) {
-    std::vector<uint8_t> out(t.size() * sizeof(io::DthtSetEntry));
-    std::memcpy(out.data(), t.data(), out.size());
-    return out;
-}
-
-std::vector<io::DthtSetEntry> decodeTable(const std::vector<uint8_t>& b) {
-    std::vector<io::DthtSetEntry> t(b.size() / sizeof(io::DthtSetEntry));
-    std::memcpy(t.data(), b.data(), t.size() * sizeof(io::DthtSetEntry));
-    return t;
 }
 
 }  // namespace
@@ -127,7 +114,8 @@ Result<dtht::BuildSummary> buildDthtMpi(dtht::StepSource& source, const std::str
     }
 
     // Rank 0 gathers the parts' tables and sizes and writes the index, renamed last.
-    const std::vector<std::vector<uint8_t>> tables = dist::gatherToRoot(encodeTable(part->table));
+    const std::vector<std::vector<uint8_t>> tables =
+        dist::gatherToRoot(io::encodeSetTable(part->table));
     const std::vector<uint64_t> sizes = dist::allGather(part->fileBytes);
     io::DthtHeader h = part->header;
     Status indexed = Status::Ok();
@@ -137,7 +125,7 @@ Result<dtht::BuildSummary> buildDthtMpi(dtht::StepSource& source, const std::str
             const int64_t a = steps * r / ranks, b = steps * (r + 1) / ranks;
             h.parts.push_back(
                 {a, b - a, sizes[size_t(r)], id, io::dthtPartName(out, uint32_t(r), id)});
-            decoded.push_back(decodeTable(tables[size_t(r)]));
+            decoded.push_back(io::decodeSetTable(tables[size_t(r)]));
         }
         indexed = io::writeDthtIndex(out, h, decoded);
     }

@@ -337,8 +337,8 @@ std::vector<uint8_t> encodePartTable(const std::vector<DthtPart>& parts) {
     return out;
 }
 
-/// The set table's bytes: per entry u64 offset, u64 bytes, u64 voxels, u32 leaves, u32 dirBytes,
-/// u64 directory checksum.
+}  // namespace
+
 std::vector<uint8_t> encodeSetTable(const std::vector<DthtSetEntry>& entries) {
     std::vector<uint8_t> out(entries.size() * kDthtSetEntryBytes);
     for (size_t i = 0; i < entries.size(); ++i) {
@@ -354,7 +354,20 @@ std::vector<uint8_t> encodeSetTable(const std::vector<DthtSetEntry>& entries) {
     return out;
 }
 
-}  // namespace
+std::vector<DthtSetEntry> decodeSetTable(std::span<const uint8_t> bytes) {
+    std::vector<DthtSetEntry> entries(bytes.size() / kDthtSetEntryBytes);
+    for (size_t i = 0; i < entries.size(); ++i) {
+        const uint8_t* q = bytes.data() + i * kDthtSetEntryBytes;
+        DthtSetEntry& e = entries[i];
+        e.offset = get<uint64_t>(q);
+        e.bytes = get<uint64_t>(q + 8);
+        e.voxels = get<uint64_t>(q + 16);
+        e.leaves = get<uint32_t>(q + 24);
+        e.dirBytes = get<uint32_t>(q + 28);
+        e.dirChecksum = get<uint64_t>(q + 32);
+    }
+    return entries;
+}
 
 void dthtEncodeHeader(const DthtHeader& h, uint64_t tableOffset, uint8_t* p) {
     std::memset(p, 0, kDthtHeaderBytes);
@@ -851,16 +864,9 @@ Result<std::shared_ptr<DthtReader>> DthtReader::open(const std::string& path) {
         if (at != pt.size() || next != h.steps)
             return bad("part table does not cover the store's steps");
     }
-    r->m_table.resize(static_cast<size_t>(entries));
+    r->m_table = decodeSetTable(table);
     for (size_t i = 0; i < r->m_table.size(); ++i) {
-        const uint8_t* q = table.data() + i * kDthtSetEntryBytes;
-        DthtSetEntry& e = r->m_table[i];
-        e.offset = get<uint64_t>(q);
-        e.bytes = get<uint64_t>(q + 8);
-        e.voxels = get<uint64_t>(q + 16);
-        e.leaves = get<uint32_t>(q + 24);
-        e.dirBytes = get<uint32_t>(q + 28);
-        e.dirChecksum = get<uint64_t>(q + 32);
+        const DthtSetEntry& e = r->m_table[i];
         if (e.bytes == 0) continue;
         // Sets lie between the header and the table, or between a part's header and its end;
         // offset + bytes may wrap: compare against what is left instead.
@@ -983,6 +989,23 @@ std::string leafShape(uint8_t encByte, uint32_t count, uint64_t escapes, uint64_
     shape.valueBytes = shape.zeroCodes ? 0 : quant ? quant->codeBytes() : 4;
     shape.baseBytes = dthtLeafRawBytes(shape.enc, count, n, shape.valueBytes);
     shape.rawBytes = shape.baseBytes + 4 * escapes;
+    return {};
+}
+
+/// The raw bytes of a coded unit (a version-2 leaf, a version-3 frame): decoded into `raw` unless
+/// stored without the codec, where they must be as long as the raw size. Sets `r` to them;
+/// empty on success, else what is wrong.
+std::string rawBytesOf(Codec codec, bool uncoded, const uint8_t* src, uint32_t stored,
+                       uint32_t rawBytes, std::vector<uint8_t>& raw, const uint8_t*& r) {
+    r = src;
+    if (codec != Codec::kNone && !uncoded) {
+        raw.resize(rawBytes);
+        Status d = decodePayload(codec, src, stored, raw.data(), raw.size());
+        if (!d.ok()) return d.message();
+        r = raw.data();
+    } else if (stored != rawBytes) {
+        return "stored size disagrees with its raw size";
+    }
     return {};
 }
 
@@ -1143,15 +1166,10 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
                 return badLeaf("payload outside its set");
             const uint8_t* src = bytes.data() + rel;
             if (checksum64(src, stored) != sum) return badLeaf("checksum mismatch");
-            const uint8_t* r = src;
-            if (m_header.codec != Codec::kNone && !(encByte & kDthtLeafUncompressed)) {
-                raw.resize(rawBytes);
-                Status d = decodePayload(m_header.codec, src, stored, raw.data(), raw.size());
-                if (!d.ok()) return badLeaf(d.message());
-                r = raw.data();
-            } else if (stored != rawBytes) {
-                return badLeaf("stored size disagrees with its raw size");
-            }
+            const uint8_t* r = nullptr;
+            why = rawBytesOf(m_header.codec, (encByte & kDthtLeafUncompressed) != 0, src, stored,
+                             rawBytes, raw, r);
+            if (!why.empty()) return badLeaf(why);
             leaf.brick = brick;
             why = decodeLeafBody(shape, n, r, bin, m_quant, leaf);
             if (!why.empty()) return badLeaf(why);
@@ -1204,17 +1222,13 @@ Status DthtReader::decodeSet(DthtSetKind kind, int64_t t, int bin, std::span<con
             if (stored > payloadEnd - at) return badFrame("payload outside its set");
             const uint8_t* src = bytes.data() + at;
             if (checksum64(src, stored) != sum) return badFrame("checksum mismatch");
-            const uint8_t* r = src;
-            if (!(flags & kDthtFrameUncoded)) {
-                if (m_header.codec == Codec::kNone)
-                    return badFrame("coded frame in an uncoded store");
-                raw.resize(rawBytes);
-                Status d = decodePayload(m_header.codec, src, stored, raw.data(), raw.size());
-                if (!d.ok()) return badFrame(d.message());
-                r = raw.data();
-            } else if (stored != rawBytes) {
-                return badFrame("stored size disagrees with its raw size");
-            }
+            const bool uncoded = (flags & kDthtFrameUncoded) != 0;
+            if (!uncoded && m_header.codec == Codec::kNone)
+                return badFrame("coded frame in an uncoded store");
+            const uint8_t* r = nullptr;
+            const std::string unframed =
+                rawBytesOf(m_header.codec, uncoded, src, stored, rawBytes, raw, r);
+            if (!unframed.empty()) return badFrame(unframed);
             for (uint32_t i = first; i < end; ++i) {
                 const int64_t brick = (*bricks)[i];
                 const uint64_t n = static_cast<uint64_t>(m_header.brickBox(brick).count());

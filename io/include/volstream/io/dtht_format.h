@@ -255,6 +255,12 @@ class DthtWriter {
     std::vector<float> m_escaped;
 };
 
+/// The set table's bytes (kDthtSetEntryBytes an entry: u64 offset, u64 bytes, u64 voxels, u32
+/// leaves, u32 dirBytes, u64 directory checksum), and back; what a store's table and a part's
+/// table sent to the index writer are made of.
+std::vector<uint8_t> encodeSetTable(const std::vector<DthtSetEntry>& entries);
+std::vector<DthtSetEntry> decodeSetTable(std::span<const uint8_t> bytes);
+
 /// Writes the index of a multi-file store at `path`: `header` (with its parts, each part's
 /// fileBytes as committed) and the set table merged from every part's table() (an entry is
 /// taken from the part that filled it; two parts filling one entry is an error).
