@@ -38,6 +38,7 @@ struct ExtractArgs {
     std::string store, prefix;
     uint32_t level = 0;
     bool histogram = false;
+    bool native = false;  // level 0 in its stored sample type
     int threads = 2;
 };
 
@@ -122,6 +123,26 @@ Status runExtract(const ExtractArgs& a) {
                     toString(store->levelDims(a.level)).c_str());
         return Status::Ok();
     }
+    if (a.native) {
+        // Level 0 exactly as stored: the input's own integers or doubles, no σ.
+        if (a.level != 0)
+            return invalidArgument("hybon extract: --native is level 0's samples; use --level 0");
+        if (h.level0Scale != 1.0 || h.level0Offset != 0.0)
+            return unsupported(
+                "hybon extract: --native: level 0 keeps raw samples with a scale of " +
+                std::to_string(h.level0Scale) + " and an offset of " +
+                std::to_string(h.level0Offset) + ", which NRRD cannot carry");
+        VS_ASSIGN_OR_RETURN(hybon::NativeLevel0 n, hybon::extractLevel0Native(*store));
+        io::NrrdWriteOptions w;
+        w.spacing = h.spacing;
+        w.origin = h.origin;
+        w.comment = "volstream hybon level 0 (native samples) of " + a.store;
+        const std::string path = a.prefix + "_mu.nrrd";
+        VS_RETURN_IF_ERROR(io::writeNrrd(path, n.dims, n.type, n.samples.data(), w));
+        std::printf("wrote %s (level 0 as stored: %s, %s)\n", path.c_str(),
+                    scalarTypeName(n.type), toString(n.dims).c_str());
+        return Status::Ok();
+    }
     VS_ASSIGN_OR_RETURN(hybon::ExtractedLevel l, hybon::extractLevel(store, a.level, a.threads));
     io::NrrdWriteOptions w;
     const double scale = std::ldexp(1.0, static_cast<int>(a.level));
@@ -168,6 +189,8 @@ Status printHybonInfo(const std::string& path, bool json) {
         payloadTotal += r.storedBytes;
     }
     const double inputF32 = 4.0 * double(h.dims.count());
+    // The input's bytes in level 0's own sample type (the input's type wherever it was kept).
+    const double inputOwn = double(scalarSize(h.level0Type)) * double(h.dims.count());
     const bool lossy = io::codecIsLossy(h.codec);
     if (json) {
         nlohmann::json j;
@@ -223,14 +246,19 @@ Status printHybonInfo(const std::string& path, bool json) {
         j["bytes"] = {{"file", file->fileBytes()},
                       {"payload", payloadTotal},
                       {"index", h.recordCount * io::kHybonRecordBytes},
-                      {"input_float32", inputF32}};
+                      {"input_float32", inputF32},
+                      {"input_level0_type", inputOwn}};
         std::printf("%s\n", j.dump(2).c_str());
         return Status::Ok();
     }
     std::printf("path        %s\n", path.c_str());
-    std::printf("format      hybon v%u, %s (%.1f%% of the float32 input)\n", h.version,
+    std::printf("format      hybon v%u, %s (%.1f%% of the float32 input", h.version,
                 humanBytes(double(file->fileBytes())).c_str(),
                 100.0 * double(file->fileBytes()) / inputF32);
+    if (h.level0Type != ScalarType::kFloat32)
+        std::printf(", %.1f%% of its %s samples", 100.0 * double(file->fileBytes()) / inputOwn,
+                    scalarTypeName(h.level0Type));
+    std::printf(")\n");
     std::printf("dims        %s, %u levels, brick %u, root level %u\n", toString(h.dims).c_str(),
                 h.levels, h.brickSize, file->rootLevel());
     const bool scaled = h.level0Scale != 1.0 || h.level0Offset != 0.0;
@@ -303,6 +331,9 @@ void addHybonCommand(CLI::App& app, Action& action) {
     ex->add_flag("--histogram", e->histogram,
                  "write PREFIX_hist.nrrd: 256-bin filter-weighted histograms (inputs up to 128^3)");
     ex->add_option("--threads", e->threads, "reader threads")->capture_default_str();
+    ex->add_flag("--native", e->native,
+                 "level 0 only: write PREFIX_mu.nrrd in the store's own level-0 sample type "
+                 "(the input's integers or doubles, exactly), without sigma");
     ex->callback([e, &action] { action = [e] { return runExtract(*e); }; });
 }
 

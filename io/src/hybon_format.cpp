@@ -258,9 +258,10 @@ Result<HybonHeader> decodeHybonHeader(const uint8_t* b, size_t n, const std::str
     if (lossless > kMaxCodec || codecIsLossy(static_cast<Codec>(lossless)))
         return corrupt(what + ": bad lossless codec " + std::to_string(lossless));
     if (level0Type > static_cast<uint8_t>(ScalarType::kFloat64) ||
-        (static_cast<ScalarType>(level0Type) != ScalarType::kFloat32 &&
-         !hybonPacksLevel0As(static_cast<ScalarType>(level0Type))))
-        return corrupt(what + ": bad level-0 sample type " + std::to_string(level0Type));
+        !hybonStoresLevel0As(static_cast<ScalarType>(level0Type)) ||
+        (h.version < 4 && hybonKeepsLevel0Native(static_cast<ScalarType>(level0Type))))
+        return corrupt(what + ": bad level-0 sample type " + std::to_string(level0Type) +
+                       " for a version-" + std::to_string(h.version) + " store");
     if (!std::isfinite(h.level0Scale) || h.level0Scale == 0.0 || !std::isfinite(h.level0Offset))
         return corrupt(what + ": bad level-0 scale " + std::to_string(h.level0Scale) +
                        " or offset " + std::to_string(h.level0Offset));
@@ -509,13 +510,14 @@ int64_t HybonFile::find(uint32_t level, uint64_t nodeIndex) const {
     return it - m_records.begin();
 }
 
-Status HybonFile::readPayload(size_t i, void* out, uint64_t outBytes) const {
+Status HybonFile::readStored(size_t i, std::vector<uint8_t>& stored, Codec* codec,
+                             Box3* box) const {
     VS_CHECK_LT(i, m_records.size());
     const HybonRecord& r = m_records[i];
     const std::string name = m_path + ": " + hybonBrickName(r, m_rootLevel);
     if (!r.hasPayload()) return invalidArgument(name + " has no payload");
     if (r.storedBytes > (uint64_t(1) << 34)) return corrupt(name + ": absurd payload size");
-    std::vector<uint8_t> stored(r.storedBytes);
+    stored.resize(r.storedBytes);
     size_t done = 0;
     while (done < stored.size()) {
         const ssize_t got = ::pread(m_fd, stored.data() + done, stored.size() - done,
@@ -526,13 +528,43 @@ Status HybonFile::readPayload(size_t i, void* out, uint64_t outBytes) const {
     }
     if (checksum64(stored.data(), stored.size()) != r.checksum)
         return corrupt(name + ": checksum mismatch (the payload is damaged)");
-    const Codec codec = (r.flags & kHybonRawPayload)        ? Codec::kNone
-                        : (r.flags & kHybonLosslessPayload) ? m_header.losslessCodec
-                                                            : m_header.codec;
+    *codec = (r.flags & kHybonRawPayload)        ? Codec::kNone
+             : (r.flags & kHybonLosslessPayload) ? m_header.losslessCodec
+                                                 : m_header.codec;
     int64_t bx = 0, by = 0, bz = 0;
     hybonNodeCoords(r.nodeIndex, r.level, m_rootLevel, &bx, &by, &bz);
-    const Box3 box =
-        hybonBrickBox(hybonLevelDims(m_header.dims, r.level), bx, by, bz, m_header.brickSize);
+    *box = hybonBrickBox(hybonLevelDims(m_header.dims, r.level), bx, by, bz, m_header.brickSize);
+    return Status::Ok();
+}
+
+Status HybonFile::storedToPacked(std::vector<uint8_t>& stored, Codec codec, const Box3& box,
+                                 uint32_t level, std::vector<uint8_t>& packed) const {
+    const uint64_t packedBytes = m_packing.bytes(box.size(), level);
+    if (codec == Codec::kNone) {
+        if (stored.size() != packedBytes)
+            return corrupt("stored " + std::to_string(stored.size()) + " bytes, expected " +
+                           std::to_string(packedBytes));
+        packed.swap(stored);
+        return Status::Ok();
+    }
+    packed.resize(packedBytes);
+    VS_RETURN_IF_ERROR(
+        decodePayload(codec, stored.data(), stored.size(), packed.data(), packed.size()));
+    if (m_packing.sectionsForCodec()) {
+        std::vector<uint8_t> planes(packedBytes);
+        m_packing.fromSections(packed.data(), box.size(), level, planes.data());
+        packed.swap(planes);
+    }
+    return Status::Ok();
+}
+
+Status HybonFile::readPayload(size_t i, void* out, uint64_t outBytes) const {
+    std::vector<uint8_t> stored;
+    Codec codec = Codec::kNone;
+    Box3 box;
+    VS_RETURN_IF_ERROR(readStored(i, stored, &codec, &box));
+    const HybonRecord& r = m_records[i];
+    const std::string name = m_path + ": " + hybonBrickName(r, m_rootLevel);
     if (outBytes != hybonPayloadBytes(box, r.level, m_header.hasNormals()))
         return invalidArgument(
             name + ": asked for " + std::to_string(outBytes) + " bytes of a payload of " +
@@ -546,26 +578,27 @@ Status HybonFile::readPayload(size_t i, void* out, uint64_t outBytes) const {
     } else if (m_packing.identity()) {
         s = decodePayload(codec, stored.data(), stored.size(), out, outBytes);
     } else {
-        const uint64_t packedBytes = m_packing.bytes(box.size(), r.level);
         std::vector<uint8_t> packed;
-        const uint8_t* p = stored.data();
-        if (codec != Codec::kNone) {
-            packed.resize(packedBytes);
-            s = decodePayload(codec, stored.data(), stored.size(), packed.data(), packed.size());
-            if (s.ok() && m_packing.sectionsForCodec()) {
-                std::vector<uint8_t> planes(packedBytes);
-                m_packing.fromSections(packed.data(), box.size(), r.level, planes.data());
-                packed.swap(planes);
-            }
-            p = packed.data();
-        } else if (stored.size() != packedBytes) {
-            s = corrupt("stored " + std::to_string(stored.size()) + " bytes, expected " +
-                        std::to_string(packedBytes));
-        }
+        s = storedToPacked(stored, codec, box, r.level, packed);
         if (s.ok())
-            s = m_packing.unpack(p, packedBytes, box.size(), r.level, static_cast<uint8_t*>(out),
-                                 outBytes);
+            s = m_packing.unpack(packed.data(), packed.size(), box.size(), r.level,
+                                 static_cast<uint8_t*>(out), outBytes);
     }
+    if (!s.ok()) return corrupt(name + ": " + s.message());
+    return Status::Ok();
+}
+
+Status HybonFile::readPacked(size_t i, std::vector<uint8_t>& packed) const {
+    std::vector<uint8_t> stored;
+    Codec codec = Codec::kNone;
+    Box3 box;
+    VS_RETURN_IF_ERROR(readStored(i, stored, &codec, &box));
+    const HybonRecord& r = m_records[i];
+    const std::string name = m_path + ": " + hybonBrickName(r, m_rootLevel);
+    if (codecIsLossy(codec))
+        return invalidArgument(name + " is coded by " + codecName(codec) +
+                               ", which has no packed form");
+    const Status s = storedToPacked(stored, codec, box, r.level, packed);
     if (!s.ok()) return corrupt(name + ": " + s.message());
     return Status::Ok();
 }

@@ -106,6 +106,23 @@ bool hybonPacksLevel0As(ScalarType type) {
     return rawRange(type, &lo, &hi);
 }
 
+bool hybonKeepsLevel0Native(ScalarType type) {
+    switch (type) {
+        case ScalarType::kInt32:
+        case ScalarType::kUInt32:
+        case ScalarType::kInt64:
+        case ScalarType::kUInt64:
+        case ScalarType::kFloat64:
+            return true;
+        default:
+            return false;
+    }
+}
+
+bool hybonStoresLevel0As(ScalarType type) {
+    return type == ScalarType::kFloat32 || hybonPacksLevel0As(type) || hybonKeepsLevel0Native(type);
+}
+
 Result<HybonPacking> HybonPacking::fromHeader(const HybonHeader& h) {
     HybonPacking p;
     p.m_level0 = h.level0Type;
@@ -115,10 +132,19 @@ Result<HybonPacking> HybonPacking::fromHeader(const HybonHeader& h) {
     p.m_normals = h.hasNormals();
     p.m_sections = h.version >= 3;
     if (p.m_level0 == ScalarType::kFloat32) return p;
-    if (!rawRange(p.m_level0, &p.m_rawMin, &p.m_rawMax))
-        return corrupt(std::string("level 0 cannot be packed as ") + scalarTypeName(p.m_level0));
     if (!std::isfinite(p.m_scale) || p.m_scale == 0.0 || !std::isfinite(p.m_offset))
         return corrupt("bad level-0 scale or offset");
+    if (hybonKeepsLevel0Native(p.m_level0)) {
+        // Native samples are stored as read; background is found on the float32 they convert
+        // to, by the builder's own rule (only a background float32 holds exactly marks samples).
+        p.m_native = true;
+        p.m_background = float(h.background);
+        p.m_hasBackground =
+            (h.flags & kHybonHasBackground) && double(float(h.background)) == h.background;
+        return p;
+    }
+    if (!rawRange(p.m_level0, &p.m_rawMin, &p.m_rawMax))
+        return corrupt(std::string("level 0 cannot be packed as ") + scalarTypeName(p.m_level0));
     // Every raw value's float, made by the reader's own conversion: decoding with it gives back
     // exactly what the builder was given.
     const size_t count = size_t(p.m_rawMax - p.m_rawMin + 1);
@@ -159,11 +185,18 @@ uint64_t HybonPacking::planeBytes(uint64_t n, uint32_t level) const {
 }
 
 void HybonPacking::predictLevel0(uint8_t* plane, const Dims3& shape, bool undo) const {
-    if (m_level0 == ScalarType::kFloat32) return;
-    if (scalarSize(m_level0) == 1)
-        planarPredict<uint8_t>(plane, shape.x, shape.y, undo);
-    else
-        planarPredict<uint16_t>(plane, shape.x, shape.y, undo);
+    // Integers only: the predictor's wrap-around arithmetic is exact on their bit patterns.
+    if (isFloatingPoint(m_level0)) return;
+    switch (scalarSize(m_level0)) {
+        case 1:
+            return planarPredict<uint8_t>(plane, shape.x, shape.y, undo);
+        case 2:
+            return planarPredict<uint16_t>(plane, shape.x, shape.y, undo);
+        case 4:
+            return planarPredict<uint32_t>(plane, shape.x, shape.y, undo);
+        default:
+            return planarPredict<uint64_t>(plane, shape.x, shape.y, undo);
+    }
 }
 
 // Planes (each z: its parts side by side) and sections (each part: its z planes in a row) are one
@@ -223,14 +256,27 @@ int32_t HybonPacking::encodeLevel0(float v) const {
 
 void HybonPacking::decodeLevel0(const uint8_t* in, size_t n, float* out) const {
     convertSamples(m_level0, in, int64_t(n), m_scale, m_offset, out);
+    constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+    if (m_native) {
+        // As the builder marked them: a non-finite float32 (a float64 NaN, Inf or one past
+        // float32's range) and background are NaN.
+        for (size_t i = 0; i < n; ++i)
+            if (!std::isfinite(out[i]) || (m_hasBackground && out[i] == m_background))
+                out[i] = kNaN;
+        return;
+    }
     if (m_hasBackground)
         for (size_t i = 0; i < n; ++i)
-            if (out[i] == m_background) out[i] = std::numeric_limits<float>::quiet_NaN();
+            if (out[i] == m_background) out[i] = kNaN;
 }
 
 Status HybonPacking::packPlane(uint32_t level, size_t n, const float* mu, const float* sigma,
                                const uint16_t* normals, uint8_t* out) const {
     if (level == 0) {
+        if (m_native)
+            return invalidArgument(std::string("a ") + scalarTypeName(m_level0) +
+                                   " level 0 is kept from the input's native samples, not packed "
+                                   "from float32");
         if (m_level0 == ScalarType::kFloat32) {
             std::memcpy(out, mu, n * 4);
             out += n * 4;

@@ -103,13 +103,14 @@ py::dict build(const py::object& source, const py::object& outArg, const std::st
     for (double v : o.spacing)
         if (!(v > 0) || !std::isfinite(v))
             raise(invalidArgument("hybon.build: spacing must be positive and finite"));
-    // Level 0 in the samples' own type where it is narrower than float32, as the CLI stores it.
-    if (file && io::hybonPacksLevel0As(file->info().type)) {
-        o.level0Type = file->info().type;
-        o.level0Scale = file->info().scale;
-        o.level0Offset = file->info().offset;
-    } else if (!file && io::hybonPacksLevel0As(view.type)) {
-        o.level0Type = view.type;
+    // Level 0 in the samples' own type, as the CLI stores it: the 8- and 16-bit integers always,
+    // the wider types and float64 (kept as their native samples) with a lossless codec.
+    const ScalarType inputType = file ? file->info().type : view.type;
+    const bool native = io::hybonKeepsLevel0Native(inputType) && !io::codecIsLossy(o.codec);
+    if (io::hybonPacksLevel0As(inputType) || native) {
+        o.level0Type = inputType;
+        o.level0Scale = file ? file->info().scale : 1.0;
+        o.level0Offset = file ? file->info().offset : 0.0;
     }
     // Until the range is known, the parsed value stands in for an N% bound: both are > 0.
     if (tolerance) o.tolerance = tolerance->value;
@@ -159,7 +160,25 @@ py::dict build(const py::object& source, const py::object& outArg, const std::st
             summary = bound.status();
         } else {
             control.report(0.0);
-            summary = hybon::buildHybon(**ctx, dims, read, *out, o);
+            if (native) {
+                hybon::NativeSlabs input;
+                input.type = inputType;
+                input.scale = o.level0Scale;
+                input.offset = o.level0Offset;
+                input.read = [&](int64_t z0, int64_t nz, void* dst) -> Status {
+                    if (control.cancelled()) return control.cancelStatus();
+                    if (file) return file->readSlabNative(z0, nz, dst);
+                    const size_t bytes = size_t(nz) * slice * sampleBytes;
+                    std::memcpy(dst,
+                                static_cast<const uint8_t*>(view.data) +
+                                    size_t(z0) * slice * sampleBytes,
+                                bytes);
+                    return Status::Ok();
+                };
+                summary = hybon::buildHybon(**ctx, dims, input, *out, o);
+            } else {
+                summary = hybon::buildHybon(**ctx, dims, read, *out, o);
+            }
         }
     }
     control.raiseIfStopped(*out);
@@ -195,6 +214,17 @@ class Store {
         py::array mu = adoptFloats(std::move(e.mu), d);
         py::array sigma = adoptFloats(std::move(e.sigma), d);
         return py::make_tuple(mu, sigma);
+    }
+
+    py::array nativeLevel0() const {
+        Result<hybon::NativeLevel0> r = [&] {
+            py::gil_scoped_release nogil;
+            return hybon::extractLevel0Native(*m_store);
+        }();
+        hybon::NativeLevel0 n = unwrap(std::move(r));
+        py::array out = newVolumeArray(n.dims, n.type);
+        std::memcpy(out.mutable_data(), n.samples.data(), n.samples.size());
+        return out;
     }
 
   private:
@@ -238,8 +268,9 @@ void registerHybon(py::module_& m) {
         .def_property_readonly(
             "level0_type",
             [](const Store& s) { return std::string(scalarTypeName(s.header().level0Type)); },
-            "The sample type level 0 is stored in: the input's own 8- or 16-bit integer type, "
-            "else 'float32'. level() always returns float32.")
+            "The sample type level 0 is stored in: the input's own type (a lossy store: its "
+            "8- or 16-bit integer type, else 'float32'). level() always returns float32; "
+            "native_level0() the stored samples.")
         .def_property_readonly(
             "value_range",
             [](const Store& s) { return py::make_tuple(s.header().valueMin, s.header().valueMax); },
@@ -264,6 +295,11 @@ void registerHybon(py::module_& m) {
              "level(l, threads=2) -> (mu, sigma): float32 arrays (z, y, x) of level l, background "
              "NaN: the numbers `volstream hybon extract --level l` writes. The arrays own the "
              "decoded memory (no copy); read with the GIL released.")
+        .def("native_level0", &Store::nativeLevel0,
+             "native_level0() -> array (z, y, x) of level0_type: level 0 exactly as stored, the "
+             "input's own samples (raw values of a scaled type, before its scale and offset; "
+             "background leaves hold the background's raw value). Refused for zfp-coded bricks "
+             "and uniform leaves (epsilon > 0).")
         .def("__repr__", [](const Store& s) {
             return "<volstream.hybon.Store " + s.path() + " " + toString(s.header().dims) + " " +
                    std::to_string(s.header().levels) + " levels>";

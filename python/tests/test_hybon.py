@@ -52,9 +52,33 @@ def test_every_sample_type_builds_the_float32_samples(tmp_path, dtype):
     store = volstream.hybon.open(tmp_path / "t.hybon")
     mu0, _ = store.level(0)
     np.testing.assert_array_equal(mu0, a.astype(np.float32))
-    # 8- and 16-bit integers keep their own type at level 0; wider types are kept as float32.
-    narrow = np.dtype(dtype).kind in "iu" and np.dtype(dtype).itemsize <= 2
-    assert store.level0_type == (np.dtype(dtype).name if narrow else "float32")
+    # Every type keeps its own samples at level 0, bit for bit.
+    assert store.level0_type == np.dtype(dtype).name
+    native = store.native_level0()
+    assert native.dtype == np.dtype(dtype)
+    np.testing.assert_array_equal(native, a)
+
+
+@pytest.mark.parametrize("dtype", [np.uint32, np.int64, np.uint64, np.float64])
+def test_wide_types_keep_values_float32_cannot_hold(tmp_path, dtype):
+    # Integers past 2^24 and doubles finer than float32: a float32 level 0 would round them.
+    a = blobs((9, 10, 11), dtype=np.float64)
+    if np.dtype(dtype).kind == "f":
+        a = a + 1e-12 * np.arange(a.size).reshape(a.shape)
+    else:
+        a = (a * 1e3).astype(dtype) + dtype(2**31 + 1)
+    a = a.astype(dtype)
+    assert not np.array_equal(a.astype(np.float32).astype(dtype), a)
+    volstream.hybon.build(a, tmp_path / "w.hybon", brick=8, codec="zstd")
+    store = volstream.hybon.open(tmp_path / "w.hybon")
+    np.testing.assert_array_equal(store.native_level0(), a)
+    mu0, _ = store.level(0)
+    np.testing.assert_array_equal(mu0, a.astype(np.float32))
+    # zfp codes float32: level 0 stays float32 there, and its bricks have no native samples.
+    small = (blobs((9, 10, 11), dtype=np.float64) * 100).astype(dtype)
+    volstream.hybon.build(small, tmp_path / "z.hybon", brick=8, codec="zfp", tolerance=0.5)
+    z = volstream.hybon.open(tmp_path / "z.hybon")
+    assert z.level0_type == "float32"
 
 
 def test_file_source_equals_array_source_and_the_cli(tmp_path, volume, cli):

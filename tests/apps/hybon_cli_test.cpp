@@ -296,6 +296,57 @@ TEST(HybonCli, Uint8InputKeepsItsTypeAtLevelZero) {
     for (size_t i = 0; i < v.size(); ++i) ASSERT_EQ(got[i], float(v[i])) << i;
 }
 
+// A float64 or int64 input keeps its own samples at level 0 (store version 4): info names the
+// type and the input's bytes in it, `extract --native` writes them back bit for bit in a NRRD of
+// that type (read again by our own reader), and --native refuses another level.
+TEST(HybonCli, WideInputsKeepTheirOwnSamplesAndExtractNativeGivesThemBack) {
+    TempDir dir;
+    const Dims3 d{30, 21, 17};
+    for (const char* type : {"float64", "int64"}) {
+        SCOPED_TRACE(type);
+        std::vector<uint8_t> bytes(size_t(d.count()) * 8);
+        for (size_t i = 0; i < size_t(d.count()); ++i) {
+            const double t = std::sin(0.2 * double(i % 30)) + 1e-11 * double(i);
+            if (std::string(type) == "float64") {
+                std::memcpy(bytes.data() + 8 * i, &t, 8);
+            } else {
+                const int64_t v = int64_t(t * 1e15) + (int64_t(1) << 52);
+                std::memcpy(bytes.data() + 8 * i, &v, 8);
+            }
+        }
+        {
+            std::ofstream f(dir.file("w.raw"), std::ios::binary);
+            f.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
+        }
+        const std::string raw = dir.file("w.raw") + " --dims 30,21,17 --type " + type;
+        ASSERT_EQ(runCli("hybon build " + raw + " --brick 16 -o " + dir.file("w.hybon"), dir)
+                      .exitCode,
+                  0);
+        RunResult info = runCli("info " + dir.file("w.hybon") + " --json", dir);
+        ASSERT_EQ(info.exitCode, 0) << info.err;
+        const auto j = nlohmann::json::parse(info.out);
+        EXPECT_EQ(j["version"], io::kHybonVersion);
+        EXPECT_EQ(j["sample_types"]["level0"], type);
+        EXPECT_EQ(j["bytes"]["input_level0_type"].get<double>(), 8.0 * double(d.count()));
+        RunResult text = runCli("info " + dir.file("w.hybon"), dir);
+        EXPECT_NE(text.out.find(std::string("of its ") + type + " samples"), std::string::npos)
+            << text.out;
+        RunResult ex =
+            runCli("hybon extract " + dir.file("w.hybon") + " --native -o " + dir.file("n"), dir);
+        ASSERT_EQ(ex.exitCode, 0) << ex.err;
+        auto back = io::openVolume(dir.file("n_mu.nrrd"));
+        ASSERT_TRUE(back.ok()) << back.status().toString();
+        EXPECT_EQ(scalarTypeName((*back)->info().type), std::string(type));
+        std::vector<uint8_t> got(bytes.size());
+        ASSERT_TRUE((*back)->readSlabNative(0, d.z, got.data()).ok());
+        EXPECT_EQ(got, bytes);
+        expectOneLineError(runCli("hybon extract " + dir.file("w.hybon") +
+                                      " --native --level 1 -o " + dir.file("m"),
+                                  dir),
+                           "--level 0");
+    }
+}
+
 TEST(HybonCli, AStoreOfAnotherVersionIsOneClearLine) {
     TempDir dir;
     const Dims3 d{9, 8, 7};

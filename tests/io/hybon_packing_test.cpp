@@ -160,12 +160,23 @@ TEST(HybonPacking, HeaderCarriesThePackingAndDamageIsAnError) {
     EXPECT_EQ(back->level0Scale, 0.25);
     EXPECT_EQ(back->level0Offset, -3);
     EXPECT_EQ(back->sigmaForm, HybonSigmaForm::kU16PerPlane);
-    for (ScalarType bad : {ScalarType::kInt32, ScalarType::kFloat64}) {
-        h.level0Type = bad;
+    // The native level-0 types are version 4's: a version-3 header naming one is damaged.
+    for (ScalarType wide : {ScalarType::kInt32, ScalarType::kUInt64, ScalarType::kFloat64}) {
+        h.level0Type = wide;
         b = encodeHybonHeader(h);
         auto r = decodeHybonHeader(b.data(), b.size(), "p.hybon");
+        ASSERT_TRUE(r.ok()) << r.status().toString();
+        EXPECT_EQ(r->level0Type, wide);
+        auto p = HybonPacking::fromHeader(*r);
+        ASSERT_TRUE(p.ok());
+        EXPECT_TRUE(p->level0Native());
+        h.version = 3;
+        b = encodeHybonHeader(h);
+        r = decodeHybonHeader(b.data(), b.size(), "p.hybon");
         ASSERT_FALSE(r.ok());
         EXPECT_EQ(r.status().code(), StatusCode::kCorrupt);
+        EXPECT_NE(r.status().message().find("version-3"), std::string::npos);
+        h.version = kHybonVersion;
     }
     h.level0Type = ScalarType::kUInt8;
     h.level0Scale = 0;

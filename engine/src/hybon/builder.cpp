@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -15,13 +16,18 @@
 namespace vs::hybon {
 namespace {
 
+/// Reads one level-0 slab: its float32 samples into `f` and, where level 0 is kept native, the
+/// native samples into `native` (else null).
+using Level0Reader = std::function<Status(int64_t z0, int64_t nz, float* f, uint8_t* native)>;
+
 /// Reads every level-0 slab in order into the builder: the first one slice longer, so that every
 /// slab ends on a brick layer's overlap slice (see slabSlices). Reading overlaps building: while
 /// the builder takes one slab, a reader thread reads the next into a staging slab (one more slab
 /// of memory, in the plan), so a build waits on the input only where reading is slower than
-/// computing and writing, instead of for every slab.
-Status pushSlabs(detail::Builder& b, const Dims3& dims, const SlabReader& read,
-                 const BuildOptions& options) {
+/// computing and writing, instead of for every slab. `nativeBytes`: level 0 is kept native, in
+/// samples of that size, staged beside the floats.
+Status pushSlabs(detail::Builder& b, const Dims3& dims, const Level0Reader& read,
+                 const BuildOptions& options, size_t nativeBytes) {
     const int64_t S = detail::slabSlices(dims, options);
     std::vector<std::pair<int64_t, int64_t>> slabs;  // (z0, nz)
     for (int64_t z0 = 0; z0 < dims.z;) {
@@ -29,12 +35,16 @@ Status pushSlabs(detail::Builder& b, const Dims3& dims, const SlabReader& read,
         slabs.emplace_back(z0, nz);
         z0 += nz;
     }
-    std::vector<float> staged(size_t(std::min(S + 1, dims.z)) * size_t(dims.sliceCount()));
+    const size_t stagedSamples = size_t(std::min(S + 1, dims.z)) * size_t(dims.sliceCount());
+    std::vector<float> staged(stagedSamples);
+    std::vector<uint8_t> stagedNative(nativeBytes ? stagedSamples * nativeBytes : 0);
     Status readStatus;
     std::thread reader;
     auto startRead = [&](size_t i) {
-        reader = std::thread(
-            [&, i] { readStatus = read(slabs[i].first, slabs[i].second, staged.data()); });
+        reader = std::thread([&, i] {
+            readStatus = read(slabs[i].first, slabs[i].second, staged.data(),
+                              nativeBytes ? stagedNative.data() : nullptr);
+        });
     };
     Status status;
     if (!slabs.empty()) startRead(0);
@@ -45,8 +55,9 @@ Status pushSlabs(detail::Builder& b, const Dims3& dims, const SlabReader& read,
             break;
         }
         const auto [z0, nz] = slabs[i];
-        std::memcpy(b.level0Room(nz), staged.data(),
-                    size_t(nz) * size_t(dims.sliceCount()) * sizeof(float));
+        const size_t n = size_t(nz) * size_t(dims.sliceCount());
+        std::memcpy(b.level0Room(nz), staged.data(), n * sizeof(float));
+        if (nativeBytes) std::memcpy(b.level0NativeRoom(), stagedNative.data(), n * nativeBytes);
         if (i + 1 < slabs.size()) startRead(i + 1);
         status = b.pushLevel0(z0, nz);
         if (!status.ok()) break;
@@ -56,10 +67,8 @@ Status pushSlabs(detail::Builder& b, const Dims3& dims, const SlabReader& read,
     return status;
 }
 
-}  // namespace
-
-Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const SlabReader& read,
-                                const std::string& outPath, const BuildOptions& options) {
+Result<BuildSummary> buildFrom(ClContext& ctx, const Dims3& dims, const Level0Reader& read,
+                               const std::string& outPath, const BuildOptions& options) {
     const auto t0 = std::chrono::steady_clock::now();
     VS_RETURN_IF_ERROR(validateBuildOptions(dims, options));
     VS_ASSIGN_OR_RETURN(auto file, io::HybonWriter::create(outPath));
@@ -73,54 +82,118 @@ Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const SlabRea
     detail::PayloadWriter writer(*file, coding);
     detail::Builder b(ctx, dims, options, &writer, nullptr);
     VS_RETURN_IF_ERROR(b.init());
-    VS_RETURN_IF_ERROR(pushSlabs(b, dims, read, options));
+    const size_t nativeBytes = coding.packing.level0Native() ? scalarSize(options.level0Type) : 0;
+    VS_RETURN_IF_ERROR(pushSlabs(b, dims, read, options, nativeBytes));
     VS_ASSIGN_OR_RETURN(BuildSummary s, b.finish());
     s.plannedMemory = plannedBuildMemory(dims, options);
     s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return s;
 }
 
+/// The zfp refusal of integers float32 cannot hold: zfp codes the float32 the engine reads and
+/// bounds its error against it; an integer of 2^24 or more in magnitude may already differ from
+/// that float by up to half its ulp, so the bound in data units would not hold.
+Status checkLossyIntegers(ScalarType type, double scale, double offset, const Dims3& dims,
+                          int64_t z0, int64_t nz, const float* f, io::Codec codec) {
+    const size_t n = static_cast<size_t>(nz * dims.sliceCount());
+    for (size_t i = 0; i < n; ++i) {
+        const double raw = (double(f[i]) - offset) / scale;
+        if (!(std::abs(raw) < 16777216.0) && std::isfinite(f[i])) {
+            const int64_t at = z0 * dims.sliceCount() + int64_t(i);
+            return invalidArgument(
+                "hybon build: the " + std::string(scalarTypeName(type)) + " sample " +
+                std::to_string(int64_t(raw)) + " at voxel (" + std::to_string(at % dims.x) + "," +
+                std::to_string((at / dims.x) % dims.y) + "," +
+                std::to_string(at / dims.sliceCount()) +
+                ") is 2^24 or more in magnitude, where float32 no longer holds every "
+                "integer: codec " +
+                io::codecName(codec) +
+                "'s bound in data units would not hold; build it with a lossless codec");
+        }
+    }
+    return Status::Ok();
+}
+
+}  // namespace
+
+Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const SlabReader& read,
+                                const std::string& outPath, const BuildOptions& options) {
+    if (io::hybonKeepsLevel0Native(options.level0Type))
+        return invalidArgument(std::string("hybon build: a ") +
+                               scalarTypeName(options.level0Type) +
+                               " level 0 is kept from the input's native samples: build it from "
+                               "NativeSlabs, not from float32 slabs");
+    return buildFrom(
+        ctx, dims, [&](int64_t z0, int64_t nz, float* f, uint8_t*) { return read(z0, nz, f); },
+        outPath, options);
+}
+
+Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const NativeSlabs& input,
+                                const std::string& outPath, const BuildOptions& options) {
+    const bool native = io::hybonKeepsLevel0Native(options.level0Type);
+    if (native && (options.level0Type != input.type || options.level0Scale != input.scale ||
+                   options.level0Offset != input.offset))
+        return invalidArgument(std::string("hybon build: a native ") +
+                               scalarTypeName(options.level0Type) +
+                               " level 0 needs input samples of that type, scale and offset, not " +
+                               scalarTypeName(input.type));
+    const bool wideInt = io::codecIsLossy(options.codec) &&
+                         (input.type == ScalarType::kInt32 || input.type == ScalarType::kUInt32 ||
+                          input.type == ScalarType::kInt64 || input.type == ScalarType::kUInt64);
+    // Native samples of one slab, for the conversion when level 0 does not keep them.
+    std::vector<uint8_t> scratch;
+    return buildFrom(
+        ctx, dims,
+        [&](int64_t z0, int64_t nz, float* f, uint8_t* keep) -> Status {
+            const int64_t n = nz * dims.sliceCount();
+            uint8_t* raw = keep;
+            if (!raw) {
+                scratch.resize(size_t(n) * scalarSize(input.type));
+                raw = scratch.data();
+            }
+            VS_RETURN_IF_ERROR(input.read(z0, nz, raw));
+            io::convertSamples(input.type, raw, n, input.scale, input.offset, f);
+            if (wideInt)
+                return checkLossyIntegers(input.type, input.scale, input.offset, dims, z0, nz, f,
+                                          options.codec);
+            return Status::Ok();
+        },
+        outPath, options);
+}
+
 Result<BuildSummary> buildHybon(ClContext& ctx, io::VolumeSource& source,
                                 const std::string& outPath, BuildOptions options) {
-    options.spacing = source.info().spacing;
-    options.origin = source.info().origin;
-    // Level 0 in the input's own type where that is narrower than float32: the store then
-    // holds what the input holds (a scaled type keeps its raw values, scale and offset).
-    const bool narrow = io::hybonPacksLevel0As(source.info().type);
-    options.level0Type = narrow ? source.info().type : ScalarType::kFloat32;
-    options.level0Scale = narrow ? source.info().scale : 1.0;
-    options.level0Offset = narrow ? source.info().offset : 0.0;
-    // zfp codes the float32 the engine reads, and bounds its error against it. Integers of
-    // 2^24 or more in magnitude may already differ from that float by up to half its ulp, so
-    // the bound in data units would not hold: such inputs are refused in lossy mode.
-    const ScalarType type = source.info().type;
+    const VolumeInfo& info = source.info();
+    options.spacing = info.spacing;
+    options.origin = info.origin;
+    // Level 0 in the input's own type: the store then holds what the input holds (a scaled type
+    // keeps its raw values, scale and offset). A lossy store's level 0 is the float32 zfp codes.
+    const bool own = io::hybonPacksLevel0As(info.type) ||
+                     (io::hybonKeepsLevel0Native(info.type) && !io::codecIsLossy(options.codec));
+    options.level0Type = own ? info.type : ScalarType::kFloat32;
+    options.level0Scale = own ? info.scale : 1.0;
+    options.level0Offset = own ? info.offset : 0.0;
+    if (io::hybonKeepsLevel0Native(options.level0Type)) {
+        NativeSlabs input;
+        input.type = info.type;
+        input.scale = info.scale;
+        input.offset = info.offset;
+        input.read = [&](int64_t z0, int64_t nz, void* out) {
+            return source.readSlabNative(z0, nz, out);
+        };
+        return buildHybon(ctx, info.dims, input, outPath, options);
+    }
+    // Otherwise the reader converts in small chunks (no native copy of a whole slab).
     const bool wideInt = io::codecIsLossy(options.codec) &&
-                         (type == ScalarType::kInt32 || type == ScalarType::kUInt32 ||
-                          type == ScalarType::kInt64 || type == ScalarType::kUInt64);
-    const double scale = source.info().scale, offset = source.info().offset;
-    const Dims3 dims = source.info().dims;
+                         (info.type == ScalarType::kInt32 || info.type == ScalarType::kUInt32 ||
+                          info.type == ScalarType::kInt64 || info.type == ScalarType::kUInt64);
     return buildHybon(
-        ctx, dims,
+        ctx, info.dims,
         [&](int64_t z0, int64_t nz, float* out) {
             VS_RETURN_IF_ERROR(source.readSlab(z0, nz, out));
-            if (!wideInt) return Status::Ok();
-            const size_t n = static_cast<size_t>(nz * dims.sliceCount());
-            for (size_t i = 0; i < n; ++i) {
-                const double raw = (double(out[i]) - offset) / scale;
-                if (!(std::abs(raw) < 16777216.0) && std::isfinite(out[i])) {
-                    const int64_t at = z0 * dims.sliceCount() + int64_t(i);
-                    return invalidArgument(
-                        "hybon build: the " + std::string(scalarTypeName(type)) + " sample " +
-                        std::to_string(int64_t(raw)) + " at voxel (" + std::to_string(at % dims.x) +
-                        "," + std::to_string((at / dims.x) % dims.y) + "," +
-                        std::to_string(at / dims.sliceCount()) +
-                        ") is 2^24 or more in magnitude, where float32 no longer holds every "
-                        "integer: codec " +
-                        io::codecName(options.codec) +
-                        "'s bound in data units would not hold; build it with a lossless codec");
-                }
-            }
-            return Status::Ok();
+            return wideInt ? checkLossyIntegers(info.type, info.scale, info.offset, info.dims, z0,
+                                                nz, out, options.codec)
+                           : Status::Ok();
         },
         outPath, options);
 }
@@ -141,12 +214,12 @@ Result<std::vector<LevelArrays>> buildLevelsInMemory(ClContext& ctx, const Dims3
     const size_t slice = static_cast<size_t>(dims.sliceCount());
     VS_RETURN_IF_ERROR(pushSlabs(
         b, dims,
-        [&](int64_t z0, int64_t nz, float* out) {
+        [&](int64_t z0, int64_t nz, float* out, uint8_t*) {
             std::memcpy(out, samples + static_cast<size_t>(z0) * slice,
                         static_cast<size_t>(nz) * slice * sizeof(float));
             return Status::Ok();
         },
-        o));
+        o, 0));
     return levels;
 }
 

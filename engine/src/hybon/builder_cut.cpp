@@ -19,10 +19,14 @@ Status Builder::cutSlices(Level& L, int64_t z0, int64_t nz) {
         return Status::Ok();
     }
     const size_t slice = static_cast<size_t>(L.dims.sliceCount());
+    const bool native = L.index == 0 && m_nativeBytes;
     for (int64_t z = z0; z < z0 + nz; ++z) {
         const size_t at = static_cast<size_t>(z - L.winZ0) * slice;
-        VS_RETURN_IF_ERROR(
-            cutSlice(L, z, L.winMu.data() + at, L.index > 0 ? L.winSigma.data() + at : nullptr));
+        SliceData d;
+        d.mu = L.winMu.data() + at;
+        d.sigma = L.index > 0 ? L.winSigma.data() + at : nullptr;
+        d.native = native ? L.winNative.data() + at * m_nativeBytes : nullptr;
+        VS_RETURN_IF_ERROR(cutSlice(L, z, d));
     }
     return Status::Ok();
 }
@@ -39,6 +43,21 @@ Status Builder::gatherBrick(const Level& L, int64_t layer, int64_t bx, int64_t b
     auto row = [&](int64_t y) { return size_t(y) * size_t(L.dims.x) + size_t(box.lo.x); };
     // Packed payloads gather each plane in the float layout first, then pack it into `bytes`.
     const io::HybonPacking& packing = m_writer->packing();
+    if (L.index == 0 && m_nativeBytes) {
+        // A native level 0: each plane is the input's own samples, then the normals.
+        const size_t es = m_nativeBytes;
+        for (int64_t z = box.lo.z; z < box.hi.z; ++z) {
+            const size_t zs = static_cast<size_t>(z - L.winZ0) * slice;
+            for (int64_t y = box.lo.y; y < box.hi.y; ++y, bytes += w * es)
+                std::memcpy(bytes, L.winNative.data() + (zs + row(y)) * es, w * es);
+            if (m_opt.normals) {
+                const uint16_t* src = m_normals.data() + static_cast<size_t>(z - layerZ0) * slice;
+                for (int64_t y = box.lo.y; y < box.hi.y; ++y, bytes += w * 2)
+                    std::memcpy(bytes, src + row(y), w * sizeof(uint16_t));
+            }
+        }
+        return Status::Ok();
+    }
     const bool pack = m_writer->takesPacked() && !packing.identity();
     std::vector<uint8_t> planeBuf;
     if (pack) planeBuf.resize(w * h * ((sigma ? 8 : 4) + (m_opt.normals ? 2 : 0)));
@@ -140,17 +159,17 @@ Status Builder::layerNormals(Level& L, int64_t layer) {
     return m_normalsOut.download(m_normals.data(), count * sizeof(uint16_t));
 }
 
-Status Builder::cutSlice(Level& L, int64_t z, const float* mu, const float* sigma) {
+Status Builder::cutSlice(Level& L, int64_t z, const SliceData& d) {
     const int64_t B = m_opt.brickSize;
     // Slice z belongs to layer z / B; when it starts a layer it is also the overlap slice of the
     // layer before, which it completes.
     const int64_t layer = z / B;
     if (z % B == 0 && z > 0) {
-        VS_RETURN_IF_ERROR(addToLayer(L, layer - 1, mu, sigma));
+        VS_RETURN_IF_ERROR(addToLayer(L, layer - 1, d));
         VS_RETURN_IF_ERROR(closeLayer(L));
     }
     if (L.layer != layer) openLayer(L, layer);
-    VS_RETURN_IF_ERROR(addToLayer(L, layer, mu, sigma));
+    VS_RETURN_IF_ERROR(addToLayer(L, layer, d));
     if (z == L.dims.z - 1) VS_RETURN_IF_ERROR(closeLayer(L));
     return Status::Ok();
 }
@@ -172,7 +191,9 @@ void Builder::openLayer(Level& L, int64_t layer) {
     if (!stream) m_writer->start(L.staging);
 }
 
-Status Builder::addToLayer(Level& L, int64_t layer, const float* mu, const float* sigma) {
+Status Builder::addToLayer(Level& L, int64_t layer, const SliceData& d) {
+    const float* mu = d.mu;
+    const float* sigma = d.sigma;
     // The statistics came from the device (mergePlaneStats); this only moves samples.
     const bool stream = m_writer->codec() == io::Codec::kNone;
     const io::HybonPacking& packing = m_writer->packing();
@@ -197,7 +218,17 @@ Status Builder::addToLayer(Level& L, int64_t layer, const float* mu, const float
             const size_t n = static_cast<size_t>(w * h);
             const void* out = pm;
             size_t bytes = n * (sigma ? 2 : 1) * sizeof(float);
-            if (pack) {
+            if (d.native) {
+                // A native level 0: the plane is the input's own samples, row by row.
+                const size_t es = m_nativeBytes;
+                uint8_t* packed = stream ? L.packedPlane.data() : dst;
+                for (int64_t y = 0; y < h; ++y) {
+                    const size_t src = static_cast<size_t>((box.lo.y + y) * L.dims.x + box.lo.x);
+                    std::memcpy(packed + size_t(y * w) * es, d.native + src * es, size_t(w) * es);
+                }
+                bytes = n * es;
+                out = packed;
+            } else if (pack) {
                 bytes = static_cast<size_t>(packing.planeBytes(n, L.index));
                 uint8_t* packed = stream ? L.packedPlane.data() : dst;
                 VS_RETURN_IF_ERROR(

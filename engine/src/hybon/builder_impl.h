@@ -52,6 +52,9 @@ struct Level {
     // Window: this level's slices [winZ0, winZ0 + winCount), x fastest; σ only above level 0.
     // Written by pread and the device before anything reads them, hence not zero-filled.
     HostBuffer<float> winMu, winSigma;
+    // Level 0 kept native (io::hybonKeepsLevel0Native): the same slices as read, which bricks
+    // copy instead of μ.
+    HostBuffer<uint8_t> winNative;
     int64_t winZ0 = 0, winCount = 0;
     // Downsampling towards index + 1:
     ClBuffer outMu, outSigma;  // device outputs, outSlices coarse slices each
@@ -103,6 +106,14 @@ class Builder {
     Status init();
     /// Room for `slices` more level-0 slices at the end of level 0's window.
     float* level0Room(int64_t slices) { return room(m_L[0], slices).first; }
+    /// Where the native samples of those slices go, after level0Room(); null unless level 0 is
+    /// kept native.
+    uint8_t* level0NativeRoom() {
+        Level& L = m_L[0];
+        return m_nativeBytes ? L.winNative.data() + size_t(L.winCount * m_dims.sliceCount()) *
+                                                        m_nativeBytes
+                             : nullptr;
+    }
     /// The `nz` level-0 slices from z0 just written at level0Room(): background and non-finite
     /// samples become NaN, then they go through every level.
     Status pushLevel0(int64_t z0, int64_t nz);
@@ -126,9 +137,15 @@ class Builder {
     /// One brick of a complete layer into `out` as the writer takes it (packed or float).
     Status gatherBrick(const Level& L, int64_t layer, int64_t bx, int64_t by, uint8_t* out) const;
     Status layerNormals(Level& L, int64_t layer);
-    Status cutSlice(Level& L, int64_t z, const float* mu, const float* sigma);
+    /// One slice of plane mode: μ, σ (above level 0) and level 0's native samples (or null).
+    struct SliceData {
+        const float* mu = nullptr;
+        const float* sigma = nullptr;
+        const uint8_t* native = nullptr;
+    };
+    Status cutSlice(Level& L, int64_t z, const SliceData& d);
     void openLayer(Level& L, int64_t layer);
-    Status addToLayer(Level& L, int64_t layer, const float* mu, const float* sigma);
+    Status addToLayer(Level& L, int64_t layer, const SliceData& d);
     Status closeLayer(Level& L);
     // Collapse into the index (builder_collapse.cpp).
     void aggregateMoments();
@@ -151,6 +168,7 @@ class Builder {
     uint64_t m_nonFinite = 0, m_background = 0;
     double m_min = INFINITY, m_max = -INFINITY;
     bool m_layerMode = false;         // whole brick layers stay in the windows (see layerModeFits)
+    size_t m_nativeBytes = 0;         // level 0 kept native: its sample size; else 0
     PayloadBatch m_chunk;             // layer mode: bricks gathered for one write
     std::vector<uint16_t> m_normals;  // --normals: the layer being cut
     ClBuffer m_normalsOut;

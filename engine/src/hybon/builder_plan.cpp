@@ -35,12 +35,17 @@ uint64_t planMemory(const Dims3& dims, const BuildOptions& o, bool layers) {
     const uint64_t B = o.brickSize;
     const double S = double(slabSlices(dims, o));
     // The read-ahead slab (pushSlabs): the next level-0 slab read while the builder takes one.
-    double total = std::min(S + 1.0, double(dims.z)) * double(dims.sliceCount()) * sizeof(float);
+    // A native level 0 (io::hybonKeepsLevel0Native) stages and windows its samples beside the
+    // floats, and its level-0 payloads take that sample size.
+    const double native =
+        io::hybonKeepsLevel0Native(o.level0Type) ? double(scalarSize(o.level0Type)) : 0.0;
+    double total =
+        std::min(S + 1.0, double(dims.z)) * double(dims.sliceCount()) * (sizeof(float) + native);
     double bricks = 0;
     for (uint32_t n = 0; n < levels; ++n) {
         const Dims3 d = io::hybonLevelDims(dims, n);
         const Dims3 g = io::hybonBrickGrid(dims, n, o.brickSize);
-        const double per = n == 0 ? 4.0 : 8.0;
+        const double per = n == 0 ? 4.0 + native : 8.0;
         bricks += double(g.count());
         // The host window: the slices a push brings plus the taps kept from the last one (and in
         // layer mode the layer being completed).
@@ -119,10 +124,13 @@ Status validateBuildOptions(const Dims3& dims, const BuildOptions& o) {
     if (!io::codecIsLossy(o.codec) && o.tolerance != 0)
         return invalidArgument(std::string("hybon build: --tolerance needs a lossy codec (zfp); ") +
                                io::codecName(o.codec) + " is lossless");
-    if (o.level0Type != ScalarType::kFloat32 && !io::hybonPacksLevel0As(o.level0Type))
+    if (!io::hybonStoresLevel0As(o.level0Type))
         return invalidArgument(std::string("hybon build: level 0 cannot be stored as ") +
-                               scalarTypeName(o.level0Type) +
-                               " (float32 or an 8- or 16-bit integer type)");
+                               scalarTypeName(o.level0Type));
+    if (io::hybonKeepsLevel0Native(o.level0Type) && io::codecIsLossy(o.codec))
+        return invalidArgument(std::string("hybon build: a ") + scalarTypeName(o.level0Type) +
+                               " level 0 is kept natively, which needs a lossless codec; codec " +
+                               io::codecName(o.codec) + " codes float32");
     if (!std::isfinite(o.level0Scale) || o.level0Scale == 0.0 || !std::isfinite(o.level0Offset))
         return invalidArgument(
             "hybon build: the level-0 scale must be finite and non-zero and "

@@ -32,6 +32,8 @@ Status Builder::init() {
     m_levels = io::hybonLevelCount(m_dims);
     m_root = io::hybonRootLevel(m_dims, m_opt.brickSize);
     m_layerMode = m_writer && layerModeFits(m_dims, m_opt);
+    if (m_writer && m_writer->takesPacked() && m_writer->packing().level0Native())
+        m_nativeBytes = m_writer->packing().level0SampleBytes();
     m_pool = std::make_unique<WorkerPool>(workerCount(m_opt.threads));
     m_L.resize(m_levels);
     if (m_capture) m_capture->resize(m_levels);
@@ -58,6 +60,8 @@ Status Builder::init() {
         const size_t slices = static_cast<size_t>(std::min(L.dims.z, incoming + kept));
         L.winMu.resize(slices * static_cast<size_t>(L.dims.sliceCount()));
         if (n > 0) L.winSigma.resize(slices * static_cast<size_t>(L.dims.sliceCount()));
+        if (n == 0 && m_nativeBytes)
+            L.winNative.resize(slices * static_cast<size_t>(L.dims.sliceCount()) * m_nativeBytes);
         if (m_capture) {
             LevelArrays& out = (*m_capture)[n];
             out.dims = L.dims;
@@ -85,6 +89,9 @@ std::pair<float*, float*> Builder::room(Level& L, int64_t slices) {
         const size_t keep = static_cast<size_t>(L.winCount - drop) * slice;
         std::memmove(L.winMu.data(), L.winMu.data() + from, keep * sizeof(float));
         if (sigma) std::memmove(L.winSigma.data(), L.winSigma.data() + from, keep * sizeof(float));
+        if (L.index == 0 && m_nativeBytes)
+            std::memmove(L.winNative.data(), L.winNative.data() + from * m_nativeBytes,
+                         keep * m_nativeBytes);
         L.winZ0 += drop;
         L.winCount -= drop;
     }
@@ -98,6 +105,10 @@ std::pair<float*, float*> Builder::room(Level& L, int64_t slices) {
     };
     grow(L.winMu);
     if (sigma) grow(L.winSigma);
+    if (L.index == 0 && m_nativeBytes && L.winNative.size() < need * m_nativeBytes) {
+        L.winNative.reserve(need * m_nativeBytes);
+        L.winNative.resize(need * m_nativeBytes);
+    }
     const size_t at = static_cast<size_t>(L.winCount) * slice;
     return {L.winMu.data() + at, sigma ? L.winSigma.data() + at : nullptr};
 }

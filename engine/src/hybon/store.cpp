@@ -9,6 +9,7 @@
 #include "volstream/async/brick_loader.h"
 #include "volstream/async/cache_pool.h"
 #include "volstream/async/executor.h"
+#include "volstream/io/volume_source.h"
 
 namespace vs::hybon {
 namespace {
@@ -245,6 +246,92 @@ Result<ExtractedLevel> extractLevel(std::shared_ptr<HybonStore> store, uint32_t 
                                  " voxels, more than the extraction limit");
     const int64_t nz = level < store->header().levels ? store->levelDims(level).z : 1;
     return extractSlab(std::move(store), level, 0, nz, threads, maxVoxels);
+}
+
+Result<NativeLevel0> extractLevel0Native(const HybonStore& store, int64_t maxVoxels) {
+    const io::HybonHeader& h = store.header();
+    const io::HybonFile& file = store.file();
+    NativeLevel0 out;
+    out.dims = h.dims;
+    out.type = h.level0Type;
+    if (h.dims.count() > maxVoxels)
+        return resourceExhausted(file.path() + ": level 0 has " + toString(h.dims) +
+                                 " voxels, more than the extraction limit");
+    const size_t es = scalarSize(out.type);
+    out.samples.resize(size_t(h.dims.count()) * es);
+    // What a background leaf holds: the background's raw value, or NaN.
+    std::vector<uint8_t> fill(es, 0);
+    if (out.type == ScalarType::kFloat32) {
+        const float nan = kNaNf;
+        std::memcpy(fill.data(), &nan, 4);
+    } else if (out.type == ScalarType::kFloat64) {
+        const double nan = std::numeric_limits<double>::quiet_NaN();
+        std::memcpy(fill.data(), &nan, 8);
+    } else if (h.flags & io::kHybonHasBackground) {
+        const double raw = std::round((h.background - h.level0Offset) / h.level0Scale);
+        std::vector<float> back(1);
+        // Only a raw value that converts back to the background stands for it.
+        if (raw >= -0x1p63 && raw < 0x1p64) {
+            // Little endian: the low bytes of the raw value are the sample.
+            if (raw >= 0x1p63) {
+                const uint64_t u = uint64_t(raw);
+                std::memcpy(fill.data(), &u, es);
+            } else {
+                const int64_t r = int64_t(raw);
+                std::memcpy(fill.data(), &r, es);
+            }
+            io::convertSamples(out.type, fill.data(), 1, h.level0Scale, h.level0Offset,
+                               back.data());
+        }
+        if (!(back[0] == float(h.background)))
+            return unsupported(file.path() + ": the background " + std::to_string(h.background) +
+                               " is no raw " + scalarTypeName(out.type) + " value");
+    }
+    const Dims3 d = h.dims, g = store.brickGrid(0);
+    const int64_t B = h.brickSize;
+    std::vector<uint8_t> packed;
+    const size_t planeExtra = h.hasNormals() ? 2 : 0;
+    for (int64_t bz = 0; bz < g.z; ++bz)
+        for (int64_t by = 0; by < g.y; ++by)
+            for (int64_t bx = 0; bx < g.x; ++bx) {
+                const BrickLookup lk = store.lookup(0, bx, by, bz);
+                if (lk.record < 0)
+                    return corrupt(file.path() + ": no record covers level 0 brick (" +
+                                   std::to_string(bx) + "," + std::to_string(by) + "," +
+                                   std::to_string(bz) + ")");
+                const io::HybonRecord& rec = file.records()[size_t(lk.record)];
+                const int64_t x0 = bx * B, x1 = std::min(d.x, x0 + B);
+                const int64_t y1 = std::min(d.y, (by + 1) * B), z1 = std::min(d.z, (bz + 1) * B);
+                if (rec.flags & io::kHybonUniform)
+                    return unsupported(file.path() + ": level 0 brick (" + std::to_string(bx) +
+                                       "," + std::to_string(by) + "," + std::to_string(bz) +
+                                       ") is a uniform leaf (built with epsilon > 0) and has no "
+                                       "native samples");
+                if (rec.flags & io::kHybonBackground) {
+                    for (int64_t z = bz * B; z < z1; ++z)
+                        for (int64_t y = by * B; y < y1; ++y)
+                            for (int64_t x = x0; x < x1; ++x)
+                                std::memcpy(out.samples.data() +
+                                                size_t((z * d.y + y) * d.x + x) * es,
+                                            fill.data(), es);
+                    continue;
+                }
+                VS_RETURN_IF_ERROR(file.readPacked(size_t(lk.record), packed));
+                const Box3 box = io::hybonBrickBox(d, bx, by, bz, h.brickSize);
+                const Dims3 s = box.size();
+                const size_t n = size_t(s.x * s.y), plane = n * (es + planeExtra);
+                if (packed.size() != plane * size_t(s.z))
+                    return corrupt(file.path() + ": level 0 brick (" + std::to_string(bx) + "," +
+                                   std::to_string(by) + "," + std::to_string(bz) +
+                                   ") has a packed payload of the wrong size");
+                for (int64_t z = bz * B; z < z1; ++z)
+                    for (int64_t y = by * B; y < y1; ++y)
+                        std::memcpy(out.samples.data() + size_t((z * d.y + y) * d.x + x0) * es,
+                                    packed.data() + size_t(z - bz * B) * plane +
+                                        size_t((y - by * B) * s.x) * es,
+                                    size_t(x1 - x0) * es);
+            }
+    return out;
 }
 
 }  // namespace vs::hybon

@@ -48,11 +48,12 @@ struct BuildOptions {
     /// Cut bricks plane by plane (many small writes) even where whole brick layers fit in the
     /// budget; the builder falls back to it by itself when they do not. For tests and benches.
     bool planeByPlane = false;
-    /// The sample type level 0 is stored in (value = raw * level0Scale + level0Offset): float32,
-    /// or an 8- or 16-bit integer type whose values every level-0 sample is (buildHybon from a
-    /// VolumeSource sets them from the input: its own type where io::hybonPacksLevel0As allows,
-    /// else float32). A sample
-    /// the type cannot give back exactly fails the build with an error naming it.
+    /// The sample type level 0 is stored in (value = raw * level0Scale + level0Offset): float32;
+    /// an 8- or 16-bit integer type whose values every level-0 sample is (a sample the type
+    /// cannot give back exactly fails the build with an error naming it); or, with a lossless
+    /// codec and a NativeSlabs build, a 32- or 64-bit integer type or float64, kept as the
+    /// input's own samples (io::hybonKeepsLevel0Native). buildHybon from a VolumeSource sets
+    /// them from the input.
     ScalarType level0Type = ScalarType::kFloat32;
     double level0Scale = 1.0;
     double level0Offset = 0.0;
@@ -103,7 +104,27 @@ uint64_t plannedBuildMemory(const Dims3& dims, const BuildOptions& options);
 Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const SlabReader& read,
                                 const std::string& outPath, const BuildOptions& options);
 
-/// The same from an opened volume (its spacing and origin go into the header).
+/// Fills `out` with z-slab [z0, z0 + nz) as native samples of NativeSlabs::type, host byte order
+/// (io::VolumeSource::readSlabNative).
+using NativeSlabReader = std::function<Status(int64_t z0, int64_t nz, void* out)>;
+
+/// An input read as its own samples. The builder converts them to the float32 it computes in
+/// (value = raw * scale + offset, io::convertSamples); where options.level0Type is a type level 0
+/// keeps natively (io::hybonKeepsLevel0Native), it must be `type` with the same scale and offset,
+/// and level 0 stores the samples as read.
+struct NativeSlabs {
+    ScalarType type = ScalarType::kFloat32;
+    double scale = 1.0, offset = 0.0;
+    NativeSlabReader read;
+};
+
+/// Builds `outPath` from native slabs (in order, each once). Integer inputs of 2^24 or more in
+/// magnitude are refused with a lossy codec (zfp's bound is on the float32 the engine reads).
+Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const NativeSlabs& input,
+                                const std::string& outPath, const BuildOptions& options);
+
+/// The same from an opened volume (its spacing and origin go into the header; level 0 in its own
+/// sample type wherever the codec is lossless, and for the 8- and 16-bit integers always).
 Result<BuildSummary> buildHybon(ClContext& ctx, io::VolumeSource& source,
                                 const std::string& outPath, BuildOptions options);
 

@@ -82,4 +82,17 @@ Result<ExtractedLevel> extractSlab(std::shared_ptr<HybonStore> store, uint32_t l
                                    int64_t nz, int threads = 2,
                                    int64_t maxVoxels = int64_t(1) << 32);
 
+/// Level 0 as the store keeps its samples (HybonHeader::level0Type, before level0Scale and
+/// level0Offset): the input's own integers or doubles where it kept them, float32 otherwise.
+struct NativeLevel0 {
+    Dims3 dims;
+    ScalarType type = ScalarType::kFloat32;
+    std::vector<uint8_t> samples;  ///< dims.count() samples of `type`, x fastest
+};
+/// Level 0's native samples, read brick by brick (HybonFile::readPacked). Background leaves hold
+/// the background's raw value (NaN for a floating type). Refused for bricks a lossy codec coded
+/// and for uniform leaves (built with ε > 0), which have no samples of their own.
+Result<NativeLevel0> extractLevel0Native(const HybonStore& store,
+                                         int64_t maxVoxels = int64_t(1) << 32);
+
 }  // namespace vs::hybon

@@ -21,9 +21,11 @@ namespace vs::io {
 inline constexpr uint64_t kHybonMagic = 0x314e4f4259485356ull;
 /// Version 2 adds the blosc and zfp codecs, the tolerance and the lossless codec of a lossy
 /// store. Version 3 packs payloads (io/hybon_packing.h): level 0 in the input's sample type, σ
-/// as 16-bit codes. Versions 1 and 2 have the same layout with those fields zero (float
-/// payloads), and are still read.
-inline constexpr uint32_t kHybonVersion = 3;
+/// as 16-bit codes. Version 4 keeps the same layout and adds level-0 types kept from the
+/// input's native samples (int32, uint32, int64, uint64, float64: hybonKeepsLevel0Native), which
+/// a version-3 reader would not know. Versions 1 and 2 have the same layout with those fields
+/// zero (float payloads); all of them are still read.
+inline constexpr uint32_t kHybonVersion = 4;
 inline constexpr uint32_t kHybonOldestReadVersion = 1;
 inline constexpr uint32_t kHybonHeaderBytes = 256;
 inline constexpr uint32_t kHybonRecordBytes = 64;
@@ -187,10 +189,19 @@ class HybonFile {
     /// The decoded payload of record `i` in the float layout (hybonPayloadBytes of its box),
     /// unpacked from the store's packing. Corrupt names the brick.
     Status readPayload(size_t i, void* out, uint64_t outBytes) const;
+    /// The payload of record `i` as the store packs it (HybonPacking's plane-by-plane layout,
+    /// before any codec): a native level 0's own samples, for instance. kInvalidArgument for a
+    /// brick a lossy codec coded (it has only the float layout).
+    Status readPacked(size_t i, std::vector<uint8_t>& packed) const;
     const HybonPacking& packing() const { return m_packing; }
 
   private:
     HybonFile() = default;
+    /// Record `i`'s stored bytes, checksum checked, with the codec they are in and the brick's box.
+    Status readStored(size_t i, std::vector<uint8_t>& stored, Codec* codec, Box3* box) const;
+    /// Stored bytes (consumed) in `codec` to the packed plane-by-plane layout.
+    Status storedToPacked(std::vector<uint8_t>& stored, Codec codec, const Box3& box,
+                          uint32_t level, std::vector<uint8_t>& packed) const;
     std::string m_path;
     int m_fd = -1;
     HybonHeader m_header;

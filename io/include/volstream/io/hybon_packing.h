@@ -31,10 +31,17 @@ inline constexpr uint16_t kHybonSigmaInf = 65534;
 inline constexpr uint16_t kHybonSigmaNaN = 65535;
 inline constexpr uint32_t kHybonSigmaSteps = 65533;
 
-/// Whether a level 0 can be kept in `type` (with value = raw * scale + offset): the 8- and 16-bit
-/// integers, the types narrower than the float32 the engine computes in. Wider integers and
-/// float64 are kept as the float32 the engine reads them as, which holds those values exactly.
+/// Whether a level 0 can be packed as `type` from the float32 values the engine computes in
+/// (value = raw * scale + offset): the 8- and 16-bit integers, whose every value float32 holds
+/// exactly, so the raw value is found again from the float.
 bool hybonPacksLevel0As(ScalarType type);
+/// Whether a level 0 of `type` is kept as the input's own samples, copied as they are read rather
+/// than found again from float32: the 32- and 64-bit integers and float64, which float32 does not
+/// hold exactly (integers from 2^24 on, most doubles). The engine still computes in the float32
+/// those samples convert to; the store keeps them exactly.
+bool hybonKeepsLevel0Native(ScalarType type);
+/// Whether a store's level 0 can be of `type` at all: float32, packed or kept native.
+bool hybonStoresLevel0As(ScalarType type);
 
 /// The packing of one store: built from its header, shared by the builder (pack) and the reader
 /// (unpack). Immutable and thread-safe once made.
@@ -65,6 +72,11 @@ class HybonPacking {
     uint64_t planeBytes(uint64_t n, uint32_t level) const;
     /// Packed bytes of a brick of `shape`.
     uint64_t bytes(const Dims3& shape, uint32_t level) const;
+    /// Level 0 is packed from the input's native samples (hybonKeepsLevel0Native): a level-0
+    /// plane is those samples as they are, then the normals; packPlane cannot make it from μ.
+    bool level0Native() const { return m_native; }
+    /// Bytes of one level-0 sample as stored.
+    size_t level0SampleBytes() const { return scalarSize(m_level0); }
 
     /// One plane of `n` voxels: μ (NaN for background), σ above level 0 (else null), normals when
     /// the store has them (else null) into planeBytes(n, level) bytes at `out`. At level 0 a μ
@@ -90,6 +102,7 @@ class HybonPacking {
                            bool toSections) const;
 
     ScalarType m_level0 = ScalarType::kFloat32;
+    bool m_native = false;  // hybonKeepsLevel0Native(m_level0)
     double m_scale = 1.0, m_offset = 0.0;
     bool m_sigmaU16 = false;
     bool m_sections = false;

@@ -20,5 +20,8 @@ struct NrrdWriteOptions {
 /// (disk full, no permission) nothing is left under `path` and an error names the file.
 Status writeNrrd(const std::string& path, const Dims3& dims, const float* data,
                  const NrrdWriteOptions& options = {});
+/// The same for `dims.count()` samples of `type` (host order, written little endian).
+Status writeNrrd(const std::string& path, const Dims3& dims, ScalarType type, const void* data,
+                 const NrrdWriteOptions& options = {});
 
 }  // namespace vs::io
