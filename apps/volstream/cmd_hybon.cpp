@@ -139,8 +139,8 @@ Status runExtract(const ExtractArgs& a) {
         w.comment = "volstream hybon level 0 (native samples) of " + a.store;
         const std::string path = a.prefix + "_mu.nrrd";
         VS_RETURN_IF_ERROR(io::writeNrrd(path, n.dims, n.type, n.samples.data(), w));
-        std::printf("wrote %s (level 0 as stored: %s, %s)\n", path.c_str(),
-                    scalarTypeName(n.type), toString(n.dims).c_str());
+        std::printf("wrote %s (level 0 as stored: %s, %s)\n", path.c_str(), scalarTypeName(n.type),
+                    toString(n.dims).c_str());
         return Status::Ok();
     }
     VS_ASSIGN_OR_RETURN(hybon::ExtractedLevel l, hybon::extractLevel(store, a.level, a.threads));

@@ -169,10 +169,10 @@ py::dict build(const py::object& source, const py::object& outArg, const std::st
                     if (control.cancelled()) return control.cancelStatus();
                     if (file) return file->readSlabNative(z0, nz, dst);
                     const size_t bytes = size_t(nz) * slice * sampleBytes;
-                    std::memcpy(dst,
-                                static_cast<const uint8_t*>(view.data) +
-                                    size_t(z0) * slice * sampleBytes,
-                                bytes);
+                    std::memcpy(
+                        dst,
+                        static_cast<const uint8_t*>(view.data) + size_t(z0) * slice * sampleBytes,
+                        bytes);
                     return Status::Ok();
                 };
                 summary = hybon::buildHybon(**ctx, dims, input, *out, o);

@@ -319,9 +319,9 @@ TEST(HybonCli, WideInputsKeepTheirOwnSamplesAndExtractNativeGivesThemBack) {
             f.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
         }
         const std::string raw = dir.file("w.raw") + " --dims 30,21,17 --type " + type;
-        ASSERT_EQ(runCli("hybon build " + raw + " --brick 16 -o " + dir.file("w.hybon"), dir)
-                      .exitCode,
-                  0);
+        ASSERT_EQ(
+            runCli("hybon build " + raw + " --brick 16 -o " + dir.file("w.hybon"), dir).exitCode,
+            0);
         RunResult info = runCli("info " + dir.file("w.hybon") + " --json", dir);
         ASSERT_EQ(info.exitCode, 0) << info.err;
         const auto j = nlohmann::json::parse(info.out);

@@ -119,8 +119,7 @@ Status checkLossyIntegers(ScalarType type, double scale, double offset, const Di
 Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const SlabReader& read,
                                 const std::string& outPath, const BuildOptions& options) {
     if (io::hybonKeepsLevel0Native(options.level0Type))
-        return invalidArgument(std::string("hybon build: a ") +
-                               scalarTypeName(options.level0Type) +
+        return invalidArgument(std::string("hybon build: a ") + scalarTypeName(options.level0Type) +
                                " level 0 is kept from the input's native samples: build it from "
                                "NativeSlabs, not from float32 slabs");
     return buildFrom(

@@ -110,9 +110,9 @@ class Builder {
     /// kept native.
     uint8_t* level0NativeRoom() {
         Level& L = m_L[0];
-        return m_nativeBytes ? L.winNative.data() + size_t(L.winCount * m_dims.sliceCount()) *
-                                                        m_nativeBytes
-                             : nullptr;
+        return m_nativeBytes
+                   ? L.winNative.data() + size_t(L.winCount * m_dims.sliceCount()) * m_nativeBytes
+                   : nullptr;
     }
     /// The `nz` level-0 slices from z0 just written at level0Room(): background and non-finite
     /// samples become NaN, then they go through every level.

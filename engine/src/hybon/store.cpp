@@ -311,9 +311,9 @@ Result<NativeLevel0> extractLevel0Native(const HybonStore& store, int64_t maxVox
                     for (int64_t z = bz * B; z < z1; ++z)
                         for (int64_t y = by * B; y < y1; ++y)
                             for (int64_t x = x0; x < x1; ++x)
-                                std::memcpy(out.samples.data() +
-                                                size_t((z * d.y + y) * d.x + x) * es,
-                                            fill.data(), es);
+                                std::memcpy(
+                                    out.samples.data() + size_t((z * d.y + y) * d.x + x) * es,
+                                    fill.data(), es);
                     continue;
                 }
                 VS_RETURN_IF_ERROR(file.readPacked(size_t(lk.record), packed));

@@ -420,8 +420,7 @@ TEST(HybonNativeLevel0, UnheldValuesAndMismatchedOptionsAreRefused) {
     wrongType.tolerance = 1.0;
     bad = buildHybon(test::sharedContext(), d, in, dir.file("y.hybon"), wrongType);
     ASSERT_FALSE(bad.ok());
-    EXPECT_NE(bad.status().message().find("lossless"), std::string::npos)
-        << bad.status().message();
+    EXPECT_NE(bad.status().message().find("lossless"), std::string::npos) << bad.status().message();
     // A failing native read fails the build and leaves nothing.
     wrongType.codec = io::Codec::kZstd;
     wrongType.tolerance = 0.0;

@@ -92,7 +92,7 @@ struct NativeLevel0 {
 /// Level 0's native samples, read brick by brick (HybonFile::readPacked). Background leaves hold
 /// the background's raw value (NaN for a floating type). Refused for bricks a lossy codec coded
 /// and for uniform leaves (built with ε > 0), which have no samples of their own.
-Result<NativeLevel0> extractLevel0Native(const HybonStore& store,
-                                         int64_t maxVoxels = int64_t(1) << 32);
+Result<NativeLevel0> extractLevel0Native(const HybonStore& store, int64_t maxVoxels = int64_t(1)
+                                                                                      << 32);
 
 }  // namespace vs::hybon
