@@ -26,9 +26,11 @@ Status runExport(const ExportArgs& a) {
     o.chunk = h.brickSize;
     o.threads = a.threads;
     o.name = a.store;
-    // An unscaled integer level 0 goes out in its own type (Zarr v2 has no scale and offset);
-    // background, if the store has any, as its value, the array's fill_value.
-    if (h.level0Type != ScalarType::kFloat32 && h.level0Scale == 1.0 && h.level0Offset == 0.0) {
+    // An unscaled 8- or 16-bit level 0 goes out in its own type (Zarr v2 has no scale and
+    // offset); background, if the store has any, as its value, the array's fill_value. Wider
+    // types and float64 go out as the float32 the engine reads (the slabs are float32, which
+    // does not hold them; `hybon extract --native` gives their own samples).
+    if (io::hybonPacksLevel0As(h.level0Type) && h.level0Scale == 1.0 && h.level0Offset == 0.0) {
         o.level0Type = h.level0Type;
         if ((h.flags & io::kHybonHasBackground) && h.background == std::floor(h.background))
             o.level0Fill = static_cast<int64_t>(h.background);

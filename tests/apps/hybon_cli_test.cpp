@@ -340,6 +340,9 @@ TEST(HybonCli, WideInputsKeepTheirOwnSamplesAndExtractNativeGivesThemBack) {
         std::vector<uint8_t> got(bytes.size());
         ASSERT_TRUE((*back)->readSlabNative(0, d.z, got.data()).ok());
         EXPECT_EQ(got, bytes);
+        // OME-Zarr export takes the store as the float32 the engine reads.
+        RunResult exp = runCli("export " + dir.file("w.hybon") + " -o " + dir.file("w.zarr"), dir);
+        EXPECT_EQ(exp.exitCode, 0) << exp.err;
         expectOneLineError(runCli("hybon extract " + dir.file("w.hybon") +
                                       " --native --level 1 -o " + dir.file("m"),
                                   dir),
