@@ -162,56 +162,91 @@ class PyRenderer {
         return py::module_::import("json").attr("loads")(j);
     }
 
-    void setCamera(const py::object& eye, const py::object& center, const py::object& up,
-                   const py::object& fov, const py::object& orthoHeight) {
-        const auto e = triple(eye, "set_camera: eye");
-        const auto c = triple(center, "set_camera: center");
-        const auto u = triple(up, "set_camera: up");
-        std::optional<double> f, oh;
+    /// The camera arguments of set_camera and prefetch_view, checked: what is given replaces
+    /// that part of the current camera (an automatic one resolved first).
+    struct CameraArgs {
+        std::optional<std::array<double, 3>> eye, center, up;
+        std::optional<double> fov, orthoHeight;
+    };
+    static CameraArgs cameraArgs(const py::object& eye, const py::object& center,
+                                 const py::object& up, const py::object& fov,
+                                 const py::object& orthoHeight, const std::string& what) {
+        CameraArgs a;
+        a.eye = triple(eye, what + ": eye");
+        a.center = triple(center, what + ": center");
+        a.up = triple(up, what + ": up");
         try {
-            if (!fov.is_none()) f = fov.cast<double>();
-            if (!orthoHeight.is_none()) oh = orthoHeight.cast<double>();
+            if (!fov.is_none()) a.fov = fov.cast<double>();
+            if (!orthoHeight.is_none()) a.orthoHeight = orthoHeight.cast<double>();
         } catch (const py::cast_error&) {
-            raise(invalidArgument("set_camera: fov and ortho_height must be numbers"));
+            raise(invalidArgument(what + ": fov and ortho_height must be numbers"));
         }
-        if (f && oh) raise(invalidArgument("set_camera: give either fov or ortho_height"));
-        if (f && !(*f > 0 && *f < 180))
-            raise(invalidArgument("set_camera: fov must be a number in (0, 180)"));
-        if (oh && !(*oh > 0 && std::isfinite(*oh)))
-            raise(invalidArgument("set_camera: ortho_height must be positive"));
-        for (const auto* v : {&e, &c, &u})
+        if (a.fov && a.orthoHeight)
+            raise(invalidArgument(what + ": give either fov or ortho_height"));
+        if (a.fov && !(*a.fov > 0 && *a.fov < 180))
+            raise(invalidArgument(what + ": fov must be a number in (0, 180)"));
+        if (a.orthoHeight && !(*a.orthoHeight > 0 && std::isfinite(*a.orthoHeight)))
+            raise(invalidArgument(what + ": ortho_height must be positive"));
+        for (const auto* v : {&a.eye, &a.center, &a.up})
             if (*v)
                 for (double x : **v)
                     if (!std::isfinite(x))
-                        raise(invalidArgument("set_camera: coordinates must be finite"));
+                        raise(invalidArgument(what + ": coordinates must be finite"));
+        return a;
+    }
+
+    /// The current camera with `a` applied; call with m_mutex held.
+    Result<render::Camera> cameraWith(const CameraArgs& a, const std::string& what) {
+        VS_ASSIGN_OR_RETURN(render::Camera cam, currentCamera());
+        cam.autoFit = false;
+        if (a.eye) cam.eye = *a.eye;
+        if (a.center) cam.center = *a.center;
+        if (a.up) cam.up = *a.up;
+        if (a.fov) {
+            cam.fovDegrees = *a.fov;
+            cam.orthographic = false;
+        }
+        if (a.orthoHeight) {
+            cam.orthoHeight = *a.orthoHeight;
+            cam.orthographic = true;
+        }
+        if (cam.eye == cam.center) return invalidArgument(what + ": eye and center must differ");
+        return cam;
+    }
+
+    void setCamera(const py::object& eye, const py::object& center, const py::object& up,
+                   const py::object& fov, const py::object& orthoHeight) {
+        const CameraArgs a = cameraArgs(eye, center, up, fov, orthoHeight, "set_camera");
         Status s;
         {
             py::gil_scoped_release nogil;
             std::lock_guard<std::mutex> lock(m_mutex);
-            Result<render::Camera> base = currentCamera();
-            if (!base.ok()) {
-                s = base.status();
-            } else {
-                render::Camera cam = *base;
-                cam.autoFit = false;
-                if (e) cam.eye = *e;
-                if (c) cam.center = *c;
-                if (u) cam.up = *u;
-                if (f) {
-                    cam.fovDegrees = *f;
-                    cam.orthographic = false;
-                }
-                if (oh) {
-                    cam.orthoHeight = *oh;
-                    cam.orthographic = true;
-                }
-                if (cam.eye == cam.center)
-                    s = invalidArgument("set_camera: eye and center must differ");
-                else
-                    s = m_renderer->setCamera(cam);
-            }
+            Result<render::Camera> cam = cameraWith(a, "set_camera");
+            s = cam.ok() ? m_renderer->setCamera(*cam) : cam.status();
         }
         check(s);
+    }
+
+    py::dict prefetchView(const py::object& eye, const py::object& center, const py::object& up,
+                          const py::object& fov, const py::object& orthoHeight, int64_t maxBytes) {
+        const CameraArgs a = cameraArgs(eye, center, up, fov, orthoHeight, "prefetch_view");
+        if (maxBytes < 0) raise(invalidArgument("prefetch_view: max_bytes must be >= 0"));
+        Result<render::PrefetchStats> r = [&]() -> Result<render::PrefetchStats> {
+            py::gil_scoped_release nogil;
+            std::lock_guard<std::mutex> lock(m_mutex);
+            VS_ASSIGN_OR_RETURN(render::Camera cam, cameraWith(a, "prefetch_view"));
+            return m_renderer->prefetchView(cam, uint64_t(maxBytes));
+        }();
+        const render::PrefetchStats st = unwrap(std::move(r));
+        py::dict d;
+        d["level"] = st.level;
+        d["bricks"] = st.bricks;
+        d["resident"] = st.resident;
+        d["requested"] = st.requested;
+        d["refused"] = st.refused;
+        d["bytes"] = st.bytes;
+        d["ms"] = st.ms;
+        return d;
     }
 
     py::dict camera() {
@@ -405,6 +440,16 @@ void registerRenderer(py::module_& m) {
              "set_camera(eye=None, center=None, up=None, fov=None, ortho_height=None): world "
              "coordinates (x, y, z); what is not given keeps its value (an automatic camera is "
              "resolved first). fov in degrees (perspective) or ortho_height (orthographic).")
+        .def("prefetch_view", &PyRenderer::prefetchView, py::arg("eye") = py::none(),
+             py::arg("center") = py::none(), py::arg("up") = py::none(),
+             py::arg("fov") = py::none(), py::arg("ortho_height") = py::none(),
+             py::arg("max_bytes") = 0,
+             "prefetch_view(eye=None, center=None, up=None, fov=None, ortho_height=None, "
+             "max_bytes=0) -> dict: starts reading, on the loader's workers, the bricks a frame "
+             "from that camera (set_camera's arguments; the current camera where not given) "
+             "would draw, nearest first, up to max_bytes (0: half the memory budget) not already "
+             "resident, and returns without waiting (level, bricks, resident, requested, "
+             "refused, bytes, ms). Call it between frames with the next view's camera.")
         .def_property_readonly("camera", &PyRenderer::camera,
                                "The camera of the next frame: dict of eye, center, up and fov "
                                "or ortho_height.")

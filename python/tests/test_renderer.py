@@ -194,6 +194,34 @@ def test_memory_budget_argument_is_the_scene_key(vol):
             volstream.Renderer(scene(vol), memory_budget=bad)
 
 
+def test_prefetch_view_reads_the_next_views_bricks(tmp_path, vol):
+    """prefetch_view(next camera) reads that view's bricks between frames; the frame drawn
+    there afterwards is the same image, and the current camera is left as it was."""
+    volstream.hybon.build(vol, tmp_path / "v.hybon", brick=8)
+    r = volstream.Renderer(scene(str(tmp_path / "v.hybon")))
+    r.render()
+    cam = r.camera
+    eye = np.array(cam["eye"]) + np.array([20.0, 0.0, 0.0])
+    first = r.prefetch_view(eye=list(eye))
+    assert set(first) == {"level", "bricks", "resident", "requested", "refused", "bytes", "ms"}
+    assert first["bricks"] > 0 and first["resident"] + first["requested"] <= first["bricks"]
+    assert r.camera == cam
+    for _ in range(400):
+        if r.prefetch_view(eye=list(eye))["resident"] == first["bricks"]:
+            break
+        threading.Event().wait(0.005)
+    assert r.prefetch_view(eye=list(eye))["resident"] == first["bricks"]
+    r.set_camera(eye=list(eye))
+    ahead = r.render().copy()
+    fresh = volstream.Renderer(scene(str(tmp_path / "v.hybon")))
+    fresh.set_camera(**{k: v for k, v in r.camera.items()})
+    np.testing.assert_array_equal(fresh.render(), ahead)
+    with pytest.raises(volstream.Error, match="max_bytes"):
+        r.prefetch_view(max_bytes=-1)
+    with pytest.raises(volstream.Error, match="differ"):
+        r.prefetch_view(eye=cam["center"], center=cam["center"])
+
+
 def test_method_key_draws_with_either_method(vol):
     """The scene's "method": the ray marcher's image against splatting's (the default camera is
     a perspective view, where the two sample different sheets: docs/SCENE.md states an RMSE of

@@ -56,9 +56,13 @@ struct Request {
     uint64_t seq = 0;  // arrival order: FIFO within one priority
     uint64_t hintBytes = 0;
     bool reading = false;
+    /// Asked for by prefetch(): read into the cache even with nobody waiting, until
+    /// dropPrefetches().
+    bool prefetched = false;
     std::vector<BrickPromise> waiters;
 
     bool needed() const {
+        if (prefetched) return true;
         for (const auto& w : waiters) {
             if (w.resultNeeded()) return true;
         }
@@ -312,25 +316,50 @@ struct BrickLoader::Core : std::enable_shared_from_this<BrickLoader::Core> {
             cacheHits.fetch_add(1, std::memory_order_relaxed);
             return makeReadyFuture<Result<Brick>>(Brick{key, std::move(payload)});
         }
-        const uint64_t hint = store->byteSizeHint(key);
         BrickPromise promise;
         BrickFuture future = promise.future();
+        if (enqueue(key, priority, &promise) == PrefetchResult::kResident) {
+            if (auto payload = cache->find<BrickBytes>(key)) {
+                cacheHits.fetch_add(1, std::memory_order_relaxed);
+                return makeReadyFuture<Result<Brick>>(Brick{key, std::move(payload)});
+            }
+            return request(key, priority);  // evicted again in between: start over
+        }
+        return future;
+    }
+
+    PrefetchResult prefetch(const BrickKey& key, int priority) {
+        if (cache->contains(key)) return PrefetchResult::kResident;
+        return enqueue(key, priority, nullptr);
+    }
+
+    /// Queues a read of `key` for `promise`, or (null) as a prefetch nobody waits for; joins a
+    /// read already queued or in flight. kResident: it is in the cache after all (nothing done;
+    /// the promise is untouched). A refused or cancelled request completes its promise.
+    PrefetchResult enqueue(const BrickKey& key, int priority, BrickPromise* promise) {
+        const uint64_t hint = store->byteSizeHint(key);
         Completions losers;
         size_t toPost = 0;
-        bool cachedMeanwhile = false;
+        PrefetchResult result = PrefetchResult::kQueued;
         {
             std::lock_guard<std::mutex> lock(mutex);
             if (shutdown.load(std::memory_order_relaxed)) {
-                losers.items.emplace_back(std::move(promise),
-                                          cancelledStatus("the loader is shutting down", key));
+                if (promise)
+                    losers.items.emplace_back(std::move(*promise),
+                                              cancelledStatus("the loader is shutting down", key));
+                result = PrefetchResult::kRefused;
             } else if (auto it = requests.find(key); it != requests.end()) {
                 auto& r = it->second;
                 coalesced.fetch_add(1, std::memory_order_relaxed);
-                r->waiters.push_back(std::move(promise));
+                if (promise)
+                    r->waiters.push_back(std::move(*promise));
+                else
+                    r->prefetched = true;
                 if (!r->reading && priority > r->priority) requeueLocked(r, priority);
+                result = PrefetchResult::kJoined;
             } else if (cache->contains(key)) {
                 // Double-checked: a read completed between the lookup above and this lock.
-                cachedMeanwhile = true;
+                result = PrefetchResult::kResident;
             } else {
                 bool refused = false;
                 if (queue.size() >= options.queueCapacity) purgeUnneededLocked(losers);
@@ -346,11 +375,13 @@ struct BrickLoader::Core : std::enable_shared_from_this<BrickLoader::Core> {
                                                      "higher-priority request"));
                     } else {
                         refused = true;
-                        losers.items.emplace_back(
-                            std::move(promise),
-                            resourceExhausted(toString(key) + ": load queue full (" +
-                                              std::to_string(options.queueCapacity) +
-                                              " bricks waiting)"));
+                        result = PrefetchResult::kRefused;
+                        if (promise)
+                            losers.items.emplace_back(
+                                std::move(*promise),
+                                resourceExhausted(toString(key) + ": load queue full (" +
+                                                  std::to_string(options.queueCapacity) +
+                                                  " bricks waiting)"));
                     }
                 }
                 if (!refused) {
@@ -359,7 +390,10 @@ struct BrickLoader::Core : std::enable_shared_from_this<BrickLoader::Core> {
                     r->priority = priority;
                     r->seq = nextSeq++;
                     r->hintBytes = hint;
-                    r->waiters.push_back(std::move(promise));
+                    if (promise)
+                        r->waiters.push_back(std::move(*promise));
+                    else
+                        r->prefetched = true;
                     queue.emplace(QueueKey{r->priority, r->seq}, r);
                     requests.emplace(key, std::move(r));
                     toPost = reserveTasksLocked();
@@ -368,14 +402,17 @@ struct BrickLoader::Core : std::enable_shared_from_this<BrickLoader::Core> {
         }
         losers.run();
         post(toPost);
-        if (cachedMeanwhile) {
-            if (auto payload = cache->find<BrickBytes>(key)) {
-                cacheHits.fetch_add(1, std::memory_order_relaxed);
-                return makeReadyFuture<Result<Brick>>(Brick{key, std::move(payload)});
-            }
-            return request(key, priority);  // evicted again in between: start over
+        return result;
+    }
+
+    size_t dropPrefetches() {
+        std::lock_guard<std::mutex> lock(mutex);
+        size_t n = 0;
+        for (auto& [key, r] : requests) {
+            n += r->prefetched && !r->reading;
+            r->prefetched = false;  // a queued one nobody waits for is discarded before its read
         }
-        return future;
+        return n;
     }
 
     void requeueLocked(const std::shared_ptr<Request>& r, int priority) {
@@ -429,6 +466,12 @@ BrickLoader::~BrickLoader() {
 Future<Result<Brick>> BrickLoader::request(const BrickKey& key, int priority) {
     return m_core->request(key, priority);
 }
+
+PrefetchResult BrickLoader::prefetch(const BrickKey& key, int priority) {
+    return m_core->prefetch(key, priority);
+}
+
+size_t BrickLoader::dropPrefetches() { return m_core->dropPrefetches(); }
 
 bool BrickLoader::reprioritize(const BrickKey& key, int priority) {
     std::lock_guard<std::mutex> lock(m_core->mutex);

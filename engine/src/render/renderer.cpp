@@ -247,6 +247,44 @@ Result<FrameStats> Renderer::Impl::render(float* rgba, Alpha alpha) {
     return st;
 }
 
+// A frame's first phases for another camera (view, level, classification, culling, order), then
+// its payload bricks front to back to the source's read-ahead. The choices a frame makes as it
+// goes (the automatic level's stillness, the automatic method's frame count) are put back: this
+// frame is never drawn.
+Result<PrefetchStats> Renderer::Impl::prefetchView(const Camera& camera, uint64_t maxBytes) {
+    if (!haveScene || !source) return invalidArgument("prefetch_view: no scene set");
+    const auto t0 = Clock::now();
+    const Camera drawn = scene.camera;
+    const uint64_t stillKept = lastStillKey, autoKept = autoFrames;
+    scene.camera = camera;
+    Frame fr;
+    FrameStats st;
+    Status s = setUpView(fr, st);
+    if (s.ok()) s = collectBricks(fr, st);
+    if (s.ok()) sortBricks(fr, st);
+    scene.camera = drawn;
+    lastStillKey = stillKept, autoFrames = autoKept;
+    VS_RETURN_IF_ERROR(s);
+    std::vector<bool> cached(fr.refs.size(), true);
+    for (size_t i : fr.missing) cached[i] = false;
+    std::vector<BrickKey> keys;
+    for (size_t i = fr.order.size(); i-- > 0;) {  // front to back: the first needed first
+        const BrickRef& r = fr.refs[fr.order[i]];
+        if (!r.uniform() && (fr.march || !cached[fr.order[i]])) keys.push_back(r.source.key);
+    }
+    const RenderSource::AheadStats a =
+        source->prefetchAhead(fr.level, keys, maxBytes > 0 ? maxBytes : budget / 2);
+    PrefetchStats out;
+    out.level = fr.level;
+    out.bricks = int64_t(keys.size());
+    out.resident = a.resident;
+    out.requested = a.requested;
+    out.refused = a.refused;
+    out.bytes = a.bytes;
+    out.ms = msSince(t0);
+    return out;
+}
+
 // --- Public -------------------------------------------------------------------------------------
 
 Renderer::Renderer() : m_impl(std::make_unique<Impl>()) {}
@@ -401,6 +439,10 @@ CachePool& Renderer::cache() { return *m_impl->pool; }
 
 Result<FrameStats> Renderer::render(float* rgba, Alpha alpha) {
     return m_impl->render(rgba, alpha);
+}
+
+Result<PrefetchStats> Renderer::prefetchView(const Camera& camera, uint64_t maxBytes) {
+    return m_impl->prefetchView(camera, maxBytes);
 }
 
 Result<FrameStats> Renderer::renderRgba8(uint8_t* rgba) {

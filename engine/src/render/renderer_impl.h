@@ -147,6 +147,7 @@ struct Renderer::Impl {
 
     /// The frame: its phases in order.
     Result<FrameStats> render(float* rgba, Alpha alpha);
+    Result<PrefetchStats> prefetchView(const Camera& camera, uint64_t maxBytes);  // renderer.cpp
     // Phases. setUpView (renderer.cpp) resolves camera and level, builds the tables and the
     // kernels' frame parameters with view.cpp's helpers.
     Status setUpView(Frame& fr, FrameStats& st);

@@ -510,5 +510,57 @@ TEST(BrickLoader, InlineExecutorCompletesInsideRequest) {
     EXPECT_TRUE(hasContentFor(*f.get()));
 }
 
+// prefetch(): read into the cache with nobody waiting (a dropped future would cancel a read);
+// a later request finds the brick resident or joins the read; dropPrefetches discards the queued
+// ones; a full queue refuses a prefetch without evicting anyone, and a frame's request (higher
+// priority) evicts a queued prefetch.
+TEST(BrickLoader, PrefetchReadsIntoTheCacheWithNobodyWaiting) {
+    ManualRig rig;
+    EXPECT_EQ(rig.loader.prefetch(brickKey(1)), PrefetchResult::kQueued);
+    EXPECT_EQ(rig.loader.prefetch(brickKey(2)), PrefetchResult::kQueued);
+    EXPECT_EQ(rig.loader.prefetch(brickKey(1)), PrefetchResult::kJoined);
+    rig.executor.runAll();
+    EXPECT_EQ(indices(rig.store->log()), (std::vector<uint64_t>{1, 2}));
+    EXPECT_EQ(rig.loader.residency(brickKey(1)), Residency::kHost);
+    EXPECT_EQ(rig.loader.prefetch(brickKey(2)), PrefetchResult::kResident);
+    BrickFuture f = rig.loader.request(brickKey(1));
+    ASSERT_TRUE(f.ready());  // from the cache: no read
+    ASSERT_TRUE(f.get().ok());
+    EXPECT_TRUE(hasContentFor(*f.get()));
+    EXPECT_EQ(rig.store->log().size(), 2u);
+
+    // A request joins a queued prefetch (one read); dropped prefetches are never read.
+    EXPECT_EQ(rig.loader.prefetch(brickKey(3)), PrefetchResult::kQueued);
+    BrickFuture g = rig.loader.request(brickKey(3));
+    EXPECT_EQ(rig.loader.prefetch(brickKey(4)), PrefetchResult::kQueued);
+    EXPECT_EQ(rig.loader.prefetch(brickKey(5)), PrefetchResult::kQueued);
+    EXPECT_EQ(rig.loader.dropPrefetches(), 3u);
+    rig.executor.runAll();
+    EXPECT_EQ(indices(rig.store->log()), (std::vector<uint64_t>{1, 2, 3}));
+    ASSERT_TRUE(g.ready());
+    EXPECT_TRUE(g.get().ok());
+    EXPECT_EQ(rig.loader.residency(brickKey(4)), Residency::kOnDisk);
+}
+
+TEST(BrickLoader, AFullQueueRefusesPrefetchesAndRequestsEvictThem) {
+    BrickLoaderOptions o = ManualRig::oneReader();
+    o.queueCapacity = 2;
+    ManualRig rig(o);
+    EXPECT_EQ(rig.loader.prefetch(brickKey(1)), PrefetchResult::kQueued);
+    EXPECT_EQ(rig.loader.prefetch(brickKey(2)), PrefetchResult::kQueued);
+    EXPECT_EQ(rig.loader.prefetch(brickKey(3)), PrefetchResult::kRefused);
+    // A frame's request (priority 0) over the prefetches' -1: the newest prefetch loses.
+    BrickFuture f = rig.loader.request(brickKey(9));
+    rig.executor.runAll();
+    ASSERT_TRUE(f.ready());
+    EXPECT_TRUE(f.get().ok());
+    EXPECT_EQ(indices(rig.store->log()), (std::vector<uint64_t>{9, 1}));
+    // Prefetches still take a failing read quietly; the next request retries.
+    rig.store->failKey(brickKey(7), ioError("bad sector"));
+    EXPECT_EQ(rig.loader.prefetch(brickKey(7)), PrefetchResult::kQueued);
+    rig.executor.runAll();
+    EXPECT_EQ(rig.loader.residency(brickKey(7)), Residency::kFailed);
+}
+
 }  // namespace
 }  // namespace vs

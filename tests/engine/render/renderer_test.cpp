@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstddef>
 #include <cstring>
@@ -14,6 +15,7 @@
 #include <glm/glm.hpp>
 #include <memory>
 #include <random>
+#include <thread>
 
 #include "references.h"
 #include "support/hybon_support.h"
@@ -1291,6 +1293,87 @@ TEST(RendererTest, StraightAlphaIsThePremultipliedImageDividedByAlpha) {
         if (a > 0.0f && a < 1.0f) ++translucent;
     }
     EXPECT_GT(translucent, 0);
+}
+
+// prefetchView: the next view's bricks are read into the pool between frames, so that view's
+// frame reads none (the pool inserts only its tiles), draws the same image as without, and the
+// call leaves the scene's own frame alone (camera, and the automatic level's stillness).
+TEST(RendererTest, PrefetchViewReadsTheNextViewsBricksBeforeItsFrame) {
+    test::TempDir dir;
+    const Dims3 d{64, 64, 64};
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(wavyVolume(d), d, dir.file("w.hybon"), o);
+    // Orthographic views of a quarter of the volume's width: A sees the low-x bricks, B the
+    // high-x ones.
+    Scene a = orthoScene(dir.file("w.hybon"), d, 32, 20.0);
+    a.transferFunction =
+        tf({{-2.0, {0, 0, 1, 0}}, {0.0, {0, 1, 0, 0.05f}}, {2.0, {1, 0, 0, 0.2f}}});
+    a.camera.center[0] = a.camera.eye[0] = 12.0;
+    Camera b = a.camera;
+    b.center[0] = b.eye[0] = 52.0;
+
+    auto frameB = [&](Renderer& r, FrameStats& st) {
+        const uint64_t before = r.cache().stats().insertions;
+        EXPECT_TRUE(r.setCamera(b).ok());
+        std::vector<float> img = renderFrame(r, &st);
+        return std::make_pair(img, r.cache().stats().insertions - before);
+    };
+    // Without: B's frame reads its bricks.
+    auto plain = makeRenderer();
+    ASSERT_TRUE(plain->setScene(a).ok());
+    renderFrame(*plain);
+    FrameStats sp;
+    const auto [imgPlain, insertedPlain] = frameB(*plain, sp);
+
+    auto r = makeRenderer();
+    ASSERT_TRUE(r->setScene(a).ok());
+    renderFrame(*r);
+    auto first = r->prefetchView(b);
+    ASSERT_TRUE(first.ok()) << first.status().toString();
+    EXPECT_EQ(first->level, 0u);
+    EXPECT_GT(first->bricks, 0);
+    EXPECT_GT(first->requested, 0);
+    EXPECT_EQ(first->refused, 0);
+    EXPECT_EQ(first->resident + first->requested, first->bricks);
+    // The reads land in the pool on the loader's workers: wait until every brick is resident.
+    Result<PrefetchStats> now = first;
+    for (int i = 0; i < 2000 && now.ok() && now->resident < now->bricks; ++i) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        now = r->prefetchView(b);
+    }
+    ASSERT_TRUE(now.ok());
+    EXPECT_EQ(now->resident, now->bricks);
+    EXPECT_EQ(now->requested, 0);
+    // The scene's own camera is untouched: the next frame is A's, all tiles reused.
+    FrameStats sa;
+    renderFrame(*r, &sa);
+    EXPECT_EQ(sa.camera.center, a.camera.center);
+    EXPECT_EQ(sa.tilesRendered, 0);
+    FrameStats sb;
+    const auto [imgAhead, insertedAhead] = frameB(*r, sb);
+    EXPECT_EQ(rmse(imgAhead, imgPlain), 0.0);
+    EXPECT_EQ(sb.tilesRendered, sp.tilesRendered);
+    // Only B's tiles went into the pool: its bricks were there.
+    EXPECT_EQ(insertedPlain - insertedAhead, uint64_t(first->requested));
+
+    // An automatic level still refines when its own camera stands still, prefetch between.
+    Scene autoScene = a;
+    autoScene.level.automatic = true;
+    autoScene.level.budgetMs = 1e9;
+    auto ra = makeRenderer();
+    ASSERT_TRUE(ra->setScene(autoScene).ok());
+    FrameStats s1, s2;
+    renderFrame(*ra, &s1);
+    EXPECT_EQ(s1.levelChoice, "budget");
+    ASSERT_TRUE(ra->prefetchView(b).ok());
+    renderFrame(*ra, &s2);
+    EXPECT_EQ(s2.levelChoice, "refine");
+
+    // A camera without an image plane is refused, as set_camera refuses it.
+    Camera bad = b;
+    bad.eye = bad.center;
+    EXPECT_FALSE(r->prefetchView(bad).ok());
 }
 
 }  // namespace

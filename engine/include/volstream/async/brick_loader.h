@@ -40,6 +40,14 @@ struct BrickLoaderOptions {
     uint64_t maxBytesInFlight = 0;
 };
 
+/// What BrickLoader::prefetch() did.
+enum class PrefetchResult : uint8_t {
+    kResident,  ///< already in the cache pool: nothing to read
+    kQueued,    ///< a new read queued
+    kJoined,    ///< a read already queued or in flight takes it
+    kRefused,   ///< the queue is full (or the loader is shutting down): not read
+};
+
 /// A snapshot of the loader's counters.
 struct BrickLoaderStats {
     uint64_t requested = 0;  ///< request() calls
@@ -84,6 +92,16 @@ class BrickLoader {
     /// Asks for `key`; higher `priority` is read sooner. The future holds the brick or the error
     /// (the store's, ResourceExhausted from a full queue, or Cancelled).
     Future<Result<Brick>> request(const BrickKey& key, int priority = 0);
+
+    /// Reads `key` into the cache pool with nobody waiting for it (the next view's bricks,
+    /// read while the application does something else): the read is not discarded for lack of
+    /// futures, and a later request() joins it or finds the brick resident. A full queue
+    /// refuses it (no eviction of waiting requests), and a request with a higher priority
+    /// evicts it like any other.
+    PrefetchResult prefetch(const BrickKey& key, int priority = -1);
+    /// Forgets every prefetch(): those still queued with nobody waiting are discarded before
+    /// their read (reads in flight still land in the cache). Returns how many were queued.
+    size_t dropPrefetches();
 
     /// Changes the priority of a queued read (the maximum over its requests otherwise applies).
     /// False if `key` is not waiting in the queue.

@@ -64,6 +64,22 @@ class RenderSource {
     virtual void prefetch(uint32_t level, const std::vector<BrickKey>& keys) {
         (void)level, (void)keys;
     }
+    /// What prefetchAhead() did.
+    struct AheadStats {
+        int64_t resident = 0;   ///< already in the cache pool
+        int64_t requested = 0;  ///< reads started (or joined) for them
+        int64_t refused = 0;    ///< not read: the loader's queue was full
+        uint64_t bytes = 0;     ///< payload bytes of the requested ones (decoded)
+    };
+    /// Reads these payload bricks (a later frame's, the first needed first) into the cache pool
+    /// with nobody waiting, up to `maxBytes` of them not already resident; replaces the previous
+    /// prefetchAhead's reads that have not started. The frame that needs them finds them in
+    /// the pool or joins their reads. Sources in memory ignore it.
+    virtual AheadStats prefetchAhead(uint32_t level, const std::vector<BrickKey>& keys,
+                                     uint64_t maxBytes) {
+        (void)level, (void)keys, (void)maxBytes;
+        return {};
+    }
     /// Writes the samples of payload brick `brick` over `box` (level voxels, overlap included,
     /// x fastest) to `out`: mu per voxel at level 0, (mu, sigma) pairs above it, background NaN.
     /// `out` has room for box.count() (level 0) or 2 box.count() floats. Returns the payload

@@ -106,6 +106,17 @@ struct FrameStats {
     std::string toJson() const;
 };
 
+/// What Renderer::prefetchView() started.
+struct PrefetchStats {
+    uint32_t level = 0;     ///< the level the view would draw
+    int64_t bricks = 0;     ///< payload bricks that view needs (no cached tile)
+    int64_t resident = 0;   ///< of those, already in the pool
+    int64_t requested = 0;  ///< reads started or joined (within the byte limit)
+    int64_t refused = 0;    ///< not read: the loader's queue was full
+    uint64_t bytes = 0;     ///< decoded payload bytes requested
+    double ms = 0;          ///< the call itself (it does not wait for the reads)
+};
+
 /// A box of brick coordinates of the drawn level, [lo, hi) per axis (x, y, z).
 struct BrickRegion {
     std::array<int64_t, 3> lo{0, 0, 0}, hi{0, 0, 0};
@@ -157,6 +168,13 @@ class Renderer {
     /// premultiplied alpha (as EXR stores it) or straight alpha (as PNG and numpy users expect;
     /// colour 0 where alpha is 0), the conversion done while compositing.
     Result<FrameStats> render(float* rgba, Alpha alpha = Alpha::kPremultiplied);
+    /// Starts reading the payload bricks a frame from `camera` (the scene otherwise as it is)
+    /// would draw, nearest first, into the pool on the loader's workers, up to `maxBytes` (0:
+    /// half the memory budget) of bricks not already there; returns without waiting. For the
+    /// time between frames: when the camera gets there, that frame finds its bricks resident or
+    /// joins their reads. Replaces the previous call's reads that have not started. Stores
+    /// held in memory (and DTHT stores, which prefetch by time step) read nothing.
+    Result<PrefetchStats> prefetchView(const Camera& camera, uint64_t maxBytes = 0);
     /// The same, converted to 8-bit straight-alpha RGBA.
     Result<FrameStats> renderRgba8(uint8_t* rgba);
 

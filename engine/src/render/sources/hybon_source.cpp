@@ -62,6 +62,29 @@ void HybonSource::prefetch(uint32_t level, const std::vector<BrickKey>& keys) {
     topUp();
 }
 
+RenderSource::AheadStats HybonSource::prefetchAhead(uint32_t level,
+                                                    const std::vector<BrickKey>& keys,
+                                                    uint64_t maxBytes) {
+    (void)level;
+    AheadStats st;
+    m_loader->dropPrefetches();  // the previous view's, where they have not started
+    for (const BrickKey& k : keys) {
+        const uint64_t bytes = payloadBytes(k);
+        if (st.bytes + bytes > maxBytes) break;
+        // Below the frame's own requests (priority 0), which evict these from a full queue.
+        const PrefetchResult r = m_loader->prefetch(k, -1);
+        if (r == PrefetchResult::kResident) {
+            ++st.resident;
+        } else if (r == PrefetchResult::kRefused) {
+            ++st.refused;
+        } else {
+            ++st.requested;
+            st.bytes += bytes;
+        }
+    }
+    return st;
+}
+
 uint64_t HybonSource::payloadBytes(const BrickKey& key) const {
     const Dims3 d = m_store->levelDims(key.level);
     const uint64_t B = m_store->header().brickSize + 1;  // with the overlap

@@ -36,6 +36,8 @@ class HybonSource final : public RenderSource {
     Result<SourceBrick> classify(uint32_t level, int64_t bx, int64_t by, int64_t bz,
                                  uint32_t visCode) override;
     void prefetch(uint32_t level, const std::vector<BrickKey>& keys) override;
+    AheadStats prefetchAhead(uint32_t level, const std::vector<BrickKey>& keys,
+                             uint64_t maxBytes) override;
     Result<uint64_t> stage(uint32_t level, const Box3& box, const SourceBrick& brick,
                            float* out) override;
     uint64_t heldBytes() const override { return m_pendingBytes; }
