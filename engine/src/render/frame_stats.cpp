@@ -40,6 +40,7 @@ std::string FrameStats::toJson() const {
     j["tiles_reused"] = tilesReused;
     j["splats"] = splats;
     j["bytes_read"] = bytesRead;
+    j["storage_bytes_read"] = storageBytesRead;
     j["tile_bytes"] = tileBytes;
     j["time"] = time;
     j["update_ms"] = updateMs;

@@ -216,6 +216,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba, Alpha alpha) {
         balanceMemory();                        // the pool gets what the rest leaves
         VS_RETURN_IF_ERROR(setUpView(fr, st));  // camera, level, tables, kernel parameters
         lastView = fr.view, lastSpace = fr.space, lastViewLevel = fr.level, haveView = true;
+        const uint64_t read0 = source->storageBytesRead();
         VS_RETURN_IF_ERROR(collectBricks(fr, st));  // classify, cull, reuse cached tiles
         sortBricks(fr, st);                         // back-to-front order, occlusion batches
         if (fr.march) {
@@ -224,6 +225,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba, Alpha alpha) {
             VS_RETURN_IF_ERROR(splatPass(fr, st));  // the missing tiles, front to back
             VS_RETURN_IF_ERROR(composite(fr, rgba, st));
         }
+        st.storageBytesRead = source->storageBytesRead() - read0;
         finishStats(fr, st);
         if (st.splats > 0 && (fr.march || st.tilesReused == 0)) {
             double& ns = methodNs[fr.march ? 1 : 0];

@@ -64,6 +64,8 @@ class RenderSource {
     virtual void prefetch(uint32_t level, const std::vector<BrickKey>& keys) {
         (void)level, (void)keys;
     }
+    /// Payload bytes read from storage so far (a loader's count); 0 for sources in memory.
+    virtual uint64_t storageBytesRead() const { return 0; }
     /// What prefetchAhead() did.
     struct AheadStats {
         int64_t resident = 0;   ///< already in the cache pool

@@ -89,7 +89,11 @@ struct FrameStats {
     int64_t tilesRendered = 0;
     int64_t tilesReused = 0;
     int64_t splats = 0;      ///< sheet samples composited (opacity > floor)
-    uint64_t bytesRead = 0;  ///< brick payload bytes read from the store
+    uint64_t bytesRead = 0;  ///< brick payload bytes staged (read now or found in the pool)
+    /// Payload bytes the source read from storage during the frame (its loader's reads that
+    /// completed meanwhile: a prefetchView's that finish during the frame count, those done
+    /// before it do not); 0 for sources in memory.
+    uint64_t storageBytesRead = 0;
     uint64_t tileBytes = 0;  ///< pixels of the frame's tiles, bytes
     CacheStats cache;
     MemoryUse memory;

@@ -41,6 +41,7 @@ class HybonSource final : public RenderSource {
     Result<uint64_t> stage(uint32_t level, const Box3& box, const SourceBrick& brick,
                            float* out) override;
     uint64_t heldBytes() const override { return m_pendingBytes; }
+    uint64_t storageBytesRead() const override { return m_loader->stats().bytesRead; }
 
   private:
     HybonSource() = default;
