@@ -7,17 +7,15 @@
 // the drawing is split.
 #if VOLSTREAM_MPI
 #include <algorithm>
-#include <array>
-#include <chrono>
 #include <cstdio>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "cli_common.h"
 #include "commands.h"
 #include "volstream/core/byte_size.h"
 #include "volstream/distributed/mpi.h"
+#include "volstream/distributed/render.h"
 #include "volstream/io/atomic_file.h"
 #include "volstream/io/image_io.h"
 #include "volstream/render/renderer.h"
@@ -67,10 +65,7 @@ Result<Local> openLocal(const MpiRenderArgs& a) {
     VS_ASSIGN_OR_RETURN(std::string head, fileHead(l.scene.data.path, size_t(1) << 16));
     l.storeHash = dist::hashBytes(head);
     VS_ASSIGN_OR_RETURN(l.renderer, render::Renderer::create());
-    // The ranks' images blend over nothing; the background goes under the result once.
-    render::Scene drawn = l.scene;
-    drawn.image.background = {0, 0, 0, 0};
-    VS_RETURN_IF_ERROR(l.renderer->setScene(drawn));
+    VS_RETURN_IF_ERROR(l.renderer->setScene(l.scene));
     return Result<Local>(std::move(l));
 }
 
@@ -98,138 +93,73 @@ Status runRenderMpi(const MpiRenderArgs& a) {
     VS_RETURN_IF_ERROR(sameEverywhere(l.sceneHash, "scene file"));
     VS_RETURN_IF_ERROR(sameEverywhere(l.storeHash, "store (its header or size)"));
     render::Renderer& r = *l.renderer;
-
-    // Slabs of whole brick layers along the axis with the most layers: convex regions, ordered
-    // along that axis for any view.
-    const uint32_t level = std::min<uint32_t>(uint32_t(l.scene.level.level), r.levels() - 1);
-    Result<Dims3> grid = r.brickGrid(level);
-    VS_RETURN_IF_ERROR(dist::agree(grid.status()));
-    const std::array<int64_t, 3> g{grid->x, grid->y, grid->z};
-    const int axis = g[0] >= g[1] && g[0] >= g[2] ? 0 : (g[1] >= g[2] ? 1 : 2);
-    std::vector<render::BrickRegion> slabs(static_cast<size_t>(nRanks));
-    for (int k = 0; k < nRanks; ++k) {
-        render::BrickRegion& s = slabs[size_t(k)];
-        s.hi = g;
-        s.lo[size_t(axis)] = g[size_t(axis)] * k / nRanks;
-        s.hi[size_t(axis)] = g[size_t(axis)] * (k + 1) / nRanks;
-    }
-    r.setBrickRegion(slabs[size_t(rank)]);
+    Result<std::unique_ptr<dist::DistributedRender>> attached =
+        dist::DistributedRender::attach(dist::Comm::world(), r);
+    VS_RETURN_IF_ERROR(attached.status());
+    dist::DistributedRender& d = **attached;
 
     const int w = l.scene.image.width, h = l.scene.image.height;
-    std::vector<float> mine(size_t(w) * h * 4), blended;
-    std::vector<double> frameMs, renderMs, compositeMs;
-    render::FrameStats st;
-    dist::CompositeStats cs;
-    // One frame on every rank, blended on rank 0 into `blended`.
+    std::vector<float> blended(size_t(w) * h * 4);
+    std::vector<double> frameMs;
+    dist::DistributedFrameStats last;
     auto frame = [&]() -> Status {
-        (void)dist::agree(Status::Ok());  // a barrier: every rank starts the frame together
-        const auto t0 = std::chrono::steady_clock::now();
-        Result<render::FrameStats> drawn = r.render(mine.data());
-        VS_RETURN_IF_ERROR(dist::agree(drawn.status()));
-        st = std::move(*drawn);
-        renderMs.push_back(st.frameMs);
-        Result<std::vector<size_t>> order = r.slabsFrontToBack(slabs, axis);
-        VS_RETURN_IF_ERROR(dist::agree(order.status()));
-        std::vector<int> ranks(order->begin(), order->end());
-        VS_RETURN_IF_ERROR(
-            dist::agree(dist::compositeBlend(mine.data(), w, h, ranks, blended, cs)));
-        compositeMs.push_back(cs.ms);
-        frameMs.push_back(
-            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                .count());
+        VS_ASSIGN_OR_RETURN(last,
+                            d.render(blended.data(), render::Renderer::Alpha::kPremultiplied));
+        frameMs.push_back(last.stats.frameMs);
         return Status::Ok();
-    };
-    const auto bg = l.scene.image.background;
-    auto underBackground = [&] {
-        // Under the blended image, once: out = C + (1 - A) * background (premultiplied).
-        const float bgp[4] = {bg[0] * bg[3], bg[1] * bg[3], bg[2] * bg[3], bg[3]};
-        for (size_t p = 0; p < size_t(w) * h; ++p) {
-            float* px = blended.data() + 4 * p;
-            const float t = 1.0f - px[3];
-            for (int c = 0; c < 4; ++c) px[c] += t * bgp[c];
-        }
     };
     if (!a.steps.empty()) {
         // DTHT playback, as in one process: each rank steps its active set to t (the tiles of
         // its bricks that t leaves alone are reused), then the frame is blended and written.
         VS_ASSIGN_OR_RETURN(const auto range, parseStepRange(a.steps));
-        const auto [first, last] = range;
-        const int64_t dir = last >= first ? 1 : -1;
+        const auto [first, lastStep] = range;
+        const int64_t dir = lastStep >= first ? 1 : -1;
         for (int64_t t = first;; t += dir) {
             VS_RETURN_IF_ERROR(dist::agree(r.setTime(t)));
             VS_RETURN_IF_ERROR(frame());
             Status written = Status::Ok();
             if (rank == 0) {
-                underBackground();
                 const std::string path = stepImagePath(a.out, t);
                 written = io::writeRgbaImage(path, w, h, blended.data());
                 if (written.ok())
                     std::printf("step %lld: update %.1f ms (rank 0), frame %.1f ms -> %s\n",
-                                (long long)t, st.updateMs, frameMs.back(), path.c_str());
+                                (long long)t, last.stats.updateMs, frameMs.back(), path.c_str());
             }
             VS_RETURN_IF_ERROR(dist::agree(written));
-            if (t == last) break;
+            if (t == lastStep) break;
         }
         frameMs.clear();
-        renderMs.clear();
-        compositeMs.clear();
     }
+    std::vector<double> renderMs, compositeMs;
     for (int i = 0; i < a.repeat; ++i) {
-        if (a.cold && i > 0) r.dropTiles();
+        if (a.cold && i > 0) d.dropTiles();
         VS_RETURN_IF_ERROR(frame());
+        renderMs.push_back(last.rankRenderMs[size_t(rank)]);
+        compositeMs.push_back(last.compositeMs);
     }
-
-    // Per-rank numbers (medians over the repeats) and the totals of what the ranks drew (the
-    // stats' other fields, pass times included, are rank 0's).
-    const std::vector<double> rankRender = dist::allGather(median(renderMs));
-    const std::vector<double> rankComposite = dist::allGather(median(compositeMs));
-    const std::vector<uint64_t> rankBricks = dist::allGather(uint64_t(st.bricksVisited));
-    const std::vector<uint64_t> rankSplats = dist::allGather(uint64_t(st.splats));
-    const std::vector<uint64_t> rankBytes = dist::allGather(st.bytesRead);
-    const std::vector<uint64_t> rankTiles = dist::allGather(uint64_t(st.tilesRendered));
-    const std::vector<uint64_t> rankReused = dist::allGather(uint64_t(st.tilesReused));
+    // Per-rank numbers: medians over the repeats.
+    last.rankRenderMs = dist::allGather(median(renderMs));
+    last.rankCompositeMs = dist::allGather(median(compositeMs));
     Status written = Status::Ok();
     if (rank == 0) {
-        underBackground();
+        render::FrameStats& st = last.stats;
         if (frameMs.size() > 1) st.frameMsEach = frameMs;
         st.frameMs = median(frameMs);
-        st.bricksVisited = st.splats = st.tilesRendered = st.tilesReused = 0;
-        st.bytesRead = 0;
-        for (int k = 0; k < nRanks; ++k) {
-            st.bricksVisited += int64_t(rankBricks[size_t(k)]);
-            st.splats += int64_t(rankSplats[size_t(k)]);
-            st.bytesRead += rankBytes[size_t(k)];
-            st.tilesRendered += int64_t(rankTiles[size_t(k)]);
-            st.tilesReused += int64_t(rankReused[size_t(k)]);
-        }
         written = io::writeRgbaImage(a.out, w, h, blended.data());
         if (written.ok() && !a.exr.empty())
             written = io::writeRgbaImage(a.exr, w, h, blended.data());
-        if (written.ok() && !a.stats.empty()) {
-            nlohmann::ordered_json j = nlohmann::ordered_json::parse(st.toJson());
-            nlohmann::ordered_json m;
-            m["ranks"] = nRanks;
-            m["split_axis"] = std::string(1, "xyz"[axis]);
-            m["composite"] = cs.strategy;
-            m["rank_render_ms"] = rankRender;
-            m["rank_composite_ms"] = rankComposite;
-            m["rank_bricks_visited"] = rankBricks;
-            m["rank_bytes_read"] = rankBytes;
-            std::vector<std::array<int64_t, 2>> layers;
-            for (const auto& s : slabs) layers.push_back({s.lo[size_t(axis)], s.hi[size_t(axis)]});
-            m["rank_brick_layers"] = layers;
-            j["mpi"] = m;
-            written = io::writeTextFile(a.stats, j.dump(2) + "\n");
-        }
+        if (written.ok() && !a.stats.empty())
+            written = io::writeTextFile(a.stats, last.toJson() + "\n");
         if (written.ok())
             std::printf(
                 "%s: %dx%d, level %u (%s), %.1f ms%s on %d ranks (render %.1f ms max, "
                 "composite %.1f ms max, %s), %lld of %lld bricks drawn, %lld splats\n",
                 a.out.c_str(), w, h, st.level, st.distribution.c_str(), st.frameMs,
                 a.repeat > 1 ? " median" : "", nRanks,
-                *std::max_element(rankRender.begin(), rankRender.end()),
-                *std::max_element(rankComposite.begin(), rankComposite.end()), cs.strategy.c_str(),
-                (long long)st.bricksVisited, (long long)st.bricksTotal, (long long)st.splats);
+                *std::max_element(last.rankRenderMs.begin(), last.rankRenderMs.end()),
+                *std::max_element(last.rankCompositeMs.begin(), last.rankCompositeMs.end()),
+                last.composite.c_str(), (long long)st.bricksVisited, (long long)st.bricksTotal,
+                (long long)st.splats);
     }
     return dist::agree(written);
 }

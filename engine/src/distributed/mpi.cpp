@@ -18,6 +18,12 @@ namespace {
 bool g_active = false;
 int g_rank = 0, g_size = 1;
 
+MPI_Comm mpiOf(const Comm& c) {
+    MPI_Comm m;
+    c.toMpi(&m);
+    return m;
+}
+
 int envInt(const char* name, int fallback) {
     const char* v = std::getenv(name);
     if (!v || !*v) return fallback;
@@ -27,6 +33,35 @@ int envInt(const char* name, int fallback) {
 }
 
 }  // namespace
+
+static_assert(sizeof(MPI_Comm) <= sizeof(uint64_t), "an MPI_Comm fits Comm's handle");
+
+Comm Comm::world() {
+    Comm c;
+    const MPI_Comm w = MPI_COMM_WORLD;
+    std::memcpy(&c.m_handle, &w, sizeof w);
+    c.m_rank = g_rank;
+    c.m_size = g_size;
+    return c;
+}
+
+Result<Comm> Comm::fromMpi(const void* mpiComm) {
+    int initialised = 0, finalised = 0;
+    MPI_Initialized(&initialised);
+    MPI_Finalized(&finalised);
+    if (!initialised || finalised)
+        return invalidArgument("an MPI communicator was given, but MPI is not initialised");
+    MPI_Comm m;
+    std::memcpy(&m, mpiComm, sizeof m);
+    if (m == MPI_COMM_NULL) return invalidArgument("the MPI communicator is MPI_COMM_NULL");
+    Comm c;
+    std::memcpy(&c.m_handle, &m, sizeof m);
+    if (MPI_Comm_rank(m, &c.m_rank) != MPI_SUCCESS || MPI_Comm_size(m, &c.m_size) != MPI_SUCCESS)
+        return invalidArgument("not a valid MPI communicator");
+    return c;
+}
+
+void Comm::toMpi(void* out) const { std::memcpy(out, &m_handle, sizeof(MPI_Comm)); }
 
 bool startedByMpirun() {
     // Open MPI's launcher sets OMPI_COMM_WORLD_SIZE; PMIx launchers (Open MPI 5, srun --mpi=pmix)
@@ -65,51 +100,55 @@ bool active() { return g_active; }
 int rank() { return g_rank; }
 int size() { return g_size; }
 
-Status agree(const Status& local) {
-    int failed = local.ok() ? g_size : g_rank;  // the lowest failed rank, g_size when none
-    int first = g_size;
-    MPI_Allreduce(&failed, &first, 1, MPI_INT, MPI_MIN, MPI_COMM_WORLD);
-    if (first == g_size) return Status::Ok();
+Status agree(const Status& local, const Comm& comm) {
+    const MPI_Comm m = mpiOf(comm);
+    const int me = comm.rank(), n = comm.size();
+    int failed = local.ok() ? n : me;  // the lowest failed rank, n when none
+    int first = n;
+    MPI_Allreduce(&failed, &first, 1, MPI_INT, MPI_MIN, m);
+    if (first == n) return Status::Ok();
     constexpr int kLen = 1024;
     char msg[kLen] = {};
-    if (g_rank == first) std::strncpy(msg, local.message().c_str(), kLen - 1);
-    MPI_Bcast(msg, kLen, MPI_CHAR, first, MPI_COMM_WORLD);
+    if (me == first) std::strncpy(msg, local.message().c_str(), kLen - 1);
+    MPI_Bcast(msg, kLen, MPI_CHAR, first, m);
     const std::string text = "rank " + std::to_string(first) + ": " + msg;
     // The failed rank keeps its own code; the others stop because of it.
-    if (g_rank == first) return Status(local.code(), text);
+    if (me == first) return Status(local.code(), text);
     return cancelled(text);
 }
 
-std::vector<uint64_t> allGather(uint64_t value) {
-    std::vector<uint64_t> all(static_cast<size_t>(g_size));
-    MPI_Allgather(&value, 1, MPI_UINT64_T, all.data(), 1, MPI_UINT64_T, MPI_COMM_WORLD);
+std::vector<uint64_t> allGather(uint64_t value, const Comm& comm) {
+    std::vector<uint64_t> all(static_cast<size_t>(comm.size()));
+    MPI_Allgather(&value, 1, MPI_UINT64_T, all.data(), 1, MPI_UINT64_T, mpiOf(comm));
     return all;
 }
 
-std::vector<double> allGather(double value) {
-    std::vector<double> all(static_cast<size_t>(g_size));
-    MPI_Allgather(&value, 1, MPI_DOUBLE, all.data(), 1, MPI_DOUBLE, MPI_COMM_WORLD);
+std::vector<double> allGather(double value, const Comm& comm) {
+    std::vector<double> all(static_cast<size_t>(comm.size()));
+    MPI_Allgather(&value, 1, MPI_DOUBLE, all.data(), 1, MPI_DOUBLE, mpiOf(comm));
     return all;
 }
 
-std::vector<std::vector<uint8_t>> gatherToRoot(const std::vector<uint8_t>& bytes) {
+std::vector<std::vector<uint8_t>> gatherToRoot(const std::vector<uint8_t>& bytes,
+                                               const Comm& comm) {
     // Sizes first (64-bit), then the bytes in pieces MPI's int counts can take.
-    const std::vector<uint64_t> sizes = allGather(static_cast<uint64_t>(bytes.size()));
+    const MPI_Comm m = mpiOf(comm);
+    const int me = comm.rank(), n = comm.size();
+    const std::vector<uint64_t> sizes = allGather(static_cast<uint64_t>(bytes.size()), comm);
     std::vector<std::vector<uint8_t>> all;
-    if (g_rank == 0) {
-        all.resize(static_cast<size_t>(g_size));
+    if (me == 0) {
+        all.resize(static_cast<size_t>(n));
         all[0] = bytes;
-        for (int r = 1; r < g_size; ++r) all[size_t(r)].resize(size_t(sizes[size_t(r)]));
+        for (int r = 1; r < n; ++r) all[size_t(r)].resize(size_t(sizes[size_t(r)]));
     }
     constexpr uint64_t kPiece = uint64_t(1) << 30;
-    for (int r = 1; r < g_size; ++r) {
+    for (int r = 1; r < n; ++r) {
         for (uint64_t at = 0; at < sizes[size_t(r)]; at += kPiece) {
-            const int n = int(std::min(kPiece, sizes[size_t(r)] - at));
-            if (g_rank == r)
-                MPI_Send(bytes.data() + at, n, MPI_BYTE, 0, 7, MPI_COMM_WORLD);
-            else if (g_rank == 0)
-                MPI_Recv(all[size_t(r)].data() + at, n, MPI_BYTE, r, 7, MPI_COMM_WORLD,
-                         MPI_STATUS_IGNORE);
+            const int count = int(std::min(kPiece, sizes[size_t(r)] - at));
+            if (me == r)
+                MPI_Send(bytes.data() + at, count, MPI_BYTE, 0, 7, m);
+            else if (me == 0)
+                MPI_Recv(all[size_t(r)].data() + at, count, MPI_BYTE, r, 7, m, MPI_STATUS_IGNORE);
         }
     }
     return all;
@@ -125,11 +164,11 @@ uint64_t hashBytes(const std::string& bytes, uint64_t seed) {
 }
 
 Status compositeBlend(const float* rgba, int width, int height, const std::vector<int>& frontToBack,
-                      std::vector<float>& out, CompositeStats& stats) {
-    if (int(frontToBack.size()) != g_size)
+                      std::vector<float>& out, CompositeStats& stats, const Comm& on) {
+    if (int(frontToBack.size()) != on.size())
         return invalidArgument("composite: the order names " + std::to_string(frontToBack.size()) +
-                               " ranks, not " + std::to_string(g_size));
-    IceTCommunicator comm = icetCreateMPICommunicator(MPI_COMM_WORLD);
+                               " ranks, not " + std::to_string(on.size()));
+    IceTCommunicator comm = icetCreateMPICommunicator(mpiOf(on));
     IceTContext context = icetCreateContext(comm);
     icetDiagnostics(ICET_DIAG_OFF);
     icetResetTiles();
@@ -159,7 +198,7 @@ Status compositeBlend(const float* rgba, int width, int height, const std::vecto
         char b[64];
         std::snprintf(b, sizeof b, "IceT compositing failed (error 0x%x)", unsigned(err));
         st = internalError(b);
-    } else if (g_rank == 0) {
+    } else if (on.rank() == 0) {
         if (icetImageIsNull(image) || icetImageGetWidth(image) != width ||
             icetImageGetHeight(image) != height) {
             st = internalError("IceT returned no image of " + std::to_string(width) + "x" +

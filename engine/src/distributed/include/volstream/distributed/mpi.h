@@ -21,6 +21,28 @@ bool startedByMpirun();
 /// cores. Values the user set win. Call before MPI or any thread exists.
 void shareCoresForPocl();
 
+/// An MPI communicator, opaque here so that this header needs no <mpi.h>: the world of a run
+/// mpirun started (world()), or an embedding application's own (fromMpi: an MPI_Comm from C++,
+/// or mpi4py's through the Python module). Copies name the same communicator, which must
+/// outlive them; MPI must be initialised (by start(), or by the application) before any
+/// collective.
+class Comm {
+  public:
+    /// MPI_COMM_WORLD.
+    static Comm world();
+    /// The caller's communicator, given by address: `Comm::fromMpi(&myComm)` with an MPI_Comm
+    /// (the value is copied). Fails when MPI is not initialised or the communicator is null.
+    static Result<Comm> fromMpi(const void* mpiComm);
+    int rank() const { return m_rank; }
+    int size() const { return m_size; }
+    /// The MPI_Comm, written to `*out` (an MPI_Comm*), for code that includes <mpi.h>.
+    void toMpi(void* out) const;
+
+  private:
+    uint64_t m_handle = 0;  // the MPI_Comm's bits (a pointer in Open MPI, an int in MPICH)
+    int m_rank = 0, m_size = 1;
+};
+
 /// MPI for the process's lifetime: MPI_Init in start(), MPI_Finalize at exit of main (stop()).
 /// Only started when startedByMpirun().
 Status start(int* argc, char*** argv);
@@ -32,14 +54,16 @@ int size();
 
 /// Collective: every rank passes its own status; returns Ok on every rank when all are Ok, else
 /// the same error on every rank, naming the first failed rank and its cause ("rank K: ...").
-Status agree(const Status& local);
+/// On `comm` (every function here: MPI_COMM_WORLD when not given).
+Status agree(const Status& local, const Comm& comm = Comm::world());
 
 /// Collective: rank `r`'s value for every r.
-std::vector<uint64_t> allGather(uint64_t value);
-std::vector<double> allGather(double value);
+std::vector<uint64_t> allGather(uint64_t value, const Comm& comm = Comm::world());
+std::vector<double> allGather(double value, const Comm& comm = Comm::world());
 
 /// Collective: rank 0 gets every rank's `bytes` (index r: rank r's); the others get nothing.
-std::vector<std::vector<uint8_t>> gatherToRoot(const std::vector<uint8_t>& bytes);
+std::vector<std::vector<uint8_t>> gatherToRoot(const std::vector<uint8_t>& bytes,
+                                               const Comm& comm = Comm::world());
 
 /// FNV-1a 64 of `bytes`: a hash every rank computes alike (the scene's text, a store's header).
 uint64_t hashBytes(const std::string& bytes, uint64_t seed = 0xcbf29ce484222325ull);
@@ -55,6 +79,7 @@ struct CompositeStats {
 /// transparent background. Rank 0 gets the blended image in `out` (resized); the others get
 /// nothing. Errors are IceT's, returned on the rank that saw them (callers agree() after).
 Status compositeBlend(const float* rgba, int width, int height, const std::vector<int>& frontToBack,
-                      std::vector<float>& out, CompositeStats& stats);
+                      std::vector<float>& out, CompositeStats& stats,
+                      const Comm& comm = Comm::world());
 
 }  // namespace vs::dist
