@@ -6,7 +6,8 @@ pybind11_add_module(volstream_python MODULE NO_EXTRAS
   src/volume.cpp
   src/hybon.cpp
   src/dtht.cpp
-  src/renderer.cpp)
+  src/renderer.cpp
+  src/comm.cpp)
 set_target_properties(volstream_python PROPERTIES
   OUTPUT_NAME _volstream
   LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/volstream
@@ -14,6 +15,23 @@ set_target_properties(volstream_python PROPERTIES
 target_link_libraries(volstream_python PRIVATE volstream::engine volstream::io
                                                nlohmann_json::nlohmann_json)
 volstream_target_defaults(volstream_python)
+# With -DVOLSTREAM_MPI=ON the module takes mpi4py communicators (python/src/comm.h): it needs
+# mpi4py's C header, found through the interpreter that will import the module.
+if(VOLSTREAM_MPI)
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import mpi4py; print(mpi4py.get_include())"
+                  OUTPUT_VARIABLE mpi4py_include OUTPUT_STRIP_TRAILING_WHITESPACE
+                  RESULT_VARIABLE mpi4py_rc ERROR_QUIET)
+  if(NOT mpi4py_rc EQUAL 0 OR NOT EXISTS "${mpi4py_include}/mpi4py/mpi4py.h")
+    message(FATAL_ERROR "VOLSTREAM_MPI with the Python module needs mpi4py for "
+                        "${Python3_EXECUTABLE} (scripts/install-deps.sh --mpi installs "
+                        "python3-mpi4py), or -DVOLSTREAM_PYTHON=OFF")
+  endif()
+  target_include_directories(volstream_python PRIVATE ${mpi4py_include})
+  target_link_libraries(volstream_python PRIVATE volstream_distributed MPI::MPI_CXX)
+  target_compile_definitions(volstream_python PRIVATE VOLSTREAM_MPI=1)
+else()
+  target_compile_definitions(volstream_python PRIVATE VOLSTREAM_MPI=0)
+endif()
 
 # The pure-Python half sits beside the extension so that PYTHONPATH=build/python imports it.
 set(volstream_python_sources __init__.py hybon.py dtht.py)
@@ -61,4 +79,14 @@ if(VOLSTREAM_BUILD_TESTS)
            COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/apps/examples/notebook.py
                    ${CMAKE_CURRENT_BINARY_DIR}/notebook-out)
   set_tests_properties(python.notebook_example PROPERTIES LABELS python ENVIRONMENT "${env}")
+  # MPI builds: the module with an mpi4py communicator under mpirun (`ctest -L mpi`).
+  if(VOLSTREAM_MPI)
+    foreach(n 2 3)
+      add_test(NAME python.mpi_render_${n}
+               COMMAND ${MPIEXEC_EXECUTABLE} --oversubscribe -n ${n} ${Python3_EXECUTABLE}
+                       ${CMAKE_CURRENT_SOURCE_DIR}/tests/mpi_render_check.py)
+      set_tests_properties(python.mpi_render_${n} PROPERTIES LABELS mpi TIMEOUT 300
+                           ENVIRONMENT "${env};OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
+    endforeach()
+  endif()
 endif()

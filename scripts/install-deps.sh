@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages volstream builds and runs with, when any of them is missing.
 # Usage: scripts/install-deps.sh [--bench] [--mpi]   (--bench adds what the Python comparison scripts
-# use; --mpi adds Open MPI and IceT (from ParaView, about 565 MB) for -DVOLSTREAM_MPI=ON)
+# use; --mpi adds Open MPI, IceT (from ParaView, about 565 MB) and mpi4py for -DVOLSTREAM_MPI=ON)
 set -euo pipefail
 
 packages=(
@@ -19,7 +19,7 @@ packages=(
 for arg in "$@"; do
   case "$arg" in
     --bench) packages+=(python3-numpy python3-matplotlib python3-zfpy) ;;  # zfpy: bench/dtht_vs_zfp.py
-    --mpi) packages+=(libopenmpi-dev openmpi-bin paraview-dev) ;;
+    --mpi) packages+=(libopenmpi-dev openmpi-bin paraview-dev python3-mpi4py) ;;  # mpi4py: the module's comm=
     *) ;;  # other arguments are ignored, as before
   esac
 done

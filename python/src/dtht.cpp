@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 
+#include "comm.h"
 #include "common.h"
 #include "volstream/dtht/active_set.h"
 #include "volstream/dtht/builder.h"
@@ -282,13 +283,32 @@ std::unique_ptr<Player> play(const DthtStore& s, int64_t t0, int64_t t1, const p
                                     mode == "direct");
 }
 
-std::unique_ptr<DthtStore> openStore(const py::object& pathArg) {
+std::unique_ptr<DthtStore> openStore(const py::object& pathArg, const py::object& comm) {
     const auto path = pathOf(pathArg);
     if (!path) raise(invalidArgument("dtht.open: path must be a str or os.PathLike"));
     Result<std::shared_ptr<io::DthtReader>> r = [&] {
         py::gil_scoped_release nogil;
         return io::DthtReader::open(*path);
     }();
+    if (!comm.is_none()) {
+#if VOLSTREAM_MPI
+        // Every rank opens it: the first failure raises on every rank, and every rank must have
+        // opened the same store (its geometry, steps, bins, bound and range).
+        uint64_t digest = 0;
+        if (r.ok()) {
+            const io::DthtHeader& h = (*r)->header();
+            const std::string what = toString(h.dims) + "|" + std::to_string(h.steps) + "|" +
+                                     std::to_string(h.bins) + "|" + std::to_string(h.brick) + "|" +
+                                     std::to_string(h.lambda) + "|" + std::to_string(h.rangeMin) +
+                                     "|" + std::to_string(h.rangeMax) + "|" +
+                                     std::to_string(h.parts.size());
+            digest = dist::hashBytes(what);
+        }
+        checkEverywhere(commFrom(comm, "dtht.open"), r.status(), digest, "dtht.open");
+#else
+        refuseCommWithoutMpi("dtht.open");
+#endif
+    }
     return std::make_unique<DthtStore>(unwrap(std::move(r)), *path);
 }
 
@@ -345,7 +365,11 @@ void registerDtht(py::module_& m) {
              "voxels_added, voxels_removed, ms. Bad steps or mode raise at the call.",
              py::keep_alive<0, 1>());
 
-    d.def("open", &openStore, py::arg("path"), "open(path) -> Store: opens a .dtht store.");
+    d.def("open", &openStore, py::arg("path"), py::arg("comm") = py::none(),
+          "open(path, comm=None) -> Store: opens a .dtht store. With comm (an mpi4py "
+          "communicator; modules built with MPI), collective: every rank opens it, the first "
+          "failure raises on every rank naming its rank, and ranks that opened different stores "
+          "raise.");
     d.def("build", &build, py::arg("series"), py::arg("out"), py::arg("lam") = 0.01,
           py::arg("bins") = 100, py::arg("brick") = 32, py::arg("keyframes") = "first",
           py::arg("codec") = py::none(), py::arg("list_threshold") = py::none(),

@@ -3,6 +3,7 @@
 #include <cstring>
 #include <mutex>
 
+#include "comm.h"
 #include "common.h"
 #include "volstream/cl/context.h"
 #include "volstream/hybon/builder.h"
@@ -232,13 +233,27 @@ class Store {
     std::string m_path;
 };
 
-std::unique_ptr<Store> openStore(const py::object& pathArg) {
+std::unique_ptr<Store> openStore(const py::object& pathArg, const py::object& comm) {
     const auto path = pathOf(pathArg);
     if (!path) raise(invalidArgument("hybon.open: path must be a str or os.PathLike"));
     Result<std::shared_ptr<hybon::HybonStore>> s = [&] {
         py::gil_scoped_release nogil;
         return hybon::HybonStore::open(*path);
     }();
+    if (!comm.is_none()) {
+#if VOLSTREAM_MPI
+        // Every rank opens it: the first failure raises on every rank, and every rank must have
+        // opened the same store (its header).
+        uint64_t digest = 0;
+        if (s.ok()) {
+            const std::vector<uint8_t> h = io::encodeHybonHeader((*s)->header());
+            digest = dist::hashBytes(std::string(h.begin(), h.end()));
+        }
+        checkEverywhere(commFrom(comm, "hybon.open"), s.status(), digest, "hybon.open");
+#else
+        refuseCommWithoutMpi("hybon.open");
+#endif
+    }
     return std::make_unique<Store>(unwrap(std::move(s)), *path);
 }
 
@@ -305,8 +320,11 @@ void registerHybon(py::module_& m) {
                    std::to_string(s.header().levels) + " levels>";
         });
 
-    h.def("open", &openStore, py::arg("path"),
-          "open(path) -> Store: opens a .hybon store (header and index; payloads on demand).");
+    h.def("open", &openStore, py::arg("path"), py::arg("comm") = py::none(),
+          "open(path, comm=None) -> Store: opens a .hybon store (header and index; payloads on "
+          "demand). With comm (an mpi4py communicator; modules built with MPI), collective: "
+          "every rank opens it, the first failure raises on every rank naming its rank, and "
+          "ranks that opened different stores raise.");
     h.def("build", &build, py::arg("source"), py::arg("out"), py::arg("filter") = "box",
           py::arg("brick") = 32, py::arg("codec") = py::none(), py::arg("progress") = py::none(),
           py::arg("spacing") = py::none(), py::arg("origin") = py::none(), py::arg("epsilon") = 0.0,

@@ -6,12 +6,16 @@
 #include <filesystem>
 #include <mutex>
 
+#include "comm.h"
 #include "common.h"
 #include "volstream/cl/context.h"
 #include "volstream/hybon/store.h"
 #include "volstream/io/dtht_format.h"
 #include "volstream/render/memory_source.h"
 #include "volstream/render/scene.h"
+#if VOLSTREAM_MPI
+#include "volstream/distributed/render.h"
+#endif
 
 namespace vs::python {
 namespace {
@@ -51,7 +55,7 @@ render::Scene parseWith(const std::string& key, const py::handle& value) {
 class PyRenderer {
   public:
     PyRenderer(const py::object& sceneArg, int64_t brick, const std::string& filter,
-               const py::object& memoryBudget) {
+               const py::object& memoryBudget, const py::object& comm) {
         if (brick < 1 || brick > 1024)
             raise(invalidArgument("Renderer: brick " + std::to_string(brick) +
                                   " must be a power of two, 8 to 128"));
@@ -101,15 +105,38 @@ class PyRenderer {
             }
             m_arrayMode = true;
         }
+#if VOLSTREAM_MPI
+        std::optional<dist::Comm> onComm;
+        if (!comm.is_none()) {
+            onComm = commFrom(comm, "Renderer");
+            m_commObject = comm;  // mpi4py's communicator outlives the renderer's use of it
+        }
+#else
+        if (!comm.is_none()) refuseCommWithoutMpi("Renderer");
+#endif
         Status s;
         {
             py::gil_scoped_release nogil;
             s = open(parsed, mo, ro);
+#if VOLSTREAM_MPI
+            // Distributed: every rank opened its scene, or every rank raises the first failure.
+            if (onComm) {
+                s = dist::agree(s, *onComm);
+                if (s.ok()) {
+                    Result<std::unique_ptr<dist::DistributedRender>> d =
+                        dist::DistributedRender::attach(*onComm, *m_renderer);
+                    if (d.ok())
+                        m_dist = std::move(d).value();
+                    else
+                        s = d.status();
+                }
+            }
+#endif
         }
         check(s);
     }
 
-    py::array render(const py::object& outArg, bool premultiplied) {
+    py::object render(const py::object& outArg, bool premultiplied) {
         const auto [w, h] = imageSize();
         py::array out;
         if (outArg.is_none()) {
@@ -138,17 +165,35 @@ class PyRenderer {
             std::lock_guard<std::mutex> lock(m_mutex);
             // Straight alpha comes out of the compositing kernel: no second pass here. The stats
             // JSON is made when asked for (`stats`), not every frame.
-            Result<render::FrameStats> st =
-                m_renderer->render(px, premultiplied ? render::Renderer::Alpha::kPremultiplied
-                                                     : render::Renderer::Alpha::kStraight);
-            if (st.ok()) {
-                m_last = *st;
-                m_haveFrame = true;
-            } else {
-                s = st.status();
+            const auto alpha = premultiplied ? render::Renderer::Alpha::kPremultiplied
+                                             : render::Renderer::Alpha::kStraight;
+#if VOLSTREAM_MPI
+            if (m_dist) {
+                Result<dist::DistributedFrameStats> d = m_dist->render(px, alpha);
+                if (d.ok()) {
+                    m_last = d->stats;
+                    m_lastJson = d->toJson();
+                    m_haveFrame = true;
+                } else {
+                    s = d.status();
+                }
+            } else
+#endif
+            {
+                Result<render::FrameStats> st = m_renderer->render(px, alpha);
+                if (st.ok()) {
+                    m_last = *st;
+                    m_haveFrame = true;
+                } else {
+                    s = st.status();
+                }
             }
         }
         check(s);
+#if VOLSTREAM_MPI
+        // Only rank 0 has the image: the others get None (or their `out`, untouched).
+        if (m_dist && m_dist->comm().rank() != 0 && outArg.is_none()) return py::none();
+#endif
         return out;
     }
 
@@ -156,7 +201,7 @@ class PyRenderer {
         std::string j;
         {
             std::lock_guard<std::mutex> lock(m_mutex);
-            if (m_haveFrame) j = m_last.toJson();
+            if (m_haveFrame) j = m_lastJson.empty() ? m_last.toJson() : m_lastJson;
         }
         if (j.empty()) return py::dict();
         return py::module_::import("json").attr("loads")(j);
@@ -399,8 +444,13 @@ class PyRenderer {
     std::unique_ptr<ClContext> m_ctx;
     std::shared_ptr<render::MemorySource> m_memory;
     std::unique_ptr<render::Renderer> m_renderer;
+#if VOLSTREAM_MPI
+    py::object m_commObject;
+    std::unique_ptr<dist::DistributedRender> m_dist;  // after m_renderer: destroyed before it
+#endif
     std::mutex m_mutex;
     render::FrameStats m_last;
+    std::string m_lastJson;  // a distributed frame's stats, with the per-rank "mpi" object
     bool m_haveFrame = false;
 };
 
@@ -409,7 +459,7 @@ class PyRenderer {
 void registerRenderer(py::module_& m) {
     py::class_<PyRenderer>(
         m, "Renderer",
-        "Renderer(scene, brick=32, filter='box', memory_budget=None)\n\n"
+        "Renderer(scene, brick=32, filter='box', memory_budget=None, comm=None)\n\n"
         "Renders a scene: a dict with the keys of the scene JSON (docs/SCENE.md). `data` is a "
         ".hybon path, {'dtht': path, 'time': t, 'range': [lo, hi]}, or a C-contiguous 3D numpy "
         "array (z, y, x) of any engine sample type drawn in place (float32) or through one "
@@ -419,10 +469,14 @@ void registerRenderer(py::module_& m) {
         "from several threads are serialized); several renderers may run in parallel threads, "
         "each on its own OpenCL context. memory_budget bounds everything the renderer keeps "
         "(bytes, or text such as '256M'): the scene's memory_budget key, given here instead; "
-        "without either, 1 GiB.")
-        .def(py::init<const py::object&, int64_t, const std::string&, const py::object&>(),
+        "without either, 1 GiB. comm (an mpi4py communicator; modules built with MPI): every "
+        "rank of it makes the same calls, draws its slab of the level's bricks, and IceT blends "
+        "the slabs in view order: render() returns the image on rank 0 and None on the others; "
+        "stats gain an 'mpi' object (per-rank times and counts). The level must be fixed.")
+        .def(py::init<const py::object&, int64_t, const std::string&, const py::object&,
+                      const py::object&>(),
              py::arg("scene"), py::arg("brick") = 32, py::arg("filter") = "box",
-             py::arg("memory_budget") = py::none())
+             py::arg("memory_budget") = py::none(), py::arg("comm") = py::none())
         .def("render", &PyRenderer::render, py::arg("out") = py::none(),
              py::arg("premultiplied") = false,
              "render(out=None, premultiplied=False) -> (height, width, 4) float32 RGBA\n\n"
