@@ -1,8 +1,8 @@
 """The Python module with an mpi4py communicator (issue 19), run under mpirun by ctest -L mpi
 (python/CMakeLists.txt, at 2 and 3 ranks): a distributed Renderer draws the single-process
 image (rank 0 gets it, the others None), across camera, level and mode changes; stores open on
-every rank; a rank that fails or disagrees makes every rank raise, naming it, and the renderer
-goes on afterwards. Exits non-zero on the first failed check, on every rank."""
+every rank; a split communicator draws alone; a rank that fails or disagrees makes every rank
+raise, naming it, and the renderer goes on afterwards. Exits non-zero on the first failed check, on every rank."""
 import os
 import sys
 import tempfile
@@ -98,6 +98,17 @@ dist.set_camera(eye=single.camera["eye"])
 got = dist.render()
 want = single.render()
 check(rank != 0 or rmse(got, want) < 1e-3, "the frame after a refused one")
+
+# The application's own communicator: the world split in two halves, each drawing alone.
+sub = comm.Split(rank % 2, rank)
+half = volstream.Renderer(scene, comm=sub)
+half.set_level(1)
+half.set_camera(eye=single.camera["eye"])
+got = half.render()
+want = single.render()
+check(got is None if sub.Get_rank() != 0 else rmse(got, want) < 1e-3,
+      "a renderer on a split communicator")
+check(half.stats["mpi"]["ranks"] == sub.Get_size(), "the split communicator's rank count")
 
 # An automatic level cannot be distributed (ranks could choose differently).
 auto = dict(scene, level={"auto": True, "budget_ms": 50})
