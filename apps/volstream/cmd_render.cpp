@@ -1,6 +1,8 @@
 // `volstream render SCENE.json -o OUT.png`: one frame of a scene (DESIGN §5) through OpenImageIO,
 // with --stats (what ran, what it cost), --repeat (median frame time) and --progressive (coarse
 // to fine levels, one image each).
+#include <malloc.h>  // mallopt (glibc)
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -69,6 +71,12 @@ namespace {
 
 Status runRender(const RenderArgs& a) {
     if (a.repeat < 1) return invalidArgument("--repeat must be at least 1");
+    // One malloc arena for every thread, before the renderer starts its loader's: brick payloads
+    // are allocated on the workers and freed on the drawing thread, and with an arena per thread
+    // the freed ones were kept apart from where the next were allocated. Measured on the 8 GiB
+    // store under a 256 MiB budget (docs/BENCHMARKS.md): peak RSS 737-801 MB -> 646-652 MB at
+    // level 1, frame time within the run-to-run spread.
+    mallopt(M_ARENA_MAX, 1);
 #if VOLSTREAM_MPI
     if (dist::active()) {
         if (a.progressive || !a.compare.empty() || a.alpha != "premultiplied" || !a.method.empty())
