@@ -79,6 +79,15 @@ ActiveSet::ActiveSet(std::shared_ptr<const io::DthtReader> store, ActiveSetOptio
     m_saved.resize(static_cast<size_t>(n));
     m_changedGen.assign(static_cast<size_t>(n), 0);
     m_order = io::bonBrickOrder(m_reader->header().brickGrid());
+    if (m_options.region) {
+        const Dims3 g = m_reader->header().brickGrid();
+        const auto& [lo, hi] = *m_options.region;
+        m_keep.assign(static_cast<size_t>(n), 0);
+        for (int64_t bz = std::max<int64_t>(0, lo[2]); bz < std::min(g.z, hi[2]); ++bz)
+            for (int64_t by = std::max<int64_t>(0, lo[1]); by < std::min(g.y, hi[1]); ++by)
+                for (int64_t bx = std::max<int64_t>(0, lo[0]); bx < std::min(g.x, hi[0]); ++bx)
+                    m_keep[static_cast<size_t>((bz * g.y + by) * g.x + bx)] = 1;
+    }
 }
 
 std::pair<int, int> ActiveSet::binsFor(double lo, double hi) const {
@@ -296,6 +305,8 @@ void ActiveSet::rollback() {
             // Decoded before, so it decodes again, up to the leaf where it failed if it did.
             (void)m_reader->decodeSet(
                 u.kind, u.t, u.bin, view(u.bytes), [&](const io::DthtLeaf& leaf) {
+                    // Leaves outside the region were skipped, and not counted, when it was applied.
+                    if (!holds(leaf.brick)) return;
                     if (seen++ >= u.leaves) return;
                     ActiveBrick& ab = *m_map[static_cast<size_t>(leaf.brick)];
                     const float absent = std::numeric_limits<float>::quiet_NaN();
@@ -467,6 +478,7 @@ Status ActiveSet::apply(Map& map, DthtSetKind kind, int64_t t, int bin, bool add
     Status bad;  // a leaf this set must not apply: it and the leaves after it are skipped
     Status s = m_reader->decodeSet(kind, t, bin, view(bytes), [&](const io::DthtLeaf& leaf) {
         if (!bad.ok()) return;
+        if (!holds(leaf.brick)) return;  // outside the region: not held here
         // Plain pointers: the rare keepOld() call must not make the compiler reload them.
         const uint32_t* idx = leaf.index.data();
         const float* src = leaf.value.data();

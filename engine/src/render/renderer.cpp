@@ -41,6 +41,7 @@ void Renderer::Impl::useSource(std::shared_ptr<RenderSource> s) {
     pool->clear();
     openPath.clear();
     source = std::move(s);
+    regionSent = false;
 }
 
 Status Renderer::Impl::openData(const SceneData& d) {
@@ -216,6 +217,10 @@ Result<FrameStats> Renderer::Impl::render(float* rgba, Alpha alpha) {
         balanceMemory();                        // the pool gets what the rest leaves
         VS_RETURN_IF_ERROR(setUpView(fr, st));  // camera, level, tables, kernel parameters
         lastView = fr.view, lastSpace = fr.space, lastViewLevel = fr.level, haveView = true;
+        if (!regionSent) {  // a source may keep only what the region's tiles read
+            VS_RETURN_IF_ERROR(source->setRegion(region));
+            regionSent = true;
+        }
         const uint64_t read0 = source->storageBytesRead();
         VS_RETURN_IF_ERROR(collectBricks(fr, st));  // classify, cull, reuse cached tiles
         sortBricks(fr, st);                         // back-to-front order, occlusion batches
@@ -397,7 +402,13 @@ std::pair<double, double> Renderer::valueRange() const {
 }
 void Renderer::dropTiles() { m_impl->tileCache->dropAll(); }
 
-void Renderer::setBrickRegion(const std::optional<BrickRegion>& region) { m_impl->region = region; }
+void Renderer::setBrickRegion(const std::optional<BrickRegion>& region) {
+    const auto& was = m_impl->region;
+    const bool same = region.has_value() == was.has_value() &&
+                      (!region || (region->lo == was->lo && region->hi == was->hi));
+    m_impl->region = region;
+    if (!same) m_impl->regionSent = false;
+}
 
 Result<Dims3> Renderer::brickGrid(uint32_t level) const {
     if (!m_impl->source) return invalidArgument("renderer: no scene set");

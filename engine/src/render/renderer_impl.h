@@ -134,6 +134,7 @@ struct Renderer::Impl {
     // Distributed rendering: the bricks this renderer draws (all when unset), and the last
     // frame's view and voxel space, which order the ranks' regions for compositing.
     std::optional<BrickRegion> region;
+    bool regionSent = false;  // the source has been told `region` (RenderSource::setRegion)
     View lastView;
     LevelSpace lastSpace;
     uint32_t lastViewLevel = 0;

@@ -3,10 +3,12 @@
 // optional asynchronous prefetch of the next step's arrows through a BrickLoader.
 #pragma once
 
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <unordered_map>
@@ -81,6 +83,11 @@ struct ActiveSetOptions {
     /// drives the executor itself (a ManualExecutor: `[&] { return exec.runOne(); }`) does not
     /// wait forever. Empty: the query blocks on the future (the executor has its own threads).
     std::function<bool()> runPending;
+    /// Optional: only the leaf bricks with grid coordinates in [lo, hi) per axis are held (a
+    /// distributed render's rank: its region, plus the bricks its tiles' overlap reaches); the
+    /// leaves of other bricks are skipped as the sets are applied. Sets are still read whole.
+    /// Unset: every brick.
+    std::optional<std::array<std::array<int64_t, 3>, 2>> region;
 };
 
 /// What prefetch() did.
@@ -242,6 +249,10 @@ class ActiveSet {
     int m_k0 = 0, m_k1 = 0;
     int64_t m_count = 0;
     std::vector<int64_t> m_order;
+    std::vector<uint8_t> m_keep;  // options.region: 1 for the bricks held; empty = every brick
+    bool holds(int64_t brick) const {
+        return m_keep.empty() || m_keep[static_cast<size_t>(brick)] != 0;
+    }
     std::vector<int64_t> m_changed;
     // The call in progress: bricks it changed (m_changedGen[b] == m_gen marks one), undo records,
     // the bricks of a cleared map (all null outside a call), the voxel count before it.

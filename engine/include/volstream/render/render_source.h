@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <utility>
 
 #include "volstream/async/brick.h"
@@ -33,6 +34,11 @@ enum class BrickClass : uint8_t {
 /// samples, the overlap layer read from its + neighbours, or its uniform value): a brick changed
 /// since a frame is one whose version differs, and the renderer keys tiles and brick summaries
 /// by (key, version), so nothing stale is ever drawn.
+/// A box of brick coordinates of the drawn level, [lo, hi) per axis (x, y, z).
+struct BrickRegion {
+    std::array<int64_t, 3> lo{0, 0, 0}, hi{0, 0, 0};
+};
+
 struct SourceBrick {
     BrickClass kind = BrickClass::kEmpty;
     float mu = 0.0f, sigma = 0.0f;  ///< kUniform
@@ -63,6 +69,14 @@ class RenderSource {
     /// prefetch (reads nobody stages any more are cancelled). Sources in memory ignore it.
     virtual void prefetch(uint32_t level, const std::vector<BrickKey>& keys) {
         (void)level, (void)keys;
+    }
+    /// Distributed rendering: only the bricks of `region` (of the level drawn) will be drawn
+    /// from now on (std::nullopt: all). A source that holds its data in memory may then keep only
+    /// what those bricks' tiles read (a DTHT field: the region and its overlap). Called by the
+    /// renderer before the first frame after a change.
+    virtual Status setRegion(const std::optional<BrickRegion>& region) {
+        (void)region;
+        return Status::Ok();
     }
     /// Payload bytes read from storage so far (a loader's count); 0 for sources in memory.
     virtual uint64_t storageBytesRead() const { return 0; }

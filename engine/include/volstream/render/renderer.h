@@ -121,11 +121,6 @@ struct PrefetchStats {
     double ms = 0;          ///< the call itself (it does not wait for the reads)
 };
 
-/// A box of brick coordinates of the drawn level, [lo, hi) per axis (x, y, z).
-struct BrickRegion {
-    std::array<int64_t, 3> lo{0, 0, 0}, hi{0, 0, 0};
-};
-
 /// Not thread-safe: one thread drives a renderer (brick reads run on its own workers).
 class Renderer {
   public:

@@ -2,6 +2,7 @@
 // its + neighbours, whose first layer its tile draws as overlap.
 #include "dtht_source.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <limits>
@@ -17,16 +18,73 @@ Result<std::shared_ptr<DthtSource>> DthtSource::open(const std::string& path, in
                                                      std::optional<std::array<double, 2>> range) {
     std::shared_ptr<DthtSource> s(new DthtSource());
     VS_ASSIGN_OR_RETURN(s->m_reader, io::DthtReader::open(path));
-    s->m_active = std::make_unique<dtht::ActiveSet>(s->m_reader);
     const auto& h = s->m_reader->header();
-    const auto r = range ? *range : std::array<double, 2>{h.rangeMin, h.rangeMax};
-    auto q = s->m_active->reset(time, r[0], r[1]);
-    if (!q.ok()) return q.status();
     s->m_brickVersion.assign(size_t(h.brickCount()), 0);
-    s->m_field.assign(size_t(h.dims.count()), std::numeric_limits<float>::quiet_NaN());
-    for (auto& v : s->m_brickVersion) v = s->m_versionCounter++;
-    s->m_active->materialize(s->m_field.data());
+    VS_RETURN_IF_ERROR(
+        s->load(time, range ? *range : std::array<double, 2>{h.rangeMin, h.rangeMax}, {}));
     return s;
+}
+
+Status DthtSource::load(int64_t time, std::array<double, 2> range,
+                        const std::optional<BrickRegion>& region) {
+    const auto& h = m_reader->header();
+    dtht::ActiveSetOptions o;
+    Box3 fieldBox{{0, 0, 0}, h.dims};
+    if (region) {
+        // The region's bricks and the + neighbours whose first voxel layer its tiles draw.
+        const Dims3 g = h.brickGrid();
+        const int64_t B = h.brick;
+        std::array<int64_t, 3> lo{}, hi{};
+        for (int a = 0; a < 3; ++a) {
+            lo[size_t(a)] = std::clamp<int64_t>(region->lo[size_t(a)], 0, g[a]);
+            hi[size_t(a)] = std::clamp<int64_t>(region->hi[size_t(a)] + 1, lo[size_t(a)], g[a]);
+        }
+        o.region = {{lo, hi}};
+        fieldBox.lo = {lo[0] * B, lo[1] * B, lo[2] * B};
+        fieldBox.hi = {std::min(h.dims.x, hi[0] * B), std::min(h.dims.y, hi[1] * B),
+                       std::min(h.dims.z, hi[2] * B)};
+    }
+    auto active = std::make_unique<dtht::ActiveSet>(m_reader, o);
+    auto q = active->reset(time, range[0], range[1]);
+    if (!q.ok()) return q.status();
+    // Everything is new: the old field, active set and region go only once this one is in.
+    m_active = std::move(active);
+    m_range = range;
+    m_region = region;
+    m_fieldBox = fieldBox;
+    std::vector<float>(size_t(fieldBox.count()), std::numeric_limits<float>::quiet_NaN())
+        .swap(m_field);
+    for (auto& v : m_brickVersion) v = m_versionCounter++;
+    for (int64_t index : m_active->bricks()) copyBrick(index);
+    return Status::Ok();
+}
+
+Status DthtSource::setRegion(const std::optional<BrickRegion>& region) {
+    const bool same = region.has_value() == m_region.has_value() &&
+                      (!region || (region->lo == m_region->lo && region->hi == m_region->hi));
+    if (same) return Status::Ok();
+    return load(m_active->time(), m_range, region);
+}
+
+void DthtSource::copyBrick(int64_t index) {
+    const auto& h = m_reader->header();
+    const Box3 box = h.brickBox(index);
+    const Dims3 s = box.size(), f = m_fieldBox.size();
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    const dtht::ActiveBrick* b = m_active->brick(index);
+    for (int64_t z = 0; z < s.z; ++z)
+        for (int64_t y = 0; y < s.y; ++y) {
+            float* row =
+                m_field.data() +
+                size_t(((box.lo.z - m_fieldBox.lo.z + z) * f.y + box.lo.y - m_fieldBox.lo.y + y) *
+                           f.x +
+                       box.lo.x - m_fieldBox.lo.x);
+            if (b)
+                std::memcpy(row, b->value.data() + size_t((z * s.y + y) * s.x),
+                            size_t(s.x) * sizeof(float));
+            else
+                std::fill(row, row + s.x, nan);
+        }
 }
 
 Status DthtSource::setTime(int64_t t) {
@@ -45,6 +103,7 @@ Status DthtSource::setRange(double lo, double hi) {
         return Status::Ok();
     auto q = m_active->setRange(lo, hi);
     if (!q.ok()) return q.status();
+    m_range = {lo, hi};
     updateActive();
     return Status::Ok();
 }
@@ -61,24 +120,9 @@ double DthtSource::takeUpdateMs() {
 }
 
 void DthtSource::updateActive() {
-    const auto& h = m_reader->header();
-    const float nan = std::numeric_limits<float>::quiet_NaN();
     for (int64_t index : m_active->changedBricks()) {
         m_brickVersion[size_t(index)] = m_versionCounter++;
-        const Box3 box = h.brickBox(index);
-        const Dims3 s = box.size();
-        const dtht::ActiveBrick* b = m_active->brick(index);
-        for (int64_t z = 0; z < s.z; ++z)
-            for (int64_t y = 0; y < s.y; ++y) {
-                float* row =
-                    m_field.data() +
-                    size_t(((box.lo.z + z) * h.dims.y + box.lo.y + y) * h.dims.x + box.lo.x);
-                if (b)
-                    std::memcpy(row, b->value.data() + size_t((z * s.y + y) * s.x),
-                                size_t(s.x) * sizeof(float));
-                else
-                    std::fill(row, row + s.x, nan);
-            }
+        copyBrick(index);  // only held bricks change
     }
 }
 
@@ -107,15 +151,20 @@ Result<SourceBrick> DthtSource::classify(uint32_t level, int64_t bx, int64_t by,
 Result<uint64_t> DthtSource::stage(uint32_t level, const Box3& box, const SourceBrick& brick,
                                    float* out) {
     (void)level, (void)brick;
-    const Dims3 s = box.size();
-    const Dims3& d = m_reader->header().dims;
+    const Dims3 s = box.size(), f = m_fieldBox.size();
+    for (int a = 0; a < 3; ++a)
+        if (box.lo[a] < m_fieldBox.lo[a] || box.hi[a] > m_fieldBox.hi[a])
+            return internalError(m_reader->path() +
+                                 ": a brick outside the region this DTHT source holds was staged");
     float* dst = out;
     for (int64_t z = 0; z < s.z; ++z)
         for (int64_t y = 0; y < s.y; ++y, dst += s.x)
-            std::memcpy(
-                dst,
-                m_field.data() + size_t(((box.lo.z + z) * d.y + box.lo.y + y) * d.x + box.lo.x),
-                size_t(s.x) * sizeof(float));
+            std::memcpy(dst,
+                        m_field.data() + size_t(((box.lo.z - m_fieldBox.lo.z + z) * f.y + box.lo.y -
+                                                 m_fieldBox.lo.y + y) *
+                                                    f.x +
+                                                box.lo.x - m_fieldBox.lo.x),
+                        size_t(s.x) * sizeof(float));
     return uint64_t(0);
 }
 

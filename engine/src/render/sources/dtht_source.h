@@ -40,6 +40,10 @@ class DthtSource final : public RenderSource {
     Status setTime(int64_t t) override;
     Status setRange(double lo, double hi) override;
     double takeUpdateMs() override;
+    /// Holds only the region's bricks and the + neighbours its tiles' overlap reads: a new
+    /// active set restricted to them, loaded at the current step and range, and a field over
+    /// their voxels alone.
+    Status setRegion(const std::optional<BrickRegion>& region) override;
 
   private:
     DthtSource() = default;
@@ -50,7 +54,18 @@ class DthtSource final : public RenderSource {
     std::unique_ptr<dtht::ActiveSet> m_active;
     std::vector<uint64_t> m_brickVersion;
     uint64_t m_versionCounter = 1;
-    std::vector<float> m_field;  // the active set, materialised (NaN = not active)
+    /// Loads the active set at (time, range) for `region` (null: every brick) and materialises
+    /// its field; on failure nothing changes.
+    Status load(int64_t time, std::array<double, 2> range,
+                const std::optional<BrickRegion>& region);
+
+    /// Writes brick `index` of the active set (NaN where absent) into m_field.
+    void copyBrick(int64_t index);
+
+    std::vector<float> m_field;  // the active set over m_fieldBox, materialised (NaN = not active)
+    Box3 m_fieldBox;             // the voxels m_field covers: all of them, or a region's
+    std::array<double, 2> m_range{0, 0};  // the value range asked for
+    std::optional<BrickRegion> m_region;
     double m_updateMs = 0;
 };
 
