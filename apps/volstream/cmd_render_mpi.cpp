@@ -3,8 +3,8 @@
 // RGBA image over a transparent background; IceT blends the images in view order; rank 0 lays
 // the scene's background under them once (as the single-process compositor does) and writes the
 // image and the stats. With --steps (DTHT), every rank steps its active set through the steps
-// and rank 0 writes a frame per step first. Each rank still holds the whole DTHT field: only
-// the drawing is split.
+// and rank 0 writes a frame per step first. Each rank holds only its region's DTHT field (its
+// slab and the brick layer its tiles' overlap reads; the sets are still read whole).
 #if VOLSTREAM_MPI
 #include <algorithm>
 #include <cstdio>

@@ -131,6 +131,7 @@ Result<DistributedFrameStats> DistributedRender::render(float* rgba,
     out.rankBricksVisited = allGather(uint64_t(st.bricksVisited), c);
     out.rankSplats = allGather(uint64_t(st.splats), c);
     out.rankBytesRead = allGather(st.bytesRead, c);
+    out.rankSourceBytes = allGather(st.memory.source, c);
     const std::vector<uint64_t> tiles = allGather(uint64_t(st.tilesRendered), c);
     const std::vector<uint64_t> reused = allGather(uint64_t(st.tilesReused), c);
     const std::vector<uint64_t> storage = allGather(st.storageBytesRead, c);
@@ -177,6 +178,7 @@ std::string DistributedFrameStats::toJson() const {
     m["rank_composite_ms"] = rankCompositeMs;
     m["rank_bricks_visited"] = rankBricksVisited;
     m["rank_bytes_read"] = rankBytesRead;
+    m["rank_source_bytes"] = rankSourceBytes;
     m["rank_brick_layers"] = rankBrickLayers;
     j["mpi"] = m;
     return j.dump(2);

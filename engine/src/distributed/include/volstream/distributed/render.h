@@ -26,6 +26,7 @@ struct DistributedFrameStats {
     double compositeMs = 0;  ///< this rank's icetCompositeImage
     std::vector<double> rankRenderMs, rankCompositeMs;
     std::vector<uint64_t> rankBricksVisited, rankSplats, rankBytesRead;
+    std::vector<uint64_t> rankSourceBytes;  ///< what each rank's source holds (a DTHT field)
     std::vector<std::array<int64_t, 2>> rankBrickLayers;  ///< [lo, hi) along splitAxis
     /// The stats JSON (FrameStats::toJson) with an "mpi" object of the per-rank numbers.
     std::string toJson() const;
