@@ -510,13 +510,16 @@ int64_t HybonFile::find(uint32_t level, uint64_t nodeIndex) const {
     return it - m_records.begin();
 }
 
-Status HybonFile::readStored(size_t i, std::vector<uint8_t>& stored, Codec* codec,
-                             Box3* box) const {
+Result<HybonFile::Stored> HybonFile::readStored(size_t i) const {
     VS_CHECK_LT(i, m_records.size());
     const HybonRecord& r = m_records[i];
-    const std::string name = m_path + ": " + hybonBrickName(r, m_rootLevel);
+    Stored out;
+    out.name = m_path + ": " + hybonBrickName(r, m_rootLevel);
+    out.level = r.level;
+    const std::string& name = out.name;
     if (!r.hasPayload()) return invalidArgument(name + " has no payload");
     if (r.storedBytes > (uint64_t(1) << 34)) return corrupt(name + ": absurd payload size");
+    std::vector<uint8_t>& stored = out.bytes;
     stored.resize(r.storedBytes);
     size_t done = 0;
     while (done < stored.size()) {
@@ -528,13 +531,13 @@ Status HybonFile::readStored(size_t i, std::vector<uint8_t>& stored, Codec* code
     }
     if (checksum64(stored.data(), stored.size()) != r.checksum)
         return corrupt(name + ": checksum mismatch (the payload is damaged)");
-    *codec = (r.flags & kHybonRawPayload)        ? Codec::kNone
-             : (r.flags & kHybonLosslessPayload) ? m_header.losslessCodec
-                                                 : m_header.codec;
+    out.codec = (r.flags & kHybonRawPayload)        ? Codec::kNone
+                : (r.flags & kHybonLosslessPayload) ? m_header.losslessCodec
+                                                    : m_header.codec;
     int64_t bx = 0, by = 0, bz = 0;
     hybonNodeCoords(r.nodeIndex, r.level, m_rootLevel, &bx, &by, &bz);
-    *box = hybonBrickBox(hybonLevelDims(m_header.dims, r.level), bx, by, bz, m_header.brickSize);
-    return Status::Ok();
+    out.box = hybonBrickBox(hybonLevelDims(m_header.dims, r.level), bx, by, bz, m_header.brickSize);
+    return out;
 }
 
 Status HybonFile::storedToPacked(std::vector<uint8_t>& stored, Codec codec, const Box3& box,
@@ -559,47 +562,37 @@ Status HybonFile::storedToPacked(std::vector<uint8_t>& stored, Codec codec, cons
 }
 
 Status HybonFile::readPayload(size_t i, void* out, uint64_t outBytes) const {
-    std::vector<uint8_t> stored;
-    Codec codec = Codec::kNone;
-    Box3 box;
-    VS_RETURN_IF_ERROR(readStored(i, stored, &codec, &box));
-    const HybonRecord& r = m_records[i];
-    const std::string name = m_path + ": " + hybonBrickName(r, m_rootLevel);
-    if (outBytes != hybonPayloadBytes(box, r.level, m_header.hasNormals()))
-        return invalidArgument(
-            name + ": asked for " + std::to_string(outBytes) + " bytes of a payload of " +
-            std::to_string(hybonPayloadBytes(box, r.level, m_header.hasNormals())));
+    VS_ASSIGN_OR_RETURN(Stored p, readStored(i));
+    const uint64_t want = hybonPayloadBytes(p.box, p.level, m_header.hasNormals());
+    if (outBytes != want)
+        return invalidArgument(p.name + ": asked for " + std::to_string(outBytes) +
+                               " bytes of a payload of " + std::to_string(want));
     Status s;
-    if (codecIsLossy(codec)) {
+    if (codecIsLossy(p.codec)) {
         // zfp codes the float layout itself.
-        s = decodeHybonZfpPayload(stored.data(), stored.size(), box.size(), r.level,
+        s = decodeHybonZfpPayload(p.bytes.data(), p.bytes.size(), p.box.size(), p.level,
                                   m_header.hasNormals(), m_header.tolerance,
                                   static_cast<uint8_t*>(out), outBytes);
     } else if (m_packing.identity()) {
-        s = decodePayload(codec, stored.data(), stored.size(), out, outBytes);
+        s = decodePayload(p.codec, p.bytes.data(), p.bytes.size(), out, outBytes);
     } else {
         std::vector<uint8_t> packed;
-        s = storedToPacked(stored, codec, box, r.level, packed);
+        s = storedToPacked(p.bytes, p.codec, p.box, p.level, packed);
         if (s.ok())
-            s = m_packing.unpack(packed.data(), packed.size(), box.size(), r.level,
+            s = m_packing.unpack(packed.data(), packed.size(), p.box.size(), p.level,
                                  static_cast<uint8_t*>(out), outBytes);
     }
-    if (!s.ok()) return corrupt(name + ": " + s.message());
+    if (!s.ok()) return corrupt(p.name + ": " + s.message());
     return Status::Ok();
 }
 
 Status HybonFile::readPacked(size_t i, std::vector<uint8_t>& packed) const {
-    std::vector<uint8_t> stored;
-    Codec codec = Codec::kNone;
-    Box3 box;
-    VS_RETURN_IF_ERROR(readStored(i, stored, &codec, &box));
-    const HybonRecord& r = m_records[i];
-    const std::string name = m_path + ": " + hybonBrickName(r, m_rootLevel);
-    if (codecIsLossy(codec))
-        return invalidArgument(name + " is coded by " + codecName(codec) +
+    VS_ASSIGN_OR_RETURN(Stored p, readStored(i));
+    if (codecIsLossy(p.codec))
+        return invalidArgument(p.name + " is coded by " + codecName(p.codec) +
                                ", which has no packed form");
-    const Status s = storedToPacked(stored, codec, box, r.level, packed);
-    if (!s.ok()) return corrupt(name + ": " + s.message());
+    const Status s = storedToPacked(p.bytes, p.codec, p.box, p.level, packed);
+    if (!s.ok()) return corrupt(p.name + ": " + s.message());
     return Status::Ok();
 }
 

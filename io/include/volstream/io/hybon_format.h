@@ -197,8 +197,16 @@ class HybonFile {
 
   private:
     HybonFile() = default;
-    /// Record `i`'s stored bytes, checksum checked, with the codec they are in and the brick's box.
-    Status readStored(size_t i, std::vector<uint8_t>& stored, Codec* codec, Box3* box) const;
+    /// Record `i`'s stored bytes, checksum checked, with the codec they are in, the brick's box
+    /// and level, and its name for messages.
+    struct Stored {
+        std::vector<uint8_t> bytes;
+        Codec codec = Codec::kNone;
+        Box3 box;
+        uint32_t level = 0;
+        std::string name;
+    };
+    Result<Stored> readStored(size_t i) const;
     /// Stored bytes (consumed) in `codec` to the packed plane-by-plane layout.
     Status storedToPacked(std::vector<uint8_t>& stored, Codec codec, const Box3& box,
                           uint32_t level, std::vector<uint8_t>& packed) const;
