@@ -56,6 +56,40 @@ class PyRenderer {
   public:
     PyRenderer(const py::object& sceneArg, int64_t brick, const std::string& filter,
                const py::object& memoryBudget, const py::object& comm) {
+#if VOLSTREAM_MPI
+        std::optional<dist::Comm> onComm;
+        if (!comm.is_none()) {
+            onComm = commFrom(comm, "Renderer");
+            m_commObject = comm;  // mpi4py's communicator outlives the renderer's use of it
+        }
+        try {
+            setUp(sceneArg, brick, filter, memoryBudget, onComm);
+        } catch (const StatusError& e) {
+            // A rank that fails before the collective opening (its scene does not parse) still
+            // takes part in the agreement the others wait in, so that every rank raises.
+            if (onComm && !m_agreed) {
+                Status all;
+                {
+                    py::gil_scoped_release nogil;
+                    all = dist::agree(e.status, *onComm);
+                }
+                raise(all);
+            }
+            throw;
+        }
+#else
+        if (!comm.is_none()) refuseCommWithoutMpi("Renderer");
+        setUp(sceneArg, brick, filter, memoryBudget);
+#endif
+    }
+
+#if VOLSTREAM_MPI
+    void setUp(const py::object& sceneArg, int64_t brick, const std::string& filter,
+               const py::object& memoryBudget, const std::optional<dist::Comm>& onComm) {
+#else
+    void setUp(const py::object& sceneArg, int64_t brick, const std::string& filter,
+               const py::object& memoryBudget) {
+#endif
         if (brick < 1 || brick > 1024)
             raise(invalidArgument("Renderer: brick " + std::to_string(brick) +
                                   " must be a power of two, 8 to 128"));
@@ -105,15 +139,6 @@ class PyRenderer {
             }
             m_arrayMode = true;
         }
-#if VOLSTREAM_MPI
-        std::optional<dist::Comm> onComm;
-        if (!comm.is_none()) {
-            onComm = commFrom(comm, "Renderer");
-            m_commObject = comm;  // mpi4py's communicator outlives the renderer's use of it
-        }
-#else
-        if (!comm.is_none()) refuseCommWithoutMpi("Renderer");
-#endif
         Status s;
         {
             py::gil_scoped_release nogil;
@@ -122,6 +147,7 @@ class PyRenderer {
             // Distributed: every rank opened its scene, or every rank raises the first failure.
             if (onComm) {
                 s = dist::agree(s, *onComm);
+                m_agreed = true;
                 if (s.ok()) {
                     Result<std::unique_ptr<dist::DistributedRender>> d =
                         dist::DistributedRender::attach(*onComm, *m_renderer);
@@ -447,6 +473,7 @@ class PyRenderer {
 #if VOLSTREAM_MPI
     py::object m_commObject;
     std::unique_ptr<dist::DistributedRender> m_dist;  // after m_renderer: destroyed before it
+    bool m_agreed = false;                            // the constructor's agreement on opening ran
 #endif
     std::mutex m_mutex;
     render::FrameStats m_last;

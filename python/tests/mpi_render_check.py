@@ -110,6 +110,10 @@ check(got is None if sub.Get_rank() != 0 else rmse(got, want) < 1e-3,
       "a renderer on a split communicator")
 check(half.stats["mpi"]["ranks"] == sub.Get_size(), "the split communicator's rank count")
 
+# A scene that does not parse on one rank: every rank raises, naming it (none waits forever).
+bad = dict(scene, **({"no_such_key": 1} if rank == size - 1 else {}))
+raises_everywhere(lambda: volstream.Renderer(bad, comm=comm), [f"rank {size - 1}", "no_such_key"])
+
 # An automatic level cannot be distributed (ranks could choose differently).
 auto = dict(scene, level={"auto": True, "budget_ms": 50})
 a = volstream.Renderer(auto, comm=comm)
