@@ -15,14 +15,22 @@ namespace vs::io {
 
 namespace {
 
+// Samples are loaded with memcpy: `in` need not be aligned to the sample size (a packed HYBON
+// level-0 plane of 8-byte samples follows the previous plane's 2-byte normals). On x86 the copy is
+// a plain load.
 template <typename In, typename Out>
 void convertTyped(const void* in, int64_t count, double scale, double offset, Out* out) {
-    const In* p = static_cast<const In*>(in);
+    const auto* p = static_cast<const unsigned char*>(in);
+    auto load = [p](int64_t i) {
+        In v;
+        std::memcpy(&v, p + size_t(i) * sizeof(In), sizeof(In));
+        return v;
+    };
     if (scale == 1.0 && offset == 0.0) {
-        for (int64_t i = 0; i < count; ++i) out[i] = static_cast<Out>(p[i]);
+        for (int64_t i = 0; i < count; ++i) out[i] = static_cast<Out>(load(i));
     } else {
         for (int64_t i = 0; i < count; ++i)
-            out[i] = static_cast<Out>(static_cast<double>(p[i]) * scale + offset);
+            out[i] = static_cast<Out>(static_cast<double>(load(i)) * scale + offset);
     }
 }
 
