@@ -133,6 +133,24 @@ int main(int argc, char** argv) {
                          (refused.ok() ? std::string("a frame") : refused.status().toString())));
     }
     if (!allOk(ok, MPI_COMM_WORLD)) return finish(1);
+
+    // A scene set on the renderer after attach(), with its own background: taken over at the
+    // next frame, the image still equals one process' (the background laid under it once).
+    {
+        vs::render::Scene s2 = scene;
+        s2.image.background = {0.3f, 0.2f, 0.1f, 1.0f};
+        ok = (*mine)->setScene(s2).ok() && (*single)->setScene(s2).ok();
+        auto again = (*d)->render(got.data(), vs::render::Renderer::Alpha::kPremultiplied);
+        ok = ok && (again.ok() || fail(again.status().toString()));
+        if (ok && comm->rank() == 0) {
+            ok = (*single)->render(want.data()).ok();
+            double sum = 0;
+            for (size_t i = 0; i < n; ++i) sum += (got[i] - want[i]) * (got[i] - want[i]);
+            const double rmse = std::sqrt(sum / double(n));
+            ok = ok && (rmse < 1e-3 || fail("after setScene: RMSE " + std::to_string(rmse)));
+        }
+    }
+    if (!allOk(ok, MPI_COMM_WORLD)) return finish(1);
     d->reset();
     MPI_Comm_free(&half);
     if (worldRank == 0) std::printf("embed_check: ok on %d ranks (two halves)\n", worldSize);

@@ -84,6 +84,14 @@ Result<DistributedFrameStats> DistributedRender::render(float* rgba,
                                                         render::Renderer::Alpha alpha) {
     const Comm& c = m_comm;
     render::Renderer& r = m_renderer;
+    if (r.scene().image.background != std::array<float, 4>{0, 0, 0, 0}) {
+        // A scene set since attach() brought its own background: it goes under the blended
+        // image, and the ranks draw over nothing again.
+        render::Scene s = r.scene();
+        m_background = s.image.background;
+        s.image.background = {0, 0, 0, 0};
+        VS_RETURN_IF_ERROR(agree(r.setScene(s), c));
+    }
     const render::Scene& scene = r.scene();
     VS_RETURN_IF_ERROR(agree(scene.level.automatic
                                  ? unsupported("a distributed render needs a fixed level (every "

@@ -38,8 +38,9 @@ struct DistributedFrameStats {
 class DistributedRender {
   public:
     /// Collective. Takes over the renderer's image background: the ranks draw over a
-    /// transparent one, and rank 0 lays the scene's under the blended image. `renderer` must
-    /// outlive this.
+    /// transparent one, and rank 0 lays the scene's under the blended image (a scene set on the
+    /// renderer later is taken over the same way at the next frame). `renderer` must outlive
+    /// this.
     static Result<std::unique_ptr<DistributedRender>> attach(const Comm& comm,
                                                              render::Renderer& renderer);
     ~DistributedRender();
