@@ -1,5 +1,6 @@
 // A .dtht store as a render source: the active set of (step, value range), materialised into one
-// field; a time step or range change gives new versions to just the bricks it changed.
+// field (over every brick, or over a distributed rank's region and the brick layer its overlap
+// reads); a time step or range change gives new versions to just the bricks it changed.
 #pragma once
 
 #include <memory>
