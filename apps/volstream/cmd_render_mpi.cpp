@@ -69,16 +69,6 @@ Result<Local> openLocal(const MpiRenderArgs& a) {
     return Result<Local>(std::move(l));
 }
 
-/// Every rank's hashes against rank 0's: the first rank that differs, named.
-Status sameEverywhere(uint64_t value, const char* what) {
-    const std::vector<uint64_t> all = dist::allGather(value);
-    for (size_t r = 1; r < all.size(); ++r)
-        if (all[r] != all[0])
-            return invalidArgument("rank " + std::to_string(r) + " has another " + what +
-                                   " than rank 0: refusing to render");
-    return Status::Ok();
-}
-
 }  // namespace
 
 Status runRenderMpi(const MpiRenderArgs& a) {
@@ -90,8 +80,8 @@ Status runRenderMpi(const MpiRenderArgs& a) {
         VS_RETURN_IF_ERROR(dist::agree(opened.status()));
         l = std::move(*opened);
     }
-    VS_RETURN_IF_ERROR(sameEverywhere(l.sceneHash, "scene file"));
-    VS_RETURN_IF_ERROR(sameEverywhere(l.storeHash, "store (its header or size)"));
+    VS_RETURN_IF_ERROR(dist::sameEverywhere(l.sceneHash, "scene file"));
+    VS_RETURN_IF_ERROR(dist::sameEverywhere(l.storeHash, "store (its header or size)"));
     render::Renderer& r = *l.renderer;
     Result<std::unique_ptr<dist::DistributedRender>> attached =
         dist::DistributedRender::attach(dist::Comm::world(), r);

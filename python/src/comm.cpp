@@ -37,11 +37,8 @@ void checkEverywhere(const dist::Comm& comm, const Status& local, uint64_t diges
         py::gil_scoped_release nogil;
         s = dist::agree(local, comm);
         if (s.ok()) {
-            const std::vector<uint64_t> all = dist::allGather(digest, comm);
-            for (size_t r = 1; r < all.size() && s.ok(); ++r)
-                if (all[r] != all[0])
-                    s = invalidArgument(what + ": rank " + std::to_string(r) +
-                                        " opened another store than rank 0");
+            s = dist::sameEverywhere(digest, "store", comm);
+            if (!s.ok()) s = Status(s.code(), what + ": " + s.message());
         }
     }
     check(s);

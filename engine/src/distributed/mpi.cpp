@@ -123,6 +123,15 @@ std::vector<uint64_t> allGather(uint64_t value, const Comm& comm) {
     return all;
 }
 
+Status sameEverywhere(uint64_t value, const std::string& what, const Comm& comm) {
+    const std::vector<uint64_t> all = allGather(value, comm);
+    for (size_t r = 1; r < all.size(); ++r)
+        if (all[r] != all[0])
+            return invalidArgument("rank " + std::to_string(r) + " has another " + what +
+                                   " than rank 0");
+    return Status::Ok();
+}
+
 std::vector<double> allGather(double value, const Comm& comm) {
     std::vector<double> all(static_cast<size_t>(comm.size()));
     MPI_Allgather(&value, 1, MPI_DOUBLE, all.data(), 1, MPI_DOUBLE, mpiOf(comm));

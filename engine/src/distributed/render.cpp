@@ -12,16 +12,6 @@
 namespace vs::dist {
 namespace {
 
-/// Every rank's value against rank 0's: the first rank that differs, named.
-Status sameEverywhere(uint64_t value, const char* what, const Comm& comm) {
-    const std::vector<uint64_t> all = allGather(value, comm);
-    for (size_t r = 1; r < all.size(); ++r)
-        if (all[r] != all[0])
-            return invalidArgument("rank " + std::to_string(r) + " has another " + what +
-                                   " than rank 0: refusing to render");
-    return Status::Ok();
-}
-
 /// What the renderer draws: its scene (less the background, which this class owns) and its
 /// open data's extent, levels and range (the store, whatever path each rank reached it by).
 uint64_t drawnDigest(const render::Renderer& r) {

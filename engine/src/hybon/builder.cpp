@@ -90,6 +90,11 @@ Result<BuildSummary> buildFrom(ClContext& ctx, const Dims3& dims, const Level0Re
     return s;
 }
 
+/// Whether a build of `type` with `codec` checks its samples with checkLossyIntegers.
+bool checksLossyIntegers(ScalarType type, io::Codec codec) {
+    return io::codecIsLossy(codec) && !isFloatingPoint(type) && scalarSize(type) >= 4;
+}
+
 /// The zfp refusal of integers float32 cannot hold: zfp codes the float32 the engine reads and
 /// bounds its error against it; an integer of 2^24 or more in magnitude may already differ from
 /// that float by up to half its ulp, so the bound in data units would not hold.
@@ -136,9 +141,7 @@ Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const NativeS
                                scalarTypeName(options.level0Type) +
                                " level 0 needs input samples of that type, scale and offset, not " +
                                scalarTypeName(input.type));
-    const bool wideInt = io::codecIsLossy(options.codec) &&
-                         (input.type == ScalarType::kInt32 || input.type == ScalarType::kUInt32 ||
-                          input.type == ScalarType::kInt64 || input.type == ScalarType::kUInt64);
+    const bool wideInt = checksLossyIntegers(input.type, options.codec);
     // Native samples of one slab, for the conversion when level 0 does not keep them.
     std::vector<uint8_t> scratch;
     return buildFrom(
@@ -183,9 +186,7 @@ Result<BuildSummary> buildHybon(ClContext& ctx, io::VolumeSource& source,
         return buildHybon(ctx, info.dims, input, outPath, options);
     }
     // Otherwise the reader converts in small chunks (no native copy of a whole slab).
-    const bool wideInt = io::codecIsLossy(options.codec) &&
-                         (info.type == ScalarType::kInt32 || info.type == ScalarType::kUInt32 ||
-                          info.type == ScalarType::kInt64 || info.type == ScalarType::kUInt64);
+    const bool wideInt = checksLossyIntegers(info.type, options.codec);
     return buildHybon(
         ctx, info.dims,
         [&](int64_t z0, int64_t nz, float* out) {

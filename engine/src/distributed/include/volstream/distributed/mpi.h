@@ -57,6 +57,10 @@ int size();
 /// On `comm` (every function here: MPI_COMM_WORLD when not given).
 Status agree(const Status& local, const Comm& comm = Comm::world());
 
+/// Collective: Ok when every rank's `value` (a hash of what it opened) equals rank 0's, else
+/// on every rank "rank R has another WHAT than rank 0" for the first such R.
+Status sameEverywhere(uint64_t value, const std::string& what, const Comm& comm = Comm::world());
+
 /// Collective: rank `r`'s value for every r.
 std::vector<uint64_t> allGather(uint64_t value, const Comm& comm = Comm::world());
 std::vector<double> allGather(double value, const Comm& comm = Comm::world());
