@@ -16,6 +16,7 @@
 
 #include "cli_common.h"
 #include "commands.h"
+#include "mpi_parts.h"
 #include "volstream/distributed/mpi.h"
 #include "volstream/io/dtht_format.h"
 
@@ -26,39 +27,6 @@ namespace fs = std::filesystem;
 
 double since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-/// Rank 0, before the build: the parts folder exists, and temporaries left by a build that was
-/// killed (this writer's ".NAME.tmp-PID-N" files, for the parts and the index) are gone.
-Status prepareFolder(const std::string& out) {
-    const fs::path index(out);
-    const fs::path folder = index.string() + ".d";
-    std::error_code ec;
-    fs::create_directories(folder, ec);
-    if (ec) return ioError(folder.string() + ": cannot create the parts folder: " + ec.message());
-    auto clear = [](const fs::path& dir, const std::string& prefix) {
-        std::error_code e;
-        for (const auto& entry : fs::directory_iterator(dir, e)) {
-            const std::string name = entry.path().filename().string();
-            if (name.rfind(prefix, 0) == 0 && name.find(".tmp-") != std::string::npos)
-                fs::remove(entry.path(), e);
-        }
-    };
-    clear(folder, ".part-");
-    clear(index.parent_path().empty() ? fs::path(".") : index.parent_path(),
-          "." + index.filename().string() + ".tmp-");
-    return Status::Ok();
-}
-
-/// Rank 0, after the index is in place: parts of earlier builds under the folder go.
-void removeOtherBuilds(const std::string& out, const io::DthtHeader& h) {
-    std::set<std::string> keep;
-    for (const io::DthtPart& p : h.parts) keep.insert(fs::path(p.name).filename().string());
-    std::error_code e;
-    for (const auto& entry : fs::directory_iterator(out + ".d", e)) {
-        const std::string name = entry.path().filename().string();
-        if (name.rfind("part-", 0) == 0 && !keep.count(name)) fs::remove(entry.path(), e);
-    }
 }
 
 }  // namespace
@@ -72,7 +40,7 @@ Result<dtht::BuildSummary> buildDthtMpi(dtht::StepSource& source, const std::str
                                std::to_string(ranks) + " steps (the series has " +
                                std::to_string(steps) + ")");
     const int64_t first = steps * rank / ranks, last = steps * (rank + 1) / ranks;
-    VS_RETURN_IF_ERROR(dist::agree(rank == 0 ? prepareFolder(out) : Status::Ok()));
+    VS_RETURN_IF_ERROR(dist::agree(rank == 0 ? preparePartsFolder(out) : Status::Ok()));
 
     // One random id for this build: in every part's header and in the index.
     uint64_t id = 0;
@@ -133,7 +101,11 @@ Result<dtht::BuildSummary> buildDthtMpi(dtht::StepSource& source, const std::str
         dropPart();
         return s;
     }
-    if (rank == 0) removeOtherBuilds(out, h);
+    if (rank == 0) {
+        std::set<std::string> keep;
+        for (const io::DthtPart& p : h.parts) keep.insert(fs::path(p.name).filename().string());
+        removeOtherParts(out, keep);
+    }
 
     // The whole store's summary on rank 0; every rank's line for the report.
     const dtht::BuildSummary& mine = part->summary;

@@ -19,6 +19,9 @@
 #include "volstream/io/hybon_format.h"
 #include "volstream/io/tolerance.h"
 #include "volstream/io/volume_writer.h"
+#if VOLSTREAM_MPI
+#include "volstream/distributed/mpi.h"
+#endif
 
 namespace vs::cli {
 namespace {
@@ -42,6 +45,10 @@ struct ExtractArgs {
     int threads = 2;
 };
 
+Status printBuildSummary(const hybon::BuildSummary& s, io::VolumeSource& source,
+                         const BuildArgs& a, const std::optional<io::Tolerance>& tolerance,
+                         const hybon::BuildOptions& o);
+
 Status runBuild(const BuildArgs& a) {
     hybon::BuildOptions o;
     VS_ASSIGN_OR_RETURN(o.filter, io::parseHybonFilter(a.filter));
@@ -63,6 +70,23 @@ Status runBuild(const BuildArgs& a) {
     o.threads = a.threads;
     o.normals = a.normals;
     VS_ASSIGN_OR_RETURN(io::OpenOptions options, a.flags.toOptions());
+#if VOLSTREAM_MPI
+    if (dist::active() && dist::size() > 1) {
+        // Every rank opens the input; a failure names the rank, as later ones do.
+        Result<std::unique_ptr<io::VolumeSource>> opened = io::openVolume(a.input, options);
+        VS_RETURN_IF_ERROR(dist::agree(opened.status()));
+        if (tolerance && !tolerance->percent) o.tolerance = tolerance->value;
+        Result<std::unique_ptr<ClContext>> ctx = ClContext::create();
+        VS_RETURN_IF_ERROR(dist::agree(ctx.status()));
+        std::string perRank;
+        VS_ASSIGN_OR_RETURN(hybon::BuildSummary s,
+                            buildHybonMpi(**ctx, **opened, a.out, o, tolerance, perRank));
+        if (dist::rank() != 0) return Status::Ok();
+        std::printf("wrote %s in %d parts (%s.d/)\n%s", a.out.c_str(), dist::size(),
+                    a.out.c_str(), perRank.c_str());
+        return printBuildSummary(s, **opened, a, tolerance, o);
+    }
+#endif
     VS_ASSIGN_OR_RETURN(auto source, io::openVolume(a.input, options));
     if (tolerance) {
         const auto readSlab = [&](int64_t z0, int64_t nz, float* dst) {
@@ -83,8 +107,14 @@ Status runBuild(const BuildArgs& a) {
     VS_ASSIGN_OR_RETURN(hybon::BuildSummary s, hybon::buildHybon(*ctx, *source, a.out, o));
     progress.finish();
     std::printf("wrote %s\n", a.out.c_str());
-    std::printf("input       %s, %s, %llu voxels\n", toString(source->info().dims).c_str(),
-                scalarTypeName(source->info().type),
+    return printBuildSummary(s, *source, a, tolerance, o);
+}
+
+Status printBuildSummary(const hybon::BuildSummary& s, io::VolumeSource& source,
+                         const BuildArgs& a, const std::optional<io::Tolerance>& tolerance,
+                         const hybon::BuildOptions& o) {
+    std::printf("input       %s, %s, %llu voxels\n", toString(source.info().dims).c_str(),
+                scalarTypeName(source.info().type),
                 static_cast<unsigned long long>(s.inputVoxels));
     std::printf("levels      %u (filter %s, brick %u, codec %s, epsilon %g)\n", s.levels,
                 a.filter.c_str(), a.brick, a.codec.c_str(), a.epsilon);

@@ -8,7 +8,16 @@
 #include <utility>
 
 #include "volstream/core/status.h"
+#include <optional>
+
 #include "volstream/dtht/builder.h"
+#include "volstream/hybon/builder.h"
+#include "volstream/io/tolerance.h"
+#include "volstream/io/volume_source.h"
+
+namespace vs {
+class ClContext;
+}
 
 namespace vs::cli {
 
@@ -43,6 +52,14 @@ Status runRenderMpi(const MpiRenderArgs& a);
 /// Collective. Returns the whole store's summary and, in `perRank`, one line per rank.
 Result<dtht::BuildSummary> buildDthtMpi(dtht::StepSource& source, const std::string& out,
                                         const dtht::BuildOptions& opt, std::string& perRank);
+/// `mpirun -n N volstream hybon build` (cmd_hybon_mpi.cpp, VOLSTREAM_MPI builds started by
+/// mpirun with N > 1): every rank builds its slab of brick layers as a part, rank 0 the levels
+/// above and the index. Collective; `tolerance` as given (an N% share is resolved over every
+/// rank's slices). Returns the whole store's summary on rank 0 and, in `perRank`, a line per rank.
+Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& source,
+                                          const std::string& out, hybon::BuildOptions o,
+                                          const std::optional<io::Tolerance>& tolerance,
+                                          std::string& perRank);
 /// `volstream bench`: the accuracy-versus-cost study (cmd_bench.cpp).
 void addBenchCommand(CLI::App& app, Action& action);
 /// `volstream export STORE.hybon -o OUT.zarr`: OME-Zarr export (cmd_export.cpp).

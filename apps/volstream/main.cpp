@@ -69,11 +69,11 @@ int run(int argc, char** argv) {
             c = c->get_subcommands().front();
             path += (path.empty() ? "" : " ") + c->get_name();
         }
-        if (path != "render" && path != "dtht build") {
+        if (path != "render" && path != "dtht build" && path != "hybon build") {
             if (vs::dist::rank() == 0)
                 std::fprintf(stderr,
                              "volstream: error: `%s` does not run distributed; under mpirun with "
-                             "more than one rank only `render` and `dtht build` do (run it "
+                             "more than one rank only `render`, `dtht build` and `hybon build` do (run it "
                              "without mpirun)\n",
                              path.c_str());
             return 1;

@@ -56,6 +56,10 @@ enum : size_t {
     kOffSigmaForm = 193,     // u8 HybonSigmaForm, version 3
     kOffLevel0Scale = 200,   // f64, version 3
     kOffLevel0Offset = 208,  // f64, version 3
+    kOffParts = 216,         // u32, version 5: part files (0: a single file)
+    kOffPartTableBytes = 220,
+    kOffPartTableChecksum = 224,
+    kOffBuildId = 232,
     kOffChecksum = kHybonHeaderBytes - 8,
 };
 
@@ -177,6 +181,10 @@ std::vector<uint8_t> encodeHybonHeader(const HybonHeader& h) {
     put<uint8_t>(b, kOffSigmaForm, static_cast<uint8_t>(h.sigmaForm));
     put<double>(b, kOffLevel0Scale, h.level0Scale);
     put<double>(b, kOffLevel0Offset, h.level0Offset);
+    put<uint32_t>(b, kOffParts, h.parts);
+    put<uint32_t>(b, kOffPartTableBytes, h.partTableBytes);
+    put<uint64_t>(b, kOffPartTableChecksum, h.partTableChecksum);
+    put<uint64_t>(b, kOffBuildId, h.buildId);
     put<uint32_t>(b, kOffFlags, h.flags);
     put<double>(b, kOffMin, h.valueMin);
     put<double>(b, kOffMax, h.valueMax);
@@ -228,6 +236,15 @@ Result<HybonHeader> decodeHybonHeader(const uint8_t* b, size_t n, const std::str
         h.level0Scale = get<double>(b, kOffLevel0Scale);
         h.level0Offset = get<double>(b, kOffLevel0Offset);
     }
+    if (h.version >= 5) {
+        h.parts = get<uint32_t>(b, kOffParts);
+        h.partTableBytes = get<uint32_t>(b, kOffPartTableBytes);
+        h.partTableChecksum = get<uint64_t>(b, kOffPartTableChecksum);
+        h.buildId = get<uint64_t>(b, kOffBuildId);
+    }
+    if ((h.parts == 0) != (h.partTableBytes == 0) || h.parts > (1u << 20))
+        return corrupt(what + ": bad part count " + std::to_string(h.parts) + " with a " +
+                       std::to_string(h.partTableBytes) + "-byte part table");
     h.flags = get<uint32_t>(b, kOffFlags);
     h.valueMin = get<double>(b, kOffMin);
     h.valueMax = get<double>(b, kOffMax);
@@ -473,6 +490,11 @@ Result<std::unique_ptr<HybonFile>> HybonFile::open(const std::string& path) {
     }
     if (checksum64(dst, bytes) != h.indexChecksum)
         return corrupt(path + ": brick index checksum mismatch");
+    const uint64_t indexBytes = f->m_fileBytes;
+    if (h.parts > 0) {
+        VS_RETURN_IF_ERROR(f->openParts());
+        for (const HybonPart& p : f->m_parts) f->m_fileBytes += p.fileBytes;
+    }
     for (size_t i = 0; i < f->m_records.size(); ++i) {
         const HybonRecord& r = f->m_records[i];
         int64_t bx, by, bz;
@@ -489,16 +511,23 @@ Result<std::unique_ptr<HybonFile>> HybonFile::open(const std::string& path) {
             if (std::make_pair(p.level, p.nodeIndex) >= std::make_pair(r.level, r.nodeIndex))
                 return corrupt(path + ": brick index is not sorted at record " + std::to_string(i));
         }
-        if (r.hasPayload() &&
-            (r.offset > f->m_fileBytes || r.storedBytes > f->m_fileBytes - r.offset))
+        if (r.reserved[1] != 0 || r.part() >= std::max<uint32_t>(1, h.parts))
+            return corrupt(path + ": " + hybonBrickName(r, f->m_rootLevel) + " names part " +
+                           std::to_string(r.part()) + " of a store in " +
+                           std::to_string(std::max<uint32_t>(1, h.parts)));
+        const uint64_t end = h.parts > 0 ? f->m_parts[r.part()].fileBytes : indexBytes;
+        if (r.hasPayload() && (r.offset < kHybonHeaderBytes || r.offset > end ||
+                               r.storedBytes > end - r.offset))
             return corrupt(path + ": truncated store: " + hybonBrickName(r, f->m_rootLevel) +
-                           " payload lies past the end of the file");
+                           " payload lies past the end of " +
+                           (h.parts > 0 ? "part " + std::to_string(r.part()) : "the file"));
     }
     return f;
 }
 
 HybonFile::~HybonFile() {
     if (m_fd >= 0) ::close(m_fd);
+    for (int fd : m_partFds) ::close(fd);
 }
 
 int64_t HybonFile::find(uint32_t level, uint64_t nodeIndex) const {
@@ -521,9 +550,10 @@ Result<HybonFile::Stored> HybonFile::readStored(size_t i) const {
     if (r.storedBytes > (uint64_t(1) << 34)) return corrupt(name + ": absurd payload size");
     std::vector<uint8_t>& stored = out.bytes;
     stored.resize(r.storedBytes);
+    const int fd = m_partFds.empty() ? m_fd : m_partFds[r.part()];
     size_t done = 0;
     while (done < stored.size()) {
-        const ssize_t got = ::pread(m_fd, stored.data() + done, stored.size() - done,
+        const ssize_t got = ::pread(fd, stored.data() + done, stored.size() - done,
                                     static_cast<off_t>(r.offset + done));
         if (got < 0) return ioError(name + ": read failed: " + std::strerror(errno));
         if (got == 0) return corrupt(name + ": truncated payload");

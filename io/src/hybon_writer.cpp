@@ -182,54 +182,54 @@ Result<uint64_t> HybonWriter::append(const void* data, size_t n) {
     return at;
 }
 
-Status HybonWriter::finish(HybonHeader header, std::vector<HybonRecord> records) {
+Result<std::pair<AtomicFileWriter*, uint64_t>> HybonWriter::compact(
+    std::vector<HybonRecord>& records) {
     VS_CHECK(m_slots.empty());
     VS_RETURN_IF_ERROR(drain());
-    std::sort(records.begin(), records.end(), [](const HybonRecord& a, const HybonRecord& b) {
-        return std::make_pair(a.level, a.nodeIndex) < std::make_pair(b.level, b.nodeIndex);
-    });
     uint64_t live = 0;
     for (const HybonRecord& r : records)
         if (r.hasPayload()) live += r.storedBytes;
-
-    AtomicFileWriter* out = m_file.get();
-    std::unique_ptr<AtomicFileWriter> compacted;
-    uint64_t end = m_end;
-    if (live != payloadBytes()) {
-        // Copy live payloads in file order into a fresh temporary file, through a bounded buffer.
-        VS_ASSIGN_OR_RETURN(compacted, AtomicFileWriter::create(m_file->path()));
-        const int fd = ::open(m_file->tempPath().c_str(), O_RDONLY | O_CLOEXEC);
-        if (fd < 0)
-            return ioError(m_file->tempPath() +
-                           ": cannot reopen for compaction: " + std::strerror(errno));
-        std::vector<size_t> order;
-        for (size_t i = 0; i < records.size(); ++i)
-            if (records[i].hasPayload()) order.push_back(i);
-        std::sort(order.begin(), order.end(),
-                  [&](size_t a, size_t b) { return records[a].offset < records[b].offset; });
-        std::vector<uint8_t> buf;
-        uint64_t at = kHybonHeaderBytes;
-        Status status;
-        for (size_t i : order) {
-            HybonRecord& r = records[i];
-            buf.resize(r.storedBytes);
-            size_t done = 0;
-            while (done < buf.size() && status.ok()) {
-                const ssize_t got = ::pread(fd, buf.data() + done, buf.size() - done,
-                                            static_cast<off_t>(r.offset + done));
-                if (got <= 0) status = ioError(m_file->tempPath() + ": compaction read failed");
-                done += got > 0 ? static_cast<size_t>(got) : 0;
-            }
-            if (status.ok()) status = compacted->writeAt(at, buf.data(), buf.size());
-            if (!status.ok()) break;
-            r.offset = at;
-            at += r.storedBytes;
+    if (live == payloadBytes()) return std::make_pair(m_file.get(), m_end);
+    // Copy live payloads in file order into a fresh temporary file, through a bounded buffer.
+    VS_ASSIGN_OR_RETURN(m_compacted, AtomicFileWriter::create(m_file->path()));
+    const int fd = ::open(m_file->tempPath().c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0)
+        return ioError(m_file->tempPath() + ": cannot reopen for compaction: " +
+                       std::strerror(errno));
+    std::vector<size_t> order;
+    for (size_t i = 0; i < records.size(); ++i)
+        if (records[i].hasPayload()) order.push_back(i);
+    std::sort(order.begin(), order.end(),
+              [&](size_t a, size_t b) { return records[a].offset < records[b].offset; });
+    std::vector<uint8_t> buf;
+    uint64_t at = kHybonHeaderBytes;
+    Status status;
+    for (size_t i : order) {
+        HybonRecord& r = records[i];
+        buf.resize(r.storedBytes);
+        size_t done = 0;
+        while (done < buf.size() && status.ok()) {
+            const ssize_t got = ::pread(fd, buf.data() + done, buf.size() - done,
+                                        static_cast<off_t>(r.offset + done));
+            if (got <= 0) status = ioError(m_file->tempPath() + ": compaction read failed");
+            done += got > 0 ? static_cast<size_t>(got) : 0;
         }
-        ::close(fd);
-        VS_RETURN_IF_ERROR(status);
-        out = compacted.get();
-        end = at;
+        if (status.ok()) status = m_compacted->writeAt(at, buf.data(), buf.size());
+        if (!status.ok()) break;
+        r.offset = at;
+        at += r.storedBytes;
     }
+    ::close(fd);
+    VS_RETURN_IF_ERROR(status);
+    return std::make_pair(m_compacted.get(), at);
+}
+
+Status HybonWriter::finish(HybonHeader header, std::vector<HybonRecord> records) {
+    std::sort(records.begin(), records.end(), [](const HybonRecord& a, const HybonRecord& b) {
+        return std::make_pair(a.level, a.nodeIndex) < std::make_pair(b.level, b.nodeIndex);
+    });
+    VS_ASSIGN_OR_RETURN(auto target, compact(records));
+    auto [out, end] = target;
     header.recordCount = records.size();
     header.indexOffset = end;
     const size_t indexBytes = records.size() * sizeof(HybonRecord);
@@ -238,7 +238,22 @@ Status HybonWriter::finish(HybonHeader header, std::vector<HybonRecord> records)
     const std::vector<uint8_t> hb = encodeHybonHeader(header);
     VS_RETURN_IF_ERROR(out->writeAt(0, hb.data(), hb.size()));
     VS_RETURN_IF_ERROR(out->commit());
+    m_finishedBytes = end + indexBytes;
+    m_compacted.reset();
     m_file.reset();  // removes the uncompacted temporary, if any
+    return Status::Ok();
+}
+
+Status HybonWriter::finishPart(uint32_t index, uint32_t parts, uint64_t buildId,
+                               std::vector<HybonRecord>& records) {
+    VS_ASSIGN_OR_RETURN(auto target, compact(records));
+    auto [out, end] = target;
+    const std::vector<uint8_t> hb = encodeHybonPartHeader(index, parts, buildId, end);
+    VS_RETURN_IF_ERROR(out->writeAt(0, hb.data(), hb.size()));
+    VS_RETURN_IF_ERROR(out->commit());
+    m_finishedBytes = end;
+    m_compacted.reset();
+    m_file.reset();
     return Status::Ok();
 }
 

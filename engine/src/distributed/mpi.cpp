@@ -163,6 +163,39 @@ std::vector<std::vector<uint8_t>> gatherToRoot(const std::vector<uint8_t>& bytes
     return all;
 }
 
+std::vector<std::vector<uint8_t>> exchange(const std::vector<std::vector<uint8_t>>& sendTo,
+                                           const Comm& comm) {
+    const MPI_Comm m = mpiOf(comm);
+    const int me = comm.rank(), n = comm.size();
+    std::vector<uint64_t> out(size_t(n), 0), in(size_t(n), 0);
+    for (size_t r = 0; r < sendTo.size() && r < size_t(n); ++r) out[r] = sendTo[r].size();
+    MPI_Alltoall(out.data(), 1, MPI_UINT64_T, in.data(), 1, MPI_UINT64_T, m);
+    std::vector<std::vector<uint8_t>> got(static_cast<size_t>(n));
+    std::vector<MPI_Request> requests;
+    constexpr uint64_t kPiece = uint64_t(1) << 30;
+    for (int r = 0; r < n; ++r) {
+        if (r == me) {
+            if (out[size_t(r)]) got[size_t(r)] = sendTo[size_t(r)];
+            continue;
+        }
+        got[size_t(r)].resize(size_t(in[size_t(r)]));
+        for (uint64_t at = 0; at < in[size_t(r)]; at += kPiece) {
+            requests.emplace_back();
+            MPI_Irecv(got[size_t(r)].data() + at, int(std::min(kPiece, in[size_t(r)] - at)),
+                      MPI_BYTE, r, 11, m, &requests.back());
+        }
+        for (uint64_t at = 0; at < out[size_t(r)]; at += kPiece) {
+            requests.emplace_back();
+            // MPI's C binding takes a non-const buffer for sends in older headers.
+            MPI_Isend(const_cast<uint8_t*>(sendTo[size_t(r)].data()) + at,
+                      int(std::min(kPiece, out[size_t(r)] - at)), MPI_BYTE, r, 11, m,
+                      &requests.back());
+        }
+    }
+    MPI_Waitall(int(requests.size()), requests.data(), MPI_STATUSES_IGNORE);
+    return got;
+}
+
 uint64_t hashBytes(const std::string& bytes, uint64_t seed) {
     uint64_t h = seed;
     for (unsigned char c : bytes) {

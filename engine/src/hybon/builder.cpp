@@ -12,30 +12,32 @@
 #include <vector>
 
 #include "builder_impl.h"
+#include "volstream/hybon/parts.h"
 
 namespace vs::hybon {
-namespace {
+namespace detail {
 
-/// Reads one level-0 slab: its float32 samples into `f` and, where level 0 is kept native, the
-/// native samples into `native` (else null).
-using Level0Reader = std::function<Status(int64_t z0, int64_t nz, float* f, uint8_t* native)>;
-
-/// Reads every level-0 slab in order into the builder: the first one slice longer, so that every
-/// slab ends on a brick layer's overlap slice (see slabSlices). Reading overlaps building: while
-/// the builder takes one slab, a reader thread reads the next into a staging slab (one more slab
-/// of memory, in the plan), so a build waits on the input only where reading is slower than
-/// computing and writing, instead of for every slab. `nativeBytes`: level 0 is kept native, in
-/// samples of that size, staged beside the floats.
-Status pushSlabs(detail::Builder& b, const Dims3& dims, const Level0Reader& read,
-                 const BuildOptions& options, size_t nativeBytes) {
-    const int64_t S = detail::slabSlices(dims, options);
+Status pushSlabs(Builder& b, const Dims3& dims, const Level0Reader& read,
+                 const BuildOptions& options, size_t nativeBytes, int64_t zBegin, int64_t zEnd,
+                 int64_t alignAt) {
+    // The first slab one slice longer (and, in a build in parts, longer by the halo below the
+    // rank's own slices), so that every slab ends on a brick layer's overlap slice (see
+    // slabSlices). Reading overlaps building: while the builder takes one slab, a reader thread
+    // reads the next into a staging slab (one more slab of memory, in the plan), so a build
+    // waits on the input only where reading is slower than computing and writing, instead of
+    // for every slab. `nativeBytes`: level 0 is kept native, in samples of that size, staged
+    // beside the floats.
+    const int64_t S = slabSlices(dims, options);
     std::vector<std::pair<int64_t, int64_t>> slabs;  // (z0, nz)
-    for (int64_t z0 = 0; z0 < dims.z;) {
-        const int64_t nz = std::min(z0 == 0 ? S + 1 : S, dims.z - z0);
+    int64_t longest = 0;
+    for (int64_t z0 = zBegin; z0 < zEnd;) {
+        const int64_t end = z0 == zBegin ? std::max(z0 + 1, alignAt + S + 1) : z0 + S;
+        const int64_t nz = std::min(end, zEnd) - z0;
         slabs.emplace_back(z0, nz);
+        longest = std::max(longest, nz);
         z0 += nz;
     }
-    const size_t stagedSamples = size_t(std::min(S + 1, dims.z)) * size_t(dims.sliceCount());
+    const size_t stagedSamples = size_t(longest) * size_t(dims.sliceCount());
     std::vector<float> staged(stagedSamples);
     std::vector<uint8_t> stagedNative(nativeBytes ? stagedSamples * nativeBytes : 0);
     Status readStatus;
@@ -61,10 +63,19 @@ Status pushSlabs(detail::Builder& b, const Dims3& dims, const Level0Reader& read
         if (i + 1 < slabs.size()) startRead(i + 1);
         status = b.pushLevel0(z0, nz);
         if (!status.ok()) break;
-        if (options.progress) options.progress(z0 + nz, dims.z);
+        if (options.progress) options.progress(z0 + nz - zBegin, zEnd - zBegin);
     }
     if (reader.joinable()) reader.join();  // a failed push: the read in flight ends first
     return status;
+}
+
+}  // namespace detail
+
+namespace {
+
+Status pushSlabs(detail::Builder& b, const Dims3& dims, const Level0Reader& read,
+                 const BuildOptions& options, size_t nativeBytes) {
+    return detail::pushSlabs(b, dims, read, options, nativeBytes, 0, dims.z, 0);
 }
 
 Result<BuildSummary> buildFrom(ClContext& ctx, const Dims3& dims, const Level0Reader& read,
@@ -163,9 +174,8 @@ Result<BuildSummary> buildHybon(ClContext& ctx, const Dims3& dims, const NativeS
         outPath, options);
 }
 
-Result<BuildSummary> buildHybon(ClContext& ctx, io::VolumeSource& source,
-                                const std::string& outPath, BuildOptions options) {
-    const VolumeInfo& info = source.info();
+Level0Input level0Input(io::VolumeSource& source, BuildOptions& options) {
+    const VolumeInfo info = source.info();
     options.spacing = info.spacing;
     options.origin = info.origin;
     // Level 0 in the input's own type: the store then holds what the input holds (a scaled type
@@ -175,27 +185,35 @@ Result<BuildSummary> buildHybon(ClContext& ctx, io::VolumeSource& source,
     options.level0Type = own ? info.type : ScalarType::kFloat32;
     options.level0Scale = own ? info.scale : 1.0;
     options.level0Offset = own ? info.offset : 0.0;
+    Level0Input in;
     if (io::hybonKeepsLevel0Native(options.level0Type)) {
-        NativeSlabs input;
-        input.type = info.type;
-        input.scale = info.scale;
-        input.offset = info.offset;
-        input.read = [&](int64_t z0, int64_t nz, void* out) {
-            return source.readSlabNative(z0, nz, out);
+        // The samples as read go into level 0; the build computes in their float32.
+        in.nativeBytes = scalarSize(info.type);
+        in.read = [&source, info](int64_t z0, int64_t nz, float* f, uint8_t* raw) -> Status {
+            VS_RETURN_IF_ERROR(source.readSlabNative(z0, nz, raw));
+            io::convertSamples(info.type, raw, nz * info.dims.sliceCount(), info.scale,
+                               info.offset, f);
+            return Status::Ok();
         };
-        return buildHybon(ctx, info.dims, input, outPath, options);
+        return in;
     }
     // Otherwise the reader converts in small chunks (no native copy of a whole slab).
     const bool wideInt = checksLossyIntegers(info.type, options.codec);
-    return buildHybon(
-        ctx, info.dims,
-        [&](int64_t z0, int64_t nz, float* out) {
-            VS_RETURN_IF_ERROR(source.readSlab(z0, nz, out));
-            return wideInt ? checkLossyIntegers(info.type, info.scale, info.offset, info.dims, z0,
-                                                nz, out, options.codec)
-                           : Status::Ok();
-        },
-        outPath, options);
+    const io::Codec codec = options.codec;
+    in.read = [&source, info, wideInt, codec](int64_t z0, int64_t nz, float* f,
+                                              uint8_t*) -> Status {
+        VS_RETURN_IF_ERROR(source.readSlab(z0, nz, f));
+        return wideInt ? checkLossyIntegers(info.type, info.scale, info.offset, info.dims, z0, nz,
+                                            f, codec)
+                       : Status::Ok();
+    };
+    return in;
+}
+
+Result<BuildSummary> buildHybon(ClContext& ctx, io::VolumeSource& source,
+                                const std::string& outPath, BuildOptions options) {
+    const Level0Input in = level0Input(source, options);
+    return buildFrom(ctx, source.info().dims, in.read, outPath, options);
 }
 
 Result<std::vector<LevelArrays>> buildLevelsInMemory(ClContext& ctx, const Dims3& dims,

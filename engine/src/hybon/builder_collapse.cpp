@@ -88,6 +88,7 @@ void Builder::collapse(std::vector<io::HybonRecord>& records, BuildSummary& s) {
         } else {
             leaf = false;
             r.offset = info.payload.offset;
+            r.reserved[0] = info.part;
             r.storedBytes = info.payload.stored;
             r.checksum = info.payload.checksum;
             r.flags = info.payload.raw        ? io::kHybonRawPayload
@@ -145,31 +146,39 @@ io::HybonHeader Builder::header() const {
     return h;
 }
 
-Result<BuildSummary> Builder::finish() {
-    VS_CHECK(m_writer != nullptr);
+Collapsed Builder::collapseAll() {
     for (Level& L : m_L) VS_CHECK_LT(L.layer, 0);
-    BuildSummary s;
+    Collapsed c;
+    BuildSummary& s = c.summary;
     s.levels = m_levels;
     for (const BrickInfo& b : m_L[0].bricks) {
         m_min = std::min(m_min, double(b.mn));
         m_max = std::max(m_max, double(b.mx));
     }
     if (!(m_min <= m_max)) m_min = m_max = 0.0;  // no valid sample at all
-    std::vector<io::HybonRecord> records;
     aggregateMoments();
-    collapse(records, s);
+    collapse(c.records, s);
     uint64_t live = 0;
-    for (const auto& r : records) live += r.hasPayload() ? r.storedBytes : 0;
-    s.compacted = live != m_writer->payloadBytes();
-    s.bricks = records.size();
-    s.storeBytes = io::kHybonHeaderBytes + live + records.size() * io::kHybonRecordBytes;
+    for (const auto& r : c.records) live += r.hasPayload() ? r.storedBytes : 0;
+    s.bricks = c.records.size();
+    s.storeBytes = io::kHybonHeaderBytes + live + c.records.size() * io::kHybonRecordBytes;
     s.nonFiniteSamples = m_nonFinite;
     s.backgroundSamples = m_background;
     s.valueMin = m_min;
     s.valueMax = m_max;
     s.inputVoxels = static_cast<uint64_t>(m_dims.count());
-    VS_RETURN_IF_ERROR(m_writer->finish(header(), std::move(records)));
-    return s;
+    c.header = header();
+    return c;
+}
+
+Result<BuildSummary> Builder::finish() {
+    VS_CHECK(m_writer != nullptr);
+    Collapsed c = collapseAll();
+    uint64_t live = 0;
+    for (const auto& r : c.records) live += r.hasPayload() ? r.storedBytes : 0;
+    c.summary.compacted = live != m_writer->payloadBytes();
+    VS_RETURN_IF_ERROR(m_writer->finish(c.header, std::move(c.records)));
+    return c.summary;
 }
 
 }  // namespace vs::hybon::detail

@@ -13,14 +13,18 @@ Status Builder::cutSlices(Level& L, int64_t z0, int64_t nz) {
     if (m_layerMode) {
         // A layer is complete once its overlap slice (and the normals' halo) is in.
         const int64_t have = z0 + nz - 1, B = m_opt.brickSize;
-        while (L.nextLayer < L.grid.z &&
+        while (L.nextLayer < L.layerHi &&
                std::min<int64_t>((L.nextLayer + 1) * B + normalHalo(m_opt), L.dims.z - 1) <= have)
             VS_RETURN_IF_ERROR(cutLayer(L, L.nextLayer++));
         return Status::Ok();
     }
     const size_t slice = static_cast<size_t>(L.dims.sliceCount());
     const bool native = L.index == 0 && m_nativeBytes;
-    for (int64_t z = z0; z < z0 + nz; ++z) {
+    // Only the slices of the layers this builder cuts, each layer's overlap slice included.
+    const int64_t B = m_opt.brickSize;
+    const int64_t from = std::max(z0, L.layerLo * B);
+    const int64_t to = std::min(z0 + nz, std::min(L.layerHi * B + 1, L.dims.z));
+    for (int64_t z = from; z < to; ++z) {
         const size_t at = static_cast<size_t>(z - L.winZ0) * slice;
         SliceData d;
         d.mu = L.winMu.data() + at;
@@ -164,10 +168,11 @@ Status Builder::cutSlice(Level& L, int64_t z, const SliceData& d) {
     // Slice z belongs to layer z / B; when it starts a layer it is also the overlap slice of the
     // layer before, which it completes.
     const int64_t layer = z / B;
-    if (z % B == 0 && z > 0) {
+    if (z % B == 0 && z > 0 && L.owns(layer - 1)) {
         VS_RETURN_IF_ERROR(addToLayer(L, layer - 1, d));
         VS_RETURN_IF_ERROR(closeLayer(L));
     }
+    if (!L.owns(layer)) return Status::Ok();  // another builder's (a build in parts)
     if (L.layer != layer) openLayer(L, layer);
     VS_RETURN_IF_ERROR(addToLayer(L, layer, d));
     if (z == L.dims.z - 1) VS_RETURN_IF_ERROR(closeLayer(L));

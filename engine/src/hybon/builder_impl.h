@@ -7,6 +7,8 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "payload_writer.h"
@@ -14,6 +16,7 @@
 #include "volstream/core/host_buffer.h"
 #include "volstream/core/parallel_for.h"
 #include "volstream/hybon/builder.h"
+#include "volstream/hybon/parts.h"
 #include "volstream/hybon/reference.h"
 #include "volstream/kernels/shared/hybon.h"
 
@@ -32,6 +35,7 @@ struct Moments {
 /// What the builder remembers of every brick until the index is written.
 struct BrickInfo {
     PayloadRef payload;                   // where the payload went, once written
+    uint32_t part = 0;                    // a build in parts: the part holding the payload
     float mn = INFINITY, mx = -INFINITY;  // μ over stored voxels
     double spanLo = INFINITY, spanHi = -INFINITY;
     int64_t ownedValid = 0, ownedTotal = 0;  // owned = not overlap
@@ -71,6 +75,36 @@ struct Level {
     std::vector<uint8_t> packedPlane;  // plane mode, a stream: one brick's plane packed
     PayloadBatch staging;
     int64_t nextLayer = 0;  // layer mode: the next brick layer to cut
+    // The brick layers this builder cuts, [layerLo, layerHi): all of them but in a build in
+    // parts (BuildShare).
+    int64_t layerLo = 0, layerHi = 0;
+    bool cuts() const { return layerLo < layerHi; }
+    bool owns(int64_t layer) const { return layer >= layerLo && layer < layerHi; }
+};
+static_assert(std::is_trivially_copyable_v<BrickInfo>, "brick summaries travel between ranks");
+
+/// The share of a build one Builder does. A single-process build does all of it (the default);
+/// in a build in parts (parts.h) a rank's builder runs levels 0..top over its slab and the
+/// halos around it, cutting only its own brick layers, and part 0's runs the levels above top
+/// from every rank's level top, cutting none of level top.
+struct BuildShare {
+    uint32_t firstLevel = 0;
+    uint32_t lastLevel = std::numeric_limits<uint32_t>::max();  // clamped to the store's
+    /// Per level (empty: every level): the brick layers cut, and the first slice the level's
+    /// window holds (level 0: the first slice pushed; coarser ones: the first computed).
+    std::vector<int64_t> layerLo, layerHi, firstSlice;
+    /// Level-0 slices whose non-finite and background samples are counted (the rank's own).
+    int64_t countLo = 0, countHi = std::numeric_limits<int64_t>::max();
+    /// Copy lastLevel's slices [exportLo, exportHi) out as they arrive (exported()).
+    bool exportLast = false;
+    int64_t exportLo = 0, exportHi = 0;
+};
+
+/// Collapse's results: the header, the index, the summary.
+struct Collapsed {
+    io::HybonHeader header;
+    std::vector<io::HybonRecord> records;
+    BuildSummary summary;
 };
 
 /// The header fields a store's payload packing follows (io::HybonPacking::fromHeader).
@@ -89,19 +123,28 @@ uint64_t planMemory(const Dims3& dims, const BuildOptions& o, bool layers);
 /// Whether whole brick layers fit in the budget (and plane mode is not forced).
 bool layerModeFits(const Dims3& dims, const BuildOptions& o);
 
+class Builder;
+/// Reads level-0 slices [zBegin, zEnd) in slabs into the builder, the first slab ending at
+/// alignAt + slabSlices + 1 (so that every slab ends on a brick layer's overlap slice), the
+/// next slab read while the builder takes one (builder.cpp).
+Status pushSlabs(Builder& b, const Dims3& dims, const Level0Reader& read,
+                 const BuildOptions& options, size_t nativeBytes, int64_t zBegin, int64_t zEnd,
+                 int64_t alignAt);
+
 /// Streams level-0 slabs through the levels. With a PayloadWriter it cuts every level into
 /// bricks and writes the store; without one it copies every level's μ and σ into `capture`
 /// as the slices arrive (buildLevelsInMemory), with the same windows and kernels.
 class Builder {
   public:
     Builder(ClContext& ctx, const Dims3& dims, const BuildOptions& o, PayloadWriter* writer,
-            std::vector<LevelArrays>* capture)
+            std::vector<LevelArrays>* capture, BuildShare share = {})
         : m_ctx(ctx),
           m_dims(dims),
           m_opt(o),
           m_writer(writer),
           m_capture(capture),
-          m_taps(filterTaps(o.filter)) {}
+          m_taps(filterTaps(o.filter)),
+          m_share(std::move(share)) {}
 
     Status init();
     /// Room for `slices` more level-0 slices at the end of level 0's window.
@@ -120,6 +163,22 @@ class Builder {
     /// Writes the index and the header (a writer's build only).
     Result<BuildSummary> finish();
 
+    // A build in parts (builder_parts.cpp).
+    /// Room for `slices` more slices of level `n` (μ, and σ above level 0), then pushAt().
+    std::pair<float*, float*> levelRoom(uint32_t n, int64_t slices) { return room(m_L[n], slices); }
+    /// The `nz` slices of level `n` from z0 just written at levelRoom() go up the levels.
+    Status pushAt(uint32_t n, int64_t z0, int64_t nz);
+    /// The export of BuildShare::exportLast so far: μ, and σ above level 0.
+    const std::vector<float>& exportedMu() const { return m_exportMu; }
+    const std::vector<float>& exportedSigma() const { return m_exportSigma; }
+    /// What part 0 needs of this builder's share: the summaries of the bricks it cut, its
+    /// sample counts (no brick payloads, no slices).
+    std::vector<uint8_t> brickSummaries() const;
+    /// Part 0: takes another share's summaries (from brickSummaries()), its payloads in `part`.
+    Status takeBrickSummaries(const uint8_t* bytes, size_t n, uint32_t part);
+    /// Moments, collapse and the index, without writing it (finish() writes it).
+    Collapsed collapseAll();
+
   private:
     // The slab pipeline (builder_slab.cpp).
     std::pair<float*, float*> room(Level& L, int64_t slices);
@@ -131,6 +190,7 @@ class Builder {
                             int64_t count, ClEvent* ready);
     void mergePlaneStats(Level& L, int64_t z0, int64_t nz);
     void captureSlices(const Level& L, int64_t z0, int64_t nz);
+    void exportSlices(const Level& L, int64_t z0, int64_t nz);
     // Brick cutting (builder_cut.cpp).
     Status cutSlices(Level& L, int64_t z0, int64_t nz);
     Status cutLayer(Level& L, int64_t layer);
@@ -163,7 +223,10 @@ class Builder {
     PayloadWriter* m_writer;              // null: capture instead
     std::vector<LevelArrays>* m_capture;  // buildLevelsInMemory's output
     FilterTaps m_taps;
+    BuildShare m_share;
     uint32_t m_levels = 1, m_root = 0;
+    uint32_t m_first = 0, m_last = 0;  // the levels this builder runs (m_share, clamped)
+    std::vector<float> m_exportMu, m_exportSigma;
     std::vector<Level> m_L;
     uint64_t m_nonFinite = 0, m_background = 0;
     double m_min = INFINITY, m_max = -INFINITY;

@@ -88,11 +88,8 @@ uint64_t plannedBuildMemory(const Dims3& dims, const BuildOptions& o) {
     return detail::planMemory(dims, o, detail::layerModeFits(dims, o));
 }
 
-Result<double> resolveBuildTolerance(const io::Tolerance& tolerance, const Dims3& dims,
-                                     const SlabReader& read,
-                                     const std::optional<double>& background) {
-    if (!tolerance.percent) return tolerance.value;
-    // A share of the range needs the range before the first brick is coded: one more pass.
+Result<std::pair<double, double>> finiteRange(const Dims3& dims, const SlabReader& read,
+                                              const std::optional<double>& background) {
     const int64_t slices =
         std::max<int64_t>(1, (int64_t(16) << 20) / (4 * std::max<int64_t>(1, dims.sliceCount())));
     std::vector<float> slab;
@@ -107,7 +104,21 @@ Result<double> resolveBuildTolerance(const io::Tolerance& tolerance, const Dims3
                 hi = std::max(hi, double(v));
             }
     }
+    return std::make_pair(lo, hi);
+}
+
+double toleranceOverRange(const io::Tolerance& tolerance, double lo, double hi) {
+    if (!tolerance.percent) return tolerance.value;
     return hi > lo ? tolerance.resolve(lo, hi) : double(std::numeric_limits<float>::min());
+}
+
+Result<double> resolveBuildTolerance(const io::Tolerance& tolerance, const Dims3& dims,
+                                     const SlabReader& read,
+                                     const std::optional<double>& background) {
+    if (!tolerance.percent) return tolerance.value;
+    // A share of the range needs the range before the first brick is coded: one more pass.
+    VS_ASSIGN_OR_RETURN(auto range, finiteRange(dims, read, background));
+    return toleranceOverRange(tolerance, range.first, range.second);
 }
 
 Status validateBuildOptions(const Dims3& dims, const BuildOptions& o) {

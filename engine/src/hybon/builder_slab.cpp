@@ -31,8 +31,16 @@ Status waitFor(ClEvent& e, const char* what, uint32_t level) {
 Status Builder::init() {
     m_levels = io::hybonLevelCount(m_dims);
     m_root = io::hybonRootLevel(m_dims, m_opt.brickSize);
+    m_first = std::min(m_share.firstLevel, m_levels - 1);
+    m_last = std::clamp(m_share.lastLevel, m_first, m_levels - 1);
     m_layerMode = m_writer && layerModeFits(m_dims, m_opt);
-    if (m_writer && m_writer->takesPacked() && m_writer->packing().level0Native())
+    auto perLevel = [](const std::vector<int64_t>& v, uint32_t n, int64_t otherwise) {
+        return n < v.size() ? v[n] : otherwise;
+    };
+    const bool cutsLevel0 =
+        m_first == 0 && perLevel(m_share.layerLo, 0, 0) <
+                            perLevel(m_share.layerHi, 0, std::numeric_limits<int64_t>::max());
+    if (m_writer && m_writer->takesPacked() && m_writer->packing().level0Native() && cutsLevel0)
         m_nativeBytes = m_writer->packing().level0SampleBytes();
     m_pool = std::make_unique<WorkerPool>(workerCount(m_opt.threads));
     m_L.resize(m_levels);
@@ -50,6 +58,12 @@ Status Builder::init() {
                 for (int64_t bx = 0; bx < L.grid.x; ++bx)
                     brickAt(n, bx, by, bz).ownedTotal =
                         owned(bx, L.dims.x) * owned(by, L.dims.y) * owned(bz, L.dims.z);
+        if (n < m_first || n > m_last) continue;  // another builder's levels: summaries only
+        L.layerLo = std::max<int64_t>(0, perLevel(m_share.layerLo, n, 0));
+        L.layerHi = std::min(L.grid.z, perLevel(m_share.layerHi, n, L.grid.z));
+        L.nextLayer = L.layerLo;
+        L.winZ0 = perLevel(m_share.firstSlice, n, 0);
+        L.nextCoarse = n < m_last ? perLevel(m_share.firstSlice, n + 1, 0) : 0;
         const size_t B1 = m_opt.brickSize + 1;
         L.plane.resize(B1 * B1 * 2);
         if (m_writer) L.packedPlane.resize(size_t(m_writer->packing().planeBytes(B1 * B1, n)));
@@ -74,11 +88,10 @@ Status Builder::init() {
 
 std::pair<float*, float*> Builder::room(Level& L, int64_t slices) {
     // Keep only the slices the next coarse slice's taps still reach.
-    int64_t keepFrom = L.index + 1 < m_levels
-                           ? std::max<int64_t>(0, 2 * L.nextCoarse + m_taps.first)
-                           : L.winZ0 + L.winCount;
+    int64_t keepFrom = L.index < m_last ? std::max<int64_t>(0, 2 * L.nextCoarse + m_taps.first)
+                                        : L.winZ0 + L.winCount;
     // Layer mode also keeps the brick layer being completed (its first slice on).
-    if (m_layerMode)
+    if (m_layerMode && L.nextLayer < L.layerHi)
         keepFrom = std::min<int64_t>(
             keepFrom, std::max<int64_t>(0, L.nextLayer * m_opt.brickSize - normalHalo(m_opt)));
     const int64_t drop = std::clamp<int64_t>(keepFrom - L.winZ0, 0, L.winCount);
@@ -95,7 +108,6 @@ std::pair<float*, float*> Builder::room(Level& L, int64_t slices) {
         L.winZ0 += drop;
         L.winCount -= drop;
     }
-    if (L.winCount == 0) L.winZ0 = keepFrom;
     const size_t need = static_cast<size_t>(L.winCount + slices) * slice;
     // Exactly what is needed (reserve before resize): the plan counts no geometric slack.
     auto grow = [need](HostBuffer<float>& w) {
@@ -122,13 +134,18 @@ Status Builder::pushLevel0(int64_t z0, int64_t nz) {
     uint64_t nonFinite = 0, background = 0;
     const bool hasBg = m_opt.background && double(float(*m_opt.background)) == *m_opt.background;
     const float bg = hasBg ? float(*m_opt.background) : 0.0f;
+    // Counted only in this builder's own slices (a build in parts also pushes its halos).
+    const int64_t slice = m_dims.sliceCount();
+    const size_t countFrom = size_t(std::clamp<int64_t>(m_share.countLo - z0, 0, nz) * slice);
+    const size_t countTo = size_t(std::clamp<int64_t>(m_share.countHi - z0, 0, nz) * slice);
     for (size_t i = 0; i < count; ++i) {
         uint32_t u;
         std::memcpy(&u, s + i, sizeof(u));
         const bool bad = (u & 0x7f800000u) == 0x7f800000u;
         const bool isBg = hasBg && !bad && s[i] == bg;
-        nonFinite += bad;
-        background += isBg;
+        const bool counted = i >= countFrom && i < countTo;
+        nonFinite += bad & counted;
+        background += isBg & counted;
         if (bad | isBg) s[i] = kNaNf;
     }
     m_nonFinite += nonFinite;
@@ -138,7 +155,7 @@ Status Builder::pushLevel0(int64_t z0, int64_t nz) {
 }
 
 int64_t Builder::coarseSlicesReady(const Level& L, int64_t have) const {
-    if (L.index + 1 >= m_levels) return 0;
+    if (L.index >= m_last) return 0;
     const Dims3 c = io::hybonHalf(L.dims);
     int64_t k = L.nextCoarse;
     while (k < c.z &&
@@ -165,14 +182,16 @@ Status Builder::pushSlab(uint32_t n, int64_t z0, int64_t nz) {
     // Brick statistics first in the in-order queue (a capture has no bricks), then the coarse
     // slices; the host cuts this level's bricks while the device downsamples.
     ClEvent statsReady, ready;
-    if (m_writer) VS_RETURN_IF_ERROR(launchPlaneStats(L, inMu, sig, z0, nz, &statsReady));
+    const bool cuts = m_writer && L.cuts();
+    if (cuts) VS_RETURN_IF_ERROR(launchPlaneStats(L, inMu, sig, z0, nz, &statsReady));
     if (count > 0) VS_RETURN_IF_ERROR(launchDownsample(L, inMu, sig, first, count, &ready));
+    if (n == m_last && m_share.exportLast) exportSlices(L, z0, nz);
     Status cut = Status::Ok();
-    if (m_writer) {
+    if (cuts) {
         cut = waitFor(statsReady, "brick statistics", n);
         if (cut.ok()) mergePlaneStats(L, z0, nz);
         if (cut.ok()) cut = cutSlices(L, z0, nz);
-    } else {
+    } else if (m_capture) {
         captureSlices(L, z0, nz);
     }
     if (count == 0) {
@@ -291,6 +310,18 @@ void Builder::mergePlaneStats(Level& L, int64_t z0, int64_t nz) {
             if (below) merge(below[i], row[i], false);
         }
     }
+}
+
+void Builder::exportSlices(const Level& L, int64_t z0, int64_t nz) {
+    const int64_t from = std::max(z0, m_share.exportLo), to = std::min(z0 + nz, m_share.exportHi);
+    if (from >= to) return;
+    const size_t slice = static_cast<size_t>(L.dims.sliceCount());
+    const size_t at = static_cast<size_t>(from - L.winZ0) * slice;
+    const size_t count = static_cast<size_t>(to - from) * slice;
+    m_exportMu.insert(m_exportMu.end(), L.winMu.data() + at, L.winMu.data() + at + count);
+    if (L.index > 0)
+        m_exportSigma.insert(m_exportSigma.end(), L.winSigma.data() + at,
+                             L.winSigma.data() + at + count);
 }
 
 void Builder::captureSlices(const Level& L, int64_t z0, int64_t nz) {

@@ -8,6 +8,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "volstream/analysis/brick_stats.h"
@@ -96,6 +97,12 @@ Result<double> resolveBuildTolerance(const io::Tolerance& tolerance, const Dims3
                                      const SlabReader& read,
                                      const std::optional<double>& background);
 
+/// The range [lo, hi] of the finite, non-background samples `read` delivers over dims (lo > hi
+/// when there is none): resolveBuildTolerance's pass, which a build in parts runs per slab.
+Result<std::pair<double, double>> finiteRange(const Dims3& dims, const SlabReader& read,
+                                              const std::optional<double>& background);
+/// The absolute bound of `tolerance` over the range [lo, hi] (as resolveBuildTolerance).
+double toleranceOverRange(const io::Tolerance& tolerance, double lo, double hi);
 /// The bytes the builder will hold at once for `dims` (input slab, device rings, brick staging).
 uint64_t plannedBuildMemory(const Dims3& dims, const BuildOptions& options);
 

@@ -23,9 +23,11 @@ inline constexpr uint64_t kHybonMagic = 0x314e4f4259485356ull;
 /// store. Version 3 packs payloads (io/hybon_packing.h): level 0 in the input's sample type, σ
 /// as 16-bit codes. Version 4 keeps the same layout and adds level-0 types kept from the
 /// input's native samples (int32, uint32, int64, uint64, float64: hybonKeepsLevel0Native), which
-/// a version-3 reader would not know. Versions 1 and 2 have the same layout with those fields
-/// zero (float payloads); all of them are still read.
-inline constexpr uint32_t kHybonVersion = 4;
+/// a version-3 reader would not know. Version 5 adds stores in parts (`mpirun -n N volstream
+/// hybon build`: an index naming part files that hold the payloads; header bytes 216-239, zero
+/// in a single file), which a version-4 reader would misread as truncated. Versions 1 and 2 have
+/// the same layout with those fields zero (float payloads); all of them are still read.
+inline constexpr uint32_t kHybonVersion = 5;
 inline constexpr uint32_t kHybonOldestReadVersion = 1;
 inline constexpr uint32_t kHybonHeaderBytes = 256;
 inline constexpr uint32_t kHybonRecordBytes = 64;
@@ -85,6 +87,13 @@ struct HybonHeader {
     double level0Scale = 1.0;
     double level0Offset = 0.0;
     HybonSigmaForm sigmaForm = HybonSigmaForm::kFloat32;
+    /// Version 5, a store in parts: the part files (0 for a single file), the bytes and XXH3 of
+    /// the part table that follows the record array, and the build's random id (also in every
+    /// part's header). Records then name their part in reserved[0] and their offset is in it.
+    uint32_t parts = 0;
+    uint32_t partTableBytes = 0;
+    uint64_t partTableChecksum = 0;
+    uint64_t buildId = 0;
 
     bool hasNormals() const { return (flags & kHybonHasNormals) != 0; }
 };
@@ -102,7 +111,9 @@ struct HybonRecord {
     float max = 0.0f;
     float mu = 0.0f;  ///< mean and σ of every level-0 sample of the subtree's extent
     float sigma = 0.0f;
+    /// reserved[0]: in a store in parts, the part holding the payload; else 0. reserved[1]: 0.
     uint32_t reserved[2] = {0, 0};
+    uint32_t part() const { return reserved[0]; }
 
     bool hasPayload() const { return (flags & (kHybonUniform | kHybonBackground)) == 0; }
 };
@@ -170,7 +181,29 @@ bool hybonDecodeNormal(uint16_t code, double* nx, double* ny, double* nz);
 /// "level 2 brick (3,0,1) #node 77" for messages.
 std::string hybonBrickName(const HybonRecord& r, uint32_t rootLevel);
 
-/// An open store file: header and index in memory, payloads read with pread. Thread-safe.
+// --- Stores in parts (version 5; docs/FORMATS.md "HYBON stores in parts") ------------------------
+/// "VSHYPART" read as a little-endian u64: the magic of a part file's 256-byte header.
+inline constexpr uint64_t kHybonPartMagic = 0x5452415059485356ull;
+/// One part file of a store in parts, as the index names it.
+struct HybonPart {
+    uint64_t fileBytes = 0;  ///< the part file's size
+    std::string name;        ///< relative to the index's folder: "NAME.d/part-K-ID"
+};
+/// The part file name of part `index` of build `buildId` for the index at `path`.
+std::string hybonPartName(const std::string& indexPath, uint32_t index, uint64_t buildId);
+/// A part file's header: magic, version, part index, part count, build id, file bytes, XXH3.
+std::vector<uint8_t> encodeHybonPartHeader(uint32_t index, uint32_t parts, uint64_t buildId,
+                                           uint64_t fileBytes);
+/// Writes the index of a store in parts at `path` (under a temporary name, renamed when
+/// complete): `header` (its parts and build id set here), the records (sorted here; each
+/// names its part in reserved[0], its offset within it) and the part table.
+Status writeHybonIndex(const std::string& path, HybonHeader header,
+                       std::vector<HybonRecord> records, uint64_t buildId,
+                       const std::vector<HybonPart>& parts);
+
+/// An open store file: header and index in memory, payloads read with pread. Thread-safe. A
+/// store in parts opens its index and every part file, each checked (size, header, build id)
+/// before any record is used.
 class HybonFile {
   public:
     static Result<std::unique_ptr<HybonFile>> open(const std::string& path);
@@ -181,7 +214,10 @@ class HybonFile {
     const std::string& path() const { return m_path; }
     const HybonHeader& header() const { return m_header; }
     uint32_t rootLevel() const { return m_rootLevel; }
+    /// Bytes of the store: its file, or its index plus every part.
     uint64_t fileBytes() const { return m_fileBytes; }
+    /// The part files of a store in parts (empty for a single file).
+    const std::vector<HybonPart>& parts() const { return m_parts; }
     const std::vector<HybonRecord>& records() const { return m_records; }
 
     /// The record of (level, nodeIndex), or -1 (binary search: the lookup table).
@@ -210,8 +246,12 @@ class HybonFile {
     /// Stored bytes (consumed) in `codec` to the packed plane-by-plane layout.
     Status storedToPacked(std::vector<uint8_t>& stored, Codec codec, const Box3& box,
                           uint32_t level, std::vector<uint8_t>& packed) const;
+    Status openParts();
+
     std::string m_path;
     int m_fd = -1;
+    std::vector<int> m_partFds;  // a store in parts: one per part, records' reserved[0] indexes
+    std::vector<HybonPart> m_parts;
     HybonHeader m_header;
     HybonPacking m_packing;
     uint32_t m_rootLevel = 0;
@@ -257,12 +297,25 @@ class HybonWriter {
     /// after they were written) are squeezed out by copying the live ones to a second temporary
     /// file first, so the store never carries dead bytes.
     Status finish(HybonHeader header, std::vector<HybonRecord> records);
+    /// A part file of a store in parts instead: squeezes out payloads none of `records` (this
+    /// part's) refers to, as finish() does, updates their offsets, writes the part header and
+    /// renames. The caller takes the records into the index (writeHybonIndex).
+    Status finishPart(uint32_t index, uint32_t parts, uint64_t buildId,
+                      std::vector<HybonRecord>& records);
+    /// The file's size after finish() or finishPart().
+    uint64_t finishedBytes() const { return m_finishedBytes; }
 
   private:
+    /// Drains the queue and, where some payloads are dead, copies the live ones of `records`
+    /// in file order to a second temporary (offsets updated); returns the file to finish and
+    /// the end of its payloads.
+    Result<std::pair<AtomicFileWriter*, uint64_t>> compact(std::vector<HybonRecord>& records);
     HybonWriter() = default;
     struct Slot;
     std::unique_ptr<AtomicFileWriter> m_file;
+    std::unique_ptr<AtomicFileWriter> m_compacted;
     uint64_t m_end = kHybonHeaderBytes;
+    uint64_t m_finishedBytes = 0;
     uint64_t m_nextSlot = 0;
     std::unordered_map<uint64_t, std::unique_ptr<Slot>> m_slots;
     struct Queue;

@@ -69,6 +69,11 @@ std::vector<double> allGather(double value, const Comm& comm = Comm::world());
 std::vector<std::vector<uint8_t>> gatherToRoot(const std::vector<uint8_t>& bytes,
                                                const Comm& comm = Comm::world());
 
+/// Collective: every rank sends sendTo[r] to rank r (an empty vector sends nothing; sendTo has
+/// one entry per rank or none); returns what each rank sent to this one (index: the sender).
+/// Point to point underneath, in pieces MPI's int counts can take.
+std::vector<std::vector<uint8_t>> exchange(const std::vector<std::vector<uint8_t>>& sendTo,
+                                           const Comm& comm = Comm::world());
 /// FNV-1a 64 of `bytes`: a hash every rank computes alike (the scene's text, a store's header).
 uint64_t hashBytes(const std::string& bytes, uint64_t seed = 0xcbf29ce484222325ull);
 
