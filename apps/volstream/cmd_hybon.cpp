@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -273,6 +274,11 @@ Status printHybonInfo(const std::string& path, bool json) {
                               {"decoded_bytes", b.decoded}});
         }
         j["per_level"] = levels;
+        // A store in parts: each part file and its bytes (file bytes above count them all).
+        nlohmann::json parts = nlohmann::json::array();
+        for (const io::HybonPart& p : file->parts())
+            parts.push_back({{"name", p.name}, {"bytes", p.fileBytes}});
+        j["parts"] = parts;
         j["bytes"] = {{"file", file->fileBytes()},
                       {"payload", payloadTotal},
                       {"index", h.recordCount * io::kHybonRecordBytes},
@@ -289,6 +295,14 @@ Status printHybonInfo(const std::string& path, bool json) {
         std::printf(", %.1f%% of its %s samples", 100.0 * double(file->fileBytes()) / inputOwn,
                     scalarTypeName(h.level0Type));
     std::printf(")\n");
+    if (!file->parts().empty()) {
+        uint64_t largest = 0;
+        for (const io::HybonPart& p : file->parts()) largest = std::max(largest, p.fileBytes);
+        std::printf("parts       %zu files in %s (largest %s), the index names them\n",
+                    file->parts().size(),
+                    std::filesystem::path(file->parts()[0].name).parent_path().c_str(),
+                    humanBytes(double(largest)).c_str());
+    }
     std::printf("dims        %s, %u levels, brick %u, root level %u\n", toString(h.dims).c_str(),
                 h.levels, h.brickSize, file->rootLevel());
     const bool scaled = h.level0Scale != 1.0 || h.level0Offset != 0.0;

@@ -258,9 +258,8 @@ TEST_F(DthtMpi, ARankKilledMidBuildLeavesNoStoreAndTheRerunClearsItsFiles) {
 
 TEST_F(DthtMpi, CommandsThatAreNotDistributedRefuseSeveralRanks) {
     TempDir dir;
-    const std::string out = dir.file("v.hybon");
-    RunResult r =
-        runShell(mpirun(2) + cli() + " hybon build " + step(0) + " -o " + out + " --brick 8", dir);
+    const std::string out = dir.file("v");
+    RunResult r = runShell(mpirun(2) + cli() + " export " + step(0) + " -o " + out, dir);
     EXPECT_NE(r.exitCode, 0);
     EXPECT_NE(r.err.find("does not run distributed"), std::string::npos) << r.err;
     EXPECT_FALSE(fs::exists(out));
