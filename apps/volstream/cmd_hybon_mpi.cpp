@@ -2,7 +2,7 @@
 // into slabs of brick layers (hybon::planParts); each reads only its own level-0 slices, sends
 // its neighbours the edge slices their halos need and gets its own halos from them, builds
 // levels 0..top of its slab into its part `OUT.hybon.d/part-K-ID`, and sends rank 0 its bricks'
-// summaries and its level-top slices; rank 0 builds the levels above, collapses the tree, hands
+// summaries and its level-top slices, one rank after another; rank 0 builds the levels above, collapses the tree, hands
 // each rank the records its part keeps (each squeezes out the rest and renames its part into
 // place) and writes the index `OUT.hybon` last. Any failure makes every rank fail with the failed
 // rank named, and removes every part of this build: nothing is left under the final name.
@@ -128,20 +128,22 @@ Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& sour
         fs::remove(partPath, e);
     };
 
-    // Halos: the edge slices each neighbour's windows need, read here and sent there.
+    // Halos: the edge slices each neighbour's windows need, read here (the top edge first, so
+    // that a streamed gzip input inflates forward from the bottom edge on, once more than its
+    // prefix and slab) and sent there; the rank keeps its own copies for its build.
     const auto t0 = std::chrono::steady_clock::now();
     Slices down, up, below, above;  // sent to rank - 1 and rank + 1; received from them
     Status edges = Status::Ok();
-    if (rank > 0)
-        edges = readSlices(in, dims, me.ownLo,
-                           std::min(me.ownHi, layout.shares[size_t(rank) - 1].needHi), down);
-    if (edges.ok() && rank + 1 < ranks)
+    if (rank + 1 < ranks)
         edges = readSlices(in, dims, std::max(me.ownLo, layout.shares[size_t(rank) + 1].needLo),
                            me.ownHi, up);
+    if (edges.ok() && rank > 0)
+        edges = readSlices(in, dims, me.ownLo,
+                           std::min(me.ownHi, layout.shares[size_t(rank) - 1].needHi), down);
     VS_RETURN_IF_ERROR(dist::agree(edges));
     std::vector<std::vector<uint8_t>> send(static_cast<size_t>(ranks));
-    if (rank > 0) send[size_t(rank) - 1] = std::move(down.bytes);
-    if (rank + 1 < ranks) send[size_t(rank) + 1] = std::move(up.bytes);
+    if (rank > 0) send[size_t(rank) - 1] = down.bytes;
+    if (rank + 1 < ranks) send[size_t(rank) + 1] = up.bytes;
     std::vector<std::vector<uint8_t>> got = dist::exchange(send);
     below = {me.needLo, me.ownLo, rank > 0 ? std::move(got[size_t(rank) - 1]) : std::vector<uint8_t>()};
     above = {me.ownHi, me.needHi,
@@ -155,22 +157,27 @@ Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& sour
         halos = internalError("hybon build: a halo arrived with the wrong size");
     VS_RETURN_IF_ERROR(dist::agree(halos));
 
-    // The slab: halos from memory, the rank's own slices from the input.
-    uint64_t ownRead = 0;
+    // The slab: halos and the rank's own edges from memory, the rest from the input, in order.
+    const uint64_t ownRead =
+        uint64_t(me.ownHi - me.ownLo) * slice * scalarSize(source.info().type);
+    const Slices* held[] = {&below, &down, &up, &above};
     const hybon::Level0Reader read = [&](int64_t z0, int64_t nz, float* f,
                                          uint8_t* native) -> Status {
         const int64_t z1 = z0 + nz;
         for (int64_t z = z0; z < z1;) {
-            const Slices* s = z < me.ownLo ? &below : z >= me.ownHi ? &above : nullptr;
-            const int64_t end = s ? std::min(z1, s->z1) : std::min(z1, me.ownHi);
+            const Slices* s = nullptr;
+            int64_t end = z1;  // the input's run ends at the next held slices
+            for (const Slices* h : held) {
+                if (h->z0 <= z && z < h->z1) s = h;
+                if (h->z0 > z) end = std::min(end, h->z0);
+            }
+            if (s) end = std::min(z1, s->z1);
             const size_t at = size_t(z - z0) * slice;
             uint8_t* nat = native ? native + at * in.nativeBytes : nullptr;
-            if (s) {
+            if (s)
                 copySlices(*s, dims, in.nativeBytes, z, end - z, f + at, nat);
-            } else {
+            else
                 VS_RETURN_IF_ERROR(in.read(z, end - z, f + at, nat));
-                ownRead += uint64_t(end - z) * slice * scalarSize(source.info().type);
-            }
             z = end;
         }
         return Status::Ok();
@@ -184,12 +191,12 @@ Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& sour
 
     // Rank 0: the levels above, the tree, and each part's records.
     const auto t1 = std::chrono::steady_clock::now();
-    const std::vector<uint8_t> myShare = part->share();
-    const std::vector<std::vector<uint8_t>> shares = dist::gatherToRoot(myShare);
+    // One rank's share at a time: rank 0 holds one slab's level-top slices, not all of them.
+    Status topped = dist::gatherToRootEach(
+        part->share(), [&](int r, const std::vector<uint8_t>& b) { return part->addShare(r, b); });
     std::vector<std::vector<uint8_t>> toParts(static_cast<size_t>(ranks));
-    Status topped = Status::Ok();
-    if (rank == 0) {
-        Result<std::vector<std::vector<io::HybonRecord>>> r = part->buildTop(shares);
+    if (rank == 0 && topped.ok()) {
+        Result<std::vector<std::vector<io::HybonRecord>>> r = part->endTop();
         topped = r.status();
         if (r.ok())
             for (int k = 0; k < ranks; ++k) toParts[size_t(k)] = recordBytes((*r)[size_t(k)]);
@@ -230,20 +237,24 @@ Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& sour
 
     // Every rank's line for the report.
     const std::vector<uint64_t> owns = dist::allGather(ownRead);
+    const std::vector<uint64_t> inflated = dist::allGather(source.decodedBytes());
     const std::vector<uint64_t> halo = dist::allGather(haloBytes);
     const std::vector<double> slabs = dist::allGather(slabSeconds);
     for (int r = 0; r < ranks; ++r) {
         const hybon::PartLayout::Share& s = layout.shares[size_t(r)];
+        const std::string gz =
+            inflated[size_t(r)] ? " (inflated " + humanBytes(double(inflated[size_t(r)])) + ")"
+                                : std::string();
         const std::string top =
             r == 0 ? ", levels above " + std::to_string(layout.top) + " and the index " +
                          std::to_string(topSeconds).substr(0, 4) + " s"
                    : std::string();
         char line[384];
         std::snprintf(line, sizeof line,
-                      "  rank %d: slices %lld-%lld (levels 0-%u), read %s of its own samples, got "
-                      "%s of halos (slices %lld-%lld), wrote %s, slab %.2f s%s\n",
+                      "  rank %d: slices %lld-%lld (levels 0-%u), read %s of its own samples%s, "
+                      "got %s of halos (slices %lld-%lld), wrote %s, slab %.2f s%s\n",
                       r, static_cast<long long>(s.ownLo), static_cast<long long>(s.ownHi - 1),
-                      layout.top, humanBytes(double(owns[size_t(r)])).c_str(),
+                      layout.top, humanBytes(double(owns[size_t(r)])).c_str(), gz.c_str(),
                       humanBytes(double(halo[size_t(r)])).c_str(),
                       static_cast<long long>(s.needLo), static_cast<long long>(s.needHi - 1),
                       humanBytes(double(sizes[size_t(r)])).c_str(), slabs[size_t(r)],

@@ -117,6 +117,7 @@ Result<size_t> GzipStream::readSome(void* out, size_t n) {
         const size_t got = want - m_zs.avail_out;
         produced += got;
         m_position += got;
+        m_decoded += got;
         if (rc == Z_STREAM_END) {
             VS_ASSIGN_OR_RETURN(const bool more, nextMemberFollows());
             if (more) {

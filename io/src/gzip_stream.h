@@ -57,6 +57,8 @@ class GzipStream {
     uint64_t position() const { return m_position; }
     /// True once the compressed data has ended (after the last member).
     bool atEnd() const { return m_finished; }
+    /// Bytes decoded since opening, restarts and skipped bytes included: the work a reader did.
+    uint64_t decodedBytes() const { return m_decoded; }
 
     /// Decodes up to `n` bytes into `out`; fewer only at the end of the stream (0 once there).
     /// Corrupt or truncated compressed data is an error that names the file and position.
@@ -83,6 +85,7 @@ class GzipStream {
     uint64_t m_end = 0;       ///< one past the last compressed byte
     uint64_t m_inPos = 0;     ///< file offset of the next compressed byte to read
     uint64_t m_position = 0;  ///< decompressed bytes delivered so far
+    uint64_t m_decoded = 0;   ///< decompressed bytes ever produced (see decodedBytes)
     bool m_initialised = false;
     bool m_finished = false;
     z_stream m_zs{};

@@ -25,6 +25,10 @@ class PayloadSource final : public VolumeSource {
           m_dataOffsets(std::move(dataOffsets)),
           m_rowBytes(static_cast<uint64_t>(m_info.dims.x) * scalarSize(m_info.type)) {}
 
+    uint64_t decodedBytes() const override {
+        return m_decodedBefore + (m_gzip ? m_gzip->decodedBytes() : 0);
+    }
+
     Status readSlabNative(int64_t z0, int64_t nz, void* out) override {
         VS_RETURN_IF_ERROR(checkSlab(z0, nz));
         if (!m_layout.gzip) return decodeSlices(z0, nz, static_cast<unsigned char*>(out));
@@ -206,6 +210,7 @@ class PayloadSource final : public VolumeSource {
 
     Result<GzipStream*> gzipFile(size_t fi) {
         if (!m_gzip || m_gzipIndex != fi) {
+            if (m_gzip) m_decodedBefore += m_gzip->decodedBytes();
             m_gzip.reset();
             GzipStream::Options o;
             o.start = m_layout.files[fi].start;
@@ -221,6 +226,7 @@ class PayloadSource final : public VolumeSource {
     uint64_t m_rowBytes;
     std::vector<std::pair<size_t, RandomAccessFile>> m_open;
     std::unique_ptr<GzipStream> m_gzip;
+    uint64_t m_decodedBefore = 0;  ///< decodedBytes of the streams closed before m_gzip
     size_t m_gzipIndex = 0;
     std::vector<unsigned char> m_scratch;
     std::vector<unsigned char> m_cache;  ///< gzip: decoded slices [m_cacheZ0, +m_cacheNz)

@@ -163,6 +163,35 @@ std::vector<std::vector<uint8_t>> gatherToRoot(const std::vector<uint8_t>& bytes
     return all;
 }
 
+Status gatherToRootEach(const std::vector<uint8_t>& bytes,
+                        const std::function<Status(int, const std::vector<uint8_t>&)>& take,
+                        const Comm& comm) {
+    const MPI_Comm m = mpiOf(comm);
+    const int me = comm.rank(), n = comm.size();
+    const std::vector<uint64_t> sizes = allGather(static_cast<uint64_t>(bytes.size()), comm);
+    constexpr uint64_t kPiece = uint64_t(1) << 30;
+    Status status = Status::Ok();
+    if (me == 0) status = take(0, bytes);
+    std::vector<uint8_t> got;
+    for (int r = 1; r < n; ++r) {
+        // Rank 0 asks for each rank's bytes in turn, so the others do not all send at once.
+        if (me == 0) {
+            MPI_Send(nullptr, 0, MPI_BYTE, r, 9, m);
+            got.resize(size_t(sizes[size_t(r)]));
+            for (uint64_t at = 0; at < sizes[size_t(r)]; at += kPiece)
+                MPI_Recv(got.data() + at, int(std::min(kPiece, sizes[size_t(r)] - at)), MPI_BYTE,
+                         r, 8, m, MPI_STATUS_IGNORE);
+            if (status.ok()) status = take(r, got);
+        } else if (me == r) {
+            MPI_Recv(nullptr, 0, MPI_BYTE, 0, 9, m, MPI_STATUS_IGNORE);
+            for (uint64_t at = 0; at < sizes[size_t(r)]; at += kPiece)
+                MPI_Send(bytes.data() + at, int(std::min(kPiece, sizes[size_t(r)] - at)), MPI_BYTE,
+                         0, 8, m);
+        }
+    }
+    return status;
+}
+
 std::vector<std::vector<uint8_t>> exchange(const std::vector<std::vector<uint8_t>>& sendTo,
                                            const Comm& comm) {
     const MPI_Comm m = mpiOf(comm);

@@ -2,6 +2,7 @@
 // halos, a rank's slab build, part 0's build of the levels above, and the brick summaries that
 // travel between them.
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
@@ -154,17 +155,18 @@ Result<PartLayout> planParts(const Dims3& dims, const BuildOptions& o, int ranks
         }
         return p;
     };
-    auto imbalance = [&](const PartLayout& p) {
+    // A frame of the build's time, in units of one process building it all: the slowest
+    // rank's slab, then rank 0 alone on the levels above top (an eighth of the level below
+    // each, so (1/8)^(top+1) · 8/7 of the work).
+    auto cost = [&](const PartLayout& p) {
         int64_t most = 0;
         for (const PartLayout::Share& s : p.shares) most = std::max(most, s.ownHi - s.ownLo);
-        return double(most) * ranks / double(dims.z);
+        return double(most) / double(dims.z) + std::pow(0.125, double(p.top) + 1) * 8.0 / 7.0;
     };
     std::optional<PartLayout> best;
     for (int64_t top = root; top >= 0; --top) {
         std::optional<PartLayout> p = layout(uint32_t(top));
-        if (!p) continue;
-        if (imbalance(*p) <= 1.25) return *p;
-        if (!best || imbalance(*p) < imbalance(*best)) best = std::move(p);
+        if (p && (!best || cost(*p) < cost(*best))) best = std::move(p);
     }
     if (!best)
         return invalidArgument("hybon build: no split of " + toString(dims) + " among " +
@@ -187,6 +189,7 @@ struct PartBuild::Impl {
     io::HybonHeader header;
     std::vector<io::HybonRecord> leaves;  // part 0: the records without a payload
     uint64_t slicesRead = 0;
+    int nextShare = 0;  // part 0: the rank whose share addShare takes next
     std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
 };
 
@@ -256,65 +259,78 @@ std::vector<uint8_t> PartBuild::share() const {
 
 Result<std::vector<std::vector<io::HybonRecord>>> PartBuild::buildTop(
     const std::vector<std::vector<uint8_t>>& shares) {
-    const PartLayout& layout = m->layout;
-    if (m->rank != 0 || int(shares.size()) != layout.ranks())
+    if (int(shares.size()) != m->layout.ranks())
         return invalidArgument("hybon build: part 0 builds the top from every rank's share");
+    for (int r = 0; r < m->layout.ranks(); ++r) VS_RETURN_IF_ERROR(addShare(r, shares[size_t(r)]));
+    return endTop();
+}
+
+Status PartBuild::addShare(int r, const std::vector<uint8_t>& bytes) {
+    const PartLayout& layout = m->layout;
     const uint32_t top = layout.top;
-    const uint32_t levels = io::hybonLevelCount(m->dims);
-    detail::BuildShare share;
-    share.firstLevel = top;
-    share.layerLo.assign(levels, 0);
-    share.layerHi.assign(levels, std::numeric_limits<int64_t>::max());
-    share.layerHi[top] = 0;  // level top is the ranks' own
-    share.countHi = 0;       // level 0 is counted by the ranks
-    m->top = std::make_unique<detail::Builder>(*m->ctx, m->dims, m->options, m->writer.get(),
-                                               nullptr, share);
-    VS_RETURN_IF_ERROR(m->top->init());
+    if (m->rank != 0 || r != m->nextShare || r >= layout.ranks())
+        return invalidArgument("hybon build: part 0 takes the shares of ranks 0, 1, ... in order");
+    if (r == 0) {
+        // The levels above top, cutting none of level top (the ranks' own).
+        const uint32_t levels = io::hybonLevelCount(m->dims);
+        detail::BuildShare share;
+        share.firstLevel = top;
+        share.layerLo.assign(levels, 0);
+        share.layerHi.assign(levels, std::numeric_limits<int64_t>::max());
+        share.layerHi[top] = 0;
+        share.countHi = 0;  // level 0 is counted by the ranks
+        m->top = std::make_unique<detail::Builder>(*m->ctx, m->dims, m->options, m->writer.get(),
+                                                   nullptr, share);
+        VS_RETURN_IF_ERROR(m->top->init());
+    }
+    ++m->nextShare;
     const Dims3 topDims = io::hybonLevelDims(m->dims, top);
     const size_t slice = size_t(topDims.sliceCount());
-    // Level top arrives in pieces of at most a slab's worth of slices, so the top builder's
+    // Level top goes up in pieces of at most a slab's worth of slices, so the top builder's
     // windows stay the size they were planned for.
     const int64_t piece =
         std::max<int64_t>(1, detail::slabSlices(m->dims, m->options) >> std::min(top, 30u));
-    for (int r = 0; r < layout.ranks(); ++r) {
-        const std::vector<uint8_t>& bytes = shares[size_t(r)];
-        const PartLayout::Share& s = layout.shares[size_t(r)];
-        // The summaries end where the slices start: their count says where.
-        size_t at = 16;
-        uint64_t count = 0;
-        const auto bad = [&] {
-            return internalError("hybon build: rank " + std::to_string(r) +
-                                 "'s share is malformed");
-        };
-        if (!detail::take(bytes.data(), bytes.size(), at, &count) ||
-            count > bytes.size() / sizeof(detail::BrickInfo))
-            return bad();
-        const size_t summaryEnd = at + size_t(count) * (16 + sizeof(detail::BrickInfo));
-        if (summaryEnd > bytes.size()) return bad();
-        VS_RETURN_IF_ERROR(m->top->takeBrickSummaries(bytes.data(), summaryEnd, uint32_t(r)));
-        at = summaryEnd;
-        const size_t want = size_t(s.topHi - s.topLo) * slice;
-        uint64_t nMu = 0, nSigma = 0;
-        if (!detail::take(bytes.data(), bytes.size(), at, &nMu) || nMu != want) return bad();
-        const auto* mu = reinterpret_cast<const float*>(bytes.data() + at);
-        at += want * sizeof(float);
-        if (!detail::take(bytes.data(), bytes.size(), at, &nSigma) ||
-            nSigma != (top > 0 ? want : 0) || bytes.size() - at != nSigma * sizeof(float))
-            return bad();
-        const auto* sigma = reinterpret_cast<const float*>(bytes.data() + at);
-        for (int64_t z = s.topLo; z < s.topHi; z += piece) {
-            const int64_t nz = std::min(piece, s.topHi - z);
-            const size_t from = size_t(z - s.topLo) * slice, n = size_t(nz) * slice;
-            auto [dm, ds] = m->top->levelRoom(top, nz);
-            std::memcpy(dm, mu + from, n * sizeof(float));
-            if (top > 0) std::memcpy(ds, sigma + from, n * sizeof(float));
-            VS_RETURN_IF_ERROR(m->top->pushAt(top, z, nz));
-        }
+    const PartLayout::Share& s = layout.shares[size_t(r)];
+    // The summaries end where the slices start: their count says where.
+    size_t at = 16;
+    uint64_t count = 0;
+    const auto bad = [&] {
+        return internalError("hybon build: rank " + std::to_string(r) + "'s share is malformed");
+    };
+    if (!detail::take(bytes.data(), bytes.size(), at, &count) ||
+        count > bytes.size() / sizeof(detail::BrickInfo))
+        return bad();
+    const size_t summaryEnd = at + size_t(count) * (16 + sizeof(detail::BrickInfo));
+    if (summaryEnd > bytes.size()) return bad();
+    VS_RETURN_IF_ERROR(m->top->takeBrickSummaries(bytes.data(), summaryEnd, uint32_t(r)));
+    at = summaryEnd;
+    const size_t want = size_t(s.topHi - s.topLo) * slice;
+    uint64_t nMu = 0, nSigma = 0;
+    if (!detail::take(bytes.data(), bytes.size(), at, &nMu) || nMu != want) return bad();
+    const auto* mu = reinterpret_cast<const float*>(bytes.data() + at);
+    at += want * sizeof(float);
+    if (!detail::take(bytes.data(), bytes.size(), at, &nSigma) || nSigma != (top > 0 ? want : 0) ||
+        bytes.size() - at != nSigma * sizeof(float))
+        return bad();
+    const auto* sigma = reinterpret_cast<const float*>(bytes.data() + at);
+    for (int64_t z = s.topLo; z < s.topHi; z += piece) {
+        const int64_t nz = std::min(piece, s.topHi - z);
+        const size_t from = size_t(z - s.topLo) * slice, n = size_t(nz) * slice;
+        auto [dm, ds] = m->top->levelRoom(top, nz);
+        std::memcpy(dm, mu + from, n * sizeof(float));
+        if (top > 0) std::memcpy(ds, sigma + from, n * sizeof(float));
+        VS_RETURN_IF_ERROR(m->top->pushAt(top, z, nz));
     }
+    return Status::Ok();
+}
+
+Result<std::vector<std::vector<io::HybonRecord>>> PartBuild::endTop() {
+    if (m->rank != 0 || m->nextShare != m->layout.ranks())
+        return invalidArgument("hybon build: part 0 ends the top after every rank's share");
     detail::Collapsed c = m->top->collapseAll();
     m->header = c.header;
     m->summary = c.summary;
-    std::vector<std::vector<io::HybonRecord>> perPart(size_t(layout.ranks()));
+    std::vector<std::vector<io::HybonRecord>> perPart(size_t(m->layout.ranks()));
     m->leaves.clear();
     for (const io::HybonRecord& r : c.records) {
         if (r.hasPayload())

@@ -234,7 +234,8 @@ TEST(HybonParts, TheSplitFollowsTheBrickLayersAndRefusesTooManyRanks) {
     ASSERT_TRUE(three.ok());
     int64_t most = 0;
     for (const auto& s : three->shares) most = std::max(most, s.ownHi - s.ownLo);
-    EXPECT_LE(double(most) * 3 / 512, 1.25);
+    EXPECT_EQ(three->top, 1u);  // 3+3+2 layers of level 1 beat 2+1+1 of level 2
+    EXPECT_EQ(most, 192);
     auto many = planParts({64, 64, 64}, o, 3);
     ASSERT_FALSE(many.ok());
     EXPECT_NE(many.status().message().find("at least 3 brick layers"), std::string::npos)

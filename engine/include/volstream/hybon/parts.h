@@ -58,9 +58,10 @@ struct PartLayout {
     std::vector<Share> shares;  ///< per rank
     int ranks() const { return int(shares.size()); }
 };
-/// The split: the coarsest level `top` whose brick layers split evenly enough among the ranks
-/// (no rank above 1.25x the average slab; the best split when none is) and whose halos lie within
-/// the neighbouring slab. Fails when the volume has fewer level-0 brick layers than ranks.
+/// The split: the level `top` whose brick layers, split among the ranks with halos within the
+/// neighbouring slabs, give the shortest build by a cost model: the slowest rank's slab plus
+/// rank 0's serial work on the levels above top ((1/8)^(top+1) · 8/7 of the whole). Fails when
+/// the volume has fewer level-0 brick layers than ranks.
 Result<PartLayout> planParts(const Dims3& dims, const BuildOptions& options, int ranks);
 
 /// One rank's part of a build in parts. Steps, in order, each collective in the caller's sense
@@ -87,6 +88,10 @@ class PartBuild {
     /// part 0 and collapses the tree. Returns, per part, the records whose payloads it holds.
     Result<std::vector<std::vector<io::HybonRecord>>> buildTop(
         const std::vector<std::vector<uint8_t>>& shares);
+    /// The same one share at a time, so that part 0 holds one rank's level-top slices at once:
+    /// addShare for rank 0, 1, ... in order, then endTop.
+    Status addShare(int rank, const std::vector<uint8_t>& share);
+    Result<std::vector<std::vector<io::HybonRecord>>> endTop();
     /// Every rank, with its records from buildTop: squeezes out payloads the index does not
     /// keep, writes the part header and renames the part into place (offsets updated).
     Status finishPart(std::vector<io::HybonRecord>& records, uint64_t buildId);

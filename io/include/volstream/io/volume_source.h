@@ -55,6 +55,10 @@ class VolumeSource {
     /// Reads box `box` (x fastest) as native samples. The default reads one slice at a time through
     /// readSlabNative; readers with random access override it to read only the rows needed.
     virtual Status readBoxNative(const Box3& box, void* out);
+    /// Bytes a compressed (gzip, zlib) reader has inflated so far, the ones it skipped to reach
+    /// a slab and those of restarts included; 0 for a reader that reads samples in place. What a
+    /// distributed build reports as the cost of a rank reading only its own slab.
+    virtual uint64_t decodedBytes() const { return 0; }
 
     /// Slab as float32 / float64 with scale/offset applied (value = raw * scale + offset).
     Status readSlab(int64_t z0, int64_t nz, float* out);

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -69,6 +70,13 @@ std::vector<double> allGather(double value, const Comm& comm = Comm::world());
 std::vector<std::vector<uint8_t>> gatherToRoot(const std::vector<uint8_t>& bytes,
                                                const Comm& comm = Comm::world());
 
+/// Collective: rank 0 calls `take(r, bytes)` with every rank's `bytes` in rank order, one at a
+/// time (so it holds one rank's bytes at once, not every rank's); the others only send. A
+/// failing `take` makes the later ones skip (their bytes are still received and dropped); its
+/// status is returned on rank 0 (callers agree() after).
+Status gatherToRootEach(const std::vector<uint8_t>& bytes,
+                        const std::function<Status(int, const std::vector<uint8_t>&)>& take,
+                        const Comm& comm = Comm::world());
 /// Collective: every rank sends sendTo[r] to rank r (an empty vector sends nothing; sendTo has
 /// one entry per rank or none); returns what each rank sent to this one (index: the sender).
 /// Point to point underneath, in pieces MPI's int counts can take.
