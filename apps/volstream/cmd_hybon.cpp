@@ -83,6 +83,10 @@ Status runBuild(const BuildArgs& a) {
         VS_ASSIGN_OR_RETURN(hybon::BuildSummary s,
                             buildHybonMpi(**ctx, **opened, a.out, o, tolerance, perRank));
         if (dist::rank() != 0) return Status::Ok();
+        if (tolerance) {  // an N% share was resolved over every rank's slices: the store says
+            VS_ASSIGN_OR_RETURN(auto built, io::HybonFile::open(a.out));
+            o.tolerance = built->header().tolerance;
+        }
         std::printf("wrote %s in %d parts (%s.d/)\n%s", a.out.c_str(), dist::size(),
                     a.out.c_str(), perRank.c_str());
         return printBuildSummary(s, **opened, a, tolerance, o);
