@@ -46,8 +46,8 @@ struct ExtractArgs {
     int threads = 2;
 };
 
-Status printBuildSummary(const hybon::BuildSummary& s, io::VolumeSource& source,
-                         const BuildArgs& a, const std::optional<io::Tolerance>& tolerance,
+Status printBuildSummary(const hybon::BuildSummary& s, io::VolumeSource& source, const BuildArgs& a,
+                         const std::optional<io::Tolerance>& tolerance,
                          const hybon::BuildOptions& o);
 
 Status runBuild(const BuildArgs& a) {
@@ -87,8 +87,8 @@ Status runBuild(const BuildArgs& a) {
             VS_ASSIGN_OR_RETURN(auto built, io::HybonFile::open(a.out));
             o.tolerance = built->header().tolerance;
         }
-        std::printf("wrote %s in %d parts (%s.d/)\n%s", a.out.c_str(), dist::size(),
-                    a.out.c_str(), perRank.c_str());
+        std::printf("wrote %s in %d parts (%s.d/)\n%s", a.out.c_str(), dist::size(), a.out.c_str(),
+                    perRank.c_str());
         return printBuildSummary(s, **opened, a, tolerance, o);
     }
 #endif
@@ -115,12 +115,11 @@ Status runBuild(const BuildArgs& a) {
     return printBuildSummary(s, *source, a, tolerance, o);
 }
 
-Status printBuildSummary(const hybon::BuildSummary& s, io::VolumeSource& source,
-                         const BuildArgs& a, const std::optional<io::Tolerance>& tolerance,
+Status printBuildSummary(const hybon::BuildSummary& s, io::VolumeSource& source, const BuildArgs& a,
+                         const std::optional<io::Tolerance>& tolerance,
                          const hybon::BuildOptions& o) {
     std::printf("input       %s, %s, %llu voxels\n", toString(source.info().dims).c_str(),
-                scalarTypeName(source.info().type),
-                static_cast<unsigned long long>(s.inputVoxels));
+                scalarTypeName(source.info().type), static_cast<unsigned long long>(s.inputVoxels));
     std::printf("levels      %u (filter %s, brick %u, codec %s, epsilon %g)\n", s.levels,
                 a.filter.c_str(), a.brick, a.codec.c_str(), a.epsilon);
     if (tolerance)

@@ -2,10 +2,11 @@
 // into slabs of brick layers (hybon::planParts); each reads only its own level-0 slices, sends
 // its neighbours the edge slices their halos need and gets its own halos from them, builds
 // levels 0..top of its slab into its part `OUT.hybon.d/part-K-ID`, and sends rank 0 its bricks'
-// summaries and its level-top slices, one rank after another; rank 0 builds the levels above, collapses the tree, hands
-// each rank the records its part keeps (each squeezes out the rest and renames its part into
-// place) and writes the index `OUT.hybon` last. Any failure makes every rank fail with the failed
-// rank named, and removes every part of this build: nothing is left under the final name.
+// summaries and its level-top slices, one rank after another; rank 0 builds the levels above,
+// collapses the tree, hands each rank the records its part keeps (each squeezes out the rest and
+// renames its part into place) and writes the index `OUT.hybon` last. Any failure makes every rank
+// fail with the failed rank named, and removes every part of this build: nothing is left under the
+// final name.
 #if VOLSTREAM_MPI
 #include <unistd.h>
 
@@ -145,7 +146,8 @@ Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& sour
     if (rank > 0) send[size_t(rank) - 1] = down.bytes;
     if (rank + 1 < ranks) send[size_t(rank) + 1] = up.bytes;
     std::vector<std::vector<uint8_t>> got = dist::exchange(send);
-    below = {me.needLo, me.ownLo, rank > 0 ? std::move(got[size_t(rank) - 1]) : std::vector<uint8_t>()};
+    below = {me.needLo, me.ownLo,
+             rank > 0 ? std::move(got[size_t(rank) - 1]) : std::vector<uint8_t>()};
     above = {me.ownHi, me.needHi,
              rank + 1 < ranks ? std::move(got[size_t(rank) + 1]) : std::vector<uint8_t>()};
     const size_t sampleBytes = sizeof(float) + in.nativeBytes;
@@ -158,8 +160,7 @@ Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& sour
     VS_RETURN_IF_ERROR(dist::agree(halos));
 
     // The slab: halos and the rank's own edges from memory, the rest from the input, in order.
-    const uint64_t ownRead =
-        uint64_t(me.ownHi - me.ownLo) * slice * scalarSize(source.info().type);
+    const uint64_t ownRead = uint64_t(me.ownHi - me.ownLo) * slice * scalarSize(source.info().type);
     const Slices* held[] = {&below, &down, &up, &above};
     const hybon::Level0Reader read = [&](int64_t z0, int64_t nz, float* f,
                                          uint8_t* native) -> Status {
@@ -242,23 +243,22 @@ Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& sour
     const std::vector<double> slabs = dist::allGather(slabSeconds);
     for (int r = 0; r < ranks; ++r) {
         const hybon::PartLayout::Share& s = layout.shares[size_t(r)];
-        const std::string gz =
-            inflated[size_t(r)] ? " (inflated " + humanBytes(double(inflated[size_t(r)])) + ")"
-                                : std::string();
-        const std::string top =
-            r == 0 ? ", levels above " + std::to_string(layout.top) + " and the index " +
-                         std::to_string(topSeconds).substr(0, 4) + " s"
-                   : std::string();
+        const std::string gz = inflated[size_t(r)]
+                                   ? " (inflated " + humanBytes(double(inflated[size_t(r)])) + ")"
+                                   : std::string();
+        const std::string top = r == 0 ? ", levels above " + std::to_string(layout.top) +
+                                             " and the index " +
+                                             std::to_string(topSeconds).substr(0, 4) + " s"
+                                       : std::string();
         char line[384];
         std::snprintf(line, sizeof line,
                       "  rank %d: slices %lld-%lld (levels 0-%u), read %s of its own samples%s, "
                       "got %s of halos (slices %lld-%lld), wrote %s, slab %.2f s%s\n",
                       r, static_cast<long long>(s.ownLo), static_cast<long long>(s.ownHi - 1),
                       layout.top, humanBytes(double(owns[size_t(r)])).c_str(), gz.c_str(),
-                      humanBytes(double(halo[size_t(r)])).c_str(),
-                      static_cast<long long>(s.needLo), static_cast<long long>(s.needHi - 1),
-                      humanBytes(double(sizes[size_t(r)])).c_str(), slabs[size_t(r)],
-                      top.c_str());
+                      humanBytes(double(halo[size_t(r)])).c_str(), static_cast<long long>(s.needLo),
+                      static_cast<long long>(s.needHi - 1),
+                      humanBytes(double(sizes[size_t(r)])).c_str(), slabs[size_t(r)], top.c_str());
         perRank += line;
     }
     hybon::BuildSummary sum = rank == 0 ? part->summary() : hybon::BuildSummary{};

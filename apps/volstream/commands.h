@@ -4,12 +4,11 @@
 #include <CLI/CLI.hpp>
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <string>
 #include <utility>
 
 #include "volstream/core/status.h"
-#include <optional>
-
 #include "volstream/dtht/builder.h"
 #include "volstream/hybon/builder.h"
 #include "volstream/io/tolerance.h"

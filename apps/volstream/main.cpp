@@ -71,11 +71,12 @@ int run(int argc, char** argv) {
         }
         if (path != "render" && path != "dtht build" && path != "hybon build") {
             if (vs::dist::rank() == 0)
-                std::fprintf(stderr,
-                             "volstream: error: `%s` does not run distributed; under mpirun with "
-                             "more than one rank only `render`, `dtht build` and `hybon build` do (run it "
-                             "without mpirun)\n",
-                             path.c_str());
+                std::fprintf(
+                    stderr,
+                    "volstream: error: `%s` does not run distributed; under mpirun with "
+                    "more than one rank only `render`, `dtht build` and `hybon build` do (run it "
+                    "without mpirun)\n",
+                    path.c_str());
             return 1;
         }
     }

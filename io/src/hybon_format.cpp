@@ -516,8 +516,8 @@ Result<std::unique_ptr<HybonFile>> HybonFile::open(const std::string& path) {
                            std::to_string(r.part()) + " of a store in " +
                            std::to_string(std::max<uint32_t>(1, h.parts)));
         const uint64_t end = h.parts > 0 ? f->m_parts[r.part()].fileBytes : indexBytes;
-        if (r.hasPayload() && (r.offset < kHybonHeaderBytes || r.offset > end ||
-                               r.storedBytes > end - r.offset))
+        if (r.hasPayload() &&
+            (r.offset < kHybonHeaderBytes || r.offset > end || r.storedBytes > end - r.offset))
             return corrupt(path + ": truncated store: " + hybonBrickName(r, f->m_rootLevel) +
                            " payload lies past the end of " +
                            (h.parts > 0 ? "part " + std::to_string(r.part()) : "the file"));

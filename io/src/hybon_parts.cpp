@@ -137,13 +137,14 @@ Status HybonFile::openParts() {
         const std::filesystem::path rel(part.name);
         bool safe = rel.is_relative() && part.name.find('\0') == std::string::npos;
         for (const auto& c : rel) safe = safe && c != "..";
-        if (!safe) return bad("part " + std::to_string(i) + ": unsafe file name '" + part.name + "'");
+        if (!safe)
+            return bad("part " + std::to_string(i) + ": unsafe file name '" + part.name + "'");
         const std::string partPath = (folder / rel).string();
         const int fd = ::open(partPath.c_str(), O_RDONLY | O_CLOEXEC);
         if (fd < 0)
-            return (errno == ENOENT ? notFound : ioError)(
-                m_path + ": part " + std::to_string(i) + " (" + partPath +
-                ") is missing: " + std::strerror(errno));
+            return (errno == ENOENT ? notFound : ioError)(m_path + ": part " + std::to_string(i) +
+                                                          " (" + partPath +
+                                                          ") is missing: " + std::strerror(errno));
         m_partFds.push_back(fd);
         struct stat st {};
         if (::fstat(fd, &st) != 0) return ioError(partPath + ": fstat failed");

@@ -194,8 +194,8 @@ Result<std::pair<AtomicFileWriter*, uint64_t>> HybonWriter::compact(
     VS_ASSIGN_OR_RETURN(m_compacted, AtomicFileWriter::create(m_file->path()));
     const int fd = ::open(m_file->tempPath().c_str(), O_RDONLY | O_CLOEXEC);
     if (fd < 0)
-        return ioError(m_file->tempPath() + ": cannot reopen for compaction: " +
-                       std::strerror(errno));
+        return ioError(m_file->tempPath() +
+                       ": cannot reopen for compaction: " + std::strerror(errno));
     std::vector<size_t> order;
     for (size_t i = 0; i < records.size(); ++i)
         if (records[i].hasPayload()) order.push_back(i);

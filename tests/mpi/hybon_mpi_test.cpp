@@ -54,10 +54,12 @@ class HybonMpi : public ::testing::Test {
         for (int64_t z = 0; z < kZ; ++z)
             for (int64_t y = 0; y < kY; ++y)
                 for (int64_t x = 0; x < kX; ++x, ++i) {
-                    float v = std::sin(0.13f * float(x)) * std::cos(0.09f * float(y) +
-                                                                    0.04f * float(z));
-                    if (z > 150 && x < 20) v = 0.5f;
-                    else v += noise(rng);
+                    float v =
+                        std::sin(0.13f * float(x)) * std::cos(0.09f * float(y) + 0.04f * float(z));
+                    if (z > 150 && x < 20)
+                        v = 0.5f;
+                    else
+                        v += noise(rng);
                     if (x < 6 && y < 6) v = -5.0f;
                     f[i] = v;
                     u[i] = uint16_t(std::lround((v + 5.0f) * 4000.0f));
@@ -97,8 +99,8 @@ class HybonMpi : public ::testing::Test {
         for (int ranks : {2, 3, 4}) {
             SCOPED_TRACE(args + " at " + std::to_string(ranks) + " ranks");
             const std::string out = dir.file("p" + std::to_string(ranks) + ".hybon");
-            RunResult b =
-                runShell(mpirun(ranks) + cli() + " hybon build " + input + " -o " + out + args, dir);
+            RunResult b = runShell(
+                mpirun(ranks) + cli() + " hybon build " + input + " -o " + out + args, dir);
             ASSERT_EQ(b.exitCode, 0) << b.err;
             EXPECT_NE(b.out.find("rank " + std::to_string(ranks - 1) + ": slices"),
                       std::string::npos)
@@ -135,9 +137,8 @@ TEST_F(HybonMpi, NormalsZfpGzipAndNativeInputsToo) {
     expectSameAtEveryRankCount(s_dir->file("u.nrrd"), " --brick 16 --filter tent", dir);
     expectSameAtEveryRankCount(s_dir->file("w.nrrd"), " --brick 16 --filter cubic", dir);
     // The int32 samples themselves, as the input holds them.
-    RunResult n = runShell(cli() + " hybon extract " + dir.file("p3.hybon") +
-                               " --native -o " + dir.file("n"),
-                           dir);
+    RunResult n = runShell(
+        cli() + " hybon extract " + dir.file("p3.hybon") + " --native -o " + dir.file("n"), dir);
     ASSERT_EQ(n.exitCode, 0) << n.err;
     EXPECT_TRUE(nrrdData(dir.file("n_mu.nrrd")) == nrrdData(s_dir->file("w.nrrd")));
     RunResult info = runShell(cli() + " info " + dir.file("p3.hybon") + " --json", dir);
@@ -167,9 +168,9 @@ TEST_F(HybonMpi, AFailingRankFailsEveryRankAndLeavesNoStoreAndNoPart) {
         for (const auto& e : fs::directory_iterator(out + ".d")) left += !e.path().empty();
     EXPECT_EQ(left, 0u) << "files left in " << out << ".d";
     // More ranks than brick layers: refused before anything is written, by every rank.
-    RunResult many = runShell(mpirun(3) + cli() + " hybon build " + s_dir->file("f.nrrd") +
-                                  " -o " + out + " --brick 128",
-                              dir);
+    RunResult many = runShell(
+        mpirun(3) + cli() + " hybon build " + s_dir->file("f.nrrd") + " -o " + out + " --brick 128",
+        dir);
     EXPECT_NE(many.exitCode, 0);
     EXPECT_NE(many.err.find("brick layers"), std::string::npos) << many.err;
     EXPECT_FALSE(fs::exists(out));
@@ -178,8 +179,8 @@ TEST_F(HybonMpi, AFailingRankFailsEveryRankAndLeavesNoStoreAndNoPart) {
 TEST_F(HybonMpi, ARerunReplacesTheStoreAndClearsWhatAKilledBuildLeft) {
     TempDir dir;
     const std::string out = dir.file("y.hybon");
-    const std::string build = cli() + " hybon build " + s_dir->file("f.nrrd") + " -o " + out +
-                              " --brick 16";
+    const std::string build =
+        cli() + " hybon build " + s_dir->file("f.nrrd") + " -o " + out + " --brick 16";
     ASSERT_EQ(runShell(mpirun(3) + build, dir).exitCode, 0);
     writeFile(out + ".d/.part-0001-00000000000000aa.tmp-99999-0", "partial");
     writeFile(out + ".d/part-0007-00000000000000bb", "old");

@@ -179,8 +179,8 @@ Status gatherToRootEach(const std::vector<uint8_t>& bytes,
             MPI_Send(nullptr, 0, MPI_BYTE, r, 9, m);
             got.resize(size_t(sizes[size_t(r)]));
             for (uint64_t at = 0; at < sizes[size_t(r)]; at += kPiece)
-                MPI_Recv(got.data() + at, int(std::min(kPiece, sizes[size_t(r)] - at)), MPI_BYTE,
-                         r, 8, m, MPI_STATUS_IGNORE);
+                MPI_Recv(got.data() + at, int(std::min(kPiece, sizes[size_t(r)] - at)), MPI_BYTE, r,
+                         8, m, MPI_STATUS_IGNORE);
             if (status.ok()) status = take(r, got);
         } else if (me == r) {
             MPI_Recv(nullptr, 0, MPI_BYTE, 0, 9, m, MPI_STATUS_IGNORE);

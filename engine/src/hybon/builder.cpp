@@ -191,8 +191,8 @@ Level0Input level0Input(io::VolumeSource& source, BuildOptions& options) {
         in.nativeBytes = scalarSize(info.type);
         in.read = [&source, info](int64_t z0, int64_t nz, float* f, uint8_t* raw) -> Status {
             VS_RETURN_IF_ERROR(source.readSlabNative(z0, nz, raw));
-            io::convertSamples(info.type, raw, nz * info.dims.sliceCount(), info.scale,
-                               info.offset, f);
+            io::convertSamples(info.type, raw, nz * info.dims.sliceCount(), info.scale, info.offset,
+                               f);
             return Status::Ok();
         };
         return in;

@@ -2,8 +2,8 @@
 // halos, a rank's slab build, part 0's build of the levels above, and the brick summaries that
 // travel between them.
 #include <algorithm>
-#include <cmath>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <optional>
@@ -67,8 +67,10 @@ std::vector<uint8_t> Builder::brickSummaries() const {
 Status Builder::takeBrickSummaries(const uint8_t* bytes, size_t n, uint32_t part) {
     size_t at = 0;
     uint64_t nonFinite = 0, background = 0, count = 0;
-    const auto bad = [&] { return internalError("hybon build: part " + std::to_string(part) +
-                                                "'s brick summaries are malformed"); };
+    const auto bad = [&] {
+        return internalError("hybon build: part " + std::to_string(part) +
+                             "'s brick summaries are malformed");
+    };
     if (!take(bytes, n, at, &nonFinite) || !take(bytes, n, at, &background) ||
         !take(bytes, n, at, &count))
         return bad();
@@ -76,9 +78,8 @@ Status Builder::takeBrickSummaries(const uint8_t* bytes, size_t n, uint32_t part
         uint32_t level = 0, zero = 0;
         uint64_t i = 0;
         BrickInfo info;
-        if (!take(bytes, n, at, &level) || !take(bytes, n, at, &zero) ||
-            !take(bytes, n, at, &i) || !take(bytes, n, at, &info) || level >= m_levels ||
-            i >= m_L[level].bricks.size())
+        if (!take(bytes, n, at, &level) || !take(bytes, n, at, &zero) || !take(bytes, n, at, &i) ||
+            !take(bytes, n, at, &info) || level >= m_levels || i >= m_L[level].bricks.size())
             return bad();
         info.part = part;
         m_L[level].bricks[size_t(i)] = info;
@@ -101,8 +102,8 @@ Result<PartLayout> planParts(const Dims3& dims, const BuildOptions& o, int ranks
     const int64_t layers0 = io::hybonBrickGrid(dims, 0, o.brickSize).z;
     if (layers0 < ranks)
         return invalidArgument("hybon build: " + std::to_string(ranks) + " ranks need at least " +
-                               std::to_string(ranks) + " brick layers along z; " +
-                               toString(dims) + " in bricks of " + std::to_string(B) + " has " +
+                               std::to_string(ranks) + " brick layers along z; " + toString(dims) +
+                               " in bricks of " + std::to_string(B) + " has " +
                                std::to_string(layers0));
     // One candidate per level: its layers split evenly, each rank's needs computed from the top
     // down (its own bricks' slices with overlap and the normals' halo, and the taps of the
@@ -170,7 +171,8 @@ Result<PartLayout> planParts(const Dims3& dims, const BuildOptions& o, int ranks
     }
     if (!best)
         return invalidArgument("hybon build: no split of " + toString(dims) + " among " +
-                               std::to_string(ranks) + " ranks keeps every halo within the "
+                               std::to_string(ranks) +
+                               " ranks keeps every halo within the "
                                "neighbouring slab");
     return *best;
 }

@@ -35,9 +35,12 @@ std::vector<float> fieldOf(const Dims3& d, uint32_t seed) {
     for (int64_t z = 0; z < d.z; ++z)
         for (int64_t y = 0; y < d.y; ++y)
             for (int64_t x = 0; x < d.x; ++x, ++i) {
-                float f = std::sin(0.11f * float(x)) * std::cos(0.07f * float(y) + 0.05f * float(z));
-                if (z > d.z / 2 && x < d.x / 2) f = 0.25f;  // flat
-                else f += noise(rng);
+                float f =
+                    std::sin(0.11f * float(x)) * std::cos(0.07f * float(y) + 0.05f * float(z));
+                if (z > d.z / 2 && x < d.x / 2)
+                    f = 0.25f;  // flat
+                else
+                    f += noise(rng);
                 if (x < 5 && y < 5) f = -9.0f;  // background where the options say so
                 v[i] = f;
             }
@@ -59,7 +62,8 @@ Status buildInParts(const std::vector<float>& v, const Dims3& d, const BuildOpti
     for (int r = 0; r < ranks; ++r) {
         const std::string path =
             (fs::path(out).parent_path() / io::hybonPartName(out, uint32_t(r), id)).string();
-        VS_ASSIGN_OR_RETURN(auto p, PartBuild::create(test::sharedContext(), d, o, layout, r, path));
+        VS_ASSIGN_OR_RETURN(auto p,
+                            PartBuild::create(test::sharedContext(), d, o, layout, r, path));
         // The reader checks the halo rule: only the neighbours' own slices lie outside ours.
         const int64_t lo = r > 0 ? layout.shares[size_t(r) - 1].ownLo : 0;
         const int64_t hi = r + 1 < ranks ? layout.shares[size_t(r) + 1].ownHi : d.z;
@@ -185,8 +189,7 @@ TEST(HybonParts, ANativeLevel0TravelsWithItsHalos) {
     NativeSlabs in;
     in.type = ScalarType::kInt32;
     in.read = [&](int64_t z0, int64_t nz, void* out) {
-        std::memcpy(out, raw.data() + size_t(z0 * d.sliceCount()),
-                    size_t(nz * d.sliceCount()) * 4);
+        std::memcpy(out, raw.data() + size_t(z0 * d.sliceCount()), size_t(nz * d.sliceCount()) * 4);
         return Status::Ok();
     };
     auto built = buildHybon(test::sharedContext(), d, in, single, o);

@@ -98,7 +98,8 @@ class PartBuild {
     /// The part file's bytes after finishPart.
     uint64_t partBytes() const;
     /// Part 0, with every part's records (from finishPart) and file: writes the index at `out`.
-    Status writeIndex(const std::string& out, const std::vector<std::vector<io::HybonRecord>>& parts,
+    Status writeIndex(const std::string& out,
+                      const std::vector<std::vector<io::HybonRecord>>& parts,
                       const std::vector<io::HybonPart>& files, uint64_t buildId);
     /// Part 0 after buildTop: the whole store's summary (storeBytes once the index is written).
     const BuildSummary& summary() const;
