@@ -5,13 +5,10 @@
 // is complete. Any failure makes every rank fail with the failed rank named, and removes every
 // part of this build: nothing is left under the final name.
 #if VOLSTREAM_MPI
-#include <unistd.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <random>
 #include <set>
 
 #include "cli_common.h"
@@ -21,15 +18,8 @@
 #include "volstream/io/dtht_format.h"
 
 namespace vs::cli {
-namespace {
 
 namespace fs = std::filesystem;
-
-double since(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-}  // namespace
 
 Result<dtht::BuildSummary> buildDthtMpi(dtht::StepSource& source, const std::string& out,
                                         const dtht::BuildOptions& opt, std::string& perRank) {
@@ -42,18 +32,13 @@ Result<dtht::BuildSummary> buildDthtMpi(dtht::StepSource& source, const std::str
     const int64_t first = steps * rank / ranks, last = steps * (rank + 1) / ranks;
     VS_RETURN_IF_ERROR(dist::agree(rank == 0 ? preparePartsFolder(out) : Status::Ok()));
 
-    // One random id for this build: in every part's header and in the index.
-    uint64_t id = 0;
-    if (rank == 0)
-        id = (uint64_t(std::random_device{}()) << 32) ^ std::random_device{}() ^
-             uint64_t(::getpid());
-    id = dist::allGather(id)[0];
+    const uint64_t id = newBuildId();
 
     // Pass 1 on every rank over its own steps; the range is the union.
     const auto t0 = std::chrono::steady_clock::now();
     Result<dtht::StepRange> scanned = dtht::scanSteps(source, first, last, opt.strict, {});
     VS_RETURN_IF_ERROR(dist::agree(scanned.status()));
-    const double scanSeconds = since(t0);
+    const double scanSeconds = secondsSince(t0);
     dtht::StepRange all;
     for (double v : dist::allGather(scanned->lo)) all.lo = std::min(all.lo, v);
     for (double v : dist::allGather(scanned->hi)) all.hi = std::max(all.hi, v);
@@ -71,7 +56,7 @@ Result<dtht::BuildSummary> buildDthtMpi(dtht::StepSource& source, const std::str
     const fs::path partPath = fs::path(out).parent_path() / name;
     const auto t1 = std::chrono::steady_clock::now();
     Result<dtht::PartBuildResult> part = dtht::buildDthtPart(source, partPath.string(), opt, spec);
-    const double buildSeconds = since(t1);
+    const double buildSeconds = secondsSince(t1);
     auto dropPart = [&] {
         std::error_code e;
         fs::remove(partPath, e);

@@ -8,14 +8,11 @@
 // fail with the failed rank named, and removes every part of this build: nothing is left under the
 // final name.
 #if VOLSTREAM_MPI
-#include <unistd.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <random>
 #include <set>
 
 #include "cli_common.h"
@@ -28,10 +25,6 @@ namespace vs::cli {
 namespace {
 
 namespace fs = std::filesystem;
-
-double since(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 /// Level-0 slices [z0, z1) as they travel: float32 samples, then the native ones (if any).
 struct Slices {
@@ -116,12 +109,7 @@ Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& sour
     const hybon::PartLayout::Share& me = layout.shares[size_t(rank)];
 
     VS_RETURN_IF_ERROR(dist::agree(rank == 0 ? preparePartsFolder(out) : Status::Ok()));
-    // One random id for this build: in every part's header, its name and the index.
-    uint64_t id = 0;
-    if (rank == 0)
-        id = (uint64_t(std::random_device{}()) << 32) ^ std::random_device{}() ^
-             uint64_t(::getpid());
-    id = dist::allGather(id)[0];
+    const uint64_t id = newBuildId();
     const std::string name = io::hybonPartName(out, uint32_t(rank), id);
     const fs::path partPath = fs::path(out).parent_path() / name;
     auto dropPart = [&] {
@@ -188,7 +176,7 @@ Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& sour
     VS_RETURN_IF_ERROR(dist::agree(created.status()));
     std::unique_ptr<hybon::PartBuild> part = std::move(created).value();
     VS_RETURN_IF_ERROR(dist::agree(part->buildSlab(read, in.nativeBytes)));
-    const double slabSeconds = since(t0);
+    const double slabSeconds = secondsSince(t0);
 
     // Rank 0: the levels above, the tree, and each part's records.
     const auto t1 = std::chrono::steady_clock::now();
@@ -203,7 +191,7 @@ Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& sour
             for (int k = 0; k < ranks; ++k) toParts[size_t(k)] = recordBytes((*r)[size_t(k)]);
     }
     VS_RETURN_IF_ERROR(dist::agree(topped));
-    const double topSeconds = since(t1);
+    const double topSeconds = secondsSince(t1);
     const std::vector<std::vector<uint8_t>> mine = dist::exchange(toParts);
     Result<std::vector<io::HybonRecord>> records = recordsOf(mine[0]);
     Status finished = records.status();
@@ -262,7 +250,7 @@ Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& sour
         perRank += line;
     }
     hybon::BuildSummary sum = rank == 0 ? part->summary() : hybon::BuildSummary{};
-    sum.seconds = since(t0);
+    sum.seconds = secondsSince(t0);
     return sum;
 }
 

@@ -1,7 +1,12 @@
 #if VOLSTREAM_MPI
 #include "mpi_parts.h"
 
+#include <unistd.h>
+
 #include <filesystem>
+#include <random>
+
+#include "volstream/distributed/mpi.h"
 
 namespace vs::cli {
 
@@ -33,6 +38,18 @@ void removeOtherParts(const std::string& out, const std::set<std::string>& keep)
         const std::string name = entry.path().filename().string();
         if (name.rfind("part-", 0) == 0 && !keep.count(name)) fs::remove(entry.path(), e);
     }
+}
+
+uint64_t newBuildId() {
+    uint64_t id = 0;
+    if (dist::rank() == 0)
+        id = (uint64_t(std::random_device{}()) << 32) ^ std::random_device{}() ^
+             uint64_t(::getpid());
+    return dist::allGather(id)[0];
+}
+
+double secondsSince(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
 }  // namespace vs::cli

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "apps/cli_runner.h"
+#include "mpi_support.h"
 #include "support/test_support.h"
 #include "volstream/dtht/active_set.h"
 #include "volstream/io/dtht_format.h"
@@ -25,12 +26,6 @@ namespace vs::test {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string cli() { return VOLSTREAM_CLI; }
-std::string mpirun(int ranks) {
-    return std::string(VOLSTREAM_MPIEXEC) + " --allow-run-as-root --oversubscribe -n " +
-           std::to_string(ranks) + " ";
-}
 
 class DthtMpi : public ::testing::Test {
   protected:
@@ -225,34 +220,9 @@ TEST_F(DthtMpi, ARankKilledMidBuildLeavesNoStoreAndTheRerunClearsItsFiles) {
     ASSERT_EQ(g.exitCode, 0) << g.err;
     const std::string out = dir.file("k.dtht");
     const std::string build = cli() + " dtht build " + dir.file("big") + " -o " + out;
-    bool killed = false;
-    for (int attempt = 0; attempt < 3 && !killed; ++attempt) {
-        // In the background; once a part's temporary exists, SIGKILL one rank: the newest
-        // process whose command line starts with the build (not mpirun, not this shell).
-        fs::remove(dir.file("rc"));
-        const std::string script =
-            "(" + mpirun(2) + build + " > " + dir.file("run.log") + " 2>&1; echo $? > " +
-            dir.file("rc") + ") & for i in $(seq 1 2000); do ls -a " + out +
-            ".d 2>/dev/null | grep -q '^\\.part-.*\\.tmp-' && break; sleep 0.01; done; "
-            "pkill -9 -f -n -- '^" +
-            build + "'; wait";
-        RunResult k = runShell(script, dir);
-        (void)k;
-        const std::string rc = fs::exists(dir.file("rc")) ? readFile(dir.file("rc")) : "";
-        killed = !rc.empty() && std::stoi(rc) != 0;
-        if (!killed) fs::remove(out);  // it finished before the kill: try again
-    }
-    if (!killed) GTEST_SKIP() << "the build finished before a rank could be killed, 3 times";
-    EXPECT_FALSE(fs::exists(out)) << readFile(dir.file("run.log"));
-    RunResult again = runShell(mpirun(2) + build, dir);
-    ASSERT_EQ(again.exitCode, 0) << again.err;
-    size_t files = 0;
-    for (const auto& e : fs::directory_iterator(out + ".d")) {
-        const std::string name = e.path().filename().string();
-        EXPECT_EQ(name.find(".tmp-"), std::string::npos) << name;
-        ++files;
-    }
-    EXPECT_EQ(files, 2u);
+    if (!killARankMidBuild(build, out, dir))
+        GTEST_SKIP() << "the build finished before a rank could be killed, 3 times";
+    expectTheRerunClearsTheKilledBuild(build, out, dir);
     EXPECT_TRUE(io::DthtReader::open(out).ok());
 }
 
