@@ -234,10 +234,10 @@ Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& sour
         const std::string gz = inflated[size_t(r)]
                                    ? " (inflated " + humanBytes(double(inflated[size_t(r)])) + ")"
                                    : std::string();
-        const std::string top = r == 0 ? ", levels above " + std::to_string(layout.top) +
-                                             " and the index " +
-                                             std::to_string(topSeconds).substr(0, 4) + " s"
-                                       : std::string();
+        char top[96] = "";
+        if (r == 0)
+            std::snprintf(top, sizeof top, ", then levels %u and above %.2f s", layout.top + 1,
+                          topSeconds);
         char line[384];
         std::snprintf(line, sizeof line,
                       "  rank %d: slices %lld-%lld (levels 0-%u), read %s of its own samples%s, "
@@ -246,7 +246,7 @@ Result<hybon::BuildSummary> buildHybonMpi(ClContext& ctx, io::VolumeSource& sour
                       layout.top, humanBytes(double(owns[size_t(r)])).c_str(), gz.c_str(),
                       humanBytes(double(halo[size_t(r)])).c_str(), static_cast<long long>(s.needLo),
                       static_cast<long long>(s.needHi - 1),
-                      humanBytes(double(sizes[size_t(r)])).c_str(), slabs[size_t(r)], top.c_str());
+                      humanBytes(double(sizes[size_t(r)])).c_str(), slabs[size_t(r)], top);
         perRank += line;
     }
     hybon::BuildSummary sum = rank == 0 ? part->summary() : hybon::BuildSummary{};

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "builder_impl.h"
+#include "volstream/core/host_buffer.h"
 #include "volstream/hybon/parts.h"
 
 namespace vs::hybon {
@@ -37,9 +38,12 @@ Status pushSlabs(Builder& b, const Dims3& dims, const Level0Reader& read,
         longest = std::max(longest, nz);
         z0 += nz;
     }
+    // Written by the reader before anything reads it: not zero-filled, and in huge pages
+    // (HostBuffer), since its first touch costs a page fault per page (about 15k of 4 KiB for a
+    // 512^2 slab of 60 slices).
     const size_t stagedSamples = size_t(longest) * size_t(dims.sliceCount());
-    std::vector<float> staged(stagedSamples);
-    std::vector<uint8_t> stagedNative(nativeBytes ? stagedSamples * nativeBytes : 0);
+    HostBuffer<float> staged(stagedSamples);
+    HostBuffer<uint8_t> stagedNative(nativeBytes ? stagedSamples * nativeBytes : 0);
     Status readStatus;
     std::thread reader;
     auto startRead = [&](size_t i) {

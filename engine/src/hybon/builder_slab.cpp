@@ -5,6 +5,9 @@
 #include <algorithm>
 #include <cstring>
 #include <string>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "builder_impl.h"
 #include "volstream/cl/context.h"
@@ -17,6 +20,44 @@ constexpr size_t kGroupX = 8, kGroupY = 4;
 /// The kernel is specialised per filter (constant tap counts unroll and vectorise).
 constexpr const char* kFilterOptions[3] = {"-DVS_HYBON_FILTER=0", "-DVS_HYBON_FILTER=1",
                                            "-DVS_HYBON_FILTER=2"};
+
+/// Non-finite samples and (where `hasBg`) samples equal to `bg` become NaN; adds their counts.
+/// Branch-free, four samples at a time with SSE2 (x86-64's baseline): the common case (all
+/// finite, no background) costs a few vector operations per four samples, not a loop of
+/// compares the compiler leaves scalar at -O2.
+void markBackground(float* s, size_t n, bool hasBg, float bg, uint64_t* nonFinite,
+                    uint64_t* background) {
+    size_t i = 0;
+    uint64_t bad = 0, isBg = 0;
+#if defined(__SSE2__)
+    const __m128i expMask = _mm_set1_epi32(0x7f800000);
+    const __m128 bgv = _mm_set1_ps(bg);
+    const __m128 nan = _mm_set1_ps(kNaNf);
+    for (; i + 4 <= n; i += 4) {
+        const __m128 v = _mm_loadu_ps(s + i);
+        const __m128i e = _mm_and_si128(_mm_castps_si128(v), expMask);
+        const __m128 b = _mm_castsi128_ps(_mm_cmpeq_epi32(e, expMask));
+        const __m128 g = hasBg ? _mm_andnot_ps(b, _mm_cmpeq_ps(v, bgv)) : _mm_setzero_ps();
+        const int mb = _mm_movemask_ps(b), mg = _mm_movemask_ps(g);
+        if ((mb | mg) == 0) continue;
+        bad += uint64_t(__builtin_popcount(unsigned(mb)));
+        isBg += uint64_t(__builtin_popcount(unsigned(mg)));
+        const __m128 any = _mm_or_ps(b, g);
+        _mm_storeu_ps(s + i, _mm_or_ps(_mm_and_ps(any, nan), _mm_andnot_ps(any, v)));
+    }
+#endif
+    for (; i < n; ++i) {
+        uint32_t u;
+        std::memcpy(&u, s + i, sizeof(u));
+        const bool b = (u & 0x7f800000u) == 0x7f800000u;
+        const bool g = hasBg && !b && s[i] == bg;
+        bad += b;
+        isBg += g;
+        if (b | g) s[i] = kNaNf;
+    }
+    *nonFinite += bad;
+    *background += isBg;
+}
 
 Status waitFor(ClEvent& e, const char* what, uint32_t level) {
     cl_event ev = e.get();
@@ -130,7 +171,6 @@ Status Builder::pushLevel0(int64_t z0, int64_t nz) {
     VS_CHECK_EQ(z0, L.winZ0 + L.winCount);
     const size_t count = static_cast<size_t>(nz * m_dims.sliceCount());
     float* s = L.winMu.data() + static_cast<size_t>(L.winCount * m_dims.sliceCount());
-    // Branch-free: the common case (all finite, no background) costs one compare per sample.
     uint64_t nonFinite = 0, background = 0;
     const bool hasBg = m_opt.background && double(float(*m_opt.background)) == *m_opt.background;
     const float bg = hasBg ? float(*m_opt.background) : 0.0f;
@@ -138,16 +178,10 @@ Status Builder::pushLevel0(int64_t z0, int64_t nz) {
     const int64_t slice = m_dims.sliceCount();
     const size_t countFrom = size_t(std::clamp<int64_t>(m_share.countLo - z0, 0, nz) * slice);
     const size_t countTo = size_t(std::clamp<int64_t>(m_share.countHi - z0, 0, nz) * slice);
-    for (size_t i = 0; i < count; ++i) {
-        uint32_t u;
-        std::memcpy(&u, s + i, sizeof(u));
-        const bool bad = (u & 0x7f800000u) == 0x7f800000u;
-        const bool isBg = hasBg && !bad && s[i] == bg;
-        const bool counted = i >= countFrom && i < countTo;
-        nonFinite += bad & counted;
-        background += isBg & counted;
-        if (bad | isBg) s[i] = kNaNf;
-    }
+    uint64_t ignored[2] = {0, 0};
+    markBackground(s, countFrom, hasBg, bg, &ignored[0], &ignored[1]);
+    markBackground(s + countFrom, countTo - countFrom, hasBg, bg, &nonFinite, &background);
+    markBackground(s + countTo, count - countTo, hasBg, bg, &ignored[0], &ignored[1]);
     m_nonFinite += nonFinite;
     m_background += background;
     L.winCount += nz;
