@@ -156,9 +156,9 @@ Result<PartLayout> planParts(const Dims3& dims, const BuildOptions& o, int ranks
         }
         return p;
     };
-    // A frame of the build's time, in units of one process building it all: the slowest
-    // rank's slab, then rank 0 alone on the levels above top (an eighth of the level below
-    // each, so (1/8)^(top+1) · 8/7 of the work).
+    // The build's time in units of one process building it all: the slowest rank's slab, then
+    // rank 0 alone on the levels above top (each an eighth of the one below, so (1/8)^(top+1) ·
+    // 8/7 of the work).
     auto cost = [&](const PartLayout& p) {
         int64_t most = 0;
         for (const PartLayout::Share& s : p.shares) most = std::max(most, s.ownHi - s.ownLo);
@@ -172,8 +172,7 @@ Result<PartLayout> planParts(const Dims3& dims, const BuildOptions& o, int ranks
     if (!best)
         return invalidArgument("hybon build: no split of " + toString(dims) + " among " +
                                std::to_string(ranks) +
-                               " ranks keeps every halo within the "
-                               "neighbouring slab");
+                               " ranks keeps every halo within the neighbouring slab");
     return *best;
 }
 
