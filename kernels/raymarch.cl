@@ -110,6 +110,11 @@ __kernel void VS_MARCH_KERNEL(__global const VsRenderFrame* f, __global const Vs
                 const float8 rel = (float)k - ray.om;       // ray parameter times dm
                 if (!ortho) act &= rel * ray.invDm > 0.0f;  // in front of the eye
                 const float8 u = ray.ou + rel * ray.du, w = ray.ow + rel * ray.dw;
+                if (cur >= 0) {  // within the brick the last samples came from
+                    const float8 ahead = rel + (float)(VS_RENDER_PREFETCH_SHEETS * step);
+                    vs_render_prefetch8(&r, k + VS_RENDER_PREFETCH_SHEETS * step,
+                                        ray.ou + ahead * ray.du, ray.ow + ahead * ray.dw);
+                }
                 act &= ~((u < -0.5f) | (w < -0.5f) | (u > (float)dimU - 0.5f) |
                          (w > (float)dimW - 0.5f));
                 // The voxel cell the sample falls in, and its brick. (u, w) clamped first, so

@@ -227,7 +227,12 @@ VS_INLINE void vs_render_splat_lanes(VS_SPLAT_ARGS, const int lanes) {
                 }
                 if (!((t->sheetMask[bit >> 5] >> (bit & 31)) & 1u)) continue;
                 int8 act = run & (k0 <= k) & (k <= k1);
-                const float8 rel = (float)k - om;       // ray parameter times dm
+                const float8 rel = (float)k - om;  // ray parameter times dm
+                {
+                    const float8 ahead = rel + (float)(VS_RENDER_PREFETCH_SHEETS * step);
+                    vs_render_prefetch8(&r, k + VS_RENDER_PREFETCH_SHEETS * step, ou + ahead * du,
+                                        ow + ahead * dw);
+                }
                 if (!ortho) act &= rel * invDm > 0.0f;  // in front of the eye
                 const float8 u = ou + rel * du, w = ow + rel * dw;
                 act &= ~((u < -0.5f) | (w < -0.5f) | (u > (float)dimU - 0.5f) |

@@ -156,6 +156,27 @@ VS_INLINE float8 vs_render_sheet8(const VsSheet8* r, int k, float8 u, float8 w, 
                fw);
 }
 
+// A hint to the cache: the payload lines that lanes 0 and 7 will read on sheet k (the near and
+// far bilinear corners; nothing when k is outside the box). A walk meets new lines at every
+// sheet, and the hardware prefetchers do not follow a stride across sheets: issued a few sheets
+// ahead, this made ramp frames about 12% faster (docs/BENCHMARKS.md). A hint changes no result,
+// and a prefetch never faults: the far corner of the box's last row may point one row past it.
+#define VS_RENDER_PREFETCH_SHEETS 3  // 2 and 3 measured alike, 5 slower
+
+VS_INLINE void vs_render_prefetch8(const VsSheet8* r, int k, float8 u, float8 w) {
+    if (k < r->loK || k >= r->hiK) return;
+    const int at = (k - r->loK) * r->sk, pairs = r->sigma ? 2 : 1, next = r->su + r->sw;
+    const int u0 = clamp((int)clamp(u.s0, 0.0f, r->maxU), r->loU, r->hiU - 1) - r->loU;
+    const int w0 = clamp((int)clamp(w.s0, 0.0f, r->maxW), r->loW, r->hiW - 1) - r->loW;
+    const int u7 = clamp((int)clamp(u.s7, 0.0f, r->maxU), r->loU, r->hiU - 1) - r->loU;
+    const int w7 = clamp((int)clamp(w.s7, 0.0f, r->maxW), r->loW, r->hiW - 1) - r->loW;
+    const int c0 = at + u0 * r->su + w0 * r->sw, c7 = at + u7 * r->su + w7 * r->sw;
+    __builtin_prefetch(r->d + pairs * c0);
+    __builtin_prefetch(r->d + pairs * (c0 + next));
+    __builtin_prefetch(r->d + pairs * c7);
+    __builtin_prefetch(r->d + pairs * (c7 + next));
+}
+
 #ifdef VS_RENDER_SHADE
 typedef struct VsVec8 {
     float8 x, y, z;

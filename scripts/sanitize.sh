@@ -31,8 +31,14 @@ esac
 
 [[ "${SANITIZE_FRESH:-0}" == 1 ]] && rm -rf "$build"
 command -v ninja > /dev/null && gen=(-G Ninja) || gen=()
+# -Og -g1, not RelWithDebInfo's -O2 -g: with ASan + UBSan instrumentation GCC 12 took 109 s for
+# renderer_test.cpp at -O2 -g and 19 s at -Og -g1 (same file, same run), and the sanitizer builds
+# were two thirds of CI's time. -g1 keeps the line tables the reports' stacks need; NDEBUG stays
+# so the tested code is the code users build.
+flags="-Og -g1 -DNDEBUG"
 if [[ ! -f "$build/CMakeCache.txt" ]]; then
   cmake -S "$root" -B "$build" "${gen[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$flags" -DCMAKE_C_FLAGS_RELWITHDEBINFO="$flags" \
     -DVOLSTREAM_SANITIZE="$sanitize" -DVOLSTREAM_BUILD_TESTS=ON -DVOLSTREAM_BUILD_BENCH=OFF \
     -DVOLSTREAM_BUILD_APPS=ON
 fi

@@ -722,10 +722,7 @@ Status DthtWriter::commit() {
 }
 
 std::string dthtPartName(const std::string& path, uint32_t index, uint64_t buildId) {
-    char id[32];
-    std::snprintf(id, sizeof id, "part-%04u-%016llx", index,
-                  static_cast<unsigned long long>(buildId));
-    return std::filesystem::path(path).filename().string() + ".d/" + id;
+    return detail::partFileName(path, index, buildId);
 }
 
 Status writeDthtIndex(const std::string& path, const DthtHeader& header,
@@ -853,11 +850,7 @@ Result<std::shared_ptr<DthtReader>> DthtReader::open(const std::string& path) {
                            std::to_string(part.firstStep) + "+" + std::to_string(part.steps) +
                            " do not follow the parts before it");
             next += part.steps;
-            // Names are relative paths below the index's folder: nothing absolute, no "..".
-            const std::filesystem::path rel(part.name);
-            bool safe = rel.is_relative() && part.name.find('\0') == std::string::npos;
-            for (const auto& c : rel) safe = safe && c != "..";
-            if (!safe)
+            if (!detail::safePartName(part.name))
                 return bad("part " + std::to_string(i) + ": unsafe file name '" + part.name + "'");
             h.parts.push_back(std::move(part));
         }

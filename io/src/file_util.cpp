@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 
 namespace vs::io {
@@ -105,5 +106,23 @@ Result<std::string> readFilePrefix(const std::string& path, size_t maxBytes) {
     out.resize(got);
     return out;
 }
+
+namespace detail {
+
+std::string partFileName(const std::string& indexPath, uint32_t index, uint64_t buildId) {
+    char id[40];
+    std::snprintf(id, sizeof id, "part-%04u-%016llx", index,
+                  static_cast<unsigned long long>(buildId));
+    return std::filesystem::path(indexPath).filename().string() + ".d/" + id;
+}
+
+bool safePartName(const std::string& name) {
+    const std::filesystem::path rel(name);
+    bool safe = rel.is_relative() && name.find('\0') == std::string::npos;
+    for (const auto& c : rel) safe = safe && c != "..";
+    return safe;
+}
+
+}  // namespace detail
 
 }  // namespace vs::io

@@ -68,6 +68,14 @@ inline bool endsWith(const std::string& s, const std::string& suffix) {
            s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
+/// The file name of part `index` of the store at `indexPath`, relative to the index's folder:
+/// "NAME.d/part-KKKK-ID" (ID the build's id in hex). DTHT and HYBON stores in parts use the same.
+std::string partFileName(const std::string& indexPath, uint32_t index, uint64_t buildId);
+
+/// Whether a part name read from an index stays below the index's folder: relative, no "..",
+/// no NUL. An index is input like any other and must not name files elsewhere.
+bool safePartName(const std::string& name);
+
 }  // namespace detail
 
 }  // namespace vs::io

@@ -14,6 +14,8 @@
 #include "volstream/io/atomic_file.h"
 #include "volstream/io/hybon_format.h"
 
+#include "file_util.h"
+
 namespace vs::io {
 namespace {
 
@@ -56,10 +58,7 @@ std::vector<uint8_t> encodePartTable(const std::vector<HybonPart>& parts) {
 }  // namespace
 
 std::string hybonPartName(const std::string& indexPath, uint32_t index, uint64_t buildId) {
-    char id[40];
-    std::snprintf(id, sizeof id, "part-%04u-%016llx", index,
-                  static_cast<unsigned long long>(buildId));
-    return std::filesystem::path(indexPath).filename().string() + ".d/" + id;
+    return detail::partFileName(indexPath, index, buildId);
 }
 
 std::vector<uint8_t> encodeHybonPartHeader(uint32_t index, uint32_t parts, uint64_t buildId,
@@ -133,13 +132,9 @@ Status HybonFile::openParts() {
             return bad("part table shorter than its parts");
         part.name.assign(reinterpret_cast<const char*>(table.data() + at + 16), nameBytes);
         at += 16 + (size_t(nameBytes) + 7) / 8 * 8;
-        // Names are relative paths below the index's folder: nothing absolute, no "..".
-        const std::filesystem::path rel(part.name);
-        bool safe = rel.is_relative() && part.name.find('\0') == std::string::npos;
-        for (const auto& c : rel) safe = safe && c != "..";
-        if (!safe)
+        if (!detail::safePartName(part.name))
             return bad("part " + std::to_string(i) + ": unsafe file name '" + part.name + "'");
-        const std::string partPath = (folder / rel).string();
+        const std::string partPath = (folder / part.name).string();
         const int fd = ::open(partPath.c_str(), O_RDONLY | O_CLOEXEC);
         if (fd < 0)
             return (errno == ENOENT ? notFound : ioError)(m_path + ": part " + std::to_string(i) +

@@ -189,7 +189,6 @@ struct PartBuild::Impl {
     BuildSummary summary;
     io::HybonHeader header;
     std::vector<io::HybonRecord> leaves;  // part 0: the records without a payload
-    uint64_t slicesRead = 0;
     int nextShare = 0;  // part 0: the rank whose share addShare takes next
     std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
 };
@@ -238,12 +237,7 @@ Status PartBuild::buildSlab(const Level0Reader& read, size_t nativeBytes) {
     m->slab = std::make_unique<detail::Builder>(*m->ctx, m->dims, m->options, m->writer.get(),
                                                 nullptr, share);
     VS_RETURN_IF_ERROR(m->slab->init());
-    const size_t sampleBytes = sizeof(float) + nativeBytes;
-    const Level0Reader counted = [&](int64_t z0, int64_t nz, float* f, uint8_t* native) {
-        m->slicesRead += uint64_t(nz * m->dims.sliceCount()) * sampleBytes;
-        return read(z0, nz, f, native);
-    };
-    return detail::pushSlabs(*m->slab, m->dims, counted, m->options, nativeBytes, s.needLo,
+    return detail::pushSlabs(*m->slab, m->dims, read, m->options, nativeBytes, s.needLo,
                              s.needHi, s.ownLo);
 }
 
@@ -371,6 +365,5 @@ Status PartBuild::writeIndex(const std::string& out,
 
 const BuildSummary& PartBuild::summary() const { return m->summary; }
 
-uint64_t PartBuild::slicesRead() const { return m->slicesRead; }
 
 }  // namespace vs::hybon

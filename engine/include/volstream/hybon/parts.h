@@ -103,8 +103,6 @@ class PartBuild {
                       const std::vector<io::HybonPart>& files, uint64_t buildId);
     /// Part 0 after buildTop: the whole store's summary (storeBytes once the index is written).
     const BuildSummary& summary() const;
-    /// Bytes of level-0 samples this rank read through `read` (its own slab and halos).
-    uint64_t slicesRead() const;
 
   private:
     struct Impl;
