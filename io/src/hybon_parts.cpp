@@ -11,10 +11,9 @@
 #include <cstring>
 #include <filesystem>
 
+#include "file_util.h"
 #include "volstream/io/atomic_file.h"
 #include "volstream/io/hybon_format.h"
-
-#include "file_util.h"
 
 namespace vs::io {
 namespace {

@@ -189,7 +189,7 @@ struct PartBuild::Impl {
     BuildSummary summary;
     io::HybonHeader header;
     std::vector<io::HybonRecord> leaves;  // part 0: the records without a payload
-    int nextShare = 0;  // part 0: the rank whose share addShare takes next
+    int nextShare = 0;                    // part 0: the rank whose share addShare takes next
     std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
 };
 
@@ -237,8 +237,8 @@ Status PartBuild::buildSlab(const Level0Reader& read, size_t nativeBytes) {
     m->slab = std::make_unique<detail::Builder>(*m->ctx, m->dims, m->options, m->writer.get(),
                                                 nullptr, share);
     VS_RETURN_IF_ERROR(m->slab->init());
-    return detail::pushSlabs(*m->slab, m->dims, read, m->options, nativeBytes, s.needLo,
-                             s.needHi, s.ownLo);
+    return detail::pushSlabs(*m->slab, m->dims, read, m->options, nativeBytes, s.needLo, s.needHi,
+                             s.ownLo);
 }
 
 std::vector<uint8_t> PartBuild::share() const {
@@ -364,6 +364,5 @@ Status PartBuild::writeIndex(const std::string& out,
 }
 
 const BuildSummary& PartBuild::summary() const { return m->summary; }
-
 
 }  // namespace vs::hybon
