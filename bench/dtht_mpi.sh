@@ -21,25 +21,10 @@ if [[ -z "$SERIES" ]]; then
     "$V" generate plumes -o "$work/plumes" > /dev/null
     SERIES="$work/plumes"
 fi
-export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
-now() { date +%s.%N; }
-for n in 1 2 4; do
-    out="$work/s$n.dtht"
-    t0=$(now)
-    if [[ $n -eq 1 ]]; then
-        "$V" dtht build "$SERIES" -o "$out" "${EXTRA[@]}" > "$work/log$n"
-    else
-        mpirun --oversubscribe -n "$n" "$V" dtht build "$SERIES" -o "$out" "${EXTRA[@]}" > "$work/log$n"
-    fi
-    t1=$(now)
-    bytes=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['bytes']['file'])" \
-            <("$V" info "$out" --json))
-    awk -v n="$n" -v b="$t0" -v e="$t1" -v s="$bytes" \
-        'BEGIN { printf "ranks %d: wall %.2f s (mpirun start included above 1 rank), store %.0f KiB\n", n, e - b, s / 1024 }'
-    grep "rank " "$work/log$n" || true
-done
+. "$(dirname "$0")/mpi_build_ranks.sh"
+build_at_ranks "$V" dtht "$SERIES" "$work" "${EXTRA[@]}"
 # Every store against the single-process one, step by step (one process reads each).
-steps=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['time_steps'])" <("$V" info "$work/s1.dtht" --json))
+steps=$(info_key "$V" "$work/s1.dtht" time_steps)
 /usr/bin/python3 - "$V" "$work" "$steps" <<'PY'
 import subprocess, sys, numpy as np
 V, work, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])

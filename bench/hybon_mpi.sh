@@ -30,25 +30,9 @@ open(sys.argv[1], "wb").write(hdr.encode() + v.astype("<f4").tobytes())
 PY
     VOLUME="$work/v.nrrd"
 fi
-export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
-now() { date +%s.%N; }
-for n in 1 2 4; do
-    out="$work/s$n.hybon"
-    sync
-    t0=$(now)
-    if [[ $n -eq 1 ]]; then
-        "$V" hybon build "$VOLUME" -o "$out" "${EXTRA[@]}" > "$work/log$n"
-    else
-        mpirun --oversubscribe -n "$n" "$V" hybon build "$VOLUME" -o "$out" "${EXTRA[@]}" > "$work/log$n"
-    fi
-    t1=$(now)
-    bytes=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['bytes']['file'])" \
-            <("$V" info "$out" --json))
-    awk -v n="$n" -v b="$t0" -v e="$t1" -v s="$bytes" \
-        'BEGIN { printf "ranks %d: wall %.2f s, store %.1f MiB\n", n, e - b, s / 1048576 }'
-    grep "rank \|^time" "$work/log$n" || true
-done
-levels=$(/usr/bin/python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['levels'])" <("$V" info "$work/s1.hybon" --json))
+. "$(dirname "$0")/mpi_build_ranks.sh"
+build_at_ranks "$V" hybon "$VOLUME" "$work" "${EXTRA[@]}"
+levels=$(info_key "$V" "$work/s1.hybon" levels)
 /usr/bin/python3 - "$V" "$work" "$levels" <<'PY'
 import subprocess, sys
 V, work, levels = sys.argv[1], sys.argv[2], int(sys.argv[3])

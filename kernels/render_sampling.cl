@@ -159,8 +159,9 @@ VS_INLINE float8 vs_render_sheet8(const VsSheet8* r, int k, float8 u, float8 w, 
 // A hint to the cache: the payload lines that lanes 0 and 7 will read on sheet k (the near and
 // far bilinear corners; nothing when k is outside the box). A walk meets new lines at every
 // sheet, and the hardware prefetchers do not follow a stride across sheets: issued a few sheets
-// ahead, this made ramp frames about 12% faster (docs/BENCHMARKS.md). A hint changes no result,
-// and a prefetch never faults: the far corner of the box's last row may point one row past it.
+// ahead, it made frames 9% faster (median of 18 scenes, docs/BENCHMARKS.md). A hint changes no
+// result, and a prefetch never faults: the far corner of the box's last row may point one row
+// past it.
 #define VS_RENDER_PREFETCH_SHEETS 3  // 2 and 3 measured alike, 5 slower
 
 VS_INLINE void vs_render_prefetch8(const VsSheet8* r, int k, float8 u, float8 w) {
