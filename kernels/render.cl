@@ -279,23 +279,30 @@ __kernel void VS_SPLAT_X8_KERNEL(VS_SPLAT_ARGS) { vs_render_splat_lanes(VS_SPLAT
 
 // One work-item per image pixel of one 16x16 block grid: the pixel's block lists the tiles that
 // may cover it, front to back; each covering tile goes under what is already there (premultiplied
-// "under" = "over" read back to front), then the background under everything. Global size:
-// (width, height) rounded up to 16.
+// "under" = "over" read back to front). A frame may composite its tiles in several launches, front
+// to back, so that it need not hold them all (composite.cpp): with `resume` a launch starts from
+// the premultiplied pixel the last one left in `out`, else from nothing; with `finish` it puts
+// the background under everything and writes the frame's pixel. Each pixel takes the same steps
+// in the same order however the tiles are split. Global size: (width, height) rounded up to 16.
 __kernel void vs_render_composite(__global const float4* tilePixels,
                                   __global const VsRenderTile* tiles,
                                   __global const uint* blockStart, __global const uint* blockTiles,
                                   uint blocksX, uint width, uint height, float4 background,
-                                  uint straight, __global float4* out) {
+                                  uint straight, uint resume, uint finish, __global float4* out) {
     const uint x = get_global_id(0), y = get_global_id(1);
     if (x >= width || y >= height) return;
     const uint block = (y / 16) * blocksX + x / 16;
-    float4 acc = (float4)(0.0f);
+    float4 acc = resume ? out[y * width + x] : (float4)(0.0f);
     for (uint i = blockStart[block]; i < blockStart[block + 1]; ++i) {
         __global const VsRenderTile* t = tiles + blockTiles[i];
         const int lx = (int)x - t->rect[0], ly = (int)y - t->rect[1];
         if (lx < 0 || ly < 0 || lx >= t->rect[2] || ly >= t->rect[3]) continue;
         const float4 c = tilePixels[t->pixelOffset + (uint)(ly * t->rect[2] + lx)];
         acc += (1.0f - acc.w) * c;
+    }
+    if (!finish) {
+        out[y * width + x] = acc;
+        return;
     }
     const float4 px = acc + (1.0f - acc.w) * background;
     // Straight alpha for callers that want it (PNG, numpy): divided here, while the pixel is in

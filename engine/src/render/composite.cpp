@@ -1,6 +1,9 @@
 // Compositing: the frame's tiles, back to front, laid over the background by the compositor
 // kernel, which walks per 16x16 screen block the list of tiles that cover it (front to back);
-// plus the double reference the tests compare it with.
+// plus the double reference the tests compare it with. Under a tight memory budget the splat pass
+// composites the tiles it has drawn so far and lets go of them (flushTiles), so that a frame
+// never holds all its tiles at once: a level-0 frame of an 8 GiB store held 287 MiB of tiles
+// past its 256 MiB budget that way.
 #include <algorithm>
 #include <cstring>
 #include <limits>
@@ -14,12 +17,14 @@ namespace {
 
 constexpr int kBlock = 16;  // compositor screen blocks (kernel constant)
 
-/// Packs `tiles` (back to front) and the per-block lists (front to back), runs the compositor
-/// and downloads width * height premultiplied RGBA into `rgba`. `pix` and `out` are reused
-/// staging. Returns the bytes of tile pixels composited.
+/// Packs `tiles` (back to front) and the per-block lists (front to back) and runs the compositor:
+/// under what `out` holds from the last launch with `resume`, from nothing without. With `rgba`
+/// the launch finishes the frame (background, straight alpha if asked) and downloads width *
+/// height RGBA into it; without, `out` keeps the premultiplied pixels for the next launch. `pix`
+/// and `out` are reused staging. Returns the bytes of tile pixels composited.
 Result<uint64_t> compositeTiles(ClContext& ctx, ClKernel& k,
                                 const std::vector<const TileImage*>& tiles, int W, int H,
-                                const std::array<float, 4>& bg, bool straight,
+                                const std::array<float, 4>& bg, bool straight, bool resume,
                                 HostBuffer<float>& pix, ClBuffer& out, float* rgba) {
     std::vector<VsRenderTile> desc(tiles.size());
     uint64_t total = 0;
@@ -59,27 +64,57 @@ Result<uint64_t> compositeTiles(ClContext& ctx, ClKernel& k,
     VS_RETURN_IF_ERROR(launch(ctx, k, NDRange(size_t(bx) * kBlock, size_t(by) * kBlock),
                               NDRange(kBlock, kBlock), pixBuf, descBuf, startBuf, listBuf,
                               cl_uint(bx), cl_uint(W), cl_uint(H), bgp, cl_uint(straight ? 1 : 0),
-                              out));
-    VS_RETURN_IF_ERROR(out.download(rgba, size_t(W) * H * 16));
+                              cl_uint(resume ? 1 : 0), cl_uint(rgba ? 1 : 0), out));
+    // The launch reads `pix` in place (a host buffer): it must be done before the next launch
+    // refills it (the download waits for it when the frame is finished).
+    VS_RETURN_IF_ERROR(rgba ? out.download(rgba, size_t(W) * H * 16) : ctx.finish());
     return total * 16;
 }
 
 }  // namespace
 
-Status Renderer::Impl::composite(const Frame& fr, float* rgba, FrameStats& st) {
+Status Renderer::Impl::compositeRange(Frame& fr, size_t lo, float* rgba, FrameStats& st) {
     const auto t0 = Clock::now();
-    std::vector<const TileImage*> sorted;
-    sorted.reserve(fr.order.size());
-    for (size_t i : fr.order)
-        if (fr.refs[i].tile->w > 0 && fr.refs[i].tile->h > 0)
-            sorted.push_back(fr.refs[i].tile.get());
+    st.tileBytesHeld = std::max(st.tileBytesHeld, heldTileBytes(fr, lo));
+    std::vector<const TileImage*> sorted;  // order[lo, composedFrom), back to front
+    sorted.reserve(fr.composedFrom - lo);
+    for (size_t o = lo; o < fr.composedFrom; ++o) {
+        const TileImage* t = fr.refs[fr.order[o]].tile.get();
+        if (t->w > 0 && t->h > 0) sorted.push_back(t);
+    }
     VS_ASSIGN_OR_RETURN(ClKernel * k, kernel("render", "vs_render_composite", ""));
     VS_ASSIGN_OR_RETURN(ClBuffer * out, grown(compositeOut, size_t(fr.width) * fr.height * 16));
     VS_ASSIGN_OR_RETURN(
-        st.tileBytes, compositeTiles(*ctx, *k, sorted, fr.width, fr.height, scene.image.background,
-                                     fr.straightAlpha, stagePix, *out, rgba));
+        const uint64_t bytes,
+        compositeTiles(*ctx, *k, sorted, fr.width, fr.height, scene.image.background,
+                       fr.straightAlpha, fr.composedAny, stagePix, *out, rgba));
+    st.tileBytes += bytes;
+    fr.composedAny = true;
+    if (!rgba)  // composited: the frame lets go of them (the tile cache may still keep them)
+        for (size_t o = lo; o < fr.composedFrom; ++o) fr.refs[fr.order[o]].tile.reset();
+    fr.composedFrom = lo;
+    fr.composeMs += msSince(t0);
+    return Status::Ok();
+}
+
+uint64_t Renderer::Impl::heldTileBytes(const Frame& fr, size_t lo) const {
+    uint64_t bytes = 0;
+    for (size_t o = lo; o < fr.composedFrom; ++o)
+        bytes += fr.refs[fr.order[o]].tile->rgba.size() * sizeof(float);
+    return bytes;
+}
+
+Status Renderer::Impl::flushTiles(Frame& fr, size_t lo, FrameStats& st) {
+    // A sixteenth of the budget: a frame in core (the tiles of a 256^3 volume at 512x512 are
+    // about 15 MiB, the default budget 1 GiB) composites once, at the end, as before.
+    if (heldTileBytes(fr, lo) <= std::max<uint64_t>(budget / 16, 1)) return Status::Ok();
+    return compositeRange(fr, lo, nullptr, st);
+}
+
+Status Renderer::Impl::composite(Frame& fr, float* rgba, FrameStats& st) {
+    VS_RETURN_IF_ERROR(compositeRange(fr, 0, rgba, st));
     st.passes.push_back("composite");
-    st.passMs["composite"] = msSince(t0);
+    st.passMs["composite"] = fr.composeMs;
     return Status::Ok();
 }
 
@@ -119,7 +154,8 @@ Result<std::vector<float>> compositeOnDevice(ClContext& ctx, const std::vector<T
     HostBuffer<float> pix;
     std::vector<float> rgba(size_t(width) * height * 4);
     VS_RETURN_IF_ERROR(
-        compositeTiles(ctx, *k, ptrs, width, height, bg, false, pix, out, rgba.data()).status());
+        compositeTiles(ctx, *k, ptrs, width, height, bg, false, false, pix, out, rgba.data())
+            .status());
     return rgba;
 }
 

@@ -42,6 +42,8 @@ std::string FrameStats::toJson() const {
     j["bytes_read"] = bytesRead;
     j["storage_bytes_read"] = storageBytesRead;
     j["tile_bytes"] = tileBytes;
+    j["tile_bytes_held"] = tileBytesHeld;
+    j["memory_peak"] = memoryPeak;
     j["time"] = time;
     j["update_ms"] = updateMs;
     if (rmseVsReference >= 0) j["rmse_vs_reference"] = rmseVsReference;

@@ -24,6 +24,14 @@ MemoryUse Renderer::Impl::memoryUse() const {
     return m;
 }
 
+void Renderer::Impl::fitPoolToBudget() {
+    const MemoryUse m = memoryUse();
+    const uint64_t rest = m.total() - m.pool;
+    const uint64_t poolBudget = budget > rest ? budget - rest : 1;
+    if (poolBudget < pool->budget()) pool->setBudget(poolBudget);
+    framePeak = std::max(framePeak, memoryUse().total());
+}
+
 void Renderer::Impl::balanceMemory() {
     // The caches outside the pool are bounded by a share of the budget, so that a small budget
     // is not all spare tiles; the pool takes the rest. When the rest alone passes the budget

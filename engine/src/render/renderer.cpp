@@ -214,7 +214,8 @@ Result<FrameStats> Renderer::Impl::render(float* rgba, Alpha alpha) {
         Frame fr;
         fr.start = Clock::now();
         fr.straightAlpha = alpha == Alpha::kStraight;
-        balanceMemory();                        // the pool gets what the rest leaves
+        balanceMemory();  // the pool gets what the rest leaves
+        framePeak = 0;
         VS_RETURN_IF_ERROR(setUpView(fr, st));  // camera, level, tables, kernel parameters
         lastView = fr.view, lastSpace = fr.space, lastViewLevel = fr.level, haveView = true;
         if (!regionSent) {  // a source may keep only what the region's tiles read
@@ -251,6 +252,7 @@ Result<FrameStats> Renderer::Impl::render(float* rgba, Alpha alpha) {
     balanceMemory();
     st.cache = pool->stats();
     st.memory = memoryUse();
+    st.memoryPeak = std::max(framePeak, st.memory.total());
     return st;
 }
 

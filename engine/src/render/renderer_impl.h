@@ -66,6 +66,11 @@ struct Frame {
     std::vector<size_t> missing;  // refs without a cached tile
     std::vector<size_t> order;    // refs back to front
     std::vector<std::array<int64_t, 3>> orderKeys;  // per ref; [0] = its occlusion batch
+    // The tiles of order[composedFrom, end) are composited into compositeOut (front to back)
+    // and let go of; composedAny: at least one launch has written it this frame.
+    size_t composedFrom = 0;
+    bool composedAny = false;
+    double composeMs = 0;
 };
 
 struct Renderer::Impl {
@@ -160,7 +165,13 @@ struct Renderer::Impl {
     Status collectBricks(Frame& fr, FrameStats& st);  // bricks.cpp
     void sortBricks(Frame& fr, FrameStats& st);       // bricks.cpp
     Status splatPass(Frame& fr, FrameStats& st);      // splat_pass.cpp
-    Status composite(const Frame& fr, float* rgba, FrameStats& st);  // composite.cpp
+    // composite.cpp: the frame's last tiles composited and the image finished into `rgba`;
+    // flushTiles composites order[lo, composedFrom) early when the frame holds more tiles than
+    // a sixteenth of the budget.
+    Status composite(Frame& fr, float* rgba, FrameStats& st);
+    Status flushTiles(Frame& fr, size_t lo, FrameStats& st);
+    Status compositeRange(Frame& fr, size_t lo, float* rgba, FrameStats& st);
+    uint64_t heldTileBytes(const Frame& fr, size_t lo) const;
     // Instead of the splat pass and compositing: rays through the bricks, in chunks of whole
     // bricks front to back (raymarch_pass.cpp).
     Status raymarchPass(Frame& fr, float* rgba, FrameStats& st);
@@ -170,6 +181,10 @@ struct Renderer::Impl {
     // budget set to what they leave.
     MemoryUse memoryUse() const;
     void balanceMemory();
+    // Mid-frame: the pool shrinks to what the other parts leave when they have grown (it grows
+    // back only in balanceMemory, between frames).
+    void fitPoolToBudget();
+    uint64_t framePeak = 0;  // the most memoryUse().total() after a fit, this frame
 
     // Inside the splat pass, one occlusion batch: order[begin, end), in steps.
     Status renderBatch(Frame& fr, size_t begin, size_t end, const std::vector<size_t>& isMissing,

@@ -36,6 +36,7 @@ Status Renderer::Impl::splatPass(Frame& fr, FrameStats& st) {
     }
     std::vector<float>& prior = stagePrior;
     prior.assign(size_t(fr.width) * size_t(fr.height), 0.0f);
+    fr.composedFrom = fr.order.size();
     double loadMs = 0, splatMs = 0;
     for (size_t end = fr.order.size(); end > 0;) {
         // The next batch, front to back: order[begin, end) shares its outer slab.
@@ -64,6 +65,9 @@ Status Renderer::Impl::splatPass(Frame& fr, FrameStats& st) {
                 --lo;
             }
             VS_RETURN_IF_ERROR(renderBatch(fr, lo, hi, isMissing, prior, loadMs, splatMs, st));
+            // Without occlusion the tiles drawn so far go into the image as soon as they are many
+            // (with it, after the batch: the opacity in front of the next batch reads them).
+            if (!fr.occlusion) VS_RETURN_IF_ERROR(flushTiles(fr, lo, st));
             hi = lo;
         }
         // The opacity in front of the next batch: this batch's tiles under what was there (the
@@ -78,6 +82,7 @@ Status Renderer::Impl::splatPass(Frame& fr, FrameStats& st) {
                 }
             }
         }
+        if (fr.occlusion) VS_RETURN_IF_ERROR(flushTiles(fr, begin, st));
         end = begin;
     }
     source->prefetch(fr.level, {});  // nothing left to read
@@ -182,6 +187,9 @@ Status Renderer::Impl::stageBatch(Frame& fr, Batch& batch, FrameStats& st) {
         st.bytesRead += bytes;
         if (level > 0) t.flags |= VS_TILE_SIGMA;
     }
+    // The staging may have grown past what the pool was left before the frame (a process' first
+    // frame starts with none): the pool gives that up now, not after the frame.
+    fitPoolToBudget();
     return Status::Ok();
 }
 

@@ -118,6 +118,9 @@ TEST(MemoryBudgetTest, AStoreEightTimesTheBudgetRendersAsInCoreAtEveryLevel) {
             if (rest < budget) {
                 EXPECT_EQ(m.poolBudget, budget - rest);
                 EXPECT_LE(m.total(), budget + entry);
+                // Mid-frame too: the first frame starts with no staging, and the pool gives up
+                // what the staging takes as it grows.
+                EXPECT_LE(sa->memoryPeak, budget + entry);
                 ++within;
             }
             EXPECT_LE(sa->cache.peakBytes, budget + entry);
@@ -128,6 +131,56 @@ TEST(MemoryBudgetTest, AStoreEightTimesTheBudgetRendersAsInCoreAtEveryLevel) {
     EXPECT_GT(small->cache().stats().evictions, 0u);
     EXPECT_GT(read, storeBytes / 2);
     EXPECT_GT(within, 8) << "most frames' working sets fit the budget";
+}
+
+// A frame holds the tiles it has drawn until they are composited: out of core it composites them
+// early, a batch at a time (a chunk at a time without occlusion), and lets go of them, so that it
+// never holds all of them; the image stays the in-core renderer's bit for bit. In core the tiles
+// are composited once (all of them held, as before).
+TEST(MemoryBudgetTest, AFrameOutOfCoreLetsGoOfItsTilesAsItComposites) {
+    test::TempDir dir;
+    const Dims3 d{96, 80, 72};
+    hybon::BuildOptions bo;
+    bo.brickSize = 8;
+    test::buildStore(field(d), d, dir.file("v.hybon"), bo);
+    Scene s;
+    s.data.path = dir.file("v.hybon");
+    s.camera.autoFit = false;
+    s.camera.center = {47.5, 39.5, 35.5};
+    s.camera.eye = {260, -130, 150};
+    s.camera.up = {0, 0, 1};
+    s.camera.fovDegrees = 40;
+    s.image.width = 192, s.image.height = 160;
+    s.transferFunction = ramp();
+    for (const bool occlusion : {true, false}) {
+        SCOPED_TRACE(occlusion ? "occlusion" : "no occlusion");
+        auto make = [&](uint64_t budget) {
+            RendererOptions o;
+            o.memoryBudget = budget;
+            o.occlusion = occlusion;
+            auto r = Renderer::create(context(), o);
+            VS_CHECK(r.ok());
+            return std::move(r).value();
+        };
+        const uint64_t budget = uint64_t(4) << 20;
+        auto small = make(budget);
+        auto large = make(uint64_t(1) << 30);
+        ASSERT_TRUE(small->setScene(s).ok());
+        ASSERT_TRUE(large->setScene(s).ok());
+        const size_t n = size_t(s.image.width) * s.image.height * 4;
+        std::vector<float> got(n), want(n);
+        auto sa = small->render(got.data());
+        auto sb = large->render(want.data());
+        ASSERT_TRUE(sa.ok()) << sa.status().toString();
+        ASSERT_TRUE(sb.ok()) << sb.status().toString();
+        EXPECT_TRUE(got == want) << "compositing in steps drew a different image";
+        EXPECT_EQ(sa->tileBytes, sb->tileBytes);
+        EXPECT_EQ(sb->tileBytesHeld, sb->tileBytes) << "in core: composited once, at the end";
+        ASSERT_GT(sa->tileBytes, 4 * (budget / 16)) << "the frame's tiles must pass the limit";
+        // A sixteenth of the budget plus one batch (or chunk) of tiles, far under all of them.
+        EXPECT_LT(sa->tileBytesHeld, sa->tileBytes / 2);
+        EXPECT_GT(sa->tileBytesHeld, 0u);
+    }
 }
 
 // A HYBON source reads ahead of staging by a window of an eighth of the pool's budget: a read

@@ -95,6 +95,13 @@ struct FrameStats {
     /// before it do not); 0 for sources in memory.
     uint64_t storageBytesRead = 0;
     uint64_t tileBytes = 0;  ///< pixels of the frame's tiles, bytes
+    /// The most tile bytes the frame held at once before compositing them: all of tileBytes in
+    /// core; out of core a sixteenth of the budget plus one occlusion batch's tiles, as the splat
+    /// pass composites early what it has drawn (the tiles the cache keeps count in its pool).
+    uint64_t tileBytesHeld = 0;
+    /// The most the renderer's parts (MemoryUse::total) held during the frame, taken after each
+    /// staging of bricks, when the pool has given up what the staging took, and at the end.
+    uint64_t memoryPeak = 0;
     CacheStats cache;
     MemoryUse memory;
     Camera camera;                    ///< the camera drawn (autoFit resolved)
