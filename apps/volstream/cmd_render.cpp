@@ -1,7 +1,8 @@
 // `volstream render SCENE.json -o OUT.png`: one frame of a scene (DESIGN §5) through OpenImageIO,
 // with --stats (what ran, what it cost), --repeat (median frame time) and --progressive (coarse
 // to fine levels, one image each).
-#include <malloc.h>  // mallopt (glibc)
+#include <malloc.h>        // mallopt (glibc)
+#include <sys/resource.h>  // getrusage
 
 #include <algorithm>
 #include <cmath>
@@ -189,6 +190,10 @@ Status runRender(const RenderArgs& a) {
         st.rmseVsReference = rmse;
     }
     if (!a.exr.empty()) VS_RETURN_IF_ERROR(io::writeRgbaImage(a.exr, w, h, img.data()));
+    // What out-of-core use is judged by: the budget plus the process' fixed overhead (Linux
+    // reports ru_maxrss in KiB).
+    if (rusage u{}; ::getrusage(RUSAGE_SELF, &u) == 0)
+        st.processPeakRss = uint64_t(u.ru_maxrss) * 1024;
     if (!a.stats.empty()) VS_RETURN_IF_ERROR(io::writeTextFile(a.stats, st.toJson()));
     std::printf(
         "%s: %dx%d, level %u (%s), %.1f ms%s, %lld of %lld bricks drawn (%lld skipped by "

@@ -64,7 +64,8 @@ def test_against_the_cli_png_and_stats(tmp_path, vol, cli):
     bright = png[..., 3] > 0.25
     np.testing.assert_allclose(straight[bright], png[bright], atol=8.01 / 255)
     cli_stats = json.loads((tmp_path / "c.json").read_text())
-    assert set(r.stats) == set(cli_stats)
+    # The CLI measures its own process' peak resident set besides (process_peak_rss).
+    assert set(r.stats) == set(cli_stats) - {"process_peak_rss"}
     for k in ("level", "bricks_total", "bricks_visited", "splats", "distribution"):
         assert r.stats[k] == cli_stats[k], k
     pre = r.render(premultiplied=True)

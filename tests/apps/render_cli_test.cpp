@@ -43,6 +43,54 @@ class RenderCli : public ::testing::Test {
 };
 TempDir* RenderCli::s_dir = nullptr;
 
+// Out of core as a user judges it: a store nine times the budget rendered at every level, one
+// process per frame, each process' peak resident set within the budget plus the fixed overhead
+// (the same process drawing the coarsest level, one brick). A frame once held all its tiles and a
+// copy of them past the budget, and a first frame's staging came on top of a full pool.
+TEST(RenderCliOutOfCore, TheResidentSetStaysWithinTheBudgetPlusTheFixedOverhead) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+    GTEST_SKIP()
+        << "the sanitizers' shadow memory and quarantine make the resident set meaningless";
+#endif
+    TempDir dir;
+    ASSERT_EQ(runCli("generate plumes -o " + dir.file("p") + " --dims 256,256,128 --steps 1", dir)
+                  .exitCode,
+              0);
+    RunResult b = runCli("hybon build " + dir.file("p") + "/plume_000.nrrd -o " +
+                             dir.file("v.hybon") + " --brick 32 --codec none",
+                         dir);
+    ASSERT_EQ(b.exitCode, 0) << b.err;
+    const uint64_t budget = uint64_t(4) << 20;
+    ASSERT_GE(std::filesystem::file_size(dir.file("v.hybon")), 8 * budget);
+    auto peak = [&](int level, uint64_t* memoryPeak) {  // process_peak_rss, memory_peak
+        writeFile(dir.file("s.json"), R"({"data": ")" + dir.file("v.hybon") + R"(",
+          "image": {"width": 1024, "height": 1024}, "level": )" +
+                                          std::to_string(level) + R"(,
+          "transfer_function": {"points": [[0, 0, 0, 1, 0], [0.2, 0, 0.5, 1, 0.02],
+                                           [1, 1, 0.5, 0, 0.3]]}})");
+        RunResult r = runCli("render " + dir.file("s.json") + " -o " + dir.file("o.png") +
+                                 " --memory-budget 4M --stats " + dir.file("st.json"),
+                             dir);
+        EXPECT_EQ(r.exitCode, 0) << r.err;
+        const auto j = nlohmann::json::parse(readFile(dir.file("st.json")));
+        *memoryPeak = j["memory_peak"].get<uint64_t>();
+        return j["process_peak_rss"].get<uint64_t>();
+    };
+    uint64_t ignored = 0;
+    const uint64_t overhead = peak(3, &ignored);  // 256x256x128 in 32^3 bricks: level 3 is one
+    ASSERT_GT(overhead, 0u);
+    // The allocator's own slack, and a frame's device and image buffers the caller's side keeps.
+    const uint64_t slack = uint64_t(8) << 20;
+    for (int level = 2; level >= 0; --level) {
+        SCOPED_TRACE("level " + std::to_string(level));
+        uint64_t memoryPeak = 0;
+        const uint64_t rss = peak(level, &memoryPeak);
+        EXPECT_LE(rss, overhead + budget + slack)
+            << "peak RSS " << (rss >> 20) << " MiB, overhead " << (overhead >> 20) << " MiB";
+        EXPECT_GT(memoryPeak, 0u);
+    }
+}
+
 TEST_F(RenderCli, WritesImagesAndStats) {
     TempDir dir;
     writeFile(dir.file("scene.json"), scene("\"" + s_dir->file("v.hybon") + "\"",

@@ -47,6 +47,7 @@ std::string FrameStats::toJson() const {
     j["time"] = time;
     j["update_ms"] = updateMs;
     if (rmseVsReference >= 0) j["rmse_vs_reference"] = rmseVsReference;
+    if (processPeakRss > 0) j["process_peak_rss"] = processPeakRss;
     if (!frameMsEach.empty()) j["frame_ms_each"] = frameMsEach;
     nlohmann::ordered_json cam;
     cam["eye"] = camera.eye;

@@ -13,10 +13,10 @@ MemoryUse Renderer::Impl::memoryUse() const {
     m.pool = pool->residentBytes();
     m.spareTiles = tileCache->spareBytes();
     m.cellClasses = cellClasses.bytes();
-    m.staging =
-        (stageData.capacity() + stageOut.capacity() + stagePix.capacity() + stagePrior.capacity()) *
-            sizeof(float) +
-        (stageCells.capacity() + marchGrid.capacity()) * sizeof(uint32_t);
+    m.staging = (stageData.capacity() + stageOut.capacity() + stagePix.capacity() +
+                 stagePrior.capacity() + stagePriorNext.capacity()) *
+                    sizeof(float) +
+                (stageCells.capacity() + marchGrid.capacity()) * sizeof(uint32_t);
     for (const ClBuffer* b :
          {&tf1d, &table2d, &dummy, &splatOut, &priorDev, &compositeOut, &marchAcc})
         m.device += b->size();

@@ -109,7 +109,7 @@ struct Renderer::Impl {
     // this kind of machine costs more than the copy itself.
     HostBuffer<float> stageData, stageOut, stagePix;
     std::vector<uint32_t> stageCells;
-    std::vector<float> stagePrior;
+    std::vector<float> stagePrior, stagePriorNext;
     // Device outputs kept across frames too, grown when a frame needs more.
     ClBuffer splatOut, priorDev, compositeOut;
     // The ray marcher's: each pixel's colour so far (device) and the brick grid of a chunk.
@@ -166,8 +166,8 @@ struct Renderer::Impl {
     void sortBricks(Frame& fr, FrameStats& st);       // bricks.cpp
     Status splatPass(Frame& fr, FrameStats& st);      // splat_pass.cpp
     // composite.cpp: the frame's last tiles composited and the image finished into `rgba`;
-    // flushTiles composites order[lo, composedFrom) early when the frame holds more tiles than
-    // a sixteenth of the budget.
+    // flushTiles composites order[lo, composedFrom) early, after a staging chunk, when the frame
+    // holds more tiles than a sixteenth of the budget.
     Status composite(Frame& fr, float* rgba, FrameStats& st);
     Status flushTiles(Frame& fr, size_t lo, FrameStats& st);
     Status compositeRange(Frame& fr, size_t lo, float* rgba, FrameStats& st);

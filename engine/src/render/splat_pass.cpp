@@ -34,7 +34,10 @@ Status Renderer::Impl::splatPass(Frame& fr, FrameStats& st) {
         }
         source->prefetch(fr.level, keys);
     }
+    // prior: the opacity in front of the batch being drawn; priorNext: that under the tiles of
+    // the batch drawn so far, the opacity in front of the next batch.
     std::vector<float>& prior = stagePrior;
+    std::vector<float>& priorNext = stagePriorNext;
     prior.assign(size_t(fr.width) * size_t(fr.height), 0.0f);
     fr.composedFrom = fr.order.size();
     double loadMs = 0, splatMs = 0;
@@ -47,6 +50,8 @@ Status Renderer::Impl::splatPass(Frame& fr, FrameStats& st) {
                 --begin;
         else
             begin = 0;
+        const bool nextPrior = fr.occlusion && begin > 0;
+        if (nextPrior) priorNext = prior;
         // Staged in chunks of at most a quarter of the memory budget (at least one brick), so
         // that the staging buffers stay within it out of core (without occlusion the whole frame
         // is one batch). Every chunk sees the same opacity in front, so the tiles, and the
@@ -65,24 +70,26 @@ Status Renderer::Impl::splatPass(Frame& fr, FrameStats& st) {
                 --lo;
             }
             VS_RETURN_IF_ERROR(renderBatch(fr, lo, hi, isMissing, prior, loadMs, splatMs, st));
-            // Without occlusion the tiles drawn so far go into the image as soon as they are many
-            // (with it, after the batch: the opacity in front of the next batch reads them).
-            if (!fr.occlusion) VS_RETURN_IF_ERROR(flushTiles(fr, lo, st));
-            hi = lo;
-        }
-        // The opacity in front of the next batch: this batch's tiles under what was there (the
-        // order inside a batch does not matter for alpha alone).
-        if (fr.occlusion && begin > 0) {
-            for (size_t i = begin; i < end; ++i) {
-                const TileImage& t = *fr.refs[fr.order[i]].tile;
-                for (int y = 0; y < t.h; ++y) {
-                    float* row = prior.data() + size_t(t.y + y) * size_t(fr.width) + size_t(t.x);
-                    const float* a = t.rgba.data() + size_t(y) * size_t(t.w) * 4 + 3;
-                    for (int x = 0; x < t.w; ++x) row[x] += (1.0f - row[x]) * a[4 * x];
+            // The chunk's tiles, front to back, under the opacity for the next batch: the same
+            // steps in the same order however the batch is chunked, so that the next batch's
+            // tiles (and the tile cache) do not depend on the budget.
+            if (nextPrior) {
+                for (size_t i = hi; i-- > lo;) {
+                    const TileImage& t = *fr.refs[fr.order[i]].tile;
+                    for (int y = 0; y < t.h; ++y) {
+                        float* row =
+                            priorNext.data() + size_t(t.y + y) * size_t(fr.width) + size_t(t.x);
+                        const float* a = t.rgba.data() + size_t(y) * size_t(t.w) * 4 + 3;
+                        for (int x = 0; x < t.w; ++x) row[x] += (1.0f - row[x]) * a[4 * x];
+                    }
                 }
             }
+            // Once the tiles drawn so far are many, they go into the image and the frame lets go
+            // of them.
+            VS_RETURN_IF_ERROR(flushTiles(fr, lo, st));
+            hi = lo;
         }
-        if (fr.occlusion) VS_RETURN_IF_ERROR(flushTiles(fr, begin, st));
+        if (nextPrior) prior.swap(priorNext);
         end = begin;
     }
     source->prefetch(fr.level, {});  // nothing left to read

@@ -134,9 +134,9 @@ TEST(MemoryBudgetTest, AStoreEightTimesTheBudgetRendersAsInCoreAtEveryLevel) {
 }
 
 // A frame holds the tiles it has drawn until they are composited: out of core it composites them
-// early, a batch at a time (a chunk at a time without occlusion), and lets go of them, so that it
-// never holds all of them; the image stays the in-core renderer's bit for bit. In core the tiles
-// are composited once (all of them held, as before).
+// early, a staging chunk at a time, and lets go of them, so that it never holds all of them; the
+// image stays the in-core renderer's bit for bit. In core the tiles are composited once (all of
+// them held, as before).
 TEST(MemoryBudgetTest, AFrameOutOfCoreLetsGoOfItsTilesAsItComposites) {
     test::TempDir dir;
     const Dims3 d{96, 80, 72};

@@ -96,7 +96,7 @@ struct FrameStats {
     uint64_t storageBytesRead = 0;
     uint64_t tileBytes = 0;  ///< pixels of the frame's tiles, bytes
     /// The most tile bytes the frame held at once before compositing them: all of tileBytes in
-    /// core; out of core a sixteenth of the budget plus one occlusion batch's tiles, as the splat
+    /// core; out of core a sixteenth of the budget plus one staging chunk's tiles, as the splat
     /// pass composites early what it has drawn (the tiles the cache keeps count in its pool).
     uint64_t tileBytesHeld = 0;
     /// The most the renderer's parts (MemoryUse::total) held during the frame, taken after each
@@ -104,13 +104,16 @@ struct FrameStats {
     uint64_t memoryPeak = 0;
     CacheStats cache;
     MemoryUse memory;
-    Camera camera;                    ///< the camera drawn (autoFit resolved)
-    int64_t time = -1;                ///< the DTHT step drawn (-1: a HYBON scene)
-    double updateMs = 0;              ///< DTHT: the active-set update before this frame
-    double opacityFloor = 0;          ///< the scene's opacity floor drawn with
-    std::string device;               ///< the OpenCL device that drew the frame
-    std::string poclAffinity;         ///< POCL_AFFINITY as the process had it ("": unset)
-    double rmseVsReference = -1;      ///< set by callers that compare (render --compare)
+    Camera camera;                ///< the camera drawn (autoFit resolved)
+    int64_t time = -1;            ///< the DTHT step drawn (-1: a HYBON scene)
+    double updateMs = 0;          ///< DTHT: the active-set update before this frame
+    double opacityFloor = 0;      ///< the scene's opacity floor drawn with
+    std::string device;           ///< the OpenCL device that drew the frame
+    std::string poclAffinity;     ///< POCL_AFFINITY as the process had it ("": unset)
+    double rmseVsReference = -1;  ///< set by callers that compare (render --compare)
+    /// The process' peak resident set so far, bytes; set by callers that measure it (`volstream
+    /// render` does, after its frames: the whole process, not the renderer alone), else 0.
+    uint64_t processPeakRss = 0;
     std::vector<double> frameMsEach;  ///< set by callers that repeat (render --repeat)
 
     /// The --stats JSON object.
