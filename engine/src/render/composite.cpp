@@ -2,8 +2,8 @@
 // kernel, which walks per 16x16 screen block the list of tiles that cover it (front to back);
 // plus the double reference the tests compare it with. Under a tight memory budget the splat pass
 // composites the tiles it has drawn so far and lets go of them (flushTiles), so that a frame
-// never holds all its tiles at once: a level-0 frame of an 8 GiB store held 287 MiB of tiles
-// past its 256 MiB budget that way.
+// never holds all its tiles at once: a level-0 frame of an 8 GiB store held 147.5 MB of tiles,
+// and a copy of them here, past its 256 MiB budget that way.
 #include <algorithm>
 #include <cstring>
 #include <limits>
