@@ -10,6 +10,7 @@
 #include <fstream>
 #include <memory>
 #include <random>
+#include <utility>
 
 #include "sources/hybon_source.h"
 #include "support/hybon_support.h"
@@ -37,6 +38,26 @@ std::unique_ptr<Renderer> makeRenderer(uint64_t budget) {
     auto r = Renderer::create(context(), o);
     VS_CHECK(r.ok());
     return std::move(r).value();
+}
+
+/// The scene drawn by a budgeted and an in-core renderer, checking that the two images are the
+/// same bit for bit; both frames' statistics (empty ones, and a failure, if a frame failed).
+std::pair<FrameStats, FrameStats> renderBoth(Renderer& small, Renderer& large, const Scene& s) {
+    const Status a = small.setScene(s), b = large.setScene(s);
+    if (!a.ok() || !b.ok()) {
+        ADD_FAILURE() << a.toString() << " / " << b.toString();
+        return {};
+    }
+    const size_t n = size_t(s.image.width) * s.image.height * 4;
+    std::vector<float> got(n), want(n);
+    auto sa = small.render(got.data());
+    auto sb = large.render(want.data());
+    if (!sa.ok() || !sb.ok()) {
+        ADD_FAILURE() << sa.status().toString() << " / " << sb.status().toString();
+        return {};
+    }
+    EXPECT_TRUE(got == want) << "the budgeted renderer drew a different image";
+    return {std::move(sa).value(), std::move(sb).value()};
 }
 
 TransferFunction ramp() {
@@ -101,16 +122,8 @@ TEST(MemoryBudgetTest, AStoreEightTimesTheBudgetRendersAsInCoreAtEveryLevel) {
         for (size_t v = 0; v < eyes.size(); ++v) {
             SCOPED_TRACE("level " + std::to_string(level) + ", view " + std::to_string(v));
             s.camera.eye = eyes[v];
-            ASSERT_TRUE(small->setScene(s).ok());
-            ASSERT_TRUE(large->setScene(s).ok());
-            const size_t n = size_t(s.image.width) * s.image.height * 4;
-            std::vector<float> got(n), want(n);
-            auto sa = small->render(got.data());
-            auto sb = large->render(want.data());
-            ASSERT_TRUE(sa.ok()) << sa.status().toString();
-            ASSERT_TRUE(sb.ok()) << sb.status().toString();
-            EXPECT_TRUE(got == want) << "the budgeted renderer drew a different image";
-            const MemoryUse& m = sa->memory;
+            const auto [sa, sb] = renderBoth(*small, *large, s);
+            const MemoryUse& m = sa.memory;
             EXPECT_EQ(m.budget, budget);
             const uint64_t entry = largestEntry(17 * 17 * 17 * 4, s.image.width, s.image.height);
             EXPECT_LE(m.pool, m.poolBudget + entry);
@@ -120,11 +133,11 @@ TEST(MemoryBudgetTest, AStoreEightTimesTheBudgetRendersAsInCoreAtEveryLevel) {
                 EXPECT_LE(m.total(), budget + entry);
                 // Mid-frame too: the first frame starts with no staging, and the pool gives up
                 // what the staging takes as it grows.
-                EXPECT_LE(sa->memoryPeak, budget + entry);
+                EXPECT_LE(sa.memoryPeak, budget + entry);
                 ++within;
             }
-            EXPECT_LE(sa->cache.peakBytes, budget + entry);
-            read += sa->bytesRead;
+            EXPECT_LE(sa.cache.peakBytes, budget + entry);
+            read += sa.bytesRead;
         }
     }
     // It ran out of core: bricks were evicted and read again.
@@ -165,21 +178,13 @@ TEST(MemoryBudgetTest, AFrameOutOfCoreLetsGoOfItsTilesAsItComposites) {
         const uint64_t budget = uint64_t(4) << 20;
         auto small = make(budget);
         auto large = make(uint64_t(1) << 30);
-        ASSERT_TRUE(small->setScene(s).ok());
-        ASSERT_TRUE(large->setScene(s).ok());
-        const size_t n = size_t(s.image.width) * s.image.height * 4;
-        std::vector<float> got(n), want(n);
-        auto sa = small->render(got.data());
-        auto sb = large->render(want.data());
-        ASSERT_TRUE(sa.ok()) << sa.status().toString();
-        ASSERT_TRUE(sb.ok()) << sb.status().toString();
-        EXPECT_TRUE(got == want) << "compositing in steps drew a different image";
-        EXPECT_EQ(sa->tileBytes, sb->tileBytes);
-        EXPECT_EQ(sb->tileBytesHeld, sb->tileBytes) << "in core: composited once, at the end";
-        ASSERT_GT(sa->tileBytes, 4 * (budget / 16)) << "the frame's tiles must pass the limit";
+        const auto [sa, sb] = renderBoth(*small, *large, s);
+        EXPECT_EQ(sa.tileBytes, sb.tileBytes);
+        EXPECT_EQ(sb.tileBytesHeld, sb.tileBytes) << "in core: composited once, at the end";
+        ASSERT_GT(sa.tileBytes, 4 * (budget / 16)) << "the frame's tiles must pass the limit";
         // A sixteenth of the budget plus one batch (or chunk) of tiles, far under all of them.
-        EXPECT_LT(sa->tileBytesHeld, sa->tileBytes / 2);
-        EXPECT_GT(sa->tileBytesHeld, 0u);
+        EXPECT_LT(sa.tileBytesHeld, sa.tileBytes / 2);
+        EXPECT_GT(sa.tileBytesHeld, 0u);
     }
 }
 
