@@ -62,7 +62,7 @@ TEST(RenderCliOutOfCore, TheResidentSetStaysWithinTheBudgetPlusTheFixedOverhead)
     ASSERT_EQ(b.exitCode, 0) << b.err;
     const uint64_t budget = uint64_t(4) << 20;
     ASSERT_GE(std::filesystem::file_size(dir.file("v.hybon")), 8 * budget);
-    auto peak = [&](int level, uint64_t* memoryPeak) {  // process_peak_rss, memory_peak
+    auto stats = [&](int level) {  // the frame's --stats
         writeFile(dir.file("s.json"), R"({"data": ")" + dir.file("v.hybon") + R"(",
           "image": {"width": 1024, "height": 1024}, "level": )" +
                                           std::to_string(level) + R"(,
@@ -72,22 +72,20 @@ TEST(RenderCliOutOfCore, TheResidentSetStaysWithinTheBudgetPlusTheFixedOverhead)
                                  " --memory-budget 4M --stats " + dir.file("st.json"),
                              dir);
         EXPECT_EQ(r.exitCode, 0) << r.err;
-        const auto j = nlohmann::json::parse(readFile(dir.file("st.json")));
-        *memoryPeak = j["memory_peak"].get<uint64_t>();
-        return j["process_peak_rss"].get<uint64_t>();
+        return nlohmann::json::parse(readFile(dir.file("st.json")));
     };
-    uint64_t ignored = 0;
-    const uint64_t overhead = peak(3, &ignored);  // 256x256x128 in 32^3 bricks: level 3 is one
+    // 256x256x128 in 32^3 bricks: level 3 is one brick.
+    const uint64_t overhead = stats(3)["process_peak_rss"].get<uint64_t>();
     ASSERT_GT(overhead, 0u);
     // The allocator's own slack, and a frame's device and image buffers the caller's side keeps.
     const uint64_t slack = uint64_t(8) << 20;
     for (int level = 2; level >= 0; --level) {
         SCOPED_TRACE("level " + std::to_string(level));
-        uint64_t memoryPeak = 0;
-        const uint64_t rss = peak(level, &memoryPeak);
+        const auto j = stats(level);
+        const uint64_t rss = j["process_peak_rss"].get<uint64_t>();
         EXPECT_LE(rss, overhead + budget + slack)
             << "peak RSS " << (rss >> 20) << " MiB, overhead " << (overhead >> 20) << " MiB";
-        EXPECT_GT(memoryPeak, 0u);
+        EXPECT_GT(j["memory_peak"].get<uint64_t>(), 0u);
     }
 }
 

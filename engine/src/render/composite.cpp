@@ -73,9 +73,10 @@ Result<uint64_t> compositeTiles(ClContext& ctx, ClKernel& k,
 
 }  // namespace
 
-Status Renderer::Impl::compositeRange(Frame& fr, size_t lo, float* rgba, FrameStats& st) {
+Status Renderer::Impl::compositeRange(Frame& fr, size_t lo, uint64_t held, float* rgba,
+                                      FrameStats& st) {
     const auto t0 = Clock::now();
-    st.tileBytesHeld = std::max(st.tileBytesHeld, heldTileBytes(fr, lo));
+    st.tileBytesHeld = std::max(st.tileBytesHeld, held);
     std::vector<const TileImage*> sorted;  // order[lo, composedFrom), back to front
     sorted.reserve(fr.composedFrom - lo);
     for (size_t o = lo; o < fr.composedFrom; ++o) {
@@ -107,12 +108,13 @@ uint64_t Renderer::Impl::heldTileBytes(const Frame& fr, size_t lo) const {
 Status Renderer::Impl::flushTiles(Frame& fr, size_t lo, FrameStats& st) {
     // A sixteenth of the budget: a frame in core (the tiles of a 256^3 volume at 512x512 are
     // about 15 MiB, the default budget 1 GiB) composites once, at the end, as before.
-    if (heldTileBytes(fr, lo) <= std::max<uint64_t>(budget / 16, 1)) return Status::Ok();
-    return compositeRange(fr, lo, nullptr, st);
+    const uint64_t held = heldTileBytes(fr, lo);
+    if (held <= std::max<uint64_t>(budget / 16, 1)) return Status::Ok();
+    return compositeRange(fr, lo, held, nullptr, st);
 }
 
 Status Renderer::Impl::composite(Frame& fr, float* rgba, FrameStats& st) {
-    VS_RETURN_IF_ERROR(compositeRange(fr, 0, rgba, st));
+    VS_RETURN_IF_ERROR(compositeRange(fr, 0, heldTileBytes(fr, 0), rgba, st));
     st.passes.push_back("composite");
     st.passMs["composite"] = fr.composeMs;
     return Status::Ok();

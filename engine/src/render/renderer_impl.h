@@ -170,7 +170,7 @@ struct Renderer::Impl {
     // holds more tiles than a sixteenth of the budget.
     Status composite(Frame& fr, float* rgba, FrameStats& st);
     Status flushTiles(Frame& fr, size_t lo, FrameStats& st);
-    Status compositeRange(Frame& fr, size_t lo, float* rgba, FrameStats& st);
+    Status compositeRange(Frame& fr, size_t lo, uint64_t held, float* rgba, FrameStats& st);
     uint64_t heldTileBytes(const Frame& fr, size_t lo) const;
     // Instead of the splat pass and compositing: rays through the bricks, in chunks of whole
     // bricks front to back (raymarch_pass.cpp).

@@ -79,6 +79,14 @@ std::vector<float> field(const Dims3& d) {
     return v;
 }
 
+/// A store of field(d) in `dir` with bricks of `brick` voxels; its path.
+std::string fieldStore(const test::TempDir& dir, const Dims3& d, int brick) {
+    hybon::BuildOptions bo;
+    bo.brickSize = brick;
+    test::buildStore(field(d), d, dir.file("v.hybon"), bo);
+    return dir.file("v.hybon");
+}
+
 // A store at least eight times the budget, drawn at every level from three views (the last view
 // again, so tiles and bricks come back after being evicted): the images equal an in-core
 // renderer's bit for bit, the pool stays within what it was given (plus the entry being added),
@@ -86,15 +94,13 @@ std::vector<float> field(const Dims3& d) {
 TEST(MemoryBudgetTest, AStoreEightTimesTheBudgetRendersAsInCoreAtEveryLevel) {
     test::TempDir dir;
     const Dims3 d{176, 144, 112};
-    hybon::BuildOptions bo;
-    bo.brickSize = 16;
-    test::buildStore(field(d), d, dir.file("v.hybon"), bo);
-    const uint64_t storeBytes = std::filesystem::file_size(dir.file("v.hybon"));
+    const std::string store = fieldStore(dir, d, 16);
+    const uint64_t storeBytes = std::filesystem::file_size(store);
     const uint64_t budget = uint64_t(3) << 19;  // 1.5 MiB: over the device tables
     ASSERT_GE(storeBytes, 8 * budget) << "the store must be at least 8x the budget";
 
     Scene s;
-    s.data.path = dir.file("v.hybon");
+    s.data.path = store;
     s.camera.autoFit = false;
     s.camera.center = {87.5, 71.5, 55.5};
     s.camera.up = {0, 0, 1};
@@ -152,12 +158,8 @@ TEST(MemoryBudgetTest, AStoreEightTimesTheBudgetRendersAsInCoreAtEveryLevel) {
 // them held, as before).
 TEST(MemoryBudgetTest, AFrameOutOfCoreLetsGoOfItsTilesAsItComposites) {
     test::TempDir dir;
-    const Dims3 d{96, 80, 72};
-    hybon::BuildOptions bo;
-    bo.brickSize = 8;
-    test::buildStore(field(d), d, dir.file("v.hybon"), bo);
     Scene s;
-    s.data.path = dir.file("v.hybon");
+    s.data.path = fieldStore(dir, Dims3{96, 80, 72}, 8);
     s.camera.autoFit = false;
     s.camera.center = {47.5, 39.5, 35.5};
     s.camera.eye = {260, -130, 150};
