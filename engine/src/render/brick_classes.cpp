@@ -18,6 +18,12 @@ bool Classifier::isoIn(float lo, float hi) const {
 
 bool Classifier::visible(float lo, float hi, float sigma) const {
     if (!(lo <= hi)) return false;  // all background (NaN)
+    // A spread (Gaussian, sigma > 0) reaches into the range whatever its mean; a point does not.
+    // (HYBON's coarse means stay within their taps' span, so a mean at the end has sigma 0 there;
+    // the exception is for sources whose pairs do not.)
+    if (!(gaussian && sigma > 0.0f) &&
+        (double(hi) <= clearAtOrBelow || double(lo) >= clearAtOrAbove))
+        return isoIn(lo, hi);
     const double w = gaussian ? 3.0 * double(sigma) : 0.0;
     bool shows = hi + w >= vis0 && lo - w <= vis1;
     // The kernel drops samples of table opacity <= floor; a blend of entries exceeds the
@@ -28,6 +34,7 @@ bool Classifier::visible(float lo, float hi, float sigma) const {
 
 uint64_t Classifier::identity(uint64_t table) const {
     uint64_t h = hashDouble(hashDouble(hashMix(0xc1a55, gaussian), vis0), vis1);
+    h = hashDouble(hashDouble(h, clearAtOrBelow), clearAtOrAbove);
     // With the floor in Gaussian mode the classes follow the table, not just the visible
     // interval.
     if (alphaMax) h = hashDouble(hashMix(h, table), floor);

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <unordered_map>
 #include <vector>
@@ -33,8 +34,16 @@ struct BrickRef {
 /// A value span [lo, hi] can show something when it meets the visible interval [vis0, vis1]
 /// (widened by one table step, over which the sampled 1D table ramps to zero, and in Gaussian
 /// mode by 3 max sigma, where the table's weight is not negligible), or holds an isovalue.
+///
+/// Spans that stay at or beyond an end of the table's range where the function is transparent
+/// (a CT's air at its minimum under a ramp that starts there) show nothing when sigma is 0: the
+/// kernels clamp such a sample to the table's first (or last) entry, which is exactly zero, so
+/// that widening by a step does not apply to them.
 struct Classifier {
     double vis0 = 0, vis1 = -1;  // already widened
+    // Values <= clearAtOrBelow (>= clearAtOrAbove) read an exactly transparent end entry.
+    double clearAtOrBelow = -std::numeric_limits<double>::infinity();
+    double clearAtOrAbove = std::numeric_limits<double>::infinity();
     bool gaussian = false;
     const VsRenderFrame* f = nullptr;
     // With an opacity floor in Gaussian mode: what the table can give at most must exceed it.

@@ -127,6 +127,13 @@ Classifier Renderer::Impl::classifier(const Frame& fr) const {
     const double step =
         (fr.range.second - fr.range.first) / double(std::min(opt.tfSize, opt.muSize) - 1);
     cls.vis0 = fr.vis0 - step, cls.vis1 = fr.vis1 + step;
+    // Exactly transparent at an end of the range: both tables' end entries are V there (the 1D
+    // table samples it, the (mu, sigma) table's sigma = 0 column evaluates it), and a sample at
+    // or past the end reads that entry alone (clamped index, interpolation weight 0 or 1).
+    if (opt.clearRangeEnds && fr.range.first < fr.range.second && fr.vis0 <= fr.vis1) {
+        if (fr.vis0 >= fr.range.first) cls.clearAtOrBelow = fr.range.first;
+        if (fr.vis1 <= fr.range.second) cls.clearAtOrAbove = fr.range.second;
+    }
     cls.gaussian = fr.gaussian;
     cls.f = &fr.params;
     cls.floor = fr.params.opacityFloor;

@@ -654,6 +654,69 @@ TEST(RendererTest, OpacityFloorSkipsOnlyCellsWhoseSamplesItDrops) {
         }
 }
 
+// A CT's air sits at the value range's minimum, and a ramp from the minimum is transparent there:
+// cells whose values all lie at an end where the function is transparent are empty space, which
+// must draw exactly what sampling them draws (every sample there reads the table's end entry,
+// exactly zero), with smaller tiles. The wavy field here is clamped to plateaus at both ends, its
+// low x half at the minimum but for sparse specks a hair above it at x < 6 (cells holding one must
+// be drawn); one function is transparent at the minimum, one at the maximum, one at both.
+TEST(RendererTest, TransparentEndsOfTheRangeAreSkippedExactly) {
+    test::TempDir dir;
+    const Dims3 d = kWavyDims;
+    std::vector<float> v = volumeOf(d, [](int64_t x, int64_t y, int64_t z) {
+        if (x < 20)
+            return x < 6 && (x * 5 + y * 3 + z * 7) % 41 == 0 ? -1.0 + 1e-3 * double(1 + z % 3)
+                                                              : -1.0;
+        return std::clamp(std::sin(x * 0.21) * std::cos(y * 0.17) + std::sin(z * 0.13), -1.0, 1.2);
+    });
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(v, d, dir.file("p.hybon"), o);
+    Scene s = wavyScene(dir.file("p.hybon"));
+    const std::vector<std::pair<std::string, TransferFunction>> functions = {
+        {"ramp from the minimum",
+         tf({{-1.0, {0, 0, 0, 0}}, {0.0, {0, 1, 0, 0.05f}}, {1.2, {1, 1, 0, 0.3f}}})},
+        {"ramp to the maximum",
+         tf({{-1.0, {0, 0, 1, 0.2f}}, {0.5, {0, 1, 0, 0.05f}}, {1.2, {0, 0, 0, 0}}})},
+        {"both ends clear",
+         tf({{-1.0, {0, 0, 0, 0}}, {0.2, {1, 0, 0, 0.2f}}, {1.2, {0, 0, 0, 0}}})},
+    };
+    RendererOptions sampled;
+    sampled.clearRangeEnds = false;
+    auto skipping = makeRenderer();
+    auto sampling = makeRenderer(sampled);
+    for (const auto& [name, fn] : functions)
+        for (Distribution mode : {Distribution::kMean, Distribution::kGaussian})
+            for (RenderMethod method : {RenderMethod::kSplat, RenderMethod::kRaymarch})
+                for (int level : {0, 1, 2}) {
+                    const std::string what = name + ", " + distributionName(mode) + ", " +
+                                             methodName(method) + ", level " +
+                                             std::to_string(level);
+                    s.transferFunction = fn;
+                    s.distribution = mode;
+                    s.method = method;
+                    s.level.level = level;
+                    ASSERT_TRUE(skipping->setScene(s).ok()) << what;
+                    ASSERT_TRUE(sampling->setScene(s).ok()) << what;
+                    FrameStats a, b;
+                    const std::vector<float> got = renderFrame(*skipping, &a);
+                    const std::vector<float> want = renderFrame(*sampling, &b);
+                    float worst = 0.0f, alpha = 0.0f;
+                    for (size_t i = 0; i < want.size(); ++i)
+                        worst = std::max(worst, std::fabs(got[i] - want[i]));
+                    for (size_t i = 3; i < want.size(); i += 4) alpha = std::max(alpha, want[i]);
+                    EXPECT_EQ(worst, 0.0f) << what;
+                    EXPECT_EQ(a.splats, b.splats) << what;
+                    EXPECT_GT(alpha, 0.05f) << what << ": the image is not empty";
+                    // The plateau at the minimum fills most of the first brick column at level
+                    // 0 (x < 16).
+                    if (level == 0 && name != "ramp to the maximum" &&
+                        method == RenderMethod::kSplat) {
+                        EXPECT_LT(a.tileBytes, b.tileBytes) << what << ": the plateau is skipped";
+                    }
+                }
+}
+
 // The renderer keeps the keys of the tiles it inserted for dropTiles(), pruning those the pool
 // has evicted once the list is long. A first view's tiles, then hundreds of other views (over
 // 4096 keys): dropTiles() must still reach the first view's tiles when they are cached, and

@@ -46,6 +46,11 @@ struct RendererOptions {
     /// such cells are sampled and every sample dropped; the images agree, the option exists
     /// to compare them.
     bool floorCells = true;
+    /// Where the transfer function is transparent at an end of the value range, cells whose
+    /// values all lie at (or beyond) that end are empty space (a CT's air at its minimum under a
+    /// ramp from the minimum: most of the volume). Off, they are sampled and every sample shows
+    /// nothing; the images agree, the option exists to compare them.
+    bool clearRangeEnds = true;
 };
 
 /// Where the renderer's memory is, after a frame: the parts that count against the budget.
