@@ -59,7 +59,7 @@ std::shared_ptr<BrickSummary> summarize(const BrickRef& r, const float* mu, bool
     }
     // Disjoint cells of the payload box first, dilated below.
     constexpr int64_t C = VS_RENDER_CELL, S = VS_RENDER_CELL_LOG2;
-    static_assert(C >= 2, "a cell's dilation by one cell must cover two voxels beyond it");
+    static_assert(C >= 2, "an isosurface's reach, cells c - 1 .. c + 1, must cover two voxels past c");
     const int64_t bx = (s.x + C - 1) / C, by = (s.y + C - 1) / C, bz = (s.z + C - 1) / C;
     std::vector<float> clo(size_t(bx * by * bz), inf), chi(clo.size(), -inf), csg(clo.size(), 0.0f);
     const int64_t pair = hasSigma ? 2 : 1;  // (mu, sigma) pairs above level 0
@@ -94,15 +94,15 @@ std::shared_ptr<BrickSummary> summarize(const BrickRef& r, const float* mu, bool
     out->cellLo.assign(size_t(nx * ny * nz), inf);
     out->cellHi.assign(out->cellLo.size(), -inf);
     out->cellSigma.assign(out->cellLo.size(), 0.0f);
+    // A sample owned by cell c (voxels [Cc, Cc + C) of an axis) reads its bilinear corners,
+    // voxels [Cc, Cc + C] on its own sheet: within the payload's disjoint cells c and c + 1.
     for (int64_t cz = 0; cz < nz; ++cz)
         for (int64_t cy = 0; cy < ny; ++cy)
             for (int64_t cx = 0; cx < nx; ++cx) {
                 float l = inf, h = -inf, g = 0.0f;
-                for (int64_t z = std::max<int64_t>(cz - 1, 0); z <= std::min(cz + 1, bz - 1); ++z)
-                    for (int64_t y = std::max<int64_t>(cy - 1, 0); y <= std::min(cy + 1, by - 1);
-                         ++y)
-                        for (int64_t x = std::max<int64_t>(cx - 1, 0);
-                             x <= std::min(cx + 1, bx - 1); ++x) {
+                for (int64_t z = cz; z <= std::min(cz + 1, bz - 1); ++z)
+                    for (int64_t y = cy; y <= std::min(cy + 1, by - 1); ++y)
+                        for (int64_t x = cx; x <= std::min(cx + 1, bx - 1); ++x) {
                             const size_t c = size_t((z * by + y) * bx + x);
                             l = std::min(l, clo[c]), h = std::max(h, chi[c]);
                             g = std::max(g, csg[c]);
@@ -112,6 +112,26 @@ std::shared_ptr<BrickSummary> summarize(const BrickRef& r, const float* mu, bool
             }
     return out;
 }
+
+namespace {
+
+// Whether an isosurface crosses the cell's reach: its crossings lie between a sample on sheet k
+// and the ray's point on the next sheet (the walk's, either side), up to a voxel away in-plane,
+// so the reach is voxels [Cc - 1, Cc + C + 2) per axis: the samples' spans of cells c - 1 and c.
+bool isoInReach(const BrickSummary& sum, int64_t cx, int64_t cy, int64_t cz,
+                const Classifier& cls) {
+    const int64_t nx = sum.cells[0], ny = sum.cells[1];
+    float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+    for (int64_t z = std::max<int64_t>(cz - 1, 0); z <= cz; ++z)
+        for (int64_t y = std::max<int64_t>(cy - 1, 0); y <= cy; ++y)
+            for (int64_t x = std::max<int64_t>(cx - 1, 0); x <= cx; ++x) {
+                const size_t c = size_t((z * ny + y) * nx + x);
+                lo = std::min(lo, sum.cellLo[c]), hi = std::max(hi, sum.cellHi[c]);
+            }
+    return lo <= hi && cls.isoIn(lo, hi);
+}
+
+}  // namespace
 
 CellClasses classifyCells(const BrickRef& r, const BrickSummary& sum, const Classifier& cls) {
     CellClasses out;
@@ -133,11 +153,14 @@ CellClasses classifyCells(const BrickRef& r, const BrickSummary& sum, const Clas
     out.bits.assign(size_t((nx * ny * nz + 31) / 32), 0u);
     int64_t keptLo[3] = {r.own.hi.x, r.own.hi.y, r.own.hi.z},
             keptHi[3] = {r.own.lo.x, r.own.lo.y, r.own.lo.z};
+    const bool iso = cls.f && cls.f->isoCount > 0;
     for (int64_t cz = 0; cz < nz; ++cz)
         for (int64_t cy = 0; cy < ny; ++cy)
             for (int64_t cx = 0; cx < nx; ++cx) {
                 const size_t bit = size_t((cz * ny + cy) * nx + cx);
-                if (!cls.visible(sum.cellLo[bit], sum.cellHi[bit], sum.cellSigma[bit])) continue;
+                if (!cls.visible(sum.cellLo[bit], sum.cellHi[bit], sum.cellSigma[bit]) &&
+                    !(iso && isoInReach(sum, cx, cy, cz, cls)))
+                    continue;
                 out.bits[bit / 32] |= 1u << (bit % 32);
                 const int64_t c[3] = {cx, cy, cz};
                 for (int a = 0; a < 3; ++a) {

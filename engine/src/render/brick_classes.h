@@ -58,9 +58,9 @@ struct Classifier {
 /// What a brick holds, independent of the transfer function, so computed once per brick (and
 /// kept in the pool next to it): per sheet of each axis the span of mu and the largest sigma,
 /// and per cell (VS_RENDER_CELL = C voxels a side) of the owned voxels the same over every voxel
-/// a sample owned by the cell can read — the bilinear + neighbours, and for isosurfaces the next
-/// sheet, where an oblique ray has moved up to one voxel in-plane: voxels [Cc - 1, Cc + C + 2)
-/// per axis, inside the union of the payload box's disjoint cells c - 1 .. c + 1 (C >= 2).
+/// a sample owned by the cell reads — its bilinear corners, voxels [Cc, Cc + C] per axis, inside
+/// the payload box's disjoint cells c and c + 1 (C >= 2). Isosurface crossings reach a voxel
+/// further (classifyCells takes cells c - 1 and c together for them).
 struct BrickSummary {
     uint64_t identity = 0;
     std::array<std::vector<float>, 3> sheetLo, sheetHi, sheetSigma;

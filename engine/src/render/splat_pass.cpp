@@ -130,7 +130,7 @@ Classifier Renderer::Impl::classifier(const Frame& fr) const {
     // Exactly transparent at an end of the range: both tables' end entries are V there (the 1D
     // table samples it, the (mu, sigma) table's sigma = 0 column evaluates it), and a sample at
     // or past the end reads that entry alone (clamped index, interpolation weight 0 or 1).
-    if (opt.clearRangeEnds && fr.range.first < fr.range.second && fr.vis0 <= fr.vis1) {
+    if (fr.range.first < fr.range.second && fr.vis0 <= fr.vis1) {
         if (fr.vis0 >= fr.range.first) cls.clearAtOrBelow = fr.range.first;
         if (fr.vis1 <= fr.range.second) cls.clearAtOrAbove = fr.range.second;
     }
@@ -138,6 +138,11 @@ Classifier Renderer::Impl::classifier(const Frame& fr) const {
     cls.f = &fr.params;
     cls.floor = fr.params.opacityFloor;
     if (fr.gaussian && fr.params.opacityFloor > 0.0f && opt.floorCells) cls.alphaMax = &alphaMax;
+    if (!opt.skipEmptyCells) {  // every value can show (background alone cannot)
+        const double inf = std::numeric_limits<double>::infinity();
+        cls.vis0 = -inf, cls.vis1 = inf, cls.clearAtOrBelow = -inf, cls.clearAtOrAbove = inf;
+        cls.alphaMax = nullptr;
+    }
     return cls;
 }
 

@@ -654,6 +654,80 @@ TEST(RendererTest, OpacityFloorSkipsOnlyCellsWhoseSamplesItDrops) {
         }
 }
 
+// Empty-space skipping (sheets, cells, the kept box a tile shrinks to) may leave out only samples
+// that show nothing: every frame equals the same frame with every voxel of each drawn brick
+// sampled (in Gaussian mode above level 0, to within the 3 sigma the classes allow). Isolated
+// specks in a zero background put visible voxels at every position in a cell, so a cell's reach
+// that misses a bilinear corner (or, with isosurfaces, the next sheet's point) changes the image;
+// both methods, both distributions, levels 0 and 1, isosurfaces and shading, perspective and an
+// oblique orthographic view.
+TEST(RendererTest, SkippedEmptySpaceDrawsWhatSamplingEverythingDraws) {
+    test::TempDir dir;
+    const Dims3 d = kWavyDims;
+    std::vector<float> v = volumeOf(d, [](int64_t x, int64_t y, int64_t z) {
+        if (x >= 26) return std::sin(x * 0.21) * std::cos(y * 0.17) + std::sin(z * 0.13);
+        const int64_t h = (x * 7 + y * 13 + z * 5) % 29;
+        return h == 0 ? 1.0 : (h == 11 ? 1.6 : (h == 19 ? 0.6 : 0.0));
+    });
+    hybon::BuildOptions o;
+    o.brickSize = 16;
+    buildStore(v, d, dir.file("s.hybon"), o);
+    const std::vector<std::pair<std::string, TransferFunction>> functions = {
+        {"band", tf({{-2.0, {0, 0, 0, 0}},
+                     {0.7, {0, 0, 0, 0}},
+                     {0.9, {1, 0.5, 0, 0.4f}},
+                     {1.2, {0.2f, 0.5f, 1, 0.4f}},
+                     {1.3, {0, 0, 0, 0}},
+                     {2.0, {0, 0, 0, 0}}})},
+        {"ramp from 0.3", tf({{-2.0, {0, 0, 0, 0}}, {0.3, {0, 0, 0, 0}}, {2.0, {1, 1, 1, 0.5f}}})},
+    };
+    std::vector<std::pair<std::string, Scene>> views = {
+        {"perspective", wavyScene(dir.file("s.hybon"))},
+        {"oblique orthographic", orthoScene(dir.file("s.hybon"), d, 48, 60.0, {0.4, -0.6, -1})}};
+    RendererOptions everything;
+    everything.skipEmptyCells = false;
+    auto skipping = makeRenderer();
+    auto sampling = makeRenderer(everything);
+    for (auto& [view, s] : views)
+        for (const auto& [name, fn] : functions)
+            for (int extra = 0; extra < 3; ++extra)
+                for (Distribution mode : {Distribution::kMean, Distribution::kGaussian})
+                    for (RenderMethod method : {RenderMethod::kSplat, RenderMethod::kRaymarch})
+                        for (int level : {0, 1}) {
+                            const char* extras[] = {"", ", isosurface", ", shaded isosurface"};
+                            const std::string what =
+                                view + ", " + name + extras[extra] + ", " + distributionName(mode) +
+                                ", " + methodName(method) + ", level " + std::to_string(level);
+                            s.transferFunction = fn;
+                            s.isosurfaces.clear();
+                            if (extra > 0) s.isosurfaces = {{0.3, {1, 1, 1, 0.4f}}};
+                            s.shading.enabled = extra == 2;
+                            s.distribution = mode;
+                            s.method = method;
+                            s.level.level = level;
+                            ASSERT_TRUE(skipping->setScene(s).ok()) << what;
+                            ASSERT_TRUE(sampling->setScene(s).ok()) << what;
+                            FrameStats a, b;
+                            const std::vector<float> got = renderFrame(*skipping, &a);
+                            const std::vector<float> want = renderFrame(*sampling, &b);
+                            float worst = 0.0f, alpha = 0.0f;
+                            for (size_t i = 0; i < want.size(); ++i)
+                                worst = std::max(worst, std::fabs(got[i] - want[i]));
+                            for (size_t i = 3; i < want.size(); i += 4)
+                                alpha = std::max(alpha, want[i]);
+                            if (mode == Distribution::kGaussian && level > 0) {
+                                // sigma > 0: a cell shows when its span widened by 3 sigma
+                                // meets the function, and a Gaussian's weight beyond that is
+                                // under 0.14% of the table's opacity there.
+                                EXPECT_LT(worst, 1e-4f) << what;
+                            } else {
+                                EXPECT_EQ(worst, 0.0f) << what;
+                                EXPECT_EQ(a.splats, b.splats) << what;
+                            }
+                            EXPECT_GT(alpha, 0.05f) << what << ": the image is not empty";
+                        }
+}
+
 // A CT's air sits at the value range's minimum, and a ramp from the minimum is transparent there:
 // cells whose values all lie at an end where the function is transparent are empty space, which
 // must draw exactly what sampling them draws (every sample there reads the table's end entry,
@@ -682,7 +756,7 @@ TEST(RendererTest, TransparentEndsOfTheRangeAreSkippedExactly) {
          tf({{-1.0, {0, 0, 0, 0}}, {0.2, {1, 0, 0, 0.2f}}, {1.2, {0, 0, 0, 0}}})},
     };
     RendererOptions sampled;
-    sampled.clearRangeEnds = false;
+    sampled.skipEmptyCells = false;
     auto skipping = makeRenderer();
     auto sampling = makeRenderer(sampled);
     for (const auto& [name, fn] : functions)

@@ -46,11 +46,12 @@ struct RendererOptions {
     /// such cells are sampled and every sample dropped; the images agree, the option exists
     /// to compare them.
     bool floorCells = true;
-    /// Where the transfer function is transparent at an end of the value range, cells whose
-    /// values all lie at (or beyond) that end are empty space (a CT's air at its minimum under a
-    /// ramp from the minimum: most of the volume). Off, they are sampled and every sample shows
-    /// nothing; the images agree, the option exists to compare them.
-    bool clearRangeEnds = true;
+    /// Skip empty space inside drawn bricks: sheets and VS_RENDER_CELL^3 cells whose samples can
+    /// show nothing under the transfer function (their values outside its visible interval, or
+    /// all at an end of the range where it is transparent: a CT's air under a ramp from the
+    /// minimum) are not sampled, and each tile shrinks to its kept cells. Off, every voxel of a
+    /// drawn brick is sampled; the images agree, the option exists to compare them.
+    bool skipEmptyCells = true;
 };
 
 /// Where the renderer's memory is, after a frame: the parts that count against the budget.
