@@ -18,6 +18,8 @@ Status Renderer::Impl::collectBricks(Frame& fr, FrameStats& st) {
     for (const Isosurface& s : scene.isosurfaces)
         fr.visCode |= io::hybonHistogramCode(s.value, s.value, vmin, vmax);
 
+    const Classifier cls = classifier(fr);
+    const bool spanDecides = !fr.gaussian || fr.level == 0;
     const uint32_t B = source->brickSize();
     const Dims3 ld = fr.levelDims;
     const Dims3 grid{(ld.x + B - 1) / B, (ld.y + B - 1) / B, (ld.z + B - 1) / B};
@@ -40,7 +42,12 @@ Status Renderer::Impl::collectBricks(Frame& fr, FrameStats& st) {
                     ++st.bricksEmpty;
                     continue;
                 }
-                if (sb.kind == BrickClass::kSkipped) {
+                // Unread where its span shows nothing (the histogram code's bins cannot tell a
+                // CT's air at the minimum from values just above it). Above level 0 in Gaussian
+                // mode a span of means says nothing of the sigmas, so the cells decide there.
+                if (sb.kind == BrickClass::kSkipped ||
+                    (sb.kind == BrickClass::kPayload && spanDecides && sb.lo <= sb.hi &&
+                     !cls.visible(sb.lo, sb.hi, 0.0f))) {
                     ++st.bricksSkipped;
                     continue;
                 }

@@ -739,13 +739,18 @@ TEST(RendererTest, TransparentEndsOfTheRangeAreSkippedExactly) {
     const Dims3 d = kWavyDims;
     std::vector<float> v = volumeOf(d, [](int64_t x, int64_t y, int64_t z) {
         if (x < 20)
-            return x < 6 && (x * 5 + y * 3 + z * 7) % 41 == 0 ? -1.0 + 1e-3 * double(1 + z % 3)
-                                                              : -1.0;
+            return x < 6 && y >= 18 && (x * 5 + y * 3 + z * 7) % 41 == 0
+                       ? -1.0 + 1e-3 * double(1 + z % 3)
+                       : -1.0;
         return std::clamp(std::sin(x * 0.21) * std::cos(y * 0.17) + std::sin(z * 0.13), -1.0, 1.2);
     });
     hybon::BuildOptions o;
     o.brickSize = 16;
     buildStore(v, d, dir.file("p.hybon"), o);
+    // A lossy store: its bricks decode within the tolerance of the exact values their records
+    // span, and the skipping must stay exact against what they decode to.
+    o.codec = io::Codec::kZfp, o.tolerance = 0.01;
+    buildStore(v, d, dir.file("z.hybon"), o);
     Scene s = wavyScene(dir.file("p.hybon"));
     const std::vector<std::pair<std::string, TransferFunction>> functions = {
         {"ramp from the minimum",
@@ -759,36 +764,43 @@ TEST(RendererTest, TransparentEndsOfTheRangeAreSkippedExactly) {
     sampled.skipEmptyCells = false;
     auto skipping = makeRenderer();
     auto sampling = makeRenderer(sampled);
-    for (const auto& [name, fn] : functions)
-        for (Distribution mode : {Distribution::kMean, Distribution::kGaussian})
-            for (RenderMethod method : {RenderMethod::kSplat, RenderMethod::kRaymarch})
-                for (int level : {0, 1, 2}) {
-                    const std::string what = name + ", " + distributionName(mode) + ", " +
-                                             methodName(method) + ", level " +
-                                             std::to_string(level);
-                    s.transferFunction = fn;
-                    s.distribution = mode;
-                    s.method = method;
-                    s.level.level = level;
-                    ASSERT_TRUE(skipping->setScene(s).ok()) << what;
-                    ASSERT_TRUE(sampling->setScene(s).ok()) << what;
-                    FrameStats a, b;
-                    const std::vector<float> got = renderFrame(*skipping, &a);
-                    const std::vector<float> want = renderFrame(*sampling, &b);
-                    float worst = 0.0f, alpha = 0.0f;
-                    for (size_t i = 0; i < want.size(); ++i)
-                        worst = std::max(worst, std::fabs(got[i] - want[i]));
-                    for (size_t i = 3; i < want.size(); i += 4) alpha = std::max(alpha, want[i]);
-                    EXPECT_EQ(worst, 0.0f) << what;
-                    EXPECT_EQ(a.splats, b.splats) << what;
-                    EXPECT_GT(alpha, 0.05f) << what << ": the image is not empty";
-                    // The plateau at the minimum fills most of the first brick column at level
-                    // 0 (x < 16).
-                    if (level == 0 && name != "ramp to the maximum" &&
-                        method == RenderMethod::kSplat) {
-                        EXPECT_LT(a.tileBytes, b.tileBytes) << what << ": the plateau is skipped";
+    for (const bool lossy : {false, true})
+        for (const auto& [name, fn] : functions)
+            for (Distribution mode : {Distribution::kMean, Distribution::kGaussian})
+                for (RenderMethod method : {RenderMethod::kSplat, RenderMethod::kRaymarch})
+                    for (int level : {0, 1, 2}) {
+                        const std::string what = std::string(lossy ? "zfp, " : "") + name + ", " +
+                                                 distributionName(mode) + ", " +
+                                                 methodName(method) + ", level " +
+                                                 std::to_string(level);
+                        s.data.path = dir.file(lossy ? "z.hybon" : "p.hybon");
+                        s.transferFunction = fn;
+                        s.distribution = mode;
+                        s.method = method;
+                        s.level.level = level;
+                        ASSERT_TRUE(skipping->setScene(s).ok()) << what;
+                        ASSERT_TRUE(sampling->setScene(s).ok()) << what;
+                        FrameStats a, b;
+                        const std::vector<float> got = renderFrame(*skipping, &a);
+                        const std::vector<float> want = renderFrame(*sampling, &b);
+                        float worst = 0.0f, alpha = 0.0f;
+                        for (size_t i = 0; i < want.size(); ++i)
+                            worst = std::max(worst, std::fabs(got[i] - want[i]));
+                        for (size_t i = 3; i < want.size(); i += 4)
+                            alpha = std::max(alpha, want[i]);
+                        EXPECT_EQ(worst, 0.0f) << what;
+                        EXPECT_EQ(a.splats, b.splats) << what;
+                        EXPECT_GT(alpha, 0.05f) << what << ": the image is not empty";
+                        // The plateau at the minimum fills most of the first brick column at level
+                        // 0 (x < 16).
+                        if (!lossy && level == 0 && name != "ramp to the maximum" &&
+                            method == RenderMethod::kSplat) {
+                            EXPECT_LT(a.tileBytes, b.tileBytes)
+                                << what << ": the plateau is skipped";
+                            EXPECT_GT(a.bricksSkipped, b.bricksSkipped)
+                                << what << ": bricks all at the minimum are skipped unread";
+                        }
                     }
-                }
 }
 
 // The renderer keeps the keys of the tiles it inserted for dropTiles(), pruning those the pool

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <utility>
@@ -44,6 +45,11 @@ struct SourceBrick {
     float mu = 0.0f, sigma = 0.0f;  ///< kUniform
     BrickKey key{};                 ///< kPayload: names its samples (prefetch, staging, caches)
     uint64_t version = 0;
+    /// kPayload: every mu its samples can give lies in [lo, hi] (stored voxels, overlap
+    /// included), where the source knows it; NaN where it does not. The renderer skips such a
+    /// brick unread when nothing in the span can show.
+    float lo = std::numeric_limits<float>::quiet_NaN();
+    float hi = std::numeric_limits<float>::quiet_NaN();
 };
 
 /// A renderable volume: one or more levels of bricks (level l has extent ceil(dims / 2^l); bricks

@@ -3,6 +3,7 @@
 #include "hybon_source.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 
 #include "volstream/io/hybon_format.h"
@@ -50,6 +51,11 @@ Result<SourceBrick> HybonSource::classify(uint32_t level, int64_t bx, int64_t by
     }
     out.kind = BrickClass::kPayload;
     out.key = m_store->key(level, bx, by, bz);
+    // The record's span is of the exact values; a lossy brick decodes within the tolerance.
+    const double tol = m_store->header().tolerance;
+    out.lo = float(double(rec.min) - tol), out.hi = float(double(rec.max) + tol);
+    if (tol > 0)
+        out.lo = std::nextafter(out.lo, -INFINITY), out.hi = std::nextafter(out.hi, INFINITY);
     return out;
 }
 
