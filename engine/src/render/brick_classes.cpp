@@ -59,7 +59,8 @@ std::shared_ptr<BrickSummary> summarize(const BrickRef& r, const float* mu, bool
     }
     // Disjoint cells of the payload box first, dilated below.
     constexpr int64_t C = VS_RENDER_CELL, S = VS_RENDER_CELL_LOG2;
-    static_assert(C >= 2, "an isosurface's reach, cells c - 1 .. c + 1, must cover two voxels past c");
+    static_assert(C >= 2,
+                  "an isosurface's reach, cells c - 1 .. c + 1, must cover two voxels past c");
     const int64_t bx = (s.x + C - 1) / C, by = (s.y + C - 1) / C, bz = (s.z + C - 1) / C;
     std::vector<float> clo(size_t(bx * by * bz), inf), chi(clo.size(), -inf), csg(clo.size(), 0.0f);
     const int64_t pair = hasSigma ? 2 : 1;  // (mu, sigma) pairs above level 0

@@ -654,6 +654,26 @@ TEST(RendererTest, OpacityFloorSkipsOnlyCellsWhoseSamplesItDrops) {
         }
 }
 
+/// One scene drawn by a renderer that skips empty space and by one that samples everything:
+/// the largest difference between the images, the sampled image's largest alpha, both stats.
+struct SkipComparison {
+    float worst = 0.0f, alpha = 0.0f;
+    FrameStats skipped, sampled;
+};
+
+SkipComparison compareSkipping(Renderer& skipping, Renderer& sampling, const Scene& s,
+                               const std::string& what) {
+    SkipComparison c;
+    EXPECT_TRUE(skipping.setScene(s).ok()) << what;
+    EXPECT_TRUE(sampling.setScene(s).ok()) << what;
+    const std::vector<float> got = renderFrame(skipping, &c.skipped);
+    const std::vector<float> want = renderFrame(sampling, &c.sampled);
+    for (size_t i = 0; i < want.size(); ++i)
+        c.worst = std::max(c.worst, std::fabs(got[i] - want[i]));
+    for (size_t i = 3; i < want.size(); i += 4) c.alpha = std::max(c.alpha, want[i]);
+    return c;
+}
+
 // Empty-space skipping (sheets, cells, the kept box a tile shrinks to) may leave out only samples
 // that show nothing: every frame equals the same frame with every voxel of each drawn brick
 // sampled (in Gaussian mode above level 0, to within the 3 sigma the classes allow). Isolated
@@ -705,26 +725,17 @@ TEST(RendererTest, SkippedEmptySpaceDrawsWhatSamplingEverythingDraws) {
                             s.distribution = mode;
                             s.method = method;
                             s.level.level = level;
-                            ASSERT_TRUE(skipping->setScene(s).ok()) << what;
-                            ASSERT_TRUE(sampling->setScene(s).ok()) << what;
-                            FrameStats a, b;
-                            const std::vector<float> got = renderFrame(*skipping, &a);
-                            const std::vector<float> want = renderFrame(*sampling, &b);
-                            float worst = 0.0f, alpha = 0.0f;
-                            for (size_t i = 0; i < want.size(); ++i)
-                                worst = std::max(worst, std::fabs(got[i] - want[i]));
-                            for (size_t i = 3; i < want.size(); i += 4)
-                                alpha = std::max(alpha, want[i]);
+                            const SkipComparison c = compareSkipping(*skipping, *sampling, s, what);
                             if (mode == Distribution::kGaussian && level > 0) {
                                 // sigma > 0: a cell shows when its span widened by 3 sigma
                                 // meets the function, and a Gaussian's weight beyond that is
                                 // under 0.14% of the table's opacity there.
-                                EXPECT_LT(worst, 1e-4f) << what;
+                                EXPECT_LT(c.worst, 1e-4f) << what;
                             } else {
-                                EXPECT_EQ(worst, 0.0f) << what;
-                                EXPECT_EQ(a.splats, b.splats) << what;
+                                EXPECT_EQ(c.worst, 0.0f) << what;
+                                EXPECT_EQ(c.skipped.splats, c.sampled.splats) << what;
                             }
-                            EXPECT_GT(alpha, 0.05f) << what << ": the image is not empty";
+                            EXPECT_GT(c.alpha, 0.05f) << what << ": the image is not empty";
                         }
 }
 
@@ -778,26 +789,17 @@ TEST(RendererTest, TransparentEndsOfTheRangeAreSkippedExactly) {
                         s.distribution = mode;
                         s.method = method;
                         s.level.level = level;
-                        ASSERT_TRUE(skipping->setScene(s).ok()) << what;
-                        ASSERT_TRUE(sampling->setScene(s).ok()) << what;
-                        FrameStats a, b;
-                        const std::vector<float> got = renderFrame(*skipping, &a);
-                        const std::vector<float> want = renderFrame(*sampling, &b);
-                        float worst = 0.0f, alpha = 0.0f;
-                        for (size_t i = 0; i < want.size(); ++i)
-                            worst = std::max(worst, std::fabs(got[i] - want[i]));
-                        for (size_t i = 3; i < want.size(); i += 4)
-                            alpha = std::max(alpha, want[i]);
-                        EXPECT_EQ(worst, 0.0f) << what;
-                        EXPECT_EQ(a.splats, b.splats) << what;
-                        EXPECT_GT(alpha, 0.05f) << what << ": the image is not empty";
+                        const SkipComparison c = compareSkipping(*skipping, *sampling, s, what);
+                        EXPECT_EQ(c.worst, 0.0f) << what;
+                        EXPECT_EQ(c.skipped.splats, c.sampled.splats) << what;
+                        EXPECT_GT(c.alpha, 0.05f) << what << ": the image is not empty";
                         // The plateau at the minimum fills most of the first brick column at level
                         // 0 (x < 16).
                         if (!lossy && level == 0 && name != "ramp to the maximum" &&
                             method == RenderMethod::kSplat) {
-                            EXPECT_LT(a.tileBytes, b.tileBytes)
+                            EXPECT_LT(c.skipped.tileBytes, c.sampled.tileBytes)
                                 << what << ": the plateau is skipped";
-                            EXPECT_GT(a.bricksSkipped, b.bricksSkipped)
+                            EXPECT_GT(c.skipped.bricksSkipped, c.sampled.bricksSkipped)
                                 << what << ": bricks all at the minimum are skipped unread";
                         }
                     }
