@@ -89,7 +89,7 @@ struct FrameStats {
     std::vector<std::string> kernelsBuilt;  ///< kernel variants this renderer built so far
     int64_t bricksTotal = 0;                ///< bricks of the level
     int64_t bricksVisited = 0;              ///< drawn (their tile rendered or reused)
-    int64_t bricksSkipped = 0;              ///< histogram code missed the visualization code
+    int64_t bricksSkipped = 0;              ///< unread: histogram code or span of mu shows nothing
     int64_t bricksEmpty = 0;                ///< background / no active voxel
     int64_t bricksCulled = 0;               ///< outside the image
     int64_t tilesRendered = 0;
